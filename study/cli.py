@@ -1,0 +1,110 @@
+"""The ``study`` command line.
+
+Errors a user can cause (:class:`~study.errors.StudyError`) print one line on
+stderr and exit with status 2; anything else is a bug and shows its traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+from pathlib import Path
+
+# MuJoCo picks its OpenGL backend when it is first imported: set it first.
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+
+from rich.console import Console  # noqa: E402
+from rich.table import Table  # noqa: E402
+
+from study import __version__  # noqa: E402
+from study.errors import StudyError  # noqa: E402
+
+console = Console()
+err_console = Console(stderr=True)
+
+
+def _relative(path: Path) -> str:
+    try:
+        return str(path.resolve().relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from study.progress import Progress
+    from study.protocol import load_protocol
+    from study.runner import run_protocol
+
+    protocol = load_protocol(args.protocol)
+    progress = Progress(quiet=args.quiet, console=err_console)
+    reports = run_protocol(protocol, until=args.until, only=args.only, force=args.force, progress=progress)
+    table = Table(title=f"study run {protocol.name}")
+    table.add_column("stage")
+    table.add_column("status")
+    table.add_column("seconds", justify="right")
+    table.add_column("outputs")
+    for report in reports:
+        outputs = f"{_relative(report.output)}/ ({report.files} files)"
+        if report.summary:
+            outputs += f"\n{report.summary}"
+        style = "green" if report.status == "ran" else "dim"
+        table.add_row(report.stage, f"[{style}]{report.status}[/]", f"{report.seconds:.1f}", outputs)
+    console.print(table)
+    return 0
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from study.protocol import load_protocol
+
+    for path in args.protocols:
+        protocol = load_protocol(path)
+        console.print(f"{path}: ok ({protocol.name}, experiments: {', '.join(n for n, _ in protocol.experiments.items())})")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from study.runner import STAGE_ORDER
+
+    parser = argparse.ArgumentParser(prog="study", description="Run a gaze study from one YAML protocol.")
+    parser.add_argument("--version", action="version", version=f"study {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    run = commands.add_parser("run", help="run a protocol's stages (skipping those already up to date)")
+    run.add_argument("protocol", type=Path)
+    run.add_argument("--until", metavar="STAGE", choices=STAGE_ORDER, help="stop after this stage")
+    run.add_argument("--only", metavar="STAGE", choices=STAGE_ORDER, help="run this stage alone")
+    run.add_argument("--force", metavar="STAGE", action="append", default=[], choices=STAGE_ORDER,
+                     help="rerun this stage even if it is up to date (repeatable)")
+    run.add_argument("--quiet", action="store_true", help="log lines instead of progress bars")
+    run.set_defaults(handler=cmd_run)
+
+    validate = commands.add_parser("validate", help="check protocol files without running anything")
+    validate.add_argument("protocols", type=Path, nargs="+")
+    validate.set_defaults(handler=cmd_validate)
+
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``study`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.INFO if getattr(args, "quiet", False) else logging.WARNING,
+        format="%(asctime)s %(levelname)s %(message)s",
+        datefmt="%H:%M:%S",
+    )
+    try:
+        return args.handler(args) or 0
+    except StudyError as error:
+        err_console.print(f"study: error: {error}", markup=False, highlight=False, soft_wrap=True)
+        return 2
+    except KeyboardInterrupt:
+        err_console.print("study: interrupted", markup=False)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

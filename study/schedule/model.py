@@ -1,0 +1,116 @@
+"""The :class:`Schedule`: a stimulus timeline as tensors and tables.
+
+This is the contract between the schedule stage and every stage after it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+SCREEN_FEATURES = ("presence", "distance_m", "waving", "pointing", "talking", "angle_deg", "movement")
+"""Per-person features of the screen experiment, in the paper's order (section 3.1.3.1).
+
+``movement``: 0 standing, 1 entering slowly, 2 entering fast, 3 leaving slowly, 4 leaving fast.
+"""
+
+VR_FEATURES = ("presence", "distance_m", "characteristic", "talking", "pointed_at_by", "angle_deg")
+"""Per-person features of the VR experiment, in the paper's order (section 3.1.3.2).
+
+``characteristic``: 1 standing, 2 moving left or right, 3 moving forward, 4 waving,
+5 crossed arms, 6 conversation, 7 entering or exiting, 8 pointing at a person.
+``pointed_at_by``: how many people point at this person.
+"""
+
+SCREEN_TARGETS = ("person_1", "person_2", "person_3", "person_4", "box")
+VR_TARGETS = ("person_1", "person_2", "person_3")
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """A stimulus timeline.
+
+    Attributes
+    ----------
+    experiment : str
+        ``"screen"`` or ``"vr"``.
+    rate_hz : float
+        Frames (screen) or time steps (VR) per second: 24 or 25.
+    features : ndarray of float32, shape (n_frames, n_persons, n_features)
+        The network inputs per frame: 4 x 7 (screen) or 3 x 6 (VR), feature
+        order as in :data:`SCREEN_FEATURES` or :data:`VR_FEATURES`. An absent
+        person has all features 0 except the angle of their slot.
+    feature_names : tuple of str
+    target_names : tuple of str
+        The classification labels: the people (and the box, screen only).
+    situation : ndarray of int32, shape (n_frames,)
+        The social situation (scenario) id of each frame, from 0.
+    positions : DataFrame
+        One row per frame and target: ``frame``, ``time_s``, ``target``,
+        ``present`` (bool), ``angle_deg``, ``distance_m``, and for the screen
+        experiment the on-screen box of the target on the
+        ``frame_width_px`` x ``frame_height_px`` frame: ``x_min_px``,
+        ``y_min_px``, ``x_max_px``, ``y_max_px`` (origin top left).
+    events : DataFrame
+        One row per situation: ``situation_id``, ``start_s``, ``end_s``, then
+        for each person ``person_<k>_activity`` and ``person_<k>_speech``
+        (the voice line, empty when silent).
+    """
+
+    experiment: str
+    rate_hz: float
+    features: np.ndarray
+    feature_names: tuple[str, ...]
+    target_names: tuple[str, ...]
+    situation: np.ndarray
+    positions: pd.DataFrame
+    events: pd.DataFrame
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.features.shape[0])
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """Onset of each frame in seconds."""
+        return np.arange(self.n_frames) / self.rate_hz
+
+    def save(self, folder: Path) -> None:
+        """Write ``features.npy``, ``situation.npy``, ``positions.csv``, ``events.csv`` and ``meta.json``."""
+        folder.mkdir(parents=True, exist_ok=True)
+        np.save(folder / "features.npy", np.ascontiguousarray(self.features, dtype=np.float32))
+        np.save(folder / "situation.npy", np.ascontiguousarray(self.situation, dtype=np.int32))
+        self.positions.to_csv(folder / "positions.csv", index=False, float_format="%.6g")
+        self.events.to_csv(folder / "events.csv", index=False, float_format="%.6g")
+        meta = {
+            "experiment": self.experiment,
+            "rate_hz": self.rate_hz,
+            "n_frames": self.n_frames,
+            "feature_names": list(self.feature_names),
+            "target_names": list(self.target_names),
+        }
+        (folder / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
+
+    @classmethod
+    def load(cls, folder: Path) -> "Schedule":
+        """Read a schedule written by :meth:`save`."""
+        meta = json.loads((folder / "meta.json").read_text())
+        return cls(
+            experiment=meta["experiment"],
+            rate_hz=float(meta["rate_hz"]),
+            features=np.load(folder / "features.npy"),
+            feature_names=tuple(meta["feature_names"]),
+            target_names=tuple(meta["target_names"]),
+            situation=np.load(folder / "situation.npy"),
+            positions=pd.read_csv(folder / "positions.csv"),
+            events=pd.read_csv(folder / "events.csv", keep_default_na=False),
+        )
+
+
+def load_schedules(folder: Path) -> dict[str, Schedule]:
+    """Every experiment's schedule in a schedule stage folder, by experiment name."""
+    return {sub.name: Schedule.load(sub) for sub in sorted(folder.iterdir()) if (sub / "meta.json").is_file()}
