@@ -103,12 +103,25 @@ def _per_experiment(*sections: str) -> Callable[[Protocol], dict[str, Any]]:
     return pick
 
 
-STAGE_ORDER = ("schedule", "participants", "dataset", "train", "robot", "survey", "analysis", "report")
-
 STAGES: tuple[Stage, ...] = (
     Stage("schedule", "study.schedule:run", lambda p: {name: exp.schedule for name, exp in p.experiments.items()}),
+    Stage("participants", "study.participants:run", _per_experiment("participants", "ingest"), needs=("schedule",)),
+    Stage("dataset", "study.dataset:run", _per_experiment("window_sizes"), needs=("schedule", "participants")),
+    Stage("train", "study.models:run", lambda p: p.models, needs=("dataset",)),
+    Stage("robot", "study.robot:run", lambda p: p.robot, needs=("train",)),
+    Stage("survey", "study.survey:run", lambda p: p.survey, needs=("robot",)),
+    Stage("analysis", "study.analysis:run", lambda p: p.analysis, needs=("survey", "train")),
+    Stage(
+        "report",
+        "study.report:run",
+        lambda p: {"report": p.report, "protocol": p},
+        needs=("schedule", "participants", "dataset", "train", "robot", "survey", "analysis"),
+        output=lambda p: p.report_dir,
+    ),
 )
-"""The stages that have landed, in order; each later stage joins as it lands."""
+"""The pipeline, in order."""
+
+STAGE_ORDER = tuple(stage.name for stage in STAGES)
 
 
 @dataclass
@@ -194,10 +207,7 @@ def select_stages(
     names = [s.name for s in stages]
     for option, value in (("--until", until), ("--only", only)):
         if value is not None and value not in names:
-            known = ", ".join(names)
-            if value in STAGE_ORDER:
-                raise StudyError(f"{option} {value}: this stage has not landed yet (stages: {known})")
-            raise StudyError(f"{option} {value}: no such stage (stages: {known})")
+            raise StudyError(f"{option} {value}: no such stage (stages: {', '.join(names)})")
     if until is not None and only is not None:
         raise StudyError("--until and --only cannot be combined")
     if only is not None:

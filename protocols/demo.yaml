@@ -1,0 +1,31 @@
+# The paper's study scaled down so that `study run protocols/demo.yaml` finishes in a few minutes
+# on a 2-core machine: fewer scenarios, participants, folds and epochs, and 10-second videos.
+name: demo
+description: The paper's study in miniature, for trying the tool out.
+seed: 7
+
+experiments:
+  screen:
+    schedule:
+      scenarios_by_people: {2: 4, 3: 8, 4: 4}   # 16 scenarios, 80 s
+    participants:
+      count: 4
+    window_sizes: [12, 24]
+  vr:
+    schedule:
+      permutations: 4                           # 4 x 6 = 24 situations, 120 s
+    participants:
+      count: 4
+    window_sizes: [30]
+
+models:
+  folds: 3
+  max_epochs: 4
+  patience: 2
+  n_jobs: 2
+
+robot:
+  duration_s: 10
+
+survey:
+  respondents: {experts: 4, novices: 8}
