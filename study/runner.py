@@ -77,10 +77,14 @@ class StageContext:
 
 @dataclass(frozen=True)
 class Stage:
-    """A stage: its name, its function (``"module:function"``), its slice and its inputs."""
+    """A stage: its name, its function, its slice of the protocol and the stages it reads.
+
+    ``function`` is ``"module:function"`` (imported only when the stage runs, so
+    that ``study run --until schedule`` never imports torch) or a callable.
+    """
 
     name: str
-    function: str
+    function: str | Callable[[Any, "StageContext"], str | None]
     config: Callable[[Protocol], Any]
     needs: tuple[str, ...] = ()
     output: Callable[[Protocol], Path] | None = None
@@ -89,6 +93,8 @@ class Stage:
         return self.output(protocol) if self.output is not None else protocol.run_dir / self.name
 
     def load(self) -> Callable[[Any, StageContext], str | None]:
+        if callable(self.function):
+            return self.function
         module, _, name = self.function.partition(":")
         return getattr(importlib.import_module(module), name)
 

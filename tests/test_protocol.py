@@ -1,0 +1,138 @@
+"""Protocol loading: every bundled protocol validates, and every broken one gets one clear line."""
+
+import re
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from study.cli import main
+from study.errors import ProtocolError
+from study.protocol import format_loc, load_protocol
+
+ROOT = Path(__file__).resolve().parents[1]
+
+GOOD = """\
+name: tiny
+seed: 3
+experiments:
+  screen:
+    window_sizes: [12, 24]
+  vr:
+    window_sizes: [30]
+models:
+  folds: 3
+"""
+
+
+def write(tmp_path: Path, text: str, name: str = "p.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "protocols").glob("*.yaml")), ids=lambda p: p.name)
+def test_bundled_protocols_validate(path):
+    protocol = load_protocol(path)
+    assert protocol.name == path.stem
+    assert protocol.experiments.screen is not None and protocol.experiments.vr is not None
+
+
+def test_paper_protocol_holds_the_papers_numbers():
+    protocol = load_protocol(ROOT / "protocols" / "paper.yaml")
+    screen, vr = protocol.experiments.screen, protocol.experiments.vr
+    assert screen.window_sizes == [12, 24, 48] and vr.window_sizes == [30]
+    assert screen.participants.count == 15 and vr.participants.count == 15
+    assert dict(screen.schedule.scenarios_by_people) == {2: 32, 3: 64, 4: 32}
+    assert screen.schedule.person_angles_deg == [-60, -30, 30, 60]
+    assert vr.schedule.person_angles_deg == [-45, 0, 45]
+    assert protocol.models.folds == 10 and protocol.models.batch_size == 20
+    assert protocol.models.learning_rate == 0.001 and protocol.models.patience == 10
+    assert (protocol.survey.respondents.experts, protocol.survey.respondents.novices) == (12, 24)
+
+
+def test_relative_paths_resolve_against_the_protocol_folder(tmp_path):
+    sub = tmp_path / "deep" / "protocols"
+    sub.mkdir(parents=True)
+    protocol = load_protocol(write(sub, GOOD + "paths: {runs: ../out}\n"))
+    assert protocol.run_dir == (tmp_path / "deep" / "out" / "tiny").resolve()
+    assert protocol.report_dir == (tmp_path / "deep" / "reports" / "tiny").resolve()
+    assert protocol.source == (sub / "p.yaml").resolve()
+
+
+def test_format_loc():
+    assert format_loc(("experiments", "screen", "window_sizes", 1)) == "experiments.screen.window_sizes[1]"
+
+
+# Each case: the protocol text, then a regular expression the one-line message must match
+# (after the file name). Line numbers are 1-based lines of the offending key or value.
+BROKEN = [
+    pytest.param(GOOD + "colour: blue\n", r":10: colour: unknown key$", id="unknown-top-level-key"),
+    pytest.param(
+        GOOD.replace("window_sizes: [12, 24]", "windw_sizes: [12, 24]"),
+        r":5: experiments\.screen\.windw_sizes: unknown key$",
+        id="unknown-nested-key",
+    ),
+    pytest.param(GOOD.replace("seed: 3", "seed: three"), r":2: seed: must be an integer, got 'three'$", id="bad-type"),
+    pytest.param(
+        GOOD.replace("[12, 24]", "[12, -3]"),
+        r":5: experiments\.screen\.window_sizes\[1\]: must be a positive integer, got -3$",
+        id="negative-window",
+    ),
+    pytest.param(GOOD.replace("folds: 3", "folds: 0"), r":9: models\.folds: must be a positive integer, got 0$", id="zero-folds"),
+    pytest.param(GOOD.replace("name: tiny\n", ""), r": name: required key is missing$", id="missing-key"),
+    pytest.param(GOOD + "  early_stopping: sometimes\n", r":10: models\.early_stopping: must be one of 'validation' or 'test', got 'sometimes'$", id="bad-choice"),
+    pytest.param(GOOD.replace("name: tiny", "name: my study"), r":1: name: must match the pattern .*, got 'my study'$", id="bad-name"),
+    pytest.param("name: x\nseed: 1\nexperiments: {}\n", r":3: experiments: at least one experiment \(screen or vr\) is needed$", id="no-experiment"),
+    pytest.param(
+        GOOD + "  learning_rate: -0.1\n",
+        r":10: models\.learning_rate: must be > 0\.0?, got -0\.1$",
+        id="negative-learning-rate",
+    ),
+    pytest.param(
+        GOOD.replace("  screen:\n", "  screen:\n    schedule: {near_m: 4, far_m: 2}\n"),
+        r":5: experiments\.screen\.schedule: far_m must be larger than near_m$",
+        id="impossible-distances",
+    ),
+    pytest.param("name: x\nseed: 1\nexperiments: [\n", r":4: malformed YAML: .*", id="malformed-yaml"),
+    pytest.param("name: x\n\tseed: 1\n", r":2: malformed YAML: .*", id="tab-indent"),
+    pytest.param("- just\n- a list\n", r": expected a mapping of keys at the top level, got list$", id="not-a-mapping"),
+    pytest.param(GOOD + "survey: {respondents: {experts: -1}}\n", r":10: survey\.respondents\.experts: must be >= 0, got -1$", id="negative-count"),
+]
+
+
+@pytest.mark.parametrize("text, pattern", BROKEN)
+def test_broken_protocols_are_refused_with_one_line(tmp_path, text, pattern):
+    path = write(tmp_path, text)
+    with pytest.raises(ProtocolError) as info:
+        load_protocol(path)
+    message = str(info.value)
+    assert "\n" not in message
+    assert message.startswith(str(path))
+    assert re.search(pattern, message[len(str(path)):]), message
+
+
+def test_missing_protocol_file(tmp_path):
+    with pytest.raises(ProtocolError, match=r"nope\.yaml: file not found$"):
+        load_protocol(tmp_path / "nope.yaml")
+
+
+def test_cli_prints_one_line_and_exits_2(tmp_path, capsys):
+    path = write(tmp_path, GOOD.replace("[12, 24]", "[12, -3]"))
+    assert main(["run", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0
+    assert err.startswith("study: error: ") and "window_sizes[1]" in err
+    assert not (tmp_path / "runs").exists(), "a refused protocol must write nothing"
+
+
+def test_cli_error_has_no_traceback_in_a_real_process(tmp_path):
+    path = write(tmp_path, GOOD + "colour: blue\n")
+    result = subprocess.run(
+        [sys.executable, "-m", "study.cli", "validate", str(path)], capture_output=True, text=True, cwd=tmp_path
+    )
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr
+    assert result.stderr.strip().endswith("colour: unknown key")
