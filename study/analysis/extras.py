@@ -1,0 +1,196 @@
+"""Analyses beyond the paper: corrections, rank-based checks, subscales and reliability.
+
+The paper reports uncorrected p-values of ten ANOVAs (Table 2). These add
+what a reviewer asks for next, and the report labels them as going beyond
+the paper.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pandas as pd
+import pingouin as pg
+from statsmodels.stats.multitest import multipletests
+
+from study.analysis.plan import AnalysisPlan
+from study.analysis.responses import complete_cases, dependent_variable_order
+from study.errors import DataError
+
+NONPARAMETRIC_COLUMNS = ("source", "effect", "test", "statistic", "p_unc", "rbc", "cles", "n")
+"""Columns of :func:`nonparametric_tests` after the dependent-variable column.
+
+``test``: ``wilcoxon`` (signed-rank, the within factor, paired scores) or
+``mann_whitney`` (U, the between factor, on each subject's mean over the
+within levels); ``statistic``: W or U; ``rbc``: rank-biserial correlation,
+positive when the second level (plan order) scores higher; ``cles``: common
+language effect size; ``n``: subjects.
+"""
+
+RELIABILITY_COLUMNS = ("subscale", "within", "items", "n_items", "n", "alpha", "ci_low", "ci_high", "ci")
+"""Columns of :func:`reliability`: Cronbach's alpha of each subscale under each
+within level (``items``: the dependent variables, comma-separated; ``n``:
+subjects who rated every item; ``ci_low``, ``ci_high``: the interval at
+confidence ``ci``, pingouin's F-based one)."""
+
+
+def correct_pvalues(anova: pd.DataFrame, plan: AnalysisPlan, method: str = "holm") -> pd.DataFrame:
+    """Correct the ANOVA p-values across the dependent variables, each effect a family.
+
+    Parameters
+    ----------
+    anova : DataFrame
+        :func:`study.analysis.anova_by`'s table.
+    plan : AnalysisPlan
+    method : str
+        A statsmodels ``multipletests`` method (``holm``, ``bonferroni``,
+        ``fdr_bh``, ...); Holm controls the family-wise error rate and is
+        uniformly more powerful than Bonferroni.
+
+    Returns
+    -------
+    DataFrame
+        The ``by`` column, ``source``, ``effect``, ``p_unc``, ``p_corr``,
+        ``reject`` (p_corr < alpha), ``method`` and ``m`` (family size).
+
+    Examples
+    --------
+    >>> from study.analysis.plan import AnalysisPlan
+    >>> plan = AnalysisPlan.model_validate({"name": "x", "factors": {
+    ...     "within": {"name": "model", "levels": {"a": "A", "b": "B"}},
+    ...     "between": {"name": "knowledge", "levels": {"n": "N", "e": "E"}}}})
+    >>> anova = pd.DataFrame({"statement": ["s1", "s2", "s3"], "source": "model",
+    ...                       "effect": "within", "p_unc": [0.01, 0.04, 0.03]})
+    >>> correct_pvalues(anova, plan)["p_corr"].round(3).tolist()
+    [0.03, 0.06, 0.06]
+    """
+    by = plan.dependent_variables.by
+    parts = []
+    for effect, family in anova.groupby("effect", sort=False):
+        p = family["p_unc"].to_numpy(dtype=float)
+        finite = np.isfinite(p)
+        corrected = np.full_like(p, np.nan)
+        if finite.any():
+            corrected[finite] = multipletests(p[finite], alpha=plan.alpha, method=method)[1]
+        parts.append(pd.DataFrame({
+            by: family[by].to_numpy(), "source": family["source"].to_numpy(), "effect": effect,
+            "p_unc": p, "p_corr": corrected, "reject": corrected < plan.alpha, "method": method,
+            "m": int(finite.sum()),
+        }))
+    table = pd.concat(parts, ignore_index=True)
+    order = {item: i for i, item in enumerate(dict.fromkeys(anova[by]))}
+    effects = {e: i for i, e in enumerate(("within", "between", "interaction"))}
+    return table.sort_values([by, "effect"], key=lambda s: s.map(order if s.name == by else effects),
+                             kind="stable").reset_index(drop=True)
+
+
+def nonparametric_tests(data: pd.DataFrame, plan: AnalysisPlan) -> pd.DataFrame:
+    """Wilcoxon signed-rank for the within factor and Mann-Whitney U for the between factor.
+
+    Parameters
+    ----------
+    data : DataFrame
+        Long-format responses.
+    plan : AnalysisPlan
+
+    Returns
+    -------
+    DataFrame
+        The ``by`` column then :data:`NONPARAMETRIC_COLUMNS`, two rows per
+        dependent variable. Both tests are two-sided; Wilcoxon drops zero
+        differences (Wilcoxon's original method, scipy's default) and uses the
+        normal approximation when scores are tied, as Likert scores are.
+    """
+    by = plan.dependent_variables.by
+    within, between = plan.factors.within, plan.factors.between
+    w1, w2 = list(within.levels)
+    b1, b2 = list(between.levels)
+    complete = complete_cases(data, plan)
+    rows = []
+    for item in dependent_variable_order(data, plan):
+        wide = complete[complete[by] == item].pivot(
+            index=plan.subject, columns=within.name, values=plan.dependent_variables.column
+        )
+        group = complete.drop_duplicates(plan.subject).set_index(plan.subject)[between.name].reindex(wide.index)
+        with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
+            # All-zero differences give 0/0 inside scipy and pingouin: reported as NaN, not warned.
+            warnings.simplefilter("ignore", RuntimeWarning)
+            paired = pg.wilcoxon(wide[w2].to_numpy(), wide[w1].to_numpy()).iloc[0]
+            mean = wide.mean(axis=1)
+            ranks = pg.mwu(mean[group == b2].to_numpy(), mean[group == b1].to_numpy()).iloc[0]
+        rows.append({by: item, "source": within.name, "effect": "within", "test": "wilcoxon",
+                     "statistic": float(paired["W_val"]), "p_unc": float(paired["p_val"]),
+                     "rbc": float(paired["RBC"]), "cles": float(paired["CLES"]), "n": len(wide)})
+        rows.append({by: item, "source": between.name, "effect": "between", "test": "mann_whitney",
+                     "statistic": float(ranks["U_val"]), "p_unc": float(ranks["p_val"]),
+                     "rbc": float(ranks["RBC"]), "cles": float(ranks["CLES"]), "n": len(wide)})
+    return pd.DataFrame(rows, columns=[by, *NONPARAMETRIC_COLUMNS])
+
+
+def _check_subscales(data: pd.DataFrame, plan: AnalysisPlan) -> dict[str, list[str]]:
+    if plan.tests.reliability is None:
+        raise ValueError("the plan has no tests.reliability")
+    by = plan.dependent_variables.by
+    present = set(data[by])
+    for name, items in plan.tests.reliability.subscales.items():
+        unknown = [item for item in items if item not in present]
+        if unknown:
+            raise DataError(f"analysis plan {plan.name}: tests.reliability.subscales.{name}: no responses for "
+                            f"{by} {', '.join(unknown)} (the responses have {', '.join(dependent_variable_order(data, plan))})")
+    return plan.tests.reliability.subscales
+
+
+def subscale_scores(data: pd.DataFrame, plan: AnalysisPlan) -> pd.DataFrame:
+    """Each subject's subscale score (the mean of its items) under each within level.
+
+    Returns
+    -------
+    DataFrame
+        Long format with the plan's subject, within and between columns, a
+        ``subscale`` column (in the place of the ``by`` column) and the score
+        column. A subject who skipped an item of a subscale has no score for
+        it under that level.
+    """
+    by = plan.dependent_variables.by
+    within, between = plan.factors.within, plan.factors.between
+    column = plan.dependent_variables.column
+    parts = []
+    for name, items in _check_subscales(data, plan).items():
+        rows = data[data[by].isin(items)]
+        grouped = rows.groupby([plan.subject, between.name, within.name])[column]
+        # mean over the items, but only where every item was rated
+        score = grouped.mean().where(grouped.count() == len(items))
+        part = score.rename(column).reset_index()
+        part.insert(0, "subscale", name)
+        parts.append(part)
+    return pd.concat(parts, ignore_index=True)
+
+
+def reliability(data: pd.DataFrame, plan: AnalysisPlan) -> pd.DataFrame:
+    """Cronbach's alpha with its confidence interval, per subscale and within level.
+
+    Returns
+    -------
+    DataFrame
+        :data:`RELIABILITY_COLUMNS`. Alpha is NaN where the items have no
+        variance (every subject gave every item the same score).
+    """
+    config = plan.tests.reliability
+    if config is None:
+        raise ValueError("the plan has no tests.reliability")
+    by = plan.dependent_variables.by
+    within = plan.factors.within
+    rows = []
+    for name, items in _check_subscales(data, plan).items():
+        for level in within.levels:
+            rows_level = data[(data[by].isin(items)) & (data[within.name] == level)]
+            wide = rows_level.pivot(index=plan.subject, columns=by, values=plan.dependent_variables.column)
+            wide = wide.reindex(columns=items).dropna()
+            with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
+                warnings.simplefilter("ignore", RuntimeWarning)
+                alpha, interval = pg.cronbach_alpha(data=wide, ci=config.ci) if len(wide) > 1 else (np.nan, [np.nan, np.nan])
+            rows.append({"subscale": name, "within": level, "items": ",".join(items), "n_items": len(items),
+                         "n": len(wide), "alpha": float(alpha), "ci_low": float(interval[0]),
+                         "ci_high": float(interval[1]), "ci": config.ci})
+    return pd.DataFrame(rows, columns=list(RELIABILITY_COLUMNS))

@@ -1,0 +1,218 @@
+"""The analysis plan: which factors, dependent variables, tests and corrections.
+
+A plan is a YAML file under ``analysis/`` (``analysis/paper.yaml`` is the
+paper's, section 4.4 and Table 2); the protocol's ``analysis.plan`` points to
+one. :func:`load_plan` validates it and refuses a malformed plan with one
+:class:`~study.errors.ProtocolError` line naming the file, the line and the key.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import Field, ValidationError, field_validator, model_validator
+
+from study._config import StrictModel
+from study.errors import ProtocolError
+
+Probability = Annotated[float, Field(gt=0, lt=1)]
+
+CORRECTION_METHODS = ("holm", "bonferroni", "sidak", "holm-sidak", "fdr_bh", "fdr_by")
+"""Multiple-comparison corrections a plan may name (statsmodels' ``multipletests`` methods)."""
+
+
+class Factor(StrictModel):
+    """One two-level factor of the design.
+
+    ``levels`` maps each value as it appears in the response table to the
+    label the tables and plots use; its order is the order of the table
+    columns (the paper's Table 2: novices before experts, 2D before VR).
+    """
+
+    name: Annotated[str, Field(min_length=1)] = Field(description="Column of the response table that holds the factor.")
+    label: str | None = Field(None, description="Name of the factor in tables (default: the column name).")
+    levels: dict[str, str] = Field(description="Value in the response table -> label in tables, in table order.")
+
+    @field_validator("levels", mode="before")
+    @classmethod
+    def _levels_as_text(cls, value: object) -> object:
+        # YAML reads `1: ...` as an integer key; the response table's values are compared as text.
+        if isinstance(value, dict):
+            return {str(k): ("" if v is None else str(v)) or str(k) for k, v in value.items()}
+        return value
+
+    @field_validator("levels")
+    @classmethod
+    def _two_levels(cls, value: dict[str, str]) -> dict[str, str]:
+        if len(value) != 2:
+            raise ValueError(f"the mixed ANOVA here takes a factor with exactly 2 levels, got {len(value)}")
+        return value
+
+    @property
+    def title(self) -> str:
+        """The factor's name for tables."""
+        return self.label or self.name.replace("_", " ").capitalize()
+
+
+class Factors(StrictModel):
+    """The within-subjects and the between-subjects factor."""
+
+    within: Factor = Field(description="Within-subjects factor: every subject rates under both levels.")
+    between: Factor = Field(description="Between-subjects factor: each subject belongs to one level.")
+
+    @model_validator(mode="after")
+    def _distinct(self) -> "Factors":
+        if self.within.name == self.between.name:
+            raise ValueError("the within and the between factor must be different columns")
+        return self
+
+
+class DependentVariables(StrictModel):
+    """Which column is scored and which column splits it into separate analyses."""
+
+    column: str = Field("score", description="Column of the response table holding the score.")
+    by: str = Field("statement", description="Column naming the dependent variable: one analysis per value.")
+    include: Literal["all"] | Annotated[list[str], Field(min_length=1)] = Field(
+        "all", description="The values of `by` to analyse, in table order, or `all` (natural order)."
+    )
+    label: str = Field("Statement", description="How tables name one dependent variable ('Statement 1').")
+
+    @field_validator("include", mode="before")
+    @classmethod
+    def _ids_as_text(cls, value: object) -> object:
+        if isinstance(value, list):
+            return [str(v) for v in value]
+        return value
+
+
+class MixedAnovaTest(StrictModel):
+    """The two-way mixed ANOVA per dependent variable (the paper's test)."""
+
+    ss_type: Literal[2, 3] = Field(
+        3,
+        description="Sums of squares: 3 as SPSS, JASP and R's afex report them (default, exact for "
+        "unbalanced designs such as 12 experts and 24 novices); 2 is pingouin.mixed_anova's.",
+    )
+
+
+class NonparametricTest(StrictModel):
+    """Rank-based checks per dependent variable (beyond the paper)."""
+
+    within: Literal["wilcoxon"] = Field("wilcoxon", description="Paired test of the within factor: Wilcoxon signed-rank.")
+    between: Literal["mann_whitney"] = Field(
+        "mann_whitney", description="Test of the between factor on each subject's mean score: Mann-Whitney U."
+    )
+
+
+class ReliabilityTest(StrictModel):
+    """Subscale scores and their internal consistency (beyond the paper)."""
+
+    ci: Probability = Field(0.95, description="Confidence level of Cronbach's alpha's interval.")
+    subscales: dict[str, Annotated[list[str], Field(min_length=2)]] = Field(
+        description="Subscale name -> the dependent variables (values of `by`) it averages."
+    )
+
+    @field_validator("subscales", mode="before")
+    @classmethod
+    def _ids_as_text(cls, value: object) -> object:
+        if isinstance(value, dict):
+            return {str(k): [str(v) for v in items] if isinstance(items, list) else items for k, items in value.items()}
+        return value
+
+
+class PowerTest(StrictModel):
+    """Simulation-based power of the design at the observed effects (beyond the paper)."""
+
+    target: Probability = Field(0.8, description="The power sought: the report gives the smallest sample reaching it.")
+    simulations: Annotated[int, Field(ge=10)] = Field(
+        200, description="Simulated studies per sample size (200 gives power to about +-0.03)."
+    )
+    sizes: Annotated[list[Annotated[int, Field(ge=4)]], Field(min_length=1)] = Field(
+        default_factory=lambda: [18, 36, 54, 72, 108, 144, 216, 288],
+        description="Total numbers of subjects to simulate, split between the groups as in the data.",
+    )
+
+    @field_validator("sizes")
+    @classmethod
+    def _increasing(cls, value: list[int]) -> list[int]:
+        if sorted(set(value)) != value:
+            raise ValueError("sizes must be strictly increasing")
+        return value
+
+
+class Tests(StrictModel):
+    """The tests to run; leave one out (or set it to null) to skip it."""
+
+    mixed_anova: MixedAnovaTest = Field(default_factory=MixedAnovaTest)
+    nonparametric: NonparametricTest | None = None
+    reliability: ReliabilityTest | None = None
+    power: PowerTest | None = None
+
+
+class AnalysisPlan(StrictModel):
+    """A declared analysis plan (see ``analysis/paper.yaml``)."""
+
+    name: Annotated[str, Field(min_length=1)]
+    description: str = ""
+    subject: str = Field("respondent", description="Column of the response table naming the subject.")
+    factors: Factors
+    dependent_variables: DependentVariables = Field(default_factory=DependentVariables)
+    alpha: Probability = Field(0.05, description="Significance level; p below it is shown in bold.")
+    tests: Tests = Field(default_factory=Tests)
+    corrections: list[Literal[CORRECTION_METHODS]] = Field(  # type: ignore[valid-type]
+        default_factory=list,
+        description="Multiple-comparison corrections of the ANOVA p-values across the dependent "
+        "variables, each effect a family of its own (beyond the paper).",
+    )
+
+    @model_validator(mode="after")
+    def _columns_distinct(self) -> "AnalysisPlan":
+        columns = [self.subject, self.factors.within.name, self.factors.between.name,
+                   self.dependent_variables.column, self.dependent_variables.by]
+        if len(set(columns)) != len(columns):
+            raise ValueError("subject, the factors, dependent_variables.column and .by must name different columns")
+        if self.tests.reliability is not None and self.dependent_variables.include != "all":
+            known = set(self.dependent_variables.include)
+            for name, items in self.tests.reliability.subscales.items():
+                unknown = [item for item in items if item not in known]
+                if unknown:
+                    raise ValueError(
+                        f"tests.reliability.subscales.{name}: {', '.join(unknown)} not in dependent_variables.include"
+                    )
+        return self
+
+
+def load_plan(path: str | Path) -> AnalysisPlan:
+    """Read and validate an analysis plan.
+
+    Parameters
+    ----------
+    path : str or Path
+        A YAML analysis plan.
+
+    Returns
+    -------
+    AnalysisPlan
+
+    Raises
+    ------
+    ProtocolError
+        One line ``file:line: key: what was expected`` for a missing file,
+        malformed YAML, an unknown key or an impossible value.
+
+    Examples
+    --------
+    >>> plan = load_plan("analysis/paper.yaml")
+    >>> plan.factors.within.name, plan.factors.between.name, plan.tests.mixed_anova.ss_type
+    ('model', 'knowledge', 3)
+    """
+    # Imported here: study.protocol imports this package's config at import time.
+    from study.protocol import format_validation_error, read_yaml_mapping
+
+    path = Path(path)
+    data, lines = read_yaml_mapping(path)
+    try:
+        return AnalysisPlan.model_validate(data)
+    except ValidationError as error:
+        raise ProtocolError(format_validation_error(path, error, lines)) from None

@@ -1,0 +1,132 @@
+"""Reading the survey's long-format responses for an analysis plan.
+
+The survey stage writes ``responses.csv`` with one row per respondent, video
+and statement (``respondent``, ``knowledge``, ``sequence``, ``model``,
+``video_position``, ``statement``, ``statement_position``, ``score`` and
+timestamps). The analysis needs only the plan's columns; everything else is
+carried along untouched.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from study.analysis.plan import AnalysisPlan
+from study.errors import DataError
+
+
+def natural_key(text: str) -> tuple:
+    """Sort key that orders ``s2`` before ``s10``.
+
+    Examples
+    --------
+    >>> sorted(["s10", "s2", "s1"], key=natural_key)
+    ['s1', 's2', 's10']
+    """
+    return tuple(int(part) if part.isdigit() else part for part in re.split(r"(\d+)", str(text)))
+
+
+def read_responses(path: str | Path, plan: AnalysisPlan) -> pd.DataFrame:
+    """Read and check a long-format response table for a plan.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``responses.csv`` from the survey stage (or any CSV with the plan's columns).
+    plan : AnalysisPlan
+        Names the subject, factor, score and dependent-variable columns.
+
+    Returns
+    -------
+    DataFrame
+        The table with the plan's key columns as text, the score as float
+        (NaN where a respondent left a statement out), restricted to the plan's
+        dependent variables, and a ``line`` column (the row's line in the file,
+        for messages).
+
+    Raises
+    ------
+    DataError
+        One line naming the file (and the line where it applies): the file is
+        missing or empty, a column is missing, a factor value is not one of the
+        plan's levels, a score is not a number, a respondent is in both groups,
+        or a respondent has two scores for one statement and level.
+    """
+    path = Path(path)
+    try:
+        data = pd.read_csv(path, dtype=str, keep_default_na=False)
+    except FileNotFoundError:
+        raise DataError(f"{path}: file not found") from None
+    except pd.errors.EmptyDataError:
+        raise DataError(f"{path}: the file is empty, expected a header line and responses") from None
+    except (pd.errors.ParserError, UnicodeDecodeError) as error:
+        raise DataError(f"{path}: not a readable CSV: {str(error).splitlines()[0]}") from None
+    within, between = plan.factors.within, plan.factors.between
+    dv = plan.dependent_variables
+    needed = [plan.subject, within.name, between.name, dv.by, dv.column]
+    missing = [column for column in needed if column not in data.columns]
+    if missing:
+        raise DataError(f"{path}: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
+                        f"(the analysis plan {plan.name} needs {', '.join(needed)})")
+    if data.empty:
+        raise DataError(f"{path}: no responses (only a header line)")
+    data = data.copy()
+    data["line"] = np.arange(len(data)) + 2
+    for column in needed:
+        data[column] = data[column].str.strip()
+    for factor in (within, between):
+        bad = ~data[factor.name].isin(list(factor.levels))
+        if bad.any():
+            row = data[bad].iloc[0]
+            raise DataError(f"{path}:{row['line']}: {factor.name} {row[factor.name]!r} is not one of "
+                            f"{', '.join(factor.levels)} (the levels of the analysis plan {plan.name})")
+    score = pd.to_numeric(data[dv.column].replace("", np.nan), errors="coerce")
+    bad = score.isna() & data[dv.column].ne("")
+    if bad.any():
+        row = data[bad].iloc[0]
+        raise DataError(f"{path}:{row['line']}: {dv.column} {row[dv.column]!r} is not a number")
+    data[dv.column] = score.astype(float)
+    groups = data.groupby(plan.subject)[between.name].nunique()
+    if (groups > 1).any():
+        subject = groups.index[groups > 1][0]
+        row = data[data[plan.subject].eq(subject)].iloc[0]
+        raise DataError(f"{path}:{row['line']}: {plan.subject} {subject} appears under more than one "
+                        f"{between.name} ({', '.join(sorted(data.loc[data[plan.subject].eq(subject), between.name].unique()))})")
+    duplicated = data.duplicated([plan.subject, within.name, dv.by], keep="first")
+    if duplicated.any():
+        row = data[duplicated].iloc[0]
+        raise DataError(f"{path}:{row['line']}: second {dv.column} of {plan.subject} {row[plan.subject]} for "
+                        f"{dv.by} {row[dv.by]} under {within.name} {row[within.name]}")
+    present = sorted(data[dv.by].unique(), key=natural_key)
+    if dv.include != "all":
+        absent = [item for item in dv.include if item not in present]
+        if absent:
+            raise DataError(f"{path}: no responses for {dv.by} {', '.join(absent)} "
+                            f"(named in the analysis plan {plan.name}'s dependent_variables.include)")
+        data = data[data[dv.by].isin(dv.include)]
+    return data.reset_index(drop=True)
+
+
+def dependent_variable_order(data: pd.DataFrame, plan: AnalysisPlan) -> list[str]:
+    """The dependent variables in table order: the plan's list, or the data's in natural order."""
+    include = plan.dependent_variables.include
+    if include != "all":
+        return list(include)
+    return sorted(data[plan.dependent_variables.by].unique(), key=natural_key)
+
+
+def complete_cases(data: pd.DataFrame, plan: AnalysisPlan) -> pd.DataFrame:
+    """The rows of subjects who scored a dependent variable under both within levels.
+
+    Listwise deletion per dependent variable, as SPSS's repeated-measures
+    ANOVA does: a respondent who skipped a statement for one video drops out
+    of that statement's analysis only.
+    """
+    dv = plan.dependent_variables
+    rated = data[data[dv.column].notna()]
+    counts = rated.groupby([dv.by, plan.subject])[plan.factors.within.name].transform("nunique")
+    return rated[counts == 2]
