@@ -64,6 +64,57 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_models(args: argparse.Namespace) -> int:
+    from study.models.cli import print_models
+    from study.protocol import load_protocol
+
+    print_models(load_protocol(args.protocol), console)
+    return 0
+
+
+def cmd_forms(args: argparse.Namespace) -> int:
+    from study.protocol import load_protocol
+    from study.survey.cli import write_forms
+
+    folder = write_forms(load_protocol(args.protocol), output=args.output)
+    console.print(f"forms written to {_relative(folder)}/")
+    return 0
+
+
+def cmd_serve(args: argparse.Namespace) -> int:
+    from study.protocol import load_protocol
+    from study.survey.cli import serve
+
+    serve(load_protocol(args.protocol), host=args.host, port=args.port)
+    return 0
+
+
+def cmd_responses_export(args: argparse.Namespace) -> int:
+    from study.protocol import load_protocol
+    from study.survey.cli import export_responses
+
+    path = export_responses(load_protocol(args.protocol), args.output)
+    console.print(f"responses exported to {_relative(path)}")
+    return 0
+
+
+def cmd_responses_import(args: argparse.Namespace) -> int:
+    from study.protocol import load_protocol
+    from study.survey.cli import import_responses
+
+    count = import_responses(load_protocol(args.protocol), args.file)
+    console.print(f"{count} responses imported from {args.file}")
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from study.report.cli import build_reports
+
+    path = build_reports(args.protocols)
+    console.print(f"report: {_relative(path)}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from study.runner import STAGE_ORDER
 
@@ -83,6 +134,36 @@ def build_parser() -> argparse.ArgumentParser:
     validate = commands.add_parser("validate", help="check protocol files without running anything")
     validate.add_argument("protocols", type=Path, nargs="+")
     validate.set_defaults(handler=cmd_validate)
+
+    models = commands.add_parser("models", help="list the configured gaze models with their parameter counts")
+    models.add_argument("protocol", type=Path)
+    models.set_defaults(handler=cmd_models)
+
+    forms = commands.add_parser("forms", help="write one printable questionnaire form per respondent code")
+    forms.add_argument("protocol", type=Path)
+    forms.add_argument("-o", "--output", type=Path, help="folder for the forms (default: in the run folder)")
+    forms.set_defaults(handler=cmd_forms)
+
+    serve = commands.add_parser("serve", help="serve the survey web app")
+    serve.add_argument("protocol", type=Path)
+    serve.add_argument("--host", default="127.0.0.1")
+    serve.add_argument("--port", type=int, default=8000)
+    serve.set_defaults(handler=cmd_serve)
+
+    responses = commands.add_parser("responses", help="export or import questionnaire responses")
+    actions = responses.add_subparsers(dest="action", required=True, metavar="ACTION")
+    export = actions.add_parser("export", help="write all stored responses as a long-format CSV")
+    export.add_argument("protocol", type=Path)
+    export.add_argument("-o", "--output", type=Path, help="CSV file (default: in the run folder)")
+    export.set_defaults(handler=cmd_responses_export)
+    imported = actions.add_parser("import", help="store responses from another tool's CSV export")
+    imported.add_argument("protocol", type=Path)
+    imported.add_argument("file", type=Path)
+    imported.set_defaults(handler=cmd_responses_import)
+
+    report = commands.add_parser("report", help="build a protocol's HTML report, or a comparison of several")
+    report.add_argument("protocols", type=Path, nargs="+")
+    report.set_defaults(handler=cmd_report)
 
     return parser
 
