@@ -99,8 +99,10 @@ def nonparametric_tests(data: pd.DataFrame, plan: AnalysisPlan) -> pd.DataFrame:
     DataFrame
         The ``by`` column then :data:`NONPARAMETRIC_COLUMNS`, two rows per
         dependent variable. Both tests are two-sided; Wilcoxon drops zero
-        differences (Wilcoxon's original method, scipy's default) and uses the
-        normal approximation when scores are tied, as Likert scores are.
+        differences (Wilcoxon's original method, scipy's default); as R's
+        ``wilcox.test`` does, its p-value is exact below 50 pairs without ties
+        or zeros, and otherwise from the normal approximation with tie and
+        continuity corrections (Likert scores are nearly always tied).
     """
     by = plan.dependent_variables.by
     within, between = plan.factors.within, plan.factors.between
@@ -116,7 +118,8 @@ def nonparametric_tests(data: pd.DataFrame, plan: AnalysisPlan) -> pd.DataFrame:
         with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
             # All-zero differences give 0/0 inside scipy and pingouin: reported as NaN, not warned.
             warnings.simplefilter("ignore", RuntimeWarning)
-            paired = pg.wilcoxon(wide[w2].to_numpy(), wide[w1].to_numpy()).iloc[0]
+            second, first_scores = wide[w2].to_numpy(), wide[w1].to_numpy()
+            paired = pg.wilcoxon(second, first_scores, method=_wilcoxon_method(second - first_scores)).iloc[0]
             mean = wide.mean(axis=1)
             ranks = pg.mwu(mean[group == b2].to_numpy(), mean[group == b1].to_numpy()).iloc[0]
         rows.append({by: item, "source": within.name, "effect": "within", "test": "wilcoxon",
@@ -126,6 +129,14 @@ def nonparametric_tests(data: pd.DataFrame, plan: AnalysisPlan) -> pd.DataFrame:
                      "statistic": float(ranks["U_val"]), "p_unc": float(ranks["p_val"]),
                      "rbc": float(ranks["RBC"]), "cles": float(ranks["CLES"]), "n": len(wide)})
     return pd.DataFrame(rows, columns=[by, *NONPARAMETRIC_COLUMNS])
+
+
+def _wilcoxon_method(differences: np.ndarray) -> str:
+    # scipy's "auto" falls back to a permutation test with ties, seconds per statement;
+    # R's rule: exact for small untied samples, else the normal approximation.
+    nonzero = differences[differences != 0]
+    tied = len(np.unique(np.abs(nonzero))) < len(nonzero)
+    return "exact" if len(nonzero) == len(differences) and not tied and len(differences) < 50 else "approx"
 
 
 def _check_subscales(data: pd.DataFrame, plan: AnalysisPlan) -> dict[str, list[str]]:

@@ -1,0 +1,75 @@
+"""The analysis stage end to end on a hand-made survey folder."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from analysis_data import make_responses
+
+from study.analysis import AnalysisConfig, run
+from study.errors import DataError
+from study.progress import Progress
+from study.runner import StageContext
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _small_plan(tmp_path: Path) -> Path:
+    text = (ROOT / "analysis" / "paper.yaml").read_text()
+    text = text.replace("simulations: 200", "simulations: 20").replace("[18, 36, 54, 72, 108, 144, 216, 288]", "[12, 24]")
+    path = tmp_path / "small.yaml"
+    path.write_text(text.replace("name: paper", "name: small"))
+    return path
+
+
+def _run(tmp_path: Path, responses: pd.DataFrame, name: str = "out", seed: int = 11) -> tuple[Path, str]:
+    survey = tmp_path / "survey"
+    survey.mkdir(exist_ok=True)
+    responses.to_csv(survey / "responses.csv", index=False)
+    out = tmp_path / name
+    out.mkdir()
+    config = AnalysisConfig.model_validate({"plan": _small_plan(tmp_path).name}, context={"base_dir": tmp_path})
+    ctx = StageContext("analysis", seed, {"survey": survey, "train": tmp_path / "train"}, out, Progress(quiet=True), "t")
+    return out, run(config, ctx)
+
+
+def test_stage_writes_every_table(tmp_path):
+    responses = make_responses({"expert": 4, "novice": 8}, statements=10, seed=3)
+    out, summary = _run(tmp_path, responses)
+    assert summary.startswith("12 respondents (8 novice, 4 expert), 10 statements, Type III: p < 0.05 for model ")
+    anova = pd.read_csv(out / "anova.csv")
+    assert len(anova) == 30 and set(anova["ss_type"]) == {3} and set(anova["n"]) == {12}
+    table2 = pd.read_csv(out / "table2.csv")
+    assert table2["statement"].tolist() == [f"s{k}" for k in range(1, 11)]
+    assert (table2["screen_expert_n"] == 4).all() and (table2["vr_novice_n"] == 8).all()
+    holm = pd.read_csv(out / "holm.csv")
+    assert len(holm) == 30 and (holm["p_corr"] >= holm["p_unc"] - 1e-12).all()
+    assert len(pd.read_csv(out / "nonparametric.csv")) == 20
+    assert len(pd.read_csv(out / "reliability.csv")) == 8
+    power = pd.read_csv(out / "power.csv")
+    # sizes 12 (the observed n, already in the grid) and 24, 10 statements, 3 effects
+    assert sorted(power["n_total"].unique()) == [12, 24] and len(power) == 60
+    assert (power["simulations"] == 20).all()
+    assert len(pd.read_csv(out / "power_summary.csv")) == 30
+    meta = json.loads((out / "analysis.json").read_text())
+    assert meta["subjects"] == {"novice": 8, "expert": 4} and meta["ss_type"] == 3
+    assert meta["plan"]["name"] == "small"
+    assert "<table" in (out / "table2.html").read_text()
+
+
+def test_stage_is_deterministic(tmp_path):
+    responses = make_responses({"expert": 3, "novice": 5}, statements=10, seed=8)
+    first, _ = _run(tmp_path, responses, "a")
+    second, _ = _run(tmp_path, responses, "b")
+    for path in sorted(first.iterdir()):
+        if path.name != "analysis.json":  # holds the folder paths
+            assert path.read_bytes() == (second / path.name).read_bytes(), path.name
+
+
+def test_stage_refuses_responses_without_a_group(tmp_path):
+    responses = make_responses({"novice": 6}, statements=10, seed=3)
+    with pytest.raises(DataError, match="0 knowledge expert subject"):
+        _run(tmp_path, responses)
