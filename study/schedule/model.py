@@ -58,7 +58,16 @@ class Schedule:
     events : DataFrame
         One row per situation: ``situation_id``, ``start_s``, ``end_s``, then
         for each person ``person_<k>_activity`` and ``person_<k>_speech``
-        (the voice line, empty when silent).
+        (the voice line, empty when silent). Further columns: ``people``
+        (how many stand in the situation); screen: per person ``distance``
+        (``near``/``far``, empty when not on screen), ``waving``,
+        ``pointing``, ``talking`` (0/1) and ``movement`` (``enters_slow``,
+        ``enters_fast``, ``leaves_slow``, ``leaves_fast`` or empty); VR:
+        ``permutation_id`` (the standing permutation, 0-19 in the order of
+        :func:`study.schedule.vr.standing_permutations`) and per person
+        ``distance``, ``talking`` (0/1), ``pointing_at`` (a target name or
+        empty) and ``transition`` (``enters``, ``exits``, ``steps_forward``,
+        ``steps_back`` or empty).
     """
 
     experiment: str

@@ -345,7 +345,8 @@ def _render(
     for activity in ("waving", "pointing", "talking"):
         feature[activity][on] = blocks[activity][block_of_frame][on]
 
-    distance_of = lambda block, person: config.near_m if blocks["near"][block, person] else config.far_m  # noqa: E731
+    def distance_of(block: int, person: int) -> float:
+        return config.near_m if blocks["near"][block, person] else config.far_m
 
     # Distance changes at 10 n s: a smooth step for those on screen on both sides.
     step_frames = max(1, round(config.distance_change_s * config.fps))

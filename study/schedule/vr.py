@@ -31,6 +31,7 @@ ramp.
 
 from __future__ import annotations
 
+from collections import Counter
 from itertools import combinations, combinations_with_replacement
 
 import numpy as np
@@ -205,8 +206,21 @@ def _plan_activities(present: np.ndarray, n_per: int, rng: np.random.Generator) 
     target = np.full((n_situations, N_PERSONS), -1, dtype=np.int64)
     pointed = np.zeros(N_PERSONS, dtype=np.int64)
     situation, person = np.nonzero(activity == "pointing")
-    for index in rng.permutation(len(person)):
+    # Two pointers beside a third person both point at him (as in the paper's figure 1-b), so
+    # that pointed_at_by reaches 2; every other pointer points at whoever has been pointed at least.
+    pointers = Counter(situation.tolist())
+    for index in range(len(person)):
         s, p = situation[index], person[index]
+        if pointers[s] == 2 and present[s].sum() == 3:
+            third = int(np.flatnonzero(present[s] & (activity[s] != "pointing"))[0])
+            target[s, p] = third
+            pointed[third] += 1
+    # Forced choices (two people present) first, so the free ones can even out the counts.
+    options = present[situation].sum(axis=1)
+    for index in np.lexsort((rng.random(len(person)), options)):
+        s, p = situation[index], person[index]
+        if target[s, p] >= 0:
+            continue
         others = np.flatnonzero(present[s] & (np.arange(N_PERSONS) != p))
         key = np.lexsort((rng.random(len(others)), pointed[others]))
         target[s, p] = others[key[0]]
