@@ -8,6 +8,8 @@ Paths in a protocol are relative to the protocol file's folder. Fields typed
 :data:`InputFile` or :data:`InputDir` must exist; :data:`RelativePath` is only
 resolved. Both read the base folder from the validation context
 (``{"base_dir": Path}``), which :func:`study.protocol.load_protocol` passes.
+A nested section that holds paths must default to ``Field(default_factory=dict)``
+rather than to an instance, so that its defaults are validated with that context.
 """
 
 from __future__ import annotations

@@ -31,12 +31,17 @@ from study.survey.config import SurveyConfig
 WindowSizes = Annotated[list[PositiveInt], Field(min_length=1)]
 
 
+# Sections default to an empty mapping, not to an instance: validating the
+# mapping (validate_default) passes the protocol's folder to the path fields in
+# it, so a left-out section still resolves its paths against the protocol file.
+
+
 class ScreenExperiment(StrictModel):
     """The screen (2D animation) experiment with an EyeLink eye tracker."""
 
-    schedule: ScreenScheduleConfig = Field(default_factory=ScreenScheduleConfig)
-    participants: ParticipantsConfig = Field(default_factory=ParticipantsConfig)
-    ingest: ScreenIngestConfig = Field(default_factory=ScreenIngestConfig)
+    schedule: ScreenScheduleConfig = Field(default_factory=dict)
+    participants: ParticipantsConfig = Field(default_factory=dict)
+    ingest: ScreenIngestConfig = Field(default_factory=dict)
     window_sizes: WindowSizes = Field(
         default_factory=lambda: [12, 24, 48],
         description="Frames per training window: 0.5, 1 and 2 s at 24 fps, as in the paper.",
@@ -46,9 +51,9 @@ class ScreenExperiment(StrictModel):
 class VRExperiment(StrictModel):
     """The VR (3D animation) experiment with an Oculus Quest headset."""
 
-    schedule: VRScheduleConfig = Field(default_factory=VRScheduleConfig)
-    participants: ParticipantsConfig = Field(default_factory=ParticipantsConfig)
-    ingest: VRIngestConfig = Field(default_factory=VRIngestConfig)
+    schedule: VRScheduleConfig = Field(default_factory=dict)
+    participants: ParticipantsConfig = Field(default_factory=dict)
+    ingest: VRIngestConfig = Field(default_factory=dict)
     window_sizes: WindowSizes = Field(
         default_factory=lambda: [30],
         description="Time steps per training window. The paper calls its VR window "
@@ -87,13 +92,13 @@ class Protocol(StrictModel):
     name: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")]
     description: str = ""
     seed: Annotated[int, Field(ge=0)]
-    paths: Paths = Field(default_factory=Paths)
+    paths: Paths = Field(default_factory=dict)
     experiments: Experiments
-    models: ModelsConfig = Field(default_factory=ModelsConfig)
-    robot: RobotConfig = Field(default_factory=RobotConfig)
-    survey: SurveyConfig = Field(default_factory=SurveyConfig)
-    analysis: AnalysisConfig = Field(default_factory=AnalysisConfig)
-    report: ReportConfig = Field(default_factory=ReportConfig)
+    models: ModelsConfig = Field(default_factory=dict)
+    robot: RobotConfig = Field(default_factory=dict)
+    survey: SurveyConfig = Field(default_factory=dict)
+    analysis: AnalysisConfig = Field(default_factory=dict)
+    report: ReportConfig = Field(default_factory=dict)
 
     # Not part of the schema (and so never hashed): where the protocol was read from.
     _source: Path | None = PrivateAttr(default=None)

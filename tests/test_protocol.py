@@ -136,3 +136,15 @@ def test_cli_error_has_no_traceback_in_a_real_process(tmp_path):
     assert result.returncode == 2
     assert "Traceback" not in result.stderr
     assert result.stderr.strip().endswith("colour: unknown key")
+
+
+def test_left_out_sections_resolve_their_paths_against_the_protocol(tmp_path, monkeypatch):
+    sub = tmp_path / "project" / "protocols"
+    sub.mkdir(parents=True)
+    path = write(sub, GOOD)
+    monkeypatch.chdir(tmp_path)
+    protocol = load_protocol(path)
+    project = (tmp_path / "project").resolve()
+    assert protocol.run_dir == project / "runs" / "tiny"
+    assert protocol.survey.questionnaire == project / "questionnaires" / "nao_gaze_evaluation.yaml"
+    assert protocol.analysis.plan == project / "analysis" / "paper.yaml"
