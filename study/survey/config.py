@@ -1,29 +1,202 @@
-"""Protocol section for the questionnaire (paper section 3.2.3, Table 1).
+"""Protocol section ``survey``: the questionnaire, its respondents and where answers come from.
 
-Owned by the survey issue; this is the foundation's first version.
+Defaults are the paper's (section 3.2.3 and Table 2): the ten statements of
+Table 1 on a 5-point scale, 12 experts and 24 novices, two videos (the
+screen-trained and the VR-trained model), and simulated respondents whose cell
+means and SDs are Table 2's.
 """
 
 from __future__ import annotations
 
-from typing import Annotated
+import string
+from pathlib import Path
+from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 
-from study._config import RelativePath, StrictModel
+from study._config import InputFile, RelativePath, StrictModel
+
+Condition = Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_-]*$")]
+
+# Paper, Table 2: mean (SD) per statement; columns 2D animation novices, experts, then
+# virtual reality novices, experts. 2D animation is the screen-trained model, VR the VR-trained one.
+_PAPER_TABLE2: dict[str, tuple[tuple[float, float], ...]] = {
+    "s1": ((3.54, 0.87), (4.08, 0.86), (3.67, 0.62), (4.17, 0.8)),
+    "s2": ((3.46, 0.91), (3.83, 0.99), (3.67, 0.69), (4.08, 0.76)),
+    "s3": ((2.79, 0.91), (3.5, 1.26), (2.96, 0.98), (3.58, 1.11)),
+    "s4": ((2.46, 0.76), (3.33, 1.43), (2.88, 0.78), (3.83, 1.21)),
+    "s5": ((2.75, 0.92), (3.58, 1.26), (3.08, 0.91), (3.67, 1.18)),
+    "s6": ((3.88, 0.73), (4.08, 0.86), (3.83, 0.62), (4.17, 0.8)),
+    "s7": ((3.46, 0.91), (3.92, 0.86), (3.5, 0.71), (3.92, 1.04)),
+    "s8": ((3.33, 0.85), (3.83, 1.07), (3.46, 0.91), (4.17, 0.99)),
+    "s9": ((3.67, 0.69), (3.92, 0.95), (3.67, 0.62), (4.08, 0.76)),
+    "s10": ((3.25, 0.88), (4.0, 1.0), (3.42, 0.7), (4.0, 0.82)),
+}
+
+
+def paper_table2() -> dict[str, dict[str, dict[str, dict[str, float]]]]:
+    """The paper's Table 2 as ``cells[statement][model][knowledge] = {mean, sd}``."""
+    cells: dict[str, dict[str, dict[str, dict[str, float]]]] = {}
+    for statement, ((sn_m, sn_s), (se_m, se_s), (vn_m, vn_s), (ve_m, ve_s)) in _PAPER_TABLE2.items():
+        cells[statement] = {
+            "screen": {"novice": {"mean": sn_m, "sd": sn_s}, "expert": {"mean": se_m, "sd": se_s}},
+            "vr": {"novice": {"mean": vn_m, "sd": vn_s}, "expert": {"mean": ve_m, "sd": ve_s}},
+        }
+    return cells
 
 
 class RespondentsConfig(StrictModel):
     """How many respondents of each knowledge group (the paper: 12 experts, 24 novices)."""
 
-    experts: Annotated[int, Field(ge=0)] = 12
-    novices: Annotated[int, Field(ge=0)] = 24
+    experts: Annotated[int, Field(ge=0)] = Field(12, description="Respondents with robotics experience.")
+    novices: Annotated[int, Field(ge=0)] = Field(24, description="Respondents with none or little.")
+
+    def counts(self) -> dict[str, int]:
+        """Planned respondents per knowledge group, keyed by the questionnaire's group values."""
+        return {"expert": self.experts, "novice": self.novices}
+
+
+class CellStats(StrictModel):
+    """Mean and SD of one statement's scores in one model x knowledge cell."""
+
+    mean: float = Field(ge=1, le=5, description="Mean score on the 1-5 scale.")
+    sd: float = Field(ge=0, description="Standard deviation of the scores.")
+
+
+class SimulateConfig(StrictModel):
+    """Simulated respondents, for demos and power analysis.
+
+    Each score is a latent normal value rounded to the scale and clipped to its
+    ends; the latent mean and SD of every cell are calibrated so that the
+    rounded scores have the cell's mean and SD. A share of the latent variance
+    is the respondent's own level (a random intercept shared by all statements
+    and both videos), which makes the within-subjects Model comparison paired.
+    """
+
+    cells: dict[str, dict[Condition, dict[str, CellStats]]] = Field(
+        default_factory=paper_table2,
+        description="cells[statement][model][knowledge] = {mean, sd}; default: the paper's Table 2.",
+    )
+    respondent_share: float = Field(
+        0.5, ge=0, lt=1,
+        description="Share of each cell's latent variance that is the respondent's random intercept. "
+        "The paper reports no correlation between a respondent's scores; 0.5 is a moderate default.",
+    )
+    age_mean: float = Field(24.34, description="Mean age of the simulated respondents (paper: 24.34).")
+    age_sd: float = Field(3.83, ge=0, description="SD of their age (paper: 3.83).")
+    male_share: float = Field(
+        23 / 36, ge=0, le=1, description="Share of men among them (paper: 23 men, 13 women)."
+    )
+
+
+class ImportConfig(StrictModel):
+    """Responses collected elsewhere: a CSV export of an online form tool.
+
+    Each row is one respondent, named by a code from ``manifest.csv`` (whose
+    video and statement orders it was shown); rows are validated like web
+    submissions.
+    """
+
+    file: InputFile | None = Field(None, description="The CSV file, relative to the protocol file.")
+    respondent: str = Field("respondent", description="Column with the respondent code.")
+    demographics: dict[str, str] = Field(
+        default_factory=dict, description="Demographic id -> column (default: a column named like the id)."
+    )
+    answers: str = Field(
+        "video{video}_{statement}",
+        description="Name of each answer column: {video} is the video position (1, 2), {statement} "
+        "the item id, {number} the item's number in the questionnaire.",
+    )
+    submitted_at: str | None = Field(None, description="Column with the submission time, if any.")
+    scores: dict[str, int] = Field(
+        default_factory=dict,
+        description="Answer texts -> scores, besides digits and the questionnaire's verbal anchors.",
+    )
+
+    @field_validator("answers")
+    @classmethod
+    def _template(cls, value: str) -> str:
+        fields = {name for _, name, _, _ in string.Formatter().parse(value) if name is not None}
+        if "video" not in fields or not fields & {"statement", "number"}:
+            raise ValueError(f"must contain {{video}} and {{statement}} or {{number}}, got {value!r}")
+        if fields - {"video", "statement", "number"}:
+            raise ValueError(f"unknown placeholder {{{sorted(fields - {'video', 'statement', 'number'})[0]}}}")
+        return value
+
+
+class WebConfig(StrictModel):
+    """The survey web app (``study serve``) and its database."""
+
+    database: str | None = Field(
+        None,
+        description="SQLAlchemy URL (e.g. postgresql://host/db) or a file path relative to the protocol; "
+        "default: SQLite at <runs>/<name>/survey.sqlite, beside (not inside) the stage folders, so "
+        "that rerunning a stage never replaces collected answers.",
+    )
+    admin_token: str | None = Field(
+        None, min_length=8, description="Token for the researcher pages (better: the environment variable)."
+    )
+    admin_token_env: str = Field(
+        "STUDY_SURVEY_ADMIN_TOKEN", description="Environment variable that holds the admin token."
+    )
+
+    @field_validator("database")
+    @classmethod
+    def _path_to_url(cls, value: str | None, info: ValidationInfo) -> str | None:
+        if value is None or "://" in value:
+            return value
+        path = Path(value).expanduser()
+        base = (info.context or {}).get("base_dir")
+        if not path.is_absolute() and base is not None:
+            path = Path(base) / path
+        return f"sqlite:///{path.resolve()}"
+
+
+class FormsConfig(StrictModel):
+    """The printable per-respondent forms."""
+
+    embed_videos: bool = Field(
+        False,
+        description="Embed each video in every form (data URI). Off by default: two 2-minute videos in "
+        "each of 36 forms would take hundreds of MB; forms link to the robot stage's files instead.",
+    )
 
 
 class SurveyConfig(StrictModel):
-    """The instrument, the respondents and where answers are stored."""
+    """The instrument, the respondents, the conditions and where answers come from."""
 
     questionnaire: RelativePath = Field(
         default=RelativePath("../questionnaires/nao_gaze_evaluation.yaml"),
         description="Instrument definition, relative to the protocol file.",
     )
     respondents: RespondentsConfig = Field(default_factory=RespondentsConfig)
+    conditions: list[Condition] = Field(
+        default_factory=lambda: ["screen", "vr"],
+        min_length=2,
+        max_length=26,
+        description="The video conditions (blinding.json values) in the order A, B, ...: the "
+        "screen-trained and the VR-trained model.",
+    )
+    source: Literal["simulate", "web", "import"] = Field(
+        "simulate",
+        description="Where the stage's responses come from: simulated respondents, the web app's "
+        "database, or the CSV file of `import`.",
+    )
+    forms: FormsConfig = Field(default_factory=FormsConfig)
+    web: WebConfig = Field(default_factory=WebConfig)
+    simulate: SimulateConfig = Field(default_factory=SimulateConfig)
+    import_: ImportConfig = Field(default_factory=ImportConfig, alias="import")
+
+    @field_validator("conditions")
+    @classmethod
+    def _unique_conditions(cls, value: list[str]) -> list[str]:
+        duplicate = next((c for c in value if value.count(c) > 1), None)
+        if duplicate is not None:
+            raise ValueError(f"condition {duplicate!r} appears twice")
+        return value
+
+    @model_validator(mode="after")
+    def _import_file(self) -> "SurveyConfig":
+        if self.source == "import" and self.import_.file is None:
+            raise ValueError("source import needs import.file (the CSV of responses)")
+        return self

@@ -1,0 +1,258 @@
+"""The questionnaire format: items on one rating scale, subscales, demographics.
+
+An instrument is a YAML file (``questionnaires/*.yaml``); :func:`load_questionnaire`
+reads and validates it, and a malformed file is refused with one
+:class:`~study.errors.ProtocolError` line that names the file, the line and the key,
+as protocols are. ``questionnaires/nao_gaze_evaluation.yaml`` is the paper's.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from functools import cached_property
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import Field, ValidationError, ValidationInfo, field_validator, model_validator
+
+from study._config import StrictModel
+from study.errors import ProtocolError
+
+Identifier = Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_]*$", max_length=40)]
+Text = Annotated[str, Field(min_length=1)]
+
+
+class Scale(StrictModel):
+    """An integer rating scale with verbal anchors (a Likert scale)."""
+
+    min: int = Field(1, description="Lowest score.")
+    max: int = Field(5, description="Highest score.")
+    anchors: dict[int, Text] = Field(
+        description="Verbal anchor of each labelled score; the two ends must be labelled."
+    )
+
+    @field_validator("max")
+    @classmethod
+    def _max_above_min(cls, value: int, info: ValidationInfo) -> int:
+        low = info.data.get("min")
+        if low is not None and value <= low:
+            raise ValueError(f"must be > min ({low}), got {value}")
+        return value
+
+    @field_validator("anchors")
+    @classmethod
+    def _anchors_on_scale(cls, anchors: dict[int, str], info: ValidationInfo) -> dict[int, str]:
+        low, high = info.data.get("min"), info.data.get("max")
+        if low is None or high is None:  # reported already
+            return anchors
+        outside = [k for k in anchors if not low <= k <= high]
+        if outside:
+            raise ValueError(f"score {outside[0]} is outside the scale {low}..{high}")
+        missing = [k for k in (low, high) if k not in anchors]
+        if missing:
+            raise ValueError(f"the end point {missing[0]} needs a verbal anchor")
+        return anchors
+
+    @property
+    def points(self) -> list[int]:
+        """Every score of the scale, lowest first."""
+        return list(range(self.min, self.max + 1))
+
+
+class Item(StrictModel):
+    """One statement to rate."""
+
+    id: Identifier = Field(description="Stable item id, used in the response tables (e.g. s1).")
+    text: Text = Field(description="The statement as respondents read it.")
+    reverse: bool = Field(False, description="Reverse-coded: score_coded = min + max - score.")
+
+
+class Choice(StrictModel):
+    """One option of a choice question."""
+
+    value: Identifier = Field(description="What is stored.")
+    label: Text | None = Field(None, description="What respondents read (default: the value).")
+
+    @property
+    def text(self) -> str:
+        return self.label or self.value
+
+
+class Demographic(StrictModel):
+    """One demographic question. Anonymous instruments ask no names or addresses."""
+
+    id: Identifier = Field(description="Column name in the response tables.")
+    label: Text = Field(description="The question as respondents read it.")
+    type: Literal["integer", "choice", "text"] = Field(description="Kind of answer.")
+    required: bool = Field(True, description="Whether an answer is needed to continue.")
+    min: int | None = Field(None, description="Smallest accepted integer (type integer).")
+    max: int | None = Field(None, description="Largest accepted integer (type integer).")
+    options: list[Choice] | None = Field(None, description="The options (type choice).")
+    max_length: int = Field(200, gt=0, description="Longest accepted answer in characters (type text).")
+
+    @field_validator("options", mode="before")
+    @classmethod
+    def _plain_options(cls, value: object) -> object:
+        # `options: [female, male]` is short for `[{value: female}, {value: male}]`.
+        if isinstance(value, list):
+            return [{"value": v} if isinstance(v, str) else v for v in value]
+        return value
+
+    @model_validator(mode="after")
+    def _options_for_choices(self) -> "Demographic":
+        if self.type == "choice":
+            if not self.options:
+                raise ValueError(f"{self.id}: a choice question needs options")
+            values = [o.value for o in self.options]
+            duplicate = next((v for v in values if values.count(v) > 1), None)
+            if duplicate is not None:
+                raise ValueError(f"{self.id}: option {duplicate!r} appears twice")
+        elif self.options is not None:
+            raise ValueError(f"{self.id}: options are only for type choice")
+        if self.type == "integer" and self.min is not None and self.max is not None and self.max < self.min:
+            raise ValueError(f"{self.id}: max must be >= min")
+        return self
+
+
+_NOT_ANONYMOUS = {"name", "first_name", "last_name", "surname", "email", "e_mail", "mail", "phone", "address"}
+
+
+class Questionnaire(StrictModel):
+    """A rating instrument: consent text, demographics, items on one scale, subscales.
+
+    Examples
+    --------
+    >>> q = load_questionnaire(Path("questionnaires/nao_gaze_evaluation.yaml"))  # doctest: +SKIP
+    >>> [item.id for item in q.items][:3], q.scale.anchors[1]  # doctest: +SKIP
+    (['s1', 's2', 's3'], 'totally disagree')
+    """
+
+    id: Identifier = Field(description="Instrument id, stored with every database.")
+    title: Text = Field(description="Page title.")
+    anonymous: bool = Field(True, description="Refuse demographic questions that identify a person.")
+    consent: Text = Field(description="Consent text shown before anything is asked.")
+    instructions: str = Field("", description="Shown above the statements of each video.")
+    thanks: Text = Field("Thank you! Your answers have been saved.", description="Last page.")
+    scale: Scale = Field(description="The rating scale of every item.")
+    items: list[Item] = Field(min_length=1, description="The statements, in their canonical order.")
+    subscales: dict[Identifier, list[str]] = Field(
+        default_factory=dict, description="Named groups of item ids (e.g. satisfaction: [s1, s2])."
+    )
+    demographics: list[Demographic] = Field(default_factory=list, description="Questions about the respondent.")
+    group_by: str = Field(
+        description="The choice demographic whose value is the between-subjects group (Knowledge)."
+    )
+
+    @field_validator("items")
+    @classmethod
+    def _unique_items(cls, items: list[Item]) -> list[Item]:
+        ids = [item.id for item in items]
+        duplicate = next((i for i in ids if ids.count(i) > 1), None)
+        if duplicate is not None:
+            raise ValueError(f"item id {duplicate!r} appears twice")
+        return items
+
+    @field_validator("subscales")
+    @classmethod
+    def _known_subscale_items(cls, subscales: dict[str, list[str]], info: ValidationInfo) -> dict[str, list[str]]:
+        items = info.data.get("items")
+        if items is None:  # items themselves were invalid; that error is reported
+            return subscales
+        known = {item.id for item in items}
+        for name, members in subscales.items():
+            if not members:
+                raise ValueError(f"{name}: a subscale needs at least one item")
+            unknown = next((m for m in members if m not in known), None)
+            if unknown is not None:
+                raise ValueError(f"{name}: unknown item {unknown!r} (items: {', '.join(sorted(known))})")
+        return subscales
+
+    @field_validator("demographics")
+    @classmethod
+    def _unique_demographics(cls, demographics: list[Demographic], info: ValidationInfo) -> list[Demographic]:
+        ids = [d.id for d in demographics]
+        duplicate = next((i for i in ids if ids.count(i) > 1), None)
+        if duplicate is not None:
+            raise ValueError(f"demographic id {duplicate!r} appears twice")
+        if info.data.get("anonymous", True):
+            named = next((i for i in ids if i.lower() in _NOT_ANONYMOUS), None)
+            if named is not None:
+                raise ValueError(f"{named!r} identifies a respondent, but the questionnaire is anonymous")
+        return demographics
+
+    @field_validator("group_by")
+    @classmethod
+    def _group_is_choice(cls, group_by: str, info: ValidationInfo) -> str:
+        demographics = info.data.get("demographics")
+        if demographics is None:
+            return group_by
+        match = next((d for d in demographics if d.id == group_by), None)
+        if match is None or match.type != "choice":
+            choices = ", ".join(d.id for d in demographics if d.type == "choice") or "none"
+            raise ValueError(f"must name a choice demographic (choice demographics: {choices}), got {group_by!r}")
+        return group_by
+
+    # ------------------------------------------------------------ helpers
+
+    @property
+    def item_ids(self) -> list[str]:
+        """Item ids in canonical order."""
+        return [item.id for item in self.items]
+
+    def item(self, item_id: str) -> Item:
+        """The item with this id."""
+        return next(item for item in self.items if item.id == item_id)
+
+    @property
+    def group_field(self) -> Demographic:
+        """The demographic that defines the between-subjects group."""
+        return next(d for d in self.demographics if d.id == self.group_by)
+
+    @property
+    def groups(self) -> list[str]:
+        """The group values (for the paper: expert, novice)."""
+        return [o.value for o in self.group_field.options or ()]
+
+    def subscale_of(self, item_id: str) -> str:
+        """The first subscale that holds ``item_id``, or an empty string."""
+        return next((name for name, members in self.subscales.items() if item_id in members), "")
+
+    def coded(self, item_id: str, score: int) -> int:
+        """The score after reverse coding (unchanged for items that are not reversed)."""
+        return self.scale.min + self.scale.max - score if self.item(item_id).reverse else score
+
+    @cached_property
+    def digest(self) -> str:
+        """SHA-256 of the validated content (stored in each database to detect a changed instrument)."""
+        return hashlib.sha256(json.dumps(self.model_dump(mode="json"), sort_keys=True).encode()).hexdigest()
+
+
+def load_questionnaire(path: str | Path) -> Questionnaire:
+    """Read and validate a questionnaire file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A YAML instrument (see ``questionnaires/nao_gaze_evaluation.yaml``).
+
+    Returns
+    -------
+    Questionnaire
+
+    Raises
+    ------
+    ProtocolError
+        One line ``file:line: key.path: what was expected`` for a missing file,
+        malformed YAML, an unknown key, a duplicate id or a subscale that names
+        an unknown item.
+    """
+    # Imported here: study.protocol imports the survey config, which must not import it back.
+    from study.protocol import format_validation_error, read_yaml_mapping
+
+    path = Path(path)
+    data, lines = read_yaml_mapping(path)
+    try:
+        return Questionnaire.model_validate(data)
+    except ValidationError as error:
+        raise ProtocolError(format_validation_error(path, error, lines)) from None

@@ -1,0 +1,641 @@
+"""The response database: respondents, their assignments and their answers (SQLAlchemy Core).
+
+SQLite by default (WAL journal, ``synchronous=FULL``), or any SQLAlchemy URL.
+Every submitted part of the survey (consent, demographics, the ratings of one
+video) is one transaction that is committed before the caller answers, so an
+answer acknowledged to a respondent survives the server being killed.
+
+A respondent is known by a code (``W0001`` for the web, ``E01``/``N01`` for
+planned respondents) and holds a secret token (only its SHA-256 is stored).
+Each part can be submitted once: the respondent's ``step`` is advanced with a
+compare-and-set update in the same transaction that stores the answers, so a
+double click, a replayed request or a second tab is refused rather than stored
+twice.
+
+The web app, the simulator and the importer all store through
+:class:`SurveyStore`: one code path, one validation.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import itertools
+import json
+import secrets
+import sqlite3
+import threading
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+from sqlalchemy import (
+    JSON,
+    Column,
+    ForeignKey,
+    Integer,
+    MetaData,
+    String,
+    Table,
+    Text,
+    UniqueConstraint,
+    create_engine,
+    event,
+    insert,
+    select,
+    update,
+)
+from sqlalchemy.engine import Connection, Engine, make_url
+from sqlalchemy.exc import ArgumentError, IntegrityError, OperationalError
+
+from study.errors import DataError, ProtocolError
+from study.survey.counterbalance import Assignment, assign
+from study.survey.instrument import Questionnaire
+from study.survey.validation import parse_demographics, parse_ratings
+
+metadata = MetaData()
+
+respondents_table = Table(
+    "respondents",
+    metadata,
+    Column("id", Integer, primary_key=True, autoincrement=True),
+    Column("code", String(32), nullable=False, unique=True),
+    Column("token_sha256", String(64), nullable=False, unique=True),
+    Column("source", String(16), nullable=False),  # web, import, simulate
+    # How the video order was chosen: "web" (next free slot of the group at the
+    # demographics page) or "planned" (from the code, as in manifest.csv).
+    Column("pool", String(8), nullable=False),
+    Column("balance_group", String(40)),
+    Column("slot", Integer),
+    Column("knowledge", String(40)),
+    Column("sequence", String(26)),
+    Column("conditions", JSON),  # condition at each video position
+    Column("videos", JSON),  # blinded video name at each position (None without videos)
+    Column("permutations", JSON),  # item ids in the order shown, per position
+    Column("demographics", JSON),
+    Column("step", Integer, nullable=False),  # parts done: 0 consent, 1 demographics, 1 + p video p
+    Column("started_at", String(32), nullable=False),
+    Column("submitted_at", String(32)),
+    UniqueConstraint("pool", "balance_group", "slot", name="one_respondent_per_slot"),
+)
+
+answers_table = Table(
+    "answers",
+    metadata,
+    Column("respondent_id", Integer, ForeignKey("respondents.id"), primary_key=True),
+    Column("video_position", Integer, primary_key=True),
+    Column("statement", String(40), primary_key=True),
+    Column("model", String(40), nullable=False),
+    Column("statement_position", Integer, nullable=False),
+    Column("score", Integer, nullable=False),
+    Column("answered_at", String(32), nullable=False),
+)
+
+meta_table = Table(
+    "survey_meta",
+    metadata,
+    Column("key", String(40), primary_key=True),
+    Column("value", Text, nullable=False),
+)
+
+
+class UnknownRespondent(DataError):
+    """No respondent holds this token."""
+
+
+class AlreadySubmitted(DataError):
+    """This part of the survey has been submitted before (double submission or replay)."""
+
+
+class NotYet(DataError):
+    """A part was submitted before the parts that come first."""
+
+
+@dataclass(frozen=True)
+class Respondent:
+    """A respondent as stored: assignment, demographics and progress."""
+
+    id: int
+    code: str
+    source: str
+    knowledge: str | None
+    sequence: str | None
+    conditions: tuple[str, ...] | None
+    videos: tuple[str | None, ...] | None
+    permutations: tuple[tuple[str, ...], ...] | None
+    demographics: Mapping[str, Any] | None
+    step: int
+    started_at: str
+    submitted_at: str | None
+
+    @property
+    def complete(self) -> bool:
+        """Whether every part has been submitted."""
+        return self.submitted_at is not None
+
+    @property
+    def next_part(self) -> str | int:
+        """``"demographics"``, the next video position (1-based) or ``"done"``."""
+        if self.step == 0:
+            return "demographics"
+        if self.complete:
+            return "done"
+        return self.step
+
+
+def database_url(database: str | None, run_dir: Path) -> str:
+    """The SQLAlchemy URL of the web database: ``database`` or SQLite at ``run_dir/survey.sqlite``.
+
+    The default lies beside the stage folders, never inside one: a rerun of the
+    survey stage replaces its folder, and must not take collected answers with it.
+    """
+    return database or f"sqlite:///{(Path(run_dir) / 'survey.sqlite').resolve()}"
+
+
+def display_url(url: str) -> str:
+    """A URL fit for messages: the password hidden, SQLite shown as its file."""
+    parsed = make_url(url)
+    if parsed.get_backend_name() == "sqlite" and parsed.database:
+        return parsed.database
+    return parsed.render_as_string(hide_password=True)
+
+
+def _utc_now() -> _dt.datetime:
+    return _dt.datetime.now(_dt.timezone.utc)
+
+
+def _hash_token(token: str) -> str:
+    return hashlib.sha256(token.encode()).hexdigest()
+
+
+class SurveyStore:
+    """The response database of one survey.
+
+    Parameters
+    ----------
+    url : str
+        SQLAlchemy URL (``sqlite:///path/responses.sqlite``, ``postgresql://...``).
+    questionnaire : Questionnaire
+        The instrument; a database is bound to one instrument and one set of conditions.
+    conditions : sequence of str
+        The video conditions, A first.
+    seed : int
+        The survey stage seed (statement orders of web respondents derive from it).
+    videos : mapping of str to str, optional
+        Condition -> blinded video name, recorded with each assignment.
+    clock : callable, optional
+        Returns the current time (a timezone-aware datetime); the simulator passes its own.
+
+    Raises
+    ------
+    ProtocolError
+        If the URL is malformed, the database cannot be opened, or it holds
+        answers to another questionnaire or other conditions.
+    """
+
+    def __init__(
+        self,
+        url: str,
+        questionnaire: Questionnaire,
+        conditions: Sequence[str],
+        seed: int,
+        videos: Mapping[str, str] | None = None,
+        clock: Callable[[], _dt.datetime] | None = None,
+    ) -> None:
+        self.questionnaire = questionnaire
+        self.conditions = tuple(conditions)
+        self.seed = seed
+        self.videos = dict(videos) if videos else None
+        self.clock = clock or _utc_now
+        self.url = url
+        self._batch: Connection | None = None
+        # One assignment at a time inside this process; across processes the
+        # unique (pool, group, slot) constraint and a retry keep slots distinct.
+        self._assign_lock = threading.Lock()
+        self.engine = self._connect(url)
+        try:
+            with self._begin() as conn:
+                metadata.create_all(conn)
+                self._check_meta(conn)
+        except OperationalError as error:
+            self.engine.dispose()
+            raise ProtocolError(f"{display_url(url)}: cannot open the response database: {error.orig}") from None
+        except BaseException:
+            self.engine.dispose()
+            raise
+
+    # ------------------------------------------------------------ set-up
+
+    @staticmethod
+    def _connect(url: str) -> Engine:
+        try:
+            parsed = make_url(url)
+        except ArgumentError:
+            raise ProtocolError(f"survey.web.database: not a database URL: {url!r}") from None
+        if parsed.get_backend_name() != "sqlite":
+            return create_engine(url, pool_pre_ping=True)
+        if parsed.database and parsed.database != ":memory:":
+            Path(parsed.database).parent.mkdir(parents=True, exist_ok=True)
+        engine = create_engine(url, connect_args={"timeout": 30})
+
+        @event.listens_for(engine, "connect")
+        def _pragmas(dbapi_connection: Any, _record: Any) -> None:
+            # Take transaction control from pysqlite, so that BEGIN IMMEDIATE below is ours.
+            dbapi_connection.isolation_level = None
+            cursor = dbapi_connection.cursor()
+            cursor.execute("PRAGMA journal_mode=WAL")
+            # FULL: a committed submission survives a power cut too, not only a killed process.
+            cursor.execute("PRAGMA synchronous=FULL")
+            cursor.execute("PRAGMA foreign_keys=ON")
+            cursor.close()
+
+        @event.listens_for(engine, "begin")
+        def _begin_immediate(conn: Connection) -> None:
+            # Take the write lock at BEGIN: two submissions never read the same
+            # step or slot and then both write.
+            conn.exec_driver_sql("BEGIN IMMEDIATE")
+
+        return engine
+
+    def _check_meta(self, conn: Connection) -> None:
+        expected = {
+            "questionnaire": self.questionnaire.id,
+            "questionnaire_sha256": self.questionnaire.digest,
+            "conditions": json.dumps(list(self.conditions)),
+        }
+        stored = dict(conn.execute(select(meta_table.c.key, meta_table.c.value)).all())
+        if not stored:
+            conn.execute(insert(meta_table), [{"key": k, "value": v} for k, v in expected.items()])
+            return
+        for key, value in expected.items():
+            if stored.get(key) != value:
+                raise ProtocolError(
+                    f"{display_url(self.url)}: holds answers for {key} {stored.get(key)!r}, "
+                    f"but the protocol has {value!r}; set survey.web.database to another database"
+                )
+
+    def close(self) -> None:
+        """Release the database connections."""
+        self.engine.dispose()
+
+    def __enter__(self) -> "SurveyStore":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @contextmanager
+    def _begin(self) -> Iterator[Connection]:
+        if self._batch is not None:
+            yield self._batch
+            return
+        with self.engine.begin() as conn:
+            yield conn
+
+    @contextmanager
+    def batch(self) -> Iterator["SurveyStore"]:
+        """Run several submissions as one transaction: all are stored, or none (batches nest).
+
+        Examples
+        --------
+        >>> with store.batch():  # doctest: +SKIP
+        ...     for row in rows:
+        ...         store.start("import", assignment)
+        """
+        if self._batch is not None:  # inside a batch already: part of that transaction
+            yield self
+            return
+        with self.engine.begin() as conn:
+            self._batch = conn
+            try:
+                yield self
+            finally:
+                self._batch = None
+
+    def _now(self) -> str:
+        return self.clock().astimezone(_dt.timezone.utc).isoformat(timespec="seconds")
+
+    # ------------------------------------------------------------ submissions
+
+    def start(self, source: str, assignment: Assignment | None = None, token: str | None = None) -> str:
+        """Register a respondent who has given consent; returns their secret token.
+
+        Parameters
+        ----------
+        source : str
+            ``"web"``, ``"import"`` or ``"simulate"``.
+        assignment : Assignment, optional
+            A planned assignment (its code names the respondent). Without one
+            the respondent gets a ``W`` code and the next free counterbalanced
+            slot of their group once they state it on the demographics page.
+        token : str, optional
+            The token to use (default: 32 random URL-safe characters).
+
+        Raises
+        ------
+        AlreadySubmitted
+            If a respondent with this code already exists.
+        """
+        token = token or secrets.token_urlsafe(24)
+        row: dict[str, Any] = {
+            "token_sha256": _hash_token(token),
+            "source": source,
+            "step": 0,
+            "started_at": self._now(),
+        }
+        if assignment is not None:
+            row |= {
+                "code": assignment.code,
+                "pool": "planned",
+                "balance_group": assignment.group,
+                "slot": assignment.slot,
+                **self._assignment_columns(assignment),
+            }
+        else:
+            row |= {"code": f"pending-{row['token_sha256'][:16]}", "pool": "web"}
+        try:
+            with self._begin() as conn:
+                if assignment is not None and conn.execute(
+                    select(respondents_table.c.id).where(respondents_table.c.code == assignment.code)
+                ).first():
+                    raise AlreadySubmitted(f"respondent {assignment.code} has already been stored")
+                new_id = conn.execute(insert(respondents_table).values(**row)).inserted_primary_key[0]
+                if assignment is None:
+                    conn.execute(
+                        update(respondents_table).where(respondents_table.c.id == new_id).values(code=f"W{new_id:04d}")
+                    )
+        except IntegrityError:
+            raise AlreadySubmitted("this respondent has already been stored") from None
+        return token
+
+    def _assignment_columns(self, assignment: Assignment) -> dict[str, Any]:
+        return {
+            "sequence": assignment.sequence,
+            "conditions": list(assignment.conditions),
+            "videos": [self.videos.get(c) for c in assignment.conditions] if self.videos else None,
+            "permutations": [list(p) for p in assignment.permutations],
+        }
+
+    def get(self, token: str) -> Respondent:
+        """The respondent who holds ``token``.
+
+        Raises
+        ------
+        UnknownRespondent
+        """
+        with self._begin() as conn:
+            return self._load(conn, token)
+
+    def _load(self, conn: Connection, token: str) -> Respondent:
+        row = conn.execute(
+            select(respondents_table).where(respondents_table.c.token_sha256 == _hash_token(token))
+        ).mappings().first()
+        if row is None:
+            raise UnknownRespondent("unknown or expired survey link")
+        return _respondent(row)
+
+    def submit_demographics(self, token: str, form: Mapping[str, str], allowed: Iterable[str] = ()) -> Respondent:
+        """Validate and store the demographics; web respondents get their video order now.
+
+        Parameters
+        ----------
+        token : str
+            The respondent's token.
+        form : mapping of str to str
+            The submitted fields (see :func:`~study.survey.validation.parse_demographics`).
+        allowed : iterable of str
+            Hidden field names to ignore.
+
+        Returns
+        -------
+        Respondent
+            As stored, with the assignment.
+
+        Raises
+        ------
+        FormError, UnknownRespondent, AlreadySubmitted
+        """
+        values = parse_demographics(self.questionnaire, form, allowed)
+        group = values[self.questionnaire.group_by]
+        for attempt in range(6):
+            try:
+                with self._assign_lock, self._begin() as conn:
+                    respondent = self._load(conn, token)
+                    if respondent.step != 0:
+                        raise AlreadySubmitted("the demographics have already been submitted")
+                    changes: dict[str, Any] = {"knowledge": group, "demographics": values, "step": 1}
+                    if respondent.conditions is None:
+                        assignment = self._next_assignment(conn, respondent.code, str(group))
+                        changes |= {"balance_group": assignment.group, "slot": assignment.slot}
+                        changes |= self._assignment_columns(assignment)
+                    done = conn.execute(
+                        update(respondents_table)
+                        .where(respondents_table.c.id == respondent.id, respondents_table.c.step == 0)
+                        .values(**changes)
+                    )
+                    if done.rowcount != 1:
+                        raise AlreadySubmitted("the demographics have already been submitted")
+                    return self._load(conn, token)
+            except IntegrityError:
+                # Another process took the same slot between our read and write: take the next.
+                if self._batch is not None or attempt == 5:
+                    raise
+        raise RuntimeError("no free counterbalancing slot after 6 attempts")
+
+    def _next_assignment(self, conn: Connection, code: str, group: str) -> Assignment:
+        taken = {
+            slot
+            for (slot,) in conn.execute(
+                select(respondents_table.c.slot).where(
+                    respondents_table.c.pool == "web",
+                    respondents_table.c.balance_group == group,
+                    respondents_table.c.slot.is_not(None),
+                )
+            )
+        }
+        # The lowest free slot: the design rows are dealt out in turn within the group.
+        slot = next(i for i in itertools.count() if i not in taken)
+        return assign(code, group, slot, self.conditions, self.questionnaire.item_ids, self.seed)
+
+    def submit_ratings(
+        self, token: str, position: int, form: Mapping[str, str], allowed: Iterable[str] = ()
+    ) -> Respondent:
+        """Validate and store the ratings of the video at ``position`` (1-based).
+
+        The last video's ratings complete the survey: ``submitted_at`` is set in
+        the same transaction.
+
+        Raises
+        ------
+        FormError, UnknownRespondent, AlreadySubmitted, NotYet
+        """
+        with self._begin() as conn:
+            respondent = self._load(conn, token)
+            if respondent.conditions is None or respondent.permutations is None:
+                raise NotYet("please answer the questions about yourself first")
+            if not 1 <= position <= len(respondent.conditions):
+                raise NotYet(f"there is no video {position}")
+            if respondent.step > position:
+                raise AlreadySubmitted(f"the answers about video {position} have already been submitted")
+            if respondent.step < position:
+                raise NotYet(f"please answer the questions about video {respondent.step} first")
+            order = respondent.permutations[position - 1]
+            scores = parse_ratings(self.questionnaire, order, form, allowed=allowed)
+            now = self._now()
+            last = position == len(respondent.conditions)
+            done = conn.execute(
+                update(respondents_table)
+                .where(respondents_table.c.id == respondent.id, respondents_table.c.step == position)
+                .values(step=position + 1, submitted_at=now if last else None)
+            )
+            if done.rowcount != 1:
+                raise AlreadySubmitted(f"the answers about video {position} have already been submitted")
+            model = respondent.conditions[position - 1]
+            conn.execute(
+                insert(answers_table),
+                [
+                    {
+                        "respondent_id": respondent.id,
+                        "video_position": position,
+                        "statement": item_id,
+                        "model": model,
+                        "statement_position": index + 1,
+                        "score": scores[item_id],
+                        "answered_at": now,
+                    }
+                    for index, item_id in enumerate(order)
+                ],
+            )
+            return self._load(conn, token)
+
+    def copy_from(self, other: "SurveyStore") -> int:
+        """Copy every respondent and answer of ``other`` (a snapshot, in one transaction); returns respondents."""
+        with other._begin() as source:
+            people = [dict(row) for row in source.execute(select(respondents_table)).mappings()]
+            answers = [dict(row) for row in source.execute(select(answers_table)).mappings()]
+        with self._begin() as conn:
+            if people:
+                conn.execute(insert(respondents_table), people)
+            if answers:
+                conn.execute(insert(answers_table), answers)
+        return len(people)
+
+    # ------------------------------------------------------------ reading
+
+    def respondents(self, complete_only: bool = False) -> list[Respondent]:
+        """Every respondent, by code."""
+        query = select(respondents_table).order_by(respondents_table.c.code)
+        if complete_only:
+            query = query.where(respondents_table.c.submitted_at.is_not(None))
+        with self._begin() as conn:
+            return [_respondent(row) for row in conn.execute(query).mappings()]
+
+    def long_table(self) -> pd.DataFrame:
+        """One row per answer of every complete respondent (the analysis stage's input).
+
+        Columns: respondent, source, knowledge, the other demographics, sequence,
+        video_position, video, model, statement, subscale, statement_position,
+        score, score_coded (reverse-coded where the item says so), started_at,
+        answered_at, submitted_at. Rows are sorted by respondent, video position
+        and statement position.
+        """
+        q = self.questionnaire
+        extra = [d.id for d in q.demographics if d.id != q.group_by]
+        query = (
+            select(respondents_table, answers_table)
+            .join(answers_table, answers_table.c.respondent_id == respondents_table.c.id)
+            .where(respondents_table.c.submitted_at.is_not(None))
+            .order_by(respondents_table.c.code, answers_table.c.video_position, answers_table.c.statement_position)
+        )
+        columns = [
+            "respondent", "source", "knowledge", *extra, "sequence", "video_position", "video", "model",
+            "statement", "subscale", "statement_position", "score", "score_coded",
+            "started_at", "answered_at", "submitted_at",
+        ]
+        records = []
+        with self._begin() as conn:
+            for row in conn.execute(query).mappings():
+                demographics = row["demographics"] or {}
+                videos = row["videos"]
+                records.append(
+                    {
+                        "respondent": row["code"],
+                        "source": row["source"],
+                        "knowledge": row["knowledge"],
+                        **{name: demographics.get(name) for name in extra},
+                        "sequence": row["sequence"],
+                        "video_position": row["video_position"],
+                        "video": videos[row["video_position"] - 1] if videos else None,
+                        "model": row["model"],
+                        "statement": row["statement"],
+                        "subscale": q.subscale_of(row["statement"]),
+                        "statement_position": row["statement_position"],
+                        "score": row["score"],
+                        "score_coded": q.coded(row["statement"], row["score"]) if row["statement"] in q.item_ids else row["score"],
+                        "started_at": row["started_at"],
+                        "answered_at": row["answered_at"],
+                        "submitted_at": row["submitted_at"],
+                    }
+                )
+        return pd.DataFrame.from_records(records, columns=columns)
+
+    def summary(self) -> pd.DataFrame:
+        """Respondents per knowledge group and video sequence: complete and in progress."""
+        records = [
+            {
+                "knowledge": r.knowledge or "(not yet stated)",
+                "sequence": r.sequence or "-",
+                "complete": int(r.complete),
+                "in_progress": int(not r.complete),
+            }
+            for r in self.respondents()
+        ]
+        frame = pd.DataFrame.from_records(records, columns=["knowledge", "sequence", "complete", "in_progress"])
+        return frame.groupby(["knowledge", "sequence"], as_index=False).sum()
+
+
+def _respondent(row: Mapping[str, Any]) -> Respondent:
+    return Respondent(
+        id=row["id"],
+        code=row["code"],
+        source=row["source"],
+        knowledge=row["knowledge"],
+        sequence=row["sequence"],
+        conditions=tuple(row["conditions"]) if row["conditions"] is not None else None,
+        videos=tuple(row["videos"]) if row["videos"] is not None else None,
+        permutations=tuple(tuple(p) for p in row["permutations"]) if row["permutations"] is not None else None,
+        demographics=row["demographics"],
+        step=row["step"],
+        started_at=row["started_at"],
+        submitted_at=row["submitted_at"],
+    )
+
+
+def settle_sqlite(path: Path) -> None:
+    """Switch a closed SQLite file from WAL to a rollback journal, for a finished stage output.
+
+    A WAL database grows ``-wal`` and ``-shm`` files beside it whenever it is
+    opened; a stage's outputs are hashed and must stay exactly the files it wrote.
+    """
+    connection = sqlite3.connect(path)
+    try:
+        connection.execute("PRAGMA journal_mode=DELETE")
+    finally:
+        connection.close()
+
+
+def write_csv_atomically(frame: pd.DataFrame, path: Path) -> Path:
+    """Write ``frame`` as CSV to ``path`` through a temporary file, so no half-written file remains."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(f".{path.name}.partial")
+    try:
+        frame.to_csv(temporary, index=False)
+        temporary.replace(path)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+    return path

@@ -1,0 +1,82 @@
+"""The robot stage's blinded videos: ``videos/<blinded>.mp4`` and ``blinding.json``.
+
+``blinding.json`` maps each blinded file name to its condition (``"screen"`` or
+``"vr"``). Respondents only ever see 'Video 1', 'Video 2'; the mapping stays
+in the run folder and in the response database.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from study.errors import DataError
+
+BLINDING = "blinding.json"
+
+
+@dataclass(frozen=True)
+class Video:
+    """One blinded video: its condition, its blinded name and its file."""
+
+    condition: str
+    name: str
+    path: Path
+
+
+def read_blinding(robot_dir: Path | None, conditions: Sequence[str]) -> dict[str, Video] | None:
+    """The video of each condition, from the robot stage folder.
+
+    Parameters
+    ----------
+    robot_dir : Path or None
+        The robot stage's output folder.
+    conditions : sequence of str
+        The conditions the survey shows (``survey.conditions``).
+
+    Returns
+    -------
+    dict of str to Video, or None
+        Condition -> video, or None when the folder has no ``blinding.json``
+        (the robot stage has not rendered videos yet).
+
+    Raises
+    ------
+    DataError
+        If ``blinding.json`` is malformed, lacks a condition, has two videos for
+        one, or names a video file that does not exist.
+    """
+    if robot_dir is None:
+        return None
+    path = Path(robot_dir) / BLINDING
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise DataError(f"{path}: not valid JSON: {error}") from None
+    if not isinstance(data, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in data.items()):
+        raise DataError(f"{path}: expected a mapping of blinded video file name -> condition")
+    videos: dict[str, Video] = {}
+    for name, condition in data.items():
+        if condition not in conditions:
+            continue  # rendered, but not part of this survey
+        if condition in videos:
+            raise DataError(f"{path}: two videos for condition {condition!r}: {videos[condition].name!r} and {name!r}")
+        file = _find_video(Path(robot_dir), name)
+        if file is None:
+            raise DataError(f"{path}: video {name!r} ({condition}) not found under {Path(robot_dir) / 'videos'}")
+        videos[condition] = Video(condition, file.name, file)
+    missing = [c for c in conditions if c not in videos]
+    if missing:
+        raise DataError(f"{path}: no video for condition {missing[0]!r} (has: {', '.join(sorted(set(data.values())))})")
+    return videos
+
+
+def _find_video(robot_dir: Path, name: str) -> Path | None:
+    for candidate in (robot_dir / "videos" / name, robot_dir / name, robot_dir / "videos" / f"{name}.mp4"):
+        if candidate.is_file() and candidate.resolve().is_relative_to(robot_dir.resolve()):
+            return candidate
+    return None

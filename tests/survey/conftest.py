@@ -1,0 +1,78 @@
+"""Fixtures of the survey tests: the paper's questionnaire, tiny robot videos, a small protocol."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from study.protocol import Protocol, load_protocol
+from study.survey import Questionnaire, load_questionnaire
+
+ROOT = Path(__file__).resolve().parents[2]
+QUESTIONNAIRE = ROOT / "questionnaires" / "nao_gaze_evaluation.yaml"
+
+
+def make_mp4(path: Path, colour: tuple[int, int, int], frames: int = 8) -> Path:
+    """A tiny H.264 video of one colour (64 x 48 px, 8 fps), through imageio-ffmpeg's ffmpeg."""
+    import imageio_ffmpeg
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    writer = imageio_ffmpeg.write_frames(str(path), (64, 48), fps=8, codec="libx264", pix_fmt_out="yuv420p",
+                                         output_params=["-loglevel", "error"])
+    writer.send(None)
+    frame = np.zeros((48, 64, 3), np.uint8)
+    frame[:] = colour
+    for _ in range(frames):
+        writer.send(frame.tobytes())
+    writer.close()
+    return path
+
+
+@pytest.fixture(scope="session")
+def videos_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A robot stage folder with two blinded videos and blinding.json (made once per session)."""
+    folder = tmp_path_factory.mktemp("robot")
+    make_mp4(folder / "videos" / "k3f9.mp4", (200, 30, 30))
+    make_mp4(folder / "videos" / "q7b2.mp4", (30, 30, 200), frames=12)
+    (folder / "blinding.json").write_text(json.dumps({"k3f9.mp4": "vr", "q7b2.mp4": "screen"}))
+    return folder
+
+
+@pytest.fixture(scope="session")
+def questionnaire() -> Questionnaire:
+    """The paper's questionnaire."""
+    return load_questionnaire(QUESTIONNAIRE)
+
+
+def write_protocol(folder: Path, survey: str = "", robot_dir: Path | None = None, name: str = "t") -> Path:
+    """A small protocol in ``folder`` whose runs go to ``folder/runs``; copies the robot folder in."""
+    import shutil
+
+    text = textwrap.dedent(
+        f"""\
+        name: {name}
+        seed: 11
+        paths: {{runs: runs, reports: reports}}
+        experiments:
+          screen: {{}}
+        survey:
+          questionnaire: {QUESTIONNAIRE}
+          respondents: {{experts: 2, novices: 4}}
+        """
+    ) + textwrap.indent(textwrap.dedent(survey), "  ")
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "protocol.yaml"
+    path.write_text(text)
+    if robot_dir is not None:
+        shutil.copytree(robot_dir, folder / "runs" / name / "robot", dirs_exist_ok=True)
+    return path
+
+
+@pytest.fixture
+def protocol(tmp_path: Path, videos_dir: Path) -> Protocol:
+    """A small protocol (2 experts, 4 novices) with the robot videos in its run folder."""
+    return load_protocol(write_protocol(tmp_path, robot_dir=videos_dir))

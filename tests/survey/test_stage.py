@@ -1,0 +1,158 @@
+"""The survey stage through the runner, its protocol keys, and the researcher commands."""
+
+from __future__ import annotations
+
+import csv
+import json
+import sqlite3
+from contextlib import closing
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+
+from study.errors import DataError, ProtocolError
+from study.protocol import load_protocol
+from study.runner import run_protocol
+from study.survey.cli import export_responses, import_responses, open_web_store
+
+from conftest import QUESTIONNAIRE, ROOT, write_protocol
+
+
+def fake_robot_stage(protocol, videos_dir):
+    """The robot stage as completed: its videos, blinding.json and a manifest the runner accepts."""
+    import shutil
+
+    robot = protocol.run_dir / "robot"
+    shutil.copytree(videos_dir, robot, dirs_exist_ok=True)
+    (robot / "manifest.json").write_text(json.dumps({"output_hash": "robot-test", "outputs": {}}))
+
+
+def test_demo_protocol_writes_forms_stores_simulated_responses_and_exports_them(tmp_path, videos_dir):
+    demo = yaml.safe_load((ROOT / "protocols" / "demo.yaml").read_text())
+    demo["paths"] = {"runs": str(tmp_path / "runs"), "reports": str(tmp_path / "reports")}
+    demo["survey"]["questionnaire"] = str(QUESTIONNAIRE)
+    (tmp_path / "demo.yaml").write_text(yaml.safe_dump(demo))
+    protocol = load_protocol(tmp_path / "demo.yaml")
+    fake_robot_stage(protocol, videos_dir)
+
+    (report,) = run_protocol(protocol, only="survey")
+    assert report.status == "ran"
+    stage = protocol.run_dir / "survey"
+    experts, novices = demo["survey"]["respondents"]["experts"], demo["survey"]["respondents"]["novices"]
+    n = experts + novices
+    assert len(list((stage / "forms").glob("*.html"))) == n
+    assert len(pd.read_csv(stage / "manifest.csv")) == n
+    with closing(sqlite3.connect(stage / "responses.sqlite")) as db:
+        assert db.execute("select count(*) from respondents where source = 'simulate' and submitted_at is not null").fetchone() == (n,)
+        assert db.execute("select count(*) from answers").fetchone() == (n * 20,)
+    table = pd.read_csv(stage / "responses.csv")
+    assert len(table) == n * 20
+    for column in ("respondent", "knowledge", "sequence", "model", "video_position", "statement",
+                   "statement_position", "score", "started_at", "submitted_at"):
+        assert column in table.columns
+    assert table.drop_duplicates("respondent").knowledge.value_counts().to_dict() == {"novice": novices, "expert": experts}
+    assert set(table.video) == {"k3f9.mp4", "q7b2.mp4"}
+    assert f"{n} respondents ({experts} experts, {novices} novices; {n // 2} AB / {n // 2} BA)" in report.summary
+    # Nothing but the declared outputs (no SQLite journal left behind), so a rerun is skipped.
+    assert sorted(p.name for p in stage.iterdir()) == ["forms", "manifest.csv", "manifest.json", "responses.csv", "responses.sqlite"]
+    (again,) = run_protocol(protocol, only="survey")
+    assert again.status == "skipped"
+    # The stage is reproducible: a forced rerun exports the same bytes.
+    before = (stage / "responses.csv").read_bytes()
+    run_protocol(protocol, only="survey", force=["survey"])
+    assert (stage / "responses.csv").read_bytes() == before
+
+
+def test_web_source_snapshots_the_web_database(tmp_path, videos_dir):
+    protocol = load_protocol(write_protocol(tmp_path, "source: web\n", robot_dir=videos_dir))
+    fake_robot_stage(protocol, videos_dir)
+    with pytest.raises(DataError, match=r"survey\.sqlite: no web survey database"):
+        run_protocol(protocol, only="survey")
+    with open_web_store(protocol) as store:
+        token = store.start("web")
+        r = store.submit_demographics(token, {"age": "40", "gender": "undisclosed", "familiarity": "novice"})
+        for position in (1, 2):
+            store.submit_ratings(token, position, {i: "3" for i in r.permutations[position - 1]})
+        store.start("web")  # consented, then left
+    run_protocol(protocol, only="survey")
+    table = pd.read_csv(protocol.run_dir / "survey" / "responses.csv")
+    assert table.respondent.unique().tolist() == ["W0001"] and len(table) == 20
+    assert (protocol.run_dir / "survey.sqlite").is_file()  # the web database stays outside the stage folder
+
+
+def test_import_source_and_the_researcher_commands(tmp_path, videos_dir, questionnaire):
+    rows = []
+    for code, knowledge in (("E01", "expert"), ("N02", "novice")):
+        record = {"code": code, "age": "30", "gender": "female", "familiarity": knowledge}
+        record |= {f"v{v}s{n}": str((n + v) % 5 + 1) for v in (1, 2) for n in range(1, 11)}
+        rows.append(record)
+    data = tmp_path / "answers.csv"
+    with open(data, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    survey = "source: import\nimport:\n  file: answers.csv\n  respondent: code\n  answers: 'v{video}s{number}'\n"
+    protocol = load_protocol(write_protocol(tmp_path, survey, robot_dir=videos_dir))
+    fake_robot_stage(protocol, videos_dir)
+    run_protocol(protocol, only="survey")
+    staged = pd.read_csv(protocol.run_dir / "survey" / "responses.csv")
+    assert sorted(staged.respondent.unique()) == ["E01", "N02"] and set(staged.source) == {"import"}
+
+    with pytest.raises(DataError, match=r"survey\.sqlite: no survey database yet"):
+        export_responses(protocol)
+    assert import_responses(protocol, data) == 2
+    out = export_responses(protocol, tmp_path / "out" / "export.csv")
+    exported = pd.read_csv(out)
+    assert len(exported) == 40
+    key = ["respondent", "video_position", "statement"]
+    merged = exported.merge(staged, on=key, suffixes=("_web", "_stage"))
+    assert len(merged) == 40 and (merged.score_web == merged.score_stage).all()
+    assert (merged.model_web == merged.model_stage).all()
+    with pytest.raises(DataError, match=r"answers\.csv:2: respondent 'E01' is already in the database"):
+        import_responses(protocol, data)
+    assert len(pd.read_csv(export_responses(protocol))) == 40  # the failed import added nothing
+
+
+@pytest.mark.parametrize(
+    ("survey", "match"),
+    [
+        ("source: import\n", r"protocol\.yaml:\d+: survey: source import needs import\.file"),
+        ("source: paper\n", r"survey\.source: must be one of 'simulate', 'web' or 'import'"),
+        ("conditions: [screen]\n", r"survey\.conditions: list should have at least 2 items"),
+        ("conditions: [screen, screen]\n", r"survey\.conditions: condition 'screen' appears twice"),
+        ("import: {answers: 'q{number}'}\n", r"survey\.import\.answers: must contain \{video\}"),
+        ("import: {file: missing.csv}\n", r"survey\.import\.file: file not found"),
+        ("simulate: {respondent_share: 1.5}\n", r"survey\.simulate\.respondent_share: must be < 1"),
+        ("simulate: {cells: {s1: {screen: {novice: {mean: 6, sd: 1}}}}}\n",
+         r"survey\.simulate\.cells\.s1\.screen\.novice\.mean: must be <= 5"),
+        ("web: {admin_token: short}\n", r"survey\.web\.admin_token: string should have at least 8 characters"),
+        ("colour: blue\n", r"survey\.colour: unknown key"),
+    ],
+)
+def test_bad_survey_keys_are_refused_when_the_protocol_loads(tmp_path, survey, match):
+    with pytest.raises(ProtocolError, match=match):
+        load_protocol(write_protocol(tmp_path, survey))
+
+
+def test_web_database_key_accepts_a_path_or_a_url(tmp_path):
+    protocol = load_protocol(write_protocol(tmp_path, "web: {database: data/answers.db}\n"))
+    assert protocol.survey.web.database == f"sqlite:///{tmp_path / 'data' / 'answers.db'}"
+    protocol = load_protocol(write_protocol(tmp_path, "web: {database: 'postgresql://u:p@db/survey'}\n"))
+    assert protocol.survey.web.database == "postgresql://u:p@db/survey"
+
+
+def test_questionnaire_that_lacks_a_group_is_refused(tmp_path):
+    q = QUESTIONNAIRE.read_text().replace("      - {value: novice", "      - {value: beginner")
+    (tmp_path / "q.yaml").write_text(q)
+    protocol = load_protocol(write_protocol(tmp_path, f"questionnaire: {tmp_path / 'q.yaml'}\n"))
+    with pytest.raises(ProtocolError, match=r"q\.yaml: group_by: question 'familiarity' needs an option 'novice'"):
+        run_protocol(protocol, only="survey", stages=_survey_only())
+    assert Path(protocol.run_dir).is_dir()
+
+
+def _survey_only():
+    from study.runner import Stage
+
+    return (Stage("survey", "study.survey:run", lambda p: p.survey),)

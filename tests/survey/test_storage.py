@@ -1,0 +1,208 @@
+"""The response database: one submission per part, counterbalanced web assignments, durability."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import sqlite3
+from contextlib import closing
+import subprocess
+import sys
+import threading
+import time
+from collections import Counter
+from pathlib import Path
+
+import httpx
+import pytest
+
+from study.errors import ProtocolError
+from study.survey import AlreadySubmitted, FormError, NotYet, SurveyStore, UnknownRespondent, assign
+from study.survey.instrument import Questionnaire
+
+from conftest import ROOT
+
+DEMOGRAPHICS = {"age": "31", "gender": "female", "familiarity": "expert"}
+
+
+def ratings(order, score=4):
+    return {item: str(score) for item in order}
+
+
+@pytest.fixture
+def store(tmp_path, questionnaire):
+    with SurveyStore(f"sqlite:///{tmp_path / 'r.sqlite'}", questionnaire, ["screen", "vr"], seed=3,
+                     videos={"screen": "q7b2.mp4", "vr": "k3f9.mp4"}) as s:
+        yield s
+
+
+def complete(store, group="expert", score=4):
+    token = store.start("web")
+    r = store.submit_demographics(token, DEMOGRAPHICS | {"familiarity": group})
+    for position, order in enumerate(r.permutations, start=1):
+        r = store.submit_ratings(token, position, ratings(order, score))
+    return token, r
+
+
+def test_a_web_respondent_is_stored_with_its_mapping(store, tmp_path):
+    token, r = complete(store)
+    assert r.complete and r.code == "W0001" and r.knowledge == "expert" and r.sequence == "AB"
+    assert r.conditions == ("screen", "vr") and r.videos == ("q7b2.mp4", "k3f9.mp4")
+    # Read back with sqlite3, not through the store.
+    with closing(sqlite3.connect(tmp_path / "r.sqlite")) as db:
+        rows = db.execute("select video_position, model, statement, statement_position, score from answers").fetchall()
+        assert db.execute("pragma journal_mode").fetchone() == ("wal",)
+        assert db.execute("select token_sha256 from respondents").fetchone()[0] != token  # only a hash is kept
+    assert len(rows) == 20
+    assert {(p, m) for p, m, *_ in rows} == {(1, "screen"), (2, "vr")}
+    for position, order in enumerate(r.permutations, start=1):
+        shown = sorted((sp, s) for p, _, s, sp, _ in rows if p == position)
+        assert [s for _, s in shown] == list(order)
+    table = store.long_table()
+    assert len(table) == 20 and set(table.score) == {4}
+    assert table.loc[table.video_position == 2, "video"].unique().tolist() == ["k3f9.mp4"]
+
+
+def test_each_part_is_stored_once(store):
+    token = store.start("web")
+    r = store.submit_demographics(token, DEMOGRAPHICS)
+    with pytest.raises(NotYet, match="video 1 first"):
+        store.submit_ratings(token, 2, ratings(r.permutations[1]))
+    store.submit_ratings(token, 1, ratings(r.permutations[0]))
+    with pytest.raises(AlreadySubmitted, match="demographics have already been submitted"):
+        store.submit_demographics(token, DEMOGRAPHICS | {"familiarity": "novice"})
+    with pytest.raises(AlreadySubmitted, match="video 1 have already been submitted"):
+        store.submit_ratings(token, 1, ratings(r.permutations[0], 2))
+    store.submit_ratings(token, 2, ratings(r.permutations[1]))
+    with pytest.raises(AlreadySubmitted):
+        store.submit_ratings(token, 2, ratings(r.permutations[1], 1))
+    table = store.long_table()
+    assert len(table) == 20 and set(table.score) == {4} and set(table.knowledge) == {"expert"}
+    with pytest.raises(UnknownRespondent):
+        store.get("not-a-token")
+
+
+def test_invalid_parts_store_nothing(store):
+    token = store.start("web")
+    with pytest.raises(FormError) as error:
+        store.submit_demographics(token, {"age": "abc", "gender": "robot"})
+    assert error.value.problems == {
+        "age": "must be a whole number, got 'abc'",
+        "gender": "must be one of female, male, diverse, undisclosed, got 'robot'",
+        "familiarity": "please answer this question",
+    }
+    assert store.get(token).step == 0
+    r = store.submit_demographics(token, DEMOGRAPHICS)
+    answers = ratings(r.permutations[0]) | {r.permutations[0][3]: "6"}
+    del answers[r.permutations[0][0]]
+    with pytest.raises(FormError) as error:
+        store.submit_ratings(token, 1, answers | {"extra": "1"})
+    assert error.value.problems == {
+        r.permutations[0][0]: "please choose an answer",
+        r.permutations[0][3]: "must be a score from 1 to 5, got '6'",
+        "extra": "unexpected field",
+    }
+    assert store.get(token).step == 1 and store.long_table().empty
+
+
+def test_web_orders_alternate_within_each_group(store):
+    sequences = Counter()
+    for group in ["novice", "expert", "novice", "novice", "expert", "novice", "expert", "expert"]:
+        _, r = complete(store, group)
+        sequences[(group, r.sequence)] += 1
+    assert sequences == {("novice", "AB"): 2, ("novice", "BA"): 2, ("expert", "AB"): 2, ("expert", "BA"): 2}
+    # A respondent who stops after the demographics keeps their slot; the next one gets the following row.
+    token = store.start("web")
+    assert store.submit_demographics(token, DEMOGRAPHICS).sequence == "AB"
+    assert complete(store)[1].sequence == "BA"
+
+
+def test_concurrent_submissions_take_distinct_slots(store):
+    tokens = [store.start("web") for _ in range(8)]
+    results = {}
+
+    def submit(token):
+        results[token] = store.submit_demographics(token, DEMOGRAPHICS)
+
+    threads = [threading.Thread(target=submit, args=(t,)) for t in tokens]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert Counter(r.sequence for r in results.values()) == {"AB": 4, "BA": 4}
+
+
+def test_planned_respondents_keep_their_manifest_assignment(store, questionnaire):
+    planned = assign("N03", "novice", 2, ["screen", "vr"], questionnaire.item_ids, seed=3)
+    token = store.start("import", planned)
+    r = store.submit_demographics(token, DEMOGRAPHICS | {"familiarity": "novice"})
+    assert (r.code, r.sequence, r.permutations) == ("N03", "AB", planned.permutations)
+    with pytest.raises(AlreadySubmitted, match="N03 has already been stored"):
+        store.start("import", planned)
+
+
+def test_a_database_for_another_questionnaire_is_refused(tmp_path, questionnaire):
+    url = f"sqlite:///{tmp_path / 'r.sqlite'}"
+    SurveyStore(url, questionnaire, ["screen", "vr"], seed=1).close()
+    with pytest.raises(ProtocolError, match=r"r\.sqlite: holds answers for conditions .*screen.*set survey\.web\.database"):
+        SurveyStore(url, questionnaire, ["screen", "lstm"], seed=1)
+    changed = Questionnaire.model_validate(questionnaire.model_dump() | {"title": "Other"})
+    with pytest.raises(ProtocolError, match="questionnaire_sha256"):
+        SurveyStore(url, changed, ["screen", "vr"], seed=1)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_answers_survive_a_killed_server(protocol):
+    port = _free_port()
+    code = (
+        "import sys; from study.protocol import load_protocol; from study.survey.cli import serve; "
+        f"serve(load_protocol(sys.argv[1]), '127.0.0.1', {port})"
+    )
+    server = subprocess.Popen([sys.executable, "-c", code, str(protocol.source)], cwd=ROOT,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        base = f"http://127.0.0.1:{port}"
+        deadline = time.monotonic() + 30
+        while True:
+            try:
+                if httpx.get(f"{base}/healthz", timeout=1).status_code == 200:
+                    break
+            except httpx.TransportError:
+                pass
+            assert server.poll() is None, "server exited"
+            assert time.monotonic() < deadline, "server did not start"
+            time.sleep(0.1)
+        with httpx.Client(base_url=base, timeout=10) as client:
+            start = client.post("/start", data={"consent": "yes"})
+            assert start.status_code == 303
+            token = start.headers["location"].split("/")[2]
+            assert client.post(f"/s/{token}/demographics", data=DEMOGRAPHICS).status_code == 303
+            for position in (1, 2):
+                page = client.get(f"/s/{token}/video/{position}").text
+                items = [name for name in dict.fromkeys(_radio_names(page))]
+                answer = client.post(f"/s/{token}/video/{position}", data={i: "5" for i in items})
+                assert answer.status_code == 303
+            assert answer.headers["location"] == f"/s/{token}/thanks"
+        # Killed at once after 'thank you', with no chance to clean up.
+        os.killpg(server.pid, signal.SIGKILL)
+        server.wait(10)
+    finally:
+        if server.poll() is None:
+            os.killpg(server.pid, signal.SIGKILL)
+            server.wait(10)
+    database = Path(protocol.run_dir) / "survey.sqlite"
+    with closing(sqlite3.connect(database)) as db:
+        assert db.execute("select code, submitted_at is not null from respondents").fetchall() == [("W0001", 1)]
+        assert db.execute("select count(*), min(score), max(score) from answers").fetchone() == (20, 5, 5)
+
+
+def _radio_names(html: str) -> list[str]:
+    import re
+
+    return re.findall(r'type="radio" name="([^"]+)"', html)
