@@ -1,16 +1,75 @@
-"""Protocol sections for ingestion: framing and gaze labelling thresholds.
+"""Protocol sections ``experiments.<e>.ingest``: framing and gaze-labelling settings.
 
-Owned by the participants issue; this is the foundation's first version.
+Defaults are the paper's where it gives a value, and documented choices where
+it is silent (section 3.2 only says that targets were found "by defining
+limitations for the x and y values" on the screen and "based on the amount of
+rotation angle of the VR glasses" in VR).
 """
 
 from __future__ import annotations
+
+from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, field_validator
 
 from study._config import StrictModel
 
 
 class ScreenIngestConfig(StrictModel):
-    """Eye-tracker ingestion settings; defaults are the paper's."""
+    """Eye-tracker ingestion: frame sync, 24 fps framing and box labelling."""
+
+    screen_width_px: PositiveInt = Field(
+        1920,
+        description="Display width in the tracker's gaze coordinates; the 1920 x 1080 video "
+        "is shown full screen, so gaze pixels are video pixels. Samples outside count as off-screen.",
+    )
+    screen_height_px: PositiveInt = Field(1080, description="Display height in gaze coordinates.")
+    frame_pattern: str | None = Field(
+        None,
+        description="Regular expression with a named group `frame` for labs that send their own "
+        "frame messages; default: Data Viewer's `!V VFRAME <frame> <x> <y> <video>`.",
+    )
+    box_margin_px: NonNegativeFloat = Field(
+        20.0,
+        description="A gaze point within this many pixels of a target's on-screen box looks at it. "
+        "The paper gives no value; 20 px (about 0.5 deg at 60 cm on a 24-inch screen) covers the "
+        "tracker's accuracy without letting neighbouring people's boxes touch.",
+    )
+    min_valid_samples: PositiveInt = Field(
+        1,
+        description="A frame needs at least this many valid samples (of its 42 or 41) to be kept; "
+        "frames with fewer are dropped as missing and counted.",
+    )
+
+    @field_validator("frame_pattern")
+    @classmethod
+    def _pattern(cls, value: str | None) -> str | None:
+        import re
+
+        if value is None:
+            return value
+        try:
+            compiled = re.compile(value)
+        except re.error as error:
+            raise ValueError(f"not a regular expression: {error}") from None
+        if "frame" not in compiled.groupindex:
+            raise ValueError("needs a named group (?P<frame>...)")
+        return value
 
 
 class VRIngestConfig(StrictModel):
-    """Headset ingestion settings; defaults are the paper's."""
+    """Headset ingestion: 0.04 s resampling and yaw labelling.
+
+    The time step is the schedule's (0.04 s by default, as the paper), so it is
+    not repeated here.
+    """
+
+    tolerance_deg: PositiveFloat = Field(
+        20.0,
+        description="A time step looks at the present person whose angle is nearest the head yaw, "
+        "if within this many degrees. The paper gives no value; people stand 45 deg apart, and "
+        "20 deg keeps a head aimed between two of them (noise) apart from one aimed at either.",
+    )
+    max_gap_s: PositiveFloat = Field(
+        0.25,
+        description="Time steps inside a gap of dropped headset samples longer than this are "
+        "excluded as missing rather than interpolated across.",
+    )

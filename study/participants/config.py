@@ -1,19 +1,247 @@
-"""Protocol sections for the participants: simulated, or recorded files to ingest.
+"""Protocol sections ``experiments.<e>.participants``: simulated participants, or recorded files.
 
-Owned by the participants issue; this is the foundation's first version.
+Defaults are the paper's (section 3.1.4): 15 participants per experiment; the
+screen group is 9 men and 6 women aged 25.4 +- 3.14 years, the VR group is
+aged 24.0 +- 0.65 years (the paper gives no sex split for it).
+
+The simulator's defaults are calibrated so that its *oracle ceiling* (the share
+of kept frames on which a participant looks at the frame's majority target,
+over 15 participants) lies near the paper's training accuracies: about 67% on
+the screen and about 75% in VR. Fewer participants raise the ceiling (a
+majority of 4 agrees with itself more often than a majority of 15).
 """
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import Field, PositiveInt
+from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
 
-from study._config import StrictModel
+from study._config import InputDir, InputFile, StrictModel
+
+ParticipantId = Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$", max_length=40)]
+Share = Annotated[float, Field(ge=0.0, le=1.0)]
+
+
+class RecordedFile(StrictModel):
+    """One participant's recording, copied into the stage's ``raw/`` folder and ingested."""
+
+    id: ParticipantId = Field(description="Participant id, used in participants.csv, qc.csv and the dataset.")
+    path: InputFile = Field(description="The recording: an EyeLink ASC file (screen) or a headset CSV (VR).")
+    sex: Literal["m", "f"] | None = Field(None, description="Optional metadata: m or f.")
+    age_y: Annotated[float, Field(gt=0, lt=130)] | None = Field(None, description="Optional metadata: age in years.")
+    onset_s: float = Field(
+        0.0,
+        description="VR only: the headset clock time (s) at which the 3D animation started; "
+        "0 when the CSV's timestamps count from the start of the animation. The screen "
+        "experiment is aligned on the recording's frame-sync messages instead.",
+    )
+
+
+class GroupConfig(StrictModel):
+    """Metadata of the simulated group: sex split and age distribution.
+
+    Ages are whole years drawn so that the group's sample mean and standard
+    deviation (ddof=1) match ``age_mean_y`` and ``age_sd_y`` to the precision the
+    paper reports them (0.1 and 0.01 years); when no set of whole years can (a
+    tiny group), ages with two decimals are used instead.
+    """
+
+    men_share: Share | None = Field(
+        description="Share of men (rounded to whole people); null when the paper does not report the split."
+    )
+    age_mean_y: PositiveFloat = Field(description="Sample mean age in years.")
+    age_sd_y: NonNegativeFloat = Field(description="Sample standard deviation of age in years (ddof=1).")
+
+
+def _screen_group() -> GroupConfig:
+    # Paper section 3.1.4: 9 men and 6 women, 25.4 +- 3.14 years.
+    return GroupConfig(men_share=0.6, age_mean_y=25.4, age_sd_y=3.14)
+
+
+def _vr_group() -> GroupConfig:
+    # Paper section 3.1.4: 24.0 +- 0.65 years; sex not reported.
+    return GroupConfig(men_share=None, age_mean_y=24.0, age_sd_y=0.65)
+
+
+class SalienceWeights(StrictModel):
+    """Weights of the latent attention model: how much each cue adds to a target's log-salience.
+
+    A target's salience on a frame is the weighted sum of its cues (all 0/1
+    except ``proximity``, ``centrality`` and ``pointed_at``); a participant picks
+    the next target with probability proportional to ``exp(salience / temperature)``.
+    Keys that do not apply to an experiment are ignored (``crossed_arms`` and
+    ``conversation`` exist only in VR, ``box`` only on the screen).
+    """
+
+    talking: float = Field(2.2, description="The person is talking.")
+    waving: float = Field(1.6, description="The person is waving.")
+    pointing: float = Field(0.6, description="The person is pointing (at the box on the screen, at a person in VR).")
+    pointed_at: float = Field(1.0, description="Per person pointing at this target (the box on the screen).")
+    moving: float = Field(1.8, description="The person is entering, leaving or moving.")
+    crossed_arms: float = Field(0.3, description="VR: the person stands with crossed arms.")
+    conversation: float = Field(1.2, description="VR: the person is in a conversation.")
+    proximity: float = Field(0.6, description="Times nearness: 1 at the near distance, 0 at the far one.")
+    centrality: float = Field(0.5, description="Times 1 - |angle| / 90 deg: people in front draw the eye.")
+    box: float = Field(-0.6, description="Screen: baseline salience of the stationary box.")
+
+
+class AttentionConfig(StrictModel):
+    """The latent attention model shared by both experiments.
+
+    Each participant fixates a sequence of targets. A fixation (a head dwell in
+    VR) lasts a gamma-distributed time; after it the participant stays on the
+    same target with probability ``inertia`` or picks a target by salience
+    (softmax at ``temperature``), or looks at nothing with probability
+    ``noise_share`` (excluded later as noise, as the paper did). A sudden rise
+    in a target's salience (someone starts talking, waving, entering) captures
+    attention with probability ``capture_probability`` after a latency.
+    """
+
+    weights: SalienceWeights = Field(default_factory=SalienceWeights)
+    temperature: PositiveFloat = Field(
+        0.95,
+        description="Softmax temperature: larger means less agreement. 0.95 puts the screen group's oracle "
+        "ceiling (15 participants) at about 67%, the paper's screen training accuracy.",
+    )
+    inertia: Share = Field(0.55, description="Probability of re-fixating the current target after a fixation.")
+    fixation_mean_ms: PositiveFloat = Field(330.0, description="Mean fixation (dwell) duration.")
+    fixation_shape: PositiveFloat = Field(
+        3.0, description="Gamma shape of fixation durations (3 gives the right-skewed 150-700 ms spread of scene viewing)."
+    )
+    noise_share: Share = Field(0.03, description="Share of fixations that land on nothing.")
+    capture_probability: Share = Field(0.7, description="Chance that a salience onset interrupts the current fixation.")
+    capture_threshold: PositiveFloat = Field(1.0, description="Rise in log-salience between frames that counts as an onset.")
+    capture_latency_ms: PositiveFloat = Field(200.0, description="Mean latency of a captured shift (saccadic reaction time).")
+    preference_sd: NonNegativeFloat = Field(
+        0.4, description="Per participant and target: sd of a fixed additive salience bias (personal preferences)."
+    )
+    weight_sd: NonNegativeFloat = Field(
+        0.25, description="Per participant: sd of a log-normal factor on each cue weight."
+    )
+    fatigue_s: NonNegativeFloat = Field(
+        60.0, description="Fatigue over the last this many seconds (the paper's participants tired in the last minute, section 6)."
+    )
+    fatigue_temperature: PositiveFloat = Field(1.6, description="Temperature factor at the very end of the stimulus.")
+    fatigue_noise: PositiveFloat = Field(3.0, description="Noise-share factor at the very end of the stimulus.")
+
+
+class ScreenSimulationConfig(StrictModel):
+    """Simulated EyeLink 1000 Plus recordings (monocular, left eye, 1000 Hz, ASC)."""
+
+    attention: AttentionConfig = Field(default_factory=AttentionConfig)
+    rate_hz: Literal[1000] = Field(1000, description="Sampling rate; the paper recorded at 1000 Hz.")
+    calibration_offset_sd_px: NonNegativeFloat = Field(
+        12.0, description="Per participant: sd of a constant x/y calibration error (about 0.3 deg)."
+    )
+    fixation_spread: NonNegativeFloat = Field(
+        0.3, description="Sd of a fixation's landing point inside a target's box, as a share of the half-size."
+    )
+    tremor_px: NonNegativeFloat = Field(2.0, description="Sd of fixational jitter per sample.")
+    blink_rate_per_min: NonNegativeFloat = Field(12.0, description="Blinks per minute (video viewing).")
+    blink_median_ms: PositiveFloat = Field(120.0, description="Median blink duration (log-normal).")
+    tracking_loss_per_min: NonNegativeFloat = Field(
+        0.8, description="Short losses of the corneal reflection per minute (positions missing, pupil kept)."
+    )
+    offscreen_share: Share = Field(0.3, description="Share of looks-at-nothing that leave the screen.")
+    lead_in_s: NonNegativeFloat = Field(1.5, description="Recording before the first video frame (central fixation).")
+    lead_out_s: NonNegativeFloat = Field(0.5, description="Recording after the last video frame.")
+    video_name: str = Field("animation_2d.mp4", description="Video file named in the VFRAME messages.")
+
+
+class VRAttentionConfig(AttentionConfig):
+    """The attention model of the VR experiment, where participants turn their heads to look.
+
+    Head turns are slower and rarer than eye fixations: dwells of about 0.8 s
+    and a slower reaction. Temperature 0.5 with inertia 0.4 and capture 0.9
+    puts the VR group's oracle ceiling (15 participants) at about 75%, the
+    paper's VR training accuracy.
+    """
+
+    temperature: PositiveFloat = Field(0.5, description="Softmax temperature: larger means less agreement.")
+    inertia: Share = Field(0.4, description="Probability of staying on the current person after a dwell.")
+    fixation_mean_ms: PositiveFloat = Field(800.0, description="Mean head dwell duration.")
+    capture_probability: Share = Field(0.9, description="Chance that a salience onset interrupts the current dwell.")
+    capture_latency_ms: PositiveFloat = Field(300.0, description="Mean latency of a captured head turn.")
+
+
+class VRSimulationConfig(StrictModel):
+    """Simulated Oculus Quest 1 head orientation (CSV at about 72 Hz).
+
+    The headset has no eye tracker, so participants turned their heads to look
+    (paper section 6): the head yaw points at the chosen person, with a small
+    per-look error and a per-participant yaw-zero offset.
+    """
+
+    attention: VRAttentionConfig = Field(default_factory=VRAttentionConfig)
+    rate_hz: PositiveFloat = Field(72.0, description="Quest 1 native rate.")
+    jitter_ms: NonNegativeFloat = Field(1.5, description="Sd of the sample-interval jitter.")
+    drop_share: Share = Field(0.01, description="Share of single samples dropped.")
+    gaps_per_min: NonNegativeFloat = Field(0.5, description="Longer logging gaps per minute.")
+    gap_median_ms: PositiveFloat = Field(200.0, description="Median duration of a longer gap (log-normal).")
+    yaw_offset_sd_deg: NonNegativeFloat = Field(3.0, description="Per participant: sd of the headset's yaw zero.")
+    look_error_sd_deg: NonNegativeFloat = Field(4.0, description="Per look: sd of where the head ends up around the target.")
+    head_noise_deg: NonNegativeFloat = Field(0.4, description="Sd of sample-to-sample head tremor.")
+    lead_in_s: NonNegativeFloat = Field(0.0, description="Recording before the animation starts (timestamps still count from it).")
+    lead_out_s: NonNegativeFloat = Field(0.5, description="Recording after the animation ends.")
 
 
 class ParticipantsConfig(StrictModel):
-    """Who watched the stimulus: simulated participants, or recorded files."""
+    """Who watched the stimulus: simulated participants, or recorded files.
 
-    source: Literal["simulate", "recorded"] = "simulate"
+    ``source: simulate`` writes ``count`` simulated recordings in the devices'
+    own formats into ``raw/``; ``source: recorded`` copies the listed files
+    (``files``) or every file of ``folder`` that matches ``pattern`` (ids from
+    the file names) into ``raw/``. Either way every file is read back through
+    :mod:`study.ingest`.
+    """
+
+    source: Literal["simulate", "recorded"] = Field("simulate", description="simulate or recorded.")
     count: PositiveInt = Field(15, description="Number of simulated participants (the paper had 15 per experiment).")
+    files: list[RecordedFile] = Field(default_factory=list, description="Recorded files with ids and metadata.")
+    folder: InputDir | None = Field(None, description="A folder of recordings (instead of files).")
+    pattern: str = Field("*", description="Glob of recordings in folder; each file's stem is its participant id.")
+
+    @model_validator(mode="after")
+    def _check_source(self) -> "ParticipantsConfig":
+        if self.source == "recorded":
+            if not self.files and self.folder is None:
+                raise ValueError("source recorded needs files or folder")
+            if self.files and self.folder is not None:
+                raise ValueError("give files or folder, not both")
+            ids = [f.id for f in self.files]
+            if len(set(ids)) != len(ids):
+                raise ValueError(f"files: participant ids must be unique, got {sorted(ids)}")
+        elif self.files or self.folder is not None:
+            raise ValueError("files and folder apply to source recorded only")
+        return self
+
+
+class ScreenParticipantsConfig(ParticipantsConfig):
+    """Participants of the screen experiment (EyeLink ASC recordings)."""
+
+    pattern: str = Field("*.asc", description="Glob of recordings in folder; each file's stem is its participant id.")
+    group: GroupConfig = Field(default_factory=_screen_group, description="Metadata of simulated participants.")
+    simulation: ScreenSimulationConfig = Field(default_factory=ScreenSimulationConfig)
+
+
+class VRParticipantsConfig(ParticipantsConfig):
+    """Participants of the VR experiment (Oculus Quest head-orientation CSV)."""
+
+    pattern: str = Field("*.csv", description="Glob of recordings in folder; each file's stem is its participant id.")
+    group: GroupConfig = Field(default_factory=_vr_group, description="Metadata of simulated participants.")
+    simulation: VRSimulationConfig = Field(default_factory=VRSimulationConfig)
+
+
+def for_experiment(config: ParticipantsConfig, experiment: str) -> ScreenParticipantsConfig | VRParticipantsConfig:
+    """The experiment's own participants section.
+
+    A plain :class:`ParticipantsConfig` (the protocol schema before it names the
+    per-experiment classes) is upgraded with the experiment's defaults.
+    """
+    cls = ScreenParticipantsConfig if experiment == "screen" else VRParticipantsConfig
+    if isinstance(config, cls):
+        return config
+    if type(config) is not ParticipantsConfig:
+        raise TypeError(f"{type(config).__name__} is not a participants section of the {experiment} experiment")
+    return cls.model_validate(config.model_dump(exclude_unset=True))

@@ -1,0 +1,114 @@
+"""One participant's recording -> labels per frame and a QC row, through :mod:`study.ingest`.
+
+Simulated and recorded files take exactly this path: the device reader, the
+framing (24 fps frames, or 0.04 s steps), then the labelling.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from study import ingest
+from study.errors import DataError
+from study.ingest.config import ScreenIngestConfig, VRIngestConfig
+from study.participants.labelling import label_screen_frames, label_vr_steps
+from study.participants.qc import qc_row
+from study.participants.targets import TargetTracks
+from study.schedule.model import Schedule
+
+
+def ingest_screen(
+    path: Path, participant: str, schedule: Schedule, tracks: TargetTracks, config: ScreenIngestConfig
+) -> tuple[np.ndarray, dict[str, object]]:
+    """Read an EyeLink ASC file, bin it into the schedule's frames and label every frame.
+
+    Returns
+    -------
+    labels : ndarray of int8, shape (n_frames,)
+    qc : dict
+        The participant's QC row.
+    """
+    recording = ingest.read_eyelink(path, frame_pattern=config.frame_pattern)
+    frames = ingest.bin_to_frames(
+        recording,
+        recording.frame_sync,
+        schedule.n_frames,
+        screen_width_px=config.screen_width_px,
+        screen_height_px=config.screen_height_px,
+        fps=schedule.rate_hz,
+    )
+    if len(frames) != schedule.n_frames:
+        raise DataError(f"{path}: framing gave {len(frames)} frames, the stimulus has {schedule.n_frames}")
+    enough = frames["n_valid"].to_numpy() >= config.min_valid_samples
+    x = np.where(enough, frames["x_px"].to_numpy(np.float64), np.nan)
+    y = np.where(enough, frames["y_px"].to_numpy(np.float64), np.nan)
+    labels = label_screen_frames(x, y, tracks, config.box_margin_px)
+    row = qc_row(
+        participant,
+        "eyelink",
+        labels,
+        tracks.target_names,
+        samples_read=len(recording.samples),
+        samples_framed=int(frames["n_samples"].sum()),
+        samples_valid=int(frames["n_valid"].sum()),
+        samples_blink=int(frames["n_blink"].sum()),
+        samples_missing=int(frames["n_missing"].sum()),
+        samples_offscreen=int(frames["n_offscreen"].sum()),
+        no_gaze=~enough,
+    )
+    return labels, row
+
+
+def _dropped_samples(time_s: np.ndarray) -> int:
+    """Samples the headset dropped, estimated from intervals longer than its median one."""
+    if len(time_s) < 3:
+        return 0
+    interval = np.diff(time_s)
+    typical = float(np.median(interval))
+    return int(np.maximum(np.round(interval / typical) - 1, 0).sum()) if typical > 0 else 0
+
+
+def ingest_vr(
+    path: Path,
+    participant: str,
+    schedule: Schedule,
+    tracks: TargetTracks,
+    config: VRIngestConfig,
+    *,
+    onset_s: float = 0.0,
+) -> tuple[np.ndarray, dict[str, object]]:
+    """Read a headset CSV, resample it onto the schedule's time steps and label every step.
+
+    Parameters
+    ----------
+    onset_s : float
+        The headset time at which the animation started.
+    """
+    samples = ingest.read_headset(path)
+    steps = ingest.resample_headset(
+        samples, schedule.n_frames, step_s=1.0 / schedule.rate_hz, start_s=onset_s, max_gap_s=config.max_gap_s, source=path
+    )
+    if len(steps) != schedule.n_frames:
+        raise DataError(f"{path}: resampling gave {len(steps)} steps, the stimulus has {schedule.n_frames}")
+    yaw = steps["yaw_deg"].to_numpy(np.float64)
+    no_gaze = steps["in_gap"].to_numpy(bool) | ~np.isfinite(yaw)
+    labels = label_vr_steps(np.where(no_gaze, np.nan, yaw), tracks, config.tolerance_deg)
+    time_s = samples["time_s"].to_numpy(np.float64) - onset_s
+    during = (time_s >= 0) & (time_s < schedule.n_frames / schedule.rate_hz)
+    row = qc_row(
+        participant,
+        "quest",
+        labels,
+        tracks.target_names,
+        samples_read=len(samples),
+        samples_framed=int(during.sum()),
+        samples_valid=int(during.sum()),
+        samples_blink=0,
+        samples_missing=_dropped_samples(time_s[during]),
+        samples_offscreen=0,
+        no_gaze=no_gaze,
+    )
+    return labels, row
+

@@ -1,0 +1,185 @@
+"""The participants stage: simulated or recorded recordings -> raw files, labels and QC."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import shutil
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+
+from study.errors import DataError
+from study.participants.asc import write_asc
+from study.participants.attention import simulate_looks
+from study.participants.config import ScreenParticipantsConfig, VRParticipantsConfig, for_experiment
+from study.participants.ingestion import ingest_screen, ingest_vr
+from study.participants.labelling import oracle_ceiling
+from study.participants.metadata import draw_group
+from study.participants.qc import qc_table
+from study.participants.simulate_screen import simulate_eye_recording
+from study.participants.simulate_vr import simulate_head_recording, write_headset_csv
+from study.participants.targets import TargetTracks, target_tracks
+from study.schedule.model import Schedule, load_schedules
+from study.seeds import make_rng
+
+if TYPE_CHECKING:
+    from study.runner import StageContext
+
+PARTICIPANT_COLUMNS = ("id", "sex", "age_y", "file", "source", "onset_s")
+"""Columns of ``participants.csv``: ``file`` is relative to the experiment's folder; ``sex`` m, f or empty."""
+
+
+def simulate_participant(
+    schedule: Schedule,
+    tracks: TargetTracks,
+    config: ScreenParticipantsConfig | VRParticipantsConfig,
+    rng: np.random.Generator,
+    path: Path,
+    participant_id: str,
+    *,
+    date: str = "Mon May  1 09:00:00 2023",
+) -> Path:
+    """Simulate one participant watching the stimulus and write their raw device file.
+
+    Parameters
+    ----------
+    schedule, tracks
+        The stimulus and its targets' positions.
+    config : ScreenParticipantsConfig or VRParticipantsConfig
+        The experiment's participants section (its ``simulation`` settings).
+    rng : numpy.random.Generator
+        The participant's own generator.
+    path : Path
+        Where to write: an EyeLink ASC file (screen) or a headset CSV (VR).
+    participant_id : str
+    date : str
+        The ASC preamble's recording date.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    simulation = config.simulation
+    looks = simulate_looks(schedule, tracks, simulation.attention, rng)
+    if isinstance(config, ScreenParticipantsConfig):
+        recording = simulate_eye_recording(looks, tracks, schedule.rate_hz, simulation, rng)
+        write_asc(path, recording, participant_id=participant_id, date=date)
+    else:
+        write_headset_csv(path, simulate_head_recording(looks, tracks, schedule.rate_hz, simulation, rng))
+    return path
+
+
+def _session_date(seed: int, experiment: str, index: int) -> str:
+    # Sessions on consecutive mornings and afternoons from May 2023, minutes drawn per participant.
+    minutes = int(make_rng(seed, experiment, "session", index).integers(0, 50))
+    day, half = divmod(index, 2)
+    when = _dt.datetime(2023, 5, 1, 9 + 5 * half, minutes, 0) + _dt.timedelta(days=day)
+    return when.ctime()
+
+
+def _recorded_files(config: ScreenParticipantsConfig | VRParticipantsConfig) -> list[dict[str, Any]]:
+    if config.files:
+        return [
+            {"id": f.id, "path": f.path, "sex": f.sex or "", "age_y": f.age_y, "onset_s": f.onset_s}
+            for f in config.files
+        ]
+    folder = config.folder
+    paths = sorted(p for p in folder.glob(config.pattern) if p.is_file())
+    if not paths:
+        raise DataError(f"{folder}: no recordings match {config.pattern!r}")
+    return [{"id": p.stem, "path": p, "sex": "", "age_y": None, "onset_s": 0.0} for p in paths]
+
+
+def _run_experiment(name: str, schedule: Schedule, section: Mapping[str, Any], ctx: "StageContext") -> str:
+    config = for_experiment(section["participants"], schedule.experiment)
+    ingest_config = section["ingest"]
+    screen = schedule.experiment == "screen"
+    tracks = target_tracks(schedule)
+    folder = ctx.output / name
+    raw = folder / "raw"
+    raw.mkdir(parents=True)
+    suffix = ".asc" if screen else ".csv"
+
+    if config.source == "simulate":
+        group = draw_group(config.count, config.group, make_rng(ctx.seed, name, "group"))
+        people = [
+            {"id": row.id, "sex": row.sex, "age_y": row.age_y, "onset_s": 0.0, "path": raw / f"{row.id}{suffix}"}
+            for row in group.itertuples(index=False)
+        ]
+        for index, person in enumerate(ctx.progress.track(people, f"{name}: simulating participants")):
+            simulate_participant(
+                schedule, tracks, config, make_rng(ctx.seed, name, person["id"]), person["path"], person["id"],
+                date=_session_date(ctx.seed, name, index),
+            )
+    else:
+        people = []
+        for person in _recorded_files(config):
+            target = raw / f"{person['id']}{Path(person['path']).suffix or suffix}"
+            shutil.copyfile(person["path"], target)
+            people.append({**person, "path": target})
+
+    labels = np.full((len(people), schedule.n_frames), -1, dtype=np.int8)
+    rows = []
+    for k, person in enumerate(ctx.progress.track(people, f"{name}: ingesting recordings")):
+        if screen:
+            labels[k], row = ingest_screen(person["path"], person["id"], schedule, tracks, ingest_config)
+        else:
+            labels[k], row = ingest_vr(person["path"], person["id"], schedule, tracks, ingest_config, onset_s=person["onset_s"])
+        if row["frames_kept"] == 0:
+            raise DataError(
+                f"{person['path']}: no frame looks at any target ({row['frames_no_gaze']} without gaze, "
+                f"{row['frames_noise']} on nothing); check the recording and the ingest settings"
+            )
+        rows.append(row)
+
+    np.save(folder / "labels.npy", labels)
+    qc_table(rows).to_csv(folder / "qc.csv", index=False, float_format="%.6g")
+    table = pd.DataFrame({
+        "id": [p["id"] for p in people],
+        "sex": [p["sex"] for p in people],
+        "age_y": [p["age_y"] for p in people],
+        "file": [str(Path(p["path"]).relative_to(folder)) for p in people],
+        "source": "simulated" if config.source == "simulate" else "recorded",
+        "onset_s": [p["onset_s"] for p in people],
+    })
+    table.to_csv(folder / "participants.csv", index=False)
+    ceiling = oracle_ceiling(labels, len(schedule.target_names))
+    kept = float((labels >= 0).mean())
+    source = "simulated" if config.source == "simulate" else "recorded"
+    return f"{name}: {len(people)} {source} participants, {kept:.1%} of frames kept, oracle ceiling {ceiling:.1%}"
+
+
+def run(config: Mapping[str, Mapping[str, Any]], ctx: "StageContext") -> str:
+    """Simulate or copy each experiment's recordings, ingest them, label them and check them.
+
+    Parameters
+    ----------
+    config : mapping
+        ``{experiment: {"participants": ParticipantsConfig, "ingest": ScreenIngestConfig | VRIngestConfig}}``.
+    ctx : StageContext
+        Reads ``ctx.inputs["schedule"]``.
+
+    Returns
+    -------
+    str
+        One line per experiment joined by ``; ``: participants, share of frames
+        kept and the oracle ceiling (share of kept frames on which a participant
+        looks at the frame's majority target).
+
+    Notes
+    -----
+    Writes per experiment ``<e>/raw/`` (the device files), ``<e>/participants.csv``
+    (:data:`PARTICIPANT_COLUMNS`), ``<e>/labels.npy`` (participants x frames,
+    int8, -1 excluded) and ``<e>/qc.csv`` (:data:`study.participants.qc.QC_COLUMNS`).
+    """
+    schedules = load_schedules(ctx.inputs["schedule"])
+    parts = []
+    for name, section in config.items():
+        if name not in schedules:
+            raise DataError(f"{ctx.inputs['schedule']}: no {name} schedule; rerun the schedule stage")
+        parts.append(_run_experiment(name, schedules[name], section, ctx))
+    return "; ".join(parts)
