@@ -1,0 +1,678 @@
+"""Read SR Research EyeLink ASC files (the text export of an EDF, ``edf2asc``).
+
+The format (EyeLink 1000 Plus User Manual, section 4 "Data files"): a ``**``
+preamble, then lines of these kinds, in time order within each recording block:
+
+* sample lines, which start with the timestamp (a digit): ``<time> <x> <y>
+  <pupil>`` per recorded eye, optional velocity, resolution and input columns,
+  and a status field of 3 (monocular) or 5 (binocular) characters; fields are
+  separated by tabs, missing values are ``.``;
+* ``MSG <time> [<offset>] <text>``, ``INPUT <time> <value>``, ``BUTTON <time>
+  <button> <state>``;
+* ``START <time> <eyes> SAMPLES EVENTS`` ... ``END <time> SAMPLES EVENTS RES
+  <xr> <yr>`` around each recording block, with the data-description lines
+  ``PRESCALER``, ``VPRESCALER``, ``PUPIL``, ``EVENTS`` and ``SAMPLES`` after
+  ``START``;
+* event lines ``SFIX``/``EFIX``, ``SSACC``/``ESACC``, ``SBLINK``/``EBLINK``;
+* calibration reports: ``>>>>>>> CALIBRATION ...`` headers and indented
+  continuation lines of the preceding message; empty lines; ``;`` or ``#``
+  comments.
+
+Speed: the file is scanned as bytes with numpy (line starts, first characters,
+tab counts); the sample lines, which are nearly all of the file, are gathered
+into one buffer and parsed by pandas' C reader; only the few thousand other
+lines are handled one by one in Python.
+"""
+
+from __future__ import annotations
+
+import io
+import re
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+
+import numpy as np
+import pandas as pd
+
+from study.errors import DataError
+from study.ingest.recording import EyeLinkRecording, frame_sync_from_messages
+
+# "MSG <time> [<offset>] <text>": the offset is a signed integer followed by more text.
+_MSG_LINE = re.compile(r"^MSG[ \t]+(\S*)(?:[ \t]+([-+]?\d+)(?=[ \t]+\S))?[ \t]*(.*?)[ \t]*$", re.MULTILINE)
+# Missing values: "." right-aligned in its field, as edf2asc pads every column.
+_MISSING = tuple(" " * k + "." for k in range(9))
+_CALIBRATION = re.compile(r"CALIBRATION\s+\((?P<points>[^,)]+),(?P<model>[^)]+)\)\s+FOR\s+(?P<eye>\w+)")
+_VALIDATION = re.compile(
+    r"^!CAL\s+VALIDATION\s+(?P<points>\S+)\s+\S+\s+(?P<eye>LEFT|RIGHT)\s+(?P<result>\w+)"
+    r"(?:\s+ERROR\s+(?P<avg>[-+.\deE]+)\s+avg\.\s+(?P<max>[-+.\deE]+)\s+max)?"
+)
+_CAL_RESULT = re.compile(r"^!CAL\s+CALIBRATION\s+(?P<points>\S+)\s+\S+\s+(?P<eye>LEFT|RIGHT)\s+(?P<result>\w+)")
+_PREAMBLE = re.compile(r"^\*\*\s*([A-Z][A-Z0-9 _]*?):\s+(.*)$")
+_DESCRIPTION = ("PRESCALER", "VPRESCALER", "PUPIL", "EVENTS", "SAMPLES")
+_EVENT_VALUES = {
+    # kind: (event name, value columns after eye/start/end/duration)
+    "EFIX": ("fixation", ("x_px", "y_px", "pupil")),
+    "ESACC": ("saccade", ("start_x_px", "start_y_px", "end_x_px", "end_y_px", "amplitude_deg", "peak_velocity_deg_s")),
+    "EBLINK": ("blink", ()),
+}
+_EVENT_COLUMNS = (
+    "kind", "eye", "start_ms", "end_ms", "duration_ms", "x_px", "y_px", "pupil", "start_x_px", "start_y_px",
+    "end_x_px", "end_y_px", "amplitude_deg", "peak_velocity_deg_s", "x_resolution_px_deg", "y_resolution_px_deg",
+    "block", "line", "complete",
+)
+
+
+@dataclass
+class _Block:
+    """What the START, data-description and END lines say about one recording block."""
+
+    index: int
+    start_ms: float
+    start_line: int  # 0-based line index
+    eyes: str
+    has_samples: bool
+    has_events: bool
+    end_ms: float = np.nan
+    end_line: int = -1
+    sample_type: str = ""
+    sample_eyes: str = ""
+    rate_hz: float = np.nan
+    tracking: str = ""
+    filter: str = ""
+    pupil_type: str = ""
+    prescaler: float = np.nan
+    vprescaler: float = np.nan
+    velocity: bool = False
+    resolution: bool = False
+    input: bool = False
+    events_rate_hz: float = np.nan
+    events_resolution: bool = False
+    end_x_resolution: float = np.nan
+    end_y_resolution: float = np.nan
+    samples_line: int = -1
+    complete: bool = True
+    has_status: bool = False
+    n_samples: int = 0
+    open_blinks: dict[str, tuple[float, int]] = field(default_factory=dict)
+
+
+def read_eyelink(
+    path: str | Path, *, frame_pattern: str | None = None, encoding: str = "utf-8", allow_truncated: bool = False
+) -> EyeLinkRecording:
+    """Read an EyeLink ASC file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.asc`` file (convert an EDF with SR Research's ``edf2asc`` first).
+    frame_pattern : str, optional
+        A regular expression with a named group ``frame`` (optional ``x``,
+        ``y``, ``video``) that a lab's own frame messages match; default Data
+        Viewer's ``!V VFRAME <frame> <x> <y> <video>``.
+    encoding : str
+        Of message texts (edf2asc writes the bytes the experiment sent; UTF-8
+        by default, undecodable bytes are replaced).
+    allow_truncated : bool
+        Read a file that stops inside a recording block (``START`` without
+        ``END``, e.g. a crashed session or an excerpt) up to its last complete
+        line, instead of refusing it; the block's ``complete`` is then False
+        and its ``end_ms`` its last sample's time. Default False, because a
+        truncated file usually means a failed copy, and a shorter recording
+        must not pass unnoticed.
+
+    Returns
+    -------
+    EyeLinkRecording
+        Samples, messages, events, blocks, frame sync, inputs, calibrations.
+
+    Raises
+    ------
+    DataError
+        With ``<file>:<line>:`` and what was expected, for a file that is not
+        ASC text, a truncated file (``START`` without ``END``, a cut last
+        line), a malformed line, sample timestamps that go backwards or
+        repeat, or a file with no recording block.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> asc = "\\n".join(["** DATE: Mon Jan  1 00:00:00 2024", "MSG\\t999 !V VFRAME 1 0 0 a.mp4",
+    ...     "START\\t1000 \\tLEFT\\tSAMPLES\\tEVENTS", "SAMPLES\\tGAZE\\tLEFT\\tRATE\\t1000.00\\tTRACKING\\tCR\\tFILTER\\t2",
+    ...     "1000\\t  512.0\\t  384.5\\t  900.0\\t...", "1001\\t   .\\t   .\\t    0.0\\t...", "END\\t1002 \\tSAMPLES\\tEVENTS", ""])
+    >>> file = pathlib.Path(tempfile.mkdtemp()) / "p01.asc"
+    >>> _ = file.write_text(asc)
+    >>> rec = read_eyelink(file)
+    >>> rec.samples[["time_ms", "x_px", "y_px", "pupil"]].to_numpy().tolist()
+    [[1000.0, 512.0, 384.5, 900.0], [1001.0, nan, nan, 0.0]]
+    >>> rec.frame_sync[["frame", "time_ms", "video"]].to_numpy().tolist()
+    [[1, 999.0, 'a.mp4']]
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise DataError(f"{path}: file not found") from None
+    except IsADirectoryError:
+        raise DataError(f"{path}: is a folder, expected an EyeLink ASC file") from None
+    return _AscParser(path, raw, encoding, allow_truncated).parse(frame_pattern)
+
+
+class _AscParser:
+    def __init__(self, path: Path, raw: bytes, encoding: str, allow_truncated: bool) -> None:
+        self.path = path
+        self.allow_truncated = allow_truncated
+        self.raw = raw
+        self.encoding = encoding
+        self.blocks: list[_Block] = []
+        self.msg_lines = np.empty(0, np.int64)
+        self.continuations: list[tuple[int, str]] = []  # (message number, indented line)
+        self.events: list[dict[str, object]] = []
+        self.inputs: list[tuple[float, str, float, float, float]] = []
+        self.calibrations: list[dict[str, object]] = []
+        self.header: dict[str, str] = {}
+
+    def fail(self, line_index: int | None, what: str) -> DataError:
+        where = f"{self.path}:{line_index + 1}" if line_index is not None else f"{self.path}"
+        return DataError(f"{where}: {what}")
+
+    # -- the byte-level scan ------------------------------------------------------------------------------
+    def parse(self, frame_pattern: str | None) -> EyeLinkRecording:
+        raw = self.raw
+        head = raw[:65536]
+        if not head.strip() and not raw.strip():
+            raise self.fail(None, "empty file, expected EyeLink ASC text")
+        if b"\x00" in head:
+            raise self.fail(None, "binary file, not EyeLink ASC text (convert an EDF with SR Research's edf2asc)")
+        if not (re.match(rb"\s*\*\*", head) or re.search(rb"(?m)^START[ \t]", raw)):
+            first = head.lstrip().split(b"\n", 1)[0][:60].decode(self.encoding, "replace").strip()
+            raise self.fail(None, f"not an EyeLink ASC file: no '**' preamble and no START line (first line: {first!r})")
+
+        buf = np.frombuffer(raw, dtype=np.uint8)
+        newlines = np.flatnonzero(buf == 10)
+        starts = np.concatenate(([0], newlines + 1))
+        if starts[-1] == len(buf):  # the file ends with a newline: no empty last line
+            starts = starts[:-1]
+        ends = np.append(newlines, len(buf))[: len(starts)]
+        has_cr = (ends > starts) & (buf[np.maximum(ends - 1, 0)] == 13)
+        ends = ends - has_cr
+        n_lines = len(starts)
+        if not raw.endswith(b"\n") and self.allow_truncated:
+            ends[-1] = starts[-1]  # drop the cut last line, whatever it is
+        self.starts, self.ends = starts, ends
+
+        # Classify lines by their first bytes: samples start with a digit; messages, the
+        # start-of-event lines (ignored: the end-of-event line repeats the start) and the rest.
+        padded = np.concatenate((buf, np.zeros(4, np.uint8)))
+        length = ends - starts
+        b0 = np.where(length > 0, padded[starts], 10)
+        b1, b2, b3 = padded[starts + 1], padded[starts + 2], padded[starts + 3]
+        is_sample = (b0 >= 48) & (b0 <= 57)
+        is_msg = (b0 == ord("M")) & (b1 == ord("S")) & (b2 == ord("G")) & ((b3 == 9) | (b3 == 32)) & (length > 3)
+        is_skip = (b0 == ord("S")) & (((b1 == ord("F")) & (b2 == ord("I"))) | ((b1 == ord("S")) & (b2 == ord("A"))))
+        is_skip |= length == 0
+        if is_sample[-1] and not raw.endswith(b"\n"):
+            raise self.fail(n_lines - 1, "the file ends in the middle of a sample line (truncated file?)")
+
+        self.msg_lines = np.flatnonzero(is_msg)
+        for index in np.flatnonzero(~(is_sample | is_msg | is_skip)):
+            self._other_line(int(index))
+        if self.blocks and np.isnan(self.blocks[-1].end_ms):
+            block = self.blocks[-1]
+            if not self.allow_truncated:
+                raise self.fail(block.start_line, "START without END: the recording block is not closed (truncated file?)")
+            block.complete = False
+            block.end_line = n_lines - 1
+        if not self.blocks:
+            raise self.fail(None, "no recording block (START ... END) in the file")
+
+        samples = self._samples(buf, np.flatnonzero(is_sample))
+        for block in self.blocks:
+            if not block.complete:
+                in_block = samples["time_ms"].to_numpy()[samples["block"].to_numpy() == block.index]
+                block.end_ms = float(in_block[-1]) if len(in_block) else block.start_ms
+                self._close_blinks(block)
+        messages = self._messages_table()
+        return EyeLinkRecording(
+            path=self.path,
+            samples=samples,
+            messages=messages,
+            events=self._events_table(),
+            blocks=self._blocks_table(),
+            frame_sync=frame_sync_from_messages(messages, frame_pattern, source=self.path),
+            inputs=pd.DataFrame(self.inputs, columns=["time_ms", "kind", "value", "button", "pressed"]),
+            calibrations=self._calibrations_table(messages),
+            header=MappingProxyType(dict(self.header)),
+        )
+
+    def _block_of_lines(self, lines: np.ndarray) -> np.ndarray:
+        """The block each line lies in (between its START and END, inclusive), -1 outside all."""
+        block_starts = np.array([b.start_line for b in self.blocks], dtype=np.int64)
+        block_ends = np.array([b.end_line for b in self.blocks], dtype=np.int64)
+        block = np.searchsorted(block_starts, lines, side="right") - 1
+        if len(block_starts):
+            block[(block >= 0) & (lines > block_ends[np.maximum(block, 0)])] = -1
+        return block
+
+    # -- the few non-sample lines, one at a time ----------------------------------------------------------
+    def _other_line(self, index: int) -> None:
+        text = self.raw[self.starts[index] : self.ends[index]].decode(self.encoding, "replace")
+        if not text.strip():
+            return
+        head = text.split(None, 1)[0]
+        if text[0] in " \t":
+            # An indented line continues the message before it (calibration coefficients, eye-check boxes).
+            before = int(np.searchsorted(self.msg_lines, index)) - 1
+            if before >= 0:
+                self.continuations.append((before, text.strip()))
+        elif head == "MSG":
+            raise self.fail(index, f"MSG line without a timestamp: {text[:60]!r}")
+        elif head in ("SFIX", "SSACC", "SBLINK"):
+            self._event_start(index, text.split())
+        elif head in _EVENT_VALUES:
+            self._event_end(index, text.split())
+        elif head == "START":
+            self._start(index, text.split())
+        elif head == "END":
+            self._end(index, text.split())
+        elif head in _DESCRIPTION:
+            self._description(index, head, text.split())
+        elif head == "INPUT":
+            tokens = text.split()
+            if len(tokens) != 3:
+                raise self.fail(index, f"INPUT line has {len(tokens) - 1} values, expected 2 (time, value)")
+            self.inputs.append((self._number(index, tokens[1], "time"), "input", self._number(index, tokens[2], "value"), np.nan, np.nan))
+        elif head == "BUTTON":
+            tokens = text.split()
+            if len(tokens) != 4:
+                raise self.fail(index, f"BUTTON line has {len(tokens) - 1} values, expected 3 (time, button, state)")
+            t, button, state = (self._number(index, token, "value") for token in tokens[1:])
+            self.inputs.append((t, "button", np.nan, button, state))
+        elif text.startswith(">>>>>>>"):
+            found = _CALIBRATION.search(text)
+            self.calibrations.append(
+                {
+                    "message": int(np.searchsorted(self.msg_lines, index)) - 1,
+                    "kind": "calibration",
+                    "eye": found["eye"] if found else "",
+                    "points": found["points"] if found else "",
+                    "model": found["model"] if found else "",
+                    "line": index + 1,
+                }
+            )
+        elif text.startswith("**"):
+            found = _PREAMBLE.match(text.strip())
+            if found:
+                self.header[found[1].strip()] = found[2].strip()
+        elif text[0] in ";#":
+            return
+        else:
+            raise self.fail(index, f"not an EyeLink ASC line: {text[:60]!r}")
+
+    def _number(self, index: int, token: str, what: str) -> float:
+        if token == ".":
+            return np.nan
+        try:
+            return float(token)
+        except ValueError:
+            raise self.fail(index, f"{what} {token!r} is not a number") from None
+
+    def _start(self, index: int, tokens: list[str]) -> None:
+        if self.blocks and np.isnan(self.blocks[-1].end_ms):
+            open_line = self.blocks[-1].start_line + 1
+            raise self.fail(index, f"START before the END of the block that starts at line {open_line} (truncated block?)")
+        if len(tokens) < 3:
+            raise self.fail(index, "START line needs a time and the recorded eyes (LEFT, RIGHT)")
+        eyes = "".join(letter for word, letter in (("LEFT", "L"), ("RIGHT", "R")) if word in tokens[2:])
+        if not eyes:
+            raise self.fail(index, "START line names no eye (LEFT, RIGHT)")
+        self.blocks.append(
+            _Block(
+                index=len(self.blocks),
+                start_ms=self._number(index, tokens[1], "START time"),
+                start_line=index,
+                eyes=eyes,
+                has_samples="SAMPLES" in tokens[2:],
+                has_events="EVENTS" in tokens[2:],
+            )
+        )
+
+    def _end(self, index: int, tokens: list[str]) -> None:
+        block = self._open_block(index, "END")
+        block.end_ms = self._number(index, tokens[1], "END time") if len(tokens) > 1 else np.nan
+        if np.isnan(block.end_ms):
+            raise self.fail(index, "END line without a time")
+        block.end_line = index
+        if "RES" in tokens:
+            res = tokens[tokens.index("RES") + 1 :]
+            if len(res) >= 2:
+                block.end_x_resolution = self._number(index, res[0], "RES")
+                block.end_y_resolution = self._number(index, res[1], "RES")
+        self._close_blinks(block)
+
+    def _close_blinks(self, block: _Block) -> None:
+        # A blink still open at END is closed there: its samples are blink samples all the same.
+        for eye, (start_ms, line) in block.open_blinks.items():
+            end_ms = max(block.end_ms, start_ms)
+            self.events.append(
+                {"kind": "blink", "eye": eye, "start_ms": start_ms, "end_ms": end_ms, "duration_ms": end_ms - start_ms,
+                 "block": block.index, "line": line, "complete": False}
+            )
+        block.open_blinks.clear()
+
+    def _open_block(self, index: int, what: str) -> _Block:
+        if not self.blocks or not np.isnan(self.blocks[-1].end_ms):
+            raise self.fail(index, f"{what} line outside a recording block (no START before it)")
+        return self.blocks[-1]
+
+    def _description(self, index: int, head: str, tokens: list[str]) -> None:
+        block = self._open_block(index, head)
+        if head in ("PRESCALER", "VPRESCALER"):
+            if len(tokens) != 2:
+                raise self.fail(index, f"{head} line needs one value")
+            setattr(block, head.lower(), self._number(index, tokens[1], head))
+            return
+        if head == "PUPIL":
+            block.pupil_type = tokens[1] if len(tokens) > 1 else ""
+            return
+        rest = tokens[1:]
+        rate = self._keyword_value(index, rest, "RATE", head)
+        if head == "EVENTS":
+            block.events_rate_hz = rate
+            block.events_resolution = "RES" in rest
+            return
+        if "HTARGET" in rest:
+            raise self.fail(index, "SAMPLES with HTARGET (remote-mode target columns) are not supported")
+        block.samples_line = index
+        block.sample_type = rest[0] if rest and rest[0] in ("GAZE", "HREF", "PUPIL") else "GAZE"
+        block.sample_eyes = "".join(letter for word, letter in (("LEFT", "L"), ("RIGHT", "R")) if word in rest) or block.eyes
+        block.rate_hz = rate
+        block.tracking = self._keyword_text(rest, "TRACKING")
+        block.filter = self._keyword_text(rest, "FILTER")
+        block.velocity = "VEL" in rest
+        block.resolution = "RES" in rest
+        block.input = "INPUT" in rest
+        if np.isnan(rate) or rate <= 0:
+            raise self.fail(index, "SAMPLES line needs RATE <Hz>")
+
+    def _keyword_value(self, index: int, tokens: list[str], keyword: str, head: str) -> float:
+        if keyword not in tokens or tokens.index(keyword) + 1 >= len(tokens):
+            return np.nan
+        return self._number(index, tokens[tokens.index(keyword) + 1], f"{head} {keyword}")
+
+    @staticmethod
+    def _keyword_text(tokens: list[str], keyword: str) -> str:
+        if keyword not in tokens or tokens.index(keyword) + 1 >= len(tokens):
+            return ""
+        return tokens[tokens.index(keyword) + 1]
+
+    def _event_start(self, index: int, tokens: list[str]) -> None:
+        if len(tokens) != 3 or tokens[1] not in ("L", "R"):
+            raise self.fail(index, f"{tokens[0]} line needs an eye (L or R) and a time")
+        block = self._open_block(index, tokens[0])
+        if tokens[0] == "SBLINK":
+            block.open_blinks[tokens[1]] = (self._number(index, tokens[2], "time"), index + 1)
+
+    def _event_end(self, index: int, tokens: list[str]) -> None:
+        kind, names = _EVENT_VALUES[tokens[0]]
+        block = self._open_block(index, tokens[0])
+        expected = 5 + len(names)
+        with_res = expected + 2 if tokens[0] != "EBLINK" else expected
+        if len(tokens) not in (expected, with_res) or tokens[1] not in ("L", "R"):
+            raise self.fail(
+                index, f"{tokens[0]} line has {len(tokens) - 1} values, expected {expected - 1} "
+                f"(eye, start, end, duration{', ' if names else ''}{', '.join(names)})"
+            )
+        try:
+            values = [np.nan if token == "." else float(token) for token in tokens[2:]]
+        except ValueError:
+            values = [self._number(index, token, tokens[0]) for token in tokens[2:]]
+        event: dict[str, object] = {
+            "kind": kind, "eye": tokens[1], "start_ms": values[0], "end_ms": values[1], "duration_ms": values[2],
+            "block": block.index, "line": index + 1, "complete": True,
+        }
+        event.update(zip(names, values[3:]))
+        if len(tokens) == with_res and with_res != expected:
+            event["x_resolution_px_deg"], event["y_resolution_px_deg"] = values[-2], values[-1]
+        if kind == "blink":
+            block.open_blinks.pop(tokens[1], None)
+        self.events.append(event)
+
+    # -- the sample lines, all at once --------------------------------------------------------------------
+    def _samples(self, buf: np.ndarray, lines: np.ndarray) -> pd.DataFrame:
+        starts = self.starts
+        block_of = self._block_of_lines(lines)
+        outside = block_of < 0
+        if outside.any():
+            raise self.fail(int(lines[np.argmax(outside)]), "sample line outside a recording block (START ... END)")
+
+        # Gather every sample line (with its newline) into one buffer for the C reader.
+        line_length = np.append(starts[1:], len(buf)) - starts
+        take = np.zeros(len(starts), dtype=bool)
+        take[lines] = True
+        gathered = buf[np.repeat(take, line_length)].tobytes()
+        offsets = np.concatenate(([0], np.cumsum(line_length[lines])))
+
+        frames = []
+        for block in self.blocks:
+            lo, hi = np.searchsorted(block_of, [block.index, block.index + 1])
+            block.n_samples = int(hi - lo)
+            if hi == lo:
+                continue
+            frames.append(self._block_samples(block, gathered[offsets[lo] : offsets[hi]], lines[lo:hi], buf))
+        if not frames:
+            return pd.DataFrame({"time_ms": np.empty(0), "block": np.empty(0, np.int32)})
+        samples = frames[0] if len(frames) == 1 else pd.concat(frames, ignore_index=True)
+
+        time_ms = samples["time_ms"].to_numpy()
+        not_after = np.flatnonzero(~(np.diff(time_ms) > 0))
+        if len(not_after):
+            i = int(not_after[0]) + 1
+            what = "repeats" if time_ms[i] == time_ms[i - 1] else "goes back from"
+            raise self.fail(
+                int(lines[i]), f"sample time {time_ms[i]:g} ms {what} the previous sample's {time_ms[i - 1]:g} ms "
+                f"(line {int(lines[i - 1]) + 1}); sample timestamps must increase"
+            )
+        return samples
+
+    def _block_samples(self, block: _Block, data: bytes, lines: np.ndarray, buf: np.ndarray) -> pd.DataFrame:
+        if block.samples_line < 0:
+            raise self.fail(int(lines[0]), f"sample line but no SAMPLES line after the START at line {block.start_line + 1}")
+        names = _sample_columns(block)
+        n_numeric = len(names)
+        status_width = 5 if len(block.sample_eyes) == 2 else 3
+        first_fields = self.raw[self.starts[lines[0]] : self.ends[lines[0]]].count(b"\t") + 1
+        block.has_status = first_fields == n_numeric + 1
+        ends = self.ends[lines]
+        # Fast checks; anything odd goes to _sample_error, which finds the line and says what is wrong.
+        if first_fields not in (n_numeric, n_numeric + 1):
+            raise self._sample_error(block, names, lines, buf)
+        if block.has_status and not (buf[ends - status_width - 1] == 9).all():
+            raise self._sample_error(block, names, lines, buf)
+        if not block.has_status and not (self._field_counts(lines, buf) == n_numeric).all():
+            raise self._sample_error(block, names, lines, buf)
+        # A line with a column too few fails conversion below (its status lands in a number column), so
+        # the right total of tabs means no line has a column too many either.
+        if data.count(b"\t") != len(lines) * (n_numeric + block.has_status - 1):
+            raise self._sample_error(block, names, lines, buf)
+        try:
+            table = pd.read_csv(
+                io.BytesIO(data), sep="\t", header=None, names=[*names, "status"][: n_numeric + block.has_status],
+                usecols=range(n_numeric), dtype=np.float64, na_values=list(_MISSING), keep_default_na=False,
+                engine="c",
+            )
+        except (ValueError, pd.errors.ParserError):
+            raise self._sample_error(block, names, lines, buf) from None
+        if len(table) != len(lines):
+            raise self._sample_error(block, names, lines, buf)
+        table.insert(1, "block", np.full(len(table), block.index, dtype=np.int32))
+        if block.has_status:
+            # The status field is the last few bytes of each line: read it from the buffer, not as strings.
+            code = np.zeros(len(lines), dtype=np.int64)
+            for k in range(status_width):
+                code = (code << 8) | buf[ends - status_width + k]
+            codes, uniques = pd.factorize(code, sort=True)
+            labels = [int(u).to_bytes(status_width, "big").decode("ascii", "replace") for u in uniques]
+            table["status"] = pd.Categorical.from_codes(codes, labels)
+        return table
+
+    def _field_counts(self, lines: np.ndarray, buf: np.ndarray) -> np.ndarray:
+        tabs = np.flatnonzero(buf == 9)
+        return np.searchsorted(tabs, self.ends[lines]) - np.searchsorted(tabs, self.starts[lines]) + 1
+
+    def _sample_error(self, block: _Block, names: list[str], lines: np.ndarray, buf: np.ndarray) -> DataError:
+        """Find the first bad sample line of a block and say what is wrong with it (error path only)."""
+        n_numeric = len(names)
+        n_eyes = len(block.sample_eyes)
+        eyes = "binocular" if n_eyes == 2 else "monocular"
+        status_width = 5 if n_eyes == 2 else 3
+        extras = names[1 + 3 * n_eyes :]
+        n_fields = self._field_counts(lines, buf)
+        expected = n_numeric + block.has_status
+        described = (f"{eyes}{', ' + ', '.join(extras) if extras else ''}{', with status' if block.has_status else ''}, "
+                     f"as the SAMPLES line at line {block.samples_line + 1} declares")
+        wrong = np.flatnonzero(n_fields != expected)
+        if len(wrong):
+            i = int(wrong[0])
+            return self.fail(int(lines[i]), f"sample line has {int(n_fields[i])} tab-separated columns, expected {expected} ({described})")
+        if block.has_status:
+            tabs = np.flatnonzero(buf == 9)
+            last_tab = tabs[np.searchsorted(tabs, self.ends[lines]) - 1]
+            width = self.ends[lines] - last_tab - 1
+            bad = np.flatnonzero(width != status_width)
+            if len(bad):
+                i = int(bad[0])
+                return self.fail(int(lines[i]), f"status field has {int(width[i])} characters, expected {status_width} ({eyes})")
+        for i, line in enumerate(lines.tolist()):
+            fields = self.raw[self.starts[line] : self.ends[line]].decode(self.encoding, "replace").split("\t")
+            for column, (name, value) in enumerate(zip(names, fields)):
+                if value.strip() != "." and not _is_number(value):
+                    return self.fail(line, f"sample column {column + 1} ({name}) {value.strip()!r} is not a number or '.'")
+        return self.fail(int(lines[0]), "sample lines could not be read as numbers")
+
+    # -- tables -------------------------------------------------------------------------------------------
+    def _messages_table(self) -> pd.DataFrame:
+        """All MSG lines at once: one regular expression over their joined text."""
+        lines = self.msg_lines
+        raw, starts, ends = self.raw, self.starts[lines].tolist(), self.ends[lines].tolist()
+        joined = b"\n".join([raw[a:b] for a, b in zip(starts, ends)]).decode(self.encoding, "replace")
+        parts = _MSG_LINE.findall(joined)
+        if len(parts) != len(lines):  # a line the pattern does not take: find it (error path only)
+            for line in lines:
+                text = raw[self.starts[line] : self.ends[line]].decode(self.encoding, "replace")
+                if not _MSG_LINE.fullmatch(text):
+                    raise self.fail(int(line), f"MSG line is not 'MSG <time> [<offset>] <text>': {text[:60]!r}")
+        times, offsets, texts = (list(column) for column in zip(*parts)) if parts else ([], [], [])
+        time_ms = _numbers(times)
+        if time_ms is None:
+            bad = next(i for i, t in enumerate(times) if not _is_number(t))
+            if not times[bad]:
+                raise self.fail(int(lines[bad]), "MSG line without a timestamp")
+            raise self.fail(int(lines[bad]), f"MSG time {times[bad]!r} is not a number")
+        offset = np.zeros(len(times), dtype=np.int64)
+        with_offset = [i for i, o in enumerate(offsets) if o]
+        if with_offset:
+            offset[with_offset] = [int(offsets[i]) for i in with_offset]
+        for number, extra in self.continuations:
+            texts[number] = texts[number] + "\n" + extra
+        return pd.DataFrame(
+            {"time_ms": time_ms, "offset": offset, "onset_ms": time_ms - offset, "text": np.array(texts, dtype=object),
+             "block": self._block_of_lines(lines).astype(np.int32), "line": lines.astype(np.int64) + 1}
+        )
+
+    def _events_table(self) -> pd.DataFrame:
+        events = pd.DataFrame(self.events, columns=list(_EVENT_COLUMNS))
+        float_columns = [c for c in _EVENT_COLUMNS if c not in ("kind", "eye", "block", "line", "complete")]
+        events[float_columns] = events[float_columns].astype(np.float64)
+        events["block"] = events["block"].astype(np.int32)
+        events["line"] = events["line"].astype(np.int64)
+        events["complete"] = events["complete"].astype(bool)
+        return events.sort_values(["start_ms", "line"], kind="stable").reset_index(drop=True)
+
+    def _blocks_table(self) -> pd.DataFrame:
+        rows = []
+        for b in self.blocks:
+            rows.append(
+                {
+                    "block": b.index, "start_ms": b.start_ms, "end_ms": b.end_ms, "eyes": b.sample_eyes or b.eyes,
+                    "has_samples": b.has_samples, "has_events": b.has_events, "sample_type": b.sample_type,
+                    "rate_hz": b.rate_hz, "tracking": b.tracking, "filter": b.filter, "pupil_type": b.pupil_type,
+                    "prescaler": b.prescaler, "vprescaler": b.vprescaler, "velocity": b.velocity,
+                    "resolution": b.resolution, "input": b.input, "has_status": b.has_status,
+                    "events_rate_hz": b.events_rate_hz, "end_x_resolution": b.end_x_resolution,
+                    "end_y_resolution": b.end_y_resolution, "n_samples": b.n_samples, "complete": b.complete,
+                    "start_line": b.start_line + 1, "end_line": b.end_line + 1,
+                }
+            )
+        return pd.DataFrame(rows)
+
+    def _calibrations_table(self, messages: pd.DataFrame) -> pd.DataFrame:
+        times = messages["time_ms"].to_numpy()
+        rows = [{**row, "time_ms": times[row.pop("message")] if row["message"] >= 0 else np.nan}
+                for row in (dict(r) for r in self.calibrations)]
+        # Results come in later messages: "!CAL CALIBRATION HV9 L LEFT GOOD", "!CAL VALIDATION ... ERROR 0.27 avg. 0.83 max".
+        cal = messages[messages["text"].str.startswith("!CAL ", na=False)] if len(messages) else messages
+        for time_ms, text, line in zip(cal.get("time_ms", []), cal.get("text", []), cal.get("line", [])):
+            found = _VALIDATION.match(text)
+            if found:
+                rows.append(
+                    {"time_ms": time_ms, "kind": "validation", "eye": found["eye"], "points": found["points"],
+                     "result": found["result"], "error_avg_deg": float(found["avg"]) if found["avg"] else np.nan,
+                     "error_max_deg": float(found["max"]) if found["max"] else np.nan, "line": line}
+                )
+                continue
+            found = _CAL_RESULT.match(text)
+            if found:
+                for row in reversed(rows):
+                    if row["kind"] == "calibration" and row["eye"] == found["eye"] and "result" not in row:
+                        row["result"] = found["result"]
+                        break
+        columns = ["time_ms", "kind", "eye", "points", "model", "result", "error_avg_deg", "error_max_deg", "line"]
+        table = pd.DataFrame(rows, columns=columns)
+        table[["time_ms", "error_avg_deg", "error_max_deg"]] = table[["time_ms", "error_avg_deg", "error_max_deg"]].astype(float)
+        return table.sort_values("line", kind="stable").reset_index(drop=True)
+
+
+def _numbers(tokens: list[str]) -> np.ndarray | None:
+    """Decimal strings to float64 in one C call; None if one is not a number."""
+    if not tokens:
+        return np.empty(0)
+    if not all(tokens):
+        return None
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy warns (instead of raising) on a bad token
+        try:
+            values = np.fromstring(" ".join(tokens), dtype=np.float64, sep=" ")
+        except (ValueError, DeprecationWarning):
+            return None
+    return values if len(values) == len(tokens) else None
+
+
+def _is_number(token: str) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
+def _sample_columns(block: _Block) -> list[str]:
+    """The numeric columns of a block's sample lines, in the order the manual gives."""
+    unit = "_px" if block.sample_type == "GAZE" else ""
+    velocity_unit = "_deg_s" if block.sample_type == "GAZE" else ""
+    names = ["time_ms"]
+    if len(block.sample_eyes) == 2:
+        for side in ("left", "right"):
+            names += [f"x_{side}{unit}", f"y_{side}{unit}", f"pupil_{side}"]
+        if block.velocity:
+            names += [f"{axis}_velocity_{side}{velocity_unit}" for side in ("left", "right") for axis in ("x", "y")]
+    else:
+        names += [f"x{unit}", f"y{unit}", "pupil"]
+        if block.velocity:
+            names += [f"x_velocity{velocity_unit}", f"y_velocity{velocity_unit}"]
+    if block.resolution:
+        names += ["x_resolution_px_deg", "y_resolution_px_deg"]
+    if block.input:
+        names.append("input")
+    return names

@@ -1,0 +1,157 @@
+"""The plain gaze CSV: for eye trackers whose export is not EyeLink ASC.
+
+One header row, then one row per sample (see docs/formats.md)::
+
+    time_ms,x_px,y_px,pupil,blink,frame
+    1000.0,960.2,540.1,812,0,1
+    1001.0,,,0,1,1
+
+``time_ms``, ``x_px`` and ``y_px`` are required (an empty cell or ``NaN`` is a
+missing position); ``pupil`` (0 counts as a blink), ``blink`` (0/1) are
+optional. Frame sync comes from a ``frame`` column (the stimulus frame on
+screen at that sample, numbered as the lab's VFRAME messages would be: a
+frame's onset is the first sample that shows it) or from a ``message`` column
+whose non-empty cells are message texts sent at that sample (e.g. ``!V VFRAME
+12 0 0 movie.mp4``, or a lab's own, matched with ``frame_pattern``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import MappingProxyType
+
+import numpy as np
+import pandas as pd
+
+from study.errors import DataError
+from study.ingest.recording import EyeLinkRecording, _empty_frame_sync, frame_sync_from_messages
+
+REQUIRED = ("time_ms", "x_px", "y_px")
+OPTIONAL = ("pupil", "blink", "frame", "message")
+
+
+def read_gaze_csv(path: str | Path, *, frame_pattern: str | None = None, rate_hz: float | None = None) -> EyeLinkRecording:
+    """Read the plain gaze CSV into the same recording type as :func:`read_eyelink`.
+
+    Parameters
+    ----------
+    path : str or Path
+    frame_pattern : str, optional
+        Regular expression (named group ``frame``) for the ``message`` column;
+        default Data Viewer's VFRAME.
+    rate_hz : float, optional
+        Sampling rate; default the median sample interval, rounded to whole Hz.
+
+    Returns
+    -------
+    EyeLinkRecording
+        One block (``eyes`` empty: one unnamed eye), the samples, blink
+        events from the ``blink`` column, messages from ``message``, and the
+        frame sync.
+
+    Raises
+    ------
+    DataError
+        Naming the file and line: missing columns, non-numeric values,
+        timestamps that go backwards or repeat, no samples, a ``frame`` and a
+        ``message`` column that both give frame sync.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> file = pathlib.Path(tempfile.mkdtemp()) / "p01.csv"
+    >>> _ = file.write_text("time_ms,x_px,y_px,frame\\n0,10,20,1\\n1,,,1\\n2,12,22,2\\n")
+    >>> rec = read_gaze_csv(file)
+    >>> rec.samples["x_px"].tolist(), rec.frame_sync[["frame", "time_ms"]].to_numpy().tolist()
+    ([10.0, nan, 12.0], [[1.0, 0.0], [2.0, 2.0]])
+    """
+    path = Path(path)
+    try:
+        table = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True, engine="c")
+    except FileNotFoundError:
+        raise DataError(f"{path}: file not found") from None
+    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as error:
+        first_line = str(error).splitlines()[0] if str(error) else type(error).__name__
+        raise DataError(f"{path}: not a gaze CSV ({first_line})") from None
+    table.columns = [str(c).strip().lower() for c in table.columns]
+    missing = [c for c in REQUIRED if c not in table]
+    if missing:
+        raise DataError(f"{path}:1: missing column(s) {', '.join(missing)}; columns: {', '.join(table.columns) or 'none'}")
+    if len(table) == 0:
+        raise DataError(f"{path}: no samples (only the header)")
+
+    def numbers(column: str, empty_ok: bool) -> np.ndarray:
+        text = table[column].str.strip()
+        empty = text.isin(["", "nan", "NaN", "NA", "."]).to_numpy()
+        number = pd.to_numeric(text.where(~empty), errors="coerce").to_numpy(np.float64, na_value=np.nan)
+        bad = np.flatnonzero(np.isnan(number) & (~empty | (not empty_ok)))
+        if len(bad):
+            i = int(bad[0])
+            what = "an empty value" if empty[i] else f"a non-numeric value {text.iloc[i]!r}"
+            raise DataError(f"{path}:{i + 2}: column {column!r} has {what}; expected a number")
+        return number
+
+    time_ms = numbers("time_ms", empty_ok=False)
+    bad = np.flatnonzero(~(np.diff(time_ms) > 0))
+    if len(bad):
+        i = int(bad[0]) + 1
+        what = "repeats" if time_ms[i] == time_ms[i - 1] else "goes back from"
+        raise DataError(f"{path}:{i + 2}: time {time_ms[i]:g} ms {what} the previous row's {time_ms[i - 1]:g} ms; times must increase")
+    samples = pd.DataFrame({"time_ms": time_ms, "block": np.zeros(len(table), np.int32),
+                            "x_px": numbers("x_px", True), "y_px": numbers("y_px", True)})
+    if "pupil" in table:
+        samples["pupil"] = numbers("pupil", True)
+    events = _blink_events(numbers("blink", False) if "blink" in table else None, time_ms, path)
+
+    messages = pd.DataFrame({"time_ms": np.empty(0), "offset": np.empty(0, np.int64), "onset_ms": np.empty(0),
+                             "text": np.empty(0, dtype=object), "block": np.empty(0, np.int32), "line": np.empty(0, np.int64)})
+    if "message" in table:
+        has = (table["message"].str.strip() != "").to_numpy()
+        rows = np.flatnonzero(has)
+        messages = pd.DataFrame({"time_ms": time_ms[rows], "offset": np.zeros(len(rows), np.int64), "onset_ms": time_ms[rows],
+                                 "text": table["message"].str.strip().to_numpy()[rows].astype(object),
+                                 "block": np.zeros(len(rows), np.int32), "line": rows.astype(np.int64) + 2})
+    frame_sync = frame_sync_from_messages(messages, frame_pattern, source=path)
+    if "frame" in table:
+        if len(frame_sync):
+            raise DataError(f"{path}:1: both a 'frame' column and frame-sync messages; keep one source of frame sync")
+        frame_sync = _frame_column_sync(numbers("frame", True), time_ms, path)
+    if rate_hz is None:
+        rate_hz = float(round(1000.0 / float(np.median(np.diff(time_ms))))) if len(time_ms) > 1 else np.nan
+    blocks = pd.DataFrame([{
+        "block": 0, "start_ms": time_ms[0], "end_ms": time_ms[-1], "eyes": "", "has_samples": True, "has_events": len(events) > 0,
+        "sample_type": "GAZE", "rate_hz": rate_hz, "tracking": "", "filter": "", "pupil_type": "", "prescaler": np.nan,
+        "vprescaler": np.nan, "velocity": False, "resolution": False, "input": False, "has_status": False,
+        "events_rate_hz": np.nan, "end_x_resolution": np.nan, "end_y_resolution": np.nan, "n_samples": len(samples),
+        "complete": True, "start_line": 2, "end_line": len(samples) + 1,
+    }])
+    return EyeLinkRecording(path=path, samples=samples, messages=messages, events=events, blocks=blocks,
+                            frame_sync=frame_sync, header=MappingProxyType({}))
+
+
+def _blink_events(blink: np.ndarray | None, time_ms: np.ndarray, path: Path) -> pd.DataFrame:
+    columns = ["kind", "eye", "start_ms", "end_ms", "duration_ms", "block", "line", "complete"]
+    if blink is None or not (blink != 0).any():
+        return pd.DataFrame({c: [] for c in columns}).astype({"start_ms": float, "end_ms": float, "duration_ms": float})
+    bad = np.flatnonzero(~np.isin(blink, (0.0, 1.0)))
+    if len(bad):
+        raise DataError(f"{path}:{int(bad[0]) + 2}: column 'blink' must be 0 or 1, got {blink[bad[0]]:g}")
+    edges = np.diff(np.concatenate(([0], (blink != 0).astype(np.int8), [0])))
+    first, after = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return pd.DataFrame({"kind": "blink", "eye": "", "start_ms": time_ms[first], "end_ms": time_ms[after - 1],
+                         "duration_ms": time_ms[after - 1] - time_ms[first], "block": 0, "line": first + 2, "complete": True})
+
+
+def _frame_column_sync(frame: np.ndarray, time_ms: np.ndarray, path: Path) -> pd.DataFrame:
+    shown = np.isfinite(frame)
+    if not shown.any():
+        return _empty_frame_sync()
+    bad = np.flatnonzero(shown & (frame != np.round(frame)))
+    if len(bad):
+        raise DataError(f"{path}:{int(bad[0]) + 2}: column 'frame' must hold whole frame numbers, got {frame[bad[0]]:g}")
+    rows = np.flatnonzero(shown)
+    value = frame[rows]
+    onset = np.concatenate(([True], value[1:] != value[:-1]))
+    rows = rows[onset]
+    return pd.DataFrame({"frame": frame[rows].astype(np.int64), "time_ms": time_ms[rows], "x": np.nan, "y": np.nan,
+                         "video": np.full(len(rows), "", dtype=object), "line": rows.astype(np.int64) + 2})
