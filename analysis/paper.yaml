@@ -57,6 +57,7 @@ tests:
   power:
     target: 0.8
     simulations: 200
+    simulator: survey       # the survey stage's respondent model; `bootstrap` resamples respondents
     sizes: [18, 36, 54, 72, 108, 144, 216, 288]
 
 # Beyond the paper: Holm's correction across the ten statements, each effect its own family.

@@ -99,11 +99,13 @@ def _power(data: pd.DataFrame, plan: AnalysisPlan, counts: dict[str, int], ctx: 
 
 def _response_source(data: pd.DataFrame, survey: Path) -> str:
     """``simulated``, ``recorded`` or ``mixed``, from the response table or the survey stage's notes."""
-    for column in ("source", "origin"):
-        if column in data.columns:
-            values = sorted(set(data[column].astype(str).str.strip()) - {""})
-            if values:
-                return values[0] if len(values) == 1 else "mixed"
+    # The survey's export says per respondent: simulate, web or import.
+    if "source" in data.columns:
+        kinds = {"simulate": "simulated", "simulated": "simulated", "web": "recorded", "import": "recorded",
+                 "recorded": "recorded"}
+        values = {kinds.get(v, v) for v in data["source"].astype(str).str.strip() if v}
+        if values:
+            return values.pop() if len(values) == 1 else "mixed"
     for name in ("survey.json", "summary.json", "meta.json"):
         path = survey / name
         if path.is_file():

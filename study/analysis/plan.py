@@ -128,6 +128,11 @@ class PowerTest(StrictModel):
     simulations: Annotated[int, Field(ge=10)] = Field(
         200, description="Simulated studies per sample size (200 gives power to about +-0.03)."
     )
+    simulator: Literal["survey", "bootstrap"] = Field(
+        "survey",
+        description="How studies are simulated: `survey`, the survey stage's respondent model at the "
+        "observed cell means and SDs; `bootstrap`, observed respondents resampled within their group.",
+    )
     sizes: Annotated[list[Annotated[int, Field(ge=4)]], Field(min_length=1)] = Field(
         default_factory=lambda: [18, 36, 54, 72, 108, 144, 216, 288],
         description="Total numbers of subjects to simulate, split between the groups as in the data.",

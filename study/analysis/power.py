@@ -12,6 +12,7 @@ seconds.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -21,10 +22,42 @@ from study.analysis.plan import AnalysisPlan
 from study.analysis.responses import dependent_variable_order
 from study.seeds import make_rng
 
-Simulator = Callable[[Mapping[str, int], np.random.Generator], pd.DataFrame]
-"""``simulate(counts, rng) -> responses``: a long-format response table (the
-plan's columns) of ``counts[level]`` subjects in each between level, drawn
-with ``rng``."""
+@dataclass(frozen=True)
+class SimulatedScores:
+    """One simulated study as arrays, the fast alternative to a long response table.
+
+    Attributes
+    ----------
+    items : list of str
+        The dependent variables, in table order.
+    scores : ndarray, shape (n_items, n_subjects, 2)
+        Each subject's score under the first and second within level (plan order).
+    in_second : ndarray of bool, shape (n_subjects,)
+        Whether each subject is in the second between level (plan order).
+    """
+
+    items: list[str]
+    scores: np.ndarray
+    in_second: np.ndarray
+
+    def to_frame(self, plan: AnalysisPlan) -> pd.DataFrame:
+        """The study as a long response table with the plan's columns."""
+        n_items, n_subjects, _ = self.scores.shape
+        within, between = list(plan.factors.within.levels), list(plan.factors.between.levels)
+        subject = np.repeat(np.arange(n_subjects), n_items * 2)
+        return pd.DataFrame({
+            plan.subject: subject.astype(str),
+            plan.factors.between.name: np.where(self.in_second[subject], between[1], between[0]),
+            plan.factors.within.name: np.tile(within, n_subjects * n_items),
+            plan.dependent_variables.by: np.tile(np.repeat(self.items, 2), n_subjects),
+            plan.dependent_variables.column: self.scores.transpose(1, 0, 2).reshape(-1),
+        })
+
+
+Simulator = Callable[[Mapping[str, int], np.random.Generator], "pd.DataFrame | SimulatedScores"]
+"""``simulate(counts, rng) -> study``: ``counts[level]`` subjects in each between
+level, drawn with ``rng``, as a long-format response table with the plan's
+columns or, faster, as :class:`SimulatedScores`."""
 
 POWER_COLUMNS = ("source", "effect", "n_total", "power", "simulations")
 """Columns of :func:`simulate_power` after the dependent-variable column, with
@@ -48,20 +81,35 @@ def split_sizes(sizes: Sequence[int], shares: Mapping[str, float]) -> list[dict[
     return out
 
 
-def _scores(data: pd.DataFrame, plan: AnalysisPlan, order: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
-    # A faster pivot than pandas' for complete simulated data sets: one scatter into an array.
+def responses_to_arrays(data: pd.DataFrame, plan: AnalysisPlan, order: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    """A complete long response table as (scores (n_items, n_subjects, 2), in_second (n_subjects,)).
+
+    One scatter into an array, faster than a pandas pivot for thousands of
+    simulated studies. Subjects are in sorted order.
+
+    Raises
+    ------
+    ValueError
+        If a subject lacks a score (simulated studies are complete).
+    """
     within, between = plan.factors.within, plan.factors.between
     subjects, subject_index = np.unique(data[plan.subject].to_numpy(), return_inverse=True)
-    item_index = pd.Categorical(data[plan.dependent_variables.by], categories=list(order)).codes
-    level_index = pd.Categorical(data[within.name], categories=list(within.levels)).codes
+    item_index = _codes(data[plan.dependent_variables.by], order)
+    level_index = _codes(data[within.name], list(within.levels))
     scores = np.full((len(order), len(subjects), 2), np.nan)
     keep = (item_index >= 0) & (level_index >= 0)
     scores[item_index[keep], subject_index[keep], level_index[keep]] = data[plan.dependent_variables.column].to_numpy(float)[keep]
     group = np.zeros(len(subjects), dtype=bool)
-    group[subject_index] = data[between.name].to_numpy() == list(between.levels)[1]
+    group[subject_index] = _codes(data[between.name], list(between.levels)) == 1
     if np.isnan(scores).any():
         raise ValueError("the simulator returned an incomplete data set (every subject needs every score)")
     return scores, group
+
+
+def _codes(values: pd.Series, categories: Sequence[str]) -> np.ndarray:
+    if isinstance(values.dtype, pd.CategoricalDtype) and list(values.cat.categories) == list(categories):
+        return values.cat.codes.to_numpy()
+    return pd.Categorical(values.astype(str), categories=list(categories)).codes
 
 
 def simulate_power(
@@ -129,10 +177,13 @@ def simulate_power(
         n_total = int(sum(count.values()))
         batch_scores, batch_groups, order = [], [], None
         for s in range(simulations):
-            data = simulate(dict(count), make_rng(seed, "power", n_total, s))
-            if order is None:
-                order = dependent_variable_order(data, plan)
-            scores, group = _scores(data, plan, order)
+            study = simulate(dict(count), make_rng(seed, "power", n_total, s))
+            if isinstance(study, SimulatedScores):
+                order = order or list(study.items)
+                scores, group = study.scores, study.in_second
+            else:
+                order = order or dependent_variable_order(study, plan)
+                scores, group = responses_to_arrays(study, plan, order)
             batch_scores.append(scores)
             batch_groups.append(group)
             if progress is not None:

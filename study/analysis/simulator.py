@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 
 from study.analysis.plan import AnalysisPlan
-from study.analysis.power import Simulator
-from study.analysis.responses import complete_cases
+from study.analysis.power import SimulatedScores, Simulator, responses_to_arrays
+from study.analysis.responses import complete_cases, dependent_variable_order
 
 
 def bootstrap_simulator(data: pd.DataFrame, plan: AnalysisPlan) -> Simulator:
@@ -29,38 +29,121 @@ def bootstrap_simulator(data: pd.DataFrame, plan: AnalysisPlan) -> Simulator:
     Returns
     -------
     callable
-        ``simulate(counts, rng) -> DataFrame``.
+        ``simulate(counts, rng) -> SimulatedScores``.
     """
     by = plan.dependent_variables.by
-    between = plan.factors.between
     complete = complete_cases(data, plan)
-    items = complete[by].nunique()
-    per_subject = complete.groupby(plan.subject)[by].transform("nunique")
-    complete = complete[per_subject == items]
-    columns = [plan.subject, between.name, plan.factors.within.name, by, plan.dependent_variables.column]
-    complete = complete[columns].sort_values([plan.subject, plan.factors.within.name, by], kind="stable")
-    rows_per_subject = 2 * items
-    pools = {}
-    for level, rows in complete.groupby(between.name):
-        # One block of rows per subject: drawing a subject is drawing a block.
-        pools[level] = rows.drop(columns=plan.subject).to_numpy(dtype=object).reshape(-1, rows_per_subject, len(columns) - 1)
-    value_columns = columns[1:]
+    items = dependent_variable_order(complete, plan)
+    # only subjects who rated every dependent variable under both levels can be drawn whole
+    rated = complete.groupby(plan.subject)[by].transform("nunique")
+    complete = complete[rated == len(items)]
+    scores, in_second = responses_to_arrays(complete, plan, items)
+    pools = {False: np.flatnonzero(~in_second), True: np.flatnonzero(in_second)}
+    second = list(plan.factors.between.levels)[1]
 
-    def simulate(counts: Mapping[str, int], rng: np.random.Generator) -> pd.DataFrame:
-        blocks, names = [], []
+    def simulate(counts: Mapping[str, int], rng: np.random.Generator) -> SimulatedScores:
+        drawn, groups = [], []
         for level, count in counts.items():
-            pool = pools[level]
-            drawn = rng.integers(0, len(pool), size=count)
-            blocks.append(pool[drawn].reshape(-1, len(value_columns)))
-            names.append(np.repeat([f"{level}-{k}" for k in range(count)], rows_per_subject))
-        table = pd.DataFrame(np.concatenate(blocks), columns=value_columns)
-        table.insert(0, plan.subject, np.concatenate(names))
-        table[plan.dependent_variables.column] = table[plan.dependent_variables.column].astype(float)
-        return table
+            pool = pools[level == second]
+            drawn.append(pool[rng.integers(0, len(pool), size=count)])
+            groups.append(np.full(count, level == second))
+        return SimulatedScores(list(items), scores[:, np.concatenate(drawn), :], np.concatenate(groups))
 
     return simulate
 
 
+def respondent_share(data: pd.DataFrame, plan: AnalysisPlan) -> float:
+    """How much of the score variance is the respondent's own level: ICC(1) of standardised scores.
+
+    Scores are standardised within each dependent variable x within level x
+    between level cell (so the cell means and SDs, which carry the effects,
+    do not count), then a one-way random-effects ANOVA over respondents gives
+    ``(MSB - MSW) / (MSB + (k - 1) MSW)`` with ``k`` scores per respondent;
+    clipped to [0, 0.95]. Rounding to the scale attenuates correlations, so
+    this estimate of the survey model's latent share runs low (about 0.45 for
+    a latent 0.5, 0.71 for 0.8, on 3000 simulated respondents), which makes
+    the within-subject power slightly conservative.
+    """
+    by = plan.dependent_variables.by
+    within, between = plan.factors.within, plan.factors.between
+    column = plan.dependent_variables.column
+    complete = complete_cases(data, plan)
+    cells = complete.groupby([by, within.name, between.name])[column]
+    sd = cells.transform(lambda s: s.std(ddof=1))
+    z = ((complete[column] - cells.transform("mean")) / sd.where(sd > 0)).fillna(0.0)
+    groups = z.groupby(complete[plan.subject])
+    k = groups.size()
+    if len(k) < 3 or k.min() < 2:
+        return 0.0
+    n, k_mean = len(k), float(k.mean())
+    grand = z.mean()
+    msb = float((k * (groups.mean() - grand) ** 2).sum() / (n - 1))
+    msw = float(((z - groups.transform("mean")) ** 2).sum() / (len(z) - n))
+    icc = (msb - msw) / (msb + (k_mean - 1) * msw) if msb + (k_mean - 1) * msw > 0 else 0.0
+    return float(np.clip(icc, 0.0, 0.95))
+
+
+def survey_simulator(data: pd.DataFrame, plan: AnalysisPlan, share: float | None = None) -> tuple[Simulator, float]:
+    """Simulated respondents as the survey stage draws them, at the observed cell means and SDs.
+
+    The survey's respondent model (:mod:`study.survey.simulate`): respondent
+    ``i``'s latent rating in a cell is ``mu + sigma (sqrt(r) z_i + sqrt(1 - r) e)``,
+    rounded to the scale and clipped to its ends, with ``(mu, sigma)`` of
+    each cell calibrated (:func:`study.survey.calibrate_cell`) so that the
+    scores have the cell's mean and SD. Here the cells are the observed ones
+    and ``r`` is :func:`respondent_share` of the data unless given.
+
+    Returns
+    -------
+    (callable, float)
+        ``simulate(counts, rng) -> DataFrame`` and the respondent share used.
+    """
+    from study.survey import calibrate_cell
+
+    by = plan.dependent_variables.by
+    within, between = plan.factors.within, plan.factors.between
+    column = plan.dependent_variables.column
+    complete = complete_cases(data, plan)
+    low, high = int(np.floor(complete[column].min())), int(np.ceil(complete[column].max()))
+    # The scale's ends: the observed range widened to the usual 1..5 when it lies inside it.
+    low, high = min(low, 1), max(high, 5)
+    items = dependent_variable_order(complete, plan)
+    stats_ = complete.groupby([by, within.name, between.name])[column].agg(["mean", "std"])
+    latent = {}
+    for (item, w, b), row in stats_.iterrows():
+        sd = 0.0 if not np.isfinite(row["std"]) else float(row["std"])
+        latent[(item, w, b)] = calibrate_cell(round(float(row["mean"]), 6), round(sd, 6), low, high)
+    r = respondent_share(data, plan) if share is None else share
+    w_levels = list(within.levels)
+
+    mu = {b: np.array([[latent[(item, w, b)][0] for w in w_levels] for item in items]) for b in between.levels}
+    sigma = {b: np.array([[latent[(item, w, b)][1] for w in w_levels] for item in items]) for b in between.levels}
+    second = list(between.levels)[1]
+
+    def simulate(counts: Mapping[str, int], rng: np.random.Generator) -> SimulatedScores:
+        blocks, groups = [], []
+        for b, count in counts.items():
+            level = rng.standard_normal(count)[None, :, None]
+            noise = rng.standard_normal((len(items), count, 2))
+            latent_scores = mu[b][:, None, :] + sigma[b][:, None, :] * (np.sqrt(r) * level + np.sqrt(1 - r) * noise)
+            blocks.append(np.clip(np.floor(latent_scores + 0.5), low, high))
+            groups.append(np.full(count, b == second))
+        return SimulatedScores(list(items), np.concatenate(blocks, axis=1), np.concatenate(groups))
+
+    return simulate, r
+
+
+SIMULATORS = ("survey", "bootstrap")
+"""The respondent simulators a plan's ``tests.power.simulator`` may name."""
+
+
 def observed_simulator(data: pd.DataFrame, plan: AnalysisPlan) -> tuple[Simulator, str]:
-    """The simulator the power analysis uses, and a sentence saying what it does."""
-    return bootstrap_simulator(data, plan), "respondents resampled with replacement within their group"
+    """The simulator the plan names for its power analysis, and a sentence saying what it does."""
+    kind = plan.tests.power.simulator if plan.tests.power is not None else "survey"
+    if kind == "bootstrap":
+        return bootstrap_simulator(data, plan), "respondents resampled with replacement within their group"
+    simulate, share = survey_simulator(data, plan)
+    return simulate, (
+        "the survey stage's simulated respondents (latent normal scores rounded to the scale) at the observed "
+        f"cell means and SDs, respondent share {share:.2f} estimated from the data"
+    )

@@ -142,7 +142,7 @@ def test_split_sizes_keep_the_design_ratio():
 def test_bootstrap_simulator_draws_whole_respondents(paper_plan):
     data = make_responses({"expert": 4, "novice": 8}, statements=3, seed=9)
     simulate = bootstrap_simulator(data, paper_plan)
-    drawn = simulate({"novice": 10, "expert": 5}, np.random.default_rng(0))
+    drawn = simulate({"novice": 10, "expert": 5}, np.random.default_rng(0)).to_frame(paper_plan)
     assert drawn["respondent"].nunique() == 15
     assert drawn.groupby("respondent").size().eq(6).all()
     assert drawn.drop_duplicates("respondent")["knowledge"].value_counts().to_dict() == {"novice": 10, "expert": 5}
@@ -150,3 +150,23 @@ def test_bootstrap_simulator_draws_whole_respondents(paper_plan):
     observed = {tuple(g.sort_values(["model", "statement"])["score"]) for _, g in data.groupby("respondent")}
     for _, g in drawn.groupby("respondent"):
         assert tuple(g.sort_values(["model", "statement"])["score"]) in observed
+
+
+def test_survey_simulator_reproduces_the_observed_cells(paper_plan):
+    from study.analysis import describe_cells
+    from study.analysis.simulator import respondent_share, survey_simulator
+
+    data = make_responses({"expert": 12, "novice": 24}, statements=10, seed=1)
+    simulate, share = survey_simulator(data, paper_plan)
+    assert 0.1 < share < 0.9
+    big = simulate({"novice": 4000, "expert": 2000}, np.random.default_rng(0))
+    assert big.scores.shape == (10, 6000, 2) and big.in_second.sum() == 2000
+    assert set(np.unique(big.scores)) <= {1.0, 2.0, 3.0, 4.0, 5.0}
+    observed = describe_cells(data, paper_plan)
+    simulated = describe_cells(big.to_frame(paper_plan), paper_plan)
+    # the survey's calibration hits each cell's mean and SD (up to cells no rounded normal can reach)
+    assert np.median(np.abs(observed["mean"] - simulated["mean"])) < 0.03
+    assert np.median(np.abs(observed["sd"] - simulated["sd"])) < 0.03
+    # and the respondent share it was given comes back, attenuated by the rounding
+    again = respondent_share(big.to_frame(paper_plan), paper_plan)
+    assert again == pytest.approx(share, abs=0.1) and again <= share + 0.02
