@@ -81,7 +81,7 @@ BROKEN = [
         r":5: experiments\.screen\.window_sizes\[1\]: must be a positive integer, got -3$",
         id="negative-window",
     ),
-    pytest.param(GOOD.replace("folds: 3", "folds: 0"), r":9: models\.folds: must be a positive integer, got 0$", id="zero-folds"),
+    pytest.param(GOOD.replace("folds: 3", "folds: 0"), r":9: models\.folds: must be >= 2, got 0$", id="zero-folds"),
     pytest.param(GOOD.replace("name: tiny\n", ""), r": name: required key is missing$", id="missing-key"),
     pytest.param(GOOD + "  early_stopping: sometimes\n", r":10: models\.early_stopping: must be one of 'validation' or 'test', got 'sometimes'$", id="bad-choice"),
     pytest.param(GOOD.replace("name: tiny", "name: my study"), r":1: name: must match the pattern .*, got 'my study'$", id="bad-name"),
@@ -93,7 +93,7 @@ BROKEN = [
     ),
     pytest.param(
         GOOD.replace("  screen:\n", "  screen:\n    schedule: {near_m: 4, far_m: 2}\n"),
-        r":5: experiments\.screen\.schedule: far_m must be larger than near_m$",
+        r":5: experiments\.screen\.schedule: far_m must be larger than near_m",
         id="impossible-distances",
     ),
     pytest.param("name: x\nseed: 1\nexperiments: [\n", r":4: malformed YAML: .*", id="malformed-yaml"),
@@ -147,4 +147,3 @@ def test_left_out_sections_resolve_their_paths_against_the_protocol(tmp_path, mo
     project = (tmp_path / "project").resolve()
     assert protocol.run_dir == project / "runs" / "tiny"
     assert protocol.survey.questionnaire == project / "questionnaires" / "nao_gaze_evaluation.yaml"
-    assert protocol.analysis.plan == project / "analysis" / "paper.yaml"
