@@ -109,3 +109,9 @@ def test_good_example_loads(tmp_path):
     path.write_text(GOOD)
     assert load_questionnaire(path).item_ids == ["a", "b", "c"]
     assert Path(QUESTIONNAIRE).is_file()
+
+
+@pytest.mark.parametrize("path", sorted((Path(QUESTIONNAIRE).parent).glob("*.yaml")), ids=lambda p: p.name)
+def test_every_shipped_questionnaire_loads(path):
+    questionnaire = load_questionnaire(path)
+    assert questionnaire.items and questionnaire.groups
