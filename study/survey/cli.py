@@ -12,7 +12,6 @@ so a rerun of the survey stage cannot replace collected answers.
 
 from __future__ import annotations
 
-import logging
 import os
 import secrets
 import shutil
@@ -37,7 +36,6 @@ if TYPE_CHECKING:  # study.protocol imports the survey config, so only for annot
 
     from study.protocol import Protocol
 
-log = logging.getLogger("study")
 
 STAGE = "survey"
 

@@ -18,7 +18,6 @@ Bearer <token>`` or ``?token=``): 401 without one, 403 with a wrong one.
 
 from __future__ import annotations
 
-import logging
 import secrets
 from collections.abc import Mapping
 from contextlib import asynccontextmanager
@@ -35,7 +34,6 @@ from study.survey.storage import AlreadySubmitted, NotYet, Respondent, SurveySto
 from study.survey.validation import FormError
 from study.survey.videos import Video
 
-log = logging.getLogger("study")
 
 _NO_STORE = {
     # Back/forward must fetch again (and be sent on to the current part) rather than

@@ -118,19 +118,22 @@ def test_web_orders_alternate_within_each_group(store):
     assert complete(store)[1].sequence == "BA"
 
 
-def test_concurrent_submissions_take_distinct_slots(store):
+def test_concurrent_submissions_take_distinct_slots(store, tmp_path, questionnaire):
+    # One store per thread, as separate server processes would have: only the database serialises them.
     tokens = [store.start("web") for _ in range(8)]
     results = {}
 
     def submit(token):
-        results[token] = store.submit_demographics(token, DEMOGRAPHICS)
+        with SurveyStore(store.url, questionnaire, ["screen", "vr"], seed=3) as own:
+            results[token] = own.submit_demographics(token, DEMOGRAPHICS)
 
     threads = [threading.Thread(target=submit, args=(t,)) for t in tokens]
     for t in threads:
         t.start()
     for t in threads:
         t.join()
-    assert Counter(r.sequence for r in results.values()) == {"AB": 4, "BA": 4}
+    assert len(results) == 8
+    assert sorted(store.get(t).sequence for t in tokens) == ["AB"] * 4 + ["BA"] * 4
 
 
 def test_planned_respondents_keep_their_manifest_assignment(store, questionnaire):
