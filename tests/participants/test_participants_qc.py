@@ -1,0 +1,68 @@
+"""QC counts of one hand-made recording, through the ASC writer, the ingest reader and the labelling."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from study.ingest.config import ScreenIngestConfig
+from study.participants import QC_COLUMNS, frame_onsets_ms, ingest_screen, qc_table, target_tracks, write_asc
+from study.participants.simulate_screen import BLINK, FIXATING, LOSS, EyeRecording
+
+
+def test_qc_counts_by_hand(box_schedule, tmp_path):
+    # Six frames: 42, 42, 41, 42, 42, 41 samples after a 10-sample lead-in, then 10 more.
+    schedule = box_schedule(6, lambda f: (100.0, 300.0, 200.0, 700.0))
+    n = 10 + 250 + 10
+    start = 1_000_000
+    x = np.full(n, 150.0)  # on person 1's box
+    y = np.full(n, 500.0)
+    pupil = np.full(n, 900.0)
+    state = np.full(n, FIXATING, dtype=np.int8)
+    onsets = 10 + frame_onsets_ms(6, 24.0)  # sample index of each frame's first sample
+    assert onsets.tolist() == [10, 52, 94, 135, 177, 219]
+    blink = slice(60, 70)  # 10 samples in frame 1
+    state[blink], x[blink], y[blink], pupil[blink] = BLINK, np.nan, np.nan, 0.0
+    loss = slice(100, 105)  # 5 samples in frame 2, corneal reflection lost
+    state[loss], x[loss], y[loss] = LOSS, np.nan, np.nan
+    x[135:177] = -50.0  # frame 3 entirely off the screen: no gaze
+    x[177:219] = 900.0  # frame 4 on the screen but on nobody: noise
+    events = pd.DataFrame({"kind": ["blink"], "start_ms": [start + 60], "end_ms": [start + 69]})
+    recording = EyeRecording(
+        time_ms=start + np.arange(n), x_px=x, y_px=y, pupil=pupil, state=state, events=events,
+        frame_ms=start + onsets, calibration_offset_px=(0.0, 0.0), screen_width_px=1920,
+        screen_height_px=1080, video_name="clip.mp4",
+    )
+    path = tmp_path / "P01.asc"
+    write_asc(path, recording, participant_id="P01")
+
+    labels, row = ingest_screen(path, "P01", schedule, target_tracks(schedule), ScreenIngestConfig())
+    assert labels.tolist() == [0, 0, 0, -1, -1, 0]
+    expected = {
+        "participant": "P01", "device": "eyelink",
+        "samples_read": 270, "samples_framed": 250, "samples_blink": 10, "samples_missing": 5,
+        "samples_offscreen": 42, "samples_valid": 250 - 10 - 5 - 42,
+        "frames": 6, "frames_no_gaze": 1, "frames_noise": 1, "frames_kept": 4, "kept_share": round(4 / 6, 6),
+        "label_person_1": 4, "label_person_2": 0, "label_person_3": 0, "label_person_4": 0, "label_box": 0,
+    }
+    assert row == expected
+    assert list(qc_table([row]).columns[: len(QC_COLUMNS)]) == list(QC_COLUMNS)
+
+
+def test_min_valid_samples_drops_thin_frames(box_schedule, tmp_path):
+    schedule = box_schedule(3, lambda f: (100.0, 300.0, 200.0, 700.0))
+    n = 125
+    x = np.full(n, 150.0)
+    x[:40] = np.nan  # frame 0 keeps 2 of its 42 samples
+    state = np.where(np.isnan(x), LOSS, FIXATING).astype(np.int8)
+    recording = EyeRecording(
+        time_ms=5_000_000 + np.arange(n), x_px=x, y_px=np.full(n, 500.0), pupil=np.full(n, 800.0), state=state,
+        events=pd.DataFrame(columns=["kind", "start_ms", "end_ms"]), frame_ms=5_000_000 + frame_onsets_ms(3, 24.0),
+        calibration_offset_px=(0.0, 0.0), screen_width_px=1920, screen_height_px=1080, video_name="clip.mp4",
+    )
+    write_asc(tmp_path / "P02.asc", recording)
+    tracks = target_tracks(schedule)
+    labels, _ = ingest_screen(tmp_path / "P02.asc", "P02", schedule, tracks, ScreenIngestConfig())
+    assert labels.tolist() == [0, 0, 0]
+    labels, row = ingest_screen(tmp_path / "P02.asc", "P02", schedule, tracks, ScreenIngestConfig(min_valid_samples=3))
+    assert labels.tolist() == [-1, 0, 0] and row["frames_no_gaze"] == 1

@@ -1,0 +1,231 @@
+"""The participants stage end to end: simulate or copy, ingest, label, QC; and its bad inputs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from pydantic import ValidationError
+
+from study.errors import DataError
+from study.ingest import read_headset
+from study.ingest.config import ScreenIngestConfig, VRIngestConfig
+from study.participants import (
+    ParticipantsConfig,
+    ScreenParticipantsConfig,
+    VRParticipantsConfig,
+    ingest_screen,
+    ingest_vr,
+    oracle_ceiling,
+    run,
+    simulate_head_recording,
+    simulate_looks,
+    target_tracks,
+    write_headset_csv,
+)
+from study.progress import Progress
+from study.runner import StageContext
+
+
+def _context(root, name="participants", seed=5):
+    out = root / name
+    out.mkdir()
+    return StageContext("participants", seed, {"schedule": root / "schedule"}, out, Progress(quiet=True), "test")
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory, screen_schedule, vr_schedule):
+    """One stage run with 3 simulated participants per experiment."""
+    root = tmp_path_factory.mktemp("stage")
+    screen_schedule.save(root / "schedule" / "screen")
+    vr_schedule.save(root / "schedule" / "vr")
+    config = {
+        "screen": {"participants": ScreenParticipantsConfig(count=3), "ingest": ScreenIngestConfig()},
+        "vr": {"participants": VRParticipantsConfig(count=3), "ingest": VRIngestConfig()},
+    }
+    ctx = _context(root)
+    summary = run(config, ctx)
+    return root, ctx.output, summary
+
+
+@pytest.mark.parametrize(("experiment", "suffix"), [("screen", ".asc"), ("vr", ".csv")])
+def test_writes_raw_files_labels_qc_and_metadata(simulated, experiment, suffix, screen_schedule, vr_schedule):
+    _, out, summary = simulated
+    schedule = screen_schedule if experiment == "screen" else vr_schedule
+    folder = out / experiment
+    assert sorted(p.name for p in (folder / "raw").iterdir()) == [f"P0{k}{suffix}" for k in (1, 2, 3)]
+    labels = np.load(folder / "labels.npy")
+    assert labels.dtype == np.int8 and labels.shape == (3, schedule.n_frames)
+    assert labels.min() >= -1 and labels.max() < len(schedule.target_names)
+    qc = pd.read_csv(folder / "qc.csv")
+    assert qc["participant"].tolist() == ["P01", "P02", "P03"]
+    np.testing.assert_array_equal(qc["frames_kept"], (labels >= 0).sum(axis=1))
+    assert (qc["frames_kept"] + qc["frames_noise"] + qc["frames_no_gaze"] == schedule.n_frames).all()
+    for k, name in enumerate(schedule.target_names):
+        np.testing.assert_array_equal(qc[f"label_{name}"], (labels == k).sum(axis=1))
+    people = pd.read_csv(folder / "participants.csv", keep_default_na=False)
+    assert people["file"].tolist() == [f"raw/P0{k}{suffix}" for k in (1, 2, 3)]
+    assert (people["source"] == "simulated").all()
+    ceiling = oracle_ceiling(labels, len(schedule.target_names))
+    assert f"{experiment}: 3 simulated participants, {(labels >= 0).mean():.1%} of frames kept, oracle ceiling {ceiling:.1%}" in summary
+    # Most frames are kept and every target is looked at by someone.
+    assert (labels >= 0).mean() > 0.8
+
+
+def test_labels_are_what_ingesting_the_raw_files_gives(simulated, screen_schedule, vr_schedule):
+    _, out, _ = simulated
+    labels = np.load(out / "screen" / "labels.npy")
+    again, _ = ingest_screen(out / "screen" / "raw" / "P02.asc", "P02", screen_schedule, target_tracks(screen_schedule), ScreenIngestConfig())
+    np.testing.assert_array_equal(again, labels[1])
+    labels = np.load(out / "vr" / "labels.npy")
+    again, _ = ingest_vr(out / "vr" / "raw" / "P03.csv", "P03", vr_schedule, target_tracks(vr_schedule), VRIngestConfig())
+    np.testing.assert_array_equal(again, labels[2])
+
+
+def test_headset_csv_round_trip(vr_schedule, tmp_path):
+    config = VRParticipantsConfig().simulation
+    tracks = target_tracks(vr_schedule)
+    rng = np.random.default_rng(8)
+    samples = simulate_head_recording(simulate_looks(vr_schedule, tracks, config.attention, rng), tracks, vr_schedule.rate_hz, config, rng)
+    assert write_headset_csv(tmp_path / "P01.csv", samples) == len(samples)
+    back = read_headset(tmp_path / "P01.csv")
+    assert list(back.columns) == ["time_s", "yaw_deg", "pitch_deg", "roll_deg"]
+    np.testing.assert_allclose(back["time_s"], samples["time_s"], atol=5e-5)
+    np.testing.assert_allclose(back[["yaw_deg", "pitch_deg", "roll_deg"]], samples[["yaw_deg", "pitch_deg", "roll_deg"]], atol=5e-4)
+    interval = np.diff(back["time_s"].to_numpy())
+    assert 1 / np.median(interval) == pytest.approx(72.0, rel=0.05)  # about 72 Hz
+    assert interval.std() > 0.0005  # jittered
+    assert (interval > 1.5 / 72).sum() >= 1  # some samples dropped
+    assert back["time_s"].iloc[-1] >= vr_schedule.n_frames / vr_schedule.rate_hz  # covers the whole animation
+
+
+def test_same_seed_same_files(simulated, tmp_path):
+    root, out, _ = simulated
+    config = {"vr": {"participants": VRParticipantsConfig(count=3), "ingest": VRIngestConfig()}}
+    ctx = StageContext("participants", 5, {"schedule": root / "schedule"}, tmp_path, Progress(quiet=True), "test")
+    run(config, ctx)
+    for name in ("labels.npy", "qc.csv", "participants.csv", "raw/P02.csv"):
+        assert (tmp_path / "vr" / name).read_bytes() == (out / "vr" / name).read_bytes()
+
+
+def test_recorded_files_are_copied_and_ingested_like_simulated_ones(simulated, tmp_path):
+    root, out, _ = simulated
+    files = [
+        {"id": "anna", "path": str(out / "screen" / "raw" / "P01.asc"), "sex": "f", "age_y": 31},
+        {"id": "ben", "path": str(out / "screen" / "raw" / "P03.asc")},
+    ]
+    participants = ScreenParticipantsConfig.model_validate({"source": "recorded", "files": files})
+    ctx = StageContext("participants", 5, {"schedule": root / "schedule"}, tmp_path, Progress(quiet=True), "test")
+    summary = run({"screen": {"participants": participants, "ingest": ScreenIngestConfig()}}, ctx)
+    assert summary.startswith("screen: 2 recorded participants")
+    simulated_labels = np.load(out / "screen" / "labels.npy")
+    np.testing.assert_array_equal(np.load(tmp_path / "screen" / "labels.npy"), simulated_labels[[0, 2]])
+    assert (tmp_path / "screen" / "raw" / "anna.asc").read_bytes() == (out / "screen" / "raw" / "P01.asc").read_bytes()
+    people = pd.read_csv(tmp_path / "screen" / "participants.csv", keep_default_na=False)
+    assert people[["id", "sex", "source"]].values.tolist() == [["anna", "f", "recorded"], ["ben", "", "recorded"]]
+    assert people["age_y"].tolist() == [31.0, ""] or people["age_y"].astype(str).tolist() == ["31.0", ""]
+
+
+def test_recorded_folder_with_a_pattern(simulated, tmp_path):
+    root, out, _ = simulated
+    participants = VRParticipantsConfig(source="recorded", folder=out / "vr" / "raw", pattern="P0[13].csv")
+    ctx = StageContext("participants", 5, {"schedule": root / "schedule"}, tmp_path, Progress(quiet=True), "test")
+    run({"vr": {"participants": participants, "ingest": VRIngestConfig()}}, ctx)
+    people = pd.read_csv(tmp_path / "vr" / "participants.csv")
+    assert people["id"].tolist() == ["P01", "P03"]
+    np.testing.assert_array_equal(np.load(tmp_path / "vr" / "labels.npy"), np.load(out / "vr" / "labels.npy")[[0, 2]])
+
+
+def _truncate_asc(path, target):
+    text = path.read_text()
+    cut = text.rfind("\n", 0, len(text) // 2) + 10  # ten characters into a line
+    target.write_text(text[:cut])
+
+
+def _without_vframes(path, target):
+    target.write_text("".join(line for line in path.read_text().splitlines(True) if "VFRAME" not in line))
+
+
+def _not_asc(path, target):
+    target.write_text("time,x,y\n1,2,3\n")
+
+
+def _csv_without_yaw(path, target):
+    pd.read_csv(path).drop(columns=["yaw_deg"]).to_csv(target, index=False)
+
+
+def _short_csv(path, target):
+    table = pd.read_csv(path)
+    table[table["time_s"] < 5.0].to_csv(target, index=False)
+
+
+def _repeated_time(path, target):
+    table = pd.read_csv(path)
+    table.loc[10, "time_s"] = table.loc[9, "time_s"]
+    table.to_csv(target, index=False)
+
+
+@pytest.mark.parametrize(
+    ("experiment", "source", "damage", "match"),
+    [
+        ("screen", "P01.asc", _truncate_asc, r"bad\.asc:\d+: the file ends in the middle of a (sample|message|event) line"),
+        ("screen", "P01.asc", _not_asc, r"bad\.asc: not an EyeLink ASC file"),
+        ("screen", "P01.asc", _without_vframes, r"bad\.asc: no frame-sync messages"),
+        ("vr", "P01.csv", _csv_without_yaw, r"bad\.csv:1: missing column"),
+        ("vr", "P01.csv", _short_csv, r"bad\.csv: the headset recording .* is shorter than the stimulus"),
+        ("vr", "P01.csv", _repeated_time, r"bad\.csv:12: timestamp .* repeats"),
+    ],
+)
+def test_a_bad_recording_stops_the_stage_with_one_clear_error(simulated, tmp_path, experiment, source, damage, match):
+    root, out, _ = simulated
+    bad = tmp_path / f"bad{source[-4:]}"
+    damage(out / experiment / "raw" / source, bad)
+    cls = ScreenParticipantsConfig if experiment == "screen" else VRParticipantsConfig
+    ingest = ScreenIngestConfig() if experiment == "screen" else VRIngestConfig()
+    participants = cls.model_validate({"source": "recorded", "files": [{"id": "bad", "path": str(bad)}]})
+    (tmp_path / "out").mkdir()
+    ctx = StageContext("participants", 5, {"schedule": root / "schedule"}, tmp_path / "out", Progress(quiet=True), "test")
+    with pytest.raises(DataError, match=match):
+        run({experiment: {"participants": participants, "ingest": ingest}}, ctx)
+
+
+def test_a_recording_that_never_looks_at_a_target_is_an_error(simulated, tmp_path):
+    root, out, _ = simulated
+    participants = ScreenParticipantsConfig.model_validate(
+        {"source": "recorded", "files": [{"id": "P01", "path": str(out / "screen" / "raw" / "P01.asc")}]}
+    )
+    # A 2 x 2 px display puts every sample off the screen.
+    ingest = ScreenIngestConfig(screen_width_px=2, screen_height_px=2)
+    ctx = StageContext("participants", 5, {"schedule": root / "schedule"}, tmp_path, Progress(quiet=True), "test")
+    with pytest.raises(DataError, match=r"P01\.asc: no frame looks at any target \(480 without gaze, 0 on nothing\)"):
+        run({"screen": {"participants": participants, "ingest": ingest}}, ctx)
+
+
+@pytest.mark.parametrize(
+    ("data", "match"),
+    [
+        ({"source": "recorded"}, "source recorded needs files or folder"),
+        ({"source": "simulate", "files": [{"id": "a", "path": "P01.asc"}]}, "files and folder apply to source recorded only"),
+        ({"source": "recorded", "files": [{"id": "a", "path": "P01.asc"}, {"id": "a", "path": "P01.asc"}]},
+         "participant ids must be unique"),
+        ({"source": "recorded", "files": [{"id": "a", "path": "missing.asc"}]}, "file not found"),
+        ({"source": "recorded", "files": [{"id": "a b", "path": "P01.asc"}]}, "should match pattern"),
+        ({"source": "recorded", "folder": ".", "files": [{"id": "a", "path": "P01.asc"}]}, "give files or folder, not both"),
+        ({"count": 0}, "greater than 0"),
+        ({"simulation": {"attention": {"inertia": 1.5}}}, "less than or equal to 1"),
+    ],
+)
+def test_bad_participants_sections(simulated, data, match):
+    _, out, _ = simulated
+    with pytest.raises(ValidationError, match=match):
+        ScreenParticipantsConfig.model_validate(data, context={"base_dir": out / "screen" / "raw"})
+
+
+def test_a_plain_section_gets_the_experiment_defaults(simulated):
+    from study.participants import for_experiment
+
+    plain = ParticipantsConfig(count=4)
+    vr = for_experiment(plain, "vr")
+    assert isinstance(vr, VRParticipantsConfig) and vr.count == 4
+    assert vr.group.age_mean_y == 24.0 and vr.simulation.attention.temperature == 0.5
+    assert for_experiment(plain, "screen").group.men_share == 0.6
