@@ -20,8 +20,6 @@ from collections.abc import Mapping, Sequence
 from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import least_squares
-from scipy.stats import norm
 
 from study.errors import ProtocolError
 from study.seeds import make_rng
@@ -45,6 +43,8 @@ def discretised_moments(mu: float, sigma: float, low: int = 1, high: int = 5) ->
     >>> round(discretised_moments(3.0, 1.0)[0], 6)   # symmetric about the midpoint
     3.0
     """
+    from scipy.stats import norm  # here, not at the top: loading a protocol imports this package
+
     points = np.arange(low, high + 1, dtype=float)
     edges = np.concatenate([[-np.inf], points[:-1] + 0.5, [np.inf]])
     probabilities = np.diff(norm.cdf(edges, loc=mu, scale=max(sigma, 1e-12)))
@@ -66,6 +66,8 @@ def calibrate_cell(mean: float, sd: float, low: int = 1, high: int = 5) -> tuple
     >>> [round(v, 3) for v in discretised_moments(mu, sigma)]
     [4.17, 0.8]
     """
+    from scipy.optimize import least_squares
+
     if sd < 1e-6:
         return float(mean), 1e-6
     result = least_squares(
