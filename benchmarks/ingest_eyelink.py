@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import gc
-import statistics
 import tempfile
 import time
 import warnings
@@ -97,10 +96,9 @@ def synthetic_trace(duration_s: float = DURATION_S, seed: int = 3) -> dict[str, 
     events = pd.DataFrame(rows, columns=["kind", "i0", "i1"])
     events["start_ms"] = START_MS + events["i0"]
     events["end_ms"] = START_MS + events["i1"]
-    seg_x = np.add.reduceat(np.nan_to_num(x), events["i0"].to_numpy().clip(0, n - 1))  # cheap stand-in means
-    del seg_x
-    events["x_mean"] = np.nanmean(np.vstack([x[events["i0"]], x[events["i1"]]]), axis=0)
-    events["y_mean"] = np.nanmean(np.vstack([y[events["i0"]], y[events["i1"]]]), axis=0)
+    # Event summaries from the end points are enough for a reading benchmark (blinks: NaN).
+    events["x_mean"] = (x[events["i0"]] + x[events["i1"]]) / 2
+    events["y_mean"] = (y[events["i0"]] + y[events["i1"]]) / 2
     events["pupil_mean"] = pupil[events["i0"]]
     events["x_start"], events["y_start"] = x[events["i0"]], y[events["i0"]]
     events["x_end"], events["y_end"] = x[events["i1"]], y[events["i1"]]
@@ -165,19 +163,9 @@ def _write_locally(path: Path, trace: dict[str, object]) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
-def _best_of(repeats: int, function) -> tuple[float, object]:
-    times, result = [], None
-    for _ in range(repeats):
-        gc.collect()
-        start = time.perf_counter()
-        result = function()
-        times.append(time.perf_counter() - start)
-    return min(times), result
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=3, help="best of this many runs per reader")
+    parser.add_argument("--repeats", type=int, default=3, help="best of this many runs per reader (runs interleaved)")
     parser.add_argument("--duration-s", type=float, default=DURATION_S)
     parser.add_argument("--skip-references", action="store_true", help="time study.ingest only")
     args = parser.parse_args()
@@ -185,54 +173,64 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "P01.asc"
         trace = synthetic_trace(args.duration_s)
-        source = "study.participants.asc.write_asc" if _write_with_simulator(path, trace) else "benchmark's own writer"
-        size_mb = path.stat().st_size / 1e6
+        source = "study.participants.asc.write_asc" if _write_with_simulator(path, trace) else "the benchmark's own writer"
         n_frames = int(trace["n_frames"])
-        print(f"file: {size_mb:.1f} MB, {len(trace['time_ms']):,} samples, {n_frames:,} VFRAME messages ({source})")
+        print(f"file: {path.stat().st_size / 1e6:.1f} MB, {len(trace['time_ms']):,} samples at {RATE_HZ} Hz, "
+              f"{n_frames:,} VFRAME messages (written by {source})")
 
         def ours():
             recording = read_eyelink(path)
             return recording, bin_to_frames(recording, recording.frame_sync, n_frames)
 
-        seconds_read, recording = _best_of(args.repeats, lambda: read_eyelink(path))
-        seconds_ours, (recording, frames) = _best_of(args.repeats, ours)
-        print(f"study.ingest   read_eyelink            {seconds_read:7.3f} s")
-        print(f"study.ingest   read_eyelink + frames   {seconds_ours:7.3f} s   "
-              f"({len(recording.samples):,} samples, {len(recording.frame_sync):,} frame-sync messages, "
-              f"{int(frames['x_px'].notna().sum()):,}/{len(frames):,} frames with gaze)")
-        if args.skip_references:
-            return
-        rows = [("study.ingest (read + frame)", seconds_ours)]
-        try:
-            import mne
+        readers = {"study.ingest read_eyelink + bin_to_frames": ours}
+        if not args.skip_references:
+            try:
+                import mne
 
-            mne.set_log_level("ERROR")
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                seconds_mne, raw = _best_of(args.repeats, lambda: mne.io.read_raw_eyelink(path))
-            kept = sum("VFRAME" in str(d) for d in raw.annotations.description)
-            print(f"mne {mne.__version__:9s}  read_raw_eyelink        {seconds_mne:7.3f} s   ({raw.n_times:,} samples, {kept} VFRAME kept)")
-            rows.append(("mne.io.read_raw_eyelink", seconds_mne))
-        except ImportError:
-            print("mne not installed (pip install mne)")
-        try:
-            import pymovements as pm
+                mne.set_log_level("ERROR")
+                readers[f"mne {mne.__version__} io.read_raw_eyelink"] = lambda: mne.io.read_raw_eyelink(path)
+            except ImportError:
+                print("mne is not installed (pip install mne)")
+            try:
+                import pymovements as pm
 
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                seconds_pm, gaze = _best_of(args.repeats, lambda: pm.gaze.from_asc(path))
-            print(f"pymovements {pm.__version__:7s} gaze.from_asc          {seconds_pm:7.3f} s   ({len(gaze.samples):,} samples)")
-            rows.append(("pymovements gaze.from_asc", seconds_pm))
-        except ImportError:
-            print("pymovements not installed (pip install pymovements)")
+                readers[f"pymovements {pm.__version__} gaze.from_asc"] = lambda: pm.gaze.from_asc(path)
+            except ImportError:
+                print("pymovements is not installed (pip install pymovements)")
+
+        # Interleaved repeats, best of each: a busy machine slows every reader alike.
+        seconds = {name: float("inf") for name in readers}
+        results = {}
+        for _ in range(args.repeats):
+            for name, function in readers.items():
+                gc.collect()
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    start = time.perf_counter()
+                    results[name] = function()
+                    seconds[name] = min(seconds[name], time.perf_counter() - start)
+
+        recording, frames = results["study.ingest read_eyelink + bin_to_frames"]
+        start = time.perf_counter()
+        read_eyelink(path)
+        read_only = time.perf_counter() - start
+        ours_s = seconds["study.ingest read_eyelink + bin_to_frames"]
+        print(f"study.ingest: {len(recording.samples):,} samples, {len(recording.frame_sync):,} frame-sync messages kept, "
+              f"{int(frames['x_px'].notna().sum()):,} of {len(frames):,} frames with gaze (read alone: {read_only:.3f} s)")
+        for name, result in results.items():
+            if name.startswith("mne"):
+                kept = sum("VFRAME" in str(d) for d in result.annotations.description)
+                print(f"mne: {result.n_times:,} samples, {kept} VFRAME messages kept (it drops every '!V' message)")
+            elif name.startswith("pymovements"):
+                print(f"pymovements: {len(result.samples):,} samples")
         print()
-        print(f"{'reader':32s} {'seconds':>8s} {'x slower than study.ingest':>28s}")
-        for name, seconds in rows:
-            print(f"{name:32s} {seconds:8.3f} {seconds / seconds_ours:28.1f}")
-        target = dict(rows).get("mne.io.read_raw_eyelink")
-        if target is not None:
-            verdict = "met" if target / seconds_ours >= 20 else "NOT met"
-            print(f"target: >= 20x faster than MNE -> {target / seconds_ours:.1f}x ({verdict})")
+        print(f"{'reader':48s} {'seconds':>8s} {'ratio to study.ingest':>22s}")
+        for name, value in seconds.items():
+            print(f"{name:48s} {value:8.3f} {value / ours_s:21.1f}x")
+        mne_s = next((v for k, v in seconds.items() if k.startswith("mne")), None)
+        if mne_s is not None:
+            ratio = mne_s / ours_s
+            print(f"target (issue 3): at least 20x faster than MNE -> {ratio:.1f}x, {'met' if ratio >= 20 else 'NOT met'}")
 
 
 if __name__ == "__main__":

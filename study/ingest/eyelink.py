@@ -18,17 +18,21 @@ preamble, then lines of these kinds, in time order within each recording block:
   continuation lines of the preceding message; empty lines; ``;`` or ``#``
   comments.
 
-Speed: the file is scanned as bytes with numpy (line starts, first characters,
-tab counts); the sample lines, which are nearly all of the file, are gathered
-into one buffer and parsed by pandas' C reader; only the few thousand other
-lines are handled one by one in Python.
+Speed: the file is scanned as bytes with numpy (line starts, first
+characters); the sample lines, nearly all of the file, are gathered into one
+buffer and parsed by pandas' C reader, their status field is read straight
+from the bytes; message lines and event lines are each parsed in bulk (one
+regular expression over their joined text, one numeric conversion); only the
+rare lines (block boundaries, descriptions, inputs, calibration headers) are
+handled one by one. Checks that cost a pass over the samples are cheap ones
+(the tab total, the status position); when one fails, a slower search finds
+the line and says what is wrong with it.
 """
 
 from __future__ import annotations
 
 import io
 import re
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
@@ -37,10 +41,10 @@ import numpy as np
 import pandas as pd
 
 from study.errors import DataError
-from study.ingest.recording import EyeLinkRecording, frame_sync_from_messages
+from study.ingest.recording import EyeLinkRecording, _decimals, frame_sync_from_messages
 
 # "MSG <time> [<offset>] <text>": the offset is a signed integer followed by more text.
-_MSG_LINE = re.compile(r"^MSG[ \t]+(\S*)(?:[ \t]+([-+]?\d+)(?=[ \t]+\S))?[ \t]*(.*?)[ \t]*$", re.MULTILINE)
+_MSG_LINE = re.compile(r"^MSG[ \t]+(\S*)(?:[ \t]+([-+]?\d+)(?=[ \t]+\S))?[ \t]*(.*)$", re.MULTILINE)
 # Missing values: "." right-aligned in its field, as edf2asc pads every column.
 _MISSING = tuple(" " * k + "." for k in range(9))
 _CALIBRATION = re.compile(r"CALIBRATION\s+\((?P<points>[^,)]+),(?P<model>[^)]+)\)\s+FOR\s+(?P<eye>\w+)")
@@ -88,14 +92,12 @@ class _Block:
     resolution: bool = False
     input: bool = False
     events_rate_hz: float = np.nan
-    events_resolution: bool = False
     end_x_resolution: float = np.nan
     end_y_resolution: float = np.nan
     samples_line: int = -1
     complete: bool = True
     has_status: bool = False
     n_samples: int = 0
-    open_blinks: dict[str, tuple[float, int]] = field(default_factory=dict)
 
 
 def read_eyelink(
@@ -168,7 +170,8 @@ class _AscParser:
         self.blocks: list[_Block] = []
         self.msg_lines = np.empty(0, np.int64)
         self.continuations: list[tuple[int, str]] = []  # (message number, indented line)
-        self.events: list[dict[str, object]] = []
+        self.blink_starts: list[tuple[int, str, float, int]] = []  # block, eye, time, line index
+        self.event_lines: dict[str, np.ndarray] = {}
         self.inputs: list[tuple[float, str, float, float, float]] = []
         self.calibrations: list[dict[str, object]] = []
         self.header: dict[str, str] = {}
@@ -204,19 +207,21 @@ class _AscParser:
 
         # Classify lines by their first bytes: samples start with a digit; messages, the
         # start-of-event lines (ignored: the end-of-event line repeats the start) and the rest.
-        padded = np.concatenate((buf, np.zeros(4, np.uint8)))
         length = ends - starts
-        b0 = np.where(length > 0, padded[starts], 10)
-        b1, b2, b3 = padded[starts + 1], padded[starts + 2], padded[starts + 3]
+        last = len(buf) - 1
+        b0 = np.where(length > 0, buf[np.minimum(starts, last)], 10)
+        b1, b2, b3 = (np.where(length > k, buf[np.minimum(starts + k, last)], 10) for k in (1, 2, 3))
         is_sample = (b0 >= 48) & (b0 <= 57)
         is_msg = (b0 == ord("M")) & (b1 == ord("S")) & (b2 == ord("G")) & ((b3 == 9) | (b3 == 32)) & (length > 3)
         is_skip = (b0 == ord("S")) & (((b1 == ord("F")) & (b2 == ord("I"))) | ((b1 == ord("S")) & (b2 == ord("A"))))
         is_skip |= length == 0
+        is_event = (b0 == ord("E")) & ((b1 == ord("F")) | (b1 == ord("S")) | (b1 == ord("B")))
+        self.event_lines = {head: np.flatnonzero(is_event & (b1 == ord(head[1]))) for head in _EVENT_VALUES}
         if is_sample[-1] and not raw.endswith(b"\n"):
             raise self.fail(n_lines - 1, "the file ends in the middle of a sample line (truncated file?)")
 
         self.msg_lines = np.flatnonzero(is_msg)
-        for index in np.flatnonzero(~(is_sample | is_msg | is_skip)):
+        for index in np.flatnonzero(~(is_sample | is_msg | is_skip | is_event)):
             self._other_line(int(index))
         if self.blocks and np.isnan(self.blocks[-1].end_ms):
             block = self.blocks[-1]
@@ -232,7 +237,6 @@ class _AscParser:
             if not block.complete:
                 in_block = samples["time_ms"].to_numpy()[samples["block"].to_numpy() == block.index]
                 block.end_ms = float(in_block[-1]) if len(in_block) else block.start_ms
-                self._close_blinks(block)
         messages = self._messages_table()
         return EyeLinkRecording(
             path=self.path,
@@ -255,7 +259,7 @@ class _AscParser:
             block[(block >= 0) & (lines > block_ends[np.maximum(block, 0)])] = -1
         return block
 
-    # -- the few non-sample lines, one at a time ----------------------------------------------------------
+    # -- the rare lines (blocks, descriptions, inputs, calibration, preamble), one at a time --------------
     def _other_line(self, index: int) -> None:
         text = self.raw[self.starts[index] : self.ends[index]].decode(self.encoding, "replace")
         if not text.strip():
@@ -270,8 +274,6 @@ class _AscParser:
             raise self.fail(index, f"MSG line without a timestamp: {text[:60]!r}")
         elif head in ("SFIX", "SSACC", "SBLINK"):
             self._event_start(index, text.split())
-        elif head in _EVENT_VALUES:
-            self._event_end(index, text.split())
         elif head == "START":
             self._start(index, text.split())
         elif head == "END":
@@ -349,17 +351,6 @@ class _AscParser:
             if len(res) >= 2:
                 block.end_x_resolution = self._number(index, res[0], "RES")
                 block.end_y_resolution = self._number(index, res[1], "RES")
-        self._close_blinks(block)
-
-    def _close_blinks(self, block: _Block) -> None:
-        # A blink still open at END is closed there: its samples are blink samples all the same.
-        for eye, (start_ms, line) in block.open_blinks.items():
-            end_ms = max(block.end_ms, start_ms)
-            self.events.append(
-                {"kind": "blink", "eye": eye, "start_ms": start_ms, "end_ms": end_ms, "duration_ms": end_ms - start_ms,
-                 "block": block.index, "line": line, "complete": False}
-            )
-        block.open_blinks.clear()
 
     def _open_block(self, index: int, what: str) -> _Block:
         if not self.blocks or not np.isnan(self.blocks[-1].end_ms):
@@ -380,7 +371,6 @@ class _AscParser:
         rate = self._keyword_value(index, rest, "RATE", head)
         if head == "EVENTS":
             block.events_rate_hz = rate
-            block.events_resolution = "RES" in rest
             return
         if "HTARGET" in rest:
             raise self.fail(index, "SAMPLES with HTARGET (remote-mode target columns) are not supported")
@@ -412,32 +402,20 @@ class _AscParser:
             raise self.fail(index, f"{tokens[0]} line needs an eye (L or R) and a time")
         block = self._open_block(index, tokens[0])
         if tokens[0] == "SBLINK":
-            block.open_blinks[tokens[1]] = (self._number(index, tokens[2], "time"), index + 1)
+            self.blink_starts.append((block.index, tokens[1], self._number(index, tokens[2], "time"), index))
 
-    def _event_end(self, index: int, tokens: list[str]) -> None:
-        kind, names = _EVENT_VALUES[tokens[0]]
-        block = self._open_block(index, tokens[0])
+    def _check_event_line(self, index: int, tokens: list[str]) -> None:
+        """Raise the error for a malformed EFIX/ESACC/EBLINK line (the bulk reader found one)."""
+        _, names = _EVENT_VALUES[tokens[0]]
         expected = 5 + len(names)
-        with_res = expected + 2 if tokens[0] != "EBLINK" else expected
+        with_res = expected + 2 if names else expected
         if len(tokens) not in (expected, with_res) or tokens[1] not in ("L", "R"):
             raise self.fail(
                 index, f"{tokens[0]} line has {len(tokens) - 1} values, expected {expected - 1} "
                 f"(eye, start, end, duration{', ' if names else ''}{', '.join(names)})"
             )
-        try:
-            values = [np.nan if token == "." else float(token) for token in tokens[2:]]
-        except ValueError:
-            values = [self._number(index, token, tokens[0]) for token in tokens[2:]]
-        event: dict[str, object] = {
-            "kind": kind, "eye": tokens[1], "start_ms": values[0], "end_ms": values[1], "duration_ms": values[2],
-            "block": block.index, "line": index + 1, "complete": True,
-        }
-        event.update(zip(names, values[3:]))
-        if len(tokens) == with_res and with_res != expected:
-            event["x_resolution_px_deg"], event["y_resolution_px_deg"] = values[-2], values[-1]
-        if kind == "blink":
-            block.open_blinks.pop(tokens[1], None)
-        self.events.append(event)
+        for token in tokens[2:]:
+            self._number(index, token, tokens[0])
 
     # -- the sample lines, all at once --------------------------------------------------------------------
     def _samples(self, buf: np.ndarray, lines: np.ndarray) -> pd.DataFrame:
@@ -564,7 +542,7 @@ class _AscParser:
                 if not _MSG_LINE.fullmatch(text):
                     raise self.fail(int(line), f"MSG line is not 'MSG <time> [<offset>] <text>': {text[:60]!r}")
         times, offsets, texts = (list(column) for column in zip(*parts)) if parts else ([], [], [])
-        time_ms = _numbers(times)
+        time_ms = _decimals(times)
         if time_ms is None:
             bad = next(i for i, t in enumerate(times) if not _is_number(t))
             if not times[bad]:
@@ -574,6 +552,7 @@ class _AscParser:
         with_offset = [i for i, o in enumerate(offsets) if o]
         if with_offset:
             offset[with_offset] = [int(offsets[i]) for i in with_offset]
+        texts = [text.rstrip() for text in texts]
         for number, extra in self.continuations:
             texts[number] = texts[number] + "\n" + extra
         return pd.DataFrame(
@@ -582,13 +561,70 @@ class _AscParser:
         )
 
     def _events_table(self) -> pd.DataFrame:
-        events = pd.DataFrame(self.events, columns=list(_EVENT_COLUMNS))
+        """EFIX, ESACC and EBLINK lines, all of a kind at once; blinks left open at END closed there."""
+        tables = []
+        eblinks: list[tuple[int, str, int]] = []  # block, eye, line index
+        for head, lines in self.event_lines.items():
+            if len(lines) == 0:
+                continue
+            kind, names = _EVENT_VALUES[head]
+            rows = [text.split() for text in self._texts(lines)]
+            expected = 5 + len(names)
+            allowed = {expected, expected + 2} if names else {expected}
+            if not {len(r) for r in rows} <= allowed or any(r[1] not in ("L", "R") for r in rows):
+                for index, row in zip(lines.tolist(), rows):
+                    self._check_event_line(index, row)  # raises on the first bad line
+            block = self._block_of_lines(lines)
+            if (block < 0).any():
+                raise self.fail(int(lines[np.argmax(block < 0)]), f"{head} line outside a recording block (no START before it)")
+            for n_tokens in sorted({len(r) for r in rows}):
+                chosen = [j for j, r in enumerate(rows) if len(r) == n_tokens]
+                values = _decimals(["nan" if t == "." else t for j in chosen for t in rows[j][2:]])
+                if values is None:
+                    for j in chosen:
+                        self._check_event_line(int(lines[j]), rows[j])  # raises on the first bad value
+                values = values.reshape(len(chosen), n_tokens - 2)
+                table = {"kind": kind, "eye": [rows[j][1] for j in chosen], "start_ms": values[:, 0],
+                         "end_ms": values[:, 1], "duration_ms": values[:, 2]}
+                table.update({name: values[:, 3 + k] for k, name in enumerate(names)})
+                if n_tokens == expected + 2:
+                    table["x_resolution_px_deg"], table["y_resolution_px_deg"] = values[:, -2], values[:, -1]
+                table.update({"block": block[chosen], "line": lines[chosen] + 1, "complete": True})
+                tables.append(pd.DataFrame(table))
+            if head == "EBLINK":
+                eblinks = [(int(b), r[1], int(i)) for b, r, i in zip(block, rows, lines)]
+        tables.append(pd.DataFrame(self._open_blinks(eblinks), columns=list(_EVENT_COLUMNS)))
+        events = pd.concat([t.reindex(columns=list(_EVENT_COLUMNS)) for t in tables], ignore_index=True)
         float_columns = [c for c in _EVENT_COLUMNS if c not in ("kind", "eye", "block", "line", "complete")]
         events[float_columns] = events[float_columns].astype(np.float64)
         events["block"] = events["block"].astype(np.int32)
         events["line"] = events["line"].astype(np.int64)
         events["complete"] = events["complete"].astype(bool)
         return events.sort_values(["start_ms", "line"], kind="stable").reset_index(drop=True)
+
+    def _open_blinks(self, eblinks: list[tuple[int, str, int]]) -> list[dict[str, object]]:
+        """Blinks whose SBLINK has no EBLINK before the block's END: closed at the END, marked incomplete.
+
+        Their samples are blink samples all the same (a blink at the end of a recording).
+        """
+        out = []
+        marks = sorted([(b, eye, line, "start", t) for b, eye, t, line in self.blink_starts]
+                       + [(b, eye, line, "end", np.nan) for b, eye, line in eblinks])
+        open_at: dict[tuple[int, str], tuple[float, int]] = {}
+        for b, eye, line, what, t in marks:
+            if what == "start":
+                open_at[(b, eye)] = (t, line)
+            else:
+                open_at.pop((b, eye), None)
+        for (b, eye), (start_ms, line) in sorted(open_at.items()):
+            end_ms = max(self.blocks[b].end_ms, start_ms)
+            out.append({"kind": "blink", "eye": eye, "start_ms": start_ms, "end_ms": end_ms,
+                        "duration_ms": end_ms - start_ms, "block": b, "line": line + 1, "complete": False})
+        return out
+
+    def _texts(self, lines: np.ndarray) -> list[str]:
+        raw, starts, ends = self.raw, self.starts[lines].tolist(), self.ends[lines].tolist()
+        return b"\n".join([raw[a:b] for a, b in zip(starts, ends)]).decode(self.encoding, "replace").split("\n")
 
     def _blocks_table(self) -> pd.DataFrame:
         rows = []
@@ -632,21 +668,6 @@ class _AscParser:
         table = pd.DataFrame(rows, columns=columns)
         table[["time_ms", "error_avg_deg", "error_max_deg"]] = table[["time_ms", "error_avg_deg", "error_max_deg"]].astype(float)
         return table.sort_values("line", kind="stable").reset_index(drop=True)
-
-
-def _numbers(tokens: list[str]) -> np.ndarray | None:
-    """Decimal strings to float64 in one C call; None if one is not a number."""
-    if not tokens:
-        return np.empty(0)
-    if not all(tokens):
-        return None
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")  # numpy warns (instead of raising) on a bad token
-        try:
-            values = np.fromstring(" ".join(tokens), dtype=np.float64, sep=" ")
-        except (ValueError, DeprecationWarning):
-            return None
-    return values if len(values) == len(tokens) else None
 
 
 def _is_number(token: str) -> bool:

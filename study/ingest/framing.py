@@ -218,14 +218,22 @@ def bin_to_frames(
     lo = np.searchsorted(time_ms, lo_ms, side="left")
     hi = np.maximum(np.searchsorted(time_ms, hi_ms, side="left"), lo)
 
-    def per_frame(values: np.ndarray) -> np.ndarray:
-        total = np.concatenate(([0.0], np.cumsum(values, dtype=np.float64)))
-        return total[hi] - total[lo]
-
-    n_valid = per_frame(is_valid).round().astype(np.int64)
+    # Sums over each frame's span [lo, hi) in one pass: reduceat over the interleaved span edges (the
+    # odd entries are the gaps between spans), on one table of the six per-sample quantities.
+    table = np.zeros((6, len(time_ms) + 1))
+    table[0, :-1] = is_valid
+    table[1, :-1] = is_blink
+    table[2, :-1] = is_missing
+    table[3, :-1] = is_offscreen
+    table[4, :-1] = np.where(is_valid, x, 0.0)
+    table[5, :-1] = np.where(is_valid, y, 0.0)
+    edges = np.column_stack([lo, hi]).ravel()
+    sums = np.add.reduceat(table, edges, axis=1)[:, ::2].T
+    sums[hi == lo] = 0.0  # reduceat gives the element itself for an empty span
+    n_valid, n_blink, n_missing, n_offscreen = (sums[:, c].round().astype(np.int64) for c in range(4))
     with np.errstate(invalid="ignore", divide="ignore"):
-        mean_x = np.where(n_valid > 0, per_frame(np.where(is_valid, x, 0.0)) / n_valid, np.nan)
-        mean_y = np.where(n_valid > 0, per_frame(np.where(is_valid, y, 0.0)) / n_valid, np.nan)
+        mean_x = np.where(n_valid > 0, sums[:, 4] / n_valid, np.nan)
+        mean_y = np.where(n_valid > 0, sums[:, 5] / n_valid, np.nan)
     return pd.DataFrame(
         {
             "frame": frame,
@@ -235,9 +243,9 @@ def bin_to_frames(
             "n_expected": counts[k],
             "n_samples": (hi - lo).astype(np.int64),
             "n_valid": n_valid,
-            "n_blink": per_frame(is_blink).round().astype(np.int64),
-            "n_missing": per_frame(is_missing).round().astype(np.int64),
-            "n_offscreen": per_frame(is_offscreen).round().astype(np.int64),
+            "n_blink": n_blink,
+            "n_missing": n_missing,
+            "n_offscreen": n_offscreen,
         }
     )
 

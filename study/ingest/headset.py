@@ -234,10 +234,11 @@ def resample_headset(
         raise DataError(f"{source}: no headset samples")
     _check_increasing(time_s, source, first_line=2)
     steps = start_s + np.arange(n_steps) * step_s
-    if steps[0] < time_s[0] - max_gap_s or steps[-1] > time_s[-1] + max_gap_s:
-        what = "shorter than" if steps[-1] > time_s[-1] + max_gap_s else "later than"
+    if steps[0] < time_s[0] - max_gap_s:
+        raise DataError(f"{source}: the headset recording starts at {time_s[0]:g} s, after the stimulus onset at {start_s:g} s")
+    if steps[-1] > time_s[-1] + max_gap_s:
         raise DataError(
-            f"{source}: the headset recording ({time_s[0]:g} to {time_s[-1]:g} s) is {what} the stimulus "
+            f"{source}: the headset recording ({time_s[0]:g} to {time_s[-1]:g} s) is shorter than the stimulus "
             f"({n_steps} steps of {step_s:g} s from {start_s:g} s, to {steps[-1]:g} s)"
         )
     out = {"step": np.arange(n_steps), "time_s": steps}

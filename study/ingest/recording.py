@@ -8,6 +8,7 @@ tables, never a text line.
 from __future__ import annotations
 
 import re
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -317,7 +318,11 @@ def frame_sync_from_messages(
     def position(name: str) -> np.ndarray:
         if name not in groups:
             return np.full(len(hits), np.nan)
-        return pd.to_numeric(pd.Series([found[name] for found in hits], dtype=object), errors="coerce").to_numpy(np.float64)
+        values = [found[name] for found in hits]
+        fast = _decimals(values)
+        if fast is not None:
+            return fast
+        return pd.to_numeric(pd.Series(values, dtype=object), errors="coerce").to_numpy(np.float64)
 
     video = [found["video"] or "" for found in hits] if "video" in groups else [""] * len(hits)
     return pd.DataFrame(
@@ -330,6 +335,19 @@ def frame_sync_from_messages(
             "line": lines,
         }
     )
+
+
+def _decimals(values: list[str | None]) -> np.ndarray | None:
+    """Decimal strings to float64 in one C call; None when one is missing or not a plain number."""
+    if not values or not all(values):
+        return None if values else np.empty(0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        try:
+            parsed = np.fromstring(" ".join(values), dtype=np.float64, sep=" ")
+        except (ValueError, DeprecationWarning):
+            return None
+    return parsed if len(parsed) == len(values) else None
 
 
 def _empty_frame_sync() -> pd.DataFrame:
