@@ -121,8 +121,8 @@ def _event_lines(recording: EyeRecording) -> list[tuple[int, int, str]]:
     return out
 
 
-def _header(recording: EyeRecording, participant_id: str, date: str) -> tuple[str, str]:
-    """The preamble and set-up messages (before START), and the START block's description lines."""
+def _header(recording: EyeRecording, participant_id: str, date: str) -> str:
+    """The preamble, the calibration block and set-up messages, START and its data-description lines."""
     t = int(recording.time_ms[0])
     w, h = recording.screen_width_px - 1, recording.screen_height_px - 1
     dx, dy = recording.calibration_offset_px
@@ -168,7 +168,7 @@ def _header(recording: EyeRecording, participant_id: str, date: str) -> tuple[st
         "EVENTS\tGAZE\tLEFT\tRATE\t1000.00\tTRACKING\tCR\tFILTER\t2",
         "SAMPLES\tGAZE\tLEFT\tRATE\t1000.00\tTRACKING\tCR\tFILTER\t2",
     ]
-    return "\n".join(lines) + "\n", ""
+    return "\n".join(lines) + "\n"
 
 
 def write_asc(
@@ -215,8 +215,7 @@ def write_asc(
         others.append((t - start, _MESSAGE, f"MSG\t{t} !V VFRAME {number} 0 0 {recording.video_name}"))
     others.append((int(recording.frame_ms[0]) - start, _MESSAGE - 1, f"MSG\t{int(recording.frame_ms[0])} VIDEO_ONSET {recording.video_name}"))
     others.sort(key=lambda item: (item[0], item[1]))
-    header, _ = _header(recording, participant_id, date)
-    pieces: list[bytes] = [header.encode("ascii")]
+    pieces: list[bytes] = [_header(recording, participant_id, date).encode("ascii")]
     n = len(recording.time_ms)
     previous = 0
     index = 0

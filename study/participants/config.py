@@ -102,7 +102,7 @@ class AttentionConfig(StrictModel):
     temperature: PositiveFloat = Field(
         0.95,
         description="Softmax temperature: larger means less agreement. 0.95 puts the screen group's oracle "
-        "ceiling (15 participants) at about 67%, the paper's screen training accuracy.",
+        "ceiling (15 participants) at about 67% (66-67% over simulation seeds), the paper's screen training accuracy.",
     )
     inertia: Share = Field(0.55, description="Probability of re-fixating the current target after a fixation.")
     fixation_mean_ms: PositiveFloat = Field(330.0, description="Mean fixation (dwell) duration.")
@@ -153,12 +153,12 @@ class VRAttentionConfig(AttentionConfig):
     """The attention model of the VR experiment, where participants turn their heads to look.
 
     Head turns are slower and rarer than eye fixations: dwells of about 0.8 s
-    and a slower reaction. Temperature 0.5 with inertia 0.4 and capture 0.9
-    puts the VR group's oracle ceiling (15 participants) at about 75%, the
-    paper's VR training accuracy.
+    and a slower reaction. Temperature 0.6 with inertia 0.4 and capture 0.9
+    puts the VR group's oracle ceiling (15 participants) at about 75% (74-76%
+    over simulation seeds), the paper's VR training accuracy.
     """
 
-    temperature: PositiveFloat = Field(0.5, description="Softmax temperature: larger means less agreement.")
+    temperature: PositiveFloat = Field(0.6, description="Softmax temperature: larger means less agreement.")
     inertia: Share = Field(0.4, description="Probability of staying on the current person after a dwell.")
     fixation_mean_ms: PositiveFloat = Field(800.0, description="Mean head dwell duration.")
     capture_probability: Share = Field(0.9, description="Chance that a salience onset interrupts the current dwell.")

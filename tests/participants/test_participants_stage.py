@@ -227,5 +227,5 @@ def test_a_plain_section_gets_the_experiment_defaults(simulated):
     plain = ParticipantsConfig(count=4)
     vr = for_experiment(plain, "vr")
     assert isinstance(vr, VRParticipantsConfig) and vr.count == 4
-    assert vr.group.age_mean_y == 24.0 and vr.simulation.attention.temperature == 0.5
+    assert vr.group.age_mean_y == 24.0 and vr.simulation.attention.temperature == 0.6
     assert for_experiment(plain, "screen").group.men_share == 0.6
