@@ -27,6 +27,14 @@ class ScreenIngestConfig(StrictModel):
         description="Regular expression with a named group `frame` for labs that send their own "
         "frame messages; default: Data Viewer's `!V VFRAME <frame> <x> <y> <video>`.",
     )
+    first_frame: int = Field(
+        1,
+        description="The frame number the frame-sync messages give the video's first frame "
+        "(Data Viewer and Experiment Builder count from 1).",
+    )
+    video: str | None = Field(
+        None, description="Use only frame-sync messages naming this video file (needed when they name several)."
+    )
     box_margin_px: NonNegativeFloat = Field(
         20.0,
         description="A gaze point within this many pixels of a target's on-screen box looks at it. "

@@ -38,6 +38,8 @@ def ingest_screen(
         screen_width_px=config.screen_width_px,
         screen_height_px=config.screen_height_px,
         fps=schedule.rate_hz,
+        first_frame=config.first_frame,
+        video=config.video,
     )
     if len(frames) != schedule.n_frames:
         raise DataError(f"{path}: framing gave {len(frames)} frames, the stimulus has {schedule.n_frames}")

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import pandas as pd
 
+from study.errors import DataError
 from study.ingest.config import ScreenIngestConfig
 from study.participants import QC_COLUMNS, frame_onsets_ms, ingest_screen, qc_table, target_tracks, write_asc
 from study.participants.simulate_screen import BLINK, FIXATING, LOSS, EyeRecording
@@ -66,3 +68,23 @@ def test_min_valid_samples_drops_thin_frames(box_schedule, tmp_path):
     assert labels.tolist() == [0, 0, 0]
     labels, row = ingest_screen(tmp_path / "P02.asc", "P02", schedule, tracks, ScreenIngestConfig(min_valid_samples=3))
     assert labels.tolist() == [-1, 0, 0] and row["frames_no_gaze"] == 1
+
+
+def test_frame_numbering_and_video_settings_reach_the_framing(box_schedule, tmp_path):
+    # Frames numbered from 0 by a lab's own experiment script: first_frame 0 reads them.
+    schedule = box_schedule(3, lambda f: (100.0, 300.0, 200.0, 700.0))
+    n = 125
+    recording = EyeRecording(
+        time_ms=7_000_000 + np.arange(n), x_px=np.full(n, 150.0), y_px=np.full(n, 500.0), pupil=np.full(n, 800.0),
+        state=np.zeros(n, np.int8), events=pd.DataFrame(columns=["kind", "start_ms", "end_ms"]),
+        frame_ms=7_000_000 + frame_onsets_ms(3, 24.0), calibration_offset_px=(0.0, 0.0),
+        screen_width_px=1920, screen_height_px=1080, video_name="clip.mp4",
+    )
+    path = tmp_path / "P03.asc"
+    write_asc(path, recording)
+    path.write_text(path.read_text().replace("VFRAME 1 ", "VFRAME 0 ").replace("VFRAME 2 ", "VFRAME 1 ").replace("VFRAME 3 ", "VFRAME 2 "))
+    tracks = target_tracks(schedule)
+    labels, _ = ingest_screen(path, "P03", schedule, tracks, ScreenIngestConfig(first_frame=0, video="clip.mp4"))
+    assert labels.tolist() == [0, 0, 0]
+    with pytest.raises(DataError, match="no frame-sync message names the video 'other.mp4'"):
+        ingest_screen(path, "P03", schedule, tracks, ScreenIngestConfig(first_frame=0, video="other.mp4"))
