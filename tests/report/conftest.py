@@ -1,0 +1,16 @@
+"""A hand-made completed run and its report, built once per module."""
+
+from __future__ import annotations
+
+import pytest
+from report_data import make_run
+
+from study.report.cli import build_reports
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """(protocol, path of index.html) of a hand-made run with both experiments."""
+    root = tmp_path_factory.mktemp("run")
+    protocol = make_run(root)
+    return protocol, build_reports([protocol.source])
