@@ -1,19 +1,335 @@
-"""Protocol section for the simulated Nao and its evaluation videos (paper section 3.2.3).
+"""Protocol section ``robot``: the simulated Nao and its evaluation videos (paper sections 3.2.3, 4.4).
 
-Owned by the robot issue; this is the foundation's first version.
+The paper filmed a Nao robot turning its head toward two or three people who enter, stand,
+move, wave, point, cross their arms and leave, once driven by the best screen-trained model
+and once by the best VR-trained model, and showed the two 2-minute videos to 36 respondents.
+Every default below reproduces that set-up, so a protocol only names what it changes.
+
+Angles follow NAOqi's conventions: seen from above, positive angles are to the robot's left
+(counter-clockwise), ``0`` is straight ahead of the robot's torso; a HeadPitch above zero
+looks down.
 """
 
 from __future__ import annotations
 
-from pydantic import PositiveFloat, PositiveInt
+from importlib.resources import files
+from typing import Annotated, Literal
+
+import yaml
+from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, field_validator, model_validator
 
 from study._config import StrictModel
 
+Experiment = Literal["screen", "vr"]
+Action = Literal["enter", "leave", "move", "stand", "wave", "point", "cross_arms", "converse"]
+StageAngle = Annotated[float, Field(ge=-85.0, le=85.0)]
+StageDistance = Annotated[float, Field(ge=0.8, le=4.0)]
+Unit = Annotated[float, Field(ge=0.0, le=1.0)]
+
+WALK_ACTIONS = ("enter", "leave", "move")
+"""Actions during which a person walks."""
+
+DEFAULT_DURATION_S: dict[str, dict[str, float]] = {
+    "enter": {"slow": 3.0, "fast": 1.6},
+    "leave": {"slow": 3.0, "fast": 1.6},
+    "move": {"slow": 2.0, "fast": 1.2},
+}
+"""Walking times when an event gives none: about 1.3 m/s slow and 2.4 m/s fast over the
+4-5 m from the wings to a spot on the stage (slow and fast entries as in the screen animation)."""
+
+GESTURE_DURATION_S = 4.0
+"""Length of a gesture (wave, point, cross arms, converse, stand) that gives no duration: a
+scene of the paper's animations lasts 5 s, the gesture most of it."""
+
+
+class SceneEvent(StrictModel):
+    """One timed action of one person.
+
+    Between events a person stands still, facing the robot, silent.
+    """
+
+    start_s: NonNegativeFloat = Field(description="When the action starts, seconds from the start of the video.")
+    action: Action = Field(
+        description="enter (walk in from the wings), leave (walk out), move (walk to another spot), stand, "
+        "wave (left hand), point (right arm aimed at the person `at`), cross_arms, converse (with `at`)."
+    )
+    duration_s: PositiveFloat | None = Field(
+        default=None,
+        description="How long the action lasts; default: 3.0 s (slow) or 1.6 s (fast) for enter and leave, "
+        "2.0 s or 1.2 s for move, 4.0 s for the other actions.",
+    )
+    talking: bool = Field(default=False, description="Whether the person talks during the action (visible speech cue).")
+    speed: Literal["slow", "fast"] = Field(
+        default="slow", description="enter, leave, move: the walking speed (the screen features tell slow from fast)."
+    )
+    at: str | None = Field(default=None, description="point, converse: the name of the other person.")
+    angle_deg: StageAngle | None = Field(
+        default=None, description="enter, move: the destination's angle (default for enter: the person's home spot)."
+    )
+    distance_m: StageDistance | None = Field(
+        default=None,
+        description="enter, move: the destination's distance from the robot (default: the person's home spot "
+        "for enter, the current distance for move).",
+    )
+    side: Literal["left", "right"] | None = Field(
+        default=None,
+        description="enter: the side the person comes from; leave: the side they walk off to "
+        "(the robot's left or right; default: the side nearer to their spot).",
+    )
+
+    @property
+    def walks(self) -> bool:
+        return self.action in WALK_ACTIONS
+
+    @property
+    def length_s(self) -> float:
+        """The action's duration, explicit or default."""
+        if self.duration_s is not None:
+            return self.duration_s
+        if self.walks:
+            return DEFAULT_DURATION_S[self.action][self.speed]
+        return GESTURE_DURATION_S
+
+    @property
+    def end_s(self) -> float:
+        return self.start_s + self.length_s
+
+    @model_validator(mode="after")
+    def _check(self) -> "SceneEvent":
+        if self.action in ("point", "converse"):
+            if self.at is None:
+                raise ValueError(f"{self.action}: name the other person with `at`")
+        elif self.at is not None:
+            raise ValueError(f"`at` only applies to point and converse, not to {self.action}")
+        if self.action not in ("enter", "move") and (self.angle_deg is not None or self.distance_m is not None):
+            raise ValueError(f"angle_deg and distance_m only apply to enter and move, not to {self.action}")
+        if self.action == "move" and self.angle_deg is None and self.distance_m is None:
+            raise ValueError("move: give the destination's angle_deg, distance_m or both")
+        if self.action not in ("enter", "leave") and self.side is not None:
+            raise ValueError(f"side only applies to enter and leave, not to {self.action}")
+        return self
+
+
+class PersonScript(StrictModel):
+    """One person of the scenario: where they stand and what they do when."""
+
+    name: Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_]*$")] = Field(
+        description="The person's name in captions and per-frame logs (e.g. person_1)."
+    )
+    angle_deg: StageAngle = Field(description="The person's home spot: the angle from the robot.")
+    distance_m: StageDistance = Field(description="The person's home spot: the distance from the robot.")
+    present_at_start: bool = Field(
+        default=False, description="Whether the person already stands at the home spot at time 0 (else they enter)."
+    )
+    shirt_rgb: tuple[Unit, Unit, Unit] | None = Field(
+        default=None, description="Shirt colour (0-1 RGB); default: red, green, blue for persons 1-3."
+    )
+    events: list[SceneEvent] = Field(default_factory=list, description="The person's actions, in time order.")
+
+    @model_validator(mode="after")
+    def _check(self) -> "PersonScript":
+        present = self.present_at_start
+        previous_end = 0.0
+        for index, event in enumerate(self.events):
+            where = f"events[{index}] ({event.action} at {event.start_s:g} s)"
+            if event.start_s < previous_end - 1e-9:
+                raise ValueError(f"{where}: starts before the previous event ends at {previous_end:g} s")
+            if event.action == "enter":
+                if present:
+                    raise ValueError(f"{where}: {self.name} is already in the scene")
+                present = True
+            elif not present:
+                raise ValueError(f"{where}: {self.name} is not in the scene; an `enter` must come first")
+            elif event.action == "leave":
+                present = False
+            previous_end = event.end_s
+        return self
+
+    def intervals_in_scene(self) -> list[tuple[float, float]]:
+        """The time intervals (start_s, end_s) during which the person is in the scene, walking included."""
+        intervals = []
+        start = 0.0 if self.present_at_start else None
+        for event in self.events:
+            if event.action == "enter":
+                start = event.start_s
+            elif event.action == "leave" and start is not None:
+                intervals.append((start, event.end_s))
+                start = None
+        if start is not None:
+            intervals.append((start, float("inf")))
+        return intervals
+
+
+class ScenarioConfig(StrictModel):
+    """The evaluation scenario: two or three people and their timed actions, the same for every condition."""
+
+    people: Annotated[list[PersonScript], Field(min_length=1, max_length=3)] = Field(
+        description="The people (at most 3, the VR layout's number of slots)."
+    )
+    wings_m: Annotated[float, Field(ge=4.5, le=8.0)] = Field(
+        default=5.0,
+        description="How far to the side (robot's left or right) people wait before they enter and after they leave; "
+        "beyond the perception's tracking zone.",
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> "ScenarioConfig":
+        names = [person.name for person in self.people]
+        for index, name in enumerate(names):
+            if name in names[:index]:
+                raise ValueError(f"people[{index}].name: {name!r} is used twice")
+        scripts = dict(zip(names, self.people))
+        for p, person in enumerate(self.people):
+            for e, event in enumerate(person.events):
+                if event.at is None:
+                    continue
+                where = f"people[{p}].events[{e}].at"
+                if event.at == person.name:
+                    raise ValueError(f"{where}: {person.name} cannot {event.action} at themselves")
+                other = scripts.get(event.at)
+                if other is None:
+                    raise ValueError(f"{where}: no person named {event.at!r} (people: {', '.join(names)})")
+                inside = any(a <= event.start_s and event.end_s <= b for a, b in other.intervals_in_scene())
+                if not inside:
+                    raise ValueError(
+                        f"{where}: {event.at} is not in the scene from {event.start_s:g} to {event.end_s:g} s"
+                    )
+        return self
+
+
+def default_scenario() -> ScenarioConfig:
+    """The default 2-minute scenario (``study/robot/scenarios/default.yaml``), in the spirit of the paper's.
+
+    Three people enter, stand, move left, right and forward, wave, point at each other,
+    cross their arms, talk, converse and leave, as in the paper's robot videos (section 3.2.3).
+    """
+    text = files("study.robot").joinpath("scenarios", "default.yaml").read_text(encoding="utf-8")
+    return ScenarioConfig.model_validate(yaml.safe_load(text))
+
+
+class NoiseConfig(StrictModel):
+    """Sensor noise of the simulated Kinect 2, per frame and tracked person (default: none)."""
+
+    angle_deg: NonNegativeFloat = Field(default=0.0, description="Standard deviation of Gaussian noise on the angle.")
+    distance_m: NonNegativeFloat = Field(default=0.0, description="Standard deviation of Gaussian noise on the distance.")
+    flag_flip: Unit = Field(
+        default=0.0, description="Probability that a binary flag (waving, pointing, talking) reads wrong in a frame."
+    )
+
+
+class PerceptionConfig(StrictModel):
+    """The simulated Kinect 2 that turns the scene into each experiment's feature matrix.
+
+    A person is mapped to one slot of the layout for the whole video (as Kinect keeps a body
+    id): the assignment of people to slots with the smallest total difference between each
+    person's home angle and the slot's angle (scipy's linear_sum_assignment). Slots nobody
+    fills read as absent: all features 0 except the slot's angle, as in the schedules.
+    """
+
+    rate_hz: dict[Experiment, PositiveFloat] = Field(
+        default_factory=lambda: {"screen": 24.0, "vr": 25.0},
+        description="Frames per second each predictor was trained at: the screen animation's 24 fps and "
+        "the VR time step of 0.04 s.",
+    )
+    slot_angles_deg: dict[Experiment, list[float]] = Field(
+        default_factory=lambda: {"screen": [-60.0, -30.0, 30.0, 60.0], "vr": [-45.0, 0.0, 45.0]},
+        description="The angles of the people of each experiment's layout, in slot order (the schedules' "
+        "person_angles_deg).",
+    )
+    tracking_range_m: PositiveFloat = Field(
+        default=4.5, description="People farther than this are not tracked (Kinect 2's depth range is 0.5-4.5 m)."
+    )
+    tracking_half_angle_deg: Annotated[float, Field(gt=0, le=90)] = Field(
+        default=75.0,
+        description="People more than this far to the side are not tracked. Kinect 2 sees 70 deg wide, but the "
+        "screen layout puts people at +-60 deg, so the robot's sensor is assumed to cover 150 deg.",
+    )
+    noise: NoiseConfig = Field(default_factory=NoiseConfig, description="Optional sensor noise.")
+
+
+class ControllerConfig(StrictModel):
+    """The gaze controller: predictor output -> target person -> head angles."""
+
+    control_hz: Annotated[float, Field(ge=20, le=1000)] = Field(
+        default=100.0, description="Rate of the head controller (NAOqi's motion cycle is 10-20 ms)."
+    )
+    speed_fraction: Annotated[float, Field(gt=0, le=1)] = Field(
+        default=0.5,
+        description="Peak head speed as a fraction of the Nao's joint speed limits (0.5: about 240 deg/s yaw, "
+        "within the range of human head turns).",
+    )
+    acceleration_rad_s2: PositiveFloat = Field(
+        default=25.0,
+        description="Head acceleration limit; makes turns start and stop smoothly (a 60 deg turn takes about 0.5 s).",
+    )
+    hysteresis: Unit = Field(
+        default=0.15,
+        description="The model's probability for a new target must exceed the current target's by this much "
+        "before the head switches (0: follow the model's top choice every frame).",
+    )
+    min_hold_s: NonNegativeFloat = Field(
+        default=0.5, description="The head stays on a target at least this long before it switches to another."
+    )
+    box_target: Literal["keep", "next_best", "ahead"] = Field(
+        default="keep",
+        description="What the robot does when the screen model picks the animation's box, which the real "
+        "scene lacks: keep looking at the current person, look at the model's most probable person, "
+        "or look straight ahead where the box stood.",
+    )
+
+
+class VideoConfig(StrictModel):
+    """What the videos show and how they are rendered and encoded."""
+
+    caption: bool = Field(
+        default=False,
+        description="A strip with the time and who is looked at; off by default because respondents must "
+        "judge the robot from its behaviour, as with the paper's videos.",
+    )
+    inset: bool = Field(default=False, description="An inset of the robot's-eye view (top right).")
+    shadows: bool = Field(
+        default=False, description="Render shadows (MuJoCo's default; about 7x slower with OSMesa)."
+    )
+    multisamples: Annotated[int, Field(ge=0, le=16)] = Field(
+        default=0, description="Multisample anti-aliasing (MuJoCo's default is 4; about 2.5x slower with OSMesa)."
+    )
+    crf: Annotated[int, Field(ge=0, le=51)] = Field(default=20, description="x264 quality (lower is better).")
+    preset: Literal["ultrafast", "superfast", "veryfast", "faster", "fast", "medium"] = Field(
+        default="veryfast", description="x264 speed preset."
+    )
+
 
 class RobotConfig(StrictModel):
-    """The evaluation scenario, the gaze controller and the rendering."""
+    """The evaluation scenario, the perception, the gaze controller and the rendering."""
 
-    duration_s: PositiveFloat = 120.0
-    fps: PositiveInt = 24
-    width_px: PositiveInt = 640
-    height_px: PositiveInt = 480
+    duration_s: PositiveFloat = Field(
+        default=120.0, description="Length of each video: the paper's two comparable 2-minute videos."
+    )
+    fps: PositiveInt = Field(default=24, description="Video frame rate (one NAOqi trajectory key per frame).")
+    width_px: Annotated[int, Field(ge=16, le=1920)] = Field(default=640, description="Video width (even).")
+    height_px: Annotated[int, Field(ge=16, le=1080)] = Field(default=480, description="Video height (even).")
+    conditions: list[Experiment] | None = Field(
+        default=None,
+        description="Which trained predictors drive a video (screen-trained, VR-trained); default: every "
+        "predictor the train stage exported.",
+    )
+    scenario: ScenarioConfig = Field(
+        default_factory=default_scenario, description="The people and their actions (default: a 2-minute scenario)."
+    )
+    perception: PerceptionConfig = Field(default_factory=PerceptionConfig)
+    controller: ControllerConfig = Field(default_factory=ControllerConfig)
+    video: VideoConfig = Field(default_factory=VideoConfig)
+
+    @field_validator("width_px", "height_px")
+    @classmethod
+    def _even(cls, value: int) -> int:
+        if value % 2:
+            raise ValueError(f"must be even (H.264 with yuv420p needs even frame sizes), got {value}")
+        return value
+
+    @field_validator("conditions")
+    @classmethod
+    def _distinct(cls, value: list[str] | None) -> list[str] | None:
+        if value is not None and (not value or len(set(value)) != len(value)):
+            raise ValueError("list each condition once, at least one")
+        return value

@@ -1,0 +1,46 @@
+<!--
+  The evaluation scene: the Nao at the origin facing +x, a floor, lights and the cameras.
+
+  study.robot.scene attaches the people (person.xml, one copy per person of the scenario)
+  to this scene. Loaded alone it is the robot's own scene, as in mujoco_menagerie.
+
+  Rendering defaults are the project's, chosen for software rendering with OSMesa: no
+  multisampling (offsamples 0; MuJoCo's default is 4), coarser primitives (16 x 8 slices and
+  stacks instead of 28 x 16: curved geoms dominate the frame time), plain colours, and shadows
+  switched off per render by study.robot.render. study.robot.render sizes the offscreen
+  buffer to the video frame (a larger buffer costs time on every frame).
+-->
+<mujoco model="nao gaze evaluation">
+  <include file="nao.xml"/>
+
+  <statistic center="1.2 0 0.7" extent="3.5"/>
+
+  <visual>
+    <headlight diffuse="0.45 0.45 0.45" ambient="0.35 0.35 0.35" specular="0 0 0"/>
+    <quality offsamples="0" numslices="16" numstacks="8"/>
+    <map znear="0.005"/>
+  </visual>
+
+  <!-- Plain colours, no textures: with OSMesa a textured floor alone costs about a third of the frame. -->
+  <asset>
+    <material name="floor" rgba="0.74 0.71 0.66 1"/>
+    <material name="rug" rgba="0.55 0.6 0.66 1"/>
+    <material name="wall" rgba="0.86 0.85 0.82 1"/>
+    <material name="ceiling" rgba="0.93 0.93 0.92 1"/>
+  </asset>
+
+  <worldbody>
+    <light name="sun" pos="2 -1 5" dir="-0.3 0.2 -1" directional="true" diffuse="0.55 0.55 0.55" specular="0.1 0.1 0.1"/>
+    <geom name="floor" type="plane" pos="1.5 0 0" size="6 7 1" material="floor" contype="0" conaffinity="0"/>
+    <geom name="rug" type="box" pos="1.9 0 0.002" size="1.6 2.2 0.002" material="rug" contype="0" conaffinity="0"/>
+    <!-- A closed room (walls and ceiling), so that every view has a background without a skybox. -->
+    <geom name="wall_ahead" type="box" pos="5.5 0 1.6" size="0.05 7 1.6" material="wall" contype="0" conaffinity="0"/>
+    <geom name="wall_behind" type="box" pos="-4.5 0 1.6" size="0.05 7 1.6" material="wall" contype="0" conaffinity="0"/>
+    <geom name="wall_left" type="box" pos="0.5 7 1.6" size="5 0.05 1.6" material="wall" contype="0" conaffinity="0"/>
+    <geom name="wall_right" type="box" pos="0.5 -7 1.6" size="5 0.05 1.6" material="wall" contype="0" conaffinity="0"/>
+    <geom name="ceiling" type="box" pos="0.5 0 3.25" size="5 7 0.05" material="ceiling" contype="0" conaffinity="0"/>
+    <!-- What the third-person camera looks at: the middle of the stage, between robot and people. -->
+    <body name="stage_center" pos="1.5 -0.1 0.5"/>
+    <camera name="overview" pos="-1.6 -0.5 1.75" mode="targetbody" target="stage_center" fovy="60"/>
+  </worldbody>
+</mujoco>

@@ -1,0 +1,370 @@
+"""The robot stage: one evaluation video per condition, blinded, with NAOqi trajectories.
+
+For each condition (the screen-trained and the VR-trained predictor) the same scenario is
+perceived in that predictor's layout, the predictor picks a target every frame, the gaze
+controller turns the head, and the scene is rendered to an MP4 whose name does not tell
+the condition. Outputs (under the stage folder):
+
+``videos/video_<token>.mp4``
+    One video per condition; the token comes from the stage seed.
+``blinding.json``
+    ``{"video_<token>.mp4": "<condition>", ...}``: the only place that names the condition.
+``trajectories/<condition>.json``
+    The head trajectory for ``ALMotion.angleInterpolation`` (one key per video frame).
+``targets/<condition>.csv``
+    Per video frame: the predictor's step, its top target and probabilities, the person
+    looked at, and the head angles.
+``perception/<condition>.npy``
+    The feature matrices fed to the predictor (steps x slots x features, float32).
+``scene.csv``
+    Ground truth per video frame and person: in scene, tracked, angle, distance, action,
+    talking, partner.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+import pandas as pd
+
+from study.errors import DataError, StudyError
+from study.robot._gl import backend_in_use
+from study.robot.config import RobotConfig
+from study.robot.controller import AHEAD, HeadGeometry, aim_head, select_targets, track_head
+from study.robot.naoqi import angle_interpolation, write_trajectory
+from study.robot.perception import LAYOUT_FEATURES, perceive, tracked
+from study.robot.pose import PersonPoses, pose_people
+from study.robot.render import FrameRenderer, VideoWriter
+from study.robot.scenario import ACTION_NAMES, PeopleTrack, simulate_people
+from study.robot.scene import COLOUR_NAMES, SHIRT_RGB, Scene
+from study.seeds import make_rng
+
+log = logging.getLogger("study")
+
+CONDITION_ORDER = ("screen", "vr")
+
+
+class Predictor(Protocol):
+    """What the stage needs of :class:`study.models.GazePredictor`."""
+
+    experiment: str
+    window: int
+    target_names: tuple[str, ...]
+    feature_names: tuple[str, ...]
+    n_persons: int
+
+    def reset(self) -> None: ...
+
+    def step(self, frame_features: np.ndarray) -> tuple[int, np.ndarray]: ...
+
+
+def load_predictor(path: Path) -> Predictor:
+    """Load an exported predictor (:meth:`study.models.GazePredictor.load`)."""
+    try:
+        from study.models import GazePredictor
+    except ImportError:
+        raise StudyError("study.models does not export GazePredictor yet; the robot stage needs it") from None
+    try:
+        return GazePredictor.load(path)
+    except (OSError, ValueError, RuntimeError, KeyError) as error:
+        raise DataError(f"{path}: cannot load the predictor: {error}") from None
+
+
+@dataclass(frozen=True)
+class GazeRun:
+    """One condition's gaze behaviour on the scenario.
+
+    Attributes
+    ----------
+    step_time_s : ndarray, shape (S,)
+        Predictor step times.
+    features : ndarray, shape (S, n_slots, n_features)
+    probabilities : ndarray, shape (S, n_targets)
+    predicted : ndarray of int, shape (S,)
+        The predictor's own target index per step.
+    looked : ndarray of int, shape (S,)
+        The person looked at after hysteresis, or AHEAD.
+    control_time_s : ndarray, shape (C,)
+    head_rad : ndarray, shape (C, 2)
+        HeadYaw and HeadPitch at the control rate.
+    target_names : tuple of str
+    """
+
+    step_time_s: np.ndarray
+    features: np.ndarray
+    probabilities: np.ndarray
+    predicted: np.ndarray
+    looked: np.ndarray
+    control_time_s: np.ndarray
+    head_rad: np.ndarray
+    target_names: tuple[str, ...]
+
+    def head_at(self, time_s: np.ndarray) -> np.ndarray:
+        """Head angles at arbitrary times (linear interpolation of the control samples)."""
+        return np.stack([np.interp(time_s, self.control_time_s, self.head_rad[:, j]) for j in range(2)], axis=-1)
+
+    def step_at(self, time_s: np.ndarray) -> np.ndarray:
+        """The index of the latest predictor step at or before each time."""
+        return np.clip(np.searchsorted(self.step_time_s, time_s + 1e-9, side="right") - 1, 0, self.step_time_s.size - 1)
+
+
+def time_grid(duration_s: float, rate_hz: float) -> np.ndarray:
+    """Sample times 0, 1/rate, ... up to and including ``duration_s`` (within rounding)."""
+    return np.arange(int(math.floor(duration_s * rate_hz + 1e-9)) + 1) / rate_hz
+
+
+def drive_gaze(
+    predictor: Predictor,
+    experiment: str,
+    config: RobotConfig,
+    geometry: HeadGeometry,
+    rng: np.random.Generator | None = None,
+) -> GazeRun:
+    """Run the perception, the predictor and the controller of one condition over the scenario.
+
+    Parameters
+    ----------
+    predictor : Predictor
+        Fed one frame's feature matrix per step, at ``config.perception.rate_hz[experiment]``.
+    experiment : {"screen", "vr"}
+        The layout the predictor was trained on.
+    config : RobotConfig
+    geometry : HeadGeometry
+    rng : numpy.random.Generator, optional
+        For perception noise.
+
+    Returns
+    -------
+    GazeRun
+    """
+    scenario = config.scenario
+    rate = config.perception.rate_hz[experiment]
+    step_times = time_grid(config.duration_s, rate)
+    step_track = simulate_people(scenario, step_times)
+    features, slot_of_person = perceive(step_track, experiment, config.perception, rng)
+    predictor.reset()
+    n_targets = len(predictor.target_names)
+    probabilities = np.empty((step_times.size, n_targets))
+    predicted = np.empty(step_times.size, dtype=int)
+    for step in range(step_times.size):
+        index, p = predictor.step(features[step])
+        predicted[step] = int(index)
+        probabilities[step] = np.asarray(p, dtype=float).reshape(n_targets)
+    slot_person = np.full(n_targets, -1, dtype=int)
+    for person, slot in enumerate(slot_of_person):
+        if slot < n_targets and predictor.target_names[slot] != "box":
+            slot_person[slot] = person
+    present = tracked(step_track, config.perception)
+    looked = select_targets(probabilities, 1.0 / rate, slot_person, present, tuple(predictor.target_names), config.controller)
+
+    control_times = time_grid(config.duration_s, config.controller.control_hz)
+    control_poses = pose_people(simulate_people(scenario, control_times))
+    step_of_control = np.clip(np.searchsorted(step_times, control_times + 1e-9, side="right") - 1, 0, step_times.size - 1)
+    desired = desired_head(control_poses, looked[step_of_control], geometry)
+    head = track_head(desired, 1.0 / config.controller.control_hz, geometry.limits, config.controller)
+    return GazeRun(step_times, features, probabilities, predicted, looked, control_times, head, tuple(predictor.target_names))
+
+
+def desired_head(poses: PersonPoses, looked: np.ndarray, geometry: HeadGeometry) -> np.ndarray:
+    """Desired (yaw, pitch) per time: aimed at the looked-at person's head, (0, 0) for AHEAD."""
+    n_t = looked.size
+    desired = np.zeros((n_t, 2))
+    rows = looked != AHEAD
+    if rows.any():
+        heads = poses.head_m[np.flatnonzero(rows), looked[rows]]
+        desired[rows] = aim_head(geometry, heads)
+    return desired
+
+
+def blinded_names(seed: int, conditions: list[str]) -> dict[str, str]:
+    """A file name per condition, ``video_<8 hex digits>.mp4``, from the stage seed (distinct)."""
+    names: dict[str, str] = {}
+    for condition in conditions:
+        attempt = 0
+        while True:
+            token = make_rng(seed, "blinding", condition, attempt).bytes(4).hex()
+            name = f"video_{token}.mp4"
+            if name not in names.values():
+                break
+            attempt += 1
+        names[condition] = name
+    return names
+
+
+def person_label(config: RobotConfig, person: int) -> str:
+    """``person_2 (green)``: the name, with the shirt colour when it is a default one."""
+    script = config.scenario.people[person]
+    rgb = script.shirt_rgb if script.shirt_rgb is not None else SHIRT_RGB[person % len(SHIRT_RGB)]
+    colour = COLOUR_NAMES.get(tuple(rgb))
+    return f"{script.name} ({colour})" if colour else script.name
+
+
+def _conditions(config: RobotConfig, predictors: Path) -> list[str]:
+    if config.conditions is not None:
+        for condition in config.conditions:
+            if not (predictors / f"{condition}.pt").is_file():
+                raise DataError(f"{predictors / f'{condition}.pt'}: no exported predictor for condition {condition}")
+        return list(config.conditions)
+    found = [c for c in CONDITION_ORDER if (predictors / f"{c}.pt").is_file()]
+    if not found:
+        raise DataError(f"{predictors}: no exported predictor (expected screen.pt and/or vr.pt)")
+    return found
+
+
+def _check_predictor(predictor: Predictor, path: Path, condition: str, config: RobotConfig) -> None:
+    expected = LAYOUT_FEATURES[condition]
+    slots = len(config.perception.slot_angles_deg[condition])
+    if predictor.experiment != condition:
+        raise DataError(f"{path}: the predictor was trained on {predictor.experiment!r}, expected {condition!r}")
+    if tuple(predictor.feature_names) != tuple(expected):
+        raise DataError(f"{path}: the predictor expects features {list(predictor.feature_names)}, "
+                        f"the robot's perception gives {list(expected)}")
+    if predictor.n_persons != slots:
+        raise DataError(f"{path}: the predictor expects {predictor.n_persons} persons, "
+                        f"robot.perception.slot_angles_deg.{condition} has {slots}")
+    if len(config.scenario.people) > slots:
+        raise DataError(f"{path}: the scenario has {len(config.scenario.people)} people, "
+                        f"the {condition} layout only {slots} slots")
+
+
+def run(config: RobotConfig, ctx: Any) -> str:
+    """The robot stage: render one blinded evaluation video per condition.
+
+    Parameters
+    ----------
+    config : RobotConfig
+        The protocol's ``robot`` section.
+    ctx : study.runner.StageContext
+        ``ctx.inputs["train"] / "predictors" / "<condition>.pt"`` are read; outputs go to
+        ``ctx.output`` (see the module docstring).
+
+    Returns
+    -------
+    str
+        One summary line: videos, frame rate of rendering and encoding, OpenGL backend,
+        and how often each condition's head switched targets.
+    """
+    predictors = Path(ctx.inputs["train"]) / "predictors"
+    conditions = _conditions(config, predictors)
+    out = Path(ctx.output)
+    for folder in ("videos", "trajectories", "targets", "perception"):
+        (out / folder).mkdir(parents=True, exist_ok=True)
+
+    people = [person.name for person in config.scenario.people]
+    shirts = [person.shirt_rgb for person in config.scenario.people]
+    frame_times = np.arange(int(round(config.duration_s * config.fps))) / config.fps
+    frame_track = simulate_people(config.scenario, frame_times)
+    frame_poses = pose_people(frame_track)
+    _write_scene_csv(out / "scene.csv", frame_track, tracked(frame_track, config.perception))
+
+    names = blinded_names(ctx.seed, conditions)
+    scene = Scene(people, shirts)
+    geometry = HeadGeometry.from_scene(scene)
+    seconds, switches = 0.0, {}
+    for condition in conditions:
+        path = predictors / f"{condition}.pt"
+        predictor = load_predictor(path)
+        _check_predictor(predictor, path, condition, config)
+        rng = make_rng(ctx.seed, "perception", condition)
+        with ctx.progress.task(f"robot: {condition} gaze", total=None):
+            gaze = drive_gaze(predictor, condition, config, geometry, rng)
+        head = gaze.head_at(frame_times)
+        np.save(out / "perception" / f"{condition}.npy", gaze.features)
+        trajectory = angle_interpolation(frame_times[1:], head[1:], geometry.limits)
+        write_trajectory(out / "trajectories" / f"{condition}.json", trajectory)
+        looked = gaze.looked[gaze.step_at(frame_times)]
+        _write_targets_csv(out / "targets" / f"{condition}.csv", gaze, frame_times, looked, head, people)
+        switches[condition] = int(np.count_nonzero(np.diff(looked) != 0))
+        seconds += render_video(
+            out / "videos" / names[condition], scene, frame_poses, head, looked, frame_times, config,
+            progress=ctx.progress, description=f"robot: rendering video {len(switches)}/{len(conditions)}",
+        )
+    blinding = {names[c]: c for c in conditions}
+    (out / "blinding.json").write_text(json.dumps(blinding, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    total_frames = frame_times.size * len(conditions)
+    rate = total_frames / seconds if seconds > 0 else float("inf")
+    turns = ", ".join(f"{c} {n}" for c, n in switches.items())
+    return (
+        f"{len(conditions)} videos of {config.duration_s:g} s at {config.width_px}x{config.height_px}, "
+        f"{total_frames} frames in {seconds:.1f} s ({rate:.0f} fps, {backend_in_use()}); target switches: {turns}"
+    )
+
+
+def render_video(
+    path: Path,
+    scene: Scene,
+    poses: PersonPoses,
+    head_rad: np.ndarray,
+    looked: np.ndarray,
+    frame_times: np.ndarray,
+    config: RobotConfig,
+    progress: Any = None,
+    description: str = "robot: rendering",
+) -> float:
+    """Render and encode one video; returns the seconds it took.
+
+    ``looked`` (person index or AHEAD per frame) only feeds the caption.
+    """
+    labels = [person_label(config, k) for k in range(len(scene.people))]
+    start = time.perf_counter()
+    with FrameRenderer(scene, config.width_px, config.height_px, config.video) as renderer:
+        log.info("robot: rendering %s with MUJOCO_GL=%s", path.name, renderer.backend)
+        with VideoWriter(path, config.width_px, config.height_px, config.fps, config.video.crf, config.video.preset) as writer:
+            frames = range(frame_times.size)
+            iterator = progress.track(frames, description) if progress is not None else frames
+            for i in iterator:
+                scene.pose(poses, i, head_rad[i])
+                caption = None
+                if config.video.caption:
+                    who = "straight ahead" if looked[i] == AHEAD else labels[looked[i]]
+                    caption = f"{frame_times[i]:6.1f} s   looking at {who}"
+                writer.write(renderer.render(caption))
+    return time.perf_counter() - start
+
+
+def _write_targets_csv(path: Path, gaze: GazeRun, frame_times: np.ndarray, looked: np.ndarray, head: np.ndarray, people: list[str]) -> None:
+    steps = gaze.step_at(frame_times)
+    table = pd.DataFrame(
+        {
+            "frame": np.arange(frame_times.size),
+            "time_s": frame_times,
+            "step": steps,
+            "predicted": [gaze.target_names[k] for k in gaze.predicted[steps]],
+        }
+    )
+    for k, name in enumerate(gaze.target_names):
+        table[f"p_{name}"] = gaze.probabilities[steps, k]
+    table["looked_at"] = ["ahead" if k == AHEAD else people[k] for k in looked]
+    table["head_yaw_deg"] = np.degrees(head[:, 0])
+    table["head_pitch_deg"] = np.degrees(head[:, 1])
+    table.to_csv(path, index=False, float_format="%.6g")
+
+
+def _write_scene_csv(path: Path, track: PeopleTrack, seen: np.ndarray) -> None:
+    n_t, n_p = track.in_scene.shape
+    names = np.array(track.names)
+    partner = track.partner.reshape(-1)
+    table = pd.DataFrame(
+        {
+            "frame": np.repeat(np.arange(n_t), n_p),
+            "time_s": np.repeat(track.time_s, n_p),
+            "person": np.tile(names, n_t),
+            "in_scene": track.in_scene.reshape(-1),
+            "tracked": seen.reshape(-1),
+            "angle_deg": track.angle_deg.reshape(-1),
+            "distance_m": track.distance_m.reshape(-1),
+            "action": np.where(
+                track.in_scene.reshape(-1), [ACTION_NAMES[int(a)] for a in track.action.reshape(-1)], "absent"
+            ),
+            "talking": track.talking.reshape(-1),
+            "partner": np.where(partner >= 0, names[np.maximum(partner, 0)], ""),
+        }
+    )
+    table.to_csv(path, index=False, float_format="%.6g")

@@ -1,0 +1,97 @@
+"""Rendering: frames show the scene, follow the head, and MP4 files have the expected frames."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from study.robot._gl import backend_in_use
+from study.robot.config import VideoConfig, default_scenario
+from study.robot.pose import pose_people
+from study.robot.render import FrameRenderer, VideoWriter, read_video_info
+from study.robot.scenario import simulate_people
+from study.robot.scene import Scene
+
+
+@pytest.fixture(scope="module")
+def posed_scene():
+    scenario = default_scenario()
+    scene = Scene([person.name for person in scenario.people])
+    poses = pose_people(simulate_people(scenario, np.array([12.0])))
+    return scene, poses
+
+
+def _render(scene, poses, head_deg, camera="overview", video=None, caption=None, size=(160, 120)):
+    scene.pose(poses, 0, np.radians(head_deg))
+    with FrameRenderer(scene, *size, video or VideoConfig(), camera=camera) as renderer:
+        return renderer.render(caption).copy()
+
+
+def test_backend_is_osmesa_by_default():
+    assert backend_in_use() == "osmesa"
+
+
+def test_frames_are_not_blank_and_follow_the_head(posed_scene):
+    scene, poses = posed_scene
+    left = _render(scene, poses, [45, 0])
+    right = _render(scene, poses, [-45, 0])
+    for image in (left, right):
+        assert image.shape == (120, 160, 3) and image.dtype == np.uint8
+        assert image.std() > 20  # structure, not a flat colour
+        assert len(np.unique(image.reshape(-1, 3), axis=0)) > 50
+    # The third-person view shows the head turned: only the robot's pixels differ.
+    changed = np.any(left != right, axis=-1)
+    assert 10 < changed.sum() < 0.1 * changed.size
+    # The robot's own view looks at different things.
+    eyes_left = _render(scene, poses, [45, 0], camera="eyes")
+    eyes_right = _render(scene, poses, [-45, 0], camera="eyes")
+    assert np.abs(eyes_left.astype(int) - eyes_right.astype(int)).mean() > 10
+
+
+def test_inset_and_caption_change_their_regions_only(posed_scene):
+    scene, poses = posed_scene
+    plain = _render(scene, poses, [20, 0], size=(320, 240))
+    annotated = _render(scene, poses, [20, 0], size=(320, 240), video=VideoConfig(inset=True, caption=True),
+                        caption="  12.0 s   looking at person_2 (green)")
+    differs = np.any(plain != annotated, axis=-1)
+    rows, cols = np.nonzero(differs)
+    # Changes sit in the inset (top right) or the caption strip (bottom), nowhere else.
+    in_inset = (rows < 90) & (cols > 200)
+    in_caption = rows >= 240 - 18
+    assert (in_inset | in_caption).all()
+    assert in_inset.sum() > 1000 and in_caption.sum() > 1000
+    # The caption strip is darkened with white text on it.
+    strip = annotated[-18:]
+    assert strip.mean() < plain[-18:].mean() and (strip.min(axis=-1) > 200).sum() > 20
+
+
+def test_renderer_close_is_idempotent(posed_scene):
+    scene, _ = posed_scene
+    renderer = FrameRenderer(scene, 64, 48, VideoConfig())
+    renderer.close()
+    renderer.close()
+    with pytest.raises(Exception):
+        renderer._main.render()
+
+
+@pytest.mark.parametrize(("frames", "size"), [(1, (64, 48)), (17, (160, 120))])
+def test_mp4_has_the_written_frames_and_size(tmp_path, frames, size):
+    path = tmp_path / "clip.mp4"
+    rng = np.random.default_rng(1)
+    with VideoWriter(path, *size, fps=24) as writer:
+        for _ in range(frames):
+            writer.write(rng.integers(0, 255, (size[1], size[0], 3), dtype=np.uint8))
+    assert writer.frames == frames
+    assert read_video_info(path) == (frames, *size)
+
+
+def test_mp4_is_deterministic_and_carries_no_metadata(tmp_path):
+    frames = [np.full((48, 64, 3), value, dtype=np.uint8) for value in (0, 80, 160, 240)]
+    paths = [tmp_path / "a.mp4", tmp_path / "b.mp4"]
+    for path in paths:
+        with VideoWriter(path, 64, 48, fps=24) as writer:
+            for frame in frames:
+                writer.write(frame)
+    data = paths[0].read_bytes()
+    assert data == paths[1].read_bytes()
+    assert b"Lavf" not in data and b"title" not in data
