@@ -32,8 +32,9 @@ the line and says what is wrong with it.
 from __future__ import annotations
 
 import io
+import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
 
@@ -44,7 +45,7 @@ from study.errors import DataError
 from study.ingest.recording import EyeLinkRecording, _decimals, frame_sync_from_messages
 
 # "MSG <time> [<offset>] <text>": the offset is a signed integer followed by more text.
-_MSG_LINE = re.compile(r"^MSG[ \t]+(\S*)(?:[ \t]+([-+]?\d+)(?=[ \t]+\S))?[ \t]*(.*)$", re.MULTILINE)
+_MSG_LINE = re.compile(r"^MSG[ \t]+(\S*)(?:[ \t]+([-+]?\d+)(?=[ \t]+\S))?[ \t]*((?:.*\S)?)[ \t]*$", re.MULTILINE)
 # Missing values: "." right-aligned in its field, as edf2asc pads every column.
 _MISSING = tuple(" " * k + "." for k in range(9))
 _CALIBRATION = re.compile(r"CALIBRATION\s+\((?P<points>[^,)]+),(?P<model>[^)]+)\)\s+FOR\s+(?P<eye>\w+)")
@@ -543,7 +544,7 @@ class _AscParser:
                     raise self.fail(int(line), f"MSG line is not 'MSG <time> [<offset>] <text>': {text[:60]!r}")
         times, offsets, texts = (list(column) for column in zip(*parts)) if parts else ([], [], [])
         time_ms = _decimals(times)
-        if time_ms is None:
+        if time_ms is None or not np.isfinite(time_ms).all():
             bad = next(i for i, t in enumerate(times) if not _is_number(t))
             if not times[bad]:
                 raise self.fail(int(lines[bad]), "MSG line without a timestamp")
@@ -552,7 +553,6 @@ class _AscParser:
         with_offset = [i for i, o in enumerate(offsets) if o]
         if with_offset:
             offset[with_offset] = [int(offsets[i]) for i in with_offset]
-        texts = [text.rstrip() for text in texts]
         for number, extra in self.continuations:
             texts[number] = texts[number] + "\n" + extra
         return pd.DataFrame(
@@ -562,8 +562,14 @@ class _AscParser:
 
     def _events_table(self) -> pd.DataFrame:
         """EFIX, ESACC and EBLINK lines, all of a kind at once; blinks left open at END closed there."""
-        tables = []
+        columns: dict[str, list[np.ndarray]] = {name: [] for name in _EVENT_COLUMNS}
         eblinks: list[tuple[int, str, int]] = []  # block, eye, line index
+
+        def add(n: int, values: dict[str, np.ndarray | list]) -> None:
+            for name in _EVENT_COLUMNS:
+                default = np.full(n, np.nan) if name not in ("kind", "eye") else np.full(n, "", dtype=object)
+                columns[name].append(np.asarray(values[name]) if name in values else default)
+
         for head, lines in self.event_lines.items():
             if len(lines) == 0:
                 continue
@@ -571,36 +577,37 @@ class _AscParser:
             rows = [text.split() for text in self._texts(lines)]
             expected = 5 + len(names)
             allowed = {expected, expected + 2} if names else {expected}
-            if not {len(r) for r in rows} <= allowed or any(r[1] not in ("L", "R") for r in rows):
+            lengths = np.array([len(r) for r in rows])
+            eyes = np.array([r[1] if len(r) > 1 else "" for r in rows], dtype=object)
+            if not set(lengths.tolist()) <= allowed or not np.isin(eyes, ("L", "R")).all():
                 for index, row in zip(lines.tolist(), rows):
                     self._check_event_line(index, row)  # raises on the first bad line
             block = self._block_of_lines(lines)
             if (block < 0).any():
                 raise self.fail(int(lines[np.argmax(block < 0)]), f"{head} line outside a recording block (no START before it)")
-            for n_tokens in sorted({len(r) for r in rows}):
-                chosen = [j for j, r in enumerate(rows) if len(r) == n_tokens]
-                values = _decimals(["nan" if t == "." else t for j in chosen for t in rows[j][2:]])
+            for n_tokens in sorted(set(lengths.tolist())):
+                chosen = np.flatnonzero(lengths == n_tokens)
+                values = _decimals(["nan" if t == "." else t for j in chosen.tolist() for t in rows[j][2:]])
                 if values is None:
-                    for j in chosen:
+                    for j in chosen.tolist():
                         self._check_event_line(int(lines[j]), rows[j])  # raises on the first bad value
                 values = values.reshape(len(chosen), n_tokens - 2)
-                table = {"kind": kind, "eye": [rows[j][1] for j in chosen], "start_ms": values[:, 0],
-                         "end_ms": values[:, 1], "duration_ms": values[:, 2]}
+                table = {"kind": np.full(len(chosen), kind, dtype=object), "eye": eyes[chosen], "start_ms": values[:, 0],
+                         "end_ms": values[:, 1], "duration_ms": values[:, 2], "block": block[chosen],
+                         "line": lines[chosen] + 1, "complete": np.ones(len(chosen), dtype=bool)}
                 table.update({name: values[:, 3 + k] for k, name in enumerate(names)})
                 if n_tokens == expected + 2:
                     table["x_resolution_px_deg"], table["y_resolution_px_deg"] = values[:, -2], values[:, -1]
-                table.update({"block": block[chosen], "line": lines[chosen] + 1, "complete": True})
-                tables.append(pd.DataFrame(table))
+                add(len(chosen), table)
             if head == "EBLINK":
-                eblinks = [(int(b), r[1], int(i)) for b, r, i in zip(block, rows, lines)]
-        tables.append(pd.DataFrame(self._open_blinks(eblinks), columns=list(_EVENT_COLUMNS)))
-        events = pd.concat([t.reindex(columns=list(_EVENT_COLUMNS)) for t in tables], ignore_index=True)
-        float_columns = [c for c in _EVENT_COLUMNS if c not in ("kind", "eye", "block", "line", "complete")]
-        events[float_columns] = events[float_columns].astype(np.float64)
-        events["block"] = events["block"].astype(np.int32)
-        events["line"] = events["line"].astype(np.int64)
-        events["complete"] = events["complete"].astype(bool)
-        return events.sort_values(["start_ms", "line"], kind="stable").reset_index(drop=True)
+                eblinks = list(zip(block.tolist(), eyes.tolist(), lines.tolist()))
+        for blink in self._open_blinks(eblinks):
+            add(1, {name: [value] for name, value in blink.items()})
+        joined = {name: np.concatenate(parts) if parts else np.empty(0) for name, parts in columns.items()}
+        order = np.lexsort((joined["line"], joined["start_ms"])) if len(joined["line"]) else np.empty(0, np.int64)
+        events = pd.DataFrame({name: values[order] for name, values in joined.items()})
+        return events.astype({"block": np.int32, "line": np.int64, "complete": bool, "start_ms": np.float64,
+                              "end_ms": np.float64, "duration_ms": np.float64})
 
     def _open_blinks(self, eblinks: list[tuple[int, str, int]]) -> list[dict[str, object]]:
         """Blinks whose SBLINK has no EBLINK before the block's END: closed at the END, marked incomplete.
@@ -671,11 +678,11 @@ class _AscParser:
 
 
 def _is_number(token: str) -> bool:
+    """Whether the token is a finite number."""
     try:
-        float(token)
+        return math.isfinite(float(token))
     except ValueError:
         return False
-    return True
 
 
 def _sample_columns(block: _Block) -> list[str]:

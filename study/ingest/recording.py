@@ -8,7 +8,6 @@ tables, never a text line.
 from __future__ import annotations
 
 import re
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,7 +24,6 @@ VFRAME_PATTERN = r"^!V\s+VFRAME\s+(?P<frame>-?\d+)\s+(?P<x>[-+]?\d+(?:\.\d*)?)\s
 after the video file name (e.g. Experiment Builder's ``resize W H``) is ignored.
 """
 
-FRAME_SYNC_COLUMNS = ("frame", "time_ms", "x", "y", "video", "line")
 
 
 @dataclass(frozen=True)
@@ -72,7 +70,8 @@ class EyeLinkRecording:
         ``vprescaler``, ``velocity``, ``resolution``, ``input`` (the optional
         sample columns), ``has_status``, ``events_rate_hz``, ``end_x_resolution``,
         ``end_y_resolution`` (the ``RES`` values of the ``END`` line),
-        ``n_samples``, ``start_line``, ``end_line``.
+        ``n_samples``, ``complete`` (False for a block without ``END``, read
+        with ``allow_truncated``), ``start_line``, ``end_line``.
     frame_sync : DataFrame
         ``frame`` (int, as numbered in the messages), ``time_ms`` (the
         message's onset, offset applied), ``x``, ``y`` (video position, NaN
@@ -232,16 +231,19 @@ class EyeLinkRecording:
 
 
 def _inside_intervals(times: np.ndarray, intervals: np.ndarray) -> np.ndarray:
-    """Whether each time lies in one of the closed ``[start, end]`` intervals (any order, may overlap)."""
-    if len(intervals) == 0:
+    """Whether each time lies in one of the closed ``[start, end]`` intervals (any order, may overlap).
+
+    ``times`` must be sorted (sample times are): each interval then covers one
+    run of samples, marked with +1/-1 at its ends and a running sum.
+    """
+    if len(intervals) == 0 or len(times) == 0:
         return np.zeros(len(times), dtype=bool)
-    order = np.argsort(intervals[:, 0], kind="stable")
-    starts = intervals[order, 0]
-    ends = np.maximum.accumulate(intervals[order, 1])
-    idx = np.searchsorted(starts, times, side="right") - 1
-    inside = idx >= 0
-    inside[inside] = times[inside] <= ends[idx[inside]]
-    return inside
+    first = np.searchsorted(times, intervals[:, 0], side="left")
+    after = np.searchsorted(times, intervals[:, 1], side="right")
+    marks = np.zeros(len(times) + 1, dtype=np.int32)
+    np.add.at(marks, first, 1)
+    np.add.at(marks, after, -1)
+    return np.cumsum(marks[:-1]) > 0
 
 
 def compile_frame_pattern(frame_pattern: str | None) -> re.Pattern[str]:
@@ -338,16 +340,15 @@ def frame_sync_from_messages(
 
 
 def _decimals(values: list[str | None]) -> np.ndarray | None:
-    """Decimal strings to float64 in one C call; None when one is missing or not a plain number."""
-    if not values or not all(values):
-        return None if values else np.empty(0)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        try:
-            parsed = np.fromstring(" ".join(values), dtype=np.float64, sep=" ")
-        except (ValueError, DeprecationWarning):
-            return None
-    return parsed if len(parsed) == len(values) else None
+    """Number strings to float64 (``nan`` allowed); None when one is missing or not a number.
+
+    ``float`` over a list is faster than numpy's text parsing for the few
+    thousand values of messages and events.
+    """
+    try:
+        return np.array(list(map(float, values)), dtype=np.float64)
+    except (TypeError, ValueError):
+        return None
 
 
 def _empty_frame_sync() -> pd.DataFrame:

@@ -334,3 +334,9 @@ def test_samples_table_dtypes(write_asc):
     rec = read_eyelink(write_asc([*GOOD_BLOCK, END]))
     assert rec.samples["time_ms"].dtype == np.float64 and rec.samples["x_px"].dtype == np.float64
     assert isinstance(rec.samples["status"].dtype, pd.CategoricalDtype)
+
+
+def test_message_time_must_be_finite(write_asc):
+    path = write_asc([*GOOD_BLOCK, "MSG\tnan start", END])
+    with pytest.raises(DataError, match=re.escape(f"{path}:{N + 3}: MSG time 'nan' is not a number")):
+        read_eyelink(path)

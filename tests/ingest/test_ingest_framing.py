@@ -218,3 +218,11 @@ def test_out_of_order_error_names_the_line(write_asc):
     # samples 1..42 (13-54), the second message (55)
     with pytest.raises(DataError, match=re.escape(f"{path}:55: frame-sync message for frame 1")):
         bin_to_frames(read_eyelink(path), None, 3)
+
+
+def test_inside_intervals_handles_overlaps_and_edges():
+    from study.ingest.recording import _inside_intervals
+
+    times = np.arange(10.0)
+    intervals = np.array([[2.0, 3.0], [2.5, 5.0], [8.0, 8.0], [20.0, 30.0], [-5.0, 0.0]])
+    assert np.flatnonzero(_inside_intervals(times, intervals)).tolist() == [0, 2, 3, 4, 5, 8]
