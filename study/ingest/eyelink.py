@@ -430,7 +430,7 @@ class _AscParser:
         line_length = np.append(starts[1:], len(buf)) - starts
         take = np.zeros(len(starts), dtype=bool)
         take[lines] = True
-        gathered = buf[np.repeat(take, line_length)].tobytes()
+        gathered = buf[np.repeat(take, line_length)]  # a copy; block slices below are views of it
         offsets = np.concatenate(([0], np.cumsum(line_length[lines])))
 
         frames = []
@@ -455,7 +455,7 @@ class _AscParser:
             )
         return samples
 
-    def _block_samples(self, block: _Block, data: bytes, lines: np.ndarray, buf: np.ndarray) -> pd.DataFrame:
+    def _block_samples(self, block: _Block, data: np.ndarray, lines: np.ndarray, buf: np.ndarray) -> pd.DataFrame:
         if block.samples_line < 0:
             raise self.fail(int(lines[0]), f"sample line but no SAMPLES line after the START at line {block.start_line + 1}")
         names = _sample_columns(block)
@@ -473,7 +473,7 @@ class _AscParser:
             raise self._sample_error(block, names, lines, buf)
         # A line with a column too few fails conversion below (its status lands in a number column), so
         # the right total of tabs means no line has a column too many either.
-        if data.count(b"\t") != len(lines) * (n_numeric + block.has_status - 1):
+        if np.count_nonzero(data == 9) != len(lines) * (n_numeric + block.has_status - 1):
             raise self._sample_error(block, names, lines, buf)
         try:
             table = pd.read_csv(

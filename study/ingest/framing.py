@@ -14,7 +14,8 @@ The pattern is the sample counts ``ceil(k R / F)`` differences for frames
 and 24 fps, 0, 42, 84, 125 -> 42, 42, 41. It repeats every ``P`` frames, the
 smallest number with ``P R / F`` whole (3 here). Each period is re-anchored on
 the frame-sync message (``!V VFRAME``) of its first frame: the period starts at
-the first sample at or after that message's onset (its time minus its offset)
+the first sample at or after that message's onset (its time minus its offset;
+the onset itself when it falls in a gap of the recording)
 and its frames take the next 42, 42 and 41 sample slots (``1000 / R`` ms each).
 Re-anchoring every period absorbs drift between the display and the tracker
 clock and gaps between recording blocks, while every frame keeps the paper's
@@ -200,12 +201,14 @@ def bin_to_frames(
             f"(frame-sync onset {period_sync_ms[0]:g} ms)"
         )
     last_needed = period_sync_ms[-1] + (offsets[n_frames - (n_periods - 1) * period] - 1) * slot_ms
-    if anchor_index[-1] >= len(time_ms) or time_ms[-1] < last_needed - slot_ms / 2:
+    if time_ms[-1] < last_needed - slot_ms / 2:
         raise DataError(
             f"{source}: the recording is shorter than the stimulus: it ends at {time_ms[-1]:g} ms, but frame "
             f"{n_frames - 1} (the last of {n_frames}) needs samples until {last_needed:g} ms"
         )
-    anchor_ms = time_ms[np.minimum(anchor_index, len(time_ms) - 1)]
+    # A sync time in a gap of the recording (between blocks) keeps its own time: its frames find no samples.
+    first_after = time_ms[np.minimum(anchor_index, len(time_ms) - 1)]
+    anchor_ms = np.where(first_after - period_sync_ms <= slot_ms, first_after, period_sync_ms)
 
     frame = np.arange(n_frames)
     w, k = np.divmod(frame, period)

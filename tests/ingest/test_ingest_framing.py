@@ -226,3 +226,23 @@ def test_inside_intervals_handles_overlaps_and_edges():
     times = np.arange(10.0)
     intervals = np.array([[2.0, 3.0], [2.5, 5.0], [8.0, 8.0], [20.0, 30.0], [-5.0, 0.0]])
     assert np.flatnonzero(_inside_intervals(times, intervals)).tolist() == [0, 2, 3, 4, 5, 8]
+
+
+def test_frames_in_a_gap_between_blocks_find_no_samples(write_asc):
+    # Block 1: samples 0..99; the tracker pauses; block 2: samples 250..499. Frames 3..5 (125..249) fall in the gap.
+    lines = recording_lines(100, vframes(paper_onsets(12)))[:-1]
+    lines.append(f"END\t{T0 + 100} \tSAMPLES\tEVENTS")
+    lines += [f"START\t{T0 + 250} \tLEFT\tSAMPLES\tEVENTS", "SAMPLES\tGAZE\tLEFT\tRATE\t1000.00\tTRACKING\tCR\tFILTER\t2"]
+    messages = vframes(paper_onsets(12))
+    for i in range(250, 500):
+        lines.append(sample(T0 + i, float(i), 500.0, 800.0))
+        lines += messages.get(i, [])
+    lines.append(f"END\t{T0 + 500} \tSAMPLES\tEVENTS")
+    # the messages of frames 4..6 (onsets 125..209) were sent during the pause: written before block 2
+    pause = [m for i in (125, 167, 209) for m in messages[i]]
+    lines[lines.index(f"START\t{T0 + 250} \tLEFT\tSAMPLES\tEVENTS"):lines.index(f"START\t{T0 + 250} \tLEFT\tSAMPLES\tEVENTS")] = pause
+    frames = bin_to_frames(read_eyelink(write_asc(lines)), None, 12)
+    assert frames["n_samples"].tolist() == [42, 42, 16, 0, 0, 0, 42, 42, 41, 42, 42, 41]
+    assert frames["n_expected"].tolist() == [42, 42, 41] * 4
+    assert frames["x_px"].iloc[6] == pytest.approx(np.mean(np.arange(250, 292)))
+    assert frames["x_px"].iloc[3:6].isna().all()
