@@ -1,0 +1,113 @@
+"""Figures like the paper's Figures 5 and 6: accuracy against detection attempts, as SVG.
+
+Written with matplotlib's Agg backend and fixed SVG metadata and ids, so the
+same metrics give byte-identical files (the runner compares outputs by content).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from study.models.metrics import TOP_K  # noqa: E402
+
+_TITLES = {"screen": "screen (2D animation)", "vr": "VR (3D animation)"}
+_BASELINE_STYLE = {"mashaghi": "s", "aliasghari": "D", "majority": "v", "nearest": "^"}
+
+
+def _save(fig: plt.Figure, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with plt.rc_context({"svg.hashsalt": "study-models", "svg.fonttype": "none"}):
+        fig.savefig(path, format="svg", metadata={"Date": None, "Creator": None}, bbox_inches="tight")
+    plt.close(fig)
+
+
+def plot_accuracy(summary: pd.DataFrame, experiment: str, path: Path) -> Path:
+    """Figure 5 (screen) or 6 (VR): one panel per split and architecture, one line per window size.
+
+    Parameters
+    ----------
+    summary : DataFrame
+        Rows of :func:`study.models.stage.summarise`: ``experiment``,
+        ``model``, ``kind``, ``window``, ``split``, ``top_k``, ``mean``, ``sd``.
+    experiment : str
+    path : Path
+        The SVG to write.
+
+    Notes
+    -----
+    Error bars are one standard deviation across folds; the dotted line on
+    each panel is the oracle ceiling of the same window size.
+    """
+    rows = summary[summary["experiment"] == experiment]
+    networks = rows[rows["kind"] == "network"]
+    architectures = sorted(networks["model"].unique())
+    splits = ["train", "test"]
+    fig, axes = plt.subplots(len(splits), max(1, len(architectures)), figsize=(4.2 * max(1, len(architectures)), 6.4),
+                             squeeze=False, sharey=True)
+    windows = sorted(networks["window"].unique())
+    colours = plt.get_cmap("tab10")
+    for r, split in enumerate(splits):
+        for c, architecture in enumerate(architectures):
+            ax = axes[r][c]
+            for i, window in enumerate(windows):
+                line = networks[(networks["model"] == architecture) & (networks["window"] == window)
+                                & (networks["split"] == split)].sort_values("top_k")
+                if line.empty:
+                    continue
+                ax.errorbar(line["top_k"], 100 * line["mean"], yerr=100 * line["sd"].fillna(0), marker="o",
+                            capsize=3, color=colours(i), label=f"window {window}")
+                oracle = rows[(rows["kind"] == "oracle") & (rows["window"] == window)
+                              & (rows["split"] == split)].sort_values("top_k")
+                if not oracle.empty:
+                    ax.plot(oracle["top_k"], 100 * oracle["mean"], linestyle=":", color=colours(i), alpha=0.8)
+            letter = "abcdefgh"[r * len(architectures) + c]
+            ax.set_title(f"{letter}) {architecture}, {split} data")
+            ax.set_xticks(list(TOP_K))
+            ax.set_xlabel("detection attempts")
+            ax.grid(alpha=0.3)
+            if c == 0:
+                ax.set_ylabel("accuracy (%)")
+            ax.legend(fontsize=8, loc="lower right")
+    fig.suptitle(f"{_TITLES.get(experiment, experiment)}: accuracy by detection attempts (dotted: oracle ceiling)")
+    _save(fig, path)
+    return path
+
+
+def plot_comparison(summary: pd.DataFrame, experiment: str, path: Path) -> Path:
+    """Test accuracy of the networks, the baselines and the oracle ceiling, one panel per window size."""
+    rows = summary[(summary["experiment"] == experiment) & (summary["split"] == "test")]
+    windows = sorted(rows["window"].unique())
+    fig, axes = plt.subplots(1, max(1, len(windows)), figsize=(4.4 * max(1, len(windows)), 3.8), squeeze=False,
+                             sharey=True)
+    colours = plt.get_cmap("tab10")
+    for c, window in enumerate(windows):
+        ax = axes[0][c]
+        here = rows[rows["window"] == window]
+        models = list(here.drop_duplicates("model")[["model", "kind"]].itertuples(index=False))
+        for i, (model, kind) in enumerate(models):
+            line = here[here["model"] == model].sort_values("top_k")
+            if kind == "oracle":
+                style = dict(color="black", linestyle=":", marker="")
+            elif kind == "baseline":
+                style = dict(color=colours(i), linestyle="--", marker=_BASELINE_STYLE.get(model, "x"))
+            else:
+                style = dict(color=colours(i), linestyle="-", marker="o")
+            ax.errorbar(line["top_k"], 100 * line["mean"], yerr=100 * line["sd"].fillna(0), capsize=3,
+                        label=model, **style)
+        ax.set_title(f"window {window}")
+        ax.set_xticks(list(TOP_K))
+        ax.set_xlabel("detection attempts")
+        ax.grid(alpha=0.3)
+        if c == 0:
+            ax.set_ylabel("test accuracy (%)")
+        ax.legend(fontsize=7, loc="lower right")
+    fig.suptitle(f"{_TITLES.get(experiment, experiment)}: networks, baselines and the oracle ceiling")
+    _save(fig, path)
+    return path

@@ -1,0 +1,253 @@
+"""The deployable gaze model: an exported network with its normalisation and labels.
+
+:func:`export_predictor` writes a ``torch.export`` program (the network, the
+training set's normalisation and the softmax, as one graph) plus a JSON
+description into one file; :class:`GazePredictor` loads it without any of the
+training code and answers one frame at a time, which is how a robot uses it.
+"""
+
+from __future__ import annotations
+
+import copy
+import io
+import json
+import os
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from study.errors import DataError
+
+FORMAT = "study-gaze-predictor/1"
+_META = "gaze_predictor.json"
+
+
+class _Deployable(nn.Module):
+    """Raw window in, probabilities out: normalisation, network and softmax as one module."""
+
+    def __init__(self, net: nn.Module, mean: np.ndarray, std: np.ndarray) -> None:
+        super().__init__()
+        self.net = net
+        self.register_buffer("mean", torch.as_tensor(np.asarray(mean, dtype=np.float32)))
+        self.register_buffer("std", torch.as_tensor(np.asarray(std, dtype=np.float32)))
+
+    def forward(self, window: torch.Tensor) -> torch.Tensor:
+        return torch.softmax(self.net((window - self.mean) / self.std), dim=-1)
+
+
+def export_predictor(
+    path: Path,
+    model: nn.Module,
+    *,
+    experiment: str,
+    architecture: str,
+    window: int,
+    mean: np.ndarray,
+    std: np.ndarray,
+    feature_names: Sequence[str],
+    target_names: Sequence[str],
+    n_persons: int,
+    extra: dict[str, Any] | None = None,
+) -> Path:
+    """Export a trained network as a self-contained predictor file.
+
+    Parameters
+    ----------
+    path : Path
+        Where to write (``predictors/<experiment>.pt`` in the train stage).
+    model : nn.Module
+        The trained network (logits out); it is copied, not changed.
+    experiment, architecture : str
+    window : int
+        Frames per window.
+    mean, std : ndarray, shape (n_persons * n_features,)
+        The training set's normalisation statistics.
+    feature_names : sequence of str
+        Per-person feature names (a frame is ``n_persons x len(feature_names)``).
+    target_names : sequence of str
+        Class labels in output order.
+    n_persons : int
+    extra : dict, optional
+        More JSON-able metadata (metrics, training details).
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    n_values = int(n_persons) * len(feature_names)
+    if np.shape(mean) != (n_values,) or np.shape(std) != (n_values,):
+        raise ValueError(f"mean and std need shape ({n_values},), got {np.shape(mean)} and {np.shape(std)}")
+    wrapper = _Deployable(copy.deepcopy(model).eval(), mean, std).eval()
+    # One window per call, the robot's use. A static shape exports in a fifth of the time
+    # a dynamic batch takes (symbolic shapes through the LSTM are slow to trace).
+    example = torch.zeros(1, window, n_values)
+    with warnings.catch_warnings():
+        # nn.LSTM re-assigns its flat weight list while being traced; harmless here.
+        warnings.filterwarnings("ignore", message=".*were assigned during export.*")
+        program = torch.export.export(wrapper, (example,))
+    meta = {
+        "format": FORMAT,
+        "experiment": experiment,
+        "architecture": architecture,
+        "window": int(window),
+        "n_persons": int(n_persons),
+        "feature_names": list(feature_names),
+        "target_names": list(target_names),
+        "mean": [float(v) for v in np.asarray(mean).ravel()],
+        "std": [float(v) for v in np.asarray(std).ravel()],
+        "padding": "edge: until a window is full, the first frame after reset() is repeated",
+        **(extra or {}),
+    }
+    buffer = io.BytesIO()
+    # A buffer, not the path: torch.export.save warns on file names not ending in .pt2.
+    torch.export.save(program, buffer, extra_files={_META: json.dumps(meta, sort_keys=True)})
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_name(f".{path.name}.tmp")
+    temporary.write_bytes(buffer.getvalue())
+    os.replace(temporary, path)
+    return path
+
+
+class GazePredictor:
+    """Whom to look at, frame by frame, from an exported gaze model.
+
+    Load with :meth:`load`; call :meth:`reset` when a new scene starts and
+    :meth:`step` with each frame's features.
+
+    Attributes
+    ----------
+    experiment : str
+        ``"screen"`` or ``"vr"``: the data the model was trained on.
+    architecture : str
+    window : int
+        Frames per window.
+    target_names : tuple of str
+        Labels of the probabilities, in order.
+    feature_names : tuple of str
+        Per-person features of a frame, in order.
+    n_persons : int
+    metadata : dict
+        Everything stored with the model (normalisation, training details).
+
+    Notes
+    -----
+    The network always sees ``window`` frames. Until that many frames have
+    come in after :meth:`reset`, the window is padded at the front with copies
+    of the first frame ("edge" padding): the model sees a scene that has been
+    still up to now, the most common kind of window in its training data.
+    Features are raw (not normalised): the training normalisation is inside
+    the exported graph.
+
+    Examples
+    --------
+    >>> predictor = GazePredictor.load("runs/demo/train/predictors/screen.pt")  # doctest: +SKIP
+    >>> predictor.reset()  # doctest: +SKIP
+    >>> target, probabilities = predictor.step(frame)  # frame: (n_persons, n_features)  # doctest: +SKIP
+    >>> predictor.target_names[target]  # doctest: +SKIP
+    'person_3'
+    """
+
+    def __init__(self, module: Any, metadata: dict[str, Any]) -> None:
+        self._module = module
+        self.metadata = metadata
+        self.experiment: str = metadata["experiment"]
+        self.architecture: str = metadata["architecture"]
+        self.window: int = int(metadata["window"])
+        self.n_persons: int = int(metadata["n_persons"])
+        self.feature_names: tuple[str, ...] = tuple(metadata["feature_names"])
+        self.target_names: tuple[str, ...] = tuple(metadata["target_names"])
+        self._buffer: np.ndarray | None = None
+
+    @classmethod
+    def load(cls, path: str | Path) -> "GazePredictor":
+        """Read a predictor written by :func:`export_predictor`.
+
+        Raises
+        ------
+        DataError
+            If the file is missing or is not a gaze predictor.
+        """
+        path = Path(path)
+        try:
+            data = path.read_bytes()
+        except OSError as error:
+            raise DataError(f"{path}: cannot read the gaze predictor: {error.strerror or error}") from None
+        extra = {_META: ""}
+        try:
+            program = torch.export.load(io.BytesIO(data), extra_files=extra)
+            metadata = json.loads(extra[_META])
+        except Exception as error:  # torch raises many kinds for a foreign or damaged archive
+            raise DataError(f"{path}: not a gaze predictor exported by study ({type(error).__name__})") from None
+        if not isinstance(metadata, dict) or metadata.get("format") != FORMAT:
+            raise DataError(f"{path}: not a gaze predictor of format {FORMAT}")
+        return cls(program.module(), metadata)
+
+    @property
+    def n_features(self) -> int:
+        """Per-person features per frame."""
+        return len(self.feature_names)
+
+    def reset(self) -> None:
+        """Forget past frames (a new scene starts)."""
+        self._buffer = None
+
+    def predict(self, windows: np.ndarray) -> np.ndarray:
+        """Probabilities for whole windows (evaluated one after another).
+
+        Parameters
+        ----------
+        windows : ndarray, shape (n, window, n_persons * n_features)
+            Raw features, person-major per frame.
+
+        Returns
+        -------
+        ndarray of float32, shape (n, n_targets)
+        """
+        windows = np.asarray(windows, dtype=np.float32)
+        expected = (self.window, self.n_persons * self.n_features)
+        if windows.ndim != 3 or windows.shape[1:] != expected:
+            raise ValueError(f"windows must have shape (n, {expected[0]}, {expected[1]}), got {windows.shape}")
+        # One torch thread: a few windows are too small to share between threads, and on a
+        # busy machine waiting threads cost far more than they give (many times the compute).
+        previous = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            with torch.inference_mode():
+                batch = torch.from_numpy(np.ascontiguousarray(windows))
+                out = [self._module(batch[i : i + 1]) for i in range(len(batch))]
+                return torch.cat(out).numpy() if out else np.zeros((0, len(self.target_names)), np.float32)
+        finally:
+            torch.set_num_threads(previous)
+
+    def step(self, frame_features: np.ndarray) -> tuple[int, np.ndarray]:
+        """Add one frame and answer whom to look at now.
+
+        Parameters
+        ----------
+        frame_features : ndarray, shape (n_persons, n_features)
+            This frame's raw features, in :attr:`feature_names` order; an
+            absent person has presence 0.
+
+        Returns
+        -------
+        target_index : int
+            Index into :attr:`target_names` of the most probable target.
+        probabilities : ndarray of float32, shape (n_targets,)
+        """
+        frame = np.asarray(frame_features, dtype=np.float32)
+        if frame.shape != (self.n_persons, self.n_features):
+            raise ValueError(f"frame_features must have shape ({self.n_persons}, {self.n_features}), got {frame.shape}")
+        flat = frame.reshape(1, -1)
+        if self._buffer is None:
+            self._buffer = np.repeat(flat, self.window, axis=0)
+        else:
+            self._buffer = np.concatenate([self._buffer[1:], flat], axis=0)
+        probabilities = self.predict(self._buffer[None])[0]
+        return int(np.argmax(probabilities)), probabilities

@@ -1,0 +1,86 @@
+"""The exported predictor: same probabilities as the in-memory model, one frame at a time."""
+
+import numpy as np
+import pytest
+import torch
+
+from study.errors import DataError
+from study.models.networks import build_model
+from study.models.predictor import GazePredictor, export_predictor
+from study.models.training import normalise, predict_proba
+
+FEATURES = ("presence", "distance_m", "talking")
+
+
+@pytest.fixture(scope="module", params=["lstm", "transformer"])
+def exported(request, tmp_path_factory):
+    torch.manual_seed(0)
+    window, n_persons, n_classes = 6, 3, 4
+    model = build_model(request.param, window, n_persons * len(FEATURES), n_classes).eval()
+    rng = np.random.default_rng(0)
+    mean = rng.normal(size=9).astype(np.float32)
+    std = rng.uniform(0.5, 2.0, size=9).astype(np.float32)
+    path = export_predictor(
+        tmp_path_factory.mktemp("predictor") / "screen.pt", model, experiment="screen",
+        architecture=request.param, window=window, mean=mean, std=std, feature_names=FEATURES,
+        target_names=("person_1", "person_2", "person_3", "box"), n_persons=n_persons, extra={"note": "test"},
+    )
+    return model, mean, std, path
+
+
+def test_round_trip_gives_the_same_probabilities(exported):
+    model, mean, std, path = exported
+    predictor = GazePredictor.load(path)
+    windows = np.random.default_rng(1).normal(size=(17, 6, 9)).astype(np.float32)
+    expected = predict_proba(model, normalise(windows, mean, std))
+    np.testing.assert_allclose(predictor.predict(windows), expected, rtol=1e-5, atol=1e-6)
+    assert predictor.window == 6 and predictor.n_persons == 3 and predictor.n_features == 3
+    assert predictor.feature_names == FEATURES
+    assert predictor.target_names == ("person_1", "person_2", "person_3", "box")
+    assert predictor.experiment == "screen" and predictor.metadata["note"] == "test"
+
+
+def test_step_slides_a_window_with_edge_padding(exported):
+    model, mean, std, path = exported
+    predictor = GazePredictor.load(path)
+    frames = np.random.default_rng(2).normal(size=(10, 3, 3)).astype(np.float32)
+    flat = frames.reshape(10, 9)
+    for t in range(10):
+        target, probabilities = predictor.step(frames[t])
+        # The window ending at t, padded at the front with the first frame.
+        window = flat[np.clip(np.arange(t - 5, t + 1), 0, None)]
+        expected = predict_proba(model, normalise(window[None], mean, std))[0]
+        np.testing.assert_allclose(probabilities, expected, rtol=1e-5, atol=1e-6)
+        assert target == int(np.argmax(expected))
+        assert probabilities.shape == (4,) and probabilities.sum() == pytest.approx(1.0, abs=1e-5)
+    predictor.reset()
+    _, after_reset = predictor.step(frames[7])
+    np.testing.assert_allclose(after_reset, predictor.predict(np.repeat(flat[7:8], 6, axis=0)[None])[0], rtol=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("call", "message"),
+    [
+        (lambda p: p.step(np.zeros((4, 3))), r"frame_features must have shape \(3, 3\), got \(4, 3\)"),
+        (lambda p: p.step(np.zeros(9)), r"frame_features must have shape \(3, 3\), got \(9,\)"),
+        (lambda p: p.predict(np.zeros((2, 5, 9))), r"windows must have shape \(n, 6, 9\), got \(2, 5, 9\)"),
+    ],
+)
+def test_wrong_shapes_are_refused(exported, call, message):
+    with pytest.raises(ValueError, match=message):
+        call(GazePredictor.load(exported[3]))
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (None, "cannot read the gaze predictor"),
+        (b"not a zip archive", "not a gaze predictor exported by study"),
+    ],
+)
+def test_bad_files_are_data_errors(tmp_path, content, message):
+    path = tmp_path / "model.pt"
+    if content is not None:
+        path.write_bytes(content)
+    with pytest.raises(DataError, match=f"model.pt: {message}"):
+        GazePredictor.load(path)
