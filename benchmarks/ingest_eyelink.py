@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import os
 import tempfile
 import time
 import warnings
@@ -141,9 +142,12 @@ def _write_locally(path: Path, trace: dict[str, object]) -> None:
     for e in trace["events"].itertuples(index=False):
         letter = {"fixation": "FIX", "saccade": "SACC", "blink": "BLINK"}[e.kind]
         others.append((e.i0, 0, f"S{letter} L {e.start_ms}"))
-        tail = {"fixation": f"\t{fmt(e.x_mean)}\t{fmt(e.y_mean)}\t{int(e.pupil_mean):7d}",
-                "saccade": f"\t{fmt(e.x_start)}\t{fmt(e.y_start)}\t{fmt(e.x_end)}\t{fmt(e.y_end)}\t{e.amplitude_deg:7.2f}\t{int(e.peak_velocity):7d}",
-                "blink": ""}[e.kind]
+        if e.kind == "fixation":
+            tail = f"\t{fmt(e.x_mean)}\t{fmt(e.y_mean)}\t{fmt(e.pupil_mean)}"
+        elif e.kind == "saccade":
+            tail = f"\t{fmt(e.x_start)}\t{fmt(e.y_start)}\t{fmt(e.x_end)}\t{fmt(e.y_end)}\t{fmt(e.amplitude_deg)}\t{fmt(e.peak_velocity)}"
+        else:
+            tail = ""
         others.append((e.i1 + 1, -1, f"E{letter} L {e.start_ms}\t{e.end_ms}\t{e.end_ms - e.start_ms + 1}{tail}"))
     for number, t in enumerate(trace["frame_ms"].tolist(), start=1):
         others.append((t - START_MS, 1, f"MSG\t{t} !V VFRAME {number} 0 0 {VIDEO}"))
@@ -198,17 +202,20 @@ def main() -> None:
             except ImportError:
                 print("pymovements is not installed (pip install pymovements)")
 
-        # Interleaved repeats, best of each: a busy machine slows every reader alike.
+        # Interleaved repeats, best of each, so that a busy machine slows every reader alike; CPU seconds
+        # (this process only) as well as wall-clock seconds, since a shared machine inflates the latter.
         seconds = {name: float("inf") for name in readers}
+        cpu_seconds = {name: float("inf") for name in readers}
         results = {}
         for _ in range(args.repeats):
             for name, function in readers.items():
                 gc.collect()
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
-                    start = time.perf_counter()
+                    start, start_cpu = time.perf_counter(), time.process_time()
                     results[name] = function()
                     seconds[name] = min(seconds[name], time.perf_counter() - start)
+                    cpu_seconds[name] = min(cpu_seconds[name], time.process_time() - start_cpu)
 
         recording, frames = results["study.ingest read_eyelink + bin_to_frames"]
         start = time.perf_counter()
@@ -224,13 +231,18 @@ def main() -> None:
             elif name.startswith("pymovements"):
                 print(f"pymovements: {len(result.samples):,} samples")
         print()
-        print(f"{'reader':48s} {'seconds':>8s} {'ratio to study.ingest':>22s}")
-        for name, value in seconds.items():
-            print(f"{name:48s} {value:8.3f} {value / ours_s:21.1f}x")
-        mne_s = next((v for k, v in seconds.items() if k.startswith("mne")), None)
-        if mne_s is not None:
-            ratio = mne_s / ours_s
-            print(f"target (issue 3): at least 20x faster than MNE -> {ratio:.1f}x, {'met' if ratio >= 20 else 'NOT met'}")
+        ours_cpu = cpu_seconds["study.ingest read_eyelink + bin_to_frames"]
+        print(f"{'reader':44s} {'wall s':>7s} {'ratio':>7s} {'CPU s':>7s} {'ratio':>7s}")
+        for name in seconds:
+            print(f"{name:44s} {seconds[name]:7.3f} {seconds[name] / ours_s:6.1f}x {cpu_seconds[name]:7.3f} "
+                  f"{cpu_seconds[name] / ours_cpu:6.1f}x")
+        mne = next((k for k in seconds if k.startswith("mne")), None)
+        if mne is not None:
+            ratio, cpu_ratio = seconds[mne] / ours_s, cpu_seconds[mne] / ours_cpu
+            verdict = "met" if ratio >= 20 else "NOT met"
+            print(f"target (issue 3): at least 20x faster than MNE -> {ratio:.1f}x wall-clock ({verdict}), {cpu_ratio:.1f}x CPU time")
+        if hasattr(os, "getloadavg"):
+            print(f"load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
 
 
 if __name__ == "__main__":
