@@ -58,12 +58,17 @@ def package_versions() -> dict[str, str]:
 
 
 def protocol_hashes(protocol: Any) -> dict[str, str]:
-    """The protocol file's SHA-256 and the hash of its validated content (files it names included)."""
+    """The protocol file's SHA-256 and the hash of its validated content (files it names included).
+
+    The content hash leaves out ``paths``: where runs and reports go is not
+    part of the study, and hashing those folders would hash every output.
+    """
     from study.runner import hash_config
 
     source = protocol.source
     file_hash = hashlib.sha256(Path(source).read_bytes()).hexdigest() if source and Path(source).is_file() else ""
-    return {"file": file_hash, "content": hash_config(protocol)}
+    content = {name: getattr(protocol, name) for name in type(protocol).model_fields if name != "paths"}
+    return {"file": file_hash, "content": hash_config(content)}
 
 
 def copy_static(output: Path) -> None:

@@ -133,10 +133,10 @@ def participants_section(folder: Path, protocol: Any, tables: TableWriter) -> Se
         source = config.participants.source
         origins.add("simulated" if source == "simulate" else "recorded")
         ages = pd.to_numeric(people.get("age_y"), errors="coerce") if "age_y" in people else pd.Series(dtype=float)
-        sexes = people["sex"].fillna("").astype(str).value_counts().to_dict() if "sex" in people else {}
+        sexes = people["sex"].astype(object).fillna("").astype(str).value_counts().to_dict() if "sex" in people else {}
         words = {"m": ("man", "men"), "f": ("woman", "women")}
-        sex_text = ", ".join(f"{n} {words.get(s, ('not given', 'not given'))[n != 1]}"
-                             for s, n in sorted(sexes.items(), reverse=True))
+        sex_text = ", ".join(f"{n} {words[s][n != 1]}" if s in words else f"sex not recorded for {n}"
+                             for s, n in sorted(sexes.items(), key=lambda kv: (kv[0] not in words, kv[0]), reverse=False))
         age_text = f"age {ages.mean():.1f} ± {ages.std(ddof=1):.2f} years" if ages.notna().sum() > 1 else ""
         section.paragraphs.append(
             f"{EXPERIMENT_TITLES.get(experiment, experiment)}: {len(people)} "
@@ -403,7 +403,8 @@ def analysis_section(folder: Path, protocol: Any, plan: Any, tables: TableWriter
         extras.append(tables.add(
             "power", curve, f"Simulated power: respondents needed for {power['target']:.0%} power at the observed "
             f"effects ({power['simulations']} simulated studies per size; {power['simulator']}; sizes split between "
-            "the groups as in the data).",
+            "the groups as in the data). Power at observed effects is post hoc: it says what a replication "
+            "would need if the effects observed here were the true ones.",
             shown=shown[[by, "source", "observed partial η²", "n_required", f"power at n = {power['observed_n']}"]],
             formats={f"power at n = {power['observed_n']}": percent(0), "observed partial η²": number(3)},
             headers={"n_required": f"respondents for {power['target']:.0%} power"}))
