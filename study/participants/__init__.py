@@ -12,7 +12,7 @@ The simulator's agreement level is its *oracle ceiling*: the share of kept
 (:func:`oracle_ceiling`), the best any stimulus-only predictor can score on
 those samples. The defaults are calibrated on the paper's full schedules with
 15 participants per experiment to lie near the paper's training accuracies:
-screen 67.1% (mean of 4 simulation seeds, 66.6-67.5%; the paper about 67%),
+screen 67.3% (mean of 4 simulation seeds, 66.4-67.8%; the paper about 67%),
 VR 75.0% (mean of 4 seeds, 73.8-76.4%; the paper about 75%). Smaller groups
 agree more with their own majority (4 participants: about 76% and 80%).
 The stage prints the ceiling of every run in its summary line.

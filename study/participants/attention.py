@@ -174,7 +174,7 @@ def simulate_looks(
     box_index = tracks.n_targets - 1 if tracks.n_targets > schedule.features.shape[1] else None
     factors = {cue: float(rng.lognormal(0.0, config.weight_sd)) for cue in _CUES}
     bias = rng.normal(0.0, config.preference_sd, tracks.n_targets)
-    value = salience(cue_channels(schedule, tracks), tracks.present, config.weights, factors, box_index) + bias
+    value = salience(cue_channels(schedule, tracks), tracks.visible, config.weights, factors, box_index) + bias
     onset_frames, onset_targets = _onsets(value, config.capture_threshold)
     onset_ms = onset_frames * frame_ms
     fatigue_ms = config.fatigue_s * 1000.0

@@ -102,7 +102,7 @@ class AttentionConfig(StrictModel):
     temperature: PositiveFloat = Field(
         0.92,
         description="Softmax temperature: larger means less agreement. 0.92 puts the screen group's oracle "
-        "ceiling (15 participants) at about 67% (66.6-67.5% over simulation seeds), the paper's screen training accuracy.",
+        "ceiling (15 participants) at about 67% (66.4-67.8% over simulation seeds), the paper's screen training accuracy.",
     )
     inertia: Share = Field(0.55, description="Probability of re-fixating the current target after a fixation.")
     fixation_mean_ms: PositiveFloat = Field(330.0, description="Mean fixation (dwell) duration.")

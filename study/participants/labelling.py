@@ -36,6 +36,7 @@ def label_screen_frames(x_px: np.ndarray, y_px: np.ndarray, tracks: TargetTracks
     -------
     ndarray of int8, shape (n_frames,)
         Target index, or :data:`EXCLUDED` (no gaze, or no box hit: noise).
+        A person outside the frame (present, but with an empty box) is never hit.
         When the widened boxes of two targets both hold the point, the target
         whose own box is nearer wins (then the nearer box centre).
 
@@ -59,7 +60,7 @@ def label_screen_frames(x_px: np.ndarray, y_px: np.ndarray, tracks: TargetTracks
     dy = np.maximum.reduce([box[..., 1] - y, np.zeros_like(box[..., 1]), y - box[..., 3]])
     outside = np.hypot(dx, dy)  # 0 inside the box
     with np.errstate(invalid="ignore"):
-        hit = tracks.present & (dx <= margin_px) & (dy <= margin_px)
+        hit = tracks.visible & (dx <= margin_px) & (dy <= margin_px)
     centre = tracks.center_px
     to_centre = np.hypot(centre[..., 0] - x, centre[..., 1] - y)
     score = np.where(hit, outside * 1e6 + to_centre, np.inf)
@@ -95,7 +96,7 @@ def label_vr_steps(yaw_deg: np.ndarray, tracks: TargetTracks, tolerance_deg: flo
     yaw = np.asarray(yaw_deg, dtype=np.float64)[:, None]
     with np.errstate(invalid="ignore"):
         off = np.abs(wrap_deg(tracks.angle_deg - yaw))
-        off = np.where(tracks.present & np.isfinite(off), off, np.inf)
+        off = np.where(tracks.visible & np.isfinite(off), off, np.inf)
     best = np.argmin(off, axis=1)
     nearest = off[np.arange(len(best)), best]
     return np.where(nearest <= tolerance_deg, best, EXCLUDED).astype(np.int8)

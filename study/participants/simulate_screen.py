@@ -96,7 +96,7 @@ def _empty_point(tracks: TargetTracks, frame: int, config: ScreenSimulationConfi
         if side == 2:
             return rng.uniform(0, width), -gap
         return rng.uniform(0, width), height + gap
-    boxes = tracks.box_px[frame][tracks.present[frame]] if tracks.box_px is not None else np.empty((0, 4))
+    boxes = tracks.box_px[frame][tracks.visible[frame]] if tracks.box_px is not None else np.empty((0, 4))
     pad = 80.0
     for _ in range(100):
         x, y = rng.uniform(0, width), rng.uniform(0, height)
@@ -180,6 +180,12 @@ def simulate_eye_recording(
         centre = tracks.center_px[frame[on_target], target[on_target]]
         half = tracks.half_size_px[frame[on_target], target[on_target]]
         goal[on_target] = centre + offset[seg[on_target]] * half
+        # A person who walks out of the frame mid-look leaves the gaze where it last saw them.
+        gone = np.zeros(n, dtype=bool)
+        gone[on_target] = ~tracks.visible[frame[on_target], target[on_target]]
+        if gone.any():
+            goal[gone] = np.nan
+            goal = pd.DataFrame(goal).ffill().bfill().to_numpy()
 
     # Saccades at the start of every segment but the first (main sequence, minimum-jerk profile).
     first = seg_start

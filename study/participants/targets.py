@@ -33,6 +33,16 @@ class TargetTracks:
     box_px: np.ndarray | None
 
     @property
+    def visible(self) -> np.ndarray:
+        """Present and, on the screen, inside the frame (a person walking in from outside has an empty box).
+
+        Only a visible target can be looked at, by a simulated participant or by the labelling.
+        """
+        if self.box_px is None:
+            return self.present
+        return self.present & (self.box_px[..., 2] > self.box_px[..., 0]) & (self.box_px[..., 3] > self.box_px[..., 1])
+
+    @property
     def n_frames(self) -> int:
         return int(self.present.shape[0])
 

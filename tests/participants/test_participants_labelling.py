@@ -78,3 +78,11 @@ def test_majority_and_oracle_ceiling_by_hand():
     # (3 + 2 + 2) agreeing samples of 11 kept ones.
     assert oracle_ceiling(labels, 3) == pytest.approx(7 / 11)
     assert np.isnan(oracle_ceiling(np.full((2, 3), -1), 3))
+
+
+def test_a_person_outside_the_frame_is_never_looked_at(box_schedule):
+    # Present but walked out of the frame: the schedule gives an empty box (all 0), near the gaze point (5, 5).
+    schedule = box_schedule(2, lambda f: (0.0, 0.0, 0.0, 0.0) if f == 0 else (0.0, 0.0, 40.0, 40.0))
+    tracks = target_tracks(schedule)
+    assert tracks.present[:, 0].all() and tracks.visible[:, 0].tolist() == [False, True]
+    assert label_screen_frames(np.array([5.0, 5.0]), np.array([5.0, 5.0]), tracks, 20.0).tolist() == [-1, 0]

@@ -155,3 +155,14 @@ def test_oracle_ceilings_of_the_paper_sized_groups_match_the_paper(tmp_path):
     assert 72.0 < ceiling["vr"] < 78.0
     qc = pd.read_csv(tmp_path / "out" / "screen" / "qc.csv")
     assert len(qc) == 15 and (qc["kept_share"] > 0.85).all()
+
+
+def test_simulated_looks_never_go_to_a_person_outside_the_frame(screen_schedule):
+    tracks = target_tracks(screen_schedule)
+    assert (tracks.present & ~tracks.visible).any()  # people walk in from outside the frame in this clip
+    attention = ScreenParticipantsConfig().simulation.attention
+    for k in range(5):
+        looks = simulate_looks(screen_schedule, tracks, attention, np.random.default_rng(k))
+        frame = np.minimum((looks.start_ms * 24 / 1000).astype(int), screen_schedule.n_frames - 1)
+        on = looks.target != NOTHING
+        assert tracks.visible[frame[on], looks.target[on]].all()
