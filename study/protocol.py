@@ -22,7 +22,7 @@ from study.analysis.config import AnalysisConfig
 from study.errors import ProtocolError
 from study.ingest.config import ScreenIngestConfig, VRIngestConfig
 from study.models.config import ModelsConfig
-from study.participants.config import ParticipantsConfig
+from study.participants.config import ScreenParticipantsConfig, VRParticipantsConfig
 from study.report.config import ReportConfig
 from study.robot.config import RobotConfig
 from study.schedule.config import ScreenScheduleConfig, VRScheduleConfig
@@ -40,7 +40,7 @@ class ScreenExperiment(StrictModel):
     """The screen (2D animation) experiment with an EyeLink eye tracker."""
 
     schedule: ScreenScheduleConfig = Field(default_factory=dict)
-    participants: ParticipantsConfig = Field(default_factory=dict)
+    participants: ScreenParticipantsConfig = Field(default_factory=dict)
     ingest: ScreenIngestConfig = Field(default_factory=dict)
     window_sizes: WindowSizes = Field(
         default_factory=lambda: [12, 24, 48],
@@ -52,7 +52,7 @@ class VRExperiment(StrictModel):
     """The VR (3D animation) experiment with an Oculus Quest headset."""
 
     schedule: VRScheduleConfig = Field(default_factory=dict)
-    participants: ParticipantsConfig = Field(default_factory=dict)
+    participants: VRParticipantsConfig = Field(default_factory=dict)
     ingest: VRIngestConfig = Field(default_factory=dict)
     window_sizes: WindowSizes = Field(
         default_factory=lambda: [30],
