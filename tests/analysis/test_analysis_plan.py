@@ -93,3 +93,20 @@ def test_protocol_section_checks_its_plan_when_loaded(tmp_path):
 def test_protocol_section_naming_a_missing_plan_is_refused(tmp_path):
     with pytest.raises(ValidationError, match=r"file not found: .*none\.yaml"):
         AnalysisConfig.model_validate({"plan": "none.yaml"}, context={"base_dir": tmp_path})
+
+
+@pytest.mark.parametrize(
+    "plan_key, plan_text, message",
+    [
+        ("plan.yaml", GOOD + "alpha: 3\n", r"plan\.yaml:9: alpha: must be < 1.0, got 3"),
+        ("nope.yaml", None, r"p\.yaml:6: analysis\.plan: file not found: .*nope\.yaml"),
+    ],
+)
+def test_loading_a_protocol_checks_its_plan(tmp_path, plan_key, plan_text, message):
+    from study.protocol import load_protocol
+
+    if plan_text is not None:
+        (tmp_path / "plan.yaml").write_text(plan_text)
+    (tmp_path / "p.yaml").write_text(f"name: p\nseed: 1\nexperiments:\n  screen: {{}}\nanalysis:\n  plan: {plan_key}\n")
+    with pytest.raises(ProtocolError, match=message):
+        load_protocol(tmp_path / "p.yaml")

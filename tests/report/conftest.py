@@ -1,4 +1,4 @@
-"""A hand-made completed run and its report, built once per module."""
+"""A hand-made completed run and its report, built once per test session."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from report_data import make_run
 from study.report.cli import build_reports
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def built(tmp_path_factory):
     """(protocol, path of index.html) of a hand-made run with both experiments."""
     root = tmp_path_factory.mktemp("run")
