@@ -211,18 +211,21 @@ class _AscParser:
         length = ends - starts
         last = len(buf) - 1
         b0 = np.where(length > 0, buf[np.minimum(starts, last)], 10)
-        b1, b2, b3 = (np.where(length > k, buf[np.minimum(starts + k, last)], 10) for k in (1, 2, 3))
         is_sample = (b0 >= 48) & (b0 <= 57)
-        is_msg = (b0 == ord("M")) & (b1 == ord("S")) & (b2 == ord("G")) & ((b3 == 9) | (b3 == 32)) & (length > 3)
-        is_skip = (b0 == ord("S")) & (((b1 == ord("F")) & (b2 == ord("I"))) | ((b1 == ord("S")) & (b2 == ord("A"))))
-        is_skip |= length == 0
-        is_event = (b0 == ord("E")) & ((b1 == ord("F")) | (b1 == ord("S")) | (b1 == ord("B")))
-        self.event_lines = {head: np.flatnonzero(is_event & (b1 == ord(head[1]))) for head in _EVENT_VALUES}
         if is_sample[-1] and not raw.endswith(b"\n"):
             raise self.fail(n_lines - 1, "the file ends in the middle of a sample line (truncated file?)")
-
-        self.msg_lines = np.flatnonzero(is_msg)
-        for index in np.flatnonzero(~(is_sample | is_msg | is_skip | is_event)):
+        # The other lines by their next bytes too: messages, end-of-event lines, and start-of-event
+        # lines (skipped: the end-of-event line repeats the start), and the rare rest.
+        other = np.flatnonzero(~is_sample)
+        o0 = b0[other]
+        o1, o2, o3 = (np.where(length[other] > k, buf[np.minimum(starts[other] + k, last)], 10) for k in (1, 2, 3))
+        is_msg = (o0 == ord("M")) & (o1 == ord("S")) & (o2 == ord("G")) & ((o3 == 9) | (o3 == 32)) & (length[other] > 3)
+        is_skip = (o0 == ord("S")) & (((o1 == ord("F")) & (o2 == ord("I"))) | ((o1 == ord("S")) & (o2 == ord("A"))))
+        is_skip |= length[other] == 0
+        is_event = (o0 == ord("E")) & ((o1 == ord("F")) | (o1 == ord("S")) | (o1 == ord("B")))
+        self.event_lines = {head: other[is_event & (o1 == ord(head[1]))] for head in _EVENT_VALUES}
+        self.msg_lines = other[is_msg]
+        for index in other[~(is_msg | is_skip | is_event)]:
             self._other_line(int(index))
         if self.blocks and np.isnan(self.blocks[-1].end_ms):
             block = self.blocks[-1]
