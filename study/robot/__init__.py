@@ -20,6 +20,9 @@ The stage function is :func:`run`; the modules are
 # MuJoCo reads MUJOCO_GL when first imported: choose the backend before anything imports it.
 from study.robot import _gl  # noqa: F401  (isort: skip)
 
+from importlib import import_module
+from typing import Any
+
 from study.robot.config import (
     ControllerConfig,
     NoiseConfig,
@@ -31,8 +34,6 @@ from study.robot.config import (
     VideoConfig,
     default_scenario,
 )
-from importlib import import_module
-from typing import Any
 
 # Everything but the configuration loads on first use, so that reading a protocol (which
 # imports study.robot.config) does not import MuJoCo, ffmpeg and the renderer.

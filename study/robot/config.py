@@ -114,7 +114,7 @@ class PersonScript(StrictModel):
     """One person of the scenario: where they stand and what they do when."""
 
     name: Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_]*$")] = Field(
-        description="The person's name in captions and per-frame logs (e.g. person_1)."
+        description="The person's name in captions and per-frame logs (e.g. person_a; the predictors' own labels person_1, ... name layout slots)."
     )
     angle_deg: StageAngle = Field(description="The person's home spot: the angle from the robot.")
     distance_m: StageDistance = Field(description="The person's home spot: the distance from the robot.")
@@ -178,7 +178,7 @@ class ScenarioConfig(StrictModel):
         for index, name in enumerate(names):
             if name in names[:index]:
                 raise ValueError(f"people[{index}].name: {name!r} is used twice")
-        scripts = dict(zip(names, self.people))
+        scripts = dict(zip(names, self.people, strict=True))
         for p, person in enumerate(self.people):
             for e, event in enumerate(person.events):
                 if event.at is None:
@@ -211,7 +211,9 @@ class NoiseConfig(StrictModel):
     """Sensor noise of the simulated Kinect 2, per frame and tracked person (default: none)."""
 
     angle_deg: NonNegativeFloat = Field(default=0.0, description="Standard deviation of Gaussian noise on the angle.")
-    distance_m: NonNegativeFloat = Field(default=0.0, description="Standard deviation of Gaussian noise on the distance.")
+    distance_m: NonNegativeFloat = Field(
+        default=0.0, description="Standard deviation of Gaussian noise on the distance."
+    )
     flag_flip: Unit = Field(
         default=0.0, description="Probability that a binary flag (waving, pointing, talking) reads wrong in a frame."
     )
@@ -287,9 +289,7 @@ class VideoConfig(StrictModel):
         "judge the robot from its behaviour, as with the paper's videos.",
     )
     inset: bool = Field(default=False, description="An inset of the robot's-eye view (top right).")
-    shadows: bool = Field(
-        default=False, description="Render shadows (MuJoCo's default; about 7x slower with OSMesa)."
-    )
+    shadows: bool = Field(default=False, description="Render shadows (MuJoCo's default; about 7x slower with OSMesa).")
     multisamples: Annotated[int, Field(ge=0, le=16)] = Field(
         default=0, description="Multisample anti-aliasing (MuJoCo's default is 4; about 2.5x slower with OSMesa)."
     )

@@ -19,7 +19,7 @@ import mujoco
 import numpy as np
 
 from study.robot.config import ControllerConfig
-from study.robot.scene import HEAD_JOINTS, HeadLimits, Scene
+from study.robot.scene import HeadLimits, Scene
 
 AHEAD = -1
 """Looked-at code for 'straight ahead' (nobody present, or the box under ``box_target: ahead``)."""
@@ -239,4 +239,4 @@ def _stopping_speed(distance: np.ndarray, dv: float, dt: float) -> np.ndarray:
     return np.where((v <= (n - 1) * dv) & (n > 1), v_fewer, v)
 
 
-__all__ = ["AHEAD", "HEAD_JOINTS", "HeadGeometry", "aim_head", "select_targets", "track_head"]
+__all__ = ["AHEAD", "HeadGeometry", "aim_head", "select_targets", "track_head"]

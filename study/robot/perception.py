@@ -148,7 +148,7 @@ def perceive(
         "characteristic": vr_characteristic(track),
     }
     if "pointed_at_by" in names:
-        pointer = ((track.action == POINT) & (track.gesture >= GESTURE_SEEN) & seen)
+        pointer = (track.action == POINT) & (track.gesture >= GESTURE_SEEN) & seen
         counts = np.zeros(angle.shape, dtype=np.float32)
         for k in range(track.n_people):
             counts += pointer[:, [k]] & (track.partner[:, [k]] == np.arange(track.n_people)[None, :])

@@ -52,8 +52,14 @@ TALK_HZ = 3.5
 
 _REST = np.radians([0, 0, 0, 6, 0, 0, -10, -6, 0, 0, -10, 0, 0, 0, 0])
 _CROSS = {
-    "shoulder_l_abduct": -10.0, "shoulder_l_flex": -45.0, "shoulder_l_twist": -90.0, "elbow_l": -80.0,
-    "shoulder_r_abduct": 10.0, "shoulder_r_flex": -45.0, "shoulder_r_twist": 90.0, "elbow_r": -68.0,
+    "shoulder_l_abduct": -10.0,
+    "shoulder_l_flex": -45.0,
+    "shoulder_l_twist": -90.0,
+    "elbow_l": -80.0,
+    "shoulder_r_abduct": 10.0,
+    "shoulder_r_flex": -45.0,
+    "shoulder_r_twist": 90.0,
+    "elbow_r": -68.0,
 }
 
 

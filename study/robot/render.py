@@ -43,7 +43,9 @@ class FrameRenderer:
     ...     image = renderer.render(caption="t = 0.0 s")
     """
 
-    def __init__(self, scene: Scene, width_px: int, height_px: int, video: VideoConfig, camera: str = "overview") -> None:
+    def __init__(
+        self, scene: Scene, width_px: int, height_px: int, video: VideoConfig, camera: str = "overview"
+    ) -> None:
         self.scene = scene
         self.width_px, self.height_px = width_px, height_px
         self.video = video
@@ -135,7 +137,9 @@ class VideoWriter:
         x264 settings (:class:`~study.robot.config.VideoConfig`).
     """
 
-    def __init__(self, path: Path, width_px: int, height_px: int, fps: int, crf: int = 20, preset: str = "veryfast") -> None:
+    def __init__(
+        self, path: Path, width_px: int, height_px: int, fps: int, crf: int = 20, preset: str = "veryfast"
+    ) -> None:
         self.path = Path(path)
         self.frames = 0
         self._writer = imageio_ffmpeg.write_frames(
@@ -149,9 +153,18 @@ class VideoWriter:
             macro_block_size=2,
             ffmpeg_log_level="error",
             output_params=[
-                "-preset", preset, "-crf", str(crf),
-                "-map_metadata", "-1", "-fflags", "+bitexact", "-flags:v", "+bitexact",
-                "-movflags", "+faststart",
+                "-preset",
+                preset,
+                "-crf",
+                str(crf),
+                "-map_metadata",
+                "-1",
+                "-fflags",
+                "+bitexact",
+                "-flags:v",
+                "+bitexact",
+                "-movflags",
+                "+faststart",
             ],
         )
         self._writer.send(None)  # start ffmpeg

@@ -124,7 +124,9 @@ def _ease_rate(u: np.ndarray) -> np.ndarray:
     return 1 - np.cos(2 * np.pi * u)
 
 
-def _ramp(t: np.ndarray, start: float, end: float, ramp: float, hold_start: bool = False, hold_end: bool = False) -> np.ndarray:
+def _ramp(
+    t: np.ndarray, start: float, end: float, ramp: float, hold_start: bool = False, hold_end: bool = False
+) -> np.ndarray:
     """1 inside [start, end) with linear ramps of ``ramp`` s at the ends, 0 outside."""
     ramp = max(min(ramp, (end - start) / 2), 1e-6)
     up = np.ones_like(t) if hold_start else np.clip((t - start) / ramp, 0, 1)

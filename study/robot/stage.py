@@ -12,8 +12,9 @@ the condition. Outputs (under the stage folder):
 ``trajectories/<condition>.json``
     The head trajectory for ``ALMotion.angleInterpolation`` (one key per video frame).
 ``targets/<condition>.csv``
-    Per video frame: the predictor's step, its top target and probabilities, the person
-    looked at, and the head angles.
+    Per video frame: the predictor's step, its top target (the model's slot label, e.g.
+    ``person_1``, and the scene person standing in that slot), its probabilities, the
+    person looked at after hysteresis, and the head angles.
 ``perception/<condition>.npy``
     The feature matrices fed to the predictor (steps x slots x features, float32).
 ``scene.csv``
@@ -95,6 +96,8 @@ class GazeRun:
     head_rad : ndarray, shape (C, 2)
         HeadYaw and HeadPitch at the control rate.
     target_names : tuple of str
+    slot_person : ndarray of int, shape (n_targets,)
+        The scene person in each of the predictor's target slots (-1: empty slot or the box).
     """
 
     step_time_s: np.ndarray
@@ -105,6 +108,7 @@ class GazeRun:
     control_time_s: np.ndarray
     head_rad: np.ndarray
     target_names: tuple[str, ...]
+    slot_person: np.ndarray
 
     def head_at(self, time_s: np.ndarray) -> np.ndarray:
         """Head angles at arbitrary times (linear interpolation of the control samples)."""
@@ -162,14 +166,28 @@ def drive_gaze(
         if slot < n_targets and predictor.target_names[slot] != "box":
             slot_person[slot] = person
     present = tracked(step_track, config.perception)
-    looked = select_targets(probabilities, 1.0 / rate, slot_person, present, tuple(predictor.target_names), config.controller)
+    looked = select_targets(
+        probabilities, 1.0 / rate, slot_person, present, tuple(predictor.target_names), config.controller
+    )
 
     control_times = time_grid(config.duration_s, config.controller.control_hz)
     control_poses = pose_people(simulate_people(scenario, control_times))
-    step_of_control = np.clip(np.searchsorted(step_times, control_times + 1e-9, side="right") - 1, 0, step_times.size - 1)
+    step_of_control = np.clip(
+        np.searchsorted(step_times, control_times + 1e-9, side="right") - 1, 0, step_times.size - 1
+    )
     desired = desired_head(control_poses, looked[step_of_control], geometry)
     head = track_head(desired, 1.0 / config.controller.control_hz, geometry.limits, config.controller)
-    return GazeRun(step_times, features, probabilities, predicted, looked, control_times, head, tuple(predictor.target_names))
+    return GazeRun(
+        step_times,
+        features,
+        probabilities,
+        predicted,
+        looked,
+        control_times,
+        head,
+        tuple(predictor.target_names),
+        slot_person,
+    )
 
 
 def desired_head(poses: PersonPoses, looked: np.ndarray, geometry: HeadGeometry) -> np.ndarray:
@@ -199,7 +217,7 @@ def blinded_names(seed: int, conditions: list[str]) -> dict[str, str]:
 
 
 def person_label(config: RobotConfig, person: int) -> str:
-    """``person_2 (green)``: the name, with the shirt colour when it is a default one."""
+    """``person_b (green)``: the name, with the shirt colour when it is a default one."""
     script = config.scenario.people[person]
     rgb = script.shirt_rgb if script.shirt_rgb is not None else SHIRT_RGB[person % len(SHIRT_RGB)]
     colour = COLOUR_NAMES.get(tuple(rgb))
@@ -224,14 +242,19 @@ def _check_predictor(predictor: Predictor, path: Path, condition: str, config: R
     if predictor.experiment != condition:
         raise DataError(f"{path}: the predictor was trained on {predictor.experiment!r}, expected {condition!r}")
     if tuple(predictor.feature_names) != tuple(expected):
-        raise DataError(f"{path}: the predictor expects features {list(predictor.feature_names)}, "
-                        f"the robot's perception gives {list(expected)}")
+        raise DataError(
+            f"{path}: the predictor expects features {list(predictor.feature_names)}, "
+            f"the robot's perception gives {list(expected)}"
+        )
     if predictor.n_persons != slots:
-        raise DataError(f"{path}: the predictor expects {predictor.n_persons} persons, "
-                        f"robot.perception.slot_angles_deg.{condition} has {slots}")
+        raise DataError(
+            f"{path}: the predictor expects {predictor.n_persons} persons, "
+            f"robot.perception.slot_angles_deg.{condition} has {slots}"
+        )
     if len(config.scenario.people) > slots:
-        raise DataError(f"{path}: the scenario has {len(config.scenario.people)} people, "
-                        f"the {condition} layout only {slots} slots")
+        raise DataError(
+            f"{path}: the scenario has {len(config.scenario.people)} people, the {condition} layout only {slots} slots"
+        )
 
 
 def run(config: RobotConfig, ctx: Any) -> str:
@@ -283,8 +306,15 @@ def run(config: RobotConfig, ctx: Any) -> str:
         _write_targets_csv(out / "targets" / f"{condition}.csv", gaze, frame_times, looked, head, people)
         switches[condition] = int(np.count_nonzero(np.diff(looked) != 0))
         seconds += render_video(
-            out / "videos" / names[condition], scene, frame_poses, head, looked, frame_times, config,
-            progress=ctx.progress, description=f"robot: rendering video {len(switches)}/{len(conditions)}",
+            out / "videos" / names[condition],
+            scene,
+            frame_poses,
+            head,
+            looked,
+            frame_times,
+            config,
+            progress=ctx.progress,
+            description=f"robot: rendering video {len(switches)}/{len(conditions)}",
         )
     blinding = {names[c]: c for c in conditions}
     (out / "blinding.json").write_text(json.dumps(blinding, indent=2, sort_keys=True) + "\n", encoding="utf-8")
@@ -316,7 +346,9 @@ def render_video(
     start = time.perf_counter()
     with FrameRenderer(scene, config.width_px, config.height_px, config.video) as renderer:
         log.info("robot: rendering %s with MUJOCO_GL=%s", path.name, renderer.backend)
-        with VideoWriter(path, config.width_px, config.height_px, config.fps, config.video.crf, config.video.preset) as writer:
+        with VideoWriter(
+            path, config.width_px, config.height_px, config.fps, config.video.crf, config.video.preset
+        ) as writer:
             frames = range(frame_times.size)
             iterator = progress.track(frames, description) if progress is not None else frames
             for i in iterator:
@@ -329,7 +361,9 @@ def render_video(
     return time.perf_counter() - start
 
 
-def _write_targets_csv(path: Path, gaze: GazeRun, frame_times: np.ndarray, looked: np.ndarray, head: np.ndarray, people: list[str]) -> None:
+def _write_targets_csv(
+    path: Path, gaze: GazeRun, frame_times: np.ndarray, looked: np.ndarray, head: np.ndarray, people: list[str]
+) -> None:
     steps = gaze.step_at(frame_times)
     table = pd.DataFrame(
         {
@@ -337,6 +371,7 @@ def _write_targets_csv(path: Path, gaze: GazeRun, frame_times: np.ndarray, looke
             "time_s": frame_times,
             "step": steps,
             "predicted": [gaze.target_names[k] for k in gaze.predicted[steps]],
+            "predicted_person": [_slot_label(gaze, k, people) for k in gaze.predicted[steps]],
         }
     )
     for k, name in enumerate(gaze.target_names):
@@ -345,6 +380,14 @@ def _write_targets_csv(path: Path, gaze: GazeRun, frame_times: np.ndarray, looke
     table["head_yaw_deg"] = np.degrees(head[:, 0])
     table["head_pitch_deg"] = np.degrees(head[:, 1])
     table.to_csv(path, index=False, float_format="%.6g")
+
+
+def _slot_label(gaze: GazeRun, target: int, people: list[str]) -> str:
+    """Who stands in a predictor's target slot: a scene person, ``box`` or ``nobody``."""
+    person = int(gaze.slot_person[target])
+    if person >= 0:
+        return people[person]
+    return "box" if gaze.target_names[target] == "box" else "nobody"
 
 
 def _write_scene_csv(path: Path, track: PeopleTrack, seen: np.ndarray) -> None:

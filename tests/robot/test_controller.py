@@ -36,8 +36,17 @@ def test_head_settles_on_the_target_persons_head(scene, fake_predictor_cls):
     config = RobotConfig.model_validate(
         {
             "duration_s": 3.0,
-            "scenario": {"people": [{"name": "person_1", "angle_deg": 35, "distance_m": 3.0, "present_at_start": True,
-                                     "events": [{"start_s": 0.0, "action": "stand", "talking": True}]}]},
+            "scenario": {
+                "people": [
+                    {
+                        "name": "person_1",
+                        "angle_deg": 35,
+                        "distance_m": 3.0,
+                        "present_at_start": True,
+                        "events": [{"start_s": 0.0, "action": "stand", "talking": True}],
+                    }
+                ]
+            },
         }
     )
     geometry = HeadGeometry.from_scene(scene)
@@ -96,13 +105,17 @@ def test_hysteresis_keeps_the_head_on_a_near_tie():
     present = np.ones((40, 2), dtype=bool)
     steady = select_targets(p, 0.04, slot_person, present, VR_TARGETS, ControllerConfig())
     assert (steady == 1).all()
-    nervous = select_targets(p, 0.04, slot_person, present, VR_TARGETS, ControllerConfig(hysteresis=0.0, min_hold_s=0.0))
+    nervous = select_targets(
+        p, 0.04, slot_person, present, VR_TARGETS, ControllerConfig(hysteresis=0.0, min_hold_s=0.0)
+    )
     assert np.count_nonzero(np.diff(nervous)) == 39
 
 
 def test_min_hold_delays_a_clear_switch():
     p = _probabilities([[0.9, 0.1, 0.0]] * 5 + [[0.1, 0.9, 0.0]] * 20)
-    looked = select_targets(p, 0.04, np.array([0, 1, -1]), np.ones((25, 2), bool), VR_TARGETS, ControllerConfig(min_hold_s=0.5))
+    looked = select_targets(
+        p, 0.04, np.array([0, 1, -1]), np.ones((25, 2), bool), VR_TARGETS, ControllerConfig(min_hold_s=0.5)
+    )
     # On person 0 from step 0; the switch comes once 0.5 s (12.5 steps) have passed since then.
     assert looked[:13].tolist() == [0] * 13
     assert looked[13:].tolist() == [1] * 12
@@ -115,7 +128,9 @@ def test_absent_people_are_never_looked_at():
     assert looked.tolist() == [0, 0, 0, 1, 1, 1, AHEAD, AHEAD]
 
 
-@pytest.mark.parametrize(("policy", "expected"), [("keep", [0, 0, 0]), ("next_best", [0, 2, 2]), ("ahead", [0, AHEAD, AHEAD])])
+@pytest.mark.parametrize(
+    ("policy", "expected"), [("keep", [0, 0, 0]), ("next_best", [0, 2, 2]), ("ahead", [0, AHEAD, AHEAD])]
+)
 def test_box_policy(policy, expected):
     # Screen layout: slots 0-3 are people (persons 0, 1, 2 in slots 0, 2, 3), slot 4 the box.
     p = _probabilities([[0.6, 0.0, 0.1, 0.1, 0.2], [0.1, 0.0, 0.1, 0.3, 0.5], [0.1, 0.0, 0.1, 0.3, 0.5]])

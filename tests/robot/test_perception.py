@@ -14,12 +14,26 @@ from study.seeds import make_rng
 SCENARIO = ScenarioConfig.model_validate(
     {
         "people": [
-            {"name": "a", "angle_deg": 30, "distance_m": 2.0, "present_at_start": True,
-             "events": [{"start_s": 0, "action": "stand", "talking": True}]},
-            {"name": "b", "angle_deg": -30, "distance_m": 1.5, "present_at_start": True,
-             "events": [{"start_s": 0, "action": "point", "at": "a"}]},
-            {"name": "c", "angle_deg": 10, "distance_m": 2.5,
-             "events": [{"start_s": 1, "action": "enter", "speed": "fast", "side": "right"}]},
+            {
+                "name": "a",
+                "angle_deg": 30,
+                "distance_m": 2.0,
+                "present_at_start": True,
+                "events": [{"start_s": 0, "action": "stand", "talking": True}],
+            },
+            {
+                "name": "b",
+                "angle_deg": -30,
+                "distance_m": 1.5,
+                "present_at_start": True,
+                "events": [{"start_s": 0, "action": "point", "at": "a"}],
+            },
+            {
+                "name": "c",
+                "angle_deg": 10,
+                "distance_m": 2.5,
+                "events": [{"start_s": 1, "action": "enter", "speed": "fast", "side": "right"}],
+            },
         ]
     }
 )
@@ -39,9 +53,7 @@ def test_screen_features_by_hand():
     c_x, c_y = 2.5 * np.cos(np.radians(10)), 2.5 * np.sin(np.radians(10))
     u = 1.0 / 1.6
     y = -5.0 + (c_y + 5.0) * (u - np.sin(2 * np.pi * u) / (2 * np.pi))
-    np.testing.assert_allclose(
-        at_2s[3], [1, np.hypot(c_x, y), 0, 0, 0, np.degrees(np.arctan2(y, c_x)), 2], rtol=1e-5
-    )
+    np.testing.assert_allclose(at_2s[3], [1, np.hypot(c_x, y), 0, 0, 0, np.degrees(np.arctan2(y, c_x)), 2], rtol=1e-5)
     # At 0.1 s b's arm is still rising (not yet seen as pointing) and c is in the wings.
     np.testing.assert_allclose(features[0, 1], [1, 1.5, 0, 0, 0, -30, 0], atol=1e-5)
     np.testing.assert_allclose(features[0, 3], [0, 0, 0, 0, 0, 60, 0])

@@ -51,8 +51,14 @@ def test_frames_are_not_blank_and_follow_the_head(posed_scene):
 def test_inset_and_caption_change_their_regions_only(posed_scene):
     scene, poses = posed_scene
     plain = _render(scene, poses, [20, 0], size=(320, 240))
-    annotated = _render(scene, poses, [20, 0], size=(320, 240), video=VideoConfig(inset=True, caption=True),
-                        caption="  12.0 s   looking at person_2 (green)")
+    annotated = _render(
+        scene,
+        poses,
+        [20, 0],
+        size=(320, 240),
+        video=VideoConfig(inset=True, caption=True),
+        caption="  12.0 s   looking at person_2 (green)",
+    )
     differs = np.any(plain != annotated, axis=-1)
     rows, cols = np.nonzero(differs)
     # Changes sit in the inset (top right) or the caption strip (bottom), nowhere else.
@@ -70,7 +76,7 @@ def test_renderer_close_is_idempotent(posed_scene):
     renderer = FrameRenderer(scene, 64, 48, VideoConfig())
     renderer.close()
     renderer.close()
-    with pytest.raises(Exception):
+    with pytest.raises(RuntimeError, match="after close"):
         renderer._main.render()
 
 

@@ -23,17 +23,32 @@ B = {"name": "b", "angle_deg": -30, "distance_m": 2.0, "present_at_start": True}
     ("people", "match"),
     [
         ([{**A, "events": [{"start_s": 0, "action": "enter"}]}], "already in the scene"),
-        ([{**A, "present_at_start": False, "events": [{"start_s": 1, "action": "wave"}]}], "an `enter` must come first"),
-        ([{**A, "events": [{"start_s": 0, "action": "wave"}, {"start_s": 2, "action": "stand"}]}], "starts before the previous event ends at 4 s"),
+        (
+            [{**A, "present_at_start": False, "events": [{"start_s": 1, "action": "wave"}]}],
+            "an `enter` must come first",
+        ),
+        (
+            [{**A, "events": [{"start_s": 0, "action": "wave"}, {"start_s": 2, "action": "stand"}]}],
+            "starts before the previous event ends at 4 s",
+        ),
         ([{**A, "events": [{"start_s": 0, "action": "point"}]}], "name the other person with `at`"),
         ([{**A, "events": [{"start_s": 0, "action": "point", "at": "c"}]}, B], r"no person named 'c' \(people: a, b\)"),
         ([{**A, "events": [{"start_s": 0, "action": "point", "at": "a"}]}], "cannot point at themselves"),
-        ([{**A, "events": [{"start_s": 0, "action": "wave", "at": "b"}]}, B], "`at` only applies to point and converse"),
+        (
+            [{**A, "events": [{"start_s": 0, "action": "wave", "at": "b"}]}, B],
+            "`at` only applies to point and converse",
+        ),
         ([{**A, "events": [{"start_s": 0, "action": "move"}]}], "give the destination"),
         ([{**A, "events": [{"start_s": 0, "action": "wave", "angle_deg": 10}]}], "only apply to enter and move"),
-        ([{**A, "events": [{"start_s": 0, "action": "stand", "side": "left"}]}], "side only applies to enter and leave"),
         (
-            [{**A, "events": [{"start_s": 5, "action": "point", "at": "b"}]}, {**B, "events": [{"start_s": 0, "action": "leave"}]}],
+            [{**A, "events": [{"start_s": 0, "action": "stand", "side": "left"}]}],
+            "side only applies to enter and leave",
+        ),
+        (
+            [
+                {**A, "events": [{"start_s": 5, "action": "point", "at": "b"}]},
+                {**B, "events": [{"start_s": 0, "action": "leave"}]},
+            ],
             "b is not in the scene from 5 to 9 s",
         ),
         ([A, {**B, "name": "a"}], "'a' is used twice"),
@@ -64,7 +79,7 @@ def test_bad_robot_sections_are_refused(robot, match):
 
 def test_default_scenario_is_two_minutes_of_every_action():
     scenario = default_scenario()
-    assert [p.name for p in scenario.people] == ["person_1", "person_2", "person_3"]
+    assert [p.name for p in scenario.people] == ["person_a", "person_b", "person_c"]
     events = [e for p in scenario.people for e in p.events]
     assert {e.action for e in events} == {"enter", "leave", "move", "stand", "wave", "point", "cross_arms", "converse"}
     assert max(e.end_s for e in events) <= 120.0
@@ -77,8 +92,14 @@ def test_default_scenario_is_two_minutes_of_every_action():
 
 
 def test_entering_walks_in_from_the_wings_to_the_spot():
-    scenario = _scenario({"name": "a", "angle_deg": 90 - 60, "distance_m": 2.0,
-                          "events": [{"start_s": 1.0, "action": "enter", "side": "left", "speed": "fast"}]})
+    scenario = _scenario(
+        {
+            "name": "a",
+            "angle_deg": 90 - 60,
+            "distance_m": 2.0,
+            "events": [{"start_s": 1.0, "action": "enter", "side": "left", "speed": "fast"}],
+        }
+    )
     t = np.array([0.0, 1.0, 1.8, 2.6, 4.0])
     track = simulate_people(scenario, t)
     destination = [2.0 * np.cos(np.radians(30)), 2.0 * np.sin(np.radians(30))]
@@ -95,11 +116,16 @@ def test_entering_walks_in_from_the_wings_to_the_spot():
 
 
 def test_walks_are_continuous_and_leaving_ends_out_of_the_scene():
-    scenario = _scenario({**A, "events": [
-        {"start_s": 1, "action": "move", "angle_deg": 50},
-        {"start_s": 4, "action": "move", "distance_m": 1.2},
-        {"start_s": 7, "action": "leave", "side": "right"},
-    ]})
+    scenario = _scenario(
+        {
+            **A,
+            "events": [
+                {"start_s": 1, "action": "move", "angle_deg": 50},
+                {"start_s": 4, "action": "move", "distance_m": 1.2},
+                {"start_s": 7, "action": "leave", "side": "right"},
+            ],
+        }
+    )
     t = np.arange(0, 12, 0.01)
     track = simulate_people(scenario, t)
     step = np.linalg.norm(np.diff(track.position_m[:, 0], axis=0), axis=1)
@@ -133,9 +159,12 @@ def test_gestures_and_pointing_pose_the_arms():
     f = poses.joints_rad[0, 0, j["shoulder_r_flex"]]
     local = np.array([-np.sin(f), np.sin(a) * np.cos(f), -np.cos(a) * np.cos(f)])
     h = track.heading_rad[0, 0]
-    world = np.array([np.cos(h) * local[0] - np.sin(h) * local[1], np.sin(h) * local[0] + np.cos(h) * local[1], local[2]])
+    world = np.array(
+        [np.cos(h) * local[0] - np.sin(h) * local[1], np.sin(h) * local[0] + np.cos(h) * local[1], local[2]]
+    )
     shoulder = np.append(track.position_m[0, 0], 0) + np.array(
-        [np.cos(h) * 0 + np.sin(h) * 0.215, np.sin(h) * 0 - np.cos(h) * 0.215, 1.38])
+        [np.cos(h) * 0 + np.sin(h) * 0.215, np.sin(h) * 0 - np.cos(h) * 0.215, 1.38]
+    )
     chest = np.append(track.position_m[0, 1], 1.3)
     expected = (chest - shoulder) / np.linalg.norm(chest - shoulder)
     assert np.degrees(np.arccos(np.clip(world @ expected, -1, 1))) < 0.5

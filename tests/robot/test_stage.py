@@ -61,7 +61,20 @@ def test_stage_writes_blinded_videos_trajectories_and_logs(stage_context, fake_l
 
         targets = pd.read_csv(out / "targets" / f"{condition}.csv")
         assert len(targets) == 48 and targets["frame"].tolist() == list(range(48))
-        assert set(targets["looked_at"]) <= {"person_1", "person_2", "person_3", "ahead"}
+        assert set(targets["looked_at"]) <= {"person_a", "person_b", "person_c", "ahead"}
+        # The model's slot labels map to the people standing in those slots (person_a at 40 deg,
+        # person_b at -35 deg, person_c at 0 deg).
+        slots = {
+            "screen": {
+                "person_1": "nobody",
+                "person_2": "person_b",
+                "person_3": "person_c",
+                "person_4": "person_a",
+                "box": "box",
+            },
+            "vr": {"person_1": "person_b", "person_2": "person_c", "person_3": "person_a"},
+        }[condition]
+        assert (targets["predicted"].map(slots) == targets["predicted_person"]).all()
         np.testing.assert_allclose(np.radians(targets["head_yaw_deg"].to_numpy()[1:]), angles[0], atol=1e-4)
         features = np.load(out / "perception" / f"{condition}.npy")
         assert features.shape == ((49, 4, 7) if condition == "screen" else (51, 3, 6))
@@ -71,7 +84,7 @@ def test_stage_writes_blinded_videos_trajectories_and_logs(stage_context, fake_l
 
 
 def test_stage_is_reproducible(stage_context, fake_loader, tmp_path):
-    config = RobotConfig.model_validate(SMALL)
+    config = RobotConfig.model_validate({**SMALL, "duration_s": 1.0})
     first = stage_context(seed=3)
     run(config, first)
     kept = _outputs(first.output)
@@ -97,11 +110,6 @@ def test_only_the_available_predictors_are_rendered(stage_context, fake_loader):
     summary = run(RobotConfig.model_validate(SMALL), ctx)
     assert list(json.loads((ctx.output / "blinding.json").read_text()).values()) == ["vr"]
     assert summary.startswith("1 videos")
-
-
-class _Wrong:
-    def __init__(self, **changes):
-        self.__dict__.update(changes)
 
 
 @pytest.mark.parametrize(
@@ -138,11 +146,21 @@ def test_with_an_exported_gaze_predictor(stage_context):
     torch.manual_seed(0)
     net = torch.nn.Sequential(torch.nn.Flatten(), torch.nn.Linear(5 * 18, 3))
     export_predictor(
-        ctx.inputs["train"] / "predictors" / "vr.pt", net, experiment="vr", architecture="linear", window=5,
-        mean=np.zeros(18), std=np.ones(18), feature_names=VR_FEATURES, target_names=VR_TARGETS, n_persons=3,
+        ctx.inputs["train"] / "predictors" / "vr.pt",
+        net,
+        experiment="vr",
+        architecture="linear",
+        window=5,
+        mean=np.zeros(18),
+        std=np.ones(18),
+        feature_names=VR_FEATURES,
+        target_names=VR_TARGETS,
+        n_persons=3,
     )
     run(RobotConfig.model_validate(SMALL), ctx)
     targets = pd.read_csv(ctx.output / "targets" / "vr.csv")
     probabilities = targets[["p_person_1", "p_person_2", "p_person_3"]].to_numpy()
     np.testing.assert_allclose(probabilities.sum(axis=1), 1.0, rtol=1e-5)
-    assert read_video_info(ctx.output / "videos" / next(iter(json.loads((ctx.output / "blinding.json").read_text())))) == (48, 160, 120)
+    assert read_video_info(
+        ctx.output / "videos" / next(iter(json.loads((ctx.output / "blinding.json").read_text())))
+    ) == (48, 160, 120)

@@ -5,8 +5,11 @@
   to this scene. Loaded alone it is the robot's own scene, as in mujoco_menagerie.
 
   Rendering defaults are the project's, chosen for software rendering with OSMesa: no
-  multisampling (offsamples 0; MuJoCo's default is 4), coarser primitives (16 x 8 slices and
-  stacks instead of 28 x 16: curved geoms dominate the frame time), plain colours, and shadows
+  multisampling (offsamples 0; MuJoCo's default is 4), coarser primitives (12 x 6 slices and
+  stacks instead of 28 x 16, one quad per box face instead of 4 x 4: the triangles of the
+  curved geoms dominate the frame time, and at 640 x 480 the difference is not visible),
+  plain colours, a floor drawn as 1 m grid squares (a fine render grid costs more than all
+  the people), and shadows
   switched off per render by study.robot.render. study.robot.render sizes the offscreen
   buffer to the video frame (a larger buffer costs time on every frame).
 -->
@@ -17,7 +20,7 @@
 
   <visual>
     <headlight diffuse="0.45 0.45 0.45" ambient="0.35 0.35 0.35" specular="0 0 0"/>
-    <quality offsamples="0" numslices="16" numstacks="8"/>
+    <quality offsamples="0" numslices="12" numstacks="6" numquads="1"/>
     <map znear="0.005"/>
   </visual>
 
