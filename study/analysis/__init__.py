@@ -24,27 +24,76 @@ analysis plan the protocol names and writes its tables as CSV:
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
 from study.analysis.anova import ANOVA_COLUMNS, anova_arrays, mixed_anova
 from study.analysis.config import PAPER_PLAN, AnalysisConfig
-from study.analysis.extras import correct_pvalues, nonparametric_tests, reliability, subscale_scores
+from study.analysis.extras import (
+    correct_pvalues,
+    nonparametric_tests,
+    reliability,
+    subscale_scores,
+)
 from study.analysis.plan import AnalysisPlan, load_plan
-from study.analysis.power import SimulatedScores, required_sizes, responses_to_arrays, simulate_power, split_sizes
-from study.analysis.responses import complete_cases, dependent_variable_order, natural_key, read_responses
-from study.analysis.simulator import bootstrap_simulator, respondent_share, survey_simulator
-from study.analysis.tables import anova_by, describe_cells, format_p, table2, table2_html
+from study.analysis.power import (
+    SimulatedScores,
+    required_sizes,
+    responses_to_arrays,
+    simulate_power,
+    split_sizes,
+)
+from study.analysis.responses import (
+    complete_cases,
+    dependent_variable_order,
+    natural_key,
+    read_responses,
+)
+from study.analysis.simulator import (
+    bootstrap_simulator,
+    respondent_share,
+    survey_simulator,
+)
+from study.analysis.tables import (
+    anova_by,
+    describe_cells,
+    format_p,
+    table2,
+    table2_html,
+)
 
 __all__ = [
-    "ANOVA_COLUMNS", "PAPER_PLAN", "AnalysisConfig", "AnalysisPlan", "SimulatedScores", "analyse",
-    "bootstrap_simulator", "respondent_share", "responses_to_arrays", "survey_simulator", "anova_arrays", "anova_by",
-    "complete_cases", "correct_pvalues", "dependent_variable_order", "describe_cells", "format_p", "load_plan",
-    "mixed_anova", "natural_key", "nonparametric_tests", "read_responses", "reliability", "required_sizes", "run",
-    "simulate_power", "split_sizes", "subscale_scores", "table2", "table2_html",
+    "ANOVA_COLUMNS",
+    "PAPER_PLAN",
+    "AnalysisConfig",
+    "AnalysisPlan",
+    "SimulatedScores",
+    "analyse",
+    "anova_arrays",
+    "anova_by",
+    "bootstrap_simulator",
+    "complete_cases",
+    "correct_pvalues",
+    "dependent_variable_order",
+    "describe_cells",
+    "format_p",
+    "load_plan",
+    "mixed_anova",
+    "natural_key",
+    "nonparametric_tests",
+    "read_responses",
+    "reliability",
+    "required_sizes",
+    "respondent_share",
+    "responses_to_arrays",
+    "run",
+    "simulate_power",
+    "split_sizes",
+    "subscale_scores",
+    "survey_simulator",
+    "table2",
+    "table2_html",
 ]
 
 

@@ -62,7 +62,7 @@ class Factors(StrictModel):
     between: Factor = Field(description="Between-subjects factor: each subject belongs to one level.")
 
     @model_validator(mode="after")
-    def _distinct(self) -> "Factors":
+    def _distinct(self) -> Factors:
         if self.within.name == self.between.name:
             raise ValueError("the within and the between factor must be different columns")
         return self
@@ -172,7 +172,7 @@ class AnalysisPlan(StrictModel):
     )
 
     @model_validator(mode="after")
-    def _columns_distinct(self) -> "AnalysisPlan":
+    def _columns_distinct(self) -> AnalysisPlan:
         columns = [self.subject, self.factors.within.name, self.factors.between.name,
                    self.dependent_variables.column, self.dependent_variables.by]
         if len(set(columns)) != len(columns):

@@ -22,6 +22,7 @@ from study.analysis.plan import AnalysisPlan
 from study.analysis.responses import dependent_variable_order
 from study.seeds import make_rng
 
+
 @dataclass(frozen=True)
 class SimulatedScores:
     """One simulated study as arrays, the fast alternative to a long response table.
@@ -75,7 +76,7 @@ def split_sizes(sizes: Sequence[int], shares: Mapping[str, float]) -> list[dict[
     levels = list(shares)
     out = []
     for size in sizes:
-        first = {level: max(2, int(round(size * shares[level]))) for level in levels[:-1]}
+        first = {level: max(2, round(size * shares[level])) for level in levels[:-1]}
         last = max(2, size - sum(first.values()))
         out.append({**first, levels[-1]: last})
     return out

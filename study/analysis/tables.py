@@ -7,7 +7,7 @@ import html
 import numpy as np
 import pandas as pd
 
-from study.analysis.anova import ANOVA_COLUMNS, anova_arrays, mixed_anova
+from study.analysis.anova import ANOVA_COLUMNS, mixed_anova
 from study.analysis.plan import AnalysisPlan
 from study.analysis.responses import complete_cases, dependent_variable_order
 from study.errors import DataError

@@ -48,7 +48,7 @@ def run(config: dict[str, Any], ctx: Any) -> str:
     return f"{protocol.report_dir / 'index.html'} ({len(sections)} sections, {n_tables} tables, {n_videos} videos)"
 
 
-def build_reports(protocol_paths):  # noqa: ANN001, ANN201 - re-exported from study.report.cli
+def build_reports(protocol_paths):
     """See :func:`study.report.cli.build_reports`."""
     from study.report.cli import build_reports as _build
 

@@ -25,7 +25,7 @@ from study.report.sections import (
     schedule_section,
     survey_section,
 )
-from study.report.tables import TableWriter
+from study.report.tables import TableWriter, number
 
 PACKAGES = ("numpy", "pandas", "scipy", "statsmodels", "pingouin", "torch", "mujoco", "matplotlib", "jinja2",
             "pydantic", "imageio-ffmpeg", "sqlalchemy")
@@ -123,7 +123,7 @@ def build_report(protocol: Any, inputs: Mapping[str, Path], output: Path, config
     sections.append(analysis_section(inputs["analysis"], protocol, plan, tables, assets, config.error_bars,
                                      survey.origin))
 
-    built = built or _dt.datetime.now(_dt.timezone.utc)
+    built = built or _dt.datetime.now(_dt.UTC)
     hashes = protocol_hashes(protocol)
     provenance = {
         "protocol": str(protocol.source or protocol.name), "protocol_sha256": hashes["file"],
@@ -132,7 +132,7 @@ def build_report(protocol: Any, inputs: Mapping[str, Path], output: Path, config
     }
     stage_table = tables.add("stages", manifests, "Each stage's run: when it ended, how long it took, the hash "
                              "of its protocol slice and of its outputs.",
-                             formats={"seconds": lambda v: "" if v is None or v != v else f"{float(v):.1f}"})
+                             formats={"seconds": number(1)})
     versions_table = tables.add(
         "versions", _frame([{"package": k, "version": v} for k, v in provenance["versions"].items()]),
         "Package versions.")
@@ -160,10 +160,10 @@ def _protocol_summary(protocol: Any) -> list[tuple[str, str]]:
         participants = experiment.participants
         source = "simulated" if getattr(participants, "source", "simulate") == "simulate" else "recorded"
         count = getattr(participants, "count", None)
-        recordings = getattr(participants, "recordings", None) or getattr(participants, "files", None)
-        count = count if source == "simulated" else (len(recordings) if recordings else count)
-        rows.append((f"{name} experiment", f"{count if count is not None else 'the'} {source} participants; "
-                     f"window sizes {', '.join(str(w) for w in experiment.window_sizes)}"))
+        if source == "recorded":
+            count = len(getattr(participants, "files", ()) or ())
+        windows = ", ".join(str(w) for w in experiment.window_sizes)
+        rows.append((f"{name} experiment", f"{count} {source} participants; window sizes {windows}"))
     models = protocol.models
     facts = [", ".join(getattr(models, "architectures", []))]
     for key, text in (("folds", "{}-fold cross-validation"), ("batch_size", "batch {}"),
@@ -173,13 +173,13 @@ def _protocol_summary(protocol: Any) -> list[tuple[str, str]]:
             facts.append(text.format(getattr(models, key)))
     rows.append(("models", "; ".join(f for f in facts if f)))
     robot = protocol.robot
-    rows.append(("robot videos", ", ".join(text.format(getattr(robot, key)) for key, text in (
-        ("duration_s", "{:g} s"), ("fps", "{} fps"), ("width_px", "{} px wide"), ("height_px", "{} px high"))
-        if hasattr(robot, key))))
+    robot_facts = (("duration_s", "{:g} s"), ("fps", "{} fps"), ("width_px", "{} px wide"), ("height_px", "{} px high"))
+    rows.append(("robot videos", ", ".join(text.format(getattr(robot, key)) for key, text in robot_facts
+                                           if hasattr(robot, key))))
     survey = protocol.survey
-    rows.append(("survey", f"{survey.respondents.experts} experts and {survey.respondents.novices} novices; "
-                           f"responses: {getattr(survey, 'source', 'simulate')}; questionnaire "
-                           f"{Path(survey.questionnaire).name}"))
+    survey_text = (f"{survey.respondents.experts} experts and {survey.respondents.novices} novices; "
+                   f"responses: {getattr(survey, 'source', 'simulate')}; questionnaire {Path(survey.questionnaire).name}")
+    rows.append(("survey", survey_text))
     rows.append(("analysis plan", Path(protocol.analysis.plan).name))
     return rows
 

@@ -12,7 +12,12 @@ from typing import Any
 import pandas as pd
 
 from study.errors import StudyError
-from study.report.build import copy_static, environment, package_versions, protocol_hashes
+from study.report.build import (
+    copy_static,
+    environment,
+    package_versions,
+    protocol_hashes,
+)
 from study.report.sections import read_csv, read_json
 from study.report.tables import TableWriter
 
@@ -105,7 +110,7 @@ def build_comparison(protocols: Sequence[Any], built: _dt.datetime | None = None
         group_table = _side_by_side(groups, names)
         effect_table = _side_by_side(model_effect, names)
         page = environment().get_template("compare.html.j2").render(
-            runs=runs, built=(built or _dt.datetime.now(_dt.timezone.utc)).isoformat(timespec="seconds"),
+            runs=runs, built=(built or _dt.datetime.now(_dt.UTC)).isoformat(timespec="seconds"),
             versions=package_versions(),
             models=tables.add("models", pd.concat(models, ignore_index=True),
                               "Test top-1 accuracy, mean (± sd) across folds, per experiment, model and window; "

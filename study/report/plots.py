@@ -10,10 +10,10 @@ import matplotlib
 
 matplotlib.use("Agg")  # files only: no display on a server or in CI
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from scipy import stats  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from scipy import stats
 
 ERROR_BARS = {"ci95": "95% confidence interval of the mean", "se": "standard error of the mean",
               "sd": "standard deviation"}

@@ -103,7 +103,7 @@ def schedule_section(folder: Path, protocol: Any, tables: TableWriter) -> Sectio
         overview.append({
             "experiment": experiment, "rate_hz": rate, "n_frames": n_frames, "duration_s": n_frames / rate,
             "situations": len(events), "targets": ", ".join(meta.get("target_names", [])),
-            "person_situations": int(len(activities)), "with_speech": spoken,
+            "person_situations": len(activities), "with_speech": spoken,
         })
         counts = activities.value_counts().rename_axis("activity").reset_index(name="person_situations")
         section.tables.append(tables.add(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+
 def make_responses(
     n_by_group: dict[str, int],
     statements: int = 3,

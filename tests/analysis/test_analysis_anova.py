@@ -14,7 +14,7 @@ from statsmodels.stats.anova import anova_lm
 
 from study.analysis import anova_arrays, mixed_anova
 
-TOL = dict(rtol=1e-8, atol=1e-10)
+TOL = {"rtol": 1e-8, "atol": 1e-10}
 
 
 def _one_statement(n_by_group, seed, likert=True):

@@ -8,7 +8,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from study.analysis import anova_by, describe_cells, mixed_anova, read_responses, table2, table2_html
+from study.analysis import (
+    anova_by,
+    describe_cells,
+    mixed_anova,
+    read_responses,
+    table2,
+    table2_html,
+)
 from study.errors import DataError
 
 # Five respondents, two statements; N3 left s2 out for the VR video, so N3 drops out of s2 only.

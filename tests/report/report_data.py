@@ -13,13 +13,13 @@ import imageio_ffmpeg
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-from study.protocol import load_protocol  # noqa: E402
-from study.progress import Progress  # noqa: E402
-from study.runner import run_protocol  # noqa: E402
+from study.progress import Progress
+from study.protocol import load_protocol
+from study.runner import run_protocol
 
 ROOT = Path(__file__).resolve().parents[2]
 TARGETS = {"screen": ["person_1", "person_2", "person_3", "person_4", "box"], "vr": ["person_1", "person_2", "person_3"]}

@@ -29,7 +29,7 @@ def page():
 
 
 def test_the_page_shows_tables_plots_and_a_playing_video(built, page, tmp_path):
-    protocol, index = built
+    _, index = built
     page.goto(index.as_uri())
     page.wait_for_load_state("load")
     # only files of the report folder were fetched: nothing from the network

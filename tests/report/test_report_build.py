@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import re
-import shutil
 
 import pandas as pd
 import pytest
@@ -110,7 +109,7 @@ def test_failures_keep_the_previous_report(tmp_path):
 
 
 def test_comparison_page(tmp_path, built):
-    first, first_index = built
+    first, _ = built
     second = make_run(first.source.parent, name="second", experts=4, novices=4, seed=2)
     index = build_reports([first.source, second.source])
     assert index == first.paths.reports / "compare-handmade-second" / "index.html"
