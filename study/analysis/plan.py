@@ -208,7 +208,8 @@ def load_plan(path: str | Path) -> AnalysisPlan:
 
     Examples
     --------
-    >>> plan = load_plan("analysis/paper.yaml")
+    >>> from study.analysis import PAPER_PLAN   # analysis/paper.yaml
+    >>> plan = load_plan(PAPER_PLAN)
     >>> plan.factors.within.name, plan.factors.between.name, plan.tests.mixed_anova.ss_type
     ('model', 'knowledge', 3)
     """
