@@ -288,7 +288,7 @@ class VideoConfig(StrictModel):
         description="A strip with the time and who is looked at; off by default because respondents must "
         "judge the robot from its behaviour, as with the paper's videos.",
     )
-    inset: bool = Field(default=False, description="An inset of the robot's-eye view (top right).")
+    inset: bool = Field(default=False, description="An inset of the robot's-eye view (bottom right).")
     shadows: bool = Field(default=False, description="Render shadows (MuJoCo's default; about 7x slower with OSMesa).")
     multisamples: Annotated[int, Field(ge=0, le=16)] = Field(
         default=0, description="Multisample anti-aliasing (MuJoCo's default is 4; about 2.5x slower with OSMesa)."

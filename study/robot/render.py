@@ -21,7 +21,7 @@ from study.robot.scene import Scene
 
 log = logging.getLogger("study")
 
-INSET_FRACTION = 0.3
+INSET_FRACTION = 0.26
 """Width of the robot's-eye inset as a fraction of the frame width."""
 
 
@@ -93,8 +93,10 @@ class FrameRenderer:
             self._inset.update_scene(data, camera=self.scene.eyes_camera)
             inset = self._inset.render()
             h, w = inset.shape[:2]
+            # Bottom right, above the caption strip: floor there, the people stand higher up.
             margin = max(2, self.width_px // 100)
-            top, left = margin, self.width_px - w - margin
+            bottom = self.height_px - (_caption_height(self.height_px) if self._font is not None else 0) - margin
+            top, left = bottom - h, self.width_px - w - margin
             self._frame[top - 2 : top + h + 2, left - 2 : left + w + 2] = 255
             self._frame[top : top + h, left : left + w] = inset
         if self._font is not None and caption:
@@ -109,10 +111,14 @@ def _font(size_px: int) -> ImageFont.ImageFont | ImageFont.FreeTypeFont:
         return ImageFont.load_default()
 
 
+def _caption_height(height_px: int) -> int:
+    return max(14, int(height_px * 0.075))
+
+
 def _draw_caption(frame: np.ndarray, text: str, font) -> None:
     """Darken a strip at the bottom of ``frame`` and write ``text`` on it, in place."""
     height = frame.shape[0]
-    strip_h = max(14, int(height * 0.075))
+    strip_h = _caption_height(height)
     strip = frame[height - strip_h :]
     strip[:] = (strip.astype(np.uint16) * 2 // 7).astype(np.uint8)
     image = Image.fromarray(strip)

@@ -61,9 +61,10 @@ def test_inset_and_caption_change_their_regions_only(posed_scene):
     )
     differs = np.any(plain != annotated, axis=-1)
     rows, cols = np.nonzero(differs)
-    # Changes sit in the inset (top right) or the caption strip (bottom), nowhere else.
-    in_inset = (rows < 90) & (cols > 200)
+    # Changes sit in the inset (bottom right, 26% of the width, above the strip) or the caption
+    # strip (the bottom 7.5%), nowhere else.
     in_caption = rows >= 240 - 18
+    in_inset = ~in_caption & (rows >= 240 - 18 - 3 - 60 - 2) & (cols >= 320 - 3 - 82 - 2)
     assert (in_inset | in_caption).all()
     assert in_inset.sum() > 1000 and in_caption.sum() > 1000
     # The caption strip is darkened with white text on it.

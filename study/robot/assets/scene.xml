@@ -43,7 +43,7 @@
     <geom name="wall_right" type="box" pos="0.5 -7 1.6" size="5 0.05 1.6" material="wall" contype="0" conaffinity="0"/>
     <geom name="ceiling" type="box" pos="0.5 0 3.25" size="5 7 0.05" material="ceiling" contype="0" conaffinity="0"/>
     <!-- What the third-person camera looks at: the middle of the stage, between robot and people. -->
-    <body name="stage_center" pos="1.5 -0.1 0.5"/>
-    <camera name="overview" pos="-1.6 -0.5 1.75" mode="targetbody" target="stage_center" fovy="60"/>
+    <body name="stage_center" pos="1.5 0 0.45"/>
+    <camera name="overview" pos="-1.7 0 1.85" mode="targetbody" target="stage_center" fovy="62"/>
   </worldbody>
 </mujoco>

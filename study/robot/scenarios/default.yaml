@@ -22,7 +22,7 @@ people:
       - {start_s: 52, action: move, angle_deg: 55}
       - {start_s: 57, action: stand, talking: true, duration_s: 3}
       - {start_s: 64, action: leave, side: left}
-      - {start_s: 80, action: enter, speed: fast, side: left, angle_deg: 30, distance_m: 1.4}
+      - {start_s: 80, action: enter, speed: fast, side: left, angle_deg: 45, distance_m: 1.5}
       - {start_s: 84, action: wave, talking: true}
       - {start_s: 95, action: point, at: person_c}
       - {start_s: 103, action: converse, at: person_b, talking: true, duration_s: 3}
@@ -63,7 +63,7 @@ people:
       - {start_s: 66, action: cross_arms}
       - {start_s: 77, action: point, at: person_b, talking: true}
       - {start_s: 85, action: stand, talking: true, duration_s: 3}
-      - {start_s: 92, action: move, distance_m: 1.8}
+      - {start_s: 92, action: move, distance_m: 2.2}
       - {start_s: 98, action: wave, duration_s: 3}
       - {start_s: 108, action: point, at: person_a, talking: true}
       - {start_s: 114, action: leave, side: right}
