@@ -92,7 +92,8 @@ class Protocol(StrictModel):
     name: Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")]
     description: str = ""
     seed: Annotated[int, Field(ge=0)]
-    paths: Paths = Field(default_factory=dict)
+    # Where outputs go is not part of any stage's inputs: never hash the run folders.
+    paths: Paths = Field(default_factory=dict, json_schema_extra={"hashed": False})
     experiments: Experiments
     models: ModelsConfig = Field(default_factory=dict)
     robot: RobotConfig = Field(default_factory=dict)

@@ -88,6 +88,9 @@ class Stage:
     config: Callable[[Protocol], Any]
     needs: tuple[str, ...] = ()
     output: Callable[[Protocol], Path] | None = None
+    # True when the stage reads something outside the run that changes without
+    # the protocol changing (the survey web app's database): it then always reruns.
+    volatile: Callable[[Protocol], bool] | None = None
 
     def output_dir(self, protocol: Protocol) -> Path:
         return self.output(protocol) if self.output is not None else protocol.run_dir / self.name
@@ -115,7 +118,7 @@ STAGES: tuple[Stage, ...] = (
     Stage("dataset", "study.dataset:run", _per_experiment("window_sizes"), needs=("schedule", "participants")),
     Stage("train", "study.models:run", lambda p: p.models, needs=("dataset",)),
     Stage("robot", "study.robot:run", lambda p: p.robot, needs=("train",)),
-    Stage("survey", "study.survey:run", lambda p: p.survey, needs=("robot",)),
+    Stage("survey", "study.survey:run", lambda p: p.survey, needs=("robot",), volatile=lambda p: p.survey.source == "web"),
     Stage("analysis", "study.analysis:run", lambda p: p.analysis, needs=("survey", "train")),
     Stage(
         "report",
@@ -157,7 +160,12 @@ def hash_file(path: Path, chunk: int = 1 << 20) -> str:
 def _jsonable(value: Any) -> Any:
     """A JSON-able view of a protocol slice in which every named file carries its content hash."""
     if isinstance(value, BaseModel):
-        return {"__model__": type(value).__name__, **{k: _jsonable(getattr(value, k)) for k in type(value).model_fields}}
+        fields = {
+            name: _jsonable(getattr(value, name))
+            for name, info in type(value).model_fields.items()
+            if (info.json_schema_extra or {}).get("hashed", True)
+        }
+        return {"__model__": type(value).__name__, **fields}
     if isinstance(value, Mapping):
         return {str(k): _jsonable(v) for k, v in sorted(value.items(), key=lambda kv: str(kv[0]))}
     if isinstance(value, (list, tuple)):
@@ -296,8 +304,10 @@ def _run_stage(
         "inputs": {name: read_manifest(folder)["output_hash"] for name, folder in inputs.items()},
     }
     previous = read_manifest(output)
+    volatile = stage.volatile is not None and stage.volatile(protocol)
     if (
         not forced
+        and not volatile
         and previous is not None
         and all(previous.get(k) == v for k, v in expected.items())
         and _outputs_intact(output, previous)

@@ -204,3 +204,20 @@ def test_named_input_files_are_hashed_by_content(tmp_path):
     data.write_text("b")
     assert hash_config({"file": data}) != before
     assert hash_config({"x": np.int64(1).item()}) == hash_config({"x": 1})
+
+
+def test_output_folders_are_not_hashed_as_inputs(protocol):
+    from study.runner import _jsonable
+
+    (protocol.run_dir / "first").mkdir(parents=True)
+    (protocol.run_dir / "first" / "big.bin").write_bytes(b"x")
+    assert "paths" not in _jsonable(protocol)
+    assert "models" in _jsonable(protocol)
+
+
+def test_a_volatile_stage_always_reruns(protocol):
+    volatile = (Stage("first", first, lambda p: p.models, volatile=lambda p: True),)
+    run_protocol(protocol, stages=volatile)
+    CALLS.clear()
+    assert [r.status for r in run_protocol(protocol, stages=volatile)] == ["ran"]
+    assert CALLS == ["first"]
