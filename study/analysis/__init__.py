@@ -26,119 +26,43 @@ from __future__ import annotations
 
 from typing import Any
 
-import pandas as pd
+from study._lazy import lazy_exports
 
-from study.analysis.anova import ANOVA_COLUMNS, anova_arrays, mixed_anova
-from study.analysis.config import PAPER_PLAN, AnalysisConfig
-from study.analysis.extras import (
-    correct_pvalues,
-    nonparametric_tests,
-    reliability,
-    subscale_scores,
-)
-from study.analysis.plan import AnalysisPlan, load_plan
-from study.analysis.power import (
-    SimulatedScores,
-    required_sizes,
-    responses_to_arrays,
-    simulate_power,
-    split_sizes,
-)
-from study.analysis.responses import (
-    complete_cases,
-    dependent_variable_order,
-    natural_key,
-    read_responses,
-)
-from study.analysis.simulator import (
-    bootstrap_simulator,
-    respondent_share,
-    survey_simulator,
-)
-from study.analysis.tables import (
-    anova_by,
-    describe_cells,
-    format_p,
-    table2,
-    table2_html,
-)
-
-__all__ = [
-    "ANOVA_COLUMNS",
-    "PAPER_PLAN",
-    "AnalysisConfig",
-    "AnalysisPlan",
-    "SimulatedScores",
-    "analyse",
-    "anova_arrays",
-    "anova_by",
-    "bootstrap_simulator",
-    "complete_cases",
-    "correct_pvalues",
-    "dependent_variable_order",
-    "describe_cells",
-    "format_p",
-    "load_plan",
-    "mixed_anova",
-    "natural_key",
-    "nonparametric_tests",
-    "read_responses",
-    "reliability",
-    "required_sizes",
-    "respondent_share",
-    "responses_to_arrays",
-    "run",
-    "simulate_power",
-    "split_sizes",
-    "subscale_scores",
-    "survey_simulator",
-    "table2",
-    "table2_html",
-]
-
-
-def analyse(data: pd.DataFrame, plan: AnalysisPlan) -> dict[str, pd.DataFrame]:
-    """Every table of a plan except power, from long-format responses.
-
-    Parameters
-    ----------
-    data : DataFrame
-        Responses as :func:`read_responses` returns them.
-    plan : AnalysisPlan
-
-    Returns
-    -------
-    dict of str to DataFrame
-        ``anova``, ``cells``, ``table2``, one table per correction method (by
-        the method's name), and where the plan asks for them
-        ``nonparametric``, ``subscale_scores``, ``subscale_cells``,
-        ``subscale_anova`` and ``reliability``.
-    """
-    tables: dict[str, pd.DataFrame] = {}
-    tables["anova"] = anova_by(data, plan)
-    tables["cells"] = describe_cells(data, plan)
-    tables["table2"] = table2(tables["cells"], tables["anova"], plan)
-    for method in plan.corrections:
-        tables[method] = correct_pvalues(tables["anova"], plan, method)
-    if plan.tests.nonparametric is not None:
-        tables["nonparametric"] = nonparametric_tests(data, plan)
-    if plan.tests.reliability is not None:
-        scores = subscale_scores(data, plan)
-        tables["subscale_scores"] = scores
-        # The subscales are dependent variables of their own: the same cells and ANOVA.
-        sub_plan = _subscale_plan(plan)
-        scores = scores.rename(columns={"subscale": plan.dependent_variables.by})
-        tables["subscale_cells"] = describe_cells(scores, sub_plan).rename(columns={plan.dependent_variables.by: "subscale"})
-        tables["subscale_anova"] = anova_by(scores, sub_plan).rename(columns={plan.dependent_variables.by: "subscale"})
-        tables["reliability"] = reliability(data, plan)
-    return tables
-
-
-def _subscale_plan(plan: AnalysisPlan) -> AnalysisPlan:
-    dv = plan.dependent_variables.model_copy(
-        update={"include": list(plan.tests.reliability.subscales), "label": "Subscale"}
-    )
-    return plan.model_copy(update={"dependent_variables": dv, "tests": plan.tests.model_copy(update={"reliability": None})})
+# Public names and where they live; imported on first use so that loading a
+# protocol (which imports study.analysis.config) does not import pingouin.
+_EXPORTS = {
+    "ANOVA_COLUMNS": "study.analysis.anova",
+    "AnalysisConfig": "study.analysis.config",
+    "AnalysisPlan": "study.analysis.plan",
+    "PAPER_PLAN": "study.analysis.config",
+    "SimulatedScores": "study.analysis.power",
+    "analyse": "study.analysis._analyse",
+    "anova_arrays": "study.analysis.anova",
+    "anova_by": "study.analysis.tables",
+    "bootstrap_simulator": "study.analysis.simulator",
+    "complete_cases": "study.analysis.responses",
+    "correct_pvalues": "study.analysis.extras",
+    "dependent_variable_order": "study.analysis.responses",
+    "describe_cells": "study.analysis.tables",
+    "format_p": "study.analysis.tables",
+    "load_plan": "study.analysis.plan",
+    "mixed_anova": "study.analysis.anova",
+    "natural_key": "study.analysis.responses",
+    "nonparametric_tests": "study.analysis.extras",
+    "read_responses": "study.analysis.responses",
+    "reliability": "study.analysis.extras",
+    "required_sizes": "study.analysis.power",
+    "respondent_share": "study.analysis.simulator",
+    "responses_to_arrays": "study.analysis.power",
+    "simulate_power": "study.analysis.power",
+    "split_sizes": "study.analysis.power",
+    "subscale_scores": "study.analysis.extras",
+    "survey_simulator": "study.analysis.simulator",
+    "table2": "study.analysis.tables",
+    "table2_html": "study.analysis.tables",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__all__ = sorted([*_EXPORTS, "run"])
 
 
 def run(config: AnalysisConfig, ctx: Any) -> str:
