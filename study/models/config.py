@@ -103,9 +103,9 @@ class ModelsConfig(StrictModel):
         "model with the highest test top-1 (selected on test data).",
     )
     n_jobs: int = Field(
-        1,
+        -1,
         description="Parallel worker processes for folds and configurations (joblib; -1: one per CPU). "
-        "Each worker uses cpu_count / n_jobs torch threads.",
+        "Each run uses one torch thread, so results do not depend on n_jobs.",
     )
 
     @field_validator("n_jobs")

@@ -50,7 +50,7 @@ def plot_accuracy(summary: pd.DataFrame, experiment: str, path: Path) -> Path:
     architectures = sorted(networks["model"].unique())
     splits = ["train", "test"]
     fig, axes = plt.subplots(len(splits), max(1, len(architectures)), figsize=(4.2 * max(1, len(architectures)), 6.4),
-                             squeeze=False, sharey=True)
+                             squeeze=False, sharey=True, layout="constrained")
     windows = sorted(networks["window"].unique())
     colours = plt.get_cmap("tab10")
     for r, split in enumerate(splits):
@@ -70,7 +70,8 @@ def plot_accuracy(summary: pd.DataFrame, experiment: str, path: Path) -> Path:
             letter = "abcdefgh"[r * len(architectures) + c]
             ax.set_title(f"{letter}) {architecture}, {split} data")
             ax.set_xticks(list(TOP_K))
-            ax.set_xlabel("detection attempts")
+            if r == len(splits) - 1:
+                ax.set_xlabel("detection attempts")
             ax.grid(alpha=0.3)
             if c == 0:
                 ax.set_ylabel("accuracy (%)")
@@ -85,7 +86,7 @@ def plot_comparison(summary: pd.DataFrame, experiment: str, path: Path) -> Path:
     rows = summary[(summary["experiment"] == experiment) & (summary["split"] == "test")]
     windows = sorted(rows["window"].unique())
     fig, axes = plt.subplots(1, max(1, len(windows)), figsize=(4.4 * max(1, len(windows)), 3.8), squeeze=False,
-                             sharey=True)
+                             sharey=True, layout="constrained")
     colours = plt.get_cmap("tab10")
     for c, window in enumerate(windows):
         ax = axes[0][c]

@@ -149,3 +149,24 @@ def test_bad_datasets_are_data_errors(tmp_path, make, message):
     make(folder)
     with pytest.raises(DataError, match=message):
         _run(tmp_path, ModelsConfig(folds=3), folder)
+
+
+def test_results_do_not_depend_on_the_number_of_workers(stage):
+    from study.models._parallel import run_jobs
+    from study.models.crossval import RunData, RunSpec, train_run
+    from study.models.training import TrainSettings
+
+    dataset = synthetic_dataset("vr", 8, n_situations=9, situation_frames=30, n_participants=3, seed=4)
+    data = RunData.from_dataset(dataset)
+    specs = [
+        RunSpec("vr", architecture, 8, 0, train_situations=(0, 1, 2, 3, 4, 5), monitor_situations=(6,),
+                test_situations=(7, 8), init_seed=11, shuffle_seed=12,
+                settings=TrainSettings(max_epochs=2, patience=1))
+        for architecture in ("lstm", "transformer")
+    ]
+    parallel = run_jobs([(train_run, (s, data)) for s in specs], n_jobs=2, progress=Progress(quiet=True),
+                        description="parallel")
+    serial = [train_run(s, data) for s in specs]
+    for a, b in zip(parallel, serial):
+        a.pop("seconds"), b.pop("seconds")
+        assert a == b

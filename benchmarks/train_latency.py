@@ -1,0 +1,118 @@
+"""Per-frame latency of the exported gaze predictor (GazePredictor.step), against the frame budget.
+
+The robot asks the model once per frame: 1/24 s = 41.7 ms on the screen
+clock, 1/25 s = 40 ms at the VR time step. The reference beside each figure is
+the same network called in memory (eager PyTorch, no export), on one thread.
+
+Run::
+
+    .venv/bin/python benchmarks/train_latency.py [--predictors runs/paper/train/predictors]
+
+Without trained predictors (the default folder missing), networks of the
+paper's four shapes with random weights are exported to a temporary folder:
+latency does not depend on the weights.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from study.models.networks import build_model  # noqa: E402
+from study.models.predictor import GazePredictor, export_predictor  # noqa: E402
+from study.schedule.model import SCREEN_FEATURES, SCREEN_TARGETS, VR_FEATURES, VR_TARGETS  # noqa: E402
+
+SHAPES = (  # experiment, architecture, window
+    ("screen", "lstm", 24),
+    ("screen", "lstm", 48),
+    ("screen", "transformer", 12),
+    ("screen", "transformer", 48),
+    ("vr", "lstm", 30),
+    ("vr", "transformer", 30),
+)
+
+
+def _random_predictors(folder: Path) -> list[Path]:
+    paths = []
+    for experiment, architecture, window in SHAPES:
+        features, targets, persons = (
+            (SCREEN_FEATURES, SCREEN_TARGETS, 4) if experiment == "screen" else (VR_FEATURES, VR_TARGETS, 3)
+        )
+        n_values = persons * len(features)
+        torch.manual_seed(0)
+        model = build_model(architecture, window, n_values, len(targets))
+        paths.append(export_predictor(
+            folder / f"{experiment}_{architecture}_w{window}.pt", model, experiment=experiment,
+            architecture=architecture, window=window, mean=np.zeros(n_values), std=np.ones(n_values),
+            feature_names=features, target_names=targets, n_persons=persons,
+        ))
+    return paths
+
+
+def _time(function, n: int) -> list[float]:
+    for _ in range(20):
+        function()
+    out = []
+    for _ in range(n):
+        start = time.perf_counter()
+        function()
+        out.append(1e3 * (time.perf_counter() - start))
+    return out
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--predictors", type=Path, default=ROOT / "runs" / "paper" / "train" / "predictors")
+    parser.add_argument("--frames", type=int, default=500)
+    args = parser.parse_args()
+    temporary = None
+    if args.predictors.is_dir() and any(args.predictors.glob("*.pt")):
+        paths = sorted(args.predictors.glob("*.pt"))
+        print(f"predictors: {args.predictors}")
+    else:
+        temporary = tempfile.TemporaryDirectory()
+        paths = _random_predictors(Path(temporary.name))
+        print("predictors: the paper's network shapes with random weights (no trained predictors found)")
+    rng = np.random.default_rng(0)
+    print(f"\n{'predictor':34}{'step median ms':>16}{'p95 ms':>9}{'eager ms':>10}{'budget ms':>11}{'share':>8}")
+    for path in paths:
+        predictor = GazePredictor.load(path)
+        budget = 1000 / (24 if predictor.experiment == "screen" else 25)
+        frames = rng.normal(size=(args.frames, predictor.n_persons, predictor.n_features)).astype(np.float32)
+        iterator = iter(range(10**9))
+
+        def step() -> None:
+            predictor.step(frames[next(iterator) % len(frames)])
+
+        step_ms = _time(step, args.frames)
+        model = build_model(predictor.architecture, predictor.window, predictor.n_persons * predictor.n_features,
+                            len(predictor.target_names)).eval()
+        window = torch.from_numpy(rng.normal(size=(1, predictor.window, predictor.n_persons * predictor.n_features))
+                                  .astype(np.float32))
+        previous = torch.get_num_threads()
+        torch.set_num_threads(1)
+        with torch.inference_mode():
+            eager_ms = _time(lambda: torch.softmax(model(window), dim=1), args.frames)
+        torch.set_num_threads(previous)
+        median = statistics.median(step_ms)
+        p95 = float(np.percentile(step_ms, 95))
+        label = f"{predictor.experiment} {predictor.architecture} w{predictor.window}"
+        print(f"{label:34}{median:16.3f}{p95:9.3f}{statistics.median(eager_ms):10.3f}{budget:11.1f}"
+              f"{100 * median / budget:7.1f}%")
+    if temporary is not None:
+        temporary.cleanup()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
