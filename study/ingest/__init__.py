@@ -11,24 +11,25 @@
 The formats are described in docs/formats.md.
 """
 
-from study.ingest.eyelink import read_eyelink
-from study.ingest.framing import FRAME_COLUMNS, bin_to_frames, frame_sample_counts
-from study.ingest.gaze_csv import read_gaze_csv
-from study.ingest.headset import HEADSET_COLUMNS, read_headset, resample_headset, unity_quaternion_to_euler, wrap_deg
-from study.ingest.recording import VFRAME_PATTERN, EyeLinkRecording, frame_sync_from_messages
+from study._lazy import lazy_exports
 
-__all__ = [
-    "FRAME_COLUMNS",
-    "HEADSET_COLUMNS",
-    "VFRAME_PATTERN",
-    "EyeLinkRecording",
-    "bin_to_frames",
-    "frame_sample_counts",
-    "frame_sync_from_messages",
-    "read_eyelink",
-    "read_gaze_csv",
-    "read_headset",
-    "resample_headset",
-    "unity_quaternion_to_euler",
-    "wrap_deg",
-]
+# Public names and where they live, imported on first use: loading a protocol
+# imports this package (for its config module) and must stay fast.
+_EXPORTS = {
+    "EyeLinkRecording": "study.ingest.recording",
+    "FRAME_COLUMNS": "study.ingest.framing",
+    "HEADSET_COLUMNS": "study.ingest.headset",
+    "VFRAME_PATTERN": "study.ingest.recording",
+    "bin_to_frames": "study.ingest.framing",
+    "frame_sample_counts": "study.ingest.framing",
+    "frame_sync_from_messages": "study.ingest.recording",
+    "read_eyelink": "study.ingest.eyelink",
+    "read_gaze_csv": "study.ingest.gaze_csv",
+    "read_headset": "study.ingest.headset",
+    "resample_headset": "study.ingest.headset",
+    "unity_quaternion_to_euler": "study.ingest.headset",
+    "wrap_deg": "study.ingest.headset",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__all__ = sorted(_EXPORTS)
+

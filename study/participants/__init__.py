@@ -18,61 +18,46 @@ agree more with their own majority (4 participants: about 76% and 80%).
 The stage prints the ceiling of every run in its summary line.
 """
 
-from study.participants.asc import write_asc
-from study.participants.attention import NOTHING, Looks, cue_channels, salience, simulate_looks
+from study._lazy import lazy_exports
 from study.participants.config import (
     ParticipantsConfig,
     ScreenParticipantsConfig,
     VRParticipantsConfig,
     for_experiment,
 )
-from study.participants.ingestion import ingest_screen, ingest_vr
-from study.participants.labelling import (
-    EXCLUDED,
-    label_screen_frames,
-    label_vr_steps,
-    majority_labels,
-    oracle_ceiling,
-)
-from study.participants.metadata import draw_ages, draw_group, participant_ids
-from study.participants.qc import QC_COLUMNS, qc_row, qc_table
-from study.participants.simulate_screen import EyeRecording, frame_onsets_ms, simulate_eye_recording
-from study.participants.simulate_vr import simulate_head_recording, write_headset_csv
-from study.participants.stage import PARTICIPANT_COLUMNS, run, simulate_participant
-from study.participants.targets import TargetTracks, target_tracks
 
-__all__ = [
-    "EXCLUDED",
-    "NOTHING",
-    "PARTICIPANT_COLUMNS",
-    "QC_COLUMNS",
-    "EyeRecording",
-    "Looks",
-    "ParticipantsConfig",
-    "ScreenParticipantsConfig",
-    "TargetTracks",
-    "VRParticipantsConfig",
-    "cue_channels",
-    "draw_ages",
-    "draw_group",
-    "for_experiment",
-    "frame_onsets_ms",
-    "ingest_screen",
-    "ingest_vr",
-    "label_screen_frames",
-    "label_vr_steps",
-    "majority_labels",
-    "oracle_ceiling",
-    "participant_ids",
-    "qc_row",
-    "qc_table",
-    "run",
-    "salience",
-    "simulate_eye_recording",
-    "simulate_head_recording",
-    "simulate_looks",
-    "simulate_participant",
-    "target_tracks",
-    "write_asc",
-    "write_headset_csv",
-]
+# Public names and where they live, imported on first use: loading a protocol
+# imports this package (for its config module) and must stay fast.
+_EXPORTS = {
+    "EXCLUDED": "study.participants.labelling",
+    "EyeRecording": "study.participants.simulate_screen",
+    "Looks": "study.participants.attention",
+    "NOTHING": "study.participants.attention",
+    "PARTICIPANT_COLUMNS": "study.participants.stage",
+    "QC_COLUMNS": "study.participants.qc",
+    "TargetTracks": "study.participants.targets",
+    "cue_channels": "study.participants.attention",
+    "draw_ages": "study.participants.metadata",
+    "draw_group": "study.participants.metadata",
+    "frame_onsets_ms": "study.participants.simulate_screen",
+    "ingest_screen": "study.participants.ingestion",
+    "ingest_vr": "study.participants.ingestion",
+    "label_screen_frames": "study.participants.labelling",
+    "label_vr_steps": "study.participants.labelling",
+    "majority_labels": "study.participants.labelling",
+    "oracle_ceiling": "study.participants.labelling",
+    "participant_ids": "study.participants.metadata",
+    "qc_row": "study.participants.qc",
+    "qc_table": "study.participants.qc",
+    "run": "study.participants.stage",
+    "salience": "study.participants.attention",
+    "simulate_eye_recording": "study.participants.simulate_screen",
+    "simulate_head_recording": "study.participants.simulate_vr",
+    "simulate_looks": "study.participants.attention",
+    "simulate_participant": "study.participants.stage",
+    "target_tracks": "study.participants.targets",
+    "write_asc": "study.participants.asc",
+    "write_headset_csv": "study.participants.simulate_vr",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__all__ = sorted([*_EXPORTS, "ParticipantsConfig", "ScreenParticipantsConfig", "VRParticipantsConfig", "for_experiment"])

@@ -12,15 +12,22 @@ from __future__ import annotations
 
 from typing import Any
 
-from study.report.build import build_report, package_versions, protocol_hashes
+from study._lazy import lazy_exports
 from study.report.config import ReportConfig
-from study.report.plots import error_half_widths, point_plots
-from study.report.tables import Table, html_table
 
-__all__ = [
-    "ReportConfig", "Table", "build_report", "build_reports", "error_half_widths", "html_table",
-    "package_versions", "point_plots", "protocol_hashes", "run",
-]
+# Public names and where they live, imported on first use: loading a protocol
+# imports this package (for its config module) and must stay fast.
+_EXPORTS = {
+    "Table": "study.report.tables",
+    "build_report": "study.report.build",
+    "error_half_widths": "study.report.plots",
+    "html_table": "study.report.tables",
+    "package_versions": "study.report.build",
+    "point_plots": "study.report.plots",
+    "protocol_hashes": "study.report.build",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__all__ = sorted([*_EXPORTS, "ReportConfig", "build_reports", "run"])
 
 
 def run(config: dict[str, Any], ctx: Any) -> str:
@@ -39,6 +46,8 @@ def run(config: dict[str, Any], ctx: Any) -> str:
     str
         The report's final path and what it holds.
     """
+    from study.report.build import build_report
+
     protocol = config["protocol"]
     with ctx.progress.task("report: tables, plots and page") as task:
         sections = build_report(protocol, ctx.inputs, ctx.output, config["report"])
