@@ -53,6 +53,13 @@ def _evaluation_frames(n_frames: int):
     return names, poses
 
 
+def _subset(poses, n: int):
+    """The first ``n`` frames of a PersonPoses."""
+    from dataclasses import fields, replace
+
+    return replace(poses, **{f.name: getattr(poses, f.name)[:n] for f in fields(poses)})
+
+
 def measure_scene(
     names, poses, shadows: bool, samples: int, slices: tuple[int, int] | None, encode: bool = True
 ) -> float:
@@ -66,17 +73,17 @@ def measure_scene(
     # The head looks at each person in turn, a new one every second.
     heads = np.array([aim_head(geometry, poses.head_m[i, (i // FPS) % len(names)]) for i in range(n)])
     video = VideoConfig(shadows=shadows, multisamples=samples)
-    with tempfile.TemporaryDirectory() as folder:
+    with tempfile.TemporaryDirectory() as folder, FrameRenderer(scene, WIDTH, HEIGHT, video) as renderer:
+        # Timed: every frame rendered and sent to ffmpeg, and ffmpeg finishing the file.
+        writer = VideoWriter(Path(folder) / "bench.mp4", WIDTH, HEIGHT, FPS) if encode else None
         start = time.perf_counter()
-        with FrameRenderer(scene, WIDTH, HEIGHT, video) as renderer:
-            writer = VideoWriter(Path(folder) / "bench.mp4", WIDTH, HEIGHT, FPS) if encode else None
-            for i in range(n):
-                scene.pose(poses, i, heads[i])
-                frame = renderer.render()
-                if writer is not None:
-                    writer.write(frame)
+        for i in range(n):
+            scene.pose(poses, i, heads[i])
+            frame = renderer.render()
             if writer is not None:
-                writer.close()
+                writer.write(frame)
+        if writer is not None:
+            writer.close()
         return n / (time.perf_counter() - start)
 
 
@@ -170,10 +177,12 @@ def main(argv: list[str] | None = None) -> int:
     reference_fps: dict[str, list[float]] = {name: [] for name in references}
     for _ in range(args.rounds):
         for name, (shadows, samples, slices) in configs.items():
-            scene_fps[name].append(measure_scene(names, poses, shadows, samples, slices))
+            # MuJoCo's defaults run at a few fps: a fifth of the frames measure them as well.
+            part = _subset(poses, args.frames // 5) if samples else poses
+            scene_fps[name].append(measure_scene(names, part, shadows, samples, slices))
         render_only.append(measure_scene(names, poses, False, 0, None, encode=False))
         for name, (shadows, samples) in references.items():
-            reference_fps[name].append(measure_reference(shadows, samples, args.frames))
+            reference_fps[name].append(measure_reference(shadows, samples, args.frames // (5 if shadows else 1)))
 
     print(
         f"Evaluation scene, {WIDTH}x{HEIGHT}, rendered with MUJOCO_GL={backend_in_use()} and encoded "

@@ -65,8 +65,6 @@
       <geom name="shoulder_r" type="sphere" pos="0 -0.098 0.1" size="0.033"/>
       <geom name="upper_arm_l" type="capsule" fromto="0 0.105 0.09 0.01 0.112 0.0" size="0.028"/>
       <geom name="upper_arm_r" type="capsule" fromto="0 -0.105 0.09 0.01 -0.112 0.0" size="0.028"/>
-      <geom name="elbow_l" class="nao_trim" type="sphere" pos="0.01 0.112 0.0" size="0.025"/>
-      <geom name="elbow_r" class="nao_trim" type="sphere" pos="0.01 -0.112 0.0" size="0.025"/>
       <geom name="forearm_l" type="capsule" fromto="0.01 0.112 0.0 0.055 0.105 -0.07" size="0.024"/>
       <geom name="forearm_r" type="capsule" fromto="0.01 -0.112 0.0 0.055 -0.105 -0.07" size="0.024"/>
       <geom name="hand_l" class="nao_trim" type="sphere" pos="0.065 0.102 -0.088" size="0.022"/>
@@ -74,8 +72,6 @@
       <!-- legs -->
       <geom name="thigh_l" type="capsule" fromto="0 0.05 -0.085 0.005 0.05 -0.185" size="0.036"/>
       <geom name="thigh_r" type="capsule" fromto="0 -0.05 -0.085 0.005 -0.05 -0.185" size="0.036"/>
-      <geom name="knee_l" class="nao_trim" type="sphere" pos="0.008 0.05 -0.188" size="0.03"/>
-      <geom name="knee_r" class="nao_trim" type="sphere" pos="0.008 -0.05 -0.188" size="0.03"/>
       <geom name="tibia_l" type="capsule" fromto="0.005 0.05 -0.19 0 0.05 -0.285" size="0.033"/>
       <geom name="tibia_r" type="capsule" fromto="0.005 -0.05 -0.19 0 -0.05 -0.285" size="0.033"/>
       <geom name="foot_l" type="box" pos="0.02 0.05 -0.31" size="0.08 0.044 0.023"/>
@@ -93,7 +89,6 @@
           <geom name="eye_r" class="nao_eye" pos="0.056 -0.026 0.05"/>
           <geom name="ear_l" class="nao_trim" type="cylinder" pos="-0.005 0.066 0.048" zaxis="0 1 0" size="0.03 0.008"/>
           <geom name="ear_r" class="nao_trim" type="cylinder" pos="-0.005 -0.066 0.048" zaxis="0 1 0" size="0.03 0.008"/>
-          <geom name="top_camera" class="nao_dark" type="sphere" pos="0.052 0 0.0636" size="0.006"/>
           <!-- The top camera, at the eyes: it looks along +x of the head (MuJoCo cameras look along -z). -->
           <camera name="eyes" pos="0.0587 0 0.0636" xyaxes="0 -1 0 0 0 1" fovy="47.64"/>
         </body>

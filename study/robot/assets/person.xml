@@ -72,8 +72,9 @@
         <geom name="skull" class="skin" type="sphere" pos="0 0 0.12" size="0.11"/>
         <geom name="hair" class="hair" type="ellipsoid" pos="-0.025 0 0.165" size="0.1 0.112 0.08"/>
         <geom name="nose" class="skin" type="capsule" fromto="0.1 0 0.13 0.125 0 0.115" size="0.017"/>
-        <geom name="eye_l" type="sphere" material="eye" pos="0.095 0.04 0.145" size="0.014"/>
-        <geom name="eye_r" type="sphere" material="eye" pos="0.095 -0.04 0.145" size="0.014"/>
+        <!-- Eyes are boxes: a few pixels at video size, and a sphere costs 12 times the triangles. -->
+        <geom name="eye_l" type="box" material="eye" pos="0.1 0.04 0.145" size="0.01 0.013 0.012"/>
+        <geom name="eye_r" type="box" material="eye" pos="0.1 -0.04 0.145" size="0.01 0.013 0.012"/>
         <body name="jaw" pos="0.094 0 0.075">
           <joint name="jaw" type="slide" axis="0 0 1"/>
           <geom name="mouth" type="box" material="mouth" size="0.014 0.035 0.007"/>
