@@ -114,7 +114,8 @@ class PersonScript(StrictModel):
     """One person of the scenario: where they stand and what they do when."""
 
     name: Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_]*$")] = Field(
-        description="The person's name in captions and per-frame logs (e.g. person_a; the predictors' own labels person_1, ... name layout slots)."
+        description="The person's name in captions and per-frame logs (e.g. person_a; the predictors' "
+        "own labels person_1, person_2, ... name layout slots, not people)."
     )
     angle_deg: StageAngle = Field(description="The person's home spot: the angle from the robot.")
     distance_m: StageDistance = Field(description="The person's home spot: the distance from the robot.")
