@@ -220,6 +220,24 @@ class NoiseConfig(StrictModel):
     )
 
 
+class LayoutRates(StrictModel):
+    """Frames per second of each experiment's predictor."""
+
+    screen: PositiveFloat = Field(default=24.0, description="The screen animation's 24 fps.")
+    vr: PositiveFloat = Field(default=25.0, description="The VR time step of 0.04 s.")
+
+
+class LayoutSlots(StrictModel):
+    """The angles of each layout's people, in slot order (the schedules' person_angles_deg)."""
+
+    screen: Annotated[list[Annotated[float, Field(ge=-180, le=180)]], Field(min_length=4, max_length=4)] = Field(
+        default_factory=lambda: [-60.0, -30.0, 30.0, 60.0], description="The screen layout's 4 people."
+    )
+    vr: Annotated[list[Annotated[float, Field(ge=-180, le=180)]], Field(min_length=3, max_length=3)] = Field(
+        default_factory=lambda: [-45.0, 0.0, 45.0], description="The VR layout's 3 people."
+    )
+
+
 class PerceptionConfig(StrictModel):
     """The simulated Kinect 2 that turns the scene into each experiment's feature matrix.
 
@@ -229,15 +247,13 @@ class PerceptionConfig(StrictModel):
     fills read as absent: all features 0 except the slot's angle, as in the schedules.
     """
 
-    rate_hz: dict[Experiment, PositiveFloat] = Field(
-        default_factory=lambda: {"screen": 24.0, "vr": 25.0},
-        description="Frames per second each predictor was trained at: the screen animation's 24 fps and "
-        "the VR time step of 0.04 s.",
+    rate_hz: LayoutRates = Field(
+        default_factory=LayoutRates,
+        description="Frames per second each predictor was trained at, per experiment.",
     )
-    slot_angles_deg: dict[Experiment, list[float]] = Field(
-        default_factory=lambda: {"screen": [-60.0, -30.0, 30.0, 60.0], "vr": [-45.0, 0.0, 45.0]},
-        description="The angles of the people of each experiment's layout, in slot order (the schedules' "
-        "person_angles_deg).",
+    slot_angles_deg: LayoutSlots = Field(
+        default_factory=LayoutSlots,
+        description="The angles of each experiment's layout slots, in slot order.",
     )
     tracking_range_m: PositiveFloat = Field(
         default=4.5, description="People farther than this are not tracked (Kinect 2's depth range is 0.5-4.5 m)."
@@ -327,6 +343,12 @@ class RobotConfig(StrictModel):
         if value % 2:
             raise ValueError(f"must be even (H.264 with yuv420p needs even frame sizes), got {value}")
         return value
+
+    @model_validator(mode="after")
+    def _two_frames(self) -> "RobotConfig":
+        if round(self.duration_s * self.fps) < 2:
+            raise ValueError(f"duration_s: {self.duration_s:g} s at {self.fps} fps is less than 2 video frames")
+        return self
 
     @field_validator("conditions")
     @classmethod

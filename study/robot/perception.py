@@ -120,7 +120,7 @@ def perceive(
     the person.
     """
     names = LAYOUT_FEATURES[experiment]
-    slot_angles = np.asarray(config.slot_angles_deg[experiment], dtype=np.float32)
+    slot_angles = np.asarray(getattr(config.slot_angles_deg, experiment), dtype=np.float32)
     slot_of_person = assign_slots(track.home_angle_deg, slot_angles)
     n_t = track.time_s.size
     seen = tracked(track, config)

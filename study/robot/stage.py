@@ -136,7 +136,7 @@ def drive_gaze(
     Parameters
     ----------
     predictor : Predictor
-        Fed one frame's feature matrix per step, at ``config.perception.rate_hz[experiment]``.
+        Fed one frame's feature matrix per step, at ``config.perception.rate_hz.<experiment>``.
     experiment : {"screen", "vr"}
         The layout the predictor was trained on.
     config : RobotConfig
@@ -149,7 +149,7 @@ def drive_gaze(
     GazeRun
     """
     scenario = config.scenario
-    rate = config.perception.rate_hz[experiment]
+    rate = getattr(config.perception.rate_hz, experiment)
     step_times = time_grid(config.duration_s, rate)
     step_track = simulate_people(scenario, step_times)
     features, slot_of_person = perceive(step_track, experiment, config.perception, rng)
@@ -238,7 +238,7 @@ def _conditions(config: RobotConfig, predictors: Path) -> list[str]:
 
 def _check_predictor(predictor: Predictor, path: Path, condition: str, config: RobotConfig) -> None:
     expected = LAYOUT_FEATURES[condition]
-    slots = len(config.perception.slot_angles_deg[condition])
+    slots = len(getattr(config.perception.slot_angles_deg, condition))
     if predictor.experiment != condition:
         raise DataError(f"{path}: the predictor was trained on {predictor.experiment!r}, expected {condition!r}")
     if tuple(predictor.feature_names) != tuple(expected):

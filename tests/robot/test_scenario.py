@@ -70,6 +70,9 @@ def test_bad_scenarios_are_refused(people, match):
         ({"conditions": ["kinect"]}, "'screen' or 'vr'"),
         ({"controller": {"hysteresis": 1.5}}, "less than or equal to 1"),
         ({"video": {"crf": 60}}, "less than or equal to 51"),
+        ({"duration_s": 0.05}, "less than 2 video frames"),
+        ({"perception": {"slot_angles_deg": {"vr": [-45, 45]}}}, "at least 3 items"),
+        ({"perception": {"rate_hz": {"vr": 0}}}, "greater than 0"),
     ],
 )
 def test_bad_robot_sections_are_refused(robot, match):
