@@ -42,6 +42,7 @@ import numpy as np
 import pandas as pd
 
 from study.errors import DataError
+from study.ingest import _fixed_width
 from study.ingest.recording import EyeLinkRecording, _decimals, frame_sync_from_messages
 
 # "MSG <time> [<offset>] <text>": the offset is a signed integer followed by more text.
@@ -55,6 +56,9 @@ _VALIDATION = re.compile(
 )
 _CAL_RESULT = re.compile(r"^!CAL\s+CALIBRATION\s+(?P<points>\S+)\s+\S+\s+(?P<eye>LEFT|RIGHT)\s+(?P<result>\w+)")
 _PREAMBLE = re.compile(r"^\*\*\s*([A-Z][A-Z0-9 _]*?):\s+(.*)$")
+# Sample lines read word by word: lengths with at least this many lines, the commonest few.
+_FIXED_MIN_LINES = 1
+_FIXED_MAX_LAYOUTS = 32
 _DESCRIPTION = ("PRESCALER", "VPRESCALER", "PUPIL", "EVENTS", "SAMPLES")
 _EVENT_VALUES = {
     # kind: (event name, value columns after eye/start/end/duration)
@@ -167,6 +171,7 @@ class _AscParser:
         self.path = path
         self.allow_truncated = allow_truncated
         self.raw = raw
+        self.words = _fixed_width.words(raw)
         self.encoding = encoding
         self.blocks: list[_Block] = []
         self.msg_lines = np.empty(0, np.int64)
@@ -423,18 +428,10 @@ class _AscParser:
 
     # -- the sample lines, all at once --------------------------------------------------------------------
     def _samples(self, buf: np.ndarray, lines: np.ndarray) -> pd.DataFrame:
-        starts = self.starts
         block_of = self._block_of_lines(lines)
         outside = block_of < 0
         if outside.any():
             raise self.fail(int(lines[np.argmax(outside)]), "sample line outside a recording block (START ... END)")
-
-        # Gather every sample line (with its newline) into one buffer for the C reader.
-        line_length = np.append(starts[1:], len(buf)) - starts
-        take = np.zeros(len(starts), dtype=bool)
-        take[lines] = True
-        gathered = buf[np.repeat(take, line_length)]  # a copy; block slices below are views of it
-        offsets = np.concatenate(([0], np.cumsum(line_length[lines])))
 
         frames = []
         for block in self.blocks:
@@ -442,7 +439,7 @@ class _AscParser:
             block.n_samples = int(hi - lo)
             if hi == lo:
                 continue
-            frames.append(self._block_samples(block, gathered[offsets[lo] : offsets[hi]], lines[lo:hi], buf))
+            frames.append(self._block_samples(block, lines[lo:hi], buf))
         if not frames:
             return pd.DataFrame({"time_ms": np.empty(0), "block": np.empty(0, np.int32)})
         samples = frames[0] if len(frames) == 1 else pd.concat(frames, ignore_index=True)
@@ -458,7 +455,7 @@ class _AscParser:
             )
         return samples
 
-    def _block_samples(self, block: _Block, data: np.ndarray, lines: np.ndarray, buf: np.ndarray) -> pd.DataFrame:
+    def _block_samples(self, block: _Block, lines: np.ndarray, buf: np.ndarray) -> pd.DataFrame:
         if block.samples_line < 0:
             raise self.fail(int(lines[0]), f"sample line but no SAMPLES line after the START at line {block.start_line + 1}")
         names = _sample_columns(block)
@@ -466,17 +463,80 @@ class _AscParser:
         status_width = 5 if len(block.sample_eyes) == 2 else 3
         first_fields = self.raw[self.starts[lines[0]] : self.ends[lines[0]]].count(b"\t") + 1
         block.has_status = first_fields == n_numeric + 1
-        ends = self.ends[lines]
-        # Fast checks; anything odd goes to _sample_error, which finds the line and says what is wrong.
         if first_fields not in (n_numeric, n_numeric + 1):
             raise self._sample_error(block, names, lines, buf)
+
+        # Lines of the common layouts word by word; the rest (other layouts, malformed lines) by pandas.
+        columns, status, rest = self._fixed_width_samples(buf, lines, n_numeric, status_width if block.has_status else 0)
+        if len(rest):
+            table = self._csv_samples(block, names, lines[rest], buf)
+            for column, name in zip(columns, names):
+                column[rest] = table[name].to_numpy()
+            if block.has_status:
+                status[rest] = _fixed_width.status_codes(self.words, self.ends[lines[rest]], status_width)
+        data = {names[0]: columns[0], "block": np.full(len(lines), block.index, dtype=np.int32)}
+        data.update(zip(names[1:], columns[1:]))
+        if block.has_status:
+            data["status"] = _status_categorical(status, status_width)
+        return pd.DataFrame(data, copy=False)
+
+    def _fixed_width_samples(self, buf: np.ndarray, lines: np.ndarray, n_numeric: int,
+                             status_width: int) -> tuple[list[np.ndarray], np.ndarray | None, np.ndarray]:
+        """The numeric columns and status codes of the lines that fit the layout of their length.
+
+        Returns the columns, the status codes (None without status) and the positions of the lines
+        still to read.
+        """
+        starts, ends = self.starts[lines], self.ends[lines]
+        n = len(starts)
+        length = ends - starts
+        shortest = int(length.min())
+        counts = np.bincount(length - shortest)
+        # The commonest lengths: a layout costs a few dozen array operations, pandas reads the odd lines.
+        common = np.flatnonzero(counts >= min(_FIXED_MIN_LINES, n))
+        common = common[np.argsort(-counts[common], kind="stable")][:_FIXED_MAX_LAYOUTS]
+        columns: list[np.ndarray] | None = None
+        status = np.zeros(n, dtype=np.uint64) if status_width else None
+        done = np.zeros(n, dtype=bool)
+        for offset in common.tolist():
+            rows = None if counts[offset] == n else np.flatnonzero(length == shortest + offset)
+            first = 0 if rows is None else int(rows[0])
+            layout = _fixed_width.Layout.of_line(self.raw[starts[first] : ends[first]], n_numeric, status_width)
+            line_starts = starts if rows is None else starts[rows]
+            if layout is None or line_starts[0] < layout.margin:
+                continue
+            values, codes, ok = _fixed_width.read_layout(buf, line_starts, layout)
+            if rows is None and ok.all():
+                return values, codes, np.empty(0, dtype=np.int64)
+            if rows is None:
+                rows = np.arange(n)
+            if not ok.all():
+                rows, values, codes = rows[ok], [v[ok] for v in values], None if codes is None else codes[ok]
+            if columns is None:
+                columns = [np.full(n, np.nan) for _ in range(n_numeric)]
+            for column, value in zip(columns, values):
+                column[rows] = value
+            if status is not None:
+                status[rows] = codes
+            done[rows] = True
+        if columns is None:
+            columns = [np.full(n, np.nan) for _ in range(n_numeric)]
+        return columns, status, np.flatnonzero(~done)
+
+    def _csv_samples(self, block: _Block, names: list[str], lines: np.ndarray, buf: np.ndarray) -> pd.DataFrame:
+        """Sample lines by pandas' C reader, with the checks that find a malformed line."""
+        n_numeric = len(names)
+        status_width = 5 if len(block.sample_eyes) == 2 else 3
+        raw, starts, ends = self.raw, self.starts[lines], self.ends[lines]
+        data = b"\n".join([raw[a:b] for a, b in zip(starts.tolist(), ends.tolist())]) + b"\n"
+        # Fast checks; anything odd goes to _sample_error, which finds the line and says what is wrong.
         if block.has_status and not (buf[ends - status_width - 1] == 9).all():
             raise self._sample_error(block, names, lines, buf)
         if not block.has_status and not (self._field_counts(lines, buf) == n_numeric).all():
             raise self._sample_error(block, names, lines, buf)
         # A line with a column too few fails conversion below (its status lands in a number column), so
         # the right total of tabs means no line has a column too many either.
-        if np.count_nonzero(data == 9) != len(lines) * (n_numeric + block.has_status - 1):
+        if data.count(b"\t") != len(lines) * (n_numeric + block.has_status - 1):
             raise self._sample_error(block, names, lines, buf)
         try:
             table = pd.read_csv(
@@ -488,15 +548,6 @@ class _AscParser:
             raise self._sample_error(block, names, lines, buf) from None
         if len(table) != len(lines):
             raise self._sample_error(block, names, lines, buf)
-        table.insert(1, "block", np.full(len(table), block.index, dtype=np.int32))
-        if block.has_status:
-            # The status field is the last few bytes of each line: read it from the buffer, not as strings.
-            code = np.zeros(len(lines), dtype=np.int64)
-            for k in range(status_width):
-                code = (code << 8) | buf[ends - status_width + k]
-            codes, uniques = pd.factorize(code, sort=True)
-            labels = [int(u).to_bytes(status_width, "big").decode("ascii", "replace") for u in uniques]
-            table["status"] = pd.Categorical.from_codes(codes, labels)
         return table
 
     def _field_counts(self, lines: np.ndarray, buf: np.ndarray) -> np.ndarray:
@@ -678,6 +729,20 @@ class _AscParser:
         table = pd.DataFrame(rows, columns=columns)
         table[["time_ms", "error_avg_deg", "error_max_deg"]] = table[["time_ms", "error_avg_deg", "error_max_deg"]].astype(float)
         return table.sort_values("line", kind="stable").reset_index(drop=True)
+
+
+def _status_categorical(code: np.ndarray, width: int) -> pd.Categorical:
+    """The status field from its codes (:func:`_fixed_width.status_codes`), as a categorical of its few values."""
+    # Runs of equal flags are long (they change at blinks and losses of track): factorize the runs.
+    change = np.flatnonzero(code[1:] != code[:-1]) + 1
+    run_starts = np.concatenate(([0], change))
+    uniques, run_codes = np.unique(code[run_starts], return_inverse=True)
+    labels = [int(u).to_bytes(width, "little").decode("ascii", "replace") for u in uniques]
+    order = np.argsort(labels, kind="stable")
+    rank = np.empty(len(order), dtype=np.int32)
+    rank[order] = np.arange(len(order), dtype=np.int32)
+    codes = np.repeat(rank[run_codes], np.diff(np.append(run_starts, len(code))))
+    return pd.Categorical.from_codes(codes, [labels[i] for i in order])
 
 
 def _is_number(token: str) -> bool:
