@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import logging
 import time
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -68,7 +69,7 @@ def _check(dataset: WindowDataset, path: str) -> None:
 def _load(folder: Path) -> dict[tuple[str, int], WindowDataset]:
     try:
         datasets = load_datasets(folder)
-    except (OSError, KeyError, ValueError) as error:
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as error:
         raise DataError(f"{folder}: cannot read the window datasets: {error}") from None
     if not datasets:
         raise DataError(f"{folder}: no window datasets (<experiment>_w<window>.npz) to train on")

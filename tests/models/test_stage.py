@@ -141,6 +141,8 @@ def _no_samples(folder):
         (lambda folder: None, r"dataset: no window datasets \(<experiment>_w<window>.npz\) to train on"),
         (_counts_mismatch, r"vr_w8.npz: counts have shape \(\d+, 2\), expected \(\d+, 3\)"),
         (_no_samples, r"vr_w8.npz: no labelled samples"),
+        (lambda folder: (folder / "vr_w8.npz").write_bytes(b"PK\x03\x04 truncated"),
+         r"dataset: cannot read the window datasets"),
     ],
 )
 def test_bad_datasets_are_data_errors(tmp_path, make, message):
