@@ -198,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     target = statistics.median(scene_fps["project defaults (no shadows, no MSAA, 12x6)"])
     print(
         f"  target: >= 100 fps rendered and encoded with the project's defaults: "
-        f"{'met' if target >= 100 else 'NOT met'} ({target:.0f} fps)"
+        f"{'met' if target >= 100 else 'NOT met'} ({target:.1f} fps)"
     )
     print("\nThe issue's 27-geom test scene (rendering only), measured now beside the issue's figures")
     print(f"  {'configuration':20s} {'fps now':>8s} {'issue':>7s} {'now / issue':>12s}")
