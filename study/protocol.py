@@ -278,7 +278,11 @@ def _describe(error: dict[str, Any]) -> str:
     if kind in {"greater_than", "greater_than_equal", "less_than", "less_than_equal"}:
         op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}[kind]
         bound = ctx.get({"greater_than": "gt", "greater_than_equal": "ge", "less_than": "lt", "less_than_equal": "le"}[kind])
-        message = "must be a positive integer" if (kind == "greater_than" and bound == 0 and isinstance(got, int)) else f"must be {op} {bound}"
+        # An integer bound comes from an integer field (PositiveInt); a float field has 0.0.
+        if kind == "greater_than" and bound == 0:
+            message = "must be a positive integer" if isinstance(bound, int) else "must be a positive number"
+        else:
+            message = f"must be {op} {bound}"
     elif kind == "literal_error":
         message = f"must be one of {ctx.get('expected')}"
     elif kind == "string_pattern_mismatch":

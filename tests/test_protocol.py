@@ -82,13 +82,14 @@ BROKEN = [
         id="negative-window",
     ),
     pytest.param(GOOD.replace("folds: 3", "folds: 0"), r":9: models\.folds: must be >= 2, got 0$", id="zero-folds"),
+    pytest.param(GOOD + "robot: {duration_s: -1}\n", r":10: robot\.duration_s: must be a positive number, got -1$", id="negative-float-given-as-int"),
     pytest.param(GOOD.replace("name: tiny\n", ""), r": name: required key is missing$", id="missing-key"),
     pytest.param(GOOD + "  early_stopping: sometimes\n", r":10: models\.early_stopping: must be one of 'validation' or 'test', got 'sometimes'$", id="bad-choice"),
     pytest.param(GOOD.replace("name: tiny", "name: my study"), r":1: name: must match the pattern .*, got 'my study'$", id="bad-name"),
     pytest.param("name: x\nseed: 1\nexperiments: {}\n", r":3: experiments: at least one experiment \(screen or vr\) is needed$", id="no-experiment"),
     pytest.param(
         GOOD + "  learning_rate: -0.1\n",
-        r":10: models\.learning_rate: must be > 0\.0?, got -0\.1$",
+        r":10: models\.learning_rate: must be a positive number, got -0\.1$",
         id="negative-learning-rate",
     ),
     pytest.param(
