@@ -21,6 +21,7 @@ general reader would read differently.
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass
 
@@ -65,7 +66,7 @@ class Layout:
     columns: tuple[_Column, ...]
     status_width: int  # 0 without a status column
 
-    @property
+    @functools.cached_property
     def margin(self) -> int:
         """How many bytes before the line its words reach (a short first column's word starts in the
         line before; those bytes are masked off): a line must start at least this far into the file."""
@@ -116,85 +117,136 @@ def status_codes(all_words: np.ndarray, line_ends: np.ndarray, width: int) -> np
     return word
 
 
-class _Rows:
-    """The lines of one layout copied into the rows of a matrix, read as 8-byte words at fixed offsets."""
-
-    def __init__(self, buf: np.ndarray, line_starts: np.ndarray, layout: Layout) -> None:
-        self.pad = layout.margin
-        self.pitch = self.pad + layout.length
-        self.n = len(line_starts)
-        self.matrix = sliding_window_view(buf, self.pitch)[line_starts - self.pad]
-
-    def word(self, end: int, out: np.ndarray | None = None) -> np.ndarray:
-        """The 8 bytes of each line that end at offset ``end`` of the line, as a contiguous array."""
-        view = np.ndarray((self.n,), dtype="<u8", buffer=self.matrix, offset=self.pad + end - _WORD,
-                          strides=(self.pitch,))
-        if out is None:
-            return view.copy()
-        np.copyto(out, view)
-        return out
-
-
-def read_layout(buf: np.ndarray, line_starts: np.ndarray,
-                layout: Layout) -> tuple[list[np.ndarray], np.ndarray | None, np.ndarray]:
-    """Decode the numeric columns and the status of lines that share ``layout``.
+def read_layout(buf: np.ndarray, line_starts: np.ndarray, line_lengths: np.ndarray,
+                layout: Layout) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    """Decode the numeric columns and the status of the lines that fit ``layout``.
 
     Parameters
     ----------
     buf : ndarray of uint8
         The file.
-    line_starts : ndarray of int64
-        Offsets of the lines (all of ``layout.length``), at least ``layout.margin`` bytes into the file.
+    line_starts, line_lengths : ndarray of int64
+        Where the lines start and how long they are (without the newline); lines of another
+        length are not read.
     layout : Layout
 
     Returns
     -------
-    columns : list of ndarray
-        One float64 array per numeric column (NaN for a missing one).
+    columns : ndarray of float64, shape (columns, lines)
+        One row per numeric column (NaN for a missing one).
     status : ndarray of uint64 or None
         The status bytes as by :func:`status_codes`; None without a status column.
     ok : ndarray of bool
         Lines that fit the layout exactly; the values of the others are meaningless.
     """
-    u = np.uint64
-    rows = _Rows(buf, line_starts, layout)
-    n = rows.n
-    fault = np.zeros(n, dtype=np.uint64)
-    # Scratch arrays shared by the columns, and operations in place: every fresh array of this size
-    # costs its page faults again.
-    work = _Work(n)
-    out = []
-    for column in layout.columns:
-        word = rows.word(column.end)  # the 8 bytes that end with the column
-        if column.missing:
-            width = column.width + column.tab_before
-            expected = (_byte(0x09, _WORD - width) if column.tab_before else 0) | sum(
-                _byte(0x20, lane) for lane in range(_WORD - column.width, _WORD - 1)) | _byte(0x2E, _WORD - 1)
-            word &= u(_lanes(width))
-            word ^= u(expected)
-            fault |= word
-            out.append(np.full(n, np.nan))
+    n = len(line_starts)
+    columns = np.empty((len(layout.columns), n))
+    status = np.empty(n, dtype=np.uint64) if layout.status_width else None
+    ok = np.empty(n, dtype=bool)
+    # Neighbouring columns written alike (x, y, pupil) are decoded together, as the rows of one array.
+    groups = []
+    for k, column in enumerate(layout.columns):
+        if groups and groups[-1][1] == k and _same_format(layout.columns[groups[-1][0]], column):
+            groups[-1][1] = k + 1
         else:
-            out.append(_decode_number(rows, column, word, fault, work))
-    status = None
-    if layout.status_width:
-        word = rows.word(layout.length)
-        status = word >> u(8 * (_WORD - layout.status_width))
-        _status_fault(word, layout.status_width, fault, work)
-    return out, status, fault == 0
+            groups.append([k, k + 1])
+    for lo, hi in groups:
+        if layout.columns[lo].missing:
+            columns[lo:hi] = np.nan
+    # In chunks whose dozen scratch arrays stay in the processor's cache, reused by every group and
+    # chunk (a fresh array of the whole length would cost its page faults each time).
+    work = _Work(max(hi - lo for lo, hi in groups), min(n, _CHUNK))
+    margin = layout.margin
+    pitch = margin + layout.length
+    windows = sliding_window_view(buf, pitch) if len(buf) >= pitch else np.empty((0, pitch), np.uint8)
+    views: dict[int, dict[object, _Work]] = {}
+    for lo in range(0, n, _CHUNK):
+        hi = min(lo + _CHUNK, n)
+        m = hi - lo
+        if m not in views:
+            views[m] = {(start, stop): work.view(stop - start, m) for start, stop in groups}
+            views[m]["status"] = work.view(1, m, flat=True)
+        first = line_starts[lo:hi] - margin
+        fault = work.fault[:m]
+        wrong = np.not_equal(line_lengths[lo:hi], layout.length, out=work.flag[0, :m])
+        # Lines too near either end of the file for a whole row are read elsewhere.
+        reach = (first < 0) | (first > len(buf) - pitch)
+        if reach.any():
+            wrong |= reach
+            first = np.clip(first, 0, max(len(buf) - pitch, 0))
+        np.copyto(fault, wrong)
+        rows = windows[first]  # the lines' bytes, one row each
+        for start, stop in groups:
+            group = views[m][start, stop]
+            group.fault[...] = 0
+            _read_columns(rows, margin, layout.columns[start:stop], columns[start:stop, lo:hi], group)
+            fault |= group.fault[0] if stop - start == 1 else np.bitwise_or.reduce(group.fault, axis=0)
+        if status is not None:
+            flat = views[m]["status"]
+            word = _word(rows, margin + layout.length - _WORD, flat.word)
+            np.right_shift(word, np.uint64(8 * (_WORD - layout.status_width)), out=status[lo:hi])
+            _status_fault(word, layout.status_width, fault, flat)
+        np.equal(fault, 0, out=ok[lo:hi])
+    return columns, status, ok
+
+
+# Lines per chunk: its scratch arrays (about a dozen of 8 bytes a line) stay in a 1-2 MiB cache.
+_CHUNK = 32768
+
+
+def _same_format(a: _Column, b: _Column) -> bool:
+    return (a.width, a.missing, a.int_width, a.decimals, a.tab_before) == (b.width, b.missing, b.int_width, b.decimals, b.tab_before)
 
 
 class _Work:
-    """Scratch arrays of one length."""
+    """Scratch arrays for up to ``k`` columns of ``n`` lines, or views of their corner."""
 
-    def __init__(self, n: int) -> None:
-        self.a, self.b, self.c, self.d = (np.empty(n, dtype=np.uint64) for _ in range(4))
-        self.negative, self.flag = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+    def __init__(self, k: int, n: int, arrays: dict[str, np.ndarray] | None = None) -> None:
+        if arrays is None:
+            arrays = {name: np.empty((k, n), dtype=np.uint64) for name in ("word", "a", "b", "c", "d")}
+            arrays.update({name: np.empty((k, n), dtype=bool) for name in ("negative", "flag")})
+            arrays["group_fault"] = np.empty((k, n), dtype=np.uint64)
+            arrays["fault"] = np.empty(n, dtype=np.uint64)
+        self.arrays = arrays
+        for name, array in arrays.items():
+            setattr(self, name, array)
+
+    def view(self, k: int, n: int, flat: bool = False) -> _Work:
+        """The first ``k`` rows and ``n`` columns of each array (``flat``: the first row, one-dimensional)."""
+        views = {name: (array[:n] if array.ndim == 1 else array[0, :n] if flat else array[:k, :n])
+                 for name, array in self.arrays.items() if name != "fault"}
+        views["fault"] = views.pop("group_fault")
+        return _Work(k, n, views)
 
 
-def _decode_number(rows: _Rows, column: _Column, word: np.ndarray, fault: np.ndarray, work: _Work) -> np.ndarray:
-    """One column's values; lines that do not fit get a nonzero ``fault``. ``word`` is overwritten."""
+def _word(rows: np.ndarray, offset: int, out: np.ndarray) -> np.ndarray:
+    """The 8 bytes at ``offset`` of each row, as one little-endian word each."""
+    view = np.ndarray((rows.shape[0],), dtype="<u8", buffer=rows, offset=offset, strides=(rows.shape[1],))
+    np.copyto(out, view)
+    return out
+
+
+def _words(rows: np.ndarray, offsets: list[int], out: np.ndarray) -> np.ndarray:
+    """:func:`_word` at several offsets, one row of ``out`` each."""
+    for k, offset in enumerate(offsets):
+        _word(rows, offset, out[k])
+    return out
+
+
+def _read_columns(rows: np.ndarray, margin: int, columns: tuple[_Column, ...], out: np.ndarray, work: _Work) -> None:
+    """Columns written alike, decoded into the rows of ``out``; faults into ``work.fault``."""
     u = np.uint64
+    column = columns[0]
+    fault = work.fault
+    word = _words(rows, [margin + c.end - _WORD for c in columns], work.word)  # the 8 bytes that end each column
+    if column.missing:
+        width = column.width + column.tab_before
+        expected = (_byte(0x09, _WORD - width) if column.tab_before else 0) | sum(
+            _byte(0x20, lane) for lane in range(_WORD - column.width, _WORD - 1)) | _byte(0x2E, _WORD - 1)
+        word &= u(_lanes(width))
+        word ^= u(expected)
+        fault |= word
+        return
     decimals = column.decimals
     fraction_width = decimals + (decimals > 0)  # the point and the digits after it
     a = work.a
@@ -212,7 +264,7 @@ def _decode_number(rows: _Rows, column: _Column, word: np.ndarray, fault: np.nda
         a ^= u(fixed)
         fault |= a
     if column.tab_before and not tab_in_word:  # a wide column: its tab is read on its own
-        tab = rows.word(column.end - column.width, out=a)
+        tab = _words(rows, [margin + c.end - c.width - _WORD for c in columns], a)
         tab >>= u(56)
         tab ^= u(0x09)
         fault |= tab
@@ -237,7 +289,7 @@ def _decode_number(rows: _Rows, column: _Column, word: np.ndarray, fault: np.nda
 
     # The integer part: padding, an optional minus and digits, right-aligned in a word.
     if column.width > _WORD:
-        x = rows.word(column.end - fraction_width, out=word)
+        x = _words(rows, [margin + c.end - fraction_width - _WORD for c in columns], word)
     else:
         x = word
         if fraction_width:
@@ -246,17 +298,16 @@ def _decode_number(rows: _Rows, column: _Column, word: np.ndarray, fault: np.nda
     if decimals:
         x *= u(10**decimals)
         x += fraction
-    result = x.astype(np.float64)
-    np.negative(result, out=result, where=work.negative)
+    np.copyto(out, x, casting="unsafe")
+    np.negative(out, out=out, where=work.negative)
     if decimals:
-        result /= 10.0**decimals
-    return result
+        out /= 10.0**decimals  # an exact integer over a power of ten: rounded as float() rounds the text
 
 
 def _integer_part(x: np.ndarray, width: int, fault: np.ndarray, work: _Work) -> None:
     """The number in the top ``width`` bytes of each word (`` *-?\\d+``), in place; its sign in work.negative."""
     u = np.uint64
-    not_digit, b = work.a, work.b
+    not_digit, b, top = work.a, work.b, work.d
     # Bytes outside the field become spaces; then digits map to 0..9, a space to 0x10, a minus to 0x1D.
     x &= u(_lanes(width))
     x ^= u((0x20 * _ONES) & ~_lanes(width) ^ (0x30 * _ONES))
@@ -278,7 +329,6 @@ def _integer_part(x: np.ndarray, width: int, fault: np.ndarray, work: _Work) -> 
     np.bitwise_xor(x, u(0x10 * _ONES), out=b)
     b &= not_digit  # 0 for a space, 0x0D for a minus
     np.not_equal(b, u(0), out=work.negative)
-    top = work.d
     np.right_shift(not_digit, u(8), out=top)
     top ^= not_digit  # 0xFF on the last byte of the prefix
     top &= u(0x0D * _ONES)

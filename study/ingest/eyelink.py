@@ -56,8 +56,7 @@ _VALIDATION = re.compile(
 )
 _CAL_RESULT = re.compile(r"^!CAL\s+CALIBRATION\s+(?P<points>\S+)\s+\S+\s+(?P<eye>LEFT|RIGHT)\s+(?P<result>\w+)")
 _PREAMBLE = re.compile(r"^\*\*\s*([A-Z][A-Z0-9 _]*?):\s+(.*)$")
-# Sample lines read word by word: lengths with at least this many lines, the commonest few.
-_FIXED_MIN_LINES = 1
+# Sample lines read word by word: the layouts of the commonest few lengths.
 _FIXED_MAX_LAYOUTS = 32
 _DESCRIPTION = ("PRESCALER", "VPRESCALER", "PUPIL", "EVENTS", "SAMPLES")
 _EVENT_VALUES = {
@@ -470,58 +469,55 @@ class _AscParser:
         columns, status, rest = self._fixed_width_samples(buf, lines, n_numeric, status_width if block.has_status else 0)
         if len(rest):
             table = self._csv_samples(block, names, lines[rest], buf)
-            for column, name in zip(columns, names):
-                column[rest] = table[name].to_numpy()
+            columns[:, rest] = table.to_numpy(np.float64).T
             if block.has_status:
                 status[rest] = _fixed_width.status_codes(self.words, self.ends[lines[rest]], status_width)
-        data = {names[0]: columns[0], "block": np.full(len(lines), block.index, dtype=np.int32)}
-        data.update(zip(names[1:], columns[1:]))
+        # One block of floats, as pandas keeps them (a row per column), then the block and status columns.
+        table = pd.DataFrame(columns.T, columns=names, copy=False)
+        table.insert(1, "block", np.full(len(lines), block.index, dtype=np.int32))
         if block.has_status:
-            data["status"] = _status_categorical(status, status_width)
-        return pd.DataFrame(data, copy=False)
+            table["status"] = _status_categorical(status, status_width)
+        return table
 
     def _fixed_width_samples(self, buf: np.ndarray, lines: np.ndarray, n_numeric: int,
-                             status_width: int) -> tuple[list[np.ndarray], np.ndarray | None, np.ndarray]:
+                             status_width: int) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
         """The numeric columns and status codes of the lines that fit the layout of their length.
 
         Returns the columns, the status codes (None without status) and the positions of the lines
-        still to read.
+        left to read.
         """
         starts, ends = self.starts[lines], self.ends[lines]
         n = len(starts)
         length = ends - starts
-        shortest = int(length.min())
-        counts = np.bincount(length - shortest)
-        # The commonest lengths: a layout costs a few dozen array operations, pandas reads the odd lines.
-        common = np.flatnonzero(counts >= min(_FIXED_MIN_LINES, n))
-        common = common[np.argsort(-counts[common], kind="stable")][:_FIXED_MAX_LAYOUTS]
-        columns: list[np.ndarray] | None = None
-        status = np.zeros(n, dtype=np.uint64) if status_width else None
-        done = np.zeros(n, dtype=bool)
-        for offset in common.tolist():
-            rows = None if counts[offset] == n else np.flatnonzero(length == shortest + offset)
-            first = 0 if rows is None else int(rows[0])
-            layout = _fixed_width.Layout.of_line(self.raw[starts[first] : ends[first]], n_numeric, status_width)
-            line_starts = starts if rows is None else starts[rows]
-            if layout is None or line_starts[0] < layout.margin:
-                continue
-            values, codes, ok = _fixed_width.read_layout(buf, line_starts, layout)
-            if rows is None and ok.all():
-                return values, codes, np.empty(0, dtype=np.int64)
-            if rows is None:
-                rows = np.arange(n)
-            if not ok.all():
-                rows, values, codes = rows[ok], [v[ok] for v in values], None if codes is None else codes[ok]
-            if columns is None:
-                columns = [np.full(n, np.nan) for _ in range(n_numeric)]
-            for column, value in zip(columns, values):
-                column[rows] = value
+        # The commonest length's layout over all lines (a line of another length does not fit it), so
+        # that its results are the columns; the other lengths' layouts over the lines left, commonest first.
+        value, first = _commonest_length(length)
+        layout = _fixed_width.Layout.of_line(self.raw[starts[first] : ends[first]], n_numeric, status_width)
+        if layout is None:
+            columns = np.full((n_numeric, n), np.nan)
+            status = np.zeros(n, dtype=np.uint64) if status_width else None
+            rest = np.arange(n)
+        else:
+            columns, status, ok = _fixed_width.read_layout(buf, starts, length, layout)
+            rest = np.flatnonzero(~ok)
+        for _ in range(_FIXED_MAX_LAYOUTS - 1):
+            if len(rest) == 0:
+                break
+            rest_length = length[rest]
+            value, first = _commonest_length(rest_length)
+            layout = _fixed_width.Layout.of_line(self.raw[starts[rest[first]] : ends[rest[first]]], n_numeric, status_width)
+            if layout is None:
+                break  # (the commonest length left has no layout: pandas reads the rest)
+            same = np.flatnonzero(rest_length == value)  # positions in rest
+            values, codes, ok = _fixed_width.read_layout(buf, starts[rest[same]], rest_length[same], layout)
+            if not ok.any():
+                break
+            read = rest[same[ok]]
+            columns[:, read] = values[:, ok]
             if status is not None:
-                status[rows] = codes
-            done[rows] = True
-        if columns is None:
-            columns = [np.full(n, np.nan) for _ in range(n_numeric)]
-        return columns, status, np.flatnonzero(~done)
+                status[read] = codes[ok]
+            rest = np.delete(rest, same[ok])
+        return columns, status, rest
 
     def _csv_samples(self, block: _Block, names: list[str], lines: np.ndarray, buf: np.ndarray) -> pd.DataFrame:
         """Sample lines by pandas' C reader, with the checks that find a malformed line."""
@@ -729,6 +725,13 @@ class _AscParser:
         table = pd.DataFrame(rows, columns=columns)
         table[["time_ms", "error_avg_deg", "error_max_deg"]] = table[["time_ms", "error_avg_deg", "error_max_deg"]].astype(float)
         return table.sort_values("line", kind="stable").reset_index(drop=True)
+
+
+def _commonest_length(length: np.ndarray) -> tuple[int, int]:
+    """The commonest of the line lengths and the position of its first line."""
+    shortest = int(length.min())
+    value = shortest + int(np.argmax(np.bincount(length - shortest)))
+    return value, int(np.argmax(length == value))
 
 
 def _status_categorical(code: np.ndarray, width: int) -> pd.Categorical:
