@@ -42,7 +42,7 @@ import numpy as np
 import pandas as pd
 
 from study.errors import DataError
-from study.ingest import _fixed_width
+from study.ingest import _fixed_width, _messages
 from study.ingest.recording import EyeLinkRecording, _decimals, frame_sync_from_messages
 
 # "MSG <time> [<offset>] <text>": the offset is a signed integer followed by more text.
@@ -171,6 +171,7 @@ class _AscParser:
         self.allow_truncated = allow_truncated
         self.raw = raw
         self.words = _fixed_width.words(raw)
+        self.buf = np.frombuffer(raw, dtype=np.uint8)
         self.encoding = encoding
         self.blocks: list[_Block] = []
         self.msg_lines = np.empty(0, np.int64)
@@ -252,7 +253,7 @@ class _AscParser:
             messages=messages,
             events=self._events_table(),
             blocks=self._blocks_table(),
-            frame_sync=frame_sync_from_messages(messages, frame_pattern, source=self.path),
+            frame_sync=self._frame_sync(messages, frame_pattern),
             inputs=pd.DataFrame(self.inputs, columns=["time_ms", "kind", "value", "button", "pressed"]),
             calibrations=self._calibrations_table(messages),
             header=MappingProxyType(dict(self.header)),
@@ -582,33 +583,66 @@ class _AscParser:
 
     # -- tables -------------------------------------------------------------------------------------------
     def _messages_table(self) -> pd.DataFrame:
-        """All MSG lines at once: one regular expression over their joined text."""
+        """All MSG lines at once: in bulk on the bytes, a regular expression for the lines written otherwise."""
         lines = self.msg_lines
-        raw, starts, ends = self.raw, self.starts[lines].tolist(), self.ends[lines].tolist()
-        joined = b"\n".join([raw[a:b] for a, b in zip(starts, ends)]).decode(self.encoding, "replace")
-        parts = _MSG_LINE.findall(joined)
-        if len(parts) != len(lines):  # a line the pattern does not take: find it (error path only)
-            for line in lines:
-                text = raw[self.starts[line] : self.ends[line]].decode(self.encoding, "replace")
-                if not _MSG_LINE.fullmatch(text):
-                    raise self.fail(int(line), f"MSG line is not 'MSG <time> [<offset>] <text>': {text[:60]!r}")
-        times, offsets, texts = (list(column) for column in zip(*parts)) if parts else ([], [], [])
-        time_ms = _decimals(times)
-        if time_ms is None or not np.isfinite(time_ms).all():
-            bad = next(i for i, t in enumerate(times) if not _is_number(t))
-            if not times[bad]:
-                raise self.fail(int(lines[bad]), "MSG line without a timestamp")
-            raise self.fail(int(lines[bad]), f"MSG time {times[bad]!r} is not a number")
-        offset = np.zeros(len(times), dtype=np.int64)
-        with_offset = [i for i, o in enumerate(offsets) if o]
-        if with_offset:
-            offset[with_offset] = [int(offsets[i]) for i in with_offset]
+        parsed = self.parsed_messages = _messages.read_messages(self.buf, self.starts[lines], self.ends[lines], self.encoding)
+        time_ms, offset, texts = parsed.time_ms, parsed.offset, parsed.texts
+        others = np.flatnonzero(parsed.regex)
+        found = []
+        for k in others.tolist():
+            text = self.raw[self.starts[lines[k]] : self.ends[lines[k]]].decode(self.encoding, "replace")
+            match = _MSG_LINE.fullmatch(text)
+            if not match:
+                raise self.fail(int(lines[k]), f"MSG line is not 'MSG <time> [<offset>] <text>': {text[:60]!r}")
+            found.append(match.groups())
+        for k, (time, shift, text) in zip(others.tolist(), found):
+            if not _is_number(time):
+                raise self.fail(int(lines[k]), f"MSG time {time!r} is not a number" if time else "MSG line without a timestamp")
+            time_ms[k] = float(time)
+            offset[k] = int(shift) if shift else 0
+            texts[k] = text
         for number, extra in self.continuations:
             texts[number] = texts[number] + "\n" + extra
         return pd.DataFrame(
             {"time_ms": time_ms, "offset": offset, "onset_ms": time_ms - offset, "text": np.array(texts, dtype=object),
              "block": self._block_of_lines(lines).astype(np.int32), "line": lines.astype(np.int64) + 1}
         )
+
+    def _frame_sync(self, messages: pd.DataFrame, frame_pattern: str | None) -> pd.DataFrame:
+        """The frame-sync table: Data Viewer's VFRAME messages in bulk where they are written the usual way."""
+        if frame_pattern is not None or len(messages) == 0:
+            return frame_sync_from_messages(messages, frame_pattern, source=self.path)
+        parsed = self.parsed_messages
+        # Bulk-read texts that begin with "!V" (the pattern's start) and have no continuation lines.
+        bulk = ~parsed.regex
+        bulk[[number for number, _ in self.continuations]] = False
+        bulk &= parsed.text_lengths >= 2
+        at = np.where(bulk, parsed.text_starts, 0)
+        data = parsed.text_bytes
+        bulk &= (data[np.minimum(at, len(data) - 1)] == ord("!")) & (data[np.minimum(at + 1, len(data) - 1)] == ord("V")) \
+            if len(data) else False
+        candidates = np.flatnonzero(bulk)
+        read, values = _messages.vframes(parsed, candidates)
+        rows = candidates[read]
+        # The rest for the regular expression: the texts not read in bulk (or continued), and the "!V" ones
+        # not read here.
+        rest = parsed.regex.copy()
+        rest[[number for number, _ in self.continuations]] = True
+        unread = np.ones(len(candidates), dtype=bool)
+        unread[read] = False
+        rest[candidates[unread]] = True
+        fast = pd.DataFrame({"frame": values["frame"], "time_ms": messages["onset_ms"].to_numpy(np.float64)[rows],
+                             "x": values["x"], "y": values["y"], "video": values["video"],
+                             "line": messages["line"].to_numpy(np.int64)[rows]})
+        if not rest.any():
+            return fast
+        slow = frame_sync_from_messages(messages.iloc[np.flatnonzero(rest)], None, source=self.path)
+        if len(slow) == 0:
+            return fast
+        if len(fast) == 0:
+            return slow
+        both = pd.concat([fast, slow], ignore_index=True)
+        return both.iloc[np.argsort(both["line"].to_numpy(), kind="stable")].reset_index(drop=True)
 
     def _events_table(self) -> pd.DataFrame:
         """EFIX, ESACC and EBLINK lines, all of a kind at once; blinks left open at END closed there."""

@@ -157,31 +157,20 @@ def bin_to_frames(
     if isinstance(recording_or_samples, EyeLinkRecording):
         recording = recording_or_samples
         source = recording.path if source is None else source
-        gaze = recording.gaze(eye)
+        time_ms, _, x, y, _, blink, _ = recording._gaze(eye)
         rate = recording.rate_hz if rate_hz is None else float(rate_hz)
         if frame_sync is None:
             frame_sync = recording.frame_sync
     else:
         if frame_sync is None:
             raise ValueError("frame_sync is required with a sample table")
-        gaze = _gaze_from_table(recording_or_samples, source)
-        rate = _rate_from_times(gaze["time_ms"].to_numpy(), source) if rate_hz is None else float(rate_hz)
+        time_ms, x, y, blink = _gaze_from_table(recording_or_samples, source)
+        rate = _rate_from_times(time_ms, source) if rate_hz is None else float(rate_hz)
     source = "samples" if source is None else source
     if n_frames <= 0:
         raise ValueError(f"n_frames must be positive, got {n_frames}")
-
-    time_ms = gaze["time_ms"].to_numpy(np.float64)
     if len(time_ms) == 0:
         raise DataError(f"{source}: no samples, cannot make frames")
-    x = gaze["x_px"].to_numpy(np.float64)
-    y = gaze["y_px"].to_numpy(np.float64)
-    blink = gaze["blink"].to_numpy(bool)
-    has_position = np.isfinite(x) & np.isfinite(y)
-    is_blink = blink
-    is_missing = ~blink & ~has_position
-    on_screen = (x >= 0) & (x < screen_width_px) & (y >= 0) & (y < screen_height_px)
-    is_offscreen = ~blink & has_position & ~on_screen
-    is_valid = ~blink & has_position & on_screen
 
     counts = frame_sample_counts(rate, fps)
     period = len(counts)
@@ -221,22 +210,49 @@ def bin_to_frames(
     lo = np.searchsorted(time_ms, lo_ms, side="left")
     hi = np.maximum(np.searchsorted(time_ms, hi_ms, side="left"), lo)
 
-    # Sums over each frame's span [lo, hi) in one pass: reduceat over the interleaved span edges (the
-    # odd entries are the gaps between spans), on one table of the six per-sample quantities.
-    table = np.zeros((6, len(time_ms) + 1))
-    table[0, :-1] = is_valid
-    table[1, :-1] = is_blink
-    table[2, :-1] = is_missing
-    table[3, :-1] = is_offscreen
-    table[4, :-1] = np.where(is_valid, x, 0.0)
-    table[5, :-1] = np.where(is_valid, y, 0.0)
+    # Per sample: valid (on the screen, not a blink), blink, missing (no position, not a blink); the
+    # rest of a frame's samples are off-screen. The three flags are packed into one integer per sample
+    # (a field each, wide enough for a frame's count) so that one reduceat counts them all, over the
+    # interleaved span edges (the odd entries are the gaps between spans, dropped). The arrays have one
+    # zero more than there are samples, for the edges at the end.
+    n = len(time_ms)
+    with np.errstate(invalid="ignore"):
+        is_valid = x >= 0
+        is_valid &= x < screen_width_px
+        is_valid &= y >= 0
+        is_valid &= y < screen_height_px  # (NaN compares False, so a valid sample has a position)
+    is_valid &= ~blink
+    missing = np.isfinite(x)
+    missing &= np.isfinite(y)
+    missing |= blink
+    np.invert(missing, out=missing)
+    n_samples = (hi - lo).astype(np.int64)
+    bits, dtype = (8, np.uint32) if n_samples.max(initial=0) < 256 else (21, np.uint64)
+    code = np.zeros(n + 1, dtype=dtype)
+    flags = code[:n]
+    np.copyto(flags, missing)
+    flags <<= bits
+    flags |= blink
+    flags <<= bits
+    flags |= is_valid
     edges = np.column_stack([lo, hi]).ravel()
-    sums = np.add.reduceat(table, edges, axis=1)[:, ::2].T
-    sums[hi == lo] = 0.0  # reduceat gives the element itself for an empty span
-    n_valid, n_blink, n_missing, n_offscreen = (sums[:, c].round().astype(np.int64) for c in range(4))
+    packed = np.add.reduceat(code, edges)[::2]
+    packed[n_samples == 0] = 0  # reduceat gives the element itself for an empty span
+    field = (1 << bits) - 1
+    n_valid = (packed & field).astype(np.int64)
+    n_blink = ((packed >> bits) & field).astype(np.int64)
+    n_missing = (packed >> (2 * bits)).astype(np.int64)
+    n_offscreen = n_samples - n_valid - n_blink - n_missing
+    sums = []
+    for values in (x, y):
+        valid_values = np.zeros(n + 1)
+        np.copyto(valid_values[:n], values, where=is_valid)
+        total = np.add.reduceat(valid_values, edges)[::2]
+        total[n_samples == 0] = 0.0
+        sums.append(total)
     with np.errstate(invalid="ignore", divide="ignore"):
-        mean_x = np.where(n_valid > 0, sums[:, 4] / n_valid, np.nan)
-        mean_y = np.where(n_valid > 0, sums[:, 5] / n_valid, np.nan)
+        mean_x = np.where(n_valid > 0, sums[0] / n_valid, np.nan)
+        mean_y = np.where(n_valid > 0, sums[1] / n_valid, np.nan)
     return pd.DataFrame(
         {
             "frame": frame,
@@ -244,7 +260,7 @@ def bin_to_frames(
             "x_px": mean_x,
             "y_px": mean_y,
             "n_expected": counts[k],
-            "n_samples": (hi - lo).astype(np.int64),
+            "n_samples": n_samples,
             "n_valid": n_valid,
             "n_blink": n_blink,
             "n_missing": n_missing,
@@ -253,7 +269,8 @@ def bin_to_frames(
     )
 
 
-def _gaze_from_table(samples: pd.DataFrame, source: str | Path | None) -> pd.DataFrame:
+def _gaze_from_table(samples: pd.DataFrame, source: str | Path | None) -> tuple[np.ndarray, ...]:
+    """time_ms, x_px, y_px and blink of a sample table (a pupil of 0 is a blink)."""
     missing = [c for c in ("time_ms", "x_px", "y_px") if c not in samples]
     if missing:
         raise ValueError(f"sample table lacks column(s) {', '.join(missing)}")
@@ -265,8 +282,7 @@ def _gaze_from_table(samples: pd.DataFrame, source: str | Path | None) -> pd.Dat
     if len(bad):
         i = int(bad[0]) + 1
         raise DataError(f"{source or 'samples'}: sample {i} at {time_ms[i]:g} ms is not after the previous one; times must increase")
-    return pd.DataFrame({"time_ms": time_ms, "x_px": samples["x_px"].to_numpy(np.float64),
-                         "y_px": samples["y_px"].to_numpy(np.float64), "blink": blink})
+    return time_ms, samples["x_px"].to_numpy(np.float64), samples["y_px"].to_numpy(np.float64), blink
 
 
 def _rate_from_times(time_ms: np.ndarray, source: str | Path | None) -> float:

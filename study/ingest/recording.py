@@ -140,6 +140,11 @@ class EyeLinkRecording:
         An eye's sample is valid when both coordinates are present, its pupil
         is not 0 and it lies outside that eye's blink events.
         """
+        time_ms, block, x, y, pupil, blink, _ = self._gaze(eye)
+        return pd.DataFrame({"time_ms": time_ms, "block": block, "x_px": x, "y_px": y, "pupil": pupil, "blink": blink})
+
+    def _gaze(self, eye: str) -> tuple[np.ndarray, ...]:
+        """:meth:`gaze` as arrays: time_ms, block, x_px, y_px, pupil, blink and valid (an eye is valid)."""
         if eye not in ("auto", "left", "right"):
             raise ValueError(f"eye must be 'auto', 'left' or 'right', got {eye!r}")
         samples = self.samples
@@ -153,19 +158,21 @@ class EyeLinkRecording:
         valid_eyes, blink_eyes = [], []
         for side in use:
             x, y, pupil, recorded = per_eye[side]
-            in_blink = _inside_intervals(time_ms, self._blink_intervals(side))
-            blink = in_blink | (pupil == 0)
+            blink = pupil == 0
+            blink |= _inside_intervals(time_ms, self._blink_intervals(side))
             if recorded is not None:
                 blink &= recorded
-            valid = np.isfinite(x) & np.isfinite(y) & ~blink
+            valid = np.isfinite(x)
+            valid &= np.isfinite(y)
+            valid &= ~blink
             valid_eyes.append(valid)
             blink_eyes.append(blink)
         if len(use) == 1:  # one eye: no averaging
             x, y, pupil, _ = per_eye[use[0]]
-            valid, any_blink = valid_eyes[0], blink_eyes[0]
-            n_valid = valid
-            out_x, out_y = np.where(valid, x, np.nan), np.where(valid, y, np.nan)
-            out_p = np.where(valid, pupil, np.nan)
+            valid = valid_eyes[0]
+            # A blink sample is never valid, so its flag is the eye's.
+            blink = blink_eyes[0]
+            out_x, out_y, out_p = (np.where(valid, values, np.nan) for values in (x, y, pupil))
         else:
             n_valid = np.sum(valid_eyes, axis=0)
             any_blink = np.logical_or.reduce(blink_eyes)
@@ -174,16 +181,9 @@ class EyeLinkRecording:
                     np.sum([np.where(v, per_eye[side][k], 0.0) for side, v in zip(use, valid_eyes)], axis=0) / n_valid
                     for k in range(3)
                 )
-        return pd.DataFrame(
-            {
-                "time_ms": time_ms,
-                "block": block,
-                "x_px": out_x,
-                "y_px": out_y,
-                "pupil": out_p,
-                "blink": (n_valid == 0) & any_blink,
-            }
-        )
+            valid = n_valid > 0
+            blink = ~valid & any_blink
+        return time_ms, block, out_x, out_y, out_p, blink, valid
 
     def _eye_arrays(self, side: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None] | None:
         """x, y, pupil of one eye over all samples (NaN where another layout holds), and where it was recorded."""
