@@ -52,6 +52,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         style = "green" if report.status == "ran" else "dim"
         table.add_row(report.stage, f"[{style}]{report.status}[/]", f"{report.seconds:.1f}", outputs)
     console.print(table)
+    for report in reports:
+        if report.stage == "report":
+            console.print(f"Report: {_relative(report.output / 'index.html')}")
     return 0
 
 
