@@ -102,6 +102,7 @@ class _Block:
     complete: bool = True
     has_status: bool = False
     n_samples: int = 0
+    first_sample_line: int = -1
 
 
 def read_eyelink(
@@ -461,6 +462,7 @@ class _AscParser:
         names = _sample_columns(block)
         n_numeric = len(names)
         status_width = 5 if len(block.sample_eyes) == 2 else 3
+        block.first_sample_line = int(lines[0])
         first_fields = self.raw[self.starts[lines[0]] : self.ends[lines[0]]].count(b"\t") + 1
         block.has_status = first_fields == n_numeric + 1
         if first_fields not in (n_numeric, n_numeric + 1):
@@ -579,7 +581,7 @@ class _AscParser:
             for column, (name, value) in enumerate(zip(names, fields)):
                 if value.strip() != "." and not _is_number(value):
                     return self.fail(line, f"sample column {column + 1} ({name}) {value.strip()!r} is not a number or '.'")
-        return self.fail(int(lines[0]), "sample lines could not be read as numbers")
+        return self.fail(block.first_sample_line, "sample lines could not be read as numbers")
 
     # -- tables -------------------------------------------------------------------------------------------
     def _messages_table(self) -> pd.DataFrame:
