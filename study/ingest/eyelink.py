@@ -205,10 +205,11 @@ class _AscParser:
         if starts[-1] == len(buf):  # the file ends with a newline: no empty last line
             starts = starts[:-1]
         ends = np.append(newlines, len(buf))[: len(starts)]
-        has_cr = (ends > starts) & (buf[np.maximum(ends - 1, 0)] == 13)
-        ends = ends - has_cr
+        if b"\r" in raw:  # (a fast byte search; most files have none)
+            ends -= (ends > starts) & (buf[np.maximum(ends - 1, 0)] == 13)
         n_lines = len(starts)
-        if not raw.endswith(b"\n") and self.allow_truncated:
+        cut = not raw.endswith(b"\n") and self.allow_truncated
+        if cut:
             ends[-1] = starts[-1]  # drop the cut last line, whatever it is
         self.starts, self.ends = starts, ends
 
@@ -216,7 +217,9 @@ class _AscParser:
         # start-of-event lines (ignored: the end-of-event line repeats the start) and the rest.
         length = ends - starts
         last = len(buf) - 1
-        b0 = np.where(length > 0, buf[np.minimum(starts, last)], 10)
+        b0 = buf[starts]  # (an empty line's is its newline or carriage return)
+        if cut:
+            b0[-1] = 10
         is_sample = (b0 >= 48) & (b0 <= 57)
         if is_sample[-1] and not raw.endswith(b"\n"):
             raise self.fail(n_lines - 1, "the file ends in the middle of a sample line (truncated file?)")
@@ -429,14 +432,14 @@ class _AscParser:
 
     # -- the sample lines, all at once --------------------------------------------------------------------
     def _samples(self, buf: np.ndarray, lines: np.ndarray) -> pd.DataFrame:
-        block_of = self._block_of_lines(lines)
-        outside = block_of < 0
-        if outside.any():
+        # Each block's sample lines are a run of the sorted line numbers: find its ends, not each line's block.
+        bounds = [np.searchsorted(lines, [block.start_line, block.end_line], side="right") for block in self.blocks]
+        if sum(int(hi - lo) for lo, hi in bounds) != len(lines):
+            outside = self._block_of_lines(lines) < 0
             raise self.fail(int(lines[np.argmax(outside)]), "sample line outside a recording block (START ... END)")
 
         frames = []
-        for block in self.blocks:
-            lo, hi = np.searchsorted(block_of, [block.index, block.index + 1])
+        for block, (lo, hi) in zip(self.blocks, bounds):
             block.n_samples = int(hi - lo)
             if hi == lo:
                 continue
@@ -660,12 +663,20 @@ class _AscParser:
             if len(lines) == 0:
                 continue
             kind, names = _EVENT_VALUES[head]
-            rows = [text.split() for text in self._texts(lines)]
             expected = 5 + len(names)
             allowed = {expected, expected + 2} if names else {expected}
-            lengths = np.array([len(r) for r in rows])
-            eyes = np.array([r[1] if len(r) > 1 else "" for r in rows], dtype=object)
+            uniform = self._uniform_tokens(lines, allowed)
+            if uniform is not None:  # every line has the same number of tokens: no split per line
+                n_tokens, tokens = uniform
+                rows = None
+                lengths = np.full(len(lines), n_tokens)
+                eyes = np.array(tokens[1::n_tokens], dtype=object)
+            else:
+                rows = [text.split() for text in self._texts(lines)]
+                lengths = np.array([len(r) for r in rows])
+                eyes = np.array([r[1] if len(r) > 1 else "" for r in rows], dtype=object)
             if not set(lengths.tolist()) <= allowed or not np.isin(eyes, ("L", "R")).all():
+                rows = rows or [text.split() for text in self._texts(lines)]
                 for index, row in zip(lines.tolist(), rows):
                     self._check_event_line(index, row)  # raises on the first bad line
             block = self._block_of_lines(lines)
@@ -673,8 +684,21 @@ class _AscParser:
                 raise self.fail(int(lines[np.argmax(block < 0)]), f"{head} line outside a recording block (no START before it)")
             for n_tokens in sorted(set(lengths.tolist())):
                 chosen = np.flatnonzero(lengths == n_tokens)
-                values = _decimals(["nan" if t == "." else t for j in chosen.tolist() for t in rows[j][2:]])
+                if rows is None:
+                    values = np.empty((len(chosen), n_tokens - 2))
+                    for k in range(n_tokens - 2):
+                        column = tokens[2 + k :: n_tokens]
+                        if "." in column:
+                            column = ["nan" if t == "." else t for t in column]
+                        parsed = _decimals(column)
+                        if parsed is None:
+                            values = None
+                            break
+                        values[:, k] = parsed
+                else:
+                    values = _decimals(["nan" if t == "." else t for j in chosen.tolist() for t in rows[j][2:]])
                 if values is None:
+                    rows = rows or [text.split() for text in self._texts(lines)]
                     for j in chosen.tolist():
                         self._check_event_line(int(lines[j]), rows[j])  # raises on the first bad value
                 values = values.reshape(len(chosen), n_tokens - 2)
@@ -691,9 +715,31 @@ class _AscParser:
             add(1, {name: [value] for name, value in blink.items()})
         joined = {name: np.concatenate(parts) if parts else np.empty(0) for name, parts in columns.items()}
         order = np.lexsort((joined["line"], joined["start_ms"])) if len(joined["line"]) else np.empty(0, np.int64)
-        events = pd.DataFrame({name: values[order] for name, values in joined.items()})
-        return events.astype({"block": np.int32, "line": np.int64, "complete": bool, "start_ms": np.float64,
-                              "end_ms": np.float64, "duration_ms": np.float64})
+        dtypes = {"block": np.int32, "line": np.int64, "complete": bool, "start_ms": np.float64, "end_ms": np.float64,
+                  "duration_ms": np.float64}
+        return pd.DataFrame({name: values[order].astype(dtypes[name], copy=False) if name in dtypes else values[order]
+                             for name, values in joined.items()})
+
+    def _uniform_tokens(self, lines: np.ndarray, allowed: set[int]) -> tuple[int, list[str]] | None:
+        """The whitespace-separated tokens of the lines, when all have the same allowed number of them.
+
+        The count per line comes from the bytes (a token starts after a blank); lines with bytes that
+        str.split might also take for blanks (non-ASCII, control characters) are left to the caller.
+        """
+        raw, starts, ends = self.raw, self.starts[lines].tolist(), self.ends[lines].tolist()
+        data = b"\n".join([raw[a:b] for a, b in zip(starts, ends)])
+        b = np.frombuffer(data, dtype=np.uint8)
+        if ((b >= 0x80) | ((b >= 0x0B) & (b <= 0x0C)) | ((b >= 0x1C) & (b <= 0x1F))).any():
+            return None
+        blank = (b == 32) | (b == 9) | (b == 10) | (b == 13)
+        begins = ~blank
+        begins[1:] &= blank[:-1]
+        line_starts = np.concatenate(([0], np.cumsum(np.subtract(ends, starts) + 1)[:-1]))
+        counts = np.add.reduceat(begins.astype(np.int32), line_starts) if len(b) else np.zeros(len(lines), np.int32)
+        counts[np.subtract(ends, starts) == 0] = 0  # (reduceat gives the next line's first byte for an empty line)
+        if counts.min() != counts.max() or int(counts[0]) not in allowed:
+            return None
+        return int(counts[0]), data.decode("ascii").split()
 
     def _open_blinks(self, eblinks: list[tuple[int, str, int]]) -> list[dict[str, object]]:
         """Blinks whose SBLINK has no EBLINK before the block's END: closed at the END, marked incomplete.
