@@ -157,7 +157,7 @@ def bin_to_frames(
     if isinstance(recording_or_samples, EyeLinkRecording):
         recording = recording_or_samples
         source = recording.path if source is None else source
-        time_ms, _, x, y, _, blink, _ = recording._gaze(eye)
+        time_ms, _, x, y, _, blink, _ = recording._gaze(eye, with_pupil=False)
         rate = recording.rate_hz if rate_hz is None else float(rate_hz)
         if frame_sync is None:
             frame_sync = recording.frame_sync
@@ -304,7 +304,9 @@ def _usable_sync(frame_sync: pd.DataFrame, first_frame: int, video: str | None, 
         if len(sync) == 0:
             raise DataError(f"{source}: no frame-sync message names the video {video!r}")
     elif "video" in sync:
-        videos = [v for v in pd.unique(sync["video"]) if v]
+        names = sync["video"].to_numpy(object)
+        videos = [names[0]] if len(names) and (names == names[0]).all() else pd.unique(names)
+        videos = [v for v in videos if v]
         if len(videos) > 1:
             raise DataError(f"{source}: frame-sync messages name several videos ({', '.join(map(str, videos))}); choose one")
     lines = sync["line"].to_numpy() if "line" in sync else np.full(len(sync), -1)
@@ -313,10 +315,11 @@ def _usable_sync(frame_sync: pd.DataFrame, first_frame: int, video: str | None, 
     time_ms = sync["time_ms"].to_numpy(np.float64)[order]
     lines = lines[order]
     # A frame shown twice (a repeated message) counts from its first onset.
-    _, first = np.unique(frame, return_index=True)
-    keep = np.zeros(len(frame), dtype=bool)
-    keep[first] = True
-    frame, time_ms, lines = frame[keep], time_ms[keep], lines[keep]
+    if not (np.diff(frame) > 0).all():
+        _, first = np.unique(frame, return_index=True)
+        keep = np.zeros(len(frame), dtype=bool)
+        keep[first] = True
+        frame, time_ms, lines = frame[keep], time_ms[keep], lines[keep]
     back = np.flatnonzero(np.diff(frame) < 0)
     if len(back):
         i = int(back[0]) + 1

@@ -109,7 +109,8 @@ class EyeLinkRecording:
         """
         from study.errors import DataError
 
-        rates = self.blocks.loc[self.blocks["n_samples"] > 0, "rate_hz"].dropna().unique()
+        rate = self.blocks["rate_hz"].to_numpy(np.float64)
+        rates = pd.unique(rate[(self.blocks["n_samples"].to_numpy() > 0) & ~np.isnan(rate)])
         if len(rates) == 0:
             raise DataError(f"{self.path}: no samples (no sample lines in any START ... END block)")
         if len(rates) > 1:
@@ -143,8 +144,9 @@ class EyeLinkRecording:
         time_ms, block, x, y, pupil, blink, _ = self._gaze(eye)
         return pd.DataFrame({"time_ms": time_ms, "block": block, "x_px": x, "y_px": y, "pupil": pupil, "blink": blink})
 
-    def _gaze(self, eye: str) -> tuple[np.ndarray, ...]:
-        """:meth:`gaze` as arrays: time_ms, block, x_px, y_px, pupil, blink and valid (an eye is valid)."""
+    def _gaze(self, eye: str, with_pupil: bool = True) -> tuple[np.ndarray, ...]:
+        """:meth:`gaze` as arrays: time_ms, block, x_px, y_px, pupil (None unless ``with_pupil``), blink
+        and valid (an eye is valid)."""
         if eye not in ("auto", "left", "right"):
             raise ValueError(f"eye must be 'auto', 'left' or 'right', got {eye!r}")
         samples = self.samples
@@ -172,7 +174,8 @@ class EyeLinkRecording:
             valid = valid_eyes[0]
             # A blink sample is never valid, so its flag is the eye's.
             blink = blink_eyes[0]
-            out_x, out_y, out_p = (np.where(valid, values, np.nan) for values in (x, y, pupil))
+            out_x, out_y = np.where(valid, x, np.nan), np.where(valid, y, np.nan)
+            out_p = np.where(valid, pupil, np.nan) if with_pupil else None
         else:
             n_valid = np.sum(valid_eyes, axis=0)
             any_blink = np.logical_or.reduce(blink_eyes)
@@ -222,12 +225,12 @@ class EyeLinkRecording:
         events = self.events
         if len(events) == 0:
             return np.empty((0, 2))
-        blinks = events[events["kind"] == "blink"]
+        kind = events["kind"].to_numpy(object)
+        eye = events["eye"].to_numpy(object)
         letter = side[0].upper()
         # A monocular block's blinks belong to its eye; CSV blinks have no eye and count for the left.
-        mask = (blinks["eye"] == letter) | ((blinks["eye"] == "") & (side == "left"))
-        blinks = blinks[mask]
-        return blinks[["start_ms", "end_ms"]].to_numpy(np.float64)
+        mask = (kind == "blink") & ((eye == letter) | ((eye == "") & (side == "left")))
+        return np.column_stack([events["start_ms"].to_numpy(np.float64)[mask], events["end_ms"].to_numpy(np.float64)[mask]])
 
 
 def _inside_intervals(times: np.ndarray, intervals: np.ndarray) -> np.ndarray:
