@@ -3,15 +3,17 @@
 A video study logs a message per frame (``MSG\\t2001500 !V VFRAME 1 0 0
 clip.mp4``): some 15 000 in ten minutes, too many for a regular expression
 per line. Nearly all are written the one way edf2asc and Experiment Builder
-write them, so each line's first bytes are laid out as a row of a small byte
-matrix, and the time, the optional offset and where the text starts are found
-with whole-matrix operations; the texts are cut out of the file with one
-gather and decoded at once. Likewise the VFRAME texts: their frame number,
-position and video name come from a matrix of their bytes.
+write them: one blank after the time, one after an offset if there is one, one
+between the VFRAME fields. So the time and the offset are read from a small
+matrix of each line's first bytes, the texts are cut out of the file with one
+gather and decoded at once, and the VFRAME fields are found from the positions
+of the blanks in those texts; numbers are read column by column (Horner's
+rule over the few columns they span).
 
-A line written any other way (extra blanks, trailing blanks, non-ASCII bytes
-where the layout matters, a number too long) is left to the caller's regular
-expression, so that the result is the regular expression's, line for line.
+A line written any other way (two blanks, trailing blanks, other kinds of
+blank or non-ASCII bytes where the layout matters, a number too long) is left
+to the caller's regular expression, so that the result is the regular
+expression's, line for line.
 """
 
 from __future__ import annotations
@@ -21,11 +23,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
-_WINDOW = 32  # bytes of a MSG line that hold its time, offset and the start of its text
-_VIDEO = 32  # longest video name read from the byte matrix (longer ones are cut from the text)
+_WINDOW = 24  # bytes of a MSG line that hold "MSG", its time, an offset and the first byte of its text
+_TOKEN = 16  # longest number read in bulk (with sign and point)
+_VIDEO = 32  # longest video name read in bulk
 _PREFIX = b"!V VFRAME "
 _MAX_DIGITS = 15  # exact in a float64
 _TAB, _SPACE, _NEWLINE = 9, 32, 10
+_POWERS = 10.0 ** np.arange(_TOKEN + 1)
 
 
 def _plain(byte: np.ndarray) -> np.ndarray:
@@ -37,48 +41,58 @@ def _blank(byte: np.ndarray) -> np.ndarray:
     return (byte == _SPACE) | (byte == _TAB)
 
 
-def _digit(byte: np.ndarray) -> np.ndarray:
-    return (byte >= 48) & (byte <= 57)
+def _windows(data: np.ndarray, starts: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ``width`` bytes from each start as the rows of a matrix, and which rows lie wholly in ``data``."""
+    if len(data) < width:
+        return np.zeros((len(starts), width), dtype=np.uint8), np.zeros(len(starts), dtype=bool)
+    fits = starts <= len(data) - width
+    return sliding_window_view(data, width)[np.clip(starts, 0, len(data) - width)], fits
 
 
-def _first(mask: np.ndarray, start: np.ndarray) -> np.ndarray:
-    """Per row, the first column at or after ``start`` where ``mask`` holds (the width if none)."""
-    width = mask.shape[1]
-    after = mask & (np.arange(width) >= start[:, None])
-    first = np.argmax(after, axis=1)
-    # argmax gives 0 where nothing holds: tell that from a true first column.
-    return np.where(after[np.arange(len(mask)), first], first, width)
-
-
-def _take(matrix: np.ndarray, column: np.ndarray) -> np.ndarray:
-    """``matrix[row, column[row]]``, 0 where the column lies outside."""
+def _at(matrix: np.ndarray, column: np.ndarray) -> np.ndarray:
+    """``matrix[row, column[row]]`` (0 where the column lies outside)."""
     inside = column < matrix.shape[1]
     values = matrix[np.arange(len(matrix)), np.minimum(column, matrix.shape[1] - 1)]
     return np.where(inside, values, np.zeros((), dtype=matrix.dtype))
 
 
-def _integers(matrix: np.ndarray, start: np.ndarray, stop: np.ndarray) -> np.ndarray:
-    """The decimal digits ``matrix[row, start:stop]`` of each row as a float64 integer (exact up to 15 digits).
+def _numbers(matrix: np.ndarray, start: np.ndarray, stop: np.ndarray, signs: bytes,
+             point: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The numbers ``<sign>?<digits>[.<digits>]`` written in ``matrix[row, start:stop]``.
 
-    Horner's rule over the few columns that hold digits of some row.
+    ``signs`` are the signs allowed, ``point`` whether a point is. Returns the values (float64, rounded
+    as ``float()`` rounds the text) and which rows hold such a number (at least one digit before the
+    point, at most 15 digits).
     """
-    value = np.zeros(len(matrix))
-    if len(matrix) == 0:
-        return value
-    for column in range(int(start.min()), int(stop.max())):
-        digits = matrix[:, column] - 48.0
-        step = value * 10.0
-        step += digits
-        np.copyto(value, step, where=(start <= column) & (column < stop))
-    return value
-
-
-def _rows(buf: np.ndarray, starts: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray]:
-    """The ``width`` bytes from each start, as a matrix, and which rows lie wholly in ``buf``."""
-    if len(buf) < width:
-        return np.zeros((len(starts), width), dtype=np.uint8), np.zeros(len(starts), dtype=bool)
-    fits = starts <= len(buf) - width
-    return sliding_window_view(buf, width)[np.minimum(starts, len(buf) - width)], fits
+    n = len(matrix)
+    mantissa = np.zeros(n)
+    digits = np.zeros(n, dtype=np.int64)
+    decimals = np.zeros(n, dtype=np.int64)
+    seen_point = np.zeros(n, dtype=bool)
+    negative = np.zeros(n, dtype=bool)
+    ok = (stop > start) & (stop - start <= _TOKEN) & (stop <= matrix.shape[1])
+    if n == 0 or not ok.any():
+        return mantissa, ok
+    for column in range(int(start[ok].min()), int(stop[ok].max())):
+        byte = matrix[:, column]
+        active = ok & (start <= column) & (column < stop)
+        digit = active & (byte >= 48) & (byte <= 57)
+        mantissa = np.where(digit, mantissa * 10.0 + (byte - 48.0), mantissa)
+        digits += digit
+        decimals += digit & seen_point
+        rest = active & ~digit
+        if point:
+            is_point = rest & (byte == ord(".")) & ~seen_point & (digits > 0)
+            seen_point |= is_point
+            rest &= ~is_point
+        if signs:
+            is_sign = rest & (column == start) & np.isin(byte, np.frombuffer(signs, dtype=np.uint8))
+            negative |= is_sign & (byte == ord("-"))
+            rest &= ~is_sign
+        ok &= ~rest
+    ok &= (digits > decimals) & (digits <= _MAX_DIGITS)
+    value = mantissa / _POWERS[np.minimum(decimals, _TOKEN)]  # an exact integer over a power of ten
+    return np.where(negative, -value, value), ok
 
 
 @dataclass
@@ -87,7 +101,7 @@ class Messages:
 
     time_ms: np.ndarray
     offset: np.ndarray
-    texts: list[str | None]  # None for the lines left to the regular expression
+    texts: np.ndarray  # object: str, None for the lines left to the regular expression
     regex: np.ndarray
     text_bytes: np.ndarray  # the bulk-read texts, each followed by a newline
     text_starts: np.ndarray  # where each bulk-read text starts in text_bytes (-1 for the others)
@@ -107,71 +121,55 @@ def read_messages(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray, encodin
         Of the texts.
     """
     m = len(starts)
-    rows, fast = _rows(buf, starts, _WINDOW)
+    rows, fast = _windows(buf, starts, _WINDOW)
     length = ends - starts
-    column = np.arange(_WINDOW)
-    digit = _digit(rows)
-    blank = _blank(rows) | (column >= length[:, None])  # the line's end counts as a blank
-
-    # The time: digits from the fifth byte, optionally a point and more digits, then a blank or the end.
-    fast &= digit[:, 4]
-    point = _first(~digit, np.full(m, 4))
-    has_point = _take(rows, point) == ord(".")
-    time_end = np.where(has_point, _first(~digit, point + 1), point)
-    fast &= _take(blank, time_end) & (time_end < _WINDOW)
-    fast &= np.where(has_point, time_end - 5, time_end - 4) <= _MAX_DIGITS
-    # The text (or an offset) starts at the first byte after the blanks.
-    text = _first(~blank, time_end)
-    fast &= (text < _WINDOW) | (text >= length)
-    first = _take(rows, text)
-    sign = (first == ord("-")) | (first == ord("+"))
-    number = np.where(sign, text + 1, text)
-    number_end = _first(~digit, number)
-    # "[-+]<digits><blanks><non-blank>" is an offset (the regular expression's lookahead); a text that
-    # merely starts with a digit is not. Settle it here only when the bytes that decide are in view.
-    numeric = (sign | _digit(first)) & (text < length)
-    fast &= ~numeric | (number_end < _WINDOW)
-    numeric &= (number_end > number) & (number_end < length) & _take(blank, number_end)
-    after = _first(~blank, number_end)
-    is_offset = numeric & (after < length)
-    fast &= ~is_offset | ((after < _WINDOW) & _plain(_take(rows, after)) & (number_end - number <= _MAX_DIGITS))
-    text = np.where(is_offset, after, text)
-    # No trailing blanks (the regular expression strips them), and a plain last byte.
-    last = buf[np.maximum(ends - 1, 0)]
-    fast &= (text >= length) | _plain(last)
-
-    time_ms = np.zeros(m)
+    rows_m = np.arange(m)
+    # The time: from the fifth byte to the first blank (a byte up to space: tabs, the line's end).
+    below = rows <= _SPACE
+    time_end = 4 + np.argmax(below[:, 4:], axis=1)
+    fast &= below[rows_m, time_end] & ((time_end == length) | _blank(rows[rows_m, time_end]))
+    time_ms, fast_time = _numbers(rows, np.full(m, 4), time_end, b"", True)
+    fast &= fast_time
+    # One blank, then the text, or an offset "[-+]<digits>" and one blank before the text.
+    text = np.minimum(time_end + 1, length)
+    first = _at(rows, text)
+    fast &= (time_end == length) | ((text < _WINDOW) & _plain(first))
     offset = np.zeros(m, dtype=np.int64)
-    if fast.any():
-        f = np.flatnonzero(fast)
-        r = rows[f]
-        whole = np.where(has_point[f], point[f], time_end[f])
-        value = _integers(r, np.full(len(f), 4), whole)
-        if has_point[f].any():
-            decimals = np.where(has_point[f], time_end[f] - point[f] - 1, 0)
-            fraction = _integers(r, point[f] + 1, time_end[f])
-            value = (value * 10.0**decimals + fraction) / 10.0**decimals
-        time_ms[f] = value
-        with_offset = np.flatnonzero(is_offset[f])
-        if len(with_offset):
-            g = f[with_offset]
-            magnitude = _integers(rows[g], number[g], number_end[g]).astype(np.int64)
-            offset[g] = np.where(first[g] == ord("-"), -magnitude, magnitude)
+    candidate = np.flatnonzero(fast & (((first >= 48) & (first <= 57)) | (first == ord("-")) | (first == ord("+"))))
+    if len(candidate):
+        r = rows[candidate]
+        start = text[candidate]
+        after_start = below[candidate] & (np.arange(_WINDOW) >= start[:, None])
+        number_end = np.where(after_start.any(axis=1), np.argmax(after_start, axis=1), _WINDOW)
+        value, is_number = _numbers(r, start, number_end, b"-+", False)
+        # A number too long for a float64 or for the window: the regular expression's.
+        fast[candidate] &= (number_end < _WINDOW) & (number_end - start <= _MAX_DIGITS)
+        # The regular expression's lookahead: the number, blanks, then something not blank.
+        followed = is_number & (number_end < length[candidate]) & _blank(_at(r, number_end))
+        after = _at(r, number_end + 1)
+        fast[candidate] &= ~followed | ((number_end + 1 < _WINDOW) & (_plain(after) | _blank(after)))
+        # ("<number><blank><blank>..." is left to the regular expression.)
+        fast[candidate] &= ~(followed & _blank(after))
+        is_offset = followed & _plain(after)
+        shift = candidate[is_offset]
+        offset[shift] = value[is_offset].astype(np.int64)
+        text[shift] = number_end[is_offset] + 1
+    # No trailing blanks (the regular expression strips them): a plain last byte, or no text.
+    fast &= (text >= length) | _plain(buf[np.maximum(ends - 1, 0)])
 
     # The texts: one gather of their bytes, each followed by its line's terminator (made a newline).
     f = np.flatnonzero(fast)
-    text_start = starts[f] + np.minimum(text[f], length[f])
+    text_start = starts[f] + text[f]
     text_length = ends[f] - text_start
     span = text_length + 1
     out_start = np.cumsum(span) - span
     index = np.repeat(text_start - out_start, span)
     index += np.arange(len(index))
-    text_bytes = buf[np.minimum(index, len(buf) - 1)] if len(index) else np.empty(0, dtype=np.uint8)
+    text_bytes = buf[np.minimum(index, len(buf) - 1)]
     text_bytes[out_start + text_length] = _NEWLINE
-    decoded = text_bytes[:-1].tobytes().decode(encoding, "replace").split("\n") if len(f) else []
-    texts: list[str | None] = [None] * m
-    for k, value in zip(f.tolist(), decoded):
-        texts[k] = value
+    texts = np.full(m, None, dtype=object)
+    if len(f):
+        texts[f] = text_bytes[:-1].tobytes().decode(encoding, "replace").split("\n")
     starts_out = np.full(m, -1, dtype=np.int64)
     starts_out[f] = out_start
     lengths_out = np.zeros(m, dtype=np.int64)
@@ -192,68 +190,41 @@ def vframes(messages: Messages, candidates: np.ndarray) -> tuple[np.ndarray, dic
         ``frame`` (int64), ``x``, ``y`` (float64), ``video`` (object) of the ones read.
     """
     data = messages.text_bytes
-    start = messages.text_starts[candidates]
-    length = messages.text_lengths[candidates] - len(_PREFIX)  # after the prefix
-    n = len(candidates)
-    padded = np.concatenate([data, np.zeros(len(_PREFIX) + _WINDOW + _VIDEO, dtype=np.uint8)])
-    head = sliding_window_view(padded, len(_PREFIX))[start]
-    ok = (head == np.frombuffer(_PREFIX, dtype=np.uint8)).all(axis=1) & (length > 0)
-    rows = sliding_window_view(padded, _WINDOW)[start + len(_PREFIX)]
-    inside = np.arange(_WINDOW) < length[:, None]
-    digit = _digit(rows) & inside
-    blank = _blank(rows) | ~inside
-    # <frame> <x> <y> <video>: a single blank after each of the first three.
-    token_starts, token_ends = [np.zeros(n, dtype=np.int64)], []
-    for _ in range(3):
-        end = _first(blank, token_starts[-1])
-        ok &= (end > token_starts[-1]) & (end < _WINDOW) & _take(inside, end) & ~_take(blank, end + 1)
-        token_ends.append(end)
-        token_starts.append(end + 1)
-    ok &= token_starts[3] < _WINDOW
+    start = messages.text_starts[candidates] + len(_PREFIX)
+    end = messages.text_starts[candidates] + messages.text_lengths[candidates]  # the text's newline
+    padded = np.concatenate([data, np.zeros(len(_PREFIX) + _TOKEN + _VIDEO, dtype=np.uint8)])
+    head, _ = _windows(padded, start - len(_PREFIX), len(_PREFIX))
+    ok = (head == np.frombuffer(_PREFIX, dtype=np.uint8)).all(axis=1) & (end > start)
+    # The fields end at the next four blanks (the last may be the text's end).
+    blanks = np.flatnonzero(_blank(data) | (data == _NEWLINE))
+    k = np.searchsorted(blanks, start)
+    stops = [blanks[np.minimum(k + j, len(blanks) - 1)] for j in range(4)]
+    begins = [start] + [s + 1 for s in stops[:3]]
+    for j in range(4):
+        ok &= (stops[j] > begins[j]) & (stops[j] <= end)  # not empty, not beyond the text
+    ok &= stops[2] < end
 
-    def number(k: int, signs: tuple[int, ...]) -> tuple[np.ndarray, ...]:
-        """Token k as <sign?><digits>[.<digits>]: validity, minus, digits start, point, has point, end."""
-        s, e = token_starts[k], token_ends[k]
-        first = _take(rows, s)
-        signed = np.isin(first, signs)
-        begin = np.where(signed, s + 1, s)
-        point = _first(~digit, begin)
-        has_point = (_take(rows, point) == ord(".")) & (point < e)
-        end = np.where(has_point, _first(~digit, point + 1), point)
-        valid = (point > begin) & (end == e) & (e - begin <= _MAX_DIGITS)
-        return valid, signed & (first == ord("-")), begin, point, has_point, end
+    def number(j: int, signs: bytes, point: bool) -> tuple[np.ndarray, np.ndarray]:
+        rows, fits = _windows(padded, begins[j], _TOKEN)
+        value, valid = _numbers(rows, np.zeros(len(rows), dtype=np.int64), stops[j] - begins[j], signs, point)
+        return value, valid & fits
 
-    frame_parts = number(0, (ord("-"),))
-    ok &= frame_parts[0] & ~frame_parts[4]
-    x_parts, y_parts = number(1, (ord("-"), ord("+"))), number(2, (ord("-"), ord("+")))
-    ok &= x_parts[0] & y_parts[0]
-    # The video name: plain bytes up to a blank or the text's end (no other kind of blank, nothing
-    # a decoder could join), all in view.
-    video_start = np.minimum(token_starts[3], _WINDOW)
-    video_rows = sliding_window_view(padded, _VIDEO)[start + len(_PREFIX) + video_start]
-    video_inside = np.arange(_VIDEO) < (length - video_start)[:, None]
-    video_end = _first(_blank(video_rows) | ~video_inside, np.zeros(n, dtype=np.int64))
-    in_video = np.arange(_VIDEO) < video_end[:, None]
-    ok &= (video_end > 0) & (video_end < _VIDEO) & (_plain(video_rows) | ~in_video).all(axis=1)
+    frame, frame_ok = number(0, b"-", False)
+    x, x_ok = number(1, b"-+", True)
+    y, y_ok = number(2, b"-+", True)
+    ok &= frame_ok & x_ok & y_ok
+    # The video name: plain bytes (no other kind of blank, nothing a decoder could join).
+    video_rows, _ = _windows(padded, begins[3], _VIDEO)
+    video_length = stops[3] - begins[3]
+    in_video = np.arange(_VIDEO) < video_length[:, None]
+    ok &= (video_length <= _VIDEO) & (_plain(video_rows) | ~in_video).all(axis=1)
 
     read = np.flatnonzero(ok)
-    rows, video_rows, in_video = rows[read], video_rows[read], in_video[read]
-
-    def value(parts: tuple[np.ndarray, ...]) -> np.ndarray:
-        _, negative, begin, point, has_point, end = (p[read] for p in parts)
-        whole = _integers(rows, begin, point)
-        decimals = np.where(has_point, end - point - 1, 0)
-        if (decimals > 0).any():
-            fraction = _integers(rows, point + 1, end)
-            whole = (whole * 10.0**decimals + fraction) / 10.0**decimals
-        return np.where(negative, -whole, whole)
-
-    frame = value(frame_parts).astype(np.int64)
+    masked = np.where(in_video[read], video_rows[read], 0)
     # Video names: runs of equal names are long, so decode each run's first only.
-    masked = np.where(in_video, video_rows, 0)
     same = np.zeros(len(read), dtype=bool)
     same[1:] = (masked[1:] == masked[:-1]).all(axis=1)
     run_starts = np.flatnonzero(~same)
-    names = [bytes(masked[i][in_video[i]]).decode("ascii") for i in run_starts.tolist()]
+    names = [bytes(masked[i, : video_length[read[i]]]).decode("ascii") for i in run_starts.tolist()]
     video = np.repeat(np.array(names, dtype=object), np.diff(np.append(run_starts, len(read))))
-    return read, {"frame": frame, "x": value(x_parts), "y": value(y_parts), "video": video}
+    return read, {"frame": frame[read].astype(np.int64), "x": x[read], "y": y[read], "video": video}

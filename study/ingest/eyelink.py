@@ -609,7 +609,7 @@ class _AscParser:
         for number, extra in self.continuations:
             texts[number] = texts[number] + "\n" + extra
         return pd.DataFrame(
-            {"time_ms": time_ms, "offset": offset, "onset_ms": time_ms - offset, "text": np.array(texts, dtype=object),
+            {"time_ms": time_ms, "offset": offset, "onset_ms": time_ms - offset, "text": texts,
              "block": self._block_of_lines(lines).astype(np.int32), "line": lines.astype(np.int64) + 1}
         )
 
