@@ -56,6 +56,9 @@ class _Column:
     int_width: int = 0  # characters before the point (padding and sign included)
     decimals: int = 0
     tab_before: bool = False  # a tab precedes the column (every column but the first)
+    # The first column (the time) when its integer part is digits only: a sample line starts with a
+    # digit, so a space or a sign in it would make the line malformed anyway; it is checked as digits.
+    digits_only: bool = False
 
 
 @dataclass(frozen=True)
@@ -98,7 +101,8 @@ class Layout:
                 decimals = len(found[3]) if found[3] is not None else 0
                 if int_width > _WORD or decimals >= _WORD or len(found[2]) + decimals > _MAX_DIGITS:
                     return None
-                columns.append(_Column(end, len(text), False, int_width, decimals, tab_before=k > 0))
+                columns.append(_Column(end, len(text), False, int_width, decimals, tab_before=k > 0,
+                                       digits_only=k == 0 and not found[1]))
             offset = end + 1
         return cls(len(line), tuple(columns), status_width)
 
@@ -168,13 +172,12 @@ def read_layout(buf: np.ndarray, line_starts: np.ndarray, line_lengths: np.ndarr
             views[m]["status"] = work.view(1, m, flat=True)
         first = line_starts[lo:hi] - margin
         fault = work.fault[:m]
-        wrong = np.not_equal(line_lengths[lo:hi], layout.length, out=work.flag[0, :m])
+        np.bitwise_xor(line_lengths[lo:hi], layout.length, out=fault.view(np.int64))  # another length: a fault
         # Lines too near either end of the file for a whole row are read elsewhere.
         reach = (first < 0) | (first > len(buf) - pitch)
         if reach.any():
-            wrong |= reach
+            fault[reach] = 1
             first = np.clip(first, 0, max(len(buf) - pitch, 0))
-        np.copyto(fault, wrong)
         rows = windows[first]  # the lines' bytes, one row each
         for start, stop in groups:
             group = views[m][start, stop]
@@ -195,7 +198,8 @@ _CHUNK = 32768
 
 
 def _same_format(a: _Column, b: _Column) -> bool:
-    return (a.width, a.missing, a.int_width, a.decimals, a.tab_before) == (b.width, b.missing, b.int_width, b.decimals, b.tab_before)
+    return ((a.width, a.missing, a.int_width, a.decimals, a.tab_before, a.digits_only)
+            == (b.width, b.missing, b.int_width, b.decimals, b.tab_before, b.digits_only))
 
 
 class _Work:
@@ -275,8 +279,9 @@ def _read_columns(rows: np.ndarray, margin: int, columns: tuple[_Column, ...], o
         np.right_shift(word, u(8 * (_WORD - decimals)), out=fraction)
         fraction ^= u(0x30 * (_ONES >> (8 * (_WORD - decimals))))
         if decimals == 1:
-            np.greater(fraction, u(9), out=work.flag)
-            fault |= work.flag
+            np.add(fraction, u(256 - 10), out=a)  # bit 8 set for a byte that is not a digit
+            a &= u(0x100)
+            fault |= a
         else:
             high = u(_HIGH >> (8 * (_WORD - decimals)))
             np.bitwise_or(fraction, high, out=a)
@@ -294,14 +299,35 @@ def _read_columns(rows: np.ndarray, margin: int, columns: tuple[_Column, ...], o
         x = word
         if fraction_width:
             x <<= u(8 * fraction_width)
-    _integer_part(x, column.int_width, fault, work)
+    if column.digits_only:
+        _digits_part(x, column.int_width, fault, work)
+    else:
+        _integer_part(x, column.int_width, fault, work)
     if decimals:
         x *= u(10**decimals)
         x += fraction
-    np.copyto(out, x, casting="unsafe")
-    np.negative(out, out=out, where=work.negative)
+    # To float64 by the exponent trick (exact below 2**52, and vectorised, unlike a cast from uint64).
+    x |= u(0x4330000000000000)
+    np.subtract(x.view(np.float64), 2.0**52, out=out)
+    if not column.digits_only:
+        np.negative(out, out=out, where=work.negative)
     if decimals:
         out /= 10.0**decimals  # an exact integer over a power of ten: rounded as float() rounds the text
+
+
+def _digits_part(x: np.ndarray, width: int, fault: np.ndarray, work: _Work) -> None:
+    """The number in the top ``width`` bytes of each word, all digits, in place."""
+    u = np.uint64
+    lanes = _lanes(width)
+    x &= u(lanes)
+    x ^= u(0x30 * _ONES & lanes)  # bytes outside the field are 0: leading zeros
+    not_digit = work.a
+    np.bitwise_or(x, u(_HIGH), out=not_digit)
+    not_digit -= u(0x0A * _ONES)
+    not_digit |= x
+    not_digit &= u(_HIGH & lanes)
+    fault |= not_digit
+    _fold_digits(x)
 
 
 def _integer_part(x: np.ndarray, width: int, fault: np.ndarray, work: _Work) -> None:
@@ -331,9 +357,9 @@ def _integer_part(x: np.ndarray, width: int, fault: np.ndarray, work: _Work) -> 
     np.not_equal(b, u(0), out=work.negative)
     np.right_shift(not_digit, u(8), out=top)
     top ^= not_digit  # 0xFF on the last byte of the prefix
-    top &= u(0x0D * _ONES)
-    b ^= top
-    np.multiply(b, work.negative, out=b)
+    top &= u(0x0D * _ONES)  # ...and a minus there
+    top ^= b
+    np.minimum(b, top, out=b)  # nonzero unless no sign or the one expected
     fault |= b
     np.invert(not_digit, out=not_digit)
     x &= not_digit

@@ -157,7 +157,7 @@ def bin_to_frames(
     if isinstance(recording_or_samples, EyeLinkRecording):
         recording = recording_or_samples
         source = recording.path if source is None else source
-        time_ms, _, x, y, _, blink, _ = recording._gaze(eye, with_pupil=False)
+        time_ms, _, x, y, _, blink, has_position = recording._gaze(eye, with_pupil=False, masked=False)
         rate = recording.rate_hz if rate_hz is None else float(rate_hz)
         if frame_sync is None:
             frame_sync = recording.frame_sync
@@ -165,6 +165,7 @@ def bin_to_frames(
         if frame_sync is None:
             raise ValueError("frame_sync is required with a sample table")
         time_ms, x, y, blink = _gaze_from_table(recording_or_samples, source)
+        has_position = np.isfinite(x) & np.isfinite(y)
         rate = _rate_from_times(time_ms, source) if rate_hz is None else float(rate_hz)
     source = "samples" if source is None else source
     if n_frames <= 0:
@@ -216,15 +217,15 @@ def bin_to_frames(
     # interleaved span edges (the odd entries are the gaps between spans, dropped). The arrays have one
     # zero more than there are samples, for the edges at the end.
     n = len(time_ms)
+    # (A recording's positions are meaningless where no eye is valid: has_position is that.)
     with np.errstate(invalid="ignore"):
         is_valid = x >= 0
         is_valid &= x < screen_width_px
         is_valid &= y >= 0
-        is_valid &= y < screen_height_px  # (NaN compares False, so a valid sample has a position)
+        is_valid &= y < screen_height_px
+    is_valid &= has_position
     is_valid &= ~blink
-    missing = np.isfinite(x)
-    missing &= np.isfinite(y)
-    missing |= blink
+    missing = has_position | blink
     np.invert(missing, out=missing)
     n_samples = (hi - lo).astype(np.int64)
     bits, dtype = (8, np.uint32) if n_samples.max(initial=0) < 256 else (21, np.uint64)

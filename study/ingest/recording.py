@@ -144,9 +144,10 @@ class EyeLinkRecording:
         time_ms, block, x, y, pupil, blink, _ = self._gaze(eye)
         return pd.DataFrame({"time_ms": time_ms, "block": block, "x_px": x, "y_px": y, "pupil": pupil, "blink": blink})
 
-    def _gaze(self, eye: str, with_pupil: bool = True) -> tuple[np.ndarray, ...]:
+    def _gaze(self, eye: str, with_pupil: bool = True, masked: bool = True) -> tuple[np.ndarray, ...]:
         """:meth:`gaze` as arrays: time_ms, block, x_px, y_px, pupil (None unless ``with_pupil``), blink
-        and valid (an eye is valid)."""
+        and valid (an eye is valid). ``masked=False``: positions are not set to NaN where no eye is
+        valid (they are meaningless there)."""
         if eye not in ("auto", "left", "right"):
             raise ValueError(f"eye must be 'auto', 'left' or 'right', got {eye!r}")
         samples = self.samples
@@ -174,7 +175,7 @@ class EyeLinkRecording:
             valid = valid_eyes[0]
             # A blink sample is never valid, so its flag is the eye's.
             blink = blink_eyes[0]
-            out_x, out_y = np.where(valid, x, np.nan), np.where(valid, y, np.nan)
+            out_x, out_y = (np.where(valid, x, np.nan), np.where(valid, y, np.nan)) if masked else (x, y)
             out_p = np.where(valid, pupil, np.nan) if with_pupil else None
         else:
             n_valid = np.sum(valid_eyes, axis=0)
