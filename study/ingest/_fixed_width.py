@@ -26,7 +26,6 @@ import re
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
 
 _ONES = 0x0101010101010101
 _HIGH = 0x8080808080808080
@@ -114,6 +113,18 @@ def words(raw: bytes) -> np.ndarray:
     return np.ndarray(shape=(len(raw) - _WORD + 1,), dtype="<u8", buffer=raw, strides=(1,))
 
 
+def records(data: np.ndarray, width: int) -> np.ndarray:
+    """Every ``width`` bytes of ``data`` as one item, one starting at each byte (a view, no copy).
+
+    Indexing it with line starts copies the lines' bytes in one go; viewed as bytes, the result is a
+    matrix with a row per line (faster than indexing a sliding-window view, whose rows numpy copies one
+    by one through a buffered iterator).
+    """
+    if len(data) < width:
+        return np.empty(0, dtype=f"V{width}")
+    return np.ndarray(shape=(len(data) - width + 1,), dtype=f"V{width}", buffer=data, strides=(1,))
+
+
 def status_codes(all_words: np.ndarray, line_ends: np.ndarray, width: int) -> np.ndarray:
     """The last ``width`` bytes of each line as one integer (first byte lowest), for grouping."""
     word = all_words[line_ends - _WORD]
@@ -162,7 +173,7 @@ def read_layout(buf: np.ndarray, line_starts: np.ndarray, line_lengths: np.ndarr
     work = _Work(max(hi - lo for lo, hi in groups), min(n, _CHUNK))
     margin = layout.margin
     pitch = margin + layout.length
-    windows = sliding_window_view(buf, pitch) if len(buf) >= pitch else np.empty((0, pitch), np.uint8)
+    windows = records(buf, pitch)
     views: dict[int, dict[object, _Work]] = {}
     for lo in range(0, n, _CHUNK):
         hi = min(lo + _CHUNK, n)
@@ -178,7 +189,7 @@ def read_layout(buf: np.ndarray, line_starts: np.ndarray, line_lengths: np.ndarr
         if reach.any():
             fault[reach] = 1
             first = np.clip(first, 0, max(len(buf) - pitch, 0))
-        rows = windows[first]  # the lines' bytes, one row each
+        rows = windows[first].view(np.uint8).reshape(m, pitch)  # the lines' bytes, one row each
         for start, stop in groups:
             group = views[m][start, stop]
             group.fault[...] = 0

@@ -21,7 +21,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.lib.stride_tricks import sliding_window_view
+
+from study.ingest._fixed_width import records
 
 _WINDOW = 24  # bytes of a MSG line that hold "MSG", its time, an offset and the first byte of its text
 _TOKEN = 16  # longest number read in bulk (with sign and point)
@@ -46,7 +47,8 @@ def _windows(data: np.ndarray, starts: np.ndarray, width: int) -> tuple[np.ndarr
     if len(data) < width:
         return np.zeros((len(starts), width), dtype=np.uint8), np.zeros(len(starts), dtype=bool)
     fits = starts <= len(data) - width
-    return sliding_window_view(data, width)[np.clip(starts, 0, len(data) - width)], fits
+    rows = records(data, width)[np.clip(starts, 0, len(data) - width)]
+    return rows.view(np.uint8).reshape(len(starts), width), fits
 
 
 def _at(matrix: np.ndarray, column: np.ndarray) -> np.ndarray:
