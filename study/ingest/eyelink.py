@@ -31,8 +31,11 @@ the line and says what is wrong with it.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import math
+import mmap
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -158,16 +161,38 @@ def read_eyelink(
     """
     path = Path(path)
     try:
-        raw = path.read_bytes()
+        raw = _read_file(path)
     except FileNotFoundError:
         raise DataError(f"{path}: file not found") from None
     except IsADirectoryError:
         raise DataError(f"{path}: is a folder, expected an EyeLink ASC file") from None
-    return _AscParser(path, raw, encoding, allow_truncated).parse(frame_pattern)
+    try:
+        return _AscParser(path, raw, encoding, allow_truncated).parse(frame_pattern)
+    finally:
+        if isinstance(raw, mmap.mmap):
+            with contextlib.suppress(BufferError):  # (a view still held, e.g. by a traceback: the collector closes it)
+                raw.close()
+
+
+# Files from this size on are mapped into memory rather than read: the bytes are then the page cache's,
+# not a fresh copy (a read into new memory costs a page fault per 4 KiB, some 20 ms for a 25 MB file).
+_MAP_FROM_BYTES = 1 << 20
+
+
+def _read_file(path: Path) -> bytes | mmap.mmap:
+    """The file's bytes: read, or for a large file mapped read-only."""
+    with open(path, "rb") as file:
+        size = os.fstat(file.fileno()).st_size
+        if size < _MAP_FROM_BYTES:
+            return file.read()
+        try:
+            return mmap.mmap(file.fileno(), 0, access=mmap.ACCESS_READ)
+        except (OSError, ValueError):  # (a file system that cannot map)
+            return file.read()
 
 
 class _AscParser:
-    def __init__(self, path: Path, raw: bytes, encoding: str, allow_truncated: bool) -> None:
+    def __init__(self, path: Path, raw: bytes | mmap.mmap, encoding: str, allow_truncated: bool) -> None:
         self.path = path
         self.allow_truncated = allow_truncated
         self.raw = raw
@@ -191,7 +216,7 @@ class _AscParser:
     def parse(self, frame_pattern: str | None) -> EyeLinkRecording:
         raw = self.raw
         head = raw[:65536]
-        if not head.strip() and not raw.strip():
+        if not head.strip() and not raw[:].strip():
             raise self.fail(None, "empty file, expected EyeLink ASC text")
         if b"\x00" in head:
             raise self.fail(None, "binary file, not EyeLink ASC text (convert an EDF with SR Research's edf2asc)")
@@ -199,16 +224,17 @@ class _AscParser:
             first = head.lstrip().split(b"\n", 1)[0][:60].decode(self.encoding, "replace").strip()
             raise self.fail(None, f"not an EyeLink ASC file: no '**' preamble and no START line (first line: {first!r})")
 
-        buf = np.frombuffer(raw, dtype=np.uint8)
-        newlines = np.flatnonzero(buf == 10)
+        buf = self.buf
+        newlines = _newlines(buf)
         starts = np.concatenate(([0], newlines + 1))
         if starts[-1] == len(buf):  # the file ends with a newline: no empty last line
             starts = starts[:-1]
         ends = np.append(newlines, len(buf))[: len(starts)]
-        if b"\r" in raw:  # (a fast byte search; most files have none)
+        if raw.find(b"\r") >= 0:  # (a fast byte search; most files have none)
             ends -= (ends > starts) & (buf[np.maximum(ends - 1, 0)] == 13)
         n_lines = len(starts)
-        cut = not raw.endswith(b"\n") and self.allow_truncated
+        ends_with_newline = raw[-1:] == b"\n"
+        cut = not ends_with_newline and self.allow_truncated
         if cut:
             ends[-1] = starts[-1]  # drop the cut last line, whatever it is
         self.starts, self.ends = starts, ends
@@ -221,7 +247,7 @@ class _AscParser:
         if cut:
             b0[-1] = 10
         is_sample = (b0 >= 48) & (b0 <= 57)
-        if is_sample[-1] and not raw.endswith(b"\n"):
+        if is_sample[-1] and not ends_with_newline:
             raise self.fail(n_lines - 1, "the file ends in the middle of a sample line (truncated file?)")
         # The other lines by their next bytes too: messages, end-of-event lines, and start-of-event
         # lines (skipped: the end-of-event line repeats the start), and the rare rest.
@@ -807,6 +833,20 @@ class _AscParser:
         table = pd.DataFrame(rows, columns=columns)
         table[["time_ms", "error_avg_deg", "error_max_deg"]] = table[["time_ms", "error_avg_deg", "error_max_deg"]].astype(float)
         return table.sort_values("line", kind="stable").reset_index(drop=True)
+
+
+def _newlines(buf: np.ndarray, chunk: int = 1 << 20) -> np.ndarray:
+    """Positions of the newline bytes, a cache-sized chunk at a time (no file-sized temporary array)."""
+    scratch = np.empty(min(chunk, len(buf)), dtype=bool)
+    found = []
+    for start in range(0, len(buf), chunk):
+        part = buf[start : start + chunk]
+        flags = scratch[: len(part)]
+        np.equal(part, 10, out=flags)
+        positions = np.flatnonzero(flags)
+        positions += start
+        found.append(positions)
+    return np.concatenate(found) if found else np.empty(0, dtype=np.int64)
 
 
 def _commonest_length(length: np.ndarray) -> tuple[int, int]:
