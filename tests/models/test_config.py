@@ -35,7 +35,7 @@ def _protocol(tmp_path, models: str):
         ("validation_fraction: 0.7\n", r"p.yaml:6: models.validation_fraction: must be <= 0.5, got 0.7"),
         ("baselines: [oracle]\n", r"p.yaml:6: models.baselines\[0\]: must be one of"),
         ("training: batched\n", r"p.yaml:6: models.training: must be one of 'unique' or 'per_sample'"),
-        ("learning_rate: -0.5\n", r"p.yaml:6: models.learning_rate: must be > 0.0, got -0.5"),
+        ("learning_rate: -0.5\n", r"p.yaml:6: models.learning_rate: must be a positive number, got -0.5"),
         ("epochs: 3\n", r"p.yaml:6: models.epochs: unknown key"),
     ],
 )
