@@ -209,6 +209,7 @@ def main() -> None:
         results = {}
         for _ in range(args.repeats):
             for name, function in readers.items():
+                results.pop(name, None)  # each run starts without its previous result in memory
                 gc.collect()
                 with warnings.catch_warnings():
                     warnings.simplefilter("ignore")
