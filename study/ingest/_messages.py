@@ -25,12 +25,12 @@ import numpy as np
 from study.ingest._fixed_width import records
 
 _WINDOW = 24  # bytes of a MSG line that hold "MSG", its time, an offset and the first byte of its text
-_TOKEN = 16  # longest number read in bulk (with sign and point)
+TOKEN = 16  # longest number read in bulk (with sign and point)
 _VIDEO = 32  # longest video name read in bulk
 _PREFIX = b"!V VFRAME "
 _MAX_DIGITS = 15  # exact in a float64
 _TAB, _SPACE, _NEWLINE = 9, 32, 10
-_POWERS = 10.0 ** np.arange(_TOKEN + 1)
+_POWERS = 10.0 ** np.arange(TOKEN + 1)
 
 
 def _plain(byte: np.ndarray) -> np.ndarray:
@@ -58,8 +58,8 @@ def _at(matrix: np.ndarray, column: np.ndarray) -> np.ndarray:
     return np.where(inside, values, np.zeros((), dtype=matrix.dtype))
 
 
-def _numbers(matrix: np.ndarray, start: np.ndarray, stop: np.ndarray, signs: bytes,
-             point: bool) -> tuple[np.ndarray, np.ndarray]:
+def numbers(matrix: np.ndarray, start: np.ndarray, stop: np.ndarray, signs: bytes = b"-+",
+            point: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """The numbers ``<sign>?<digits>[.<digits>]`` written in ``matrix[row, start:stop]``.
 
     ``signs`` are the signs allowed, ``point`` whether a point is. Returns the values (float64, rounded
@@ -72,7 +72,7 @@ def _numbers(matrix: np.ndarray, start: np.ndarray, stop: np.ndarray, signs: byt
     decimals = np.zeros(n, dtype=np.int64)
     seen_point = np.zeros(n, dtype=bool)
     negative = np.zeros(n, dtype=bool)
-    ok = (stop > start) & (stop - start <= _TOKEN) & (stop <= matrix.shape[1])
+    ok = (stop > start) & (stop - start <= TOKEN) & (stop <= matrix.shape[1])
     if n == 0 or not ok.any():
         return mantissa, ok
     for column in range(int(start[ok].min()), int(stop[ok].max())):
@@ -93,7 +93,7 @@ def _numbers(matrix: np.ndarray, start: np.ndarray, stop: np.ndarray, signs: byt
             rest &= ~is_sign
         ok &= ~rest
     ok &= (digits > decimals) & (digits <= _MAX_DIGITS)
-    value = mantissa / _POWERS[np.minimum(decimals, _TOKEN)]  # an exact integer over a power of ten
+    value = mantissa / _POWERS[np.minimum(decimals, TOKEN)]  # an exact integer over a power of ten
     return np.where(negative, -value, value), ok
 
 
@@ -130,7 +130,7 @@ def read_messages(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray, encodin
     below = rows <= _SPACE
     time_end = 4 + np.argmax(below[:, 4:], axis=1)
     fast &= below[rows_m, time_end] & ((time_end == length) | _blank(rows[rows_m, time_end]))
-    time_ms, fast_time = _numbers(rows, np.full(m, 4), time_end, b"", True)
+    time_ms, fast_time = numbers(rows, np.full(m, 4), time_end, b"", True)
     fast &= fast_time
     # One blank, then the text, or an offset "[-+]<digits>" and one blank before the text.
     text = np.minimum(time_end + 1, length)
@@ -143,7 +143,7 @@ def read_messages(buf: np.ndarray, starts: np.ndarray, ends: np.ndarray, encodin
         start = text[candidate]
         after_start = below[candidate] & (np.arange(_WINDOW) >= start[:, None])
         number_end = np.where(after_start.any(axis=1), np.argmax(after_start, axis=1), _WINDOW)
-        value, is_number = _numbers(r, start, number_end, b"-+", False)
+        value, is_number = numbers(r, start, number_end, b"-+", False)
         # A number too long for a float64 or for the window: the regular expression's.
         fast[candidate] &= (number_end < _WINDOW) & (number_end - start <= _MAX_DIGITS)
         # The regular expression's lookahead: the number, blanks, then something not blank.
@@ -194,7 +194,7 @@ def vframes(messages: Messages, candidates: np.ndarray) -> tuple[np.ndarray, dic
     data = messages.text_bytes
     start = messages.text_starts[candidates] + len(_PREFIX)
     end = messages.text_starts[candidates] + messages.text_lengths[candidates]  # the text's newline
-    padded = np.concatenate([data, np.zeros(len(_PREFIX) + _TOKEN + _VIDEO, dtype=np.uint8)])
+    padded = np.concatenate([data, np.zeros(len(_PREFIX) + TOKEN + _VIDEO, dtype=np.uint8)])
     head, _ = _windows(padded, start - len(_PREFIX), len(_PREFIX))
     ok = (head == np.frombuffer(_PREFIX, dtype=np.uint8)).all(axis=1) & (end > start)
     # The fields end at the next four blanks (the last may be the text's end).
@@ -207,8 +207,8 @@ def vframes(messages: Messages, candidates: np.ndarray) -> tuple[np.ndarray, dic
     ok &= stops[2] < end
 
     def number(j: int, signs: bytes, point: bool) -> tuple[np.ndarray, np.ndarray]:
-        rows, fits = _windows(padded, begins[j], _TOKEN)
-        value, valid = _numbers(rows, np.zeros(len(rows), dtype=np.int64), stops[j] - begins[j], signs, point)
+        rows, fits = _windows(padded, begins[j], TOKEN)
+        value, valid = numbers(rows, np.zeros(len(rows), dtype=np.int64), stops[j] - begins[j], signs, point)
         return value, valid & fits
 
     frame, frame_ok = number(0, b"-", False)

@@ -445,6 +445,9 @@ class _AscParser:
 
     def _check_event_line(self, index: int, tokens: list[str]) -> None:
         """Raise the error for a malformed EFIX/ESACC/EBLINK line (the bulk reader found one)."""
+        if tokens[0] not in _EVENT_VALUES:  # e.g. "EFIXL ...": a line of no known kind
+            text = self.raw[self.starts[index] : self.ends[index]].decode(self.encoding, "replace")
+            raise self.fail(index, f"not an EyeLink ASC line: {text[:60]!r}")
         _, names = _EVENT_VALUES[tokens[0]]
         expected = 5 + len(names)
         with_res = expected + 2 if names else expected
@@ -691,17 +694,17 @@ class _AscParser:
             kind, names = _EVENT_VALUES[head]
             expected = 5 + len(names)
             allowed = {expected, expected + 2} if names else {expected}
-            uniform = self._uniform_tokens(lines, allowed)
-            if uniform is not None:  # every line has the same number of tokens: no split per line
-                n_tokens, tokens = uniform
+            uniform = self._uniform_tokens(lines, head, allowed)
+            if uniform is not None:  # every line has the same number of tokens: read in bulk
+                n_tokens, eyes, bulk_values = uniform
                 rows = None
                 lengths = np.full(len(lines), n_tokens)
-                eyes = np.array(tokens[1::n_tokens], dtype=object)
             else:
                 rows = [text.split() for text in self._texts(lines)]
                 lengths = np.array([len(r) for r in rows])
                 eyes = np.array([r[1] if len(r) > 1 else "" for r in rows], dtype=object)
-            if not set(lengths.tolist()) <= allowed or not np.isin(eyes, ("L", "R")).all():
+            if (not set(lengths.tolist()) <= allowed or not np.isin(eyes, ("L", "R")).all()
+                    or (rows is not None and any(row[0] != head for row in rows))):
                 rows = rows or [text.split() for text in self._texts(lines)]
                 for index, row in zip(lines.tolist(), rows):
                     self._check_event_line(index, row)  # raises on the first bad line
@@ -711,16 +714,7 @@ class _AscParser:
             for n_tokens in sorted(set(lengths.tolist())):
                 chosen = np.flatnonzero(lengths == n_tokens)
                 if rows is None:
-                    values = np.empty((len(chosen), n_tokens - 2))
-                    for k in range(n_tokens - 2):
-                        column = tokens[2 + k :: n_tokens]
-                        if "." in column:
-                            column = ["nan" if t == "." else t for t in column]
-                        parsed = _decimals(column)
-                        if parsed is None:
-                            values = None
-                            break
-                        values[:, k] = parsed
+                    values = bulk_values
                 else:
                     values = _decimals(["nan" if t == "." else t for j in chosen.tolist() for t in rows[j][2:]])
                 if values is None:
@@ -746,26 +740,56 @@ class _AscParser:
         return pd.DataFrame({name: values[order].astype(dtypes[name], copy=False) if name in dtypes else values[order]
                              for name, values in joined.items()})
 
-    def _uniform_tokens(self, lines: np.ndarray, allowed: set[int]) -> tuple[int, list[str]] | None:
-        """The whitespace-separated tokens of the lines, when all have the same allowed number of them.
+    def _uniform_tokens(self, lines: np.ndarray, head: str,
+                        allowed: set[int]) -> tuple[int, np.ndarray, np.ndarray] | None:
+        """Eyes and values of event lines that all have the same allowed number of blank-separated tokens.
 
-        The count per line comes from the bytes (a token starts after a blank); lines with bytes that
-        str.split might also take for blanks (non-ASCII, control characters) are left to the caller.
+        Read on the bytes: the tokens from where blanks start and stop, the numbers by
+        :func:`_messages.numbers` (or ``float()`` for the odd one written otherwise). None (the caller
+        splits each line) for other lines: a different count, bytes that str.split might also take for
+        blanks (non-ASCII, control characters), an eye that is not L or R, a value that is not a number.
         """
         raw, starts, ends = self.raw, self.starts[lines].tolist(), self.ends[lines].tolist()
         data = b"\n".join([raw[a:b] for a, b in zip(starts, ends)])
         b = np.frombuffer(data, dtype=np.uint8)
-        if ((b >= 0x80) | ((b >= 0x0B) & (b <= 0x0C)) | ((b >= 0x1C) & (b <= 0x1F))).any():
+        if not len(b) or ((b >= 0x80) | ((b >= 0x0B) & (b <= 0x0C)) | ((b >= 0x1C) & (b <= 0x1F))).any():
             return None
         blank = (b == 32) | (b == 9) | (b == 10) | (b == 13)
         begins = ~blank
         begins[1:] &= blank[:-1]
-        line_starts = np.concatenate(([0], np.cumsum(np.subtract(ends, starts) + 1)[:-1]))
-        counts = np.add.reduceat(begins.astype(np.int32), line_starts) if len(b) else np.zeros(len(lines), np.int32)
-        counts[np.subtract(ends, starts) == 0] = 0  # (reduceat gives the next line's first byte for an empty line)
-        if counts.min() != counts.max() or int(counts[0]) not in allowed:
+        stops = ~blank
+        stops[:-1] &= blank[1:]
+        token_start = np.flatnonzero(begins)
+        token_stop = np.flatnonzero(stops) + 1
+        n_tokens, rest = divmod(len(token_start), len(lines))
+        if rest or n_tokens not in allowed:
             return None
-        return int(counts[0]), data.decode("ascii").split()
+        # Each line's tokens: its first must begin where the line does (no line with more, none with fewer).
+        line_starts = np.concatenate(([0], np.cumsum(np.subtract(ends, starts) + 1)[:-1]))
+        if not (token_start[::n_tokens] == line_starts).all():
+            return None
+        token_start, token_stop = token_start.reshape(-1, n_tokens), token_stop.reshape(-1, n_tokens)
+        # The first token is the line's kind (the line classification only looked at its first bytes).
+        padded = np.concatenate([b, np.zeros(_messages.TOKEN, dtype=np.uint8)])
+        kind = _fixed_width.records(padded, len(head))[token_start[:, 0]].view(np.uint8).reshape(-1, len(head))
+        if not ((token_stop[:, 0] - token_start[:, 0] == len(head)).all()
+                and (kind == np.frombuffer(head.encode(), dtype=np.uint8)).all()):
+            return None
+        eye = b[token_start[:, 1]]
+        if not ((token_stop[:, 1] - token_start[:, 1] == 1) & ((eye == ord("L")) | (eye == ord("R")))).all():
+            return None
+        eyes = np.where(eye == ord("L"), "L", "R").astype(object)
+        value_start, value_stop = token_start[:, 2:].ravel(), token_stop[:, 2:].ravel()
+        rows = _fixed_width.records(padded, _messages.TOKEN)[value_start].view(np.uint8).reshape(-1, _messages.TOKEN)
+        values, ok = _messages.numbers(rows, np.zeros(len(value_start), dtype=np.int64), value_stop - value_start)
+        missing = (value_stop - value_start == 1) & (b[value_start] == ord("."))
+        values[missing] = np.nan
+        for k in np.flatnonzero(~ok & ~missing).tolist():  # written otherwise ("1e3"): as float() reads it
+            try:
+                values[k] = float(data[value_start[k] : value_stop[k]])
+            except ValueError:
+                return None
+        return n_tokens, eyes, values.reshape(len(lines), n_tokens - 2)
 
     def _open_blinks(self, eblinks: list[tuple[int, str, int]]) -> list[dict[str, object]]:
         """Blinks whose SBLINK has no EBLINK before the block's END: closed at the END, marked incomplete.

@@ -247,6 +247,63 @@ def test_frame_sync_from_vframe_with_and_without_offset(write_asc):
     assert sync["x"].tolist() == [100, 100, 100.5] and sync["video"].tolist() == ["clip.mp4"] * 3
 
 
+def test_vframe_and_msg_lines_written_every_way(write_asc):
+    # The common ways are read in bulk, the others by the regular expression: both must give these values.
+    path = write_asc(_with_messages([
+        "MSG\t1010 !V VFRAME 1 0 0 clip.mp4",            # as Data Viewer writes it
+        "MSG\t1020 !V  VFRAME 2 0 0 clip.mp4",           # two blanks
+        "MSG\t1030 !V VFRAME 3\t-12 7.5 clip.mp4",       # a tab; signed and decimal positions
+        "MSG\t1040 -3 !V VFRAME 4 +4 0. clip.mp4 resize 1680 1050",  # offset, "+4", "0.", trailing fields
+        "MSG\t1050 !V VFRAME 5 0 0 clip.mp4 ",           # a trailing blank (stripped from the text)
+        "MSG\t1060 !V VFRAME 6 0 0",                     # no video: not a VFRAME message
+        "MSG\t1070 !V VFRAME 7 1e3 0 clip.mp4",          # not a position the pattern takes
+        "MSG\t1080 12abc 3",                             # a text that starts with digits
+        "MSG\t1081 12",                                  # a number alone is the text, not an offset
+        "MSG\t1082 +2 SYNC 1",                           # an offset with a plus
+        "MSG\t1083  two blanks",                         # two blanks before the text
+        "MSG\t1084",                                     # no text
+    ]))
+    rec = read_eyelink(path)
+    sync = rec.frame_sync
+    assert sync["frame"].tolist() == [1, 2, 3, 4, 5]
+    assert sync["time_ms"].tolist() == [1010, 1020, 1030, 1043, 1050]
+    assert sync["x"].tolist() == [0, 0, -12, 4, 0] and sync["y"].tolist() == [0, 0, 7.5, 0, 0]
+    assert sync["video"].tolist() == ["clip.mp4"] * 5
+    m = rec.messages
+    assert m["text"].tolist()[-5:] == ["12abc 3", "12", "SYNC 1", "two blanks", ""]
+    assert m["offset"].tolist() == [0, 0, 0, -3, 0, 0, 0, 0, 0, 2, 0, 0]
+    assert m["onset_ms"].tolist()[-5:] == [1080, 1081, 1080, 1083, 1084]
+    assert m["text"].iloc[4] == "!V VFRAME 5 0 0 clip.mp4"
+
+
+def test_sample_lines_of_several_layouts_in_one_block(write_asc):
+    # Most lines share one layout (read word by word), a few differ: a wider value, a missing eye,
+    # a negative one; all must be read as written.
+    lines = [*HEADER, *MONO_START]
+    for i in range(40):
+        lines.append(sample(1000 + i, 100.0 + i, -20.5, 800.0))
+    lines += ["1040\t123456.7\t  -20.5\t  800.0\t...", sample(1041, None, None, 0.0), "1042\t -100.0\t    0.0\t  1.5\tI..",
+              "1043\t  100.0\t  -0.0\t  800.0\t..."]
+    rec = read_eyelink(write_asc([*lines, "END\t1044 \tSAMPLES\tEVENTS"]))
+    s = rec.samples
+    assert s["time_ms"].tolist() == list(range(1000, 1044))
+    assert s["x_px"].tolist()[38:40] == [138.0, 139.0] and s["x_px"].iloc[40] == 123456.7
+    assert np.isnan(s["x_px"].iloc[41]) and s["pupil"].iloc[41] == 0.0
+    assert s[["x_px", "y_px", "pupil"]].iloc[42].tolist() == [-100.0, 0.0, 1.5]
+    assert np.signbit(s["y_px"].iloc[43]) and s["status"].tolist()[40:] == ["...", "...", "I..", "..."]
+
+
+def test_a_bad_line_far_into_a_long_block_is_named(write_asc):
+    # Past the first chunk of lines decoded together, a malformed line still gets its own line number.
+    n = 40_000
+    lines = [*HEADER, *MONO_START] + [sample(100_000 + i, 500.0, 400.0, 900.0) for i in range(n)]
+    bad = len(HEADER) + len(MONO_START) + 35_001  # 1-based line number of sample 35 000
+    lines[bad - 1] = lines[bad - 1].replace("  400.0", "  4OO.0")
+    path = write_asc([*lines, f"END\t{100_000 + n} \tSAMPLES\tEVENTS"])
+    with pytest.raises(DataError, match=re.escape(f"{path}:{bad}: sample column 3 (y_px) '4OO.0' is not a number")):
+        read_eyelink(path)
+
+
 def test_frame_sync_from_a_custom_pattern(write_asc):
     path = write_asc(_with_messages(["MSG\t1010 FRAME_ON 7", "MSG\t1050 FRAME_ON 8", "MSG\t1060 !V VFRAME 9 0 0 clip.mp4"]))
     sync = read_eyelink(path, frame_pattern=r"^FRAME_ON (?P<frame>\d+)$").frame_sync
@@ -301,6 +358,12 @@ BAD_FILES = [
     ("EFIX with too few values", [*GOOD_BLOCK, "EFIX L   1000\t1001\t2\t  500.5", END], "\n",
      rf":{N + 3}: EFIX line has 5 values, expected 7 \(eye, start, end, duration, x_px, y_px, pupil\)"),
     ("ESACC with a bad value", [*GOOD_BLOCK, "EBLINK L 1000\t10O1\t2", END], "\n", rf":{N + 3}: EBLINK '10O1' is not a number"),
+    ("an event line of no known kind", [*GOOD_BLOCK, "EFIXL L   1000\t1001\t2\t  1.0\t  2.0\t  3.0", END], "\n",
+     rf":{N + 3}: not an EyeLink ASC line: 'EFIXL L   1000"),
+    ("a broken event keyword", [*GOOD_BLOCK, "EB LINK L 1000\t1001\t2", END], "\n",
+     rf":{N + 3}: not an EyeLink ASC line: 'EB LINK L 1000"),
+    ("a stray byte in a sample line", [*GOOD_BLOCK, "1002\t  1.0\t  2.0\t  3x0\t...", END], "\n",
+     rf":{N + 3}: sample column 4 \(pupil\) '3x0' is not a number or '.'"),
     ("MSG without a time", [*GOOD_BLOCK, "MSG\t", END], "\n", rf":{N + 3}: MSG line without a timestamp"),
     ("MSG with text for a time", [*GOOD_BLOCK, "MSG\tstart", END], "\n", rf":{N + 3}: MSG time 'start' is not a number"),
     ("MSG with a bad time", [*GOOD_BLOCK, "MSG\t10x0 start", END], "\n", rf":{N + 3}: MSG time '10x0' is not a number"),
