@@ -25,7 +25,6 @@ import hashlib
 import importlib
 import json
 import logging
-import os
 import shutil
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -36,6 +35,7 @@ from typing import Any
 from pydantic import BaseModel
 
 from study import __version__
+from study._files import replace_dir
 from study.errors import StudyError
 from study.progress import Progress
 from study.protocol import Protocol
@@ -342,18 +342,8 @@ def _run_stage(
         "output_hash": _digest(outputs),
     }
     (partial / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
-    _replace_dir(partial, output)
+    replace_dir(partial, output)
     return StageReport(stage.name, "ran", seconds, output, len(outputs), summary)
-
-
-def _replace_dir(new: Path, target: Path) -> None:
-    """Move ``new`` to ``target``, replacing an older ``target`` as atomically as a file system allows."""
-    old = target.parent / f".{target.name}.old"
-    shutil.rmtree(old, ignore_errors=True)
-    if target.exists():
-        os.replace(target, old)
-    os.replace(new, target)
-    shutil.rmtree(old, ignore_errors=True)
 
 
 class _lock:

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
-import shutil
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
+from study._files import atomic_dir
 from study.errors import StudyError
 from study.report.build import (
     copy_static,
@@ -80,10 +80,7 @@ def build_comparison(protocols: Sequence[Any], built: _dt.datetime | None = None
 
     reports = protocols[0].paths.reports
     target = reports / ("compare-" + "-".join(p.name for p in protocols))
-    partial = target.parent / f".{target.name}.partial"
-    shutil.rmtree(partial, ignore_errors=True)
-    partial.mkdir(parents=True)
-    try:
+    with atomic_dir(target) as partial:
         copy_static(partial)
         tables = TableWriter(partial)
         models, groups, model_effect, runs = [], [], [], []
@@ -123,15 +120,6 @@ def build_comparison(protocols: Sequence[Any], built: _dt.datetime | None = None
                                "per protocol.", shown=effect_table),
         )
         (partial / "index.html").write_text(page, encoding="utf-8")
-    except BaseException:
-        shutil.rmtree(partial, ignore_errors=True)
-        raise
-    old = target.parent / f".{target.name}.old"
-    shutil.rmtree(old, ignore_errors=True)
-    if target.exists():
-        os.replace(target, old)
-    os.replace(partial, target)
-    shutil.rmtree(old, ignore_errors=True)
     return target / "index.html"
 
 

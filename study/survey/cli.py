@@ -14,13 +14,12 @@ from __future__ import annotations
 
 import os
 import secrets
-import shutil
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from sqlalchemy.engine import make_url
 
+from study._files import atomic_dir
 from study.errors import DataError, ProtocolError
 from study.seeds import derive_seed
 from study.survey.config import SurveyConfig
@@ -106,23 +105,9 @@ def write_forms(protocol: Protocol, output: Path | None = None) -> Path:
     questionnaire = load_survey(config)
     videos = read_blinding(protocol.run_dir / "robot", config.conditions)
     output = Path(output) if output is not None else protocol.run_dir / "forms"
-    output.parent.mkdir(parents=True, exist_ok=True)
-    # A sibling temporary folder, so that relative video links are the same before and after the rename.
-    temporary = Path(tempfile.mkdtemp(prefix=f".{output.name}.", dir=output.parent))
-    try:
+    with atomic_dir(output) as temporary:
         _write_form_files(temporary, questionnaire, planned(config, questionnaire, survey_seed(protocol)),
                           videos, config.forms.embed_videos)
-        if output.exists():
-            old = output.with_name(f".{output.name}.old")
-            shutil.rmtree(old, ignore_errors=True)
-            os.replace(output, old)
-            os.replace(temporary, output)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(temporary, output)
-    except BaseException:
-        shutil.rmtree(temporary, ignore_errors=True)
-        raise
     return output
 
 
