@@ -305,8 +305,9 @@ def _usable_sync(frame_sync: pd.DataFrame, first_frame: int, video: str | None, 
         if len(sync) == 0:
             raise DataError(f"{source}: no frame-sync message names the video {video!r}")
     elif "video" in sync:
-        names = sync["video"].to_numpy(object)
-        videos = [names[0]] if len(names) and (names == names[0]).all() else pd.unique(names)
+        names = sync["video"]
+        # (One name throughout, as usual: compared as a column, its strings are not made Python objects.)
+        videos = [names.iloc[0]] if len(names) and bool((names == names.iloc[0]).all()) else pd.unique(names)
         videos = [v for v in videos if v]
         if len(videos) > 1:
             raise DataError(f"{source}: frame-sync messages name several videos ({', '.join(map(str, videos))}); choose one")

@@ -226,11 +226,12 @@ class EyeLinkRecording:
         events = self.events
         if len(events) == 0:
             return np.empty((0, 2))
-        kind = events["kind"].to_numpy(object)
-        eye = events["eye"].to_numpy(object)
         letter = side[0].upper()
         # A monocular block's blinks belong to its eye; CSV blinks have no eye and count for the left.
-        mask = (kind == "blink") & ((eye == letter) | ((eye == "") & (side == "left")))
+        # (Compared as columns: their strings are not turned into Python objects.)
+        eye = events["eye"]
+        mine = (eye == letter) | (eye == "") if side == "left" else eye == letter
+        mask = ((events["kind"] == "blink") & mine).to_numpy(bool)
         return np.column_stack([events["start_ms"].to_numpy(np.float64)[mask], events["end_ms"].to_numpy(np.float64)[mask]])
 
 
@@ -238,12 +239,20 @@ def _inside_intervals(times: np.ndarray, intervals: np.ndarray) -> np.ndarray:
     """Whether each time lies in one of the closed ``[start, end]`` intervals (any order, may overlap).
 
     ``times`` must be sorted (sample times are): each interval then covers one
-    run of samples, marked with +1/-1 at its ends and a running sum.
+    run of samples, set run by run (or, for very many, marked with +1/-1 at its
+    ends and a running sum). An interval whose end is before its start covers nothing.
     """
     if len(intervals) == 0 or len(times) == 0:
         return np.zeros(len(times), dtype=bool)
     first = np.searchsorted(times, intervals[:, 0], side="left")
     after = np.searchsorted(times, intervals[:, 1], side="right")
+    covers = after > first  # (an interval that ends before it starts covers nothing)
+    first, after = first[covers], after[covers]
+    if len(first) <= 4096:  # (a few blinks a minute: marking each run beats a pass over all samples)
+        inside = np.zeros(len(times), dtype=bool)
+        for a, b in zip(first.tolist(), after.tolist()):
+            inside[a:b] = True
+        return inside
     marks = np.zeros(len(times) + 1, dtype=np.int32)
     np.add.at(marks, first, 1)
     np.add.at(marks, after, -1)
