@@ -134,7 +134,7 @@ def _write_with_simulator(path: Path, trace: dict[str, object]) -> bool:
 def _write_locally(path: Path, trace: dict[str, object]) -> None:
     """An EDF2ASC-like file: preamble, START block, samples, events, VFRAME messages, END."""
     time_ms = trace["time_ms"]
-    fmt = lambda v: "   ." if not np.isfinite(v) else f"{v:7.1f}"  # noqa: E731
+    fmt = lambda v: "   ." if not np.isfinite(v) else f"{v:7.1f}"
     status = np.where(trace["state"] == 3, ".C.", "...")
     samples = [f"{t}\t{fmt(x)}\t{fmt(y)}\t{p:7.1f}\t{s}" for t, x, y, p, s in
                zip(time_ms.tolist(), trace["x_px"].tolist(), trace["y_px"].tolist(), trace["pupil"].tolist(), status.tolist())]
@@ -169,7 +169,7 @@ def _write_locally(path: Path, trace: dict[str, object]) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=3, help="best of this many runs per reader (runs interleaved)")
+    parser.add_argument("--repeats", type=int, default=5, help="best of this many runs per reader (runs interleaved)")
     parser.add_argument("--duration-s", type=float, default=DURATION_S)
     parser.add_argument("--skip-references", action="store_true", help="time study.ingest only")
     args = parser.parse_args()
@@ -234,8 +234,8 @@ def main() -> None:
         print()
         ours_cpu = cpu_seconds["study.ingest read_eyelink + bin_to_frames"]
         print(f"{'reader':44s} {'wall s':>7s} {'ratio':>7s} {'CPU s':>7s} {'ratio':>7s}")
-        for name in seconds:
-            print(f"{name:44s} {seconds[name]:7.3f} {seconds[name] / ours_s:6.1f}x {cpu_seconds[name]:7.3f} "
+        for name, wall in seconds.items():
+            print(f"{name:44s} {wall:7.3f} {wall / ours_s:6.1f}x {cpu_seconds[name]:7.3f} "
                   f"{cpu_seconds[name] / ours_cpu:6.1f}x")
         mne = next((k for k in seconds if k.startswith("mne")), None)
         if mne is not None:

@@ -192,7 +192,6 @@ def read_layout(buf: np.ndarray, line_starts: np.ndarray, line_lengths: np.ndarr
         rows = windows[first].view(np.uint8).reshape(m, pitch)  # the lines' bytes, one row each
         for start, stop in groups:
             group = views[m][start, stop]
-            group.fault[...] = 0
             _read_columns(rows, margin, layout.columns[start:stop], columns[start:stop, lo:hi], group)
             fault |= group.fault[0] if stop - start == 1 else np.bitwise_or.reduce(group.fault, axis=0)
         if status is not None:
@@ -219,7 +218,7 @@ class _Work:
     def __init__(self, k: int, n: int, arrays: dict[str, np.ndarray] | None = None) -> None:
         if arrays is None:
             arrays = {name: np.empty((k, n), dtype=np.uint64) for name in ("word", "a", "b", "c", "d")}
-            arrays.update({name: np.empty((k, n), dtype=bool) for name in ("negative", "flag")})
+            arrays["negative"] = np.empty((k, n), dtype=bool)
             arrays["group_fault"] = np.empty((k, n), dtype=np.uint64)
             arrays["fault"] = np.empty(n, dtype=np.uint64)
         self.arrays = arrays
@@ -249,7 +248,7 @@ def _words(rows: np.ndarray, offsets: list[int], out: np.ndarray) -> np.ndarray:
 
 
 def _read_columns(rows: np.ndarray, margin: int, columns: tuple[_Column, ...], out: np.ndarray, work: _Work) -> None:
-    """Columns written alike, decoded into the rows of ``out``; faults into ``work.fault``."""
+    """Columns written alike, decoded into the rows of ``out``; ``work.fault`` nonzero for lines that do not fit."""
     u = np.uint64
     column = columns[0]
     fault = work.fault
@@ -259,8 +258,7 @@ def _read_columns(rows: np.ndarray, margin: int, columns: tuple[_Column, ...], o
         expected = (_byte(0x09, _WORD - width) if column.tab_before else 0) | sum(
             _byte(0x20, lane) for lane in range(_WORD - column.width, _WORD - 1)) | _byte(0x2E, _WORD - 1)
         word &= u(_lanes(width))
-        word ^= u(expected)
-        fault |= word
+        np.bitwise_xor(word, u(expected), out=fault)
         return
     decimals = column.decimals
     fraction_width = decimals + (decimals > 0)  # the point and the digits after it
@@ -274,10 +272,11 @@ def _read_columns(rows: np.ndarray, margin: int, columns: tuple[_Column, ...], o
     if tab_in_word:
         fixed_mask |= _byte(0xFF, _WORD - 1 - column.width)
         fixed |= _byte(0x09, _WORD - 1 - column.width)
-    if fixed_mask:
-        np.bitwise_and(word, u(fixed_mask), out=a)
-        a ^= u(fixed)
-        fault |= a
+    if fixed_mask:  # (the first fault found: written, not added)
+        np.bitwise_and(word, u(fixed_mask), out=fault)
+        fault ^= u(fixed)
+    else:
+        fault.fill(0)
     if column.tab_before and not tab_in_word:  # a wide column: its tab is read on its own
         tab = _words(rows, [margin + c.end - c.width - _WORD for c in columns], a)
         tab >>= u(56)

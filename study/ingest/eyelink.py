@@ -18,15 +18,20 @@ preamble, then lines of these kinds, in time order within each recording block:
   continuation lines of the preceding message; empty lines; ``;`` or ``#``
   comments.
 
-Speed: the file is scanned as bytes with numpy (line starts, first
-characters); the sample lines, nearly all of the file, are gathered into one
-buffer and parsed by pandas' C reader, their status field is read straight
-from the bytes; message lines and event lines are each parsed in bulk (one
-regular expression over their joined text, one numeric conversion); only the
-rare lines (block boundaries, descriptions, inputs, calibration headers) are
-handled one by one. Checks that cost a pass over the samples are cheap ones
-(the tab total, the status position); when one fails, a slower search finds
-the line and says what is wrong with it.
+Speed (about 30 times MNE-Python's reader on a 10-minute 1000 Hz file, see
+benchmarks/ingest_eyelink.py): the file is mapped, not copied, and scanned as
+bytes with numpy (line starts, first characters), never a Python loop per
+line. The sample lines, nearly all of the file, come in a few fixed layouts
+(edf2asc pads its columns): those of the commonest layouts are decoded eight
+bytes at a time straight from the file (:mod:`study.ingest._fixed_width`), and
+pandas' C reader takes only the odd ones; the status field is read from the
+bytes too. MSG lines, VFRAME messages and event lines written the usual way are
+read in bulk from byte matrices and the positions of their blanks
+(:mod:`study.ingest._messages`), the others by regular expression; the rare
+lines (block boundaries, descriptions, inputs, calibration headers) are handled
+one by one. A line the bulk readers doubt is always left to the general one,
+which also finds and reports a malformed line, so that both give the same
+result.
 """
 
 from __future__ import annotations

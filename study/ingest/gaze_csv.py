@@ -24,7 +24,11 @@ import numpy as np
 import pandas as pd
 
 from study.errors import DataError
-from study.ingest.recording import EyeLinkRecording, _empty_frame_sync, frame_sync_from_messages
+from study.ingest.recording import (
+    EyeLinkRecording,
+    _empty_frame_sync,
+    frame_sync_from_messages,
+)
 
 REQUIRED = ("time_ms", "x_px", "y_px")
 OPTIONAL = ("pupil", "blink", "frame", "message")

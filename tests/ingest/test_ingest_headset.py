@@ -10,7 +10,12 @@ import pandas as pd
 import pytest
 
 from study.errors import DataError
-from study.ingest import read_headset, resample_headset, unity_quaternion_to_euler, wrap_deg
+from study.ingest import (
+    read_headset,
+    resample_headset,
+    unity_quaternion_to_euler,
+    wrap_deg,
+)
 
 C15, S15 = math.cos(math.radians(15)), math.sin(math.radians(15))
 C45, S45 = math.cos(math.radians(45)), math.sin(math.radians(45))
