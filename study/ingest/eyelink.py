@@ -231,10 +231,14 @@ class _AscParser:
 
         buf = self.buf
         newlines = _newlines(buf)
-        starts = np.concatenate(([0], newlines + 1))
+        starts = np.empty(len(newlines) + 1, dtype=np.int64)
+        starts[0] = 0
+        np.add(newlines, 1, out=starts[1:])
         if starts[-1] == len(buf):  # the file ends with a newline: no empty last line
             starts = starts[:-1]
-        ends = np.append(newlines, len(buf))[: len(starts)]
+            ends = newlines
+        else:
+            ends = np.append(newlines, len(buf))
         if raw.find(b"\r") >= 0:  # (a fast byte search; most files have none)
             ends -= (ends > starts) & (buf[np.maximum(ends - 1, 0)] == 13)
         n_lines = len(starts)
@@ -483,9 +487,8 @@ class _AscParser:
         samples = frames[0] if len(frames) == 1 else pd.concat(frames, ignore_index=True)
 
         time_ms = samples["time_ms"].to_numpy()
-        not_after = np.flatnonzero(~(np.diff(time_ms) > 0))
-        if len(not_after):
-            i = int(not_after[0]) + 1
+        if not (time_ms[1:] > time_ms[:-1]).all():
+            i = int(np.flatnonzero(~(np.diff(time_ms) > 0))[0]) + 1
             what = "repeats" if time_ms[i] == time_ms[i - 1] else "goes back from"
             raise self.fail(
                 int(lines[i]), f"sample time {time_ms[i]:g} ms {what} the previous sample's {time_ms[i - 1]:g} ms "
@@ -880,8 +883,8 @@ def _newlines(buf: np.ndarray, chunk: int = 1 << 20) -> np.ndarray:
 
 def _commonest_length(length: np.ndarray) -> tuple[int, int]:
     """The commonest of the line lengths and the position of its first line."""
-    shortest = int(length.min())
-    value = shortest + int(np.argmax(np.bincount(length - shortest)))
+    # One count per length (sample lines are short; an odd long one joins the longest bin and fits nothing).
+    value = int(np.argmax(np.bincount(np.minimum(length, 4096))))
     return value, int(np.argmax(length == value))
 
 
