@@ -543,23 +543,24 @@ class _AscParser:
         else:
             columns, status, ok = _fixed_width.read_layout(buf, starts, length, layout)
             rest = np.flatnonzero(~ok)
+        # Lines of a length whose layout reads none of them stay for pandas; the loop tries the next length.
+        eligible = rest
         for _ in range(_FIXED_MAX_LAYOUTS - 1):
-            if len(rest) == 0:
+            if len(eligible) == 0:
                 break
-            rest_length = length[rest]
-            value, first = _commonest_length(rest_length)
-            layout = _fixed_width.Layout.of_line(self.raw[starts[rest[first]] : ends[rest[first]]], n_numeric, status_width)
+            eligible_length = length[eligible]
+            value, _ = _commonest_length(eligible_length)
+            same = eligible[eligible_length == value]
+            layout = _fixed_width.Layout.of_line(self.raw[starts[same[0]] : ends[same[0]]], n_numeric, status_width)
+            eligible = eligible[eligible_length != value]
             if layout is None:
-                break  # (the commonest length left has no layout: pandas reads the rest)
-            same = np.flatnonzero(rest_length == value)  # positions in rest
-            values, codes, ok = _fixed_width.read_layout(buf, starts[rest[same]], rest_length[same], layout)
-            if not ok.any():
-                break
-            read = rest[same[ok]]
+                continue
+            values, codes, ok = _fixed_width.read_layout(buf, starts[same], length[same], layout)
+            read = same[ok]
             columns[:, read] = values[:, ok]
             if status is not None:
                 status[read] = codes[ok]
-            rest = np.delete(rest, same[ok])
+            rest = np.setdiff1d(rest, read, assume_unique=True)
         return columns, status, rest
 
     def _csv_samples(self, block: _Block, names: list[str], lines: np.ndarray, buf: np.ndarray) -> pd.DataFrame:
