@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 
 from study.errors import DataError
+from study.ingest.headset import read_text_table
 from study.ingest.recording import (
     EyeLinkRecording,
     _empty_frame_sync,
@@ -70,13 +71,7 @@ def read_gaze_csv(path: str | Path, *, frame_pattern: str | None = None, rate_hz
     ([10.0, nan, 12.0], [[1.0, 0.0], [2.0, 2.0]])
     """
     path = Path(path)
-    try:
-        table = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True, engine="c")
-    except FileNotFoundError:
-        raise DataError(f"{path}: file not found") from None
-    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as error:
-        first_line = str(error).splitlines()[0] if str(error) else type(error).__name__
-        raise DataError(f"{path}: not a gaze CSV ({first_line})") from None
+    table = read_text_table(path, "gaze CSV")
     table.columns = [str(c).strip().lower() for c in table.columns]
     missing = [c for c in REQUIRED if c not in table]
     if missing:

@@ -40,6 +40,17 @@ QUATERNION_COLUMNS = ("qx", "qy", "qz", "qw")
 HEADSET_COLUMNS = ("time_s", "yaw_deg", "pitch_deg", "roll_deg")
 
 
+def read_text_table(path: Path, kind: str) -> pd.DataFrame:
+    """Every cell of a CSV file as a string, or a one-line DataError saying it is not a ``kind``."""
+    try:
+        return pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True, engine="c")
+    except FileNotFoundError:
+        raise DataError(f"{path}: file not found") from None
+    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as error:
+        first_line = str(error).splitlines()[0] if str(error) else type(error).__name__
+        raise DataError(f"{path}: not a {kind} ({first_line})") from None
+
+
 def wrap_deg(angle_deg: np.ndarray | float) -> np.ndarray:
     """Angles wrapped to [-180, 180).
 
@@ -114,13 +125,7 @@ def read_headset(path: str | Path) -> pd.DataFrame:
     [-10.0, 10.0]
     """
     path = Path(path)
-    try:
-        table = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True, engine="c")
-    except FileNotFoundError:
-        raise DataError(f"{path}: file not found") from None
-    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as error:
-        first_line = str(error).splitlines()[0] if str(error) else type(error).__name__
-        raise DataError(f"{path}: not a headset CSV ({first_line})") from None
+    table = read_text_table(path, "headset CSV")
     by_name = {str(c).strip().lower(): c for c in table.columns}
     time_column = next((by_name[c] for c in TIME_COLUMNS if c in by_name), None)
     euler = {key: next((by_name[a] for a in aliases if a in by_name), None) for key, aliases in EULER_COLUMNS.items()}
