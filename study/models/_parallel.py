@@ -7,12 +7,15 @@ parent reads; the bar also advances as each job's result comes back.
 
 from __future__ import annotations
 
+import logging
 import multiprocessing
 import threading
 from collections.abc import Callable, Sequence
 from typing import Any
 
 from joblib import Parallel, delayed, effective_n_jobs
+
+log = logging.getLogger("study")
 
 
 def worker_count(n_jobs: int) -> int:
@@ -40,6 +43,12 @@ def _describe(message: tuple, monitored: str) -> str:
     if accuracy is None:
         return f"{label}: epoch {epoch}"
     return f"{label}: epoch {epoch}, {monitored} {100 * accuracy:.1f}% (best {100 * best:.1f}%)"
+
+
+def _log_done(progress: Any, description: str, done: int, total: int) -> None:
+    # Without bars (--quiet) a long stage would be silent for an hour: log every tenth of the way.
+    if getattr(progress, "quiet", False) and (done == total or done % max(1, total // 10) == 0):
+        log.info("%s: %d of %d done", description, done, total)
 
 
 def run_jobs(
@@ -76,6 +85,7 @@ def run_jobs(
             for index, (function, args) in enumerate(jobs):
                 results[index] = function(*args, relay=show)
                 bar.advance()
+                _log_done(progress, description, index + 1, len(jobs))
             bar.update(description=description)
             return results
         manager = multiprocessing.Manager()
@@ -90,11 +100,12 @@ def run_jobs(
             listener.start()
             try:
                 parallel = Parallel(n_jobs=workers, return_as="generator_unordered")
-                for index, result in parallel(
+                for done, (index, result) in enumerate(parallel(
                     delayed(_indexed)(i, function, args, queue) for i, (function, args) in enumerate(jobs)
-                ):
+                ), start=1):
                     results[index] = result
                     bar.advance()
+                    _log_done(progress, description, done, len(jobs))
             finally:
                 queue.put(None)
                 listener.join(timeout=5)
