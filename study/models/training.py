@@ -31,8 +31,10 @@ from torch import nn
 ADAM_EPSILON = 1e-7
 """Keras's Adam epsilon."""
 
-EVAL_BATCH = 2048
-"""Windows per forward pass when evaluating (no gradients, so larger is faster)."""
+EVAL_BATCH = 64
+"""Windows per forward pass when evaluating. Small on purpose: a Transformer's 1024-wide
+feed-forward layer over 64 windows of 48 frames still fits the CPU caches, and evaluating
+in batches of 64 is about twice as fast as in batches of 2048."""
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,7 @@ def test_count_weighted_loss_equals_per_sample_loss(windows_and_counts, architec
     window, label = expand_counts(counts)
     assert len(window) == counts.sum()
     sample_loss = per_sample_loss(model(x[torch.from_numpy(window)]), torch.from_numpy(label))
-    assert float(unique_loss) == pytest.approx(float(sample_loss), rel=1e-5)
+    assert unique_loss.item() == pytest.approx(sample_loss.item(), rel=1e-5)
     # The same gradients as well, so an optimiser sees the same objective.
     unique_grads = torch.autograd.grad(unique_loss, [p for p in model.parameters() if p.requires_grad])
     model.zero_grad()
