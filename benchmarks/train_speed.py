@@ -149,8 +149,11 @@ def main() -> int:
     else:
         print("  (Keras column from the issue: keras/tensorflow are not installed here, so not rerun)")
     print(f"{'speed-up over per-sample':34}{'1.0x':>14}{per_sample_s / unique_s:15.1f}x")
-    print(f"{'speed-up over Keras epoch':34}{'':14}{KERAS_EPOCH_S[0] / unique_s:9.0f}-{KERAS_EPOCH_S[1] / unique_s:.0f}x"
+    print(f"{'speed-up over Keras epoch (issue)':34}{'':14}{KERAS_EPOCH_S[0] / unique_s:9.0f}-{KERAS_EPOCH_S[1] / unique_s:.0f}x"
           f"{'target >= 20x':>16}")
+    if keras_s is not None:
+        print(f"{'speed-up over Keras epoch (here)':34}{keras_s / per_sample_s:13.1f}x{keras_s / unique_s:15.1f}x"
+              f"{'target >= 20x':>16}")
     if per_sample_s > 0:
         scale = n_samples / 160_000
         print(f"{'per-sample pass vs issue (40 s)':34}{per_sample_s / scale:14.1f}  (scaled to 160k samples)")

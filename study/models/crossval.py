@@ -102,7 +102,8 @@ def train_run(spec: RunSpec, data: RunData, relay: Any = None) -> dict[str, Any]
         ``spec`` fields, ``epochs``, ``best_epoch``, ``monitored`` and
         ``train_loss`` per epoch, ``seconds`` (training passes), top-k accuracy
         on ``train``/``monitor``/``test``, the sample counts, and with
-        ``keep_state`` the weights and normalisation.
+        ``keep_state`` the weights, the normalisation and the
+        training range of each feature (``low``, ``high``).
     """
     previous_threads = torch.get_num_threads()
     torch.set_num_threads(spec.threads)
@@ -167,4 +168,6 @@ def _train_run(spec: RunSpec, data: RunData, relay: Any) -> dict[str, Any]:
         out["state"] = {k: v.detach().clone() for k, v in model.state_dict().items()}
         out["mean"] = mean
         out["std"] = std
+        out["low"] = train_windows.min(axis=(0, 1))
+        out["high"] = train_windows.max(axis=(0, 1))
     return out

@@ -28,15 +28,16 @@ _META = "gaze_predictor.json"
 
 
 class _Deployable(nn.Module):
-    """Raw window in, probabilities out: normalisation, network and softmax as one module."""
+    """Raw window in, probabilities out: clamping, normalisation, network and softmax as one module."""
 
-    def __init__(self, net: nn.Module, mean: np.ndarray, std: np.ndarray) -> None:
+    def __init__(self, net: nn.Module, mean: np.ndarray, std: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
         super().__init__()
         self.net = net
-        self.register_buffer("mean", torch.as_tensor(np.asarray(mean, dtype=np.float32)))
-        self.register_buffer("std", torch.as_tensor(np.asarray(std, dtype=np.float32)))
+        for name, value in (("mean", mean), ("std", std), ("low", low), ("high", high)):
+            self.register_buffer(name, torch.as_tensor(np.asarray(value, dtype=np.float32)))
 
     def forward(self, window: torch.Tensor) -> torch.Tensor:
+        window = torch.minimum(torch.maximum(window, self.low), self.high)
         return torch.softmax(self.net((window - self.mean) / self.std), dim=-1)
 
 
@@ -52,6 +53,8 @@ def export_predictor(
     feature_names: Sequence[str],
     target_names: Sequence[str],
     n_persons: int,
+    low: np.ndarray | None = None,
+    high: np.ndarray | None = None,
     extra: dict[str, Any] | None = None,
 ) -> Path:
     """Export a trained network as a self-contained predictor file.
@@ -72,6 +75,12 @@ def export_predictor(
     target_names : sequence of str
         Class labels in output order.
     n_persons : int
+    low, high : ndarray, shape (n_persons * n_features,), optional
+        The smallest and largest value of each feature in the training set. Inputs are
+        clamped to this range before they are normalised: a feature that barely varied in
+        training (a person who always stood at 45 degrees) would otherwise turn a small
+        difference at deployment (a person at 40 degrees) into dozens of standard
+        deviations, far outside anything the network has seen. Default: no clamping.
     extra : dict, optional
         More JSON-able metadata (metrics, training details).
 
@@ -83,7 +92,11 @@ def export_predictor(
     n_values = int(n_persons) * len(feature_names)
     if np.shape(mean) != (n_values,) or np.shape(std) != (n_values,):
         raise ValueError(f"mean and std need shape ({n_values},), got {np.shape(mean)} and {np.shape(std)}")
-    wrapper = _Deployable(copy.deepcopy(model).eval(), mean, std).eval()
+    low = np.full(n_values, -np.inf, np.float32) if low is None else np.asarray(low, np.float32).ravel()
+    high = np.full(n_values, np.inf, np.float32) if high is None else np.asarray(high, np.float32).ravel()
+    if low.shape != (n_values,) or high.shape != (n_values,) or np.any(low > high):
+        raise ValueError(f"low and high need shape ({n_values},) with low <= high")
+    wrapper = _Deployable(copy.deepcopy(model).eval(), mean, std, low, high).eval()
     # One window per call, the robot's use. A static shape exports in a fifth of the time
     # a dynamic batch takes (symbolic shapes through the LSTM are slow to trace).
     example = torch.zeros(1, window, n_values)
@@ -101,6 +114,10 @@ def export_predictor(
         "target_names": list(target_names),
         "mean": [float(v) for v in np.asarray(mean).ravel()],
         "std": [float(v) for v in np.asarray(std).ravel()],
+        # JSON has no infinity: an unbounded side is null.
+        "input_low": [float(v) if np.isfinite(v) else None for v in low],
+        "input_high": [float(v) if np.isfinite(v) else None for v in high],
+        "input_range": "inputs are clamped to the training set's range before normalisation",
         "padding": "edge: until a window is full, the first frame after reset() is repeated",
         **(extra or {}),
     }
@@ -143,7 +160,9 @@ class GazePredictor:
     of the first frame ("edge" padding): the model sees a scene that has been
     still up to now, the most common kind of window in its training data.
     Features are raw (not normalised): the training normalisation is inside
-    the exported graph.
+    the exported graph, and so is a clamp of every feature to the range it
+    had in training (``metadata["input_low"]``, ``metadata["input_high"]``;
+    see :meth:`out_of_range`).
 
     Examples
     --------
@@ -193,6 +212,28 @@ class GazePredictor:
     def n_features(self) -> int:
         """Per-person features per frame."""
         return len(self.feature_names)
+
+    def out_of_range(self, frames: np.ndarray) -> np.ndarray:
+        """Which values of raw frames lie outside the training range (and are clamped).
+
+        Parameters
+        ----------
+        frames : ndarray, shape (..., n_persons, n_features)
+
+        Returns
+        -------
+        ndarray of bool, the shape of ``frames``; all False for a predictor
+        exported without a range.
+        """
+        frames = np.asarray(frames, dtype=np.float32)
+        shape = (self.n_persons, self.n_features)
+        unbounded = [None] * (self.n_persons * self.n_features)
+
+        def bound(key: str, missing: float) -> np.ndarray:
+            values = self.metadata.get(key) or unbounded
+            return np.array([missing if v is None else v for v in values], dtype=np.float32).reshape(shape)
+
+        return (frames < bound("input_low", -np.inf)) | (frames > bound("input_high", np.inf))
 
     def reset(self) -> None:
         """Forget past frames (a new scene starts)."""

@@ -241,7 +241,7 @@ def run(config: ModelsConfig, ctx) -> str:
             continue
         key = (result["experiment"], result["window"], result["architecture"], result["fold"])
         if keep_fold_states:
-            states[key] = {k: result.pop(k) for k in ("state", "mean", "std")}
+            states[key] = {k: result.pop(k) for k in ("state", "mean", "std", "low", "high")}
         for split in ("train", "test"):
             for k, accuracy in result[split].items():
                 rows.append(_row(result["experiment"], result["window"], result["architecture"], "network",
@@ -292,7 +292,7 @@ def run(config: ModelsConfig, ctx) -> str:
         chosen[experiment].update(source="retrain", epochs=final["epochs"], best_epoch=final["best_epoch"],
                                   validation_top1=final["monitor"][1] if final["monitor"] else None,
                                   train_top1=final["train"][1])
-        states[(experiment, "final")] = {k: final[k] for k in ("state", "mean", "std")}
+        states[(experiment, "final")] = {k: final[k] for k in ("state", "mean", "std", "low", "high")}
     if config.predictor == "best_fold":
         for experiment, info in chosen.items():
             folds_top1 = table[(table["experiment"] == experiment) & (table["model"] == info["architecture"])
@@ -311,7 +311,8 @@ def run(config: ModelsConfig, ctx) -> str:
         path = export_predictor(
             out / "predictors" / f"{experiment}.pt", model,
             experiment=experiment, architecture=info["architecture"], window=info["window"],
-            mean=state["mean"], std=state["std"], feature_names=dataset.feature_names,
+            mean=state["mean"], std=state["std"], low=state["low"], high=state["high"],
+            feature_names=dataset.feature_names,
             target_names=dataset.target_names, n_persons=dataset.n_persons,
             extra={"training": {**info, "early_stopping": config.early_stopping, "mode": config.training,
                                 "protocol": ctx.protocol_name}},

@@ -84,3 +84,35 @@ def test_bad_files_are_data_errors(tmp_path, content, message):
         path.write_bytes(content)
     with pytest.raises(DataError, match=f"model.pt: {message}"):
         GazePredictor.load(path)
+
+
+def test_inputs_are_clamped_to_the_training_range(tmp_path):
+    torch.manual_seed(0)
+    window, n_persons = 4, 2
+    model = build_model("lstm", window, n_persons * len(FEATURES), 3).eval()
+    mean, std = np.zeros(6, np.float32), np.ones(6, np.float32)
+    low = np.array([0, 1.5, 0, 0, 1.5, 0], np.float32)
+    high = np.array([1, 3.0, 1, 1, 3.0, 1], np.float32)
+    path = export_predictor(
+        tmp_path / "vr.pt", model, experiment="vr", architecture="lstm", window=window, mean=mean, std=std,
+        low=low, high=high, feature_names=FEATURES, target_names=("person_1", "person_2", "box"),
+        n_persons=n_persons,
+    )
+    predictor = GazePredictor.load(path)
+    raw = np.full((1, window, 6), 0.5, np.float32)
+    raw[..., 1] = 40.0  # a distance far beyond the 3.0 m seen in training
+    raw[..., 4] = -7.0
+    clamped = np.clip(raw, low, high)
+    expected = predict_proba(model, normalise(clamped, mean, std))
+    np.testing.assert_allclose(predictor.predict(raw), expected, rtol=1e-5, atol=1e-6)
+    outside = predictor.out_of_range(raw[0].reshape(window, n_persons, len(FEATURES)))
+    assert outside.shape == (window, n_persons, len(FEATURES))
+    assert outside[:, 0, 1].all() and outside[:, 1, 1].all() and outside.sum() == 2 * window
+    assert predictor.metadata["input_high"][1] == 3.0
+
+
+def test_a_predictor_without_a_range_clamps_nothing(exported):
+    _, _, _, path = exported
+    predictor = GazePredictor.load(path)
+    assert predictor.metadata["input_low"] == [None] * 9
+    assert not predictor.out_of_range(np.full((5, 3, 3), 1e9, np.float32)).any()

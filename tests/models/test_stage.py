@@ -105,6 +105,11 @@ def test_exported_predictors_are_the_best_models(stage):
         assert (predictor.experiment, predictor.architecture, predictor.window) == (
             experiment, chosen["architecture"], chosen["window"])
         assert predictor.metadata["training"]["source"] == "retrain"
+        # The training range travels with the model: every feature bounded, presence within 0..1.
+        low, high = (np.array(predictor.metadata[k], dtype=float) for k in ("input_low", "input_high"))
+        assert np.isfinite(low).all() and (low <= high).all()
+        presence = list(predictor.feature_names).index("presence")
+        assert set(low[presence::predictor.n_features]) <= {0.0, 1.0} and set(high[presence::predictor.n_features]) == {1.0}
         target, probabilities = predictor.step(np.zeros((predictor.n_persons, predictor.n_features)))
         assert 0 <= target < len(predictor.target_names) == len(probabilities)
 
