@@ -298,6 +298,7 @@ def run(config: RobotConfig, ctx: Any) -> str:
         rng = make_rng(ctx.seed, "perception", condition)
         with ctx.progress.task(f"robot: {condition} gaze", total=None):
             gaze = drive_gaze(predictor, condition, config, geometry, rng)
+        _log_out_of_range(predictor, condition, gaze.features)
         head = gaze.head_at(frame_times)
         np.save(out / "perception" / f"{condition}.npy", gaze.features)
         trajectory = angle_interpolation(frame_times[1:], head[1:], geometry.limits)
@@ -305,6 +306,9 @@ def run(config: RobotConfig, ctx: Any) -> str:
         looked = gaze.looked[gaze.step_at(frame_times)]
         _write_targets_csv(out / "targets" / f"{condition}.csv", gaze, frame_times, looked, head, people)
         switches[condition] = int(np.count_nonzero(np.diff(looked) != 0))
+        if switches[condition] == 0 and looked.size > 1:
+            log.warning("robot: %s: the head stays on one target for the whole video: the model gave the same "
+                        "answer throughout (trained on too little data?)", condition)
         seconds += render_video(
             out / "videos" / names[condition],
             scene,
@@ -325,6 +329,27 @@ def run(config: RobotConfig, ctx: Any) -> str:
         f"{len(conditions)} videos of {config.duration_s:g} s at {config.width_px}x{config.height_px}, "
         f"{total_frames} frames in {seconds:.1f} s ({rate:.0f} fps, {backend_in_use()}); target switches: {turns}"
     )
+
+
+def _log_out_of_range(predictor: Predictor, condition: str, features: np.ndarray) -> None:
+    """Say how much of the perceived scene lies outside what the model was trained on.
+
+    The predictor clamps such values to its training range; a large share means the
+    evaluation scene differs from the training animation (say, people standing where no
+    one stood in training), and the videos show the model on unfamiliar inputs.
+    """
+    out_of_range = getattr(predictor, "out_of_range", None)
+    if out_of_range is None or features.size == 0:
+        return
+    outside = out_of_range(features)  # (steps, persons, features)
+    share = outside.any(axis=(1, 2)).mean()
+    if not share:
+        return
+    by_feature = outside.any(axis=1).mean(axis=0)
+    worst = ", ".join(f"{name} {100 * value:.0f}%" for name, value in
+                      sorted(zip(predictor.feature_names, by_feature), key=lambda kv: -kv[1]) if value > 0)
+    log.info("robot: %s: %.0f%% of the perceived frames lie outside the model's training range and are "
+             "clamped to it (%s)", condition, 100 * share, worst)
 
 
 def render_video(

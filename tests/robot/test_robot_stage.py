@@ -164,3 +164,22 @@ def test_with_an_exported_gaze_predictor(stage_context):
     assert read_video_info(
         ctx.output / "videos" / next(iter(json.loads((ctx.output / "blinding.json").read_text())))
     ) == (48, 160, 120)
+
+
+class _RangedPredictor:
+    feature_names = ("presence", "distance_m", "angle_deg")
+
+    def out_of_range(self, frames):
+        return frames[..., 1:2].repeat(3, axis=-1) > 2.0  # every feature of a person beyond 2 m
+
+
+def test_out_of_range_inputs_are_logged(caplog):
+    features = np.zeros((4, 2, 3), np.float32)
+    features[:1, 0, 1] = 2.5  # one of four steps has a person beyond the range
+    with caplog.at_level("INFO", logger="study"):
+        stage._log_out_of_range(_RangedPredictor(), "vr", features)
+    assert "vr: 25% of the perceived frames" in caplog.text and "distance_m 25%" in caplog.text
+    caplog.clear()
+    with caplog.at_level("INFO", logger="study"):
+        stage._log_out_of_range(_RangedPredictor(), "vr", np.zeros((4, 2, 3), np.float32))
+    assert caplog.text == ""
