@@ -24,9 +24,12 @@ analysis plan the protocol names and writes its tables as CSV:
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from study._lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from study.analysis.config import AnalysisConfig
 
 # Public names and where they live; imported on first use so that loading a
 # protocol (which imports study.analysis.config) does not import pingouin.
