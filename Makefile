@@ -1,7 +1,6 @@
 # `make demo`: set up and run the bundled demo protocol.
 # `make test`: set up and run the test suite.
 VENV ?= .venv
-export MUJOCO_GL ?= osmesa
 
 .PHONY: setup demo test test-slow bench clean
 

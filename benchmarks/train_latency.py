@@ -28,8 +28,8 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from study.models.networks import build_model  # noqa: E402
-from study.models.predictor import GazePredictor, export_predictor  # noqa: E402
+from study.train.networks import build_model  # noqa: E402
+from study.train.predictor import GazePredictor, export_predictor  # noqa: E402
 from study.schedule.model import SCREEN_FEATURES, SCREEN_TARGETS, VR_FEATURES, VR_TARGETS  # noqa: E402
 
 SHAPES = (  # experiment, architecture, window

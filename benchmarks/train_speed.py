@@ -36,10 +36,10 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from study.models.folds import situation_folds, validation_situations  # noqa: E402
-from study.models.metrics import TOP_K, top_k_accuracy  # noqa: E402
-from study.models.networks import build_model  # noqa: E402
-from study.models.training import TrainSettings, fit, normalisation, normalise, predict_proba  # noqa: E402
+from study.train.folds import situation_folds, validation_situations  # noqa: E402
+from study.train.metrics import TOP_K, top_k_accuracy  # noqa: E402
+from study.train.networks import build_model  # noqa: E402
+from study.train.training import TrainSettings, fit, normalisation, normalise, predict_proba  # noqa: E402
 from study.seeds import make_rng  # noqa: E402
 
 KERAS_EPOCH_S = (57.0, 103.0)  # the measurement on this machine
@@ -52,7 +52,7 @@ def _dataset(experiment: str, window: int):
     path = ROOT / "runs" / "paper" / "dataset" / f"{experiment}_w{window}.npz"
     if path.is_file():
         return WindowDataset.load(path), f"{path.relative_to(ROOT)}"
-    from study.models._synthetic import synthetic_dataset
+    from study.train._synthetic import synthetic_dataset
 
     return synthetic_dataset(experiment, window, seed=0), "synthetic, paper-sized (runs/paper/dataset not built)"
 
@@ -69,7 +69,7 @@ def _keras_epoch(x_train: np.ndarray, counts: np.ndarray, n_features: int, n_cla
         import keras  # noqa: F401
     except Exception:
         return None
-    from study.models.training import expand_counts
+    from study.train.training import expand_counts
 
     window_index, label = expand_counts(counts)
     model = keras.Sequential([

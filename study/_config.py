@@ -56,3 +56,19 @@ InputFile = Annotated[Path, AfterValidator(_existing_file)]
 
 InputDir = Annotated[Path, AfterValidator(_existing_dir)]
 """A path resolved against the protocol file's folder that must be an existing folder."""
+
+
+class PerExperiment(StrictModel):
+    """A stage's slice that holds one entry per configured experiment (``screen``, ``vr``).
+
+    Subclasses declare ``screen`` and ``vr`` fields that default to None (the
+    experiment is not in the protocol).
+    """
+
+    def items(self) -> list[tuple[str, object]]:
+        """The configured experiments as (name, section) pairs, screen first."""
+        return [(name, getattr(self, name)) for name in ("screen", "vr") if getattr(self, name, None) is not None]
+
+    def names(self) -> list[str]:
+        """The configured experiments' names, screen first."""
+        return [name for name, _ in self.items()]

@@ -1,7 +1,7 @@
 """Lazy re-exports for subpackages whose modules import heavy libraries.
 
 Loading a protocol imports every stage's ``config`` module, and importing
-``study.models.config`` runs ``study/models/__init__.py`` first. If that file
+``study.train.config`` runs ``study/train/__init__.py`` first. If that file
 imported torch (or pingouin) eagerly, every ``study`` command, even ``study
 validate``, would pay seconds for it. A subpackage lists its public names and
 the modules that define them; each module is imported on first use (PEP 562).

@@ -1,4 +1,7 @@
-"""The ``study`` command line.
+"""The ``study`` command line: argument parsing and printing only.
+
+Each sub-command calls one function of :mod:`study.runner` or
+:mod:`study.commands` and prints what it returns.
 
 Errors a user can cause (:class:`~study.errors.StudyError`) print one line on
 stderr and exit with status 2; anything else is a bug and shows its traceback.
@@ -8,18 +11,14 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import sys
 from pathlib import Path
 
-# MuJoCo picks its OpenGL backend when it is first imported: set it first.
-os.environ.setdefault("MUJOCO_GL", "osmesa")
+from rich.console import Console
+from rich.table import Table
 
-from rich.console import Console  # noqa: E402
-from rich.table import Table  # noqa: E402
-
-from study import __version__  # noqa: E402
-from study.errors import StudyError  # noqa: E402
+from study import __version__
+from study.errors import StudyError
 
 console = Console()
 err_console = Console(stderr=True)
@@ -68,7 +67,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_models(args: argparse.Namespace) -> int:
-    from study.models.cli import print_models
+    from study.commands.models import print_models
     from study.protocol import load_protocol
 
     print_models(load_protocol(args.protocol), console)
@@ -77,7 +76,7 @@ def cmd_models(args: argparse.Namespace) -> int:
 
 def cmd_forms(args: argparse.Namespace) -> int:
     from study.protocol import load_protocol
-    from study.survey.cli import write_forms
+    from study.commands.survey import write_forms
 
     folder = write_forms(load_protocol(args.protocol), output=args.output)
     console.print(f"forms written to {_relative(folder)}/")
@@ -86,7 +85,7 @@ def cmd_forms(args: argparse.Namespace) -> int:
 
 def cmd_serve(args: argparse.Namespace) -> int:
     from study.protocol import load_protocol
-    from study.survey.cli import serve
+    from study.commands.survey import serve
 
     serve(load_protocol(args.protocol), host=args.host, port=args.port)
     return 0
@@ -94,7 +93,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
 def cmd_responses_export(args: argparse.Namespace) -> int:
     from study.protocol import load_protocol
-    from study.survey.cli import export_responses
+    from study.commands.survey import export_responses
 
     path = export_responses(load_protocol(args.protocol), args.output)
     console.print(f"responses exported to {_relative(path)}")
@@ -103,7 +102,7 @@ def cmd_responses_export(args: argparse.Namespace) -> int:
 
 def cmd_responses_import(args: argparse.Namespace) -> int:
     from study.protocol import load_protocol
-    from study.survey.cli import import_responses
+    from study.commands.survey import import_responses
 
     count = import_responses(load_protocol(args.protocol), args.file)
     console.print(f"{count} responses imported from {args.file}")
@@ -111,10 +110,19 @@ def cmd_responses_import(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from study.report.cli import build_reports
+    from study.commands.report import build_reports
 
     path = build_reports(args.protocols)
     console.print(f"report: {_relative(path)}")
+    return 0
+
+
+def cmd_init(args: argparse.Namespace) -> int:
+    from study.commands.init import init_study
+
+    folder = init_study(args.folder, design=args.design)
+    console.print(f"study folder written to {_relative(folder)}/; edit it, then run "
+                  f"`study validate {_relative(folder / 'protocol.yaml')}`")
     return 0
 
 
@@ -124,6 +132,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="study", description="Run a gaze study from one YAML protocol.")
     parser.add_argument("--version", action="version", version=f"study {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    init = commands.add_parser("init", help="write a study folder to edit: protocol, questionnaire, analysis plan")
+    init.add_argument("folder", type=Path)
+    init.add_argument("--design", choices=("paper", "demo"), default="paper",
+                      help="start from the paper's full design (default) or the quick demo's")
+    init.set_defaults(handler=cmd_init)
 
     run = commands.add_parser("run", help="run a protocol's stages (skipping those already up to date)")
     run.add_argument("protocol", type=Path)

@@ -1,10 +1,13 @@
 """The staged runner: the one place where stages are wired together.
 
-A stage is a plain function ``run(config, ctx) -> summary | None`` of its
-slice of the protocol (``config``) and of the folders its upstream stages
-wrote (``ctx.inputs``), writing only into ``ctx.output``. The runner
+A stage is ``study/<stage>/stage.py: run(config, ctx) -> str``, a plain
+function of its typed slice of the protocol (``config``) and of the folders its
+upstream stages completed (``ctx.inputs``), writing only into ``ctx.output``
+(see :mod:`study.context`). The runner
 
-* derives each stage's seed from the protocol seed and the stage name,
+* builds each stage's slice from the protocol (:data:`STAGES`),
+* knows where each stage writes (:func:`stage_dir`) and derives its seed from
+  the protocol seed and the stage name (:func:`stage_seed`); nothing else does,
 * skips a stage whose manifest still matches: same hash of its protocol slice
   (files the slice names are hashed by content), same hashes of its inputs,
   same package version and seed, and its outputs still there,
@@ -21,58 +24,37 @@ from __future__ import annotations
 
 import datetime as _dt
 import fcntl
-import hashlib
 import importlib
 import json
 import logging
 import shutil
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel
-
 from study import __version__
 from study._files import replace_dir
+from study._manifest import MANIFEST, digest, hash_config, hash_outputs, outputs_intact, read_manifest
+from study.context import Published, StageContext
+from study.dataset.config import DatasetConfig
 from study.errors import StudyError
+from study.participants.config import ExperimentParticipants, ParticipantsConfig
 from study.progress import Progress
 from study.protocol import Protocol
+from study.report.config import ReportConfig, StudyFacts
+from study.schedule.config import ScheduleConfig
 from study.seeds import derive_seed
+
+__all__ = [
+    "MANIFEST", "STAGES", "STAGE_ORDER", "Stage", "StageReport", "hash_config", "published_files",
+    "read_manifest", "run_protocol", "select_stages", "stage_config", "stage_dir", "stage_seed",
+]
 
 log = logging.getLogger("study")
 
-MANIFEST = "manifest.json"
-
-
-@dataclass(frozen=True)
-class StageContext:
-    """What a stage function gets besides its configuration.
-
-    Attributes
-    ----------
-    stage : str
-        The stage's name.
-    seed : int
-        This stage's seed, derived from the protocol seed and the stage name;
-        derive further generators with :func:`study.seeds.make_rng`.
-    inputs : Mapping[str, Path]
-        The completed output folder of each upstream stage, by stage name.
-    output : Path
-        The (temporary) folder to write into; it exists and is empty.
-    progress : Progress
-        Progress bars for long steps.
-    protocol_name : str
-        The protocol's ``name``.
-    """
-
-    stage: str
-    seed: int
-    inputs: Mapping[str, Path]
-    output: Path
-    progress: Progress
-    protocol_name: str
+StageFunction = Callable[[Any, StageContext], "str | None"]
 
 
 @dataclass(frozen=True)
@@ -84,7 +66,7 @@ class Stage:
     """
 
     name: str
-    function: str | Callable[[Any, "StageContext"], str | None]
+    function: str | StageFunction
     config: Callable[[Protocol], Any]
     needs: tuple[str, ...] = ()
     output: Callable[[Protocol], Path] | None = None
@@ -93,44 +75,99 @@ class Stage:
     volatile: Callable[[Protocol], bool] | None = None
 
     def output_dir(self, protocol: Protocol) -> Path:
+        """The folder this stage's completed output lives in."""
         return self.output(protocol) if self.output is not None else protocol.run_dir / self.name
 
-    def load(self) -> Callable[[Any, StageContext], str | None]:
+    def load(self) -> StageFunction:
+        """The stage function (importing its module on first use)."""
         if callable(self.function):
             return self.function
         module, _, name = self.function.partition(":")
         return getattr(importlib.import_module(module), name)
 
 
-def _per_experiment(*sections: str) -> Callable[[Protocol], dict[str, Any]]:
-    def pick(protocol: Protocol) -> dict[str, Any]:
-        return {
-            name: {section: getattr(experiment, section) for section in sections}
-            for name, experiment in protocol.experiments.items()
-        }
+# ---------------------------------------------------------------- the protocol's slices
 
-    return pick
+def _schedule(protocol: Protocol) -> ScheduleConfig:
+    return ScheduleConfig(**{name: exp.schedule for name, exp in protocol.experiments.items()})
+
+
+def _participants(protocol: Protocol) -> ParticipantsConfig:
+    return ParticipantsConfig(**{
+        name: ExperimentParticipants(participants=exp.participants, ingest=exp.ingest)
+        for name, exp in protocol.experiments.items()
+    })
+
+
+def _dataset(protocol: Protocol) -> DatasetConfig:
+    return DatasetConfig(**{name: exp.window_sizes for name, exp in protocol.experiments.items()})
+
+
+def _report(protocol: Protocol) -> ReportConfig:
+    facts = StudyFacts(name=protocol.name, description=protocol.description, seed=protocol.seed,
+                       source=protocol.source)
+    return ReportConfig(
+        options=protocol.report, study=facts, schedule=_schedule(protocol), participants=_participants(protocol),
+        dataset=_dataset(protocol), train=protocol.models, robot=protocol.robot, survey=protocol.survey,
+        analysis=protocol.analysis,
+    )
 
 
 STAGES: tuple[Stage, ...] = (
-    Stage("schedule", "study.schedule:run", lambda p: {name: exp.schedule for name, exp in p.experiments.items()}),
-    Stage("participants", "study.participants:run", _per_experiment("participants", "ingest"), needs=("schedule",)),
-    Stage("dataset", "study.dataset:run", _per_experiment("window_sizes"), needs=("schedule", "participants")),
-    Stage("train", "study.models:run", lambda p: p.models, needs=("dataset",)),
-    Stage("robot", "study.robot:run", lambda p: p.robot, needs=("train",)),
-    Stage("survey", "study.survey:run", lambda p: p.survey, needs=("robot",), volatile=lambda p: p.survey.source == "web"),
-    Stage("analysis", "study.analysis:run", lambda p: p.analysis, needs=("survey", "train")),
-    Stage(
-        "report",
-        "study.report:run",
-        lambda p: {"report": p.report, "protocol": p},
-        needs=("schedule", "participants", "dataset", "train", "robot", "survey", "analysis"),
-        output=lambda p: p.report_dir,
-    ),
+    Stage("schedule", "study.schedule.stage:run", _schedule),
+    Stage("participants", "study.participants.stage:run", _participants, needs=("schedule",)),
+    Stage("dataset", "study.dataset.stage:run", _dataset, needs=("schedule", "participants")),
+    Stage("train", "study.train.stage:run", lambda p: p.models, needs=("dataset",)),
+    Stage("robot", "study.robot.stage:run", lambda p: p.robot, needs=("train",)),
+    Stage("survey", "study.survey.stage:run", lambda p: p.survey, needs=("robot",),
+          volatile=lambda p: p.survey.source == "web"),
+    Stage("analysis", "study.analysis.stage:run", lambda p: p.analysis, needs=("survey", "train")),
+    Stage("report", "study.report.stage:run", _report,
+          needs=("schedule", "participants", "dataset", "train", "robot", "survey", "analysis"),
+          output=lambda p: p.report_dir),
 )
 """The pipeline, in order."""
 
 STAGE_ORDER = tuple(stage.name for stage in STAGES)
+
+_BY_NAME = {stage.name: stage for stage in STAGES}
+
+
+def _stage(name: str) -> Stage:
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise StudyError(f"{name}: no such stage (stages: {', '.join(STAGE_ORDER)})") from None
+
+
+def stage_dir(protocol: Protocol, name: str) -> Path:
+    """The folder where stage ``name`` of ``protocol`` writes (whether or not it has run).
+
+    Examples
+    --------
+    >>> from study.protocol import load_protocol
+    >>> protocol = load_protocol("protocols/demo.yaml")  # doctest: +SKIP
+    >>> stage_dir(protocol, "robot").relative_to(protocol.run_dir)  # doctest: +SKIP
+    PosixPath('robot')
+    """
+    return _stage(name).output_dir(protocol)
+
+
+def stage_seed(protocol: Protocol, name: str) -> int:
+    """The seed stage ``name`` of ``protocol`` runs with: derived from the protocol seed and the stage name."""
+    _stage(name)
+    return derive_seed(protocol.seed, name)
+
+
+def stage_config(protocol: Protocol, name: str) -> Any:
+    """Stage ``name``'s typed slice of ``protocol``, as the stage function gets it."""
+    return _stage(name).config(protocol)
+
+
+def published_files(name: str) -> tuple[Published, ...]:
+    """The files stage ``name`` declares it publishes (``study/<stage>/files.py: PUBLISHES``)."""
+    _stage(name)
+    return importlib.import_module(f"study.{name}.files").PUBLISHES
 
 
 @dataclass
@@ -144,72 +181,6 @@ class StageReport:
     files: int = 0
     summary: str = ""
     notes: list[str] = field(default_factory=list)
-
-
-# ---------------------------------------------------------------- hashing
-
-def hash_file(path: Path, chunk: int = 1 << 20) -> str:
-    """SHA-256 of a file's content."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        while block := handle.read(chunk):
-            digest.update(block)
-    return digest.hexdigest()
-
-
-def _jsonable(value: Any) -> Any:
-    """A JSON-able view of a protocol slice in which every named file carries its content hash."""
-    if isinstance(value, BaseModel):
-        fields = {
-            name: _jsonable(getattr(value, name))
-            for name, info in type(value).model_fields.items()
-            if (info.json_schema_extra or {}).get("hashed", True)
-        }
-        return {"__model__": type(value).__name__, **fields}
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in sorted(value.items(), key=lambda kv: str(kv[0]))}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, Path):
-        if value.is_file():
-            return {"path": str(value), "sha256": hash_file(value)}
-        if value.is_dir():
-            files = sorted(p for p in value.rglob("*") if p.is_file())
-            return {"path": str(value), "files": {str(p.relative_to(value)): hash_file(p) for p in files}}
-        return {"path": str(value)}
-    return value
-
-
-def hash_config(config: Any) -> str:
-    """SHA-256 of a stage's protocol slice, including the content of the files it names."""
-    text = json.dumps(_jsonable(config), sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
-def _hash_outputs(folder: Path) -> dict[str, dict[str, Any]]:
-    files = sorted(p for p in folder.rglob("*") if p.is_file() and p.name != MANIFEST)
-    return {str(p.relative_to(folder)): {"sha256": hash_file(p), "bytes": p.stat().st_size} for p in files}
-
-
-def _digest(outputs: Mapping[str, Mapping[str, Any]]) -> str:
-    text = json.dumps({k: v["sha256"] for k, v in outputs.items()}, sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
-def read_manifest(folder: Path) -> dict[str, Any] | None:
-    """The manifest of a completed stage folder, or None if there is none."""
-    try:
-        return json.loads((folder / MANIFEST).read_text())
-    except (FileNotFoundError, json.JSONDecodeError):
-        return None
-
-
-def _outputs_intact(folder: Path, manifest: Mapping[str, Any]) -> bool:
-    for rel, info in manifest.get("outputs", {}).items():
-        path = folder / rel
-        if not path.is_file() or path.stat().st_size != info["bytes"]:
-            return False
-    return True
 
 
 # ---------------------------------------------------------------- running
@@ -295,7 +266,7 @@ def _run_stage(
 ) -> StageReport:
     output = stage.output_dir(protocol)
     config = stage.config(protocol)
-    seed = derive_seed(protocol.seed, stage.name)
+    seed = derive_seed(protocol.seed, stage.name)  # as stage_seed(), also for the test pipelines
     expected = {
         "stage": stage.name,
         "version": __version__,
@@ -310,7 +281,7 @@ def _run_stage(
         and not volatile
         and previous is not None
         and all(previous.get(k) == v for k, v in expected.items())
-        and _outputs_intact(output, previous)
+        and outputs_intact(output, previous)
     ):
         log.info("%s: up to date, skipped", stage.name)
         return StageReport(stage.name, "skipped", 0.0, output, len(previous["outputs"]), previous.get("summary", ""))
@@ -322,7 +293,7 @@ def _run_stage(
     partial.mkdir()
     started = _dt.datetime.now(_dt.timezone.utc)
     clock = time.perf_counter()
-    ctx = StageContext(stage.name, seed, dict(inputs), partial, progress, protocol.name)
+    ctx = StageContext(stage.name, seed, dict(inputs), partial, progress, protocol.name, protocol.run_dir)
     log.info("%s: running", stage.name)
     try:
         summary = function(config, ctx) or ""
@@ -331,7 +302,7 @@ def _run_stage(
         shutil.rmtree(partial, ignore_errors=True)
         raise
     seconds = time.perf_counter() - clock
-    outputs = _hash_outputs(partial)
+    outputs = hash_outputs(partial)
     manifest = {
         **expected,
         "started": started.isoformat(timespec="seconds"),
@@ -339,7 +310,7 @@ def _run_stage(
         "seconds": round(seconds, 3),
         "summary": summary,
         "outputs": outputs,
-        "output_hash": _digest(outputs),
+        "output_hash": digest(outputs),
     }
     (partial / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
     replace_dir(partial, output)

@@ -1,12 +1,12 @@
-"""Shared test set-up: MuJoCo renders offscreen, and the repository root is known."""
+"""Shared test set-up: the repository root is known.
 
-import os
+MuJoCo's backend is chosen by study._mujoco, as under ``study`` itself
+(OSMesa here; EGL where libOSMesa is missing).
+"""
+
 from pathlib import Path
 
 import pytest
-
-# MuJoCo picks its OpenGL backend when it is first imported.
-os.environ.setdefault("MUJOCO_GL", "osmesa")
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -10,7 +10,8 @@ import pytest
 
 from study.cli import main
 from study.errors import ProtocolError
-from study.protocol import format_loc, load_protocol
+from study._yaml import format_loc
+from study.protocol import load_protocol
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -22,14 +22,7 @@ analysis plan the protocol names and writes its tables as CSV:
     whether the responses were simulated or recorded, and which files hold what.
 """
 
-from __future__ import annotations
-
-from typing import TYPE_CHECKING, Any
-
 from study._lazy import lazy_exports
-
-if TYPE_CHECKING:
-    from study.analysis.config import AnalysisConfig
 
 # Public names and where they live; imported on first use so that loading a
 # protocol (which imports study.analysis.config) does not import pingouin.
@@ -40,6 +33,7 @@ _EXPORTS = {
     "PAPER_PLAN": "study.analysis.config",
     "SimulatedScores": "study.analysis.power",
     "analyse": "study.analysis._analyse",
+    "run": "study.analysis.stage",
     "anova_arrays": "study.analysis.anova",
     "anova_by": "study.analysis.tables",
     "bootstrap_simulator": "study.analysis.simulator",
@@ -65,25 +59,4 @@ _EXPORTS = {
     "table2_html": "study.analysis.tables",
 }
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
-__all__ = sorted([*_EXPORTS, "run"])
-
-
-def run(config: AnalysisConfig, ctx: Any) -> str:
-    """The analysis stage: the plan's tables from the survey's responses.
-
-    Parameters
-    ----------
-    config : AnalysisConfig
-        The protocol's ``analysis`` section.
-    ctx : study.runner.StageContext
-        ``ctx.inputs["survey"]`` holds ``responses.csv``; tables go to ``ctx.output``.
-
-    Returns
-    -------
-    str
-        One summary line: respondents per group, statements, and how many
-        p-values fell below alpha per effect.
-    """
-    from study.analysis._stage import run_stage
-
-    return run_stage(config, ctx)
+__all__ = sorted(_EXPORTS)

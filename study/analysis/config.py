@@ -13,6 +13,7 @@ from pathlib import Path
 from pydantic import Field, field_validator
 
 from study._config import RelativePath, StrictModel
+from study.analysis.plan import load_plan
 
 PAPER_PLAN = Path(__file__).resolve().parents[2] / "analysis" / "paper.yaml"
 """The paper's analysis plan in the study repository: the default plan."""
@@ -36,8 +37,6 @@ class AnalysisConfig(StrictModel):
             return value
         if not value.is_file():
             raise ValueError(f"file not found: {value}")
-        from study.analysis.plan import load_plan
-
         # A malformed plan raises ProtocolError naming the plan's own file and line.
         load_plan(value)
         return value

@@ -11,10 +11,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from study._config import StrictModel
-from study.errors import ProtocolError
+from study._yaml import load_yaml_model
 
 Probability = Annotated[float, Field(gt=0, lt=1)]
 
@@ -213,12 +213,4 @@ def load_plan(path: str | Path) -> AnalysisPlan:
     >>> plan.factors.within.name, plan.factors.between.name, plan.tests.mixed_anova.ss_type
     ('model', 'knowledge', 3)
     """
-    # Imported here: study.protocol imports this package's config at import time.
-    from study.protocol import format_validation_error, read_yaml_mapping
-
-    path = Path(path)
-    data, lines = read_yaml_mapping(path)
-    try:
-        return AnalysisPlan.model_validate(data)
-    except ValidationError as error:
-        raise ProtocolError(format_validation_error(path, error, lines)) from None
+    return load_yaml_model(path, AnalysisPlan)

@@ -1,7 +1,22 @@
-"""Training windows: unique windows with per-label counts (paper section 3.2)."""
+"""Training windows: unique windows with per-label counts (paper section 3.2).
 
-from study.dataset.build import build_dataset, unique_windows
-from study.dataset.stage import run
-from study.dataset.windows import WindowDataset, load_datasets
+The stage :func:`run` writes one :class:`WindowDataset` per experiment and
+window size (:mod:`study.dataset.files`); the train stage reads them back with
+:func:`load_datasets`.
+"""
 
-__all__ = ["WindowDataset", "build_dataset", "load_datasets", "run", "unique_windows"]
+from study._lazy import lazy_exports
+
+# Public names and where they live, imported on first use (study/_lazy.py).
+_EXPORTS = {
+    "DatasetConfig": "study.dataset.config",
+    "PUBLISHES": "study.dataset.files",
+    "WindowDataset": "study.dataset.windows",
+    "build_dataset": "study.dataset.build",
+    "dataset_name": "study.dataset.files",
+    "load_datasets": "study.dataset.files",
+    "run": "study.dataset.stage",
+    "unique_windows": "study.dataset.build",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__all__ = sorted(_EXPORTS)

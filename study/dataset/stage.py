@@ -2,37 +2,22 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
-
-import numpy as np
-import pandas as pd
-
+from study.context import StageContext
 from study.dataset.build import build_dataset
+from study.dataset.config import DatasetConfig
+from study.dataset.files import dataset_name
 from study.errors import DataError
-from study.schedule.model import load_schedules
-
-if TYPE_CHECKING:
-    from study.runner import StageContext
+from study.participants.files import load_labels
+from study.schedule.files import load_schedules
 
 
-def _read_participants(folder, experiment: str) -> tuple[np.ndarray, list[str]]:
-    labels_path = folder / experiment / "labels.npy"
-    table_path = folder / experiment / "participants.csv"
-    if not labels_path.is_file() or not table_path.is_file():
-        raise DataError(f"{folder / experiment}: no labels.npy and participants.csv; rerun the participants stage")
-    labels = np.load(labels_path, allow_pickle=False)
-    ids = pd.read_csv(table_path, dtype={"id": str}, keep_default_na=False)["id"].tolist()
-    return labels, ids
-
-
-def run(config: Mapping[str, Mapping[str, Any]], ctx: "StageContext") -> str:
+def run(config: DatasetConfig, ctx: StageContext) -> str:
     """Write ``<e>_w<m>.npz`` for every experiment ``e`` and window size ``m``.
 
     Parameters
     ----------
-    config : mapping
-        ``{experiment: {"window_sizes": [m, ...]}}``.
+    config : DatasetConfig
+        The window sizes of each configured experiment.
     ctx : StageContext
         Reads ``ctx.inputs["schedule"]`` and ``ctx.inputs["participants"]``.
 
@@ -43,14 +28,14 @@ def run(config: Mapping[str, Mapping[str, Any]], ctx: "StageContext") -> str:
     """
     schedules = load_schedules(ctx.inputs["schedule"])
     parts = []
-    jobs = [(name, int(m)) for name, section in config.items() for m in section["window_sizes"]]
+    jobs = [(name, int(m)) for name, sizes in config.items() for m in sizes]
     with ctx.progress.task("dataset: windows", total=len(jobs)) as task:
         for name, window in jobs:
             if name not in schedules:
                 raise DataError(f"{ctx.inputs['schedule']}: no {name} schedule; rerun the schedule stage")
-            labels, ids = _read_participants(ctx.inputs["participants"], name)
+            labels, ids = load_labels(ctx.inputs["participants"], name)
             dataset = build_dataset(schedules[name], labels, window, ids)
-            dataset.save(ctx.output / f"{name}_w{window}.npz")
+            dataset.save(ctx.output / dataset_name(name, window))
             parts.append(
                 f"{name} w{window}: {dataset.n_samples:,} samples in {dataset.n_unique:,} unique windows "
                 f"({dataset.compression_ratio:.1f}x)"

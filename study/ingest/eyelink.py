@@ -164,6 +164,18 @@ def read_eyelink(
     >>> rec.frame_sync[["frame", "time_ms", "video"]].to_numpy().tolist()
     [[1, 999.0, 'a.mp4']]
     """
+    return _read_eyelink(path, frame_pattern=frame_pattern, encoding=encoding, allow_truncated=allow_truncated)
+
+
+def _read_eyelink(path: str | Path, *, frame_pattern: str | None = None, encoding: str = "utf-8",
+                  allow_truncated: bool = False, fast: bool = True) -> EyeLinkRecording:
+    """:func:`read_eyelink`; ``fast=False`` reads every line by the general readers only.
+
+    The general readers are pandas' C reader for the sample lines (their status fields cut out as text),
+    the regular expressions for MSG lines and VFRAME messages and ``str.split`` for the event lines. The
+    fast readers must give the same result, or the same error, on every file; the differential tests
+    (tests/ingest/test_ingest_eyelink_paths.py) compare the two.
+    """
     path = Path(path)
     try:
         raw = _read_file(path)
@@ -172,7 +184,7 @@ def read_eyelink(
     except IsADirectoryError:
         raise DataError(f"{path}: is a folder, expected an EyeLink ASC file") from None
     try:
-        return _AscParser(path, raw, encoding, allow_truncated).parse(frame_pattern)
+        return _AscParser(path, raw, encoding, allow_truncated, fast).parse(frame_pattern)
     finally:
         if isinstance(raw, mmap.mmap):
             with contextlib.suppress(BufferError):  # (a view still held, e.g. by a traceback: the collector closes it)
@@ -197,8 +209,9 @@ def _read_file(path: Path) -> bytes | mmap.mmap:
 
 
 class _AscParser:
-    def __init__(self, path: Path, raw: bytes | mmap.mmap, encoding: str, allow_truncated: bool) -> None:
+    def __init__(self, path: Path, raw: bytes | mmap.mmap, encoding: str, allow_truncated: bool, fast: bool) -> None:
         self.path = path
+        self.fast = fast
         self.allow_truncated = allow_truncated
         self.raw = raw
         self.words = _fixed_width.words(raw)
@@ -509,6 +522,13 @@ class _AscParser:
             raise self._sample_error(block, names, lines, buf)
 
         # Lines of the common layouts word by word; the rest (other layouts, malformed lines) by pandas.
+        if not self.fast:
+            table = self._csv_samples(block, names, lines, buf)
+            if block.has_status:
+                table["status"] = pd.Categorical([self.raw[end - status_width : end].decode("ascii", "replace")
+                                                  for end in self.ends[lines].tolist()])
+            table.insert(1, "block", np.full(len(lines), block.index, dtype=np.int32))
+            return table
         columns, status, rest = self._fixed_width_samples(buf, lines, n_numeric, status_width if block.has_status else 0)
         if len(rest):
             table = self._csv_samples(block, names, lines[rest], buf)
@@ -628,9 +648,16 @@ class _AscParser:
     def _messages_table(self) -> pd.DataFrame:
         """All MSG lines at once: in bulk on the bytes, a regular expression for the lines written otherwise."""
         lines = self.msg_lines
-        parsed = self.parsed_messages = _messages.read_messages(self.buf, self.starts[lines], self.ends[lines], self.encoding)
-        time_ms, offset, texts = parsed.time_ms, parsed.offset, parsed.texts
-        others = np.flatnonzero(parsed.regex)
+        if self.fast:
+            parsed = _messages.read_messages(self.buf, self.starts[lines], self.ends[lines], self.encoding)
+            time_ms, offset, texts = parsed.time_ms, parsed.offset, parsed.texts
+            others = np.flatnonzero(parsed.regex)
+        else:
+            parsed = None
+            time_ms, offset = np.zeros(len(lines)), np.zeros(len(lines), dtype=np.int64)
+            texts = np.full(len(lines), None, dtype=object)
+            others = np.arange(len(lines))
+        self.parsed_messages = parsed
         found = []
         for k in others.tolist():
             text = self.raw[self.starts[lines[k]] : self.ends[lines[k]]].decode(self.encoding, "replace")
@@ -653,9 +680,9 @@ class _AscParser:
 
     def _frame_sync(self, messages: pd.DataFrame, frame_pattern: str | None) -> pd.DataFrame:
         """The frame-sync table: Data Viewer's VFRAME messages in bulk where they are written the usual way."""
-        if frame_pattern is not None or len(messages) == 0:
-            return frame_sync_from_messages(messages, frame_pattern, source=self.path)
         parsed = self.parsed_messages
+        if frame_pattern is not None or len(messages) == 0 or parsed is None:
+            return frame_sync_from_messages(messages, frame_pattern, source=self.path)
         # Bulk-read texts that begin with "!V" (the pattern's start) and have no continuation lines.
         bulk = ~parsed.regex
         bulk[[number for number, _ in self.continuations]] = False
@@ -703,7 +730,7 @@ class _AscParser:
             kind, names = _EVENT_VALUES[head]
             expected = 5 + len(names)
             allowed = {expected, expected + 2} if names else {expected}
-            uniform = self._uniform_tokens(lines, head, allowed)
+            uniform = self._uniform_tokens(lines, head, allowed) if self.fast else None
             if uniform is not None:  # every line has the same number of tokens: read in bulk
                 n_tokens, eyes, bulk_values = uniform
                 rows = None

@@ -19,12 +19,6 @@ The stage prints the ceiling of every run in its summary line.
 """
 
 from study._lazy import lazy_exports
-from study.participants.config import (
-    ParticipantsConfig,
-    ScreenParticipantsConfig,
-    VRParticipantsConfig,
-    for_experiment,
-)
 
 # Public names and where they live, imported on first use: loading a protocol
 # imports this package (for its config module) and must stay fast.
@@ -33,7 +27,15 @@ _EXPORTS = {
     "EyeRecording": "study.participants.simulate_screen",
     "Looks": "study.participants.attention",
     "NOTHING": "study.participants.attention",
-    "PARTICIPANT_COLUMNS": "study.participants.stage",
+    "ExperimentParticipants": "study.participants.config",
+    "PARTICIPANT_COLUMNS": "study.participants.files",
+    "PUBLISHES": "study.participants.files",
+    "ParticipantsConfig": "study.participants.config",
+    "ScreenParticipantsConfig": "study.participants.config",
+    "VRParticipantsConfig": "study.participants.config",
+    "load_labels": "study.participants.files",
+    "load_participants": "study.participants.files",
+    "load_qc": "study.participants.files",
     "QC_COLUMNS": "study.participants.qc",
     "TargetTracks": "study.participants.targets",
     "cue_channels": "study.participants.attention",
@@ -60,4 +62,4 @@ _EXPORTS = {
     "write_headset_csv": "study.participants.simulate_vr",
 }
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
-__all__ = sorted([*_EXPORTS, "ParticipantsConfig", "ScreenParticipantsConfig", "VRParticipantsConfig", "for_experiment"])
+__all__ = sorted(_EXPORTS)

@@ -17,7 +17,8 @@ from typing import Annotated, Literal
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
 
-from study._config import InputDir, InputFile, StrictModel
+from study._config import InputDir, InputFile, PerExperiment, StrictModel
+from study.ingest.config import ScreenIngestConfig, VRIngestConfig
 
 ParticipantId = Annotated[str, Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$", max_length=40)]
 Share = Annotated[float, Field(ge=0.0, le=1.0)]
@@ -186,8 +187,8 @@ class VRSimulationConfig(StrictModel):
     lead_out_s: NonNegativeFloat = Field(0.5, description="Recording after the animation ends.")
 
 
-class ParticipantsConfig(StrictModel):
-    """Who watched the stimulus: simulated participants, or recorded files.
+class _ParticipantsSection(StrictModel):
+    """Who watched the stimulus: simulated participants, or recorded files (either experiment).
 
     ``source: simulate`` writes ``count`` simulated recordings in the devices'
     own formats into ``raw/``; ``source: recorded`` copies the listed files
@@ -203,7 +204,7 @@ class ParticipantsConfig(StrictModel):
     pattern: str = Field("*", description="Glob of recordings in folder; each file's stem is its participant id.")
 
     @model_validator(mode="after")
-    def _check_source(self) -> "ParticipantsConfig":
+    def _check_source(self) -> "_ParticipantsSection":
         if self.source == "recorded":
             if not self.files and self.folder is None:
                 raise ValueError("source recorded needs files or folder")
@@ -217,7 +218,7 @@ class ParticipantsConfig(StrictModel):
         return self
 
 
-class ScreenParticipantsConfig(ParticipantsConfig):
+class ScreenParticipantsConfig(_ParticipantsSection):
     """Participants of the screen experiment (EyeLink ASC recordings)."""
 
     pattern: str = Field("*.asc", description="Glob of recordings in folder; each file's stem is its participant id.")
@@ -225,7 +226,7 @@ class ScreenParticipantsConfig(ParticipantsConfig):
     simulation: ScreenSimulationConfig = Field(default_factory=ScreenSimulationConfig)
 
 
-class VRParticipantsConfig(ParticipantsConfig):
+class VRParticipantsConfig(_ParticipantsSection):
     """Participants of the VR experiment (Oculus Quest head-orientation CSV)."""
 
     pattern: str = Field("*.csv", description="Glob of recordings in folder; each file's stem is its participant id.")
@@ -233,15 +234,15 @@ class VRParticipantsConfig(ParticipantsConfig):
     simulation: VRSimulationConfig = Field(default_factory=VRSimulationConfig)
 
 
-def for_experiment(config: ParticipantsConfig, experiment: str) -> ScreenParticipantsConfig | VRParticipantsConfig:
-    """The experiment's own participants section.
+class ExperimentParticipants(StrictModel):
+    """One experiment's part of the participants stage: who took part, and how their files are read."""
 
-    A plain :class:`ParticipantsConfig` (the protocol schema before it names the
-    per-experiment classes) is upgraded with the experiment's defaults.
-    """
-    cls = ScreenParticipantsConfig if experiment == "screen" else VRParticipantsConfig
-    if isinstance(config, cls):
-        return config
-    if type(config) is not ParticipantsConfig:
-        raise TypeError(f"{type(config).__name__} is not a participants section of the {experiment} experiment")
-    return cls.model_validate(config.model_dump(exclude_unset=True))
+    participants: ScreenParticipantsConfig | VRParticipantsConfig
+    ingest: ScreenIngestConfig | VRIngestConfig
+
+
+class ParticipantsConfig(PerExperiment):
+    """The participants stage's slice: ``experiments.<e>.participants`` and ``.ingest`` per experiment."""
+
+    screen: ExperimentParticipants | None = None
+    vr: ExperimentParticipants | None = None

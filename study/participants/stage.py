@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import datetime as _dt
 import shutil
-from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -14,7 +13,14 @@ import pandas as pd
 from study.errors import DataError
 from study.participants.asc import write_asc
 from study.participants.attention import simulate_looks
-from study.participants.config import ScreenParticipantsConfig, VRParticipantsConfig, for_experiment
+from study.context import StageContext
+from study.participants.config import (
+    ExperimentParticipants,
+    ParticipantsConfig,
+    ScreenParticipantsConfig,
+    VRParticipantsConfig,
+)
+from study.participants.files import LABELS, PARTICIPANT_COLUMNS, PARTICIPANTS, QC
 from study.participants.ingestion import ingest_screen, ingest_vr
 from study.participants.labelling import oracle_ceiling
 from study.participants.metadata import draw_group
@@ -24,12 +30,6 @@ from study.participants.simulate_vr import simulate_head_recording, write_headse
 from study.participants.targets import TargetTracks, target_tracks
 from study.schedule.model import Schedule, load_schedules
 from study.seeds import make_rng
-
-if TYPE_CHECKING:
-    from study.runner import StageContext
-
-PARTICIPANT_COLUMNS = ("id", "sex", "age_y", "file", "source", "onset_s")
-"""Columns of ``participants.csv``: ``file`` is relative to the experiment's folder; ``sex`` m, f or empty."""
 
 
 def simulate_participant(
@@ -94,9 +94,9 @@ def _recorded_files(config: ScreenParticipantsConfig | VRParticipantsConfig) -> 
     return [{"id": p.stem, "path": p, "sex": "", "age_y": None, "onset_s": 0.0} for p in paths]
 
 
-def _run_experiment(name: str, schedule: Schedule, section: Mapping[str, Any], ctx: "StageContext") -> str:
-    config = for_experiment(section["participants"], schedule.experiment)
-    ingest_config = section["ingest"]
+def _run_experiment(name: str, schedule: Schedule, section: ExperimentParticipants, ctx: StageContext) -> str:
+    config = section.participants
+    ingest_config = section.ingest
     screen = schedule.experiment == "screen"
     tracks = target_tracks(schedule)
     folder = ctx.output / name
@@ -136,8 +136,8 @@ def _run_experiment(name: str, schedule: Schedule, section: Mapping[str, Any], c
             )
         rows.append(row)
 
-    np.save(folder / "labels.npy", labels)
-    qc_table(rows).to_csv(folder / "qc.csv", index=False, float_format="%.6g")
+    np.save(folder / LABELS, labels)
+    qc_table(rows).to_csv(folder / QC, index=False, float_format="%.6g")
     table = pd.DataFrame({
         "id": [p["id"] for p in people],
         "sex": [p["sex"] for p in people],
@@ -145,21 +145,21 @@ def _run_experiment(name: str, schedule: Schedule, section: Mapping[str, Any], c
         "file": [str(Path(p["path"]).relative_to(folder)) for p in people],
         "source": "simulated" if config.source == "simulate" else "recorded",
         "onset_s": [p["onset_s"] for p in people],
-    })
-    table.to_csv(folder / "participants.csv", index=False)
+    }, columns=list(PARTICIPANT_COLUMNS))
+    table.to_csv(folder / PARTICIPANTS, index=False)
     ceiling = oracle_ceiling(labels, len(schedule.target_names))
     kept = float((labels >= 0).mean())
     source = "simulated" if config.source == "simulate" else "recorded"
     return f"{name}: {len(people)} {source} participants, {kept:.1%} of frames kept, oracle ceiling {ceiling:.1%}"
 
 
-def run(config: Mapping[str, Mapping[str, Any]], ctx: "StageContext") -> str:
+def run(config: ParticipantsConfig, ctx: StageContext) -> str:
     """Simulate or copy each experiment's recordings, ingest them, label them and check them.
 
     Parameters
     ----------
-    config : mapping
-        ``{experiment: {"participants": ParticipantsConfig, "ingest": ScreenIngestConfig | VRIngestConfig}}``.
+    config : ParticipantsConfig
+        Per experiment, its ``participants`` and ``ingest`` sections.
     ctx : StageContext
         Reads ``ctx.inputs["schedule"]``.
 
@@ -172,9 +172,7 @@ def run(config: Mapping[str, Mapping[str, Any]], ctx: "StageContext") -> str:
 
     Notes
     -----
-    Writes per experiment ``<e>/raw/`` (the device files), ``<e>/participants.csv``
-    (:data:`PARTICIPANT_COLUMNS`), ``<e>/labels.npy`` (participants x frames,
-    int8, -1 excluded) and ``<e>/qc.csv`` (:data:`study.participants.qc.QC_COLUMNS`).
+    Writes per experiment the files :data:`study.participants.files.PUBLISHES` lists.
     """
     schedules = load_schedules(ctx.inputs["schedule"])
     parts = []

@@ -1,16 +1,29 @@
-"""Protocol section for the HTML study report."""
+"""The report stage's configuration: the protocol's ``report`` section, and the slice the stage gets.
+
+The report describes the whole study, so its slice holds every earlier
+stage's slice besides its own options: the report reruns whenever anything it
+shows could have changed, and it never needs the protocol object itself.
+"""
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Literal
 
 from pydantic import Field
 
 from study._config import StrictModel
+from study.analysis.config import AnalysisConfig
+from study.dataset.config import DatasetConfig
+from study.participants.config import ParticipantsConfig
+from study.robot.config import RobotConfig
+from study.schedule.config import ScheduleConfig
+from study.survey.config import SurveyConfig
+from study.train.config import TrainConfig
 
 
-class ReportConfig(StrictModel):
-    """What the report shows."""
+class ReportOptions(StrictModel):
+    """The protocol's ``report`` section: what the report shows."""
 
     title: str | None = Field(None, description="Page title (default: the protocol's description, else its name).")
     error_bars: Literal["ci95", "se", "sd"] = Field(
@@ -18,3 +31,31 @@ class ReportConfig(StrictModel):
         description="Error bars of the questionnaire point plots: the 95% confidence interval of the mean "
         "(t-based, the default), the standard error, or the standard deviation (as Table 2 reports).",
     )
+
+
+class StudyFacts(StrictModel):
+    """Who the study is: the protocol's name, description, seed and file."""
+
+    name: str
+    description: str = ""
+    seed: int
+    # A path in a slice is hashed by content: the report reruns when the protocol text does.
+    source: Path | None = Field(None, description="The protocol file, shown in full in the report.")
+
+
+class ReportConfig(StrictModel):
+    """The report stage's slice: its options, the study's facts and every earlier stage's slice."""
+
+    options: ReportOptions
+    study: StudyFacts
+    schedule: ScheduleConfig
+    participants: ParticipantsConfig
+    dataset: DatasetConfig
+    train: TrainConfig
+    robot: RobotConfig
+    survey: SurveyConfig
+    analysis: AnalysisConfig
+
+    def experiments(self) -> list[str]:
+        """The configured experiments' names, screen first."""
+        return self.schedule.names()

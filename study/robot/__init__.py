@@ -17,92 +17,44 @@ The stage function is :func:`run`; the modules are
 * :mod:`study.robot.naoqi` -- the trajectory JSON.
 """
 
-# MuJoCo reads MUJOCO_GL when first imported: choose the backend before anything imports it.
-from study.robot import _gl  # noqa: F401  (isort: skip)
+from study._lazy import lazy_exports
 
-from importlib import import_module
-from typing import Any
-
-from study.robot.config import (
-    ControllerConfig,
-    NoiseConfig,
-    PerceptionConfig,
-    PersonScript,
-    RobotConfig,
-    ScenarioConfig,
-    SceneEvent,
-    VideoConfig,
-    default_scenario,
-)
-
-# Everything but the configuration loads on first use, so that reading a protocol (which
-# imports study.robot.config) does not import MuJoCo, ffmpeg and the renderer.
-_LAZY = {
-    "AHEAD": "controller",
-    "HeadGeometry": "controller",
-    "aim_head": "controller",
-    "select_targets": "controller",
-    "track_head": "controller",
-    "angle_interpolation": "naoqi",
-    "write_trajectory": "naoqi",
-    "assign_slots": "perception",
-    "perceive": "perception",
-    "PersonPoses": "pose",
-    "pose_people": "pose",
-    "FrameRenderer": "render",
-    "VideoWriter": "render",
-    "read_video_info": "render",
-    "PeopleTrack": "scenario",
-    "simulate_people": "scenario",
-    "HEAD_JOINTS": "scene",
-    "Scene": "scene",
-    "build_scene": "scene",
-    "head_limits": "scene",
-    "load_nao": "scene",
-    "GazeRun": "stage",
-    "drive_gaze": "stage",
-    "run": "stage",
+# Public names and where they live, imported on first use (study/_lazy.py): reading a
+# protocol imports study.robot.config, and must not import MuJoCo, ffmpeg or the renderer.
+_EXPORTS = {
+    "AHEAD": "study.robot.controller",
+    "ControllerConfig": "study.robot.config",
+    "FrameRenderer": "study.robot.render",
+    "GazeRun": "study.robot.stage",
+    "HEAD_JOINTS": "study.robot.scene",
+    "HeadGeometry": "study.robot.controller",
+    "NoiseConfig": "study.robot.config",
+    "PeopleTrack": "study.robot.scenario",
+    "PerceptionConfig": "study.robot.config",
+    "PersonPoses": "study.robot.pose",
+    "PersonScript": "study.robot.config",
+    "RobotConfig": "study.robot.config",
+    "ScenarioConfig": "study.robot.config",
+    "Scene": "study.robot.scene",
+    "SceneEvent": "study.robot.config",
+    "VideoConfig": "study.robot.config",
+    "VideoWriter": "study.robot.render",
+    "aim_head": "study.robot.controller",
+    "angle_interpolation": "study.robot.naoqi",
+    "assign_slots": "study.robot.perception",
+    "build_scene": "study.robot.scene",
+    "default_scenario": "study.robot.config",
+    "drive_gaze": "study.robot.stage",
+    "head_limits": "study.robot.scene",
+    "load_nao": "study.robot.scene",
+    "perceive": "study.robot.perception",
+    "pose_people": "study.robot.pose",
+    "read_video_info": "study.robot.render",
+    "run": "study.robot.stage",
+    "select_targets": "study.robot.controller",
+    "simulate_people": "study.robot.scenario",
+    "track_head": "study.robot.controller",
+    "write_trajectory": "study.robot.naoqi",
 }
-
-
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(import_module(f"study.robot.{_LAZY[name]}"), name)
-    raise AttributeError(f"module 'study.robot' has no attribute {name!r}")
-
-
-__all__ = [
-    "AHEAD",
-    "HEAD_JOINTS",
-    "ControllerConfig",
-    "FrameRenderer",
-    "GazeRun",
-    "HeadGeometry",
-    "NoiseConfig",
-    "PeopleTrack",
-    "PerceptionConfig",
-    "PersonPoses",
-    "PersonScript",
-    "RobotConfig",
-    "ScenarioConfig",
-    "Scene",
-    "SceneEvent",
-    "VideoConfig",
-    "VideoWriter",
-    "aim_head",
-    "angle_interpolation",
-    "assign_slots",
-    "build_scene",
-    "default_scenario",
-    "drive_gaze",
-    "head_limits",
-    "load_nao",
-    "perceive",
-    "pose_people",
-    "read_video_info",
-    "run",
-    "select_targets",
-    "simulate_people",
-    "track_head",
-    "write_trajectory",
-]
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__all__ = sorted(_EXPORTS)

@@ -53,7 +53,7 @@ CONDITION_ORDER = ("screen", "vr")
 
 
 class Predictor(Protocol):
-    """What the stage needs of :class:`study.models.GazePredictor`."""
+    """What the stage needs of :class:`study.train.GazePredictor`."""
 
     experiment: str
     window: int
@@ -67,11 +67,11 @@ class Predictor(Protocol):
 
 
 def load_predictor(path: Path) -> Predictor:
-    """Load an exported predictor (:meth:`study.models.GazePredictor.load`)."""
+    """Load an exported predictor (:meth:`study.train.GazePredictor.load`)."""
     try:
-        from study.models import GazePredictor
+        from study.train import GazePredictor
     except ImportError:
-        raise StudyError("study.models does not export GazePredictor yet; the robot stage needs it") from None
+        raise StudyError("study.train does not export GazePredictor yet; the robot stage needs it") from None
     try:
         return GazePredictor.load(path)
     except (OSError, ValueError, RuntimeError, KeyError) as error:

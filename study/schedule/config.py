@@ -12,7 +12,7 @@ from typing import Annotated
 
 from pydantic import Field, PositiveFloat, PositiveInt, model_validator
 
-from study._config import StrictModel
+from study._config import PerExperiment, StrictModel
 
 Angle = Annotated[float, Field(ge=-180, le=180)]
 
@@ -215,3 +215,10 @@ class VRScheduleConfig(StrictModel):
                 f"enter_angle_deg must lie beyond every place and move ({outermost:g} degrees), got {self.enter_angle_deg:g}"
             )
         return self
+
+
+class ScheduleConfig(PerExperiment):
+    """The schedule stage's slice: each configured experiment's ``experiments.<e>.schedule`` section."""
+
+    screen: ScreenScheduleConfig | None = None
+    vr: VRScheduleConfig | None = None

@@ -10,114 +10,44 @@ The stage (:func:`run`) writes, into its folder,
 * ``responses.csv``: one row per answer (respondent, knowledge, sequence, model, video_position,
   statement, statement_position, score, timestamps, ...), which the analysis stage reads.
 
-The web app (``study serve``) and the other commands are in :mod:`study.survey.cli`.
+The web app (``study serve``) and the other commands are in :mod:`study.commands.survey`.
 """
 
-from __future__ import annotations
+from study._lazy import lazy_exports
 
-from pathlib import Path
-from typing import TYPE_CHECKING
-
-from sqlalchemy.engine import make_url
-
-from study.errors import DataError
-from study.survey.config import SurveyConfig, paper_table2
-from study.survey.counterbalance import Assignment, assign, plan_assignments, planned_codes, sequence_label, williams_design
-from study.survey.forms import manifest_table, write_forms
-from study.survey.importer import import_csv
-from study.survey.instrument import Questionnaire, load_questionnaire
-from study.survey.simulate import calibrate_cell, discretised_moments, simulate_respondents
-from study.survey.storage import (
-    AlreadySubmitted,
-    NotYet,
-    Respondent,
-    SurveyStore,
-    UnknownRespondent,
-    database_url,
-    display_url,
-    settle_sqlite,
-    write_csv_atomically,
-)
-from study.survey.validation import FormError, parse_demographics, parse_ratings
-from study.survey.videos import Video, read_blinding
-
-if TYPE_CHECKING:
-    from study.runner import StageContext
-
-__all__ = [
-    "AlreadySubmitted", "Assignment", "FormError", "NotYet", "Questionnaire", "Respondent", "SurveyConfig",
-    "SurveyStore", "UnknownRespondent", "Video", "assign", "calibrate_cell", "database_url", "discretised_moments",
-    "display_url", "import_csv", "load_questionnaire", "manifest_table", "paper_table2", "parse_demographics",
-    "parse_ratings", "plan_assignments", "planned_codes", "read_blinding", "run", "sequence_label",
-    "simulate_respondents", "williams_design", "write_csv_atomically", "write_forms",
-]
-
-
-def run(config: SurveyConfig, ctx: StageContext) -> str:
-    """The survey stage: forms, manifest, response database and long export.
-
-    Parameters
-    ----------
-    config : SurveyConfig
-        The protocol's ``survey`` section.
-    ctx : StageContext
-        ``ctx.inputs["robot"]`` is the robot stage's folder (``videos/``,
-        ``blinding.json``); its parent is the run folder, where the web
-        database lives by default.
-
-    Returns
-    -------
-    str
-        One summary line: respondents per group and sequence, answers, source.
-
-    Raises
-    ------
-    ProtocolError
-        A malformed questionnaire or simulation table.
-    DataError
-        A malformed ``blinding.json``, a bad row of an imported CSV, or no web database.
-    """
-    # Imported here: study.survey.cli needs study.protocol, which imports this package's config.
-    from study.survey.cli import load_survey, planned
-
-    questionnaire = load_survey(config)
-    robot_dir = ctx.inputs.get("robot")
-    videos = read_blinding(robot_dir, config.conditions)
-    plan = planned(config, questionnaire, ctx.seed)
-    with ctx.progress.task("survey: forms", total=None):
-        write_forms(ctx.output / "forms", questionnaire, plan, videos, config.forms.embed_videos,
-                    manifest=ctx.output / "manifest.csv")
-
-    names = {c: v.name for c, v in videos.items()} if videos else None
-    database = ctx.output / "responses.sqlite"
-    store = SurveyStore(f"sqlite:///{database.resolve()}", questionnaire, config.conditions, ctx.seed, videos=names)
-    try:
-        with ctx.progress.task(f"survey: responses ({config.source})", total=None), store.batch():
-            if config.source == "simulate":
-                simulate_respondents(store, plan, config.simulate, ctx.seed)
-            elif config.source == "import":
-                import_csv(store, config.import_.file, config.import_, {a.code: a for a in plan})
-            else:
-                _snapshot_web(store, config, ctx)
-        table = store.long_table()
-        people = store.respondents(complete_only=True)
-    finally:
-        store.close()
-    settle_sqlite(database)
-    write_csv_atomically(table, ctx.output / "responses.csv")
-
-    groups = ", ".join(f"{sum(p.knowledge == g for p in people)} {g}s" for g in config.respondents.counts())
-    sequences = " / ".join(f"{sum(p.sequence == s for p in people)} {s}"
-                           for s in sorted({p.sequence for p in people if p.sequence}))
-    return f"{len(people)} respondents ({groups}; {sequences or 'none'}), {len(table)} answers, source {config.source}"
-
-
-def _snapshot_web(store: SurveyStore, config: SurveyConfig, ctx: StageContext) -> None:
-    run_dir = ctx.inputs["robot"].parent if "robot" in ctx.inputs else ctx.output.parent
-    url = database_url(config.web.database, run_dir)
-    parsed = make_url(url)
-    if parsed.get_backend_name() == "sqlite" and not Path(parsed.database or "").is_file():
-        raise DataError(f"{display_url(url)}: no web survey database (survey.source is web); "
-                        "collect answers with `study serve` first")
-    with SurveyStore(url, store.questionnaire, store.conditions, store.seed) as web:
-        store.copy_from(web)
+# Public names and where they live, imported on first use (study/_lazy.py): reading a
+# protocol imports study.survey.config, and must not import sqlalchemy or starlette.
+_EXPORTS = {
+    "AlreadySubmitted": "study.survey.storage",
+    "Assignment": "study.survey.counterbalance",
+    "FormError": "study.survey.validation",
+    "NotYet": "study.survey.storage",
+    "Questionnaire": "study.survey.instrument",
+    "Respondent": "study.survey.storage",
+    "SurveyConfig": "study.survey.config",
+    "SurveyStore": "study.survey.storage",
+    "UnknownRespondent": "study.survey.storage",
+    "Video": "study.survey.videos",
+    "assign": "study.survey.counterbalance",
+    "calibrate_cell": "study.survey.simulate",
+    "database_url": "study.survey.storage",
+    "discretised_moments": "study.survey.simulate",
+    "display_url": "study.survey.storage",
+    "import_csv": "study.survey.importer",
+    "load_questionnaire": "study.survey.instrument",
+    "manifest_table": "study.survey.forms",
+    "parse_demographics": "study.survey.validation",
+    "parse_ratings": "study.survey.validation",
+    "plan_assignments": "study.survey.counterbalance",
+    "planned_codes": "study.survey.counterbalance",
+    "read_blinding": "study.survey.videos",
+    "run": "study.survey.stage",
+    "sequence_label": "study.survey.counterbalance",
+    "settle_sqlite": "study.survey.storage",
+    "simulate_respondents": "study.survey.simulate",
+    "williams_design": "study.survey.counterbalance",
+    "write_csv_atomically": "study.survey.storage",
+    "write_forms": "study.survey.forms",
+}
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+__all__ = sorted(_EXPORTS)

@@ -15,35 +15,9 @@ from typing import Annotated, Literal
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from study._config import InputFile, RelativePath, StrictModel
+from study.paper import table2_cells
 
 Condition = Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_-]*$")]
-
-# Paper, Table 2: mean (SD) per statement; columns 2D animation novices, experts, then
-# virtual reality novices, experts. 2D animation is the screen-trained model, VR the VR-trained one.
-_PAPER_TABLE2: dict[str, tuple[tuple[float, float], ...]] = {
-    "s1": ((3.54, 0.87), (4.08, 0.86), (3.67, 0.62), (4.17, 0.8)),
-    "s2": ((3.46, 0.91), (3.83, 0.99), (3.67, 0.69), (4.08, 0.76)),
-    "s3": ((2.79, 0.91), (3.5, 1.26), (2.96, 0.98), (3.58, 1.11)),
-    "s4": ((2.46, 0.76), (3.33, 1.43), (2.88, 0.78), (3.83, 1.21)),
-    "s5": ((2.75, 0.92), (3.58, 1.26), (3.08, 0.91), (3.67, 1.18)),
-    "s6": ((3.88, 0.73), (4.08, 0.86), (3.83, 0.62), (4.17, 0.8)),
-    "s7": ((3.46, 0.91), (3.92, 0.86), (3.5, 0.71), (3.92, 1.04)),
-    "s8": ((3.33, 0.85), (3.83, 1.07), (3.46, 0.91), (4.17, 0.99)),
-    "s9": ((3.67, 0.69), (3.92, 0.95), (3.67, 0.62), (4.08, 0.76)),
-    "s10": ((3.25, 0.88), (4.0, 1.0), (3.42, 0.7), (4.0, 0.82)),
-}
-
-
-def paper_table2() -> dict[str, dict[str, dict[str, dict[str, float]]]]:
-    """The paper's Table 2 as ``cells[statement][model][knowledge] = {mean, sd}``."""
-    cells: dict[str, dict[str, dict[str, dict[str, float]]]] = {}
-    for statement, ((sn_m, sn_s), (se_m, se_s), (vn_m, vn_s), (ve_m, ve_s)) in _PAPER_TABLE2.items():
-        cells[statement] = {
-            "screen": {"novice": {"mean": sn_m, "sd": sn_s}, "expert": {"mean": se_m, "sd": se_s}},
-            "vr": {"novice": {"mean": vn_m, "sd": vn_s}, "expert": {"mean": ve_m, "sd": ve_s}},
-        }
-    return cells
-
 
 class RespondentsConfig(StrictModel):
     """How many respondents of each knowledge group (the paper: 12 experts, 24 novices)."""
@@ -74,7 +48,7 @@ class SimulateConfig(StrictModel):
     """
 
     cells: dict[str, dict[Condition, dict[str, CellStats]]] = Field(
-        default_factory=paper_table2,
+        default_factory=table2_cells,
         description="cells[statement][model][knowledge] = {mean, sd}; default: the paper's Table 2.",
     )
     respondent_share: float = Field(

@@ -14,10 +14,10 @@ from functools import cached_property
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import Field, ValidationError, ValidationInfo, field_validator, model_validator
+from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from study._config import StrictModel
-from study.errors import ProtocolError
+from study._yaml import load_yaml_model
 
 Identifier = Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_]*$", max_length=40)]
 Text = Annotated[str, Field(min_length=1)]
@@ -247,12 +247,4 @@ def load_questionnaire(path: str | Path) -> Questionnaire:
         malformed YAML, an unknown key, a duplicate id or a subscale that names
         an unknown item.
     """
-    # Imported here: study.protocol imports the survey config, which must not import it back.
-    from study.protocol import format_validation_error, read_yaml_mapping
-
-    path = Path(path)
-    data, lines = read_yaml_mapping(path)
-    try:
-        return Questionnaire.model_validate(data)
-    except ValidationError as error:
-        raise ProtocolError(format_validation_error(path, error, lines)) from None
+    return load_yaml_model(path, Questionnaire)

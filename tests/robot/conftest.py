@@ -1,4 +1,4 @@
-"""Fixtures of the robot tests: a stand-in for study.models.GazePredictor and a stage context."""
+"""Fixtures of the robot tests: a stand-in for study.train.GazePredictor and a stage context."""
 
 from __future__ import annotations
 

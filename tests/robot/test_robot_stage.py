@@ -137,9 +137,9 @@ def test_bad_predictors_are_data_errors(stage_context, monkeypatch, fake_predict
 
 
 def test_with_an_exported_gaze_predictor(stage_context):
-    """The real study.models.GazePredictor: a tiny exported network drives the head."""
+    """The real study.train.GazePredictor: a tiny exported network drives the head."""
     torch = pytest.importorskip("torch")
-    from study.models import export_predictor
+    from study.train import export_predictor
     from study.schedule import VR_FEATURES, VR_TARGETS
 
     ctx = stage_context(conditions=())

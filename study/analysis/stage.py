@@ -8,19 +8,20 @@ from typing import Any
 
 import pandas as pd
 
-from study.analysis import analyse
+from study.analysis._analyse import analyse
 from study.analysis.config import AnalysisConfig
 from study.analysis.plan import AnalysisPlan, load_plan
 from study.analysis.power import required_sizes, simulate_power, split_sizes
 from study.analysis.responses import dependent_variable_order, read_responses
 from study.analysis.simulator import observed_simulator
 from study.analysis.tables import table2_html
+from study.context import StageContext
 from study.errors import ProtocolError
 
 FLOAT_FORMAT = "%.10g"
 
 
-def run_stage(config: AnalysisConfig, ctx: Any) -> str:
+def run(config: AnalysisConfig, ctx: StageContext) -> str:
     plan_path = Path(config.plan)
     if not plan_path.is_absolute():
         raise ProtocolError(f"analysis.plan: {plan_path} is relative; load the protocol with load_protocol")
@@ -119,4 +120,4 @@ def _response_source(data: pd.DataFrame, survey: Path) -> str:
     return "unknown"
 
 
-__all__ = ["run_stage"]
+__all__ = ["run"]

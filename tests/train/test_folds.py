@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from study.errors import ProtocolError
-from study.models.folds import situation_folds, validation_situations
+from study.train.folds import situation_folds, validation_situations
 from study.seeds import make_rng
 
 

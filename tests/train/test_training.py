@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from study.models.networks import build_model
-from study.models.training import (
+from study.train.networks import build_model
+from study.train.training import (
     TrainSettings,
     count_weighted_loss,
     expand_counts,

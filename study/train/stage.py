@@ -11,7 +11,7 @@ Reads the dataset stage's ``<experiment>_w<window>.npz`` files and writes
 * ``figures/<experiment>_accuracy.svg`` (the paper's Figures 5 and 6) and
   ``figures/<experiment>_comparison.svg`` (networks against baselines);
 * ``predictors/<experiment>.pt``: the best network of each experiment
-  (highest mean test top-1), loadable with :class:`~study.models.GazePredictor`.
+  (highest mean test top-1), loadable with :class:`~study.train.GazePredictor`.
 
 Timings are logged and given in the summary line but kept out of the output
 files, so a rerun with the same inputs writes the same bytes.
@@ -31,16 +31,16 @@ import pandas as pd
 
 from study.dataset import WindowDataset, load_datasets
 from study.errors import DataError
-from study.models.baselines import evaluate_baseline, make_baseline, scene_from_frames
-from study.models.config import ModelsConfig
-from study.models.crossval import RunData, RunSpec, train_run
-from study.models.figures import plot_accuracy, plot_comparison
-from study.models.folds import Folds, situation_folds, validation_situations
-from study.models.metrics import TOP_K, oracle_accuracy
-from study.models.networks import build_model
-from study.models.predictor import export_predictor
-from study.models.training import TrainSettings
-from study.models._parallel import run_jobs, threads_per_worker
+from study.train.baselines import evaluate_baseline, make_baseline, scene_from_frames
+from study.train.config import TrainConfig
+from study.train.crossval import RunData, RunSpec, train_run
+from study.train.figures import plot_accuracy, plot_comparison
+from study.train.folds import Folds, situation_folds, validation_situations
+from study.train.metrics import TOP_K, oracle_accuracy
+from study.train.networks import build_model
+from study.train.predictor import export_predictor
+from study.train.training import TrainSettings
+from study.train._parallel import run_jobs, threads_per_worker
 from study.seeds import derive_seed, make_rng
 
 log = logging.getLogger("study")
@@ -84,7 +84,7 @@ def _load(folder: Path) -> dict[tuple[str, int], WindowDataset]:
     return dict(sorted(datasets.items(), key=lambda kv: (_ORDER.get(kv[0][0], 9), kv[0][0], kv[0][1])))
 
 
-def _plan_folds(config: ModelsConfig, seed: int, datasets: dict[tuple[str, int], WindowDataset]) -> dict[str, Any]:
+def _plan_folds(config: TrainConfig, seed: int, datasets: dict[tuple[str, int], WindowDataset]) -> dict[str, Any]:
     """Per experiment: the folds and each fold's fit, monitor and test situations (shared by every window and model)."""
     plan: dict[str, Any] = {}
     for experiment in dict.fromkeys(e for e, _ in datasets):
@@ -173,12 +173,12 @@ def _best(summary: pd.DataFrame, experiment: str) -> pd.Series:
     return ordered.iloc[0]
 
 
-def run(config: ModelsConfig, ctx) -> str:
+def run(config: TrainConfig, ctx) -> str:
     """The train stage (see the module docstring for what it writes).
 
     Parameters
     ----------
-    config : ModelsConfig
+    config : TrainConfig
         The protocol's ``models`` section.
     ctx : study.runner.StageContext
         ``ctx.inputs["dataset"]`` holds the window datasets.

@@ -15,7 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from study.models.metrics import TOP_K  # noqa: E402
+from study.train.metrics import TOP_K  # noqa: E402
 
 _TITLES = {"screen": "screen (2D animation)", "vr": "VR (3D animation)"}
 _BASELINE_STYLE = {"mashaghi": "s", "aliasghari": "D", "majority": "v", "nearest": "^"}
@@ -34,7 +34,7 @@ def plot_accuracy(summary: pd.DataFrame, experiment: str, path: Path) -> Path:
     Parameters
     ----------
     summary : DataFrame
-        Rows of :func:`study.models.stage.summarise`: ``experiment``,
+        Rows of :func:`study.train.stage.summarise`: ``experiment``,
         ``model``, ``kind``, ``window``, ``split``, ``top_k``, ``mean``, ``sd``.
     experiment : str
     path : Path

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from study.models.networks import GazeLSTM, GazeTransformer, count_parameters
+from study.train.networks import GazeLSTM, GazeTransformer, count_parameters
 
 pytestmark = pytest.mark.slow
 

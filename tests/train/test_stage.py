@@ -8,8 +8,8 @@ import pandas as pd
 import pytest
 
 from study.errors import DataError
-from study.models import GazePredictor, ModelsConfig, run
-from study.models._synthetic import synthetic_dataset
+from study.train import GazePredictor, TrainConfig, run
+from study.train._synthetic import synthetic_dataset
 from study.progress import Progress
 from study.runner import StageContext
 
@@ -36,7 +36,7 @@ def _run(tmp_path, config, datasets):
 @pytest.fixture(scope="module")
 def stage(tmp_path_factory):
     tmp_path = tmp_path_factory.mktemp("stage")
-    config = ModelsConfig(folds=3, max_epochs=2, patience=1, n_jobs=2, baseline_generations=5,
+    config = TrainConfig(folds=3, max_epochs=2, patience=1, n_jobs=2, baseline_generations=5,
                           baseline_population=5)
     out, summary = _run(tmp_path, config, _datasets(tmp_path / "dataset"))
     return config, out, summary
@@ -115,7 +115,7 @@ def test_exported_predictors_are_the_best_models(stage):
 
 
 def test_paper_mode_stops_on_the_test_fold(tmp_path):
-    config = ModelsConfig(architectures=["lstm"], folds=3, max_epochs=2, patience=1, early_stopping="test",
+    config = TrainConfig(architectures=["lstm"], folds=3, max_epochs=2, patience=1, early_stopping="test",
                           baselines=[])
     datasets = tmp_path / "dataset"
     datasets.mkdir()
@@ -155,13 +155,13 @@ def test_bad_datasets_are_data_errors(tmp_path, make, message):
     folder.mkdir()
     make(folder)
     with pytest.raises(DataError, match=message):
-        _run(tmp_path, ModelsConfig(folds=3), folder)
+        _run(tmp_path, TrainConfig(folds=3), folder)
 
 
 def test_results_do_not_depend_on_the_number_of_workers(stage):
-    from study.models._parallel import run_jobs
-    from study.models.crossval import RunData, RunSpec, train_run
-    from study.models.training import TrainSettings
+    from study.train._parallel import run_jobs
+    from study.train.crossval import RunData, RunSpec, train_run
+    from study.train.training import TrainSettings
 
     dataset = synthetic_dataset("vr", 8, n_situations=9, situation_frames=30, n_participants=3, seed=4)
     data = RunData.from_dataset(dataset)

@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from study.models.networks import (
+from study.train.networks import (
     GazeLSTM,
     GazeTransformer,
     KerasMultiHeadAttention,

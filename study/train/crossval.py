@@ -13,9 +13,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from study.models.metrics import TOP_K, top_k_accuracy
-from study.models.networks import build_model
-from study.models.training import FitResult, TrainSettings, fit, normalisation, normalise, predict_proba
+from study.train.metrics import TOP_K, top_k_accuracy
+from study.train.networks import build_model
+from study.train.training import FitResult, TrainSettings, fit, normalisation, normalise, predict_proba
 
 
 @dataclass(frozen=True)

@@ -5,9 +5,9 @@ import pytest
 import torch
 
 from study.errors import DataError
-from study.models.networks import build_model
-from study.models.predictor import GazePredictor, export_predictor
-from study.models.training import normalise, predict_proba
+from study.train.networks import build_model
+from study.train.predictor import GazePredictor, export_predictor
+from study.train.training import normalise, predict_proba
 
 FEATURES = ("presence", "distance_m", "talking")
 

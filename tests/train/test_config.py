@@ -5,12 +5,12 @@ import textwrap
 import pytest
 
 from study.errors import ProtocolError
-from study.models import ModelsConfig
+from study.train import TrainConfig
 from study.protocol import load_protocol
 
 
 def test_defaults_are_the_papers():
-    config = ModelsConfig()
+    config = TrainConfig()
     assert config.architectures == ["lstm", "transformer"]
     assert (config.folds, config.batch_size, config.learning_rate, config.patience) == (10, 20, 0.001, 10)
     assert config.early_stopping == "validation" and config.training == "unique"
@@ -46,4 +46,4 @@ def test_bad_values_are_one_line_protocol_errors(tmp_path, models, message):
 
 def test_shipped_protocols_load(repo_root):
     for name in ("paper.yaml", "demo.yaml"):
-        assert isinstance(load_protocol(repo_root / "protocols" / name).models, ModelsConfig)
+        assert isinstance(load_protocol(repo_root / "protocols" / name).models, TrainConfig)

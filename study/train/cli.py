@@ -5,7 +5,7 @@ from __future__ import annotations
 from rich.console import Console
 from rich.table import Table
 
-from study.models.networks import build_model, count_parameters
+from study.train.networks import build_model, count_parameters
 from study.schedule.model import SCREEN_FEATURES, SCREEN_TARGETS, VR_FEATURES, VR_TARGETS
 
 # Parameter counts the paper reports (sections 3.2.1 and 3.2.2), for the table's last column.

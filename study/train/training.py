@@ -5,14 +5,14 @@ batch size 20, early stopping with patience 10. Keras's Adam uses
 ``epsilon=1e-7`` (PyTorch's default is 1e-8); Keras's EarlyStopping counts an
 epoch as an improvement only if the monitored accuracy strictly rises.
 
-Two ways to present the same samples (see :class:`~study.models.ModelsConfig`):
+Two ways to present the same samples (see :class:`~study.train.TrainConfig`):
 
 * ``unique``: one row per distinct window with its label counts; the loss of a
   batch is :func:`count_weighted_loss`.
 * ``per_sample``: one row per sample (participant x frame), the textbook way;
   the loss of a batch is :func:`per_sample_loss`.
 
-Over a whole set both losses are the same number (``tests/models`` checks it),
+Over a whole set both losses are the same number (``tests/train`` checks it),
 so both modes minimise the same objective.
 """
 
@@ -39,7 +39,7 @@ in batches of 64 is about twice as fast as in batches of 2048."""
 
 @dataclass(frozen=True)
 class TrainSettings:
-    """How one network is trained (from :class:`~study.models.ModelsConfig`)."""
+    """How one network is trained (from :class:`~study.train.TrainConfig`)."""
 
     batch_size: int = 20
     learning_rate: float = 0.001
@@ -167,7 +167,7 @@ def predict_proba(model: nn.Module, x: torch.Tensor, batch: int = EVAL_BATCH) ->
 
 
 def _accuracy(model: nn.Module, x: torch.Tensor, counts: np.ndarray) -> float:
-    from study.models.metrics import top_k_accuracy
+    from study.train.metrics import top_k_accuracy
 
     return top_k_accuracy(predict_proba(model, x), counts, 1)
 
@@ -187,7 +187,7 @@ def fit(
     Parameters
     ----------
     model : nn.Module
-        A network from :func:`~study.models.networks.build_model` (returns logits).
+        A network from :func:`~study.train.networks.build_model` (returns logits).
     x : Tensor, shape (n_windows, window, n_features)
         Normalised training windows.
     counts : ndarray, shape (n_windows, n_classes)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from study.models.metrics import oracle_accuracy, rank_classes, top_k_accuracy
+from study.train.metrics import oracle_accuracy, rank_classes, top_k_accuracy
 
 # Three unique windows standing for 10 + 5 + 5 = 20 samples over 4 classes.
 SCORES = np.array([

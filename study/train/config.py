@@ -19,7 +19,7 @@ ARCHITECTURES: tuple[str, ...] = ("lstm", "transformer")
 BASELINES: tuple[str, ...] = ("mashaghi", "aliasghari", "majority", "nearest")
 
 
-class ModelsConfig(StrictModel):
+class TrainConfig(StrictModel):
     """Architectures, training, cross-validation, baselines and the exported predictors.
 
     Notes
@@ -57,7 +57,7 @@ class ModelsConfig(StrictModel):
     batch_size: PositiveInt = Field(
         20,
         description="Samples per batch (training: per_sample) or unique windows per batch "
-        "(training: unique; see the notes of ModelsConfig). Paper: 20.",
+        "(training: unique; see the notes of TrainConfig). Paper: 20.",
     )
     learning_rate: PositiveFloat = Field(0.001, description="Adam's learning rate (paper: 0.001).")
     patience: PositiveInt = Field(

@@ -35,7 +35,7 @@ import numpy as np
 from scipy.optimize import differential_evolution
 
 from study.errors import DataError
-from study.models.metrics import top_k_accuracy
+from study.train.metrics import top_k_accuracy
 
 _LOG_W = (-3.0, 3.0)  # bounds of a log cue weight: a factor between 1/20 and 20
 _DECAY = (-3.0, 3.0)  # bounds of alpha (per metre) and beta (per 90 degrees)

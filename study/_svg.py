@@ -1,0 +1,55 @@
+"""Writing matplotlib figures as SVG files that are the same bytes for the same data.
+
+A rebuilt report or a rerun train stage then changes only where its data did,
+and the runner's content hashes see no change where there is none.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+
+@contextmanager
+def svg_style(**rc: Any) -> Iterator[None]:
+    """Matplotlib settings under which a figure is drawn for :func:`save_svg`.
+
+    The hash salt fixes the ids matplotlib writes into an SVG; ``svg.fonttype:
+    none`` keeps text as text (smaller files, searchable, no font paths).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    with plt.rc_context({"svg.hashsalt": "study", "svg.fonttype": "none", **rc}):
+        yield
+
+
+def save_svg(figure: Figure, path: Path, **savefig: Any) -> Path:
+    """Save ``figure`` to ``path`` as a deterministic SVG, close it and return ``path``.
+
+    Examples
+    --------
+    >>> import matplotlib.pyplot as plt, tempfile, pathlib
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> def draw():
+    ...     with svg_style():
+    ...         figure, axes = plt.subplots()
+    ...         axes.plot([1, 2, 3])
+    ...         return save_svg(figure, folder / "a.svg").read_bytes()
+    >>> draw() == draw()
+    True
+    """
+    import matplotlib.pyplot as plt
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with svg_style():
+        figure.savefig(path, format="svg", metadata={"Date": None, "Creator": None}, **savefig)
+    plt.close(figure)
+    return path

@@ -1,0 +1,19 @@
+"""The dataset stage's slice of the protocol: each experiment's ``window_sizes``."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from pydantic import Field, PositiveInt
+
+from study._config import PerExperiment
+
+WindowSizes = Annotated[list[PositiveInt], Field(min_length=1)]
+"""Window lengths, in frames (screen) or time steps (VR)."""
+
+
+class DatasetConfig(PerExperiment):
+    """Window sizes per configured experiment: ``{screen: [12, 24, 48], vr: [30]}`` in the paper."""
+
+    screen: WindowSizes | None = None
+    vr: WindowSizes | None = None

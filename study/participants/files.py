@@ -1,0 +1,54 @@
+"""The files the participants stage publishes, and their loaders.
+
+Per experiment ``<e>``: the raw device files, who took part, every frame's
+label and the quality-control table. The dataset stage reads
+:func:`load_labels`, the report :func:`load_participants` and :func:`load_qc`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from study.context import Published
+from study.errors import DataError
+
+__all__ = ["PARTICIPANT_COLUMNS", "PUBLISHES", "load_labels", "load_participants", "load_qc"]
+
+PARTICIPANT_COLUMNS = ("id", "sex", "age_y", "file", "source", "onset_s")
+"""Columns of ``participants.csv``: ``file`` is relative to the experiment's folder; ``sex`` m, f or empty."""
+
+LABELS = "labels.npy"
+PARTICIPANTS = "participants.csv"
+QC = "qc.csv"
+
+PUBLISHES = (
+    Published("<e>/raw/", "the device files: simulated ASC or headset CSV, or copies of the recorded ones"),
+    Published(f"<e>/{PARTICIPANTS}", "one row per participant: " + ", ".join(PARTICIPANT_COLUMNS)),
+    Published(f"<e>/{LABELS}", "participants x frames, int8 target index, -1 excluded"),
+    Published(f"<e>/{QC}", "one row per participant: study.participants.QC_COLUMNS plus label_<target>"),
+)
+
+
+def load_labels(folder: Path, experiment: str) -> tuple[np.ndarray, list[str]]:
+    """An experiment's labels (participants x frames) and the participant ids in their row order."""
+    labels_path = folder / experiment / LABELS
+    table_path = folder / experiment / PARTICIPANTS
+    if not labels_path.is_file() or not table_path.is_file():
+        raise DataError(f"{folder / experiment}: no {LABELS} and {PARTICIPANTS}; rerun the participants stage")
+    labels = np.load(labels_path, allow_pickle=False)
+    return labels, load_participants(folder, experiment)["id"].tolist()
+
+
+def load_participants(folder: Path, experiment: str) -> pd.DataFrame:
+    """An experiment's ``participants.csv`` (:data:`PARTICIPANT_COLUMNS`), ids as strings."""
+    # Only the numeric columns may be empty: an id such as "NA" stays an id.
+    return pd.read_csv(folder / experiment / PARTICIPANTS, dtype={"id": str, "sex": str, "file": str},
+                       keep_default_na=False, na_values={"age_y": [""], "onset_s": [""]})
+
+
+def load_qc(folder: Path, experiment: str) -> pd.DataFrame:
+    """An experiment's quality-control table, one row per participant."""
+    return pd.read_csv(folder / experiment / QC, dtype={"participant": str})
