@@ -28,7 +28,7 @@ from study.survey.forms import write_forms as _write_form_files
 from study.survey.importer import import_csv
 from study.survey.instrument import Questionnaire, load_questionnaire
 from study.survey.storage import SurveyStore, database_url, display_url, write_csv_atomically
-from study.survey.videos import Video, read_blinding
+from study.robot.files import Video, read_blinding
 
 if TYPE_CHECKING:  # study.protocol imports the survey config, so only for annotations
     from starlette.applications import Starlette

@@ -20,7 +20,7 @@ import pandas as pd
 
 from study.survey.counterbalance import Assignment
 from study.survey.instrument import Questionnaire
-from study.survey.videos import Video
+from study.robot.files import Video
 
 
 @lru_cache(maxsize=1)

@@ -13,7 +13,7 @@ from study.survey.forms import write_forms
 from study.survey.importer import import_csv
 from study.survey.simulate import simulate_respondents
 from study.survey.storage import SurveyStore, database_url, display_url, settle_sqlite, write_csv_atomically
-from study.survey.videos import read_blinding
+from study.robot.files import read_blinding
 
 
 def run(config: SurveyConfig, ctx: StageContext) -> str:

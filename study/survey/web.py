@@ -32,7 +32,7 @@ from starlette.routing import Route
 from study.survey.forms import render
 from study.survey.storage import AlreadySubmitted, NotYet, Respondent, SurveyStore, UnknownRespondent, display_url
 from study.survey.validation import FormError
-from study.survey.videos import Video
+from study.robot.files import Video
 
 
 _NO_STORE = {

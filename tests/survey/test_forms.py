@@ -12,7 +12,7 @@ import pytest
 
 from study.errors import DataError
 from study.protocol import load_protocol
-from study.survey import read_blinding
+from study.robot.files import read_blinding
 from study.survey.cli import write_forms
 
 from conftest import write_protocol

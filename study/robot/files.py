@@ -1,8 +1,9 @@
-"""The robot stage's blinded videos: ``videos/<blinded>.mp4`` and ``blinding.json``.
+"""The files the robot stage publishes, and their loaders.
 
-``blinding.json`` maps each blinded file name to its condition (``"screen"`` or
-``"vr"``). Respondents only ever see 'Video 1', 'Video 2'; the mapping stays
-in the run folder and in the response database.
+The survey reads the blinded videos through :func:`read_blinding`:
+``blinding.json`` maps each blinded file name (``videos/video_<hex>.mp4``) to
+its condition (``"screen"`` or ``"vr"``). Respondents only ever see 'Video 1',
+'Video 2'; the mapping stays in the run folder and in the response database.
 """
 
 from __future__ import annotations
@@ -12,9 +13,19 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from study.context import Published
 from study.errors import DataError
 
 BLINDING = "blinding.json"
+
+PUBLISHES = (
+    Published("videos/video_<hex>.mp4", "one blinded evaluation video per condition"),
+    Published(BLINDING, "blinded video file name -> condition"),
+    Published("trajectories/<condition>.json", "the head's NAOqi ALMotion.angleInterpolation arguments"),
+    Published("targets/<condition>.csv", "per frame: the predicted target, the one looked at, head yaw and pitch"),
+    Published("perception/<condition>.npy", "the simulated Kinect's feature matrix the predictor saw"),
+    Published("scene.csv", "per frame and person: position and what the sensor tracked"),
+)
 
 
 @dataclass(frozen=True)
