@@ -52,3 +52,20 @@ def test_rerun_with_nothing_changed_skips_every_stage(tmp_path):
     _run(tmp_path, 5, "a")
     reports = run_protocol(load_protocol(tmp_path / "a.yaml"), until="dataset")
     assert [r.status for r in reports] == ["skipped", "skipped", "skipped"]
+
+
+def test_every_file_a_stage_writes_is_declared_and_every_declared_file_is_written(tmp_path):
+    from study.context import missing_files, undeclared_files
+    from study.runner import published_files
+
+    run = _run(tmp_path, 5, "a")
+    for stage in ("schedule", "participants", "dataset"):
+        declared = published_files(stage)
+        assert undeclared_files(run / stage, declared) == [], stage
+        assert missing_files(run / stage, declared) == [], stage
+    # The check itself: a stray file is seen, and so is a declared file that is missing.
+    (run / "dataset" / "notes.txt").write_text("x")
+    assert undeclared_files(run / "dataset", published_files("dataset")) == ["notes.txt"]
+    for path in (run / "dataset").glob("*.npz"):
+        path.unlink()
+    assert missing_files(run / "dataset", published_files("dataset")) == ["<e>_w<m>.npz"]

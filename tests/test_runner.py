@@ -194,7 +194,7 @@ def test_two_runs_cannot_share_a_run_folder(protocol, tmp_path):
 
 
 def test_named_input_files_are_hashed_by_content(tmp_path):
-    from study.runner import hash_config
+    from study._manifest import hash_config
 
     data = tmp_path / "data.txt"
     data.write_text("a")
@@ -205,7 +205,7 @@ def test_named_input_files_are_hashed_by_content(tmp_path):
 
 
 def test_output_folders_are_not_hashed_as_inputs(protocol):
-    from study.runner import _jsonable
+    from study._manifest import _jsonable
 
     (protocol.run_dir / "first").mkdir(parents=True)
     (protocol.run_dir / "first" / "big.bin").write_bytes(b"x")

@@ -6,10 +6,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from study.dataset import load_datasets, run
+from study.dataset import DatasetConfig, load_datasets, run
 from study.errors import DataError
 from study.progress import Progress
-from study.runner import StageContext
+from study.context import StageContext
 from study.schedule import ScreenScheduleConfig, VRScheduleConfig, build_schedule
 
 
@@ -42,7 +42,7 @@ def upstream(tmp_path):
 def test_writes_one_dataset_per_experiment_and_window(tmp_path, upstream):
     schedules, labels = upstream
     ctx = _context(tmp_path)
-    summary = run({"screen": {"window_sizes": [12, 24]}, "vr": {"window_sizes": [30]}}, ctx)
+    summary = run(DatasetConfig(screen=[12, 24], vr=[30]), ctx)
     assert sorted(p.name for p in ctx.output.iterdir()) == ["screen_w12.npz", "screen_w24.npz", "vr_w30.npz"]
     datasets = load_datasets(ctx.output)
     for (name, window), ds in datasets.items():
@@ -55,15 +55,15 @@ def test_writes_one_dataset_per_experiment_and_window(tmp_path, upstream):
 
 def test_same_inputs_give_byte_identical_files(tmp_path, upstream):
     first = _context(tmp_path)
-    run({"screen": {"window_sizes": [12]}}, first)
+    run(DatasetConfig(screen=[12]), first)
     again = tmp_path / "again"
     again.mkdir()
     second = StageContext("dataset", 3, first.inputs, again, Progress(quiet=True), "test")
-    run({"screen": {"window_sizes": [12]}}, second)
+    run(DatasetConfig(screen=[12]), second)
     assert (first.output / "screen_w12.npz").read_bytes() == (again / "screen_w12.npz").read_bytes()
 
 
 def test_missing_participants_output_is_a_data_error(tmp_path, upstream):
     (tmp_path / "participants" / "vr" / "labels.npy").unlink()
     with pytest.raises(DataError, match=r"participants/vr: no labels.npy and participants.csv"):
-        run({"vr": {"window_sizes": [30]}}, _context(tmp_path))
+        run(DatasetConfig(vr=[30]), _context(tmp_path))

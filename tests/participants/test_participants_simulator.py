@@ -9,6 +9,7 @@ import pytest
 from study.ingest.config import ScreenIngestConfig, VRIngestConfig
 from study.participants import (
     NOTHING,
+    ParticipantsConfig,
     ScreenParticipantsConfig,
     VRParticipantsConfig,
     cue_channels,
@@ -19,7 +20,7 @@ from study.participants import (
 )
 from study.participants.simulate_screen import BLINK
 from study.progress import Progress
-from study.runner import StageContext
+from study.context import StageContext
 from study.schedule import ScreenScheduleConfig, VRScheduleConfig, build_schedule
 from study.schedule.model import SCREEN_FEATURES, SCREEN_TARGETS, Schedule
 
@@ -145,10 +146,10 @@ def test_oracle_ceilings_of_the_paper_sized_groups_match_the_paper(tmp_path):
         build_schedule(name, config, 20240601).save(tmp_path / "schedule" / name)
     (tmp_path / "out").mkdir()
     ctx = StageContext("participants", 99, {"schedule": tmp_path / "schedule"}, tmp_path / "out", Progress(quiet=True), "paper")
-    summary = run({
+    summary = run(ParticipantsConfig.model_validate({
         "screen": {"participants": ScreenParticipantsConfig(), "ingest": ScreenIngestConfig()},
         "vr": {"participants": VRParticipantsConfig(), "ingest": VRIngestConfig()},
-    }, ctx)
+    }), ctx)
     ceiling = {part.split(":")[0]: float(part.rsplit("oracle ceiling ", 1)[1].rstrip("%")) for part in summary.split("; ")}
     # The paper's training accuracies: about 67% (screen) and 75% (VR).
     assert 64.0 < ceiling["screen"] < 70.0

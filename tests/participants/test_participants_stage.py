@@ -24,7 +24,7 @@ from study.participants import (
     write_headset_csv,
 )
 from study.progress import Progress
-from study.runner import StageContext
+from study.context import StageContext
 
 
 def _context(root, name="participants", seed=5):
@@ -39,10 +39,10 @@ def simulated(tmp_path_factory, screen_schedule, vr_schedule):
     root = tmp_path_factory.mktemp("stage")
     screen_schedule.save(root / "schedule" / "screen")
     vr_schedule.save(root / "schedule" / "vr")
-    config = {
+    config = ParticipantsConfig.model_validate({
         "screen": {"participants": ScreenParticipantsConfig(count=3), "ingest": ScreenIngestConfig()},
         "vr": {"participants": VRParticipantsConfig(count=3), "ingest": VRIngestConfig()},
-    }
+    })
     ctx = _context(root)
     summary = run(config, ctx)
     return root, ctx.output, summary
@@ -101,7 +101,7 @@ def test_headset_csv_round_trip(vr_schedule, tmp_path):
 
 def test_same_seed_same_files(simulated, tmp_path):
     root, out, _ = simulated
-    config = {"vr": {"participants": VRParticipantsConfig(count=3), "ingest": VRIngestConfig()}}
+    config = ParticipantsConfig.model_validate({"vr": {"participants": VRParticipantsConfig(count=3), "ingest": VRIngestConfig()}})
     ctx = StageContext("participants", 5, {"schedule": root / "schedule"}, tmp_path, Progress(quiet=True), "test")
     run(config, ctx)
     for name in ("labels.npy", "qc.csv", "participants.csv", "raw/P02.csv"):
@@ -116,7 +116,7 @@ def test_recorded_files_are_copied_and_ingested_like_simulated_ones(simulated, t
     ]
     participants = ScreenParticipantsConfig.model_validate({"source": "recorded", "files": files})
     ctx = StageContext("participants", 5, {"schedule": root / "schedule"}, tmp_path, Progress(quiet=True), "test")
-    summary = run({"screen": {"participants": participants, "ingest": ScreenIngestConfig()}}, ctx)
+    summary = run(ParticipantsConfig.model_validate({"screen": {"participants": participants, "ingest": ScreenIngestConfig()}}), ctx)
     assert summary.startswith("screen: 2 recorded participants")
     simulated_labels = np.load(out / "screen" / "labels.npy")
     np.testing.assert_array_equal(np.load(tmp_path / "screen" / "labels.npy"), simulated_labels[[0, 2]])
@@ -130,7 +130,7 @@ def test_recorded_folder_with_a_pattern(simulated, tmp_path):
     root, out, _ = simulated
     participants = VRParticipantsConfig(source="recorded", folder=out / "vr" / "raw", pattern="P0[13].csv")
     ctx = StageContext("participants", 5, {"schedule": root / "schedule"}, tmp_path, Progress(quiet=True), "test")
-    run({"vr": {"participants": participants, "ingest": VRIngestConfig()}}, ctx)
+    run(ParticipantsConfig.model_validate({"vr": {"participants": participants, "ingest": VRIngestConfig()}}), ctx)
     people = pd.read_csv(tmp_path / "vr" / "participants.csv")
     assert people["id"].tolist() == ["P01", "P03"]
     np.testing.assert_array_equal(np.load(tmp_path / "vr" / "labels.npy"), np.load(out / "vr" / "labels.npy")[[0, 2]])
@@ -186,7 +186,7 @@ def test_a_bad_recording_stops_the_stage_with_one_clear_error(simulated, tmp_pat
     (tmp_path / "out").mkdir()
     ctx = StageContext("participants", 5, {"schedule": root / "schedule"}, tmp_path / "out", Progress(quiet=True), "test")
     with pytest.raises(DataError, match=match):
-        run({experiment: {"participants": participants, "ingest": ingest}}, ctx)
+        run(ParticipantsConfig.model_validate({experiment: {"participants": participants, "ingest": ingest}}), ctx)
 
 
 def test_a_recording_that_never_looks_at_a_target_is_an_error(simulated, tmp_path):
@@ -198,7 +198,7 @@ def test_a_recording_that_never_looks_at_a_target_is_an_error(simulated, tmp_pat
     ingest = ScreenIngestConfig(screen_width_px=2, screen_height_px=2)
     ctx = StageContext("participants", 5, {"schedule": root / "schedule"}, tmp_path, Progress(quiet=True), "test")
     with pytest.raises(DataError, match=r"P01\.asc: no frame looks at any target \(480 without gaze, 0 on nothing\)"):
-        run({"screen": {"participants": participants, "ingest": ingest}}, ctx)
+        run(ParticipantsConfig.model_validate({"screen": {"participants": participants, "ingest": ingest}}), ctx)
 
 
 @pytest.mark.parametrize(
@@ -221,11 +221,14 @@ def test_bad_participants_sections(simulated, data, match):
         ScreenParticipantsConfig.model_validate(data, context={"base_dir": out / "screen" / "raw"})
 
 
-def test_a_plain_section_gets_the_experiment_defaults(simulated):
-    from study.participants import for_experiment
+def test_the_stage_slice_keeps_each_experiment_typed(repo_root):
+    from study.protocol import load_protocol
+    from study.runner import stage_config
 
-    plain = ParticipantsConfig(count=4)
-    vr = for_experiment(plain, "vr")
-    assert isinstance(vr, VRParticipantsConfig) and vr.count == 4
-    assert vr.group.age_mean_y == 24.0 and vr.simulation.attention.temperature == 0.6
-    assert for_experiment(plain, "screen").group.men_share == 0.6
+    config = stage_config(load_protocol(repo_root / "protocols" / "demo.yaml"), "participants")
+    assert config.names() == ["screen", "vr"]
+    assert isinstance(config.screen.participants, ScreenParticipantsConfig)
+    assert isinstance(config.vr.participants, VRParticipantsConfig)
+    assert isinstance(config.vr.ingest, VRIngestConfig)
+    # The VR section carries the VR group's defaults (paper 3.1.4: 24.0 +- 0.65 years).
+    assert config.vr.participants.group.age_mean_y == 24.0

@@ -10,7 +10,7 @@ import pandas as pd
 
 from study.progress import Progress
 from study.protocol import load_protocol
-from study.runner import StageContext
+from study.context import StageContext
 from study.schedule import run
 from study.seeds import derive_seed
 
