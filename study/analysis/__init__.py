@@ -1,7 +1,8 @@
 """The statistics of the questionnaire (paper section 4.4, Table 2), and the extras a reviewer asks for.
 
-Stage function :func:`run` reads the survey stage's ``responses.csv``, runs the
-analysis plan the protocol names and writes its tables as CSV:
+Stage function :func:`run` reads the survey stage's long response table, runs
+the analysis plan the protocol names and writes its tables as CSV
+(:mod:`study.analysis.files` declares them and loads them back):
 
 ``anova.csv``
     The two-way mixed ANOVA per statement (:data:`ANOVA_COLUMNS`).
@@ -42,7 +43,9 @@ _EXPORTS = {
     "dependent_variable_order": "study.analysis.responses",
     "describe_cells": "study.analysis.tables",
     "format_p": "study.analysis.tables",
+    "load_meta": "study.analysis.files",
     "load_plan": "study.analysis.plan",
+    "load_table": "study.analysis.files",
     "mixed_anova": "study.analysis.anova",
     "natural_key": "study.analysis.responses",
     "nonparametric_tests": "study.analysis.extras",
@@ -56,6 +59,7 @@ _EXPORTS = {
     "subscale_scores": "study.analysis.extras",
     "survey_simulator": "study.analysis.simulator",
     "table2": "study.analysis.tables",
+    "table_file": "study.analysis.files",
     "table2_html": "study.analysis.tables",
 }
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

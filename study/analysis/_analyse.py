@@ -39,9 +39,10 @@ def analyse(data: pd.DataFrame, plan: AnalysisPlan) -> dict[str, pd.DataFrame]:
         tables["subscale_scores"] = scores
         # The subscales are dependent variables of their own: the same cells and ANOVA.
         sub_plan = _subscale_plan(plan)
-        scores = scores.rename(columns={"subscale": plan.dependent_variables.by})
-        tables["subscale_cells"] = describe_cells(scores, sub_plan).rename(columns={plan.dependent_variables.by: "subscale"})
-        tables["subscale_anova"] = anova_by(scores, sub_plan).rename(columns={plan.dependent_variables.by: "subscale"})
+        by = plan.dependent_variables.by
+        scores = scores.rename(columns={"subscale": by})
+        tables["subscale_cells"] = describe_cells(scores, sub_plan).rename(columns={by: "subscale"})
+        tables["subscale_anova"] = anova_by(scores, sub_plan).rename(columns={by: "subscale"})
         tables["reliability"] = reliability(data, plan)
     return tables
 
@@ -50,4 +51,5 @@ def _subscale_plan(plan: AnalysisPlan) -> AnalysisPlan:
     dv = plan.dependent_variables.model_copy(
         update={"include": list(plan.tests.reliability.subscales), "label": "Subscale"}
     )
-    return plan.model_copy(update={"dependent_variables": dv, "tests": plan.tests.model_copy(update={"reliability": None})})
+    tests = plan.tests.model_copy(update={"reliability": None})
+    return plan.model_copy(update={"dependent_variables": dv, "tests": tests})

@@ -147,8 +147,9 @@ def _check_subscales(data: pd.DataFrame, plan: AnalysisPlan) -> dict[str, list[s
     for name, items in plan.tests.reliability.subscales.items():
         unknown = [item for item in items if item not in present]
         if unknown:
+            have = ", ".join(dependent_variable_order(data, plan))
             raise DataError(f"analysis plan {plan.name}: tests.reliability.subscales.{name}: no responses for "
-                            f"{by} {', '.join(unknown)} (the responses have {', '.join(dependent_variable_order(data, plan))})")
+                            f"{by} {', '.join(unknown)} (the responses have {have})")
     return plan.tests.reliability.subscales
 
 
@@ -200,7 +201,8 @@ def reliability(data: pd.DataFrame, plan: AnalysisPlan) -> pd.DataFrame:
             wide = wide.reindex(columns=items).dropna()
             with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
                 warnings.simplefilter("ignore", RuntimeWarning)
-                alpha, interval = pg.cronbach_alpha(data=wide, ci=config.ci) if len(wide) > 1 else (np.nan, [np.nan, np.nan])
+                alpha, interval = (pg.cronbach_alpha(data=wide, ci=config.ci) if len(wide) > 1
+                                   else (np.nan, [np.nan, np.nan]))
             rows.append({"subscale": name, "within": level, "items": ",".join(items), "n_items": len(items),
                          "n": len(wide), "alpha": float(alpha), "ci_low": float(interval[0]),
                          "ci_high": float(interval[1]), "ci": config.ci})

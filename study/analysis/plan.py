@@ -99,7 +99,9 @@ class MixedAnovaTest(StrictModel):
 class NonparametricTest(StrictModel):
     """Rank-based checks per dependent variable (beyond the paper)."""
 
-    within: Literal["wilcoxon"] = Field("wilcoxon", description="Paired test of the within factor: Wilcoxon signed-rank.")
+    within: Literal["wilcoxon"] = Field(
+        "wilcoxon", description="Paired test of the within factor: Wilcoxon signed-rank."
+    )
     between: Literal["mann_whitney"] = Field(
         "mann_whitney", description="Test of the between factor on each subject's mean score: Mann-Whitney U."
     )

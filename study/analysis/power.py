@@ -99,7 +99,8 @@ def responses_to_arrays(data: pd.DataFrame, plan: AnalysisPlan, order: Sequence[
     level_index = _codes(data[within.name], list(within.levels))
     scores = np.full((len(order), len(subjects), 2), np.nan)
     keep = (item_index >= 0) & (level_index >= 0)
-    scores[item_index[keep], subject_index[keep], level_index[keep]] = data[plan.dependent_variables.column].to_numpy(float)[keep]
+    values = data[plan.dependent_variables.column].to_numpy(float)
+    scores[item_index[keep], subject_index[keep], level_index[keep]] = values[keep]
     group = np.zeros(len(subjects), dtype=bool)
     group[subject_index] = _codes(data[between.name], list(between.levels)) == 1
     if np.isnan(scores).any():
@@ -193,15 +194,15 @@ def simulate_power(
         for effect, source in sources.items():
             p = out[f"{effect}_p"]  # (simulations, n_dv)
             power = np.where(np.isfinite(p), p < plan.alpha, False).mean(axis=0)
-            for item, value in zip(order, power):
+            for item, value in zip(order, power, strict=True):
                 rows.append({by: item, "source": source, "effect": effect, "n_total": n_total,
                              **{f"n_{level}": int(count[level]) for level in between.levels},
                              "power": float(value), "simulations": simulations})
     table = pd.DataFrame(rows)
     effects = {e: i for i, e in enumerate(sources)}
     items = {item: i for i, item in enumerate(order or [])}
-    return table.sort_values([by, "effect", "n_total"],
-                             key=lambda s: s.map(items) if s.name == by else s.map(effects) if s.name == "effect" else s,
+    ranks = {by: items, "effect": effects}
+    return table.sort_values([by, "effect", "n_total"], key=lambda s: s.map(ranks[s.name]) if s.name in ranks else s,
                              kind="stable").reset_index(drop=True)
 
 

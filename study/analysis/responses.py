@@ -94,8 +94,9 @@ def read_responses(path: str | Path, plan: AnalysisPlan) -> pd.DataFrame:
     if (groups > 1).any():
         subject = groups.index[groups > 1][0]
         row = data[data[plan.subject].eq(subject)].iloc[0]
+        levels = ", ".join(sorted(data.loc[data[plan.subject].eq(subject), between.name].unique()))
         raise DataError(f"{path}:{row['line']}: {plan.subject} {subject} appears under more than one "
-                        f"{between.name} ({', '.join(sorted(data.loc[data[plan.subject].eq(subject), between.name].unique()))})")
+                        f"{between.name} ({levels})")
     duplicated = data.duplicated([plan.subject, within.name, dv.by], keep="first")
     if duplicated.any():
         row = data[duplicated].iloc[0]

@@ -133,10 +133,6 @@ def survey_simulator(data: pd.DataFrame, plan: AnalysisPlan, share: float | None
     return simulate, r
 
 
-SIMULATORS = ("survey", "bootstrap")
-"""The respondent simulators a plan's ``tests.power.simulator`` may name."""
-
-
 def observed_simulator(data: pd.DataFrame, plan: AnalysisPlan) -> tuple[Simulator, str]:
     """The simulator the plan names for its power analysis, and a sentence saying what it does."""
     kind = plan.tests.power.simulator if plan.tests.power is not None else "survey"

@@ -179,13 +179,17 @@ def table2_html(table: pd.DataFrame, plan: AnalysisPlan) -> str:
         for w in within.levels:
             for b in between.levels:
                 mean, sd = row[f"{w}_{b}_mean"], row[f"{w}_{b}_sd"]
-                text = "n/a" if not np.isfinite(mean) else f"{mean:.2f} ({sd:.2f})" if np.isfinite(sd) else f"{mean:.2f}"
+                if not np.isfinite(mean):
+                    text = "n/a"
+                else:
+                    text = f"{mean:.2f} ({sd:.2f})" if np.isfinite(sd) else f"{mean:.2f}"
                 cells.append(f'<td class="num">{text}</td>')
         for key in (f"p_{within.name}", f"p_{between.name}", "p_interaction"):
             p = row[key]
             text = format_p(p)
             significant = bool(np.isfinite(p) and p < plan.alpha)
-            cells.append(f'<td class="num{" sig" if significant else ""}">' + (f"<b>{text}</b>" if significant else text) + "</td>")
+            shown = f"<b>{text}</b>" if significant else text
+            cells.append(f'<td class="num{" sig" if significant else ""}">{shown}</td>')
         body.append("<tr>" + "".join(cells) + "</tr>")
     return (
         '<table class="table2">\n<thead>\n<tr>' + "".join(head1) + "</tr>\n<tr>" + "".join(head2)
@@ -193,23 +197,5 @@ def table2_html(table: pd.DataFrame, plan: AnalysisPlan) -> str:
     )
 
 
-def anova_scores(data: pd.DataFrame, plan: AnalysisPlan) -> tuple[list[str], np.ndarray, np.ndarray]:
-    """Responses as arrays for :func:`study.analysis.anova.anova_arrays`.
-
-    Returns the dependent variables, the scores of shape (n_dv, n_subjects, 2)
-    and the between-group mask (n_subjects,). Every subject must have rated
-    every dependent variable under both levels (simulated data sets do).
-    """
-    by = plan.dependent_variables.by
-    within, between = plan.factors.within, plan.factors.between
-    order = dependent_variable_order(data, plan)
-    wide = data.pivot_table(index=plan.subject, columns=[by, within.name], values=plan.dependent_variables.column)
-    columns = pd.MultiIndex.from_product([order, list(within.levels)])
-    scores = wide.reindex(columns=columns).to_numpy(dtype=float)
-    scores = scores.reshape(len(wide), len(order), 2).transpose(1, 0, 2)
-    group = data.drop_duplicates(plan.subject).set_index(plan.subject)[between.name].reindex(wide.index)
-    return order, scores, (group == list(between.levels)[1]).to_numpy()
-
-
-__all__ = ["ANOVA_COLUMNS", "CELL_COLUMNS", "anova_by", "anova_scores", "describe_cells", "format_p",
+__all__ = ["ANOVA_COLUMNS", "CELL_COLUMNS", "anova_by", "describe_cells", "format_p",
            "table2", "table2_html"]

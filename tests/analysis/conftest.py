@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
-from study.analysis import load_plan
-
-ROOT = Path(__file__).resolve().parents[2]
+from study.analysis import PAPER_PLAN, load_plan
 
 
 @pytest.fixture
 def paper_plan():
-    """The paper's plan, analysis/paper.yaml."""
-    return load_plan(ROOT / "analysis" / "paper.yaml")
+    """The paper's plan (study.analysis.PAPER_PLAN)."""
+    return load_plan(PAPER_PLAN)

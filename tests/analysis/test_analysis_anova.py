@@ -38,7 +38,8 @@ def _statsmodels_type3(data: pd.DataFrame) -> dict[str, dict[str, float]]:
     long["wk"] = long["w"] * long["k"]
     full = smf.ols("score ~ C(respondent) + w + wk", long).fit()
     out = {}
-    for effect, reduced_formula in (("within", "score ~ C(respondent) + wk"), ("interaction", "score ~ C(respondent) + w")):
+    reduced_formulas = (("within", "score ~ C(respondent) + wk"), ("interaction", "score ~ C(respondent) + w"))
+    for effect, reduced_formula in reduced_formulas:
         reduced = smf.ols(reduced_formula, long).fit()
         test = anova_lm(reduced, full)
         out[effect] = {"ss": test["ss_diff"].iloc[1], "f": test["F"].iloc[1], "p": test["Pr(>F)"].iloc[1],
@@ -112,12 +113,14 @@ def test_unbalanced_type2_is_pingouins_and_differs_from_type3():
     wide = data.pivot(index="respondent", columns="model", values="score")[["screen", "vr"]]
     group = data.drop_duplicates("respondent").set_index("respondent")["knowledge"].reindex(wide.index) == "expert"
     core = anova_arrays(wide.to_numpy(), group.to_numpy(), ss_type=2)
-    np.testing.assert_allclose([core["within_f"], core["between_f"], core["interaction_f"]], theirs["F"].to_numpy(float), **TOL)
+    np.testing.assert_allclose([core["within_f"], core["between_f"], core["interaction_f"]],
+                               theirs["F"].to_numpy(float), **TOL)
     type3 = mixed_anova(data, dv="score", within="model", between="knowledge", subject="respondent").set_index("effect")
     type2 = type2.set_index("effect")
     # only the within main effect depends on the type, and only when the groups are unequal
     assert abs(type3.loc["within", "ss"] - type2.loc["within", "ss"]) > 1e-3
-    np.testing.assert_allclose(type3.loc[["between", "interaction"], "f"], type2.loc[["between", "interaction"], "f"], **TOL)
+    np.testing.assert_allclose(type3.loc[["between", "interaction"], "f"], type2.loc[["between", "interaction"], "f"],
+                               **TOL)
 
 
 def test_hand_computed_example():
@@ -154,7 +157,8 @@ def test_constant_scores_give_nan_not_a_warning():
 @pytest.mark.parametrize(
     "change, message",
     [
-        (lambda d: d.drop(index=d.index[d.model == "vr"][0]), "every subject needs exactly one score per level of model"),
+        (lambda d: d.drop(index=d.index[d.model == "vr"][0]),
+         "every subject needs exactly one score per level of model"),
         (lambda d: pd.concat([d, d.iloc[:1]]), "every subject needs exactly one score per level of model"),
         (lambda d: d.assign(knowledge="novice"), "knowledge must have exactly 2 levels, got 1"),
         (lambda d: d.assign(model=np.where(d.index % 3 == 0, "x", d.model)), "model must have exactly 2 levels"),

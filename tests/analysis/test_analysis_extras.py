@@ -71,7 +71,8 @@ def test_subscale_scores_and_alpha_by_hand(paper_plan):
     assert len(scores) == 4 * 15 * 2
     table = reliability(data, paper_plan).set_index(["subscale", "within"])
     items = ["s8", "s9", "s10"]
-    wide = data[(data.model == "screen") & data.statement.isin(items)].pivot(index="respondent", columns="statement", values="score")[items]
+    rows = data[(data.model == "screen") & data.statement.isin(items)]
+    wide = rows.pivot(index="respondent", columns="statement", values="score")[items]
     k = len(items)
     alpha = k / (k - 1) * (1 - wide.var(ddof=1).sum() / wide.sum(axis=1).var(ddof=1))
     row = table.loc[("understanding", "screen")]

@@ -9,30 +9,38 @@ import pandas as pd
 import pytest
 from analysis_data import make_responses
 
-from study.analysis import AnalysisConfig, run
+from study.analysis import PAPER_PLAN, AnalysisConfig, load_meta, load_table, run
+from study.analysis.files import PUBLISHES, TABLES
+from study.analysis.stage import response_source
+from study.context import StageContext, missing_files, undeclared_files
 from study.errors import DataError
 from study.progress import Progress
-from study.runner import StageContext
-
-ROOT = Path(__file__).resolve().parents[2]
+from study.survey.files import responses_file
 
 
-def _small_plan(tmp_path: Path) -> Path:
-    text = (ROOT / "analysis" / "paper.yaml").read_text()
-    text = text.replace("simulations: 200", "simulations: 20").replace("[18, 36, 54, 72, 108, 144, 216, 288]", "[12, 24]")
+def _small_plan(tmp_path: Path, extras: bool = True) -> Path:
+    text = PAPER_PLAN.read_text()
+    text = text.replace("simulations: 200", "simulations: 20")
+    text = text.replace("[18, 36, 54, 72, 108, 144, 216, 288]", "[12, 24]")
+    if not extras:
+        # the paper's own analysis only: no rank tests, subscales, power or corrections
+        text = text[:text.index("  # Beyond the paper: rank-based")] + "corrections: []\n"
     path = tmp_path / "small.yaml"
     path.write_text(text.replace("name: paper", "name: small"))
     return path
 
 
-def _run(tmp_path: Path, responses: pd.DataFrame, name: str = "out", seed: int = 11) -> tuple[Path, str]:
+def _run(tmp_path: Path, responses: pd.DataFrame, name: str = "out", seed: int = 11,
+         extras: bool = True) -> tuple[Path, str]:
     survey = tmp_path / "survey"
     survey.mkdir(exist_ok=True)
-    responses.to_csv(survey / "responses.csv", index=False)
+    responses.to_csv(responses_file(survey), index=False)
     out = tmp_path / name
     out.mkdir()
-    config = AnalysisConfig.model_validate({"plan": _small_plan(tmp_path).name}, context={"base_dir": tmp_path})
-    ctx = StageContext("analysis", seed, {"survey": survey, "train": tmp_path / "train"}, out, Progress(quiet=True), "t")
+    plan = _small_plan(tmp_path, extras)
+    config = AnalysisConfig.model_validate({"plan": plan.name}, context={"base_dir": tmp_path})
+    inputs = {"survey": survey, "train": tmp_path / "train"}
+    ctx = StageContext("analysis", seed, inputs, out, Progress(quiet=True), "t")
     return out, run(config, ctx)
 
 
@@ -60,6 +68,40 @@ def test_stage_writes_every_table(tmp_path):
     assert "<table" in (out / "table2.html").read_text()
 
 
+def test_stage_writes_what_it_declares_and_loads_it_back(tmp_path):
+    responses = make_responses({"expert": 4, "novice": 8}, statements=10, seed=3)
+    out, _ = _run(tmp_path, responses)
+    assert undeclared_files(out, PUBLISHES) == [] and missing_files(out, PUBLISHES) == []
+    meta = load_meta(out)
+    # analysis.json lists every table file the folder holds, and only those
+    assert meta["tables"] == sorted(p.name for p in out.glob("*.csv"))
+    assert set(meta["tables"]) == {f"{name}.csv" for name in TABLES if name not in
+                                   ("bonferroni", "sidak", "holm-sidak", "fdr_bh", "fdr_by")}
+    cells = load_table(out, "cells", text_columns=["statement"])
+    assert cells.equals(pd.read_csv(out / "cells.csv", dtype={"statement": str}))
+    with pytest.raises(ValueError, match="'summary' is not a table of the analysis stage"):
+        load_table(out, "summary")
+
+
+def test_a_plan_without_extras_writes_only_the_papers_tables(tmp_path):
+    responses = make_responses({"expert": 3, "novice": 5}, statements=10, seed=4)
+    out, _ = _run(tmp_path, responses, extras=False)
+    assert sorted(p.name for p in out.iterdir()) == ["analysis.json", "anova.csv", "cells.csv", "table2.csv",
+                                                     "table2.html"]
+    assert undeclared_files(out, PUBLISHES) == [] and missing_files(out, PUBLISHES) == []
+    assert load_meta(out)["power"] is None
+    with pytest.raises(DataError, match=r"holm\.csv: missing from a completed stage folder"):
+        load_table(out, "holm")
+
+
+def test_missing_or_malformed_meta_is_a_data_error(tmp_path):
+    with pytest.raises(DataError, match=r"analysis\.json: missing from a completed stage folder"):
+        load_meta(tmp_path)
+    (tmp_path / "analysis.json").write_text("[1, 2]")
+    with pytest.raises(DataError, match=r"analysis\.json: expected a JSON mapping, got list"):
+        load_meta(tmp_path)
+
+
 def test_stage_is_deterministic(tmp_path):
     responses = make_responses({"expert": 3, "novice": 5}, statements=10, seed=8)
     first, _ = _run(tmp_path, responses, "a")
@@ -73,3 +115,17 @@ def test_stage_refuses_responses_without_a_group(tmp_path):
     responses = make_responses({"novice": 6}, statements=10, seed=3)
     with pytest.raises(DataError, match="0 knowledge expert subject"):
         _run(tmp_path, responses)
+
+
+@pytest.mark.parametrize(("sources", "expected"), [
+    (["simulate", "simulate"], "simulated"),
+    (["web", "import"], "recorded"),
+    (["simulate", "web"], "mixed"),
+    (["", ""], "unknown"),
+    (None, "unknown"),
+])
+def test_the_response_source_comes_from_the_survey_export(sources, expected):
+    data = pd.DataFrame({"respondent": ["a", "b"]})
+    if sources is not None:
+        data["source"] = sources
+    assert response_source(data) == expected

@@ -34,7 +34,8 @@ def _hand_csv() -> str:
     for (respondent, knowledge), (a, b, c, d) in HAND.items():
         for model, position, s1, s2 in (("screen", 1, a, c), ("vr", 2, b, d)):
             lines.append(f"{respondent},{knowledge},AB,{model},{position},s1,1,{s1},2024-06-01T10:00")
-            lines.append(f"{respondent},{knowledge},AB,{model},{position},s2,2,{'' if s2 is None else s2},2024-06-01T10:00")
+            score = "" if s2 is None else s2
+            lines.append(f"{respondent},{knowledge},AB,{model},{position},s2,2,{score},2024-06-01T10:00")
     return "\n".join(lines) + "\n"
 
 
@@ -150,5 +151,6 @@ def test_a_group_too_small_for_a_statement(tmp_path, paper_plan):
     )
     path.write_text(text)
     data = read_responses(path, paper_plan)
-    with pytest.raises(DataError, match=r"statement s1: 1 knowledge expert subject\(s\) rated it under both model levels"):
+    message = r"statement s1: 1 knowledge expert subject\(s\) rated it under both model levels"
+    with pytest.raises(DataError, match=message):
         anova_by(data, paper_plan)

@@ -1,0 +1,114 @@
+"""The files the analysis stage publishes, and their loaders.
+
+Every table is a CSV named after it (:func:`table_file`): ``anova``, ``cells``
+and ``table2`` always, the others where the analysis plan asks for them.
+``analysis.json`` (:func:`load_meta`) says what was run and which tables hold
+it. The report and ``study report``'s comparison page read them through
+:func:`load_meta` and :func:`load_table`.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from study.analysis.plan import CORRECTION_METHODS
+from study.context import Published
+from study.errors import DataError
+
+__all__ = ["ANALYSIS_JSON", "PUBLISHES", "TABLE2_HTML", "TABLES", "load_meta", "load_table", "table_file"]
+
+ANALYSIS_JSON = "analysis.json"
+TABLE2_HTML = "table2.html"
+
+TABLES: dict[str, str] = {
+    "anova": "the two-way mixed ANOVA per dependent variable (study.analysis.ANOVA_COLUMNS)",
+    "cells": "mean, SD and n per dependent variable x within level x between level",
+    "table2": "the paper's Table 2 layout: mean (SD) per cell and the three p-values",
+    **{method: f"the ANOVA p-values corrected by {method} across the dependent variables, per effect"
+       for method in CORRECTION_METHODS},
+    "nonparametric": "Wilcoxon signed-rank (within) and Mann-Whitney U (between) per dependent variable",
+    "subscale_scores": "each subject's subscale scores",
+    "subscale_cells": "mean, SD and n of the subscale scores per cell",
+    "subscale_anova": "the mixed ANOVA of the subscale scores",
+    "reliability": "Cronbach's alpha of each subscale per within level, with its CI",
+    "power": "simulated power per sample size, dependent variable and effect",
+    "power_summary": "the smallest sample size reaching the target power",
+}
+"""Every table the stage can write, by name (its file is :func:`table_file`)."""
+
+ALWAYS = ("anova", "cells", "table2")
+"""The tables every plan produces; the others exist only where the plan asks for them."""
+
+
+def table_file(name: str) -> str:
+    """The file name of table ``name`` in the analysis stage folder.
+
+    Examples
+    --------
+    >>> table_file("holm")
+    'holm.csv'
+    """
+    if name not in TABLES:
+        raise ValueError(f"{name!r} is not a table of the analysis stage (tables: {', '.join(TABLES)})")
+    return f"{name}.csv"
+
+
+PUBLISHES = (
+    *(Published(table_file(name), description, optional=name not in ALWAYS) for name, description in TABLES.items()),
+    Published(TABLE2_HTML, "Table 2 as an HTML table (p < alpha in bold)"),
+    Published(ANALYSIS_JSON, "what was run: the plan, the sums-of-squares type, subjects per group, the response "
+              "source, the tables written, the power settings"),
+)
+
+
+def load_meta(folder: Path) -> dict[str, Any]:
+    """``analysis.json`` of an analysis stage folder: what was run and which tables hold it.
+
+    Raises
+    ------
+    DataError
+        If the file is missing or is not a JSON mapping.
+    """
+    path = Path(folder) / ANALYSIS_JSON
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DataError(f"{path}: missing from a completed stage folder (rerun that stage with --force)") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise DataError(f"{path}: not valid JSON: {error}") from None
+    if not isinstance(meta, dict):
+        raise DataError(f"{path}: expected a JSON mapping, got {type(meta).__name__}")
+    return meta
+
+
+def load_table(folder: Path, name: str, text_columns: Iterable[str] = ()) -> pd.DataFrame:
+    """Table ``name`` (one of :data:`TABLES`) of an analysis stage folder.
+
+    Parameters
+    ----------
+    folder : Path
+        The analysis stage's folder.
+    name : str
+        The table (``anova``, ``cells``, ``table2``, a correction method, ...).
+    text_columns : iterable of str
+        Columns read as text whatever they hold (the plan's dependent-variable
+        column: statements named ``1``, ``2`` stay names).
+
+    Raises
+    ------
+    DataError
+        If the file is missing (the plan did not ask for it, or the folder is
+        damaged) or is not a readable CSV.
+    """
+    path = Path(folder) / table_file(name)
+    try:
+        return pd.read_csv(path, dtype={column: str for column in text_columns})
+    except FileNotFoundError:
+        raise DataError(f"{path}: missing from a completed stage folder (rerun that stage with --force)") from None
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as error:
+        raise DataError(f"{path}: not a readable CSV: {str(error).splitlines()[0]}") from None
