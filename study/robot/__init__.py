@@ -14,7 +14,8 @@ The stage function is :func:`run`; the modules are
 * :mod:`study.robot.perception` -- the feature matrices,
 * :mod:`study.robot.controller` -- target selection and head control,
 * :mod:`study.robot.render` -- frames and MP4 files,
-* :mod:`study.robot.naoqi` -- the trajectory JSON.
+* :mod:`study.robot.naoqi` -- the trajectory JSON,
+* :mod:`study.robot.files` -- the files the stage publishes, and the survey's loader of its videos.
 """
 
 from study._lazy import lazy_exports

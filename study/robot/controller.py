@@ -15,9 +15,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
+from study._mujoco import import_mujoco
 from study.robot.config import ControllerConfig
 from study.robot.scene import HeadLimits, Scene
 
@@ -43,7 +43,8 @@ class HeadGeometry:
     limits: HeadLimits
 
     @classmethod
-    def from_scene(cls, scene: Scene) -> "HeadGeometry":
+    def from_scene(cls, scene: Scene) -> HeadGeometry:
+        mujoco = import_mujoco()
         m = scene.model
         d = mujoco.MjData(m)
         mujoco.mj_kinematics(m, d)

@@ -13,11 +13,10 @@ import threading
 from pathlib import Path
 
 import imageio_ffmpeg
-import mujoco
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from study.robot._gl import backend_in_use
+from study._mujoco import backend_in_use, import_mujoco
 from study.robot.config import VideoConfig
 from study.robot.scene import Scene
 
@@ -61,7 +60,7 @@ class FrameRenderer:
         model.vis.global_.offwidth = width_px
         model.vis.global_.offheight = height_px
         self.camera = model.camera(camera).id
-        self._renderers: list[mujoco.Renderer] = []
+        self._renderers: list = []  # mujoco.Renderer objects, closed by close()
         self._main = self._open(height_px, width_px)
         self._inset = None
         if video.inset:
@@ -72,13 +71,14 @@ class FrameRenderer:
         self._font = _font(max(10, height_px // 24)) if video.caption else None
         self.backend = backend_in_use()
 
-    def _open(self, height: int, width: int) -> mujoco.Renderer:
+    def _open(self, height: int, width: int):
+        mujoco = import_mujoco()
         renderer = mujoco.Renderer(self.scene.model, height, width)
         self._renderers.append(renderer)
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = self.video.shadows
         return renderer
 
-    def __enter__(self) -> "FrameRenderer":
+    def __enter__(self) -> FrameRenderer:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -215,7 +215,7 @@ class VideoWriter:
             raise self._error
         writer.close()
 
-    def __enter__(self) -> "VideoWriter":
+    def __enter__(self) -> VideoWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -1,7 +1,8 @@
 """The MuJoCo evaluation scene: the Nao (assets/nao.xml, assets/scene.xml) and the people.
 
-Import :mod:`study.robot` (not this module alone) first, so that the OpenGL backend is
-chosen before MuJoCo is imported.
+MuJoCo is imported by the functions that need it, through :func:`study._mujoco.import_mujoco`
+(which chooses the OpenGL backend first), so that importing this module neither loads
+MuJoCo nor changes the environment.
 """
 
 from __future__ import annotations
@@ -10,9 +11,9 @@ from dataclasses import dataclass
 from importlib.resources import as_file, files
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
+from study._mujoco import import_mujoco
 from study.robot.pose import PERSON_JOINTS, PersonPoses
 
 ASSETS = files("study.robot") / "assets"
@@ -35,12 +36,13 @@ def asset_path(name: str) -> Path:
         return Path(path)
 
 
-def load_nao() -> mujoco.MjModel:
-    """The robot alone (``nao.xml``)."""
+def load_nao():
+    """The robot alone (``nao.xml``), as a ``mujoco.MjModel``."""
+    mujoco = import_mujoco()
     return mujoco.MjModel.from_xml_path(str(asset_path("nao.xml")))
 
 
-def build_scene(people: list[str] | tuple[str, ...] = (), shirts: list | tuple | None = None) -> mujoco.MjModel:
+def build_scene(people: list[str] | tuple[str, ...] = (), shirts: list | tuple | None = None):
     """The evaluation scene with one figure per person.
 
     Parameters
@@ -54,6 +56,7 @@ def build_scene(people: list[str] | tuple[str, ...] = (), shirts: list | tuple |
     -------
     mujoco.MjModel
     """
+    mujoco = import_mujoco()
     spec = mujoco.MjSpec.from_file(str(asset_path("scene.xml")))
     shirts = list(shirts) if shirts is not None else [None] * len(people)
     for k, name in enumerate(people):
@@ -74,8 +77,8 @@ class HeadLimits:
     max_velocity_rad_s: np.ndarray
 
 
-def head_limits(model: mujoco.MjModel) -> HeadLimits:
-    """Joint ranges and speed limits of HeadYaw and HeadPitch, read from the model."""
+def head_limits(model) -> HeadLimits:
+    """Joint ranges and speed limits of HeadYaw and HeadPitch, read from the model (a ``mujoco.MjModel``)."""
     ranges = np.array([model.jnt_range[model.joint(name).id] for name in HEAD_JOINTS])
     speeds = np.array([model.numeric(f"{name}_max_velocity").data[0] for name in HEAD_JOINTS])
     return HeadLimits(ranges[:, 0].copy(), ranges[:, 1].copy(), speeds)
@@ -93,8 +96,9 @@ class Scene:
 
     def __init__(self, people: tuple[str, ...] | list[str] = (), shirts: list | tuple | None = None) -> None:
         self.people = tuple(people)
+        self._mujoco = import_mujoco()  # kept: pose() runs once per frame
         self.model = build_scene(self.people, shirts)
-        self.data = mujoco.MjData(self.model)
+        self.data = self._mujoco.MjData(self.model)
         m = self.model
         self.head_qpos = np.array([m.joint(name).qposadr[0] for name in HEAD_JOINTS])
         self.mocap = np.array([m.body(f"{name}/person").mocapid[0] for name in self.people], dtype=int)
@@ -121,8 +125,8 @@ class Scene:
             alpha = np.where(poses.speaking[frame], SPEECH_ALPHA, 0.0)
             m.geom_rgba[self.speech_geoms, 3] = alpha[:, None]
         d.qpos[self.head_qpos] = np.clip(head_rad, self.limits.lower_rad, self.limits.upper_rad)
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_camlight(m, d)
+        self._mujoco.mj_kinematics(m, d)
+        self._mujoco.mj_camlight(m, d)
 
     def eyes_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """The robot's eye camera: world position and viewing direction (unit vector)."""

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
-import mujoco
 import numpy as np
 import pytest
 
-import study.robot  # noqa: F401  (chooses the OpenGL backend before MuJoCo renders)
+from study._mujoco import import_mujoco
 from study.robot.scene import asset_path, build_scene, head_limits, load_nao
+
+mujoco = import_mujoco()  # with the OpenGL backend study._mujoco chooses, as the stage renders
 
 
 def test_head_joints_have_the_nao_limits_and_speeds():

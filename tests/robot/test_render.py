@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from study.robot._gl import backend_in_use
+from study._mujoco import backend_in_use
 from study.robot.config import VideoConfig, default_scenario
 from study.robot.pose import pose_people
 from study.robot.render import FrameRenderer, VideoWriter, read_video_info
