@@ -1,10 +1,11 @@
 """Frames per second rendering and encoding the robot's evaluation scene (issue 5).
 
 Renders the default scenario (three people and the Nao, the head turning) at 640 x 480 with
-OSMesa and encodes it to H.264 through imageio-ffmpeg, with MuJoCo's own defaults (shadows,
-4x multisampling, 28 x 16 primitive tessellation) and with the project's (no shadows, no
-multisampling, 16 x 8), in alternating rounds, and prints the figures side by side as
-ratios. The issue's reference is a 27-geom test scene: 28 fps with shadows, 81 fps with
+the OpenGL backend study._mujoco chooses (your MUJOCO_GL, else OSMesa, else EGL) and encodes
+it to H.264 through imageio-ffmpeg, with MuJoCo's own defaults (shadows, 4x multisampling,
+28 x 16 primitive tessellation) and with the project's (no shadows, no multisampling, the
+12 x 6 of scene.xml), in alternating rounds, and prints the figures side by side as ratios.
+The issue's reference is a 27-geom test scene: 28 fps with shadows, 81 fps with
 multisampling alone, 198 fps with neither; the same scene is measured here in the same run,
 so that the figures can be compared on a busy machine. Target: at least 100 fps with the
 project's defaults, so that a 2-minute 24 fps video takes under 30 s.
@@ -27,19 +28,15 @@ import tempfile
 import time
 from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "osmesa")
+import numpy as np
 
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-
-import study.robot  # noqa: E402,F401
-from study.robot._gl import backend_in_use  # noqa: E402
-from study.robot.config import RobotConfig, VideoConfig  # noqa: E402
-from study.robot.controller import HeadGeometry, aim_head  # noqa: E402
-from study.robot.pose import pose_people  # noqa: E402
-from study.robot.render import FrameRenderer, VideoWriter  # noqa: E402
-from study.robot.scenario import simulate_people  # noqa: E402
-from study.robot.scene import Scene  # noqa: E402
+from study._mujoco import backend_in_use, import_mujoco
+from study.robot.config import RobotConfig, VideoConfig
+from study.robot.controller import HeadGeometry, aim_head
+from study.robot.pose import pose_people
+from study.robot.render import FrameRenderer, VideoWriter
+from study.robot.scenario import simulate_people
+from study.robot.scene import Scene
 
 WIDTH, HEIGHT, FPS = 640, 480, 24
 ISSUE_REFERENCE_FPS = {"shadows + 4x MSAA": None, "shadows only": 28.0, "4x MSAA only": 81.0, "neither": 198.0}
@@ -95,6 +92,7 @@ def measure_reference(shadows: bool, samples: int, n_frames: int) -> float:
     )
     floor = '<light pos="0 0 3" dir="0 0 -1"/><geom type="plane" size="5 5 .1"/>'
     xml = f"<mujoco><worldbody>{floor}{boxes}</worldbody></mujoco>"
+    mujoco = import_mujoco()
     model = mujoco.MjModel.from_xml_string(xml)
     model.vis.quality.offsamples = samples
     data = mujoco.MjData(model)
@@ -113,10 +111,11 @@ def measure_reference(shadows: bool, samples: int, n_frames: int) -> float:
 
 def two_videos() -> float:
     """Seconds for the robot stage to render the paper's two 2-minute videos (stand-in predictor)."""
+    from study.context import StageContext
     from study.progress import Progress
     from study.robot import stage
-    from study.runner import StageContext
     from study.schedule import SCREEN_FEATURES, SCREEN_TARGETS, VR_FEATURES, VR_TARGETS
+    from study.train.files import predictor_file
 
     class Salience:
         def __init__(self, experiment: str) -> None:
@@ -138,12 +137,12 @@ def two_videos() -> float:
             p = score / score.sum()
             return int(np.argmax(p)), p
 
-    stage.load_predictor = lambda path: Salience(Path(path).stem)
+    stage.load_predictor = lambda folder, experiment: Salience(experiment)  # in place of the train stage's loader
     with tempfile.TemporaryDirectory() as folder:
         root = Path(folder)
-        (root / "train" / "predictors").mkdir(parents=True)
+        predictor_file(root / "train", "vr").parent.mkdir(parents=True)
         for condition in ("screen", "vr"):
-            (root / "train" / "predictors" / f"{condition}.pt").write_bytes(b"")
+            predictor_file(root / "train", condition).write_bytes(b"")
         (root / "robot").mkdir()
         ctx = StageContext("robot", 1, {"train": root / "train"}, root / "robot", Progress(quiet=True), "bench")
         start = time.perf_counter()

@@ -1,9 +1,10 @@
-"""The files the robot stage publishes, and their loaders.
+"""The files the robot stage publishes, their paths, and their loaders.
 
 The survey reads the blinded videos through :func:`read_blinding`:
 ``blinding.json`` maps each blinded file name (``videos/video_<hex>.mp4``) to
 its condition (``"screen"`` or ``"vr"``). Respondents only ever see 'Video 1',
 'Video 2'; the mapping stays in the run folder and in the response database.
+The stage itself writes every file through the names and path functions below.
 """
 
 from __future__ import annotations
@@ -17,15 +18,55 @@ from study.context import Published
 from study.errors import DataError
 
 BLINDING = "blinding.json"
+VIDEOS = "videos"
+TRAJECTORIES = "trajectories"
+TARGETS = "targets"
+PERCEPTION = "perception"
+SCENE_CSV = "scene.csv"
+
+FOLDERS = (VIDEOS, TRAJECTORIES, TARGETS, PERCEPTION)
+"""The stage's subfolders, made before anything is written."""
 
 PUBLISHES = (
-    Published("videos/video_<hex>.mp4", "one blinded evaluation video per condition"),
+    Published(f"{VIDEOS}/video_<hex>.mp4", "one blinded evaluation video per condition"),
     Published(BLINDING, "blinded video file name -> condition"),
-    Published("trajectories/<condition>.json", "the head's NAOqi ALMotion.angleInterpolation arguments"),
-    Published("targets/<condition>.csv", "per frame: the predicted target, the one looked at, head yaw and pitch"),
-    Published("perception/<condition>.npy", "the simulated Kinect's feature matrix the predictor saw"),
-    Published("scene.csv", "per frame and person: position and what the sensor tracked"),
+    Published(f"{TRAJECTORIES}/<condition>.json", "the head's NAOqi ALMotion.angleInterpolation arguments"),
+    Published(f"{TARGETS}/<condition>.csv", "per frame: the predicted target, the one looked at, head yaw and pitch"),
+    Published(f"{PERCEPTION}/<condition>.npy", "the simulated Kinect's feature matrix the predictor saw"),
+    Published(SCENE_CSV, "per frame and person: position and what the sensor tracked"),
 )
+
+
+def video_file(robot_dir: Path, name: str) -> Path:
+    """Where the blinded video ``name`` (``video_<hex>.mp4``) is."""
+    return Path(robot_dir) / VIDEOS / name
+
+
+def trajectory_file(robot_dir: Path, condition: str) -> Path:
+    """Where the NAOqi head trajectory of ``condition`` is."""
+    return Path(robot_dir) / TRAJECTORIES / f"{condition}.json"
+
+
+def targets_file(robot_dir: Path, condition: str) -> Path:
+    """Where the per-frame targets and head angles of ``condition`` are."""
+    return Path(robot_dir) / TARGETS / f"{condition}.csv"
+
+
+def perception_file(robot_dir: Path, condition: str) -> Path:
+    """Where the feature matrices the predictor of ``condition`` saw are."""
+    return Path(robot_dir) / PERCEPTION / f"{condition}.npy"
+
+
+def write_blinding(robot_dir: Path, names: dict[str, str]) -> Path:
+    """Write ``blinding.json`` from condition -> blinded video file name; returns its path.
+
+    The file maps the other way, name -> condition, as :func:`read_blinding` reads it;
+    keys are sorted so that the same names always give the same bytes.
+    """
+    path = Path(robot_dir) / BLINDING
+    blinding = {name: condition for condition, name in names.items()}
+    path.write_text(json.dumps(blinding, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    return path
 
 
 @dataclass(frozen=True)
@@ -78,7 +119,7 @@ def read_blinding(robot_dir: Path | None, conditions: Sequence[str]) -> dict[str
             raise DataError(f"{path}: two videos for condition {condition!r}: {videos[condition].name!r} and {name!r}")
         file = _find_video(Path(robot_dir), name)
         if file is None:
-            raise DataError(f"{path}: video {name!r} ({condition}) not found under {Path(robot_dir) / 'videos'}")
+            raise DataError(f"{path}: video {name!r} ({condition}) not found under {Path(robot_dir) / VIDEOS}")
         videos[condition] = Video(condition, file.name, file)
     missing = [c for c in conditions if c not in videos]
     if missing:
@@ -87,7 +128,7 @@ def read_blinding(robot_dir: Path | None, conditions: Sequence[str]) -> dict[str
 
 
 def _find_video(robot_dir: Path, name: str) -> Path | None:
-    for candidate in (robot_dir / "videos" / name, robot_dir / name, robot_dir / "videos" / f"{name}.mp4"):
+    for candidate in (video_file(robot_dir, name), robot_dir / name, video_file(robot_dir, f"{name}.mp4")):
         if candidate.is_file() and candidate.resolve().is_relative_to(robot_dir.resolve()):
             return candidate
     return None

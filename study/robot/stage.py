@@ -3,7 +3,8 @@
 For each condition (the screen-trained and the VR-trained predictor) the same scenario is
 perceived in that predictor's layout, the predictor picks a target every frame, the gaze
 controller turns the head, and the scene is rendered to an MP4 whose name does not tell
-the condition. Outputs (under the stage folder):
+the condition. Outputs (under the stage folder; the names and paths are those of
+:mod:`study.robot.files`):
 
 ``videos/video_<token>.mp4``
     One video per condition; the token comes from the stage seed.
@@ -24,21 +25,31 @@ the condition. Outputs (under the stage folder):
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Protocol
 
 import numpy as np
 import pandas as pd
 
-from study.errors import DataError, StudyError
-from study.robot._gl import backend_in_use
+from study._mujoco import backend_in_use
+from study.context import StageContext
+from study.errors import DataError
+from study.progress import Progress
 from study.robot.config import RobotConfig
 from study.robot.controller import AHEAD, HeadGeometry, aim_head, select_targets, track_head
+from study.robot.files import (
+    FOLDERS,
+    SCENE_CSV,
+    perception_file,
+    targets_file,
+    trajectory_file,
+    video_file,
+    write_blinding,
+)
 from study.robot.naoqi import angle_interpolation, write_trajectory
 from study.robot.perception import LAYOUT_FEATURES, perceive, tracked
 from study.robot.pose import PersonPoses, pose_people
@@ -46,6 +57,7 @@ from study.robot.render import FrameRenderer, VideoWriter
 from study.robot.scenario import ACTION_NAMES, PeopleTrack, simulate_people
 from study.robot.scene import COLOUR_NAMES, SHIRT_RGB, Scene
 from study.seeds import make_rng
+from study.train.files import load_predictor, predictor_file
 
 log = logging.getLogger("study")
 
@@ -64,18 +76,6 @@ class Predictor(Protocol):
     def reset(self) -> None: ...
 
     def step(self, frame_features: np.ndarray) -> tuple[int, np.ndarray]: ...
-
-
-def load_predictor(path: Path) -> Predictor:
-    """Load an exported predictor (:meth:`study.train.GazePredictor.load`)."""
-    try:
-        from study.train import GazePredictor
-    except ImportError:
-        raise StudyError("study.train does not export GazePredictor yet; the robot stage needs it") from None
-    try:
-        return GazePredictor.load(path)
-    except (OSError, ValueError, RuntimeError, KeyError) as error:
-        raise DataError(f"{path}: cannot load the predictor: {error}") from None
 
 
 @dataclass(frozen=True)
@@ -153,18 +153,8 @@ def drive_gaze(
     step_times = time_grid(config.duration_s, rate)
     step_track = simulate_people(scenario, step_times)
     features, slot_of_person = perceive(step_track, experiment, config.perception, rng)
-    predictor.reset()
-    n_targets = len(predictor.target_names)
-    probabilities = np.empty((step_times.size, n_targets))
-    predicted = np.empty(step_times.size, dtype=int)
-    for step in range(step_times.size):
-        index, p = predictor.step(features[step])
-        predicted[step] = int(index)
-        probabilities[step] = np.asarray(p, dtype=float).reshape(n_targets)
-    slot_person = np.full(n_targets, -1, dtype=int)
-    for person, slot in enumerate(slot_of_person):
-        if slot < n_targets and predictor.target_names[slot] != "box":
-            slot_person[slot] = person
+    predicted, probabilities = predict_steps(predictor, features)
+    slot_person = people_in_slots(slot_of_person, tuple(predictor.target_names))
     present = tracked(step_track, config.perception)
     looked = select_targets(
         probabilities, 1.0 / rate, slot_person, present, tuple(predictor.target_names), config.controller
@@ -188,6 +178,35 @@ def drive_gaze(
         tuple(predictor.target_names),
         slot_person,
     )
+
+
+def predict_steps(predictor: Predictor, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Feed the predictor one frame's features per step, from a reset state.
+
+    Returns
+    -------
+    predicted : ndarray of int, shape (S,)
+        The predictor's target index per step.
+    probabilities : ndarray, shape (S, n_targets)
+    """
+    predictor.reset()
+    n_steps, n_targets = features.shape[0], len(predictor.target_names)
+    probabilities = np.empty((n_steps, n_targets))
+    predicted = np.empty(n_steps, dtype=int)
+    for step in range(n_steps):
+        index, p = predictor.step(features[step])
+        predicted[step] = int(index)
+        probabilities[step] = np.asarray(p, dtype=float).reshape(n_targets)
+    return predicted, probabilities
+
+
+def people_in_slots(slot_of_person: np.ndarray, target_names: tuple[str, ...]) -> np.ndarray:
+    """The scene person in each of the predictor's target slots (-1: nobody there, or the box)."""
+    slot_person = np.full(len(target_names), -1, dtype=int)
+    for person, slot in enumerate(slot_of_person):
+        if slot < len(target_names) and target_names[slot] != "box":
+            slot_person[slot] = person
+    return slot_person
 
 
 def desired_head(poses: PersonPoses, looked: np.ndarray, geometry: HeadGeometry) -> np.ndarray:
@@ -224,15 +243,19 @@ def person_label(config: RobotConfig, person: int) -> str:
     return f"{script.name} ({colour})" if colour else script.name
 
 
-def _conditions(config: RobotConfig, predictors: Path) -> list[str]:
+def _conditions(config: RobotConfig, train: Path) -> list[str]:
+    """The conditions to render: those configured (each must have a predictor), else every exported one."""
     if config.conditions is not None:
         for condition in config.conditions:
-            if not (predictors / f"{condition}.pt").is_file():
-                raise DataError(f"{predictors / f'{condition}.pt'}: no exported predictor for condition {condition}")
+            path = predictor_file(train, condition)
+            if not path.is_file():
+                raise DataError(f"{path}: no exported predictor for condition {condition}")
         return list(config.conditions)
-    found = [c for c in CONDITION_ORDER if (predictors / f"{c}.pt").is_file()]
+    found = [c for c in CONDITION_ORDER if predictor_file(train, c).is_file()]
     if not found:
-        raise DataError(f"{predictors}: no exported predictor (expected screen.pt and/or vr.pt)")
+        folder = predictor_file(train, CONDITION_ORDER[0]).parent
+        expected = " and/or ".join(predictor_file(train, c).name for c in CONDITION_ORDER)
+        raise DataError(f"{folder}: no exported predictor (expected {expected})")
     return found
 
 
@@ -257,16 +280,48 @@ def _check_predictor(predictor: Predictor, path: Path, condition: str, config: R
         )
 
 
-def run(config: RobotConfig, ctx: Any) -> str:
+def _checked_predictor(train: Path, condition: str, config: RobotConfig) -> Predictor:
+    """The train stage's predictor of ``condition``, checked against the robot's perception."""
+    predictor = load_predictor(train, condition)
+    _check_predictor(predictor, predictor_file(train, condition), condition, config)
+    return predictor
+
+
+@dataclass(frozen=True)
+class VideoFrames:
+    """The scenario at the video's frame times: the same for every condition.
+
+    Attributes
+    ----------
+    time_s : ndarray, shape (F,)
+    track : PeopleTrack
+        Where everyone is and what they do.
+    poses : PersonPoses
+        Their bodies, for the renderer.
+    """
+
+    time_s: np.ndarray
+    track: PeopleTrack
+    poses: PersonPoses
+
+    @classmethod
+    def of(cls, config: RobotConfig) -> VideoFrames:
+        time_s = np.arange(int(round(config.duration_s * config.fps))) / config.fps
+        track = simulate_people(config.scenario, time_s)
+        return cls(time_s, track, pose_people(track))
+
+
+def run(config: RobotConfig, ctx: StageContext) -> str:
     """The robot stage: render one blinded evaluation video per condition.
 
     Parameters
     ----------
     config : RobotConfig
         The protocol's ``robot`` section.
-    ctx : study.runner.StageContext
-        ``ctx.inputs["train"] / "predictors" / "<condition>.pt"`` are read; outputs go to
-        ``ctx.output`` (see the module docstring).
+    ctx : StageContext
+        Each condition's predictor is read from the train stage's folder
+        ``ctx.inputs["train"]`` (:func:`study.train.files.load_predictor`); outputs go
+        to ``ctx.output`` (see the module docstring).
 
     Returns
     -------
@@ -274,59 +329,71 @@ def run(config: RobotConfig, ctx: Any) -> str:
         One summary line: videos, frame rate of rendering and encoding, OpenGL backend,
         and how often each condition's head switched targets.
     """
-    predictors = Path(ctx.inputs["train"]) / "predictors"
-    conditions = _conditions(config, predictors)
+    train = Path(ctx.inputs["train"])
+    conditions = _conditions(config, train)
     out = Path(ctx.output)
-    for folder in ("videos", "trajectories", "targets", "perception"):
+    for folder in FOLDERS:
         (out / folder).mkdir(parents=True, exist_ok=True)
-
     people = [person.name for person in config.scenario.people]
-    shirts = [person.shirt_rgb for person in config.scenario.people]
-    frame_times = np.arange(int(round(config.duration_s * config.fps))) / config.fps
-    frame_track = simulate_people(config.scenario, frame_times)
-    frame_poses = pose_people(frame_track)
-    _write_scene_csv(out / "scene.csv", frame_track, tracked(frame_track, config.perception))
+    frames = VideoFrames.of(config)
+    _write_scene_csv(out / SCENE_CSV, frames.track, tracked(frames.track, config.perception))
 
     names = blinded_names(ctx.seed, conditions)
-    scene = Scene(people, shirts)
+    scene = Scene(people, [person.shirt_rgb for person in config.scenario.people])
     geometry = HeadGeometry.from_scene(scene)
     seconds, switches = 0.0, {}
-    for condition in conditions:
-        path = predictors / f"{condition}.pt"
-        predictor = load_predictor(path)
-        _check_predictor(predictor, path, condition, config)
-        rng = make_rng(ctx.seed, "perception", condition)
+    for number, condition in enumerate(conditions, start=1):
+        predictor = _checked_predictor(train, condition, config)
         with ctx.progress.task(f"robot: {condition} gaze", total=None):
-            gaze = drive_gaze(predictor, condition, config, geometry, rng)
+            gaze = drive_gaze(predictor, condition, config, geometry, make_rng(ctx.seed, "perception", condition))
         _log_out_of_range(predictor, condition, gaze.features)
-        head = gaze.head_at(frame_times)
-        np.save(out / "perception" / f"{condition}.npy", gaze.features)
-        trajectory = angle_interpolation(frame_times[1:], head[1:], geometry.limits)
-        write_trajectory(out / "trajectories" / f"{condition}.json", trajectory)
-        looked = gaze.looked[gaze.step_at(frame_times)]
-        _write_targets_csv(out / "targets" / f"{condition}.csv", gaze, frame_times, looked, head, people)
-        switches[condition] = int(np.count_nonzero(np.diff(looked) != 0))
-        if switches[condition] == 0 and looked.size > 1:
-            log.warning("robot: %s: the head stays on one target for the whole video: the model gave the same "
-                        "answer throughout (trained on too little data?)", condition)
+        head, looked = _write_condition_files(out, condition, gaze, frames.time_s, geometry, people)
+        switches[condition] = _count_switches(condition, looked)
         seconds += render_video(
-            out / "videos" / names[condition],
+            video_file(out, names[condition]),
             scene,
-            frame_poses,
+            frames.poses,
             head,
             looked,
-            frame_times,
+            frames.time_s,
             config,
             progress=ctx.progress,
-            description=f"robot: rendering video {len(switches)}/{len(conditions)}",
+            description=f"robot: rendering video {number}/{len(conditions)}",
         )
-    blinding = {names[c]: c for c in conditions}
-    (out / "blinding.json").write_text(json.dumps(blinding, indent=2, sort_keys=True) + "\n", encoding="utf-8")
-    total_frames = frame_times.size * len(conditions)
+    write_blinding(out, names)
+    return _summary(config, frames.time_s.size * len(conditions), seconds, switches)
+
+
+def _write_condition_files(
+    out: Path, condition: str, gaze: GazeRun, frame_times: np.ndarray, geometry: HeadGeometry, people: list[str]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Write a condition's perception, NAOqi trajectory and targets; return its head angles and looked-at per frame."""
+    head = gaze.head_at(frame_times)
+    np.save(perception_file(out, condition), gaze.features)
+    # The head starts at (0, 0); NAOqi's keys are the frames after the first.
+    write_trajectory(trajectory_file(out, condition), angle_interpolation(frame_times[1:], head[1:], geometry.limits))
+    looked = gaze.looked[gaze.step_at(frame_times)]
+    _write_targets_csv(targets_file(out, condition), gaze, frame_times, looked, head, people)
+    return head, looked
+
+
+def _count_switches(condition: str, looked: np.ndarray) -> int:
+    """How often the head changes target over the video; a head that never does is worth a warning."""
+    switches = int(np.count_nonzero(np.diff(looked) != 0))
+    if switches == 0 and looked.size > 1:
+        log.warning(
+            "robot: %s: the head stays on one target for the whole video: the model gave the same "
+            "answer throughout (trained on too little data?)",
+            condition,
+        )
+    return switches
+
+
+def _summary(config: RobotConfig, total_frames: int, seconds: float, switches: dict[str, int]) -> str:
     rate = total_frames / seconds if seconds > 0 else float("inf")
     turns = ", ".join(f"{c} {n}" for c, n in switches.items())
     return (
-        f"{len(conditions)} videos of {config.duration_s:g} s at {config.width_px}x{config.height_px}, "
+        f"{len(switches)} videos of {config.duration_s:g} s at {config.width_px}x{config.height_px}, "
         f"{total_frames} frames in {seconds:.1f} s ({rate:.0f} fps, {backend_in_use()}); target switches: {turns}"
     )
 
@@ -346,10 +413,14 @@ def _log_out_of_range(predictor: Predictor, condition: str, features: np.ndarray
     if not share:
         return
     by_feature = outside.any(axis=1).mean(axis=0)
-    worst = ", ".join(f"{name} {100 * value:.0f}%" for name, value in
-                      sorted(zip(predictor.feature_names, by_feature), key=lambda kv: -kv[1]) if value > 0)
-    log.info("robot: %s: %.0f%% of the perceived frames lie outside the model's training range and are "
-             "clamped to it (%s)", condition, 100 * share, worst)
+    ranked = sorted(zip(predictor.feature_names, by_feature, strict=True), key=lambda kv: -kv[1])
+    worst = ", ".join(f"{name} {100 * value:.0f}%" for name, value in ranked if value > 0)
+    log.info(
+        "robot: %s: %.0f%% of the perceived frames lie outside the model's training range and are clamped to it (%s)",
+        condition,
+        100 * share,
+        worst,
+    )
 
 
 def render_video(
@@ -360,7 +431,7 @@ def render_video(
     looked: np.ndarray,
     frame_times: np.ndarray,
     config: RobotConfig,
-    progress: Any = None,
+    progress: Progress | None = None,
     description: str = "robot: rendering",
 ) -> float:
     """Render and encode one video; returns the seconds it took.

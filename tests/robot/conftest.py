@@ -7,9 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from study.context import StageContext
 from study.progress import Progress
-from study.runner import StageContext
 from study.schedule import SCREEN_FEATURES, SCREEN_TARGETS, VR_FEATURES, VR_TARGETS
+from study.train.files import predictor_file
 
 
 class FakePredictor:
@@ -30,8 +31,9 @@ class FakePredictor:
         self.inputs: list[np.ndarray] = []
 
     @classmethod
-    def load(cls, path: Path) -> "FakePredictor":
-        return cls(Path(path).stem)
+    def load(cls, folder: Path, experiment: str) -> FakePredictor:
+        """Stands in for :func:`study.train.files.load_predictor` (the train folder, an experiment)."""
+        return cls(experiment)
 
     def reset(self) -> None:
         self.steps = 0
@@ -71,9 +73,9 @@ def stage_context(tmp_path: Path):
     def make(conditions=("screen", "vr"), seed: int = 11) -> StageContext:
         made.append(seed)
         train = tmp_path / f"train{len(made)}"
-        (train / "predictors").mkdir(parents=True)
+        predictor_file(train, "vr").parent.mkdir(parents=True)
         for condition in conditions:
-            (train / "predictors" / f"{condition}.pt").write_bytes(b"fake")
+            predictor_file(train, condition).write_bytes(b"fake")
         output = tmp_path / f"robot{len(made)}"
         output.mkdir()
         return StageContext("robot", seed, {"train": train}, output, Progress(quiet=True), "test")

@@ -10,8 +10,10 @@ import pandas as pd
 import pytest
 
 import study.robot.stage as stage
+from study.context import missing_files, undeclared_files
 from study.errors import DataError
 from study.robot import RobotConfig, run
+from study.robot.files import PUBLISHES
 from study.robot.render import read_video_info
 from study.robot.scene import head_limits, load_nao
 
@@ -81,6 +83,8 @@ def test_stage_writes_blinded_videos_trajectories_and_logs(stage_context, fake_l
     scene = pd.read_csv(out / "scene.csv", keep_default_na=False)
     assert len(scene) == 48 * 3
     assert set(scene.loc[scene["time_s"] == 0, "action"]) == {"stand", "absent"}
+    # Every file written is one the stage declares, and every declared file is written.
+    assert undeclared_files(out, PUBLISHES) == [] and missing_files(out, PUBLISHES) == []
 
 
 def test_stage_is_reproducible(stage_context, fake_loader, tmp_path):
@@ -125,8 +129,8 @@ def test_only_the_available_predictors_are_rendered(stage_context, fake_loader):
 def test_bad_predictors_are_data_errors(stage_context, monkeypatch, fake_predictor_cls, conditions, predictor, match):
     ctx = stage_context(conditions=conditions)
 
-    def load(path):
-        real = fake_predictor_cls.load(path)
+    def load(folder, experiment):
+        real = fake_predictor_cls.load(folder, experiment)
         real.__dict__.update(predictor or {})
         return real
 
@@ -139,14 +143,15 @@ def test_bad_predictors_are_data_errors(stage_context, monkeypatch, fake_predict
 def test_with_an_exported_gaze_predictor(stage_context):
     """The real study.train.GazePredictor: a tiny exported network drives the head."""
     torch = pytest.importorskip("torch")
-    from study.train import export_predictor
     from study.schedule import VR_FEATURES, VR_TARGETS
+    from study.train import export_predictor
+    from study.train.files import predictor_file
 
     ctx = stage_context(conditions=())
     torch.manual_seed(0)
     net = torch.nn.Sequential(torch.nn.Flatten(), torch.nn.Linear(5 * 18, 3))
     export_predictor(
-        ctx.inputs["train"] / "predictors" / "vr.pt",
+        predictor_file(ctx.inputs["train"], "vr"),
         net,
         experiment="vr",
         architecture="linear",
