@@ -95,10 +95,6 @@ def _to_local(vectors: np.ndarray, heading: np.ndarray) -> np.ndarray:
     return np.stack([c * x + s * y, -s * x + c * y, z], axis=-1)
 
 
-def _to_world(vectors: np.ndarray, heading: np.ndarray) -> np.ndarray:
-    return _to_local(vectors, -heading)
-
-
 def head_centers(root_pos: np.ndarray, heading: np.ndarray, neck_yaw: np.ndarray, neck_pitch: np.ndarray) -> np.ndarray:
     """The skull centre for root positions, headings and neck angles (shapes broadcast, result (..., 3))."""
     yaw = heading + neck_yaw
@@ -132,9 +128,32 @@ def pose_people(track: PeopleTrack) -> PersonPoses:
     root = np.concatenate([track.position_m, np.zeros((n_t, n_p, 1))], axis=-1)
     heading = track.heading_rad
     joints = np.broadcast_to(_REST, (n_t, n_p, len(PERSON_JOINTS))).copy()
-    gesture = track.gesture
+    partner = np.where(track.partner >= 0, track.partner, 0)
+    partner_root = np.take_along_axis(root, partner[..., None].repeat(3, axis=-1), axis=1)
 
-    # Walking: the gait follows the distance walked, its amplitude the speed.
+    # Each part sets or blends into the joints the earlier ones set, in this order.
+    _walk(joints, track)
+    _wave(joints, track, t)
+    _cross_arms(joints, track)
+    _point(joints, track, root, partner_root)
+    _look(joints, track, root, partner_root)
+    # Talking: the mouth opens and closes.
+    joints[..., J["jaw"]] = np.where(track.talking, -0.012 * (0.5 - 0.5 * np.cos(2 * np.pi * TALK_HZ * t)), 0.0)
+
+    half = heading / 2
+    quat = np.stack([np.cos(half), np.zeros_like(half), np.zeros_like(half), np.sin(half)], axis=-1)
+    head = head_centers(root, heading, joints[..., J["neck_yaw"]], joints[..., J["neck_pitch"]])
+    return PersonPoses(root_pos_m=root, root_quat=quat, joints_rad=joints, head_m=head, speaking=track.talking.copy())
+
+
+def _blend(joints: np.ndarray, track: PeopleTrack, mask: np.ndarray, column: str, target: np.ndarray | float) -> None:
+    """Move one joint toward ``target`` where ``mask`` holds, as far as the gesture has progressed, in place."""
+    weight = np.where(mask, track.gesture, 0.0)
+    joints[..., J[column]] = (1 - weight) * joints[..., J[column]] + weight * target
+
+
+def _walk(joints: np.ndarray, track: PeopleTrack) -> None:
+    """Legs and arms swing with the distance walked, as far as the walking speed, in place."""
     amplitude = np.clip(track.walk_speed_m_s / 1.2, 0, 1)
     phase = 2 * np.pi * track.walked_m / STRIDE_M
     swing = np.radians(28) * amplitude * np.sin(phase)
@@ -145,45 +164,43 @@ def pose_people(track: PeopleTrack) -> PersonPoses:
     joints[..., J["shoulder_l_flex"]] += 0.6 * swing
     joints[..., J["shoulder_r_flex"]] -= 0.6 * swing
 
-    def blend(mask: np.ndarray, column: str, target: np.ndarray | float) -> None:
-        weight = np.where(mask, gesture, 0.0)
-        joints[..., J[column]] = (1 - weight) * joints[..., J[column]] + weight * target
 
-    # Waving with the left hand (as in the screen animation).
+def _wave(joints: np.ndarray, track: PeopleTrack, t: np.ndarray) -> None:
+    """Waving with the left hand (as in the screen animation), in place."""
     waving = track.action == WAVE
-    blend(waving, "shoulder_l_abduct", np.radians(150.0))
-    blend(waving, "shoulder_l_twist", np.radians(90.0))
-    blend(waving, "elbow_l", np.radians(-25.0 + 25.0 * np.sin(2 * np.pi * WAVE_HZ * t)))
+    _blend(joints, track, waving, "shoulder_l_abduct", np.radians(150.0))
+    _blend(joints, track, waving, "shoulder_l_twist", np.radians(90.0))
+    _blend(joints, track, waving, "elbow_l", np.radians(-25.0 + 25.0 * np.sin(2 * np.pi * WAVE_HZ * t)))
 
-    # Crossed arms.
+
+def _cross_arms(joints: np.ndarray, track: PeopleTrack) -> None:
+    """Both forearms folded in front of the chest, in place."""
     crossed = track.action == CROSS_ARMS
     for column, angle in _CROSS.items():
-        blend(crossed, column, np.radians(angle))
+        _blend(joints, track, crossed, column, np.radians(angle))
 
-    # Pointing with the right arm at the other person's chest.
+
+def _point(joints: np.ndarray, track: PeopleTrack, root: np.ndarray, partner_root: np.ndarray) -> None:
+    """The straight right arm aimed at the other person's chest, in place."""
     pointing = (track.action == POINT) & (track.partner >= 0)
-    partner = np.where(track.partner >= 0, track.partner, 0)
-    partner_root = np.take_along_axis(root, partner[..., None].repeat(3, axis=-1), axis=1)
     target = partner_root + np.array([0.0, 0.0, CHEST_HEIGHT_M])
     shoulder_r = SHOULDER * np.array([1.0, -1.0, 1.0])
-    aim = _to_local(target - root, heading) - shoulder_r
+    aim = _to_local(target - root, track.heading_rad) - shoulder_r
     aim /= np.maximum(np.linalg.norm(aim, axis=-1, keepdims=True), 1e-9)
-    blend(pointing, "shoulder_r_flex", -np.arcsin(np.clip(aim[..., 0], -1, 1)))
-    blend(pointing, "shoulder_r_abduct", np.arctan2(aim[..., 1], -aim[..., 2]))
-    blend(pointing, "shoulder_r_twist", 0.0)
-    blend(pointing, "elbow_r", 0.0)
+    _blend(joints, track, pointing, "shoulder_r_flex", -np.arcsin(np.clip(aim[..., 0], -1, 1)))
+    _blend(joints, track, pointing, "shoulder_r_abduct", np.arctan2(aim[..., 1], -aim[..., 2]))
+    _blend(joints, track, pointing, "shoulder_r_twist", 0.0)
+    _blend(joints, track, pointing, "elbow_r", 0.0)
 
-    # Where the head looks: the robot, the partner, or ahead while walking.
+
+def _look(joints: np.ndarray, track: PeopleTrack, root: np.ndarray, partner_root: np.ndarray) -> None:
+    """Where the head looks: the robot, the partner (as the gesture progresses), or ahead while walking; in place."""
+    heading = track.heading_rad
     neck = root + np.array([0.0, 0.0, NECK_HEIGHT_M + HEAD_CENTER_M])
     partner_head = partner_root + np.array([0.0, 0.0, NECK_HEIGHT_M + HEAD_CENTER_M])
-    has_partner = track.partner >= 0
-    look_robot = _to_local(ROBOT_HEAD_M - neck, heading)
-    look_partner = _to_local(partner_head - neck, heading)
-    robot_yaw = np.arctan2(look_robot[..., 1], look_robot[..., 0])
-    robot_pitch = np.arctan2(-look_robot[..., 2], np.hypot(look_robot[..., 0], look_robot[..., 1]))
-    partner_yaw = np.arctan2(look_partner[..., 1], look_partner[..., 0])
-    partner_pitch = np.arctan2(-look_partner[..., 2], np.hypot(look_partner[..., 0], look_partner[..., 1]))
-    weight = np.where(has_partner, gesture, 0.0)
+    robot_yaw, robot_pitch = _yaw_pitch(_to_local(ROBOT_HEAD_M - neck, heading))
+    partner_yaw, partner_pitch = _yaw_pitch(_to_local(partner_head - neck, heading))
+    weight = np.where(track.partner >= 0, track.gesture, 0.0)
     yaw = (1 - weight) * robot_yaw + weight * partner_yaw
     pitch = (1 - weight) * robot_pitch + weight * partner_pitch
     ahead = np.clip(track.turn, 0, 1)
@@ -192,10 +209,7 @@ def pose_people(track: PeopleTrack) -> PersonPoses:
     joints[..., J["neck_yaw"]] = np.clip(yaw, np.radians(-75), np.radians(75))
     joints[..., J["neck_pitch"]] = np.clip(pitch, np.radians(-30), np.radians(40))
 
-    # Talking: the mouth opens and closes.
-    joints[..., J["jaw"]] = np.where(track.talking, -0.012 * (0.5 - 0.5 * np.cos(2 * np.pi * TALK_HZ * t)), 0.0)
 
-    half = heading / 2
-    quat = np.stack([np.cos(half), np.zeros_like(half), np.zeros_like(half), np.sin(half)], axis=-1)
-    head = head_centers(root, heading, joints[..., J["neck_yaw"]], joints[..., J["neck_pitch"]])
-    return PersonPoses(root_pos_m=root, root_quat=quat, joints_rad=joints, head_m=head, speaking=track.talking.copy())
+def _yaw_pitch(local: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Neck yaw and pitch (positive: down) that look along vectors in the person's frame."""
+    return np.arctan2(local[..., 1], local[..., 0]), np.arctan2(-local[..., 2], np.hypot(local[..., 0], local[..., 1]))
