@@ -12,13 +12,14 @@ looks down.
 
 from __future__ import annotations
 
-from importlib.resources import files
+from functools import cache
+from importlib.resources import as_file, files
 from typing import Annotated, Literal
 
-import yaml
 from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, field_validator, model_validator
 
 from study._config import StrictModel
+from study._yaml import load_yaml_model
 
 Experiment = Literal["screen", "vr"]
 Action = Literal["enter", "leave", "move", "stand", "wave", "point", "cross_arms", "converse"]
@@ -95,7 +96,7 @@ class SceneEvent(StrictModel):
         return self.start_s + self.length_s
 
     @model_validator(mode="after")
-    def _check(self) -> "SceneEvent":
+    def _check(self) -> SceneEvent:
         if self.action in ("point", "converse"):
             if self.at is None:
                 raise ValueError(f"{self.action}: name the other person with `at`")
@@ -128,7 +129,7 @@ class PersonScript(StrictModel):
     events: list[SceneEvent] = Field(default_factory=list, description="The person's actions, in time order.")
 
     @model_validator(mode="after")
-    def _check(self) -> "PersonScript":
+    def _check(self) -> PersonScript:
         present = self.present_at_start
         previous_end = 0.0
         for index, event in enumerate(self.events):
@@ -174,7 +175,7 @@ class ScenarioConfig(StrictModel):
     )
 
     @model_validator(mode="after")
-    def _check(self) -> "ScenarioConfig":
+    def _check(self) -> ScenarioConfig:
         names = [person.name for person in self.people]
         for index, name in enumerate(names):
             if name in names[:index]:
@@ -203,9 +204,27 @@ def default_scenario() -> ScenarioConfig:
 
     Three people enter, stand, move left, right and forward, wave, point at each other,
     cross their arms, talk, converse and leave, as in the paper's robot videos (section 3.2.3).
+
+    Returns
+    -------
+    ScenarioConfig
+        A fresh copy on every call, so that a caller may change it.
+
+    Raises
+    ------
+    ProtocolError
+        If the file does not validate (one line naming its path, line and key), which
+        would be a fault of the package, not of the user's protocol.
     """
-    text = files("study.robot").joinpath("scenarios", "default.yaml").read_text(encoding="utf-8")
-    return ScenarioConfig.model_validate(yaml.safe_load(text))
+    return _packaged_default_scenario().model_copy(deep=True)
+
+
+@cache
+def _packaged_default_scenario() -> ScenarioConfig:
+    # Read once per process: every RobotConfig without a scenario asks for it, and
+    # reading with line numbers takes a sizeable fraction of a second.
+    with as_file(files("study.robot") / "scenarios" / "default.yaml") as path:
+        return load_yaml_model(path, ScenarioConfig)
 
 
 class NoiseConfig(StrictModel):
@@ -345,7 +364,7 @@ class RobotConfig(StrictModel):
         return value
 
     @model_validator(mode="after")
-    def _two_frames(self) -> "RobotConfig":
+    def _two_frames(self) -> RobotConfig:
         if round(self.duration_s * self.fps) < 2:
             raise ValueError(f"duration_s: {self.duration_s:g} s at {self.fps} fps is less than 2 video frames")
         return self
