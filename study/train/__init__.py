@@ -2,11 +2,10 @@
 situation-grouped cross-validation, the attention-equation baselines, and the
 deployable :class:`GazePredictor`.
 
-The train stage is :func:`run` (:mod:`study.train.stage`); ``study models
-PROTOCOL`` prints the configured networks with their parameter counts
-(:func:`study.train.cli.print_models`). Names are imported on first use, so
-that loading a protocol (which imports :mod:`study.train.config`) does not
-import torch.
+The train stage is :func:`run` (:mod:`study.train.stage`); the files it
+publishes and their loaders are in :mod:`study.train.files`. Names are
+imported on first use, so that loading a protocol (which imports
+:mod:`study.train.config`) does not import torch.
 """
 
 from __future__ import annotations
@@ -32,7 +31,6 @@ _EXPORTS = {
     "make_baseline": "study.train.baselines",
     "oracle_accuracy": "study.train.metrics",
     "per_sample_loss": "study.train.training",
-    "print_models": "study.train.cli",
     "run": "study.train.stage",
     "situation_folds": "study.train.folds",
     "top_k_accuracy": "study.train.metrics",
