@@ -2,18 +2,25 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from sqlalchemy.engine import make_url
-
 from study.context import StageContext
 from study.errors import DataError
+from study.robot.files import read_blinding
 from study.survey.config import SurveyConfig
+from study.survey.counterbalance import Assignment
+from study.survey.files import FORMS, MANIFEST, RESPONSES, RESPONSES_DB
 from study.survey.forms import write_forms
 from study.survey.importer import import_csv
+from study.survey.plan import load_survey, planned
 from study.survey.simulate import simulate_respondents
-from study.survey.storage import SurveyStore, database_url, display_url, settle_sqlite, write_csv_atomically
-from study.robot.files import read_blinding
+from study.survey.storage import (
+    Respondent,
+    SurveyStore,
+    database_exists,
+    database_url,
+    display_url,
+    settle_sqlite,
+    write_csv_atomically,
+)
 
 
 def run(config: SurveyConfig, ctx: StageContext) -> str:
@@ -24,9 +31,9 @@ def run(config: SurveyConfig, ctx: StageContext) -> str:
     config : SurveyConfig
         The protocol's ``survey`` section.
     ctx : StageContext
-        ``ctx.inputs["robot"]`` is the robot stage's folder (``videos/``,
-        ``blinding.json``); its parent is the run folder, where the web
-        database lives by default.
+        ``ctx.inputs["robot"]`` is the robot stage's folder (its blinded
+        videos); ``ctx.run_dir`` is the run folder, where the web database
+        lives by default.
 
     Returns
     -------
@@ -40,47 +47,55 @@ def run(config: SurveyConfig, ctx: StageContext) -> str:
     DataError
         A malformed ``blinding.json``, a bad row of an imported CSV, or no web database.
     """
-    # Imported here: study.survey.cli needs study.protocol, which imports this package's config.
-    from study.survey.cli import load_survey, planned
-
     questionnaire = load_survey(config)
-    robot_dir = ctx.inputs.get("robot")
-    videos = read_blinding(robot_dir, config.conditions)
+    videos = read_blinding(ctx.inputs.get("robot"), config.conditions)
     plan = planned(config, questionnaire, ctx.seed)
     with ctx.progress.task("survey: forms", total=None):
-        write_forms(ctx.output / "forms", questionnaire, plan, videos, config.forms.embed_videos,
-                    manifest=ctx.output / "manifest.csv")
+        write_forms(ctx.output / FORMS, questionnaire, plan, videos, config.forms.embed_videos,
+                    manifest=ctx.output / MANIFEST)
 
+    database = ctx.output / RESPONSES_DB
     names = {c: v.name for c, v in videos.items()} if videos else None
-    database = ctx.output / "responses.sqlite"
     store = SurveyStore(f"sqlite:///{database.resolve()}", questionnaire, config.conditions, ctx.seed, videos=names)
     try:
         with ctx.progress.task(f"survey: responses ({config.source})", total=None), store.batch():
-            if config.source == "simulate":
-                simulate_respondents(store, plan, config.simulate, ctx.seed)
-            elif config.source == "import":
-                import_csv(store, config.import_.file, config.import_, {a.code: a for a in plan})
-            else:
-                _snapshot_web(store, config, ctx)
+            _collect(store, config, plan, ctx)
         table = store.long_table()
         people = store.respondents(complete_only=True)
     finally:
         store.close()
+    # The finished database must be one file: a WAL journal beside it would be an undeclared output.
     settle_sqlite(database)
-    write_csv_atomically(table, ctx.output / "responses.csv")
+    write_csv_atomically(table, ctx.output / RESPONSES)
+    return f"{_who(people, config)}, {len(table)} answers, source {config.source}"
 
-    groups = ", ".join(f"{sum(p.knowledge == g for p in people)} {g}s" for g in config.respondents.counts())
-    sequences = " / ".join(f"{sum(p.sequence == s for p in people)} {s}"
-                           for s in sorted({p.sequence for p in people if p.sequence}))
-    return f"{len(people)} respondents ({groups}; {sequences or 'none'}), {len(table)} answers, source {config.source}"
+
+def _collect(store: SurveyStore, config: SurveyConfig, plan: list[Assignment], ctx: StageContext) -> None:
+    """Fill the stage's database from ``survey.source``: simulated, imported or the web app's answers."""
+    if config.source == "simulate":
+        simulate_respondents(store, plan, config.simulate, ctx.seed)
+    elif config.source == "import":
+        import_csv(store, config.import_.file, config.import_, {a.code: a for a in plan})
+    else:
+        _snapshot_web(store, config, ctx)
 
 
 def _snapshot_web(store: SurveyStore, config: SurveyConfig, ctx: StageContext) -> None:
-    run_dir = ctx.inputs["robot"].parent if "robot" in ctx.inputs else ctx.output.parent
+    """Copy the web app's answers (``study serve``) into the stage's database."""
+    # The web database lives beside the stage folders (a rerun must not replace collected answers);
+    # a stage called on its own, without the runner, has no run folder but its output's parent.
+    run_dir = ctx.run_dir if ctx.run_dir is not None else ctx.output.parent
     url = database_url(config.web.database, run_dir)
-    parsed = make_url(url)
-    if parsed.get_backend_name() == "sqlite" and not Path(parsed.database or "").is_file():
+    if not database_exists(url):
         raise DataError(f"{display_url(url)}: no web survey database (survey.source is web); "
                         "collect answers with `study serve` first")
     with SurveyStore(url, store.questionnaire, store.conditions, store.seed) as web:
         store.copy_from(web)
+
+
+def _who(people: list[Respondent], config: SurveyConfig) -> str:
+    """``"6 respondents (2 experts, 4 novices; 3 AB / 3 BA)"``: the complete respondents by group and order."""
+    groups = ", ".join(f"{sum(p.knowledge == g for p in people)} {g}s" for g in config.respondents.counts())
+    sequences = " / ".join(f"{sum(p.sequence == s for p in people)} {s}"
+                           for s in sorted({p.sequence for p in people if p.sequence}))
+    return f"{len(people)} respondents ({groups}; {sequences or 'none'})"

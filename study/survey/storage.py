@@ -163,8 +163,23 @@ def display_url(url: str) -> str:
     return parsed.render_as_string(hide_password=True)
 
 
+def database_exists(url: str) -> bool:
+    """Whether the database at ``url`` may already hold answers: an SQLite file that exists, or any server.
+
+    Opening a missing SQLite file would create an empty database; a command
+    that only reads answers refuses instead. A server database cannot be told
+    apart from here without connecting, so it counts as existing (and so does
+    a malformed URL, which :class:`SurveyStore` then refuses with its message).
+    """
+    try:
+        parsed = make_url(url)
+    except ArgumentError:
+        return True
+    return parsed.get_backend_name() != "sqlite" or Path(parsed.database or "").is_file()
+
+
 def _utc_now() -> _dt.datetime:
-    return _dt.datetime.now(_dt.timezone.utc)
+    return _dt.datetime.now(_dt.UTC)
 
 
 def _hash_token(token: str) -> str:
@@ -281,7 +296,7 @@ class SurveyStore:
         """Release the database connections."""
         self.engine.dispose()
 
-    def __enter__(self) -> "SurveyStore":
+    def __enter__(self) -> SurveyStore:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -296,7 +311,7 @@ class SurveyStore:
             yield conn
 
     @contextmanager
-    def batch(self) -> Iterator["SurveyStore"]:
+    def batch(self) -> Iterator[SurveyStore]:
         """Run several submissions as one transaction: all are stored, or none (batches nest).
 
         Examples
@@ -316,7 +331,7 @@ class SurveyStore:
                 self._batch = None
 
     def _now(self) -> str:
-        return self.clock().astimezone(_dt.timezone.utc).isoformat(timespec="seconds")
+        return self.clock().astimezone(_dt.UTC).isoformat(timespec="seconds")
 
     # ------------------------------------------------------------ submissions
 
@@ -511,7 +526,7 @@ class SurveyStore:
             )
             return self._load(conn, token)
 
-    def copy_from(self, other: "SurveyStore") -> int:
+    def copy_from(self, other: SurveyStore) -> int:
         """Copy every respondent and answer of ``other`` (a snapshot, in one transaction); returns respondents."""
         with other._begin() as source:
             people = [dict(row) for row in source.execute(select(respondents_table)).mappings()]
@@ -560,6 +575,7 @@ class SurveyStore:
             for row in conn.execute(query).mappings():
                 demographics = row["demographics"] or {}
                 videos = row["videos"]
+                statement, score = row["statement"], row["score"]
                 records.append(
                     {
                         "respondent": row["code"],
@@ -574,7 +590,8 @@ class SurveyStore:
                         "subscale": q.subscale_of(row["statement"]),
                         "statement_position": row["statement_position"],
                         "score": row["score"],
-                        "score_coded": q.coded(row["statement"], row["score"]) if row["statement"] in q.item_ids else row["score"],
+                        # An answer to a statement the questionnaire no longer has is kept as given.
+                        "score_coded": q.coded(statement, score) if statement in q.item_ids else score,
                         "started_at": row["started_at"],
                         "answered_at": row["answered_at"],
                         "submitted_at": row["submitted_at"],
