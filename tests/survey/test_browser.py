@@ -5,9 +5,9 @@ from __future__ import annotations
 import shutil
 import socket
 import sqlite3
-from contextlib import closing
 import threading
 import time
+from contextlib import closing
 from pathlib import Path
 
 import playwright.sync_api as playwright_sync
@@ -23,7 +23,7 @@ def server(protocol):
     """``study serve``'s app under uvicorn on 127.0.0.1 and a free port, in a thread."""
     import uvicorn
 
-    from study.survey.cli import build_app
+    from study.commands.survey import build_app
 
     sock = socket.socket()
     sock.bind(("127.0.0.1", 0))
@@ -100,7 +100,8 @@ def test_a_respondent_completes_the_survey(server, page, protocol, videos_dir):
     with closing(sqlite3.connect(database)) as db:
         (rid, code, knowledge, age_json), = db.execute(
             "select id, code, knowledge, demographics from respondents where submitted_at is not null").fetchall()
-        answers = db.execute("select video_position, model, score from answers where respondent_id = ?", (rid,)).fetchall()
+        answers = db.execute("select video_position, model, score from answers where respondent_id = ?",
+                             (rid,)).fetchall()
     assert code == "W0001" and knowledge == "expert" and '"age": 29' in age_json
     assert len(answers) == 20
     by_position = {position: model for position, model, _ in answers}

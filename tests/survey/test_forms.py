@@ -9,13 +9,12 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from conftest import write_protocol
 
+from study.commands.survey import write_forms
 from study.errors import DataError
 from study.protocol import load_protocol
 from study.robot.files import read_blinding
-from study.survey.cli import write_forms
-
-from conftest import write_protocol
 
 
 def statement_order(html: str, position: int) -> list[str]:
@@ -44,8 +43,9 @@ def test_forms_and_manifest(protocol, questionnaire):
         assert "@media print" in html and "break-before: page" in html
         # The video links to the robot stage's file of the right condition.
         sources = re.findall(r'<video controls preload="metadata" src="([^"]+)"', html)
-        model = getattr(record, "video_1_model")
-        assert (folder / sources[0]).resolve() == (protocol.run_dir / "robot" / "videos" / record.video_1_file).resolve()
+        model = record.video_1_model
+        linked = protocol.run_dir / "robot" / "videos" / record.video_1_file
+        assert (folder / sources[0]).resolve() == linked.resolve()
         assert json.loads((protocol.run_dir / "robot" / "blinding.json").read_text())[record.video_1_file] == model
     first = (folder / "E01.html").read_text()
     assert first.count('type="radio"') == 2 * 10 * 5 + 2 + 4  # ratings, familiarity, gender

@@ -6,22 +6,21 @@ import os
 import signal
 import socket
 import sqlite3
-from contextlib import closing
 import subprocess
 import sys
 import threading
 import time
 from collections import Counter
+from contextlib import closing
 from pathlib import Path
 
 import httpx
 import pytest
+from conftest import ROOT
 
 from study.errors import ProtocolError
 from study.survey import AlreadySubmitted, FormError, NotYet, SurveyStore, UnknownRespondent, assign
 from study.survey.instrument import Questionnaire
-
-from conftest import ROOT
 
 DEMOGRAPHICS = {"age": "31", "gender": "female", "familiarity": "expert"}
 
@@ -148,7 +147,8 @@ def test_planned_respondents_keep_their_manifest_assignment(store, questionnaire
 def test_a_database_for_another_questionnaire_is_refused(tmp_path, questionnaire):
     url = f"sqlite:///{tmp_path / 'r.sqlite'}"
     SurveyStore(url, questionnaire, ["screen", "vr"], seed=1).close()
-    with pytest.raises(ProtocolError, match=r"r\.sqlite: holds answers for conditions .*screen.*set survey\.web\.database"):
+    conditions = r"r\.sqlite: holds answers for conditions .*screen.*set survey\.web\.database"
+    with pytest.raises(ProtocolError, match=conditions):
         SurveyStore(url, questionnaire, ["screen", "lstm"], seed=1)
     changed = Questionnaire.model_validate(questionnaire.model_dump() | {"title": "Other"})
     with pytest.raises(ProtocolError, match="questionnaire_sha256"):
@@ -164,7 +164,7 @@ def _free_port() -> int:
 def test_answers_survive_a_killed_server(protocol):
     port = _free_port()
     code = (
-        "import sys; from study.protocol import load_protocol; from study.survey.cli import serve; "
+        "import sys; from study.protocol import load_protocol; from study.commands.survey import serve; "
         f"serve(load_protocol(sys.argv[1]), '127.0.0.1', {port})"
     )
     server = subprocess.Popen([sys.executable, "-c", code, str(protocol.source)], cwd=ROOT,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 import sqlite3
 from contextlib import closing
 from pathlib import Path
@@ -11,19 +12,20 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
-
-from study.errors import DataError, ProtocolError
-from study.protocol import load_protocol
-from study.runner import run_protocol
-from study.survey.cli import export_responses, import_responses, open_web_store
-
 from conftest import QUESTIONNAIRE, ROOT, write_protocol
+
+from study.commands.survey import export_responses, import_responses, open_web_store, write_forms
+from study.context import StageContext, missing_files, undeclared_files
+from study.errors import DataError, ProtocolError
+from study.progress import Progress
+from study.protocol import load_protocol
+from study.runner import run_protocol, stage_dir, stage_seed
+from study.survey.files import PUBLISHES, load_responses, responses_file
+from study.survey.stage import run
 
 
 def fake_robot_stage(protocol, videos_dir):
     """The robot stage as completed: its videos, blinding.json and a manifest the runner accepts."""
-    import shutil
-
     robot = protocol.run_dir / "robot"
     shutil.copytree(videos_dir, robot, dirs_exist_ok=True)
     (robot / "manifest.json").write_text(json.dumps({"output_hash": "robot-test", "outputs": {}}))
@@ -45,18 +47,25 @@ def test_demo_protocol_writes_forms_stores_simulated_responses_and_exports_them(
     assert len(list((stage / "forms").glob("*.html"))) == n
     assert len(pd.read_csv(stage / "manifest.csv")) == n
     with closing(sqlite3.connect(stage / "responses.sqlite")) as db:
-        assert db.execute("select count(*) from respondents where source = 'simulate' and submitted_at is not null").fetchone() == (n,)
+        complete = "select count(*) from respondents where source = 'simulate' and submitted_at is not null"
+        assert db.execute(complete).fetchone() == (n,)
         assert db.execute("select count(*) from answers").fetchone() == (n * 20,)
     table = pd.read_csv(stage / "responses.csv")
     assert len(table) == n * 20
     for column in ("respondent", "knowledge", "sequence", "model", "video_position", "statement",
                    "statement_position", "score", "started_at", "submitted_at"):
         assert column in table.columns
-    assert table.drop_duplicates("respondent").knowledge.value_counts().to_dict() == {"novice": novices, "expert": experts}
+    people = table.drop_duplicates("respondent")
+    assert people.knowledge.value_counts().to_dict() == {"novice": novices, "expert": experts}
     assert set(table.video) == {"k3f9.mp4", "q7b2.mp4"}
     assert f"{n} respondents ({experts} experts, {novices} novices; {n // 2} AB / {n // 2} BA)" in report.summary
     # Nothing but the declared outputs (no SQLite journal left behind), so a rerun is skipped.
-    assert sorted(p.name for p in stage.iterdir()) == ["forms", "manifest.csv", "manifest.json", "responses.csv", "responses.sqlite"]
+    assert sorted(p.name for p in stage.iterdir()) == [
+        "forms", "manifest.csv", "manifest.json", "responses.csv", "responses.sqlite"]
+    assert undeclared_files(stage, PUBLISHES) == [] and missing_files(stage, PUBLISHES) == []
+    # `study forms` plans with the runner's survey seed and robot folder, so its forms are the stage's.
+    forms = write_forms(protocol, tmp_path / "printed")
+    assert (forms / "manifest.csv").read_bytes() == (stage / "manifest.csv").read_bytes()
     (again,) = run_protocol(protocol, only="survey")
     assert again.status == "skipped"
     # The stage is reproducible: a forced rerun exports the same bytes.
@@ -80,6 +89,37 @@ def test_web_source_snapshots_the_web_database(tmp_path, videos_dir):
     table = pd.read_csv(protocol.run_dir / "survey" / "responses.csv")
     assert table.respondent.unique().tolist() == ["W0001"] and len(table) == 20
     assert (protocol.run_dir / "survey.sqlite").is_file()  # the web database stays outside the stage folder
+    # The loader the report uses: every column as text, an empty cell (no video recorded) as "".
+    loaded = load_responses(protocol.run_dir / "survey")
+    assert set(loaded.video) == {""} and set(loaded.score) == {"3"} and loaded.video_position.tolist()[:2] == ["1", "1"]
+    assert responses_file(protocol.run_dir / "survey") == protocol.run_dir / "survey" / "responses.csv"
+    with pytest.raises(DataError, match=r"nowhere/responses\.csv: not found; rerun the survey stage"):
+        load_responses(tmp_path / "nowhere")
+
+
+def test_the_stage_finds_the_web_database_in_the_run_folder_it_is_given(tmp_path, videos_dir):
+    protocol = load_protocol(write_protocol(tmp_path, "source: web\n", robot_dir=videos_dir))
+    with open_web_store(protocol) as store:
+        token = store.start("web")
+        r = store.submit_demographics(token, {"age": "31", "gender": "female", "familiarity": "expert"})
+        for position in (1, 2):
+            store.submit_ratings(token, position, {i: "4" for i in r.permutations[position - 1]})
+
+    robot = tmp_path / "copied" / "robot"
+    shutil.copytree(stage_dir(protocol, "robot"), robot)
+
+    def context(output, run_dir):
+        output.mkdir(parents=True)
+        return StageContext("survey", stage_seed(protocol, "survey"), {"robot": robot}, output,
+                            Progress(quiet=True), protocol.name, run_dir)
+
+    # Neither the output nor the robot folder is in the run folder: the database is found through ctx.run_dir.
+    summary = run(protocol.survey, context(tmp_path / "elsewhere" / "survey", protocol.run_dir))
+    assert summary.startswith("1 respondents (1 experts, 0 novices;")
+    assert set(load_responses(tmp_path / "elsewhere" / "survey").score) == {"4"}
+    # Called on its own, without a run folder, the stage looks beside its output folder.
+    with pytest.raises(DataError, match=r"elsewhere/survey\.sqlite: no web survey database"):
+        run(protocol.survey, context(tmp_path / "elsewhere" / "again", None))
 
 
 def test_import_source_and_the_researcher_commands(tmp_path, videos_dir, questionnaire):

@@ -12,11 +12,11 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     from starlette.testclient import TestClient
 
+from conftest import write_protocol
+
+from study.commands.survey import build_app, web_database
 from study.errors import DataError
 from study.protocol import load_protocol
-from study.survey.cli import build_app, web_database
-
-from conftest import write_protocol
 
 ADMIN = "admin-token-for-tests"
 ABOUT = {"age": "27", "gender": "male", "familiarity": "novice"}
