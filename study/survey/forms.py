@@ -18,9 +18,9 @@ from pathlib import Path
 import jinja2
 import pandas as pd
 
+from study.robot.files import Video
 from study.survey.counterbalance import Assignment
 from study.survey.instrument import Questionnaire
-from study.robot.files import Video
 
 
 @lru_cache(maxsize=1)
@@ -53,7 +53,7 @@ def manifest_table(assignments: Sequence[Assignment], videos: Mapping[str, Video
         record: dict[str, object] = {
             "code": a.code, "group": a.group, "slot": a.slot, "sequence": a.sequence, "form": f"{a.code}.html"
         }
-        for position, (condition, order) in enumerate(zip(a.conditions, a.permutations), start=1):
+        for position, (condition, order) in enumerate(zip(a.conditions, a.permutations, strict=True), start=1):
             record[f"video_{position}_model"] = condition
             record[f"video_{position}_file"] = videos[condition].name if videos else ""
             record[f"video_{position}_statements"] = " ".join(order)
@@ -97,9 +97,10 @@ def write_forms(
     sources = _video_sources(output, videos, embed_videos)
     written = []
     for assignment in assignments:
+        shown = zip(assignment.conditions, assignment.permutations, strict=True)
         sections = [
             {"position": position, "order": order, "src": sources.get(condition)}
-            for position, (condition, order) in enumerate(zip(assignment.conditions, assignment.permutations), start=1)
+            for position, (condition, order) in enumerate(shown, start=1)
         ]
         html = render("form.html.j2", questionnaire=questionnaire, code=assignment.code, videos=sections)
         path = output / f"{assignment.code}.html"

@@ -63,7 +63,8 @@ def import_csv(
     demographic_columns = {d.id: config.demographics.get(d.id, d.id) for d in questionnaire.demographics}
     unknown = [k for k in config.demographics if k not in demographic_columns]
     if unknown:
-        raise DataError(f"survey.import.demographics.{unknown[0]}: not a demographic of questionnaire {questionnaire.id}")
+        raise DataError(f"survey.import.demographics.{unknown[0]}: "
+                        f"not a demographic of questionnaire {questionnaire.id}")
     n_videos = len(store.conditions)
     answer_columns = {
         (video, item.id): answer_column(config, video, item.id, number)

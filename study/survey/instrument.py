@@ -100,7 +100,7 @@ class Demographic(StrictModel):
         return value
 
     @model_validator(mode="after")
-    def _options_for_choices(self) -> "Demographic":
+    def _options_for_choices(self) -> Demographic:
         if self.type == "choice":
             if not self.options:
                 raise ValueError(f"{self.id}: a choice question needs options")

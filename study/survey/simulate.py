@@ -28,7 +28,7 @@ from study.survey.counterbalance import Assignment
 from study.survey.instrument import Questionnaire
 from study.survey.storage import SurveyStore
 
-SIMULATED_START = _dt.datetime(2000, 1, 1, tzinfo=_dt.timezone.utc)
+SIMULATED_START = _dt.datetime(2000, 1, 1, tzinfo=_dt.UTC)
 """Simulated respondents carry synthetic times from here on, so that a rerun exports the same bytes."""
 
 
@@ -138,7 +138,8 @@ def simulate_respondents(
         token = store.start("simulate", assignment)
         store.submit_demographics(token, _demographics(questionnaire, assignment, config, genders, rng))
         level = rng.standard_normal()
-        for position, (model, order) in enumerate(zip(assignment.conditions, assignment.permutations), start=1):
+        shown = zip(assignment.conditions, assignment.permutations, strict=True)
+        for position, (model, order) in enumerate(shown, start=1):
             now[0] += _dt.timedelta(minutes=3)
             form = {}
             for item_id in order:

@@ -24,7 +24,7 @@ def test_williams_design_is_balanced(k):
     for position in range(k):
         assert Counter(design[:, position].tolist()) == {c: rows // k for c in range(k)}
     # Each ordered pair of distinct conditions adjacent equally often.
-    adjacent = Counter((a, b) for row in design.tolist() for a, b in zip(row, row[1:]))
+    adjacent = Counter((a, b) for row in design.tolist() for a, b in zip(row, row[1:], strict=False))
     expected = rows * (k - 1) // (k * (k - 1))
     assert adjacent == {pair: expected for pair in permutations(range(k), 2)}
 

@@ -22,7 +22,8 @@ ANCHORS = {1: "totally disagree", 2: "disagree", 3: "neutral", 4: "agree", 5: "S
 
 @pytest.fixture
 def plan(questionnaire):
-    return {a.code: a for a in plan_assignments({"expert": 2, "novice": 2}, ["screen", "vr"], questionnaire.item_ids, 8)}
+    assignments = plan_assignments({"expert": 2, "novice": 2}, ["screen", "vr"], questionnaire.item_ids, 8)
+    return {a.code: a for a in assignments}
 
 
 def header():
@@ -79,11 +80,14 @@ BAD = [
     ({"Respondent code": "X99"}, r"export\.csv:3: column 'Respondent code': respondent 'X99' is not in manifest\.csv"),
     ({"Respondent code": ""}, r"export\.csv:3: column 'Respondent code': respondent code is empty"),
     ({"Respondent code": "E01"}, r"export\.csv:3: respondent 'E01' appears twice \(first on line 2\)"),
-    ({"How old are you?": "twenty"}, r"export\.csv:3: column 'How old are you\?': must be a whole number, got 'twenty'"),
+    ({"How old are you?": "twenty"},
+     r"export\.csv:3: column 'How old are you\?': must be a whole number, got 'twenty'"),
     ({"Robotics": "guru"}, r"export\.csv:3: column 'Robotics': must be one of expert, novice, got 'guru'"),
     ({"Video 2 - Statement 7": ""}, r"export\.csv:3: column 'Video 2 - Statement 7': please choose an answer"),
-    ({"Video 1 - Statement 10": "7"}, r"export\.csv:3: column 'Video 1 - Statement 10': must be a score from 1 to 5, got '7'"),
-    ({"Video 1 - Statement 2": "maybe"}, r"export\.csv:3: column 'Video 1 - Statement 2': must be a score from 1 to 5, got 'maybe'"),
+    ({"Video 1 - Statement 10": "7"},
+     r"export\.csv:3: column 'Video 1 - Statement 10': must be a score from 1 to 5, got '7'"),
+    ({"Video 1 - Statement 2": "maybe"},
+     r"export\.csv:3: column 'Video 1 - Statement 2': must be a score from 1 to 5, got 'maybe'"),
     ({"Timestamp": "yesterday-ish"}, r"export\.csv:3: column 'Timestamp': not a date and time: 'yesterday-ish'"),
 ]
 

@@ -7,8 +7,12 @@ import pytest
 from scipy.stats import norm
 
 from study.errors import ProtocolError
-from study.survey import SurveyStore, calibrate_cell, discretised_moments, paper_table2, plan_assignments, simulate_respondents
+from study.paper import table2_cells
+from study.survey import SurveyStore, calibrate_cell, discretised_moments, plan_assignments, simulate_respondents
 from study.survey.config import SimulateConfig
+
+PAPER = table2_cells()
+"""The paper's Table 2 as ``survey.simulate.cells`` (its default), from study.paper."""
 
 
 def test_discretised_moments_by_hand():
@@ -44,7 +48,7 @@ def test_simulated_cells_reproduce_table_2(tmp_path, questionnaire):
     assert set(table.score.unique()) <= {1, 2, 3, 4, 5}
     assert set(table.source) == {"simulate"}
     cells = table.groupby(["statement", "model", "knowledge"]).score.agg(["mean", "std"])
-    target = paper_table2()
+    target = table2_cells()
     worst_mean = max(abs(cells.loc[(s, m, k), "mean"] - target[s][m][k]["mean"]) for s, m, k in cells.index)
     worst_sd = max(abs(cells.loc[(s, m, k), "std"] - target[s][m][k]["sd"]) for s, m, k in cells.index)
     # 150 per cell: the standard error of a mean is about 1/sqrt(150) * 1.4 = 0.11 at worst.
@@ -81,10 +85,11 @@ def test_simulation_is_reproducible_and_demographics_follow_the_paper(tmp_path, 
 @pytest.mark.parametrize(
     ("cells", "match"),
     [
-        ({k: v for k, v in paper_table2().items() if k != "s4"}, r"survey\.simulate\.cells: no means and SDs for statement 's4'"),
-        (paper_table2() | {"s11": paper_table2()["s1"]}, r"survey\.simulate\.cells\.s11: not a statement"),
-        (paper_table2() | {"s2": {"screen": paper_table2()["s2"]["screen"]}}, r"cells\.s2: no means and SDs for model 'vr'"),
-        (paper_table2() | {"s2": {"screen": {"novice": {"mean": 3, "sd": 1}}, "vr": paper_table2()["s2"]["vr"]}},
+        ({k: v for k, v in PAPER.items() if k != "s4"},
+         r"survey\.simulate\.cells: no means and SDs for statement 's4'"),
+        (PAPER | {"s11": PAPER["s1"]}, r"survey\.simulate\.cells\.s11: not a statement"),
+        (PAPER | {"s2": {"screen": PAPER["s2"]["screen"]}}, r"cells\.s2: no means and SDs for model 'vr'"),
+        (PAPER | {"s2": {"screen": {"novice": {"mean": 3, "sd": 1}}, "vr": PAPER["s2"]["vr"]}},
          r"cells\.s2\.screen: no mean and SD for knowledge 'expert'"),
     ],
 )
