@@ -70,38 +70,41 @@ def read_yaml_mapping(path: Path) -> tuple[dict[str, Any], dict[tuple, int]]:
         raise ProtocolError(f"{path}: file not found") from None
     except (IsADirectoryError, PermissionError, UnicodeDecodeError) as error:
         raise ProtocolError(f"{path}: cannot read: {error}") from None
+    # One parse: compose the node tree (which has the lines), then construct the data from it.
+    # PyYAML's own parser, not libyaml's: its messages are the ones users see and tests check.
+    loader = yaml.SafeLoader(text)
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-        data = yaml.safe_load(text)
+        node = loader.get_single_node()
+        data = loader.construct_document(node) if node is not None else None
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         where = f":{mark.line + 1}" if mark is not None else ""
         problem = getattr(error, "problem", None) or str(error).splitlines()[0]
         raise ProtocolError(f"{path}{where}: malformed YAML: {problem}") from None
+    finally:
+        loader.dispose()
     if not isinstance(data, dict):
         raise ProtocolError(f"{path}: expected a mapping of keys at the top level, got {type(data).__name__}")
     lines: dict[tuple, int] = {}
-    _collect_lines(node, (), lines)
+    _collect_lines(node, (), lines, yaml.constructor.SafeConstructor())
     return data, lines
 
 
-def _collect_lines(node: yaml.Node | None, key: tuple, lines: dict[tuple, int]) -> None:
+def _collect_lines(node: yaml.Node | None, key: tuple, lines: dict[tuple, int],
+                   constructor: yaml.constructor.SafeConstructor) -> None:
     if node is None:
         return
     lines[key] = node.start_mark.line + 1
     if isinstance(node, yaml.MappingNode):
         for key_node, value_node in node.value:
-            child = key + (_scalar(key_node),)
-            _collect_lines(value_node, child, lines)
+            # A key is a scalar whose tag the composer resolved (``2:`` is the int 2, as in the data).
+            name = constructor.construct_object(key_node) if isinstance(key_node, yaml.ScalarNode) else key_node.value
+            child = key + (name,)
+            _collect_lines(value_node, child, lines, constructor)
             lines[child] = key_node.start_mark.line + 1
     elif isinstance(node, yaml.SequenceNode):
         for index, item in enumerate(node.value):
-            _collect_lines(item, key + (index,), lines)
-
-
-def _scalar(node: yaml.Node) -> Any:
-    value = yaml.safe_load(yaml.serialize(node)) if isinstance(node, yaml.ScalarNode) else node.value
-    return value
+            _collect_lines(item, key + (index,), lines, constructor)
 
 
 def format_validation_error(path: Path, error: ValidationError, lines: dict[tuple, int]) -> str:
