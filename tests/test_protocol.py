@@ -12,6 +12,7 @@ from study.cli import main
 from study.errors import ProtocolError
 from study._yaml import format_loc
 from study.protocol import load_protocol
+from study.resources import DEFAULT_QUESTIONNAIRE, PAPER_PLAN
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -148,4 +149,7 @@ def test_left_out_sections_resolve_their_paths_against_the_protocol(tmp_path, mo
     protocol = load_protocol(path)
     project = (tmp_path / "project").resolve()
     assert protocol.run_dir == project / "runs" / "tiny"
-    assert protocol.survey.questionnaire == project / "questionnaires" / "nao_gaze_evaluation.yaml"
+    assert protocol.report_dir == project / "reports" / "tiny"
+    # The questionnaire and plan a protocol leaves out are the package's, wherever the protocol lies.
+    assert protocol.survey.questionnaire == DEFAULT_QUESTIONNAIRE and DEFAULT_QUESTIONNAIRE.is_file()
+    assert protocol.analysis.plan == PAPER_PLAN and PAPER_PLAN.is_file()

@@ -14,9 +14,7 @@ from pydantic import Field, field_validator
 
 from study._config import RelativePath, StrictModel
 from study.analysis.plan import load_plan
-
-PAPER_PLAN = Path(__file__).resolve().parents[2] / "analysis" / "paper.yaml"
-"""The paper's analysis plan in the study repository: the default plan."""
+from study.resources import PAPER_PLAN
 
 
 class AnalysisConfig(StrictModel):
@@ -25,7 +23,7 @@ class AnalysisConfig(StrictModel):
     plan: RelativePath = Field(
         default=PAPER_PLAN,
         description="Analysis plan (YAML), relative to the protocol file; default: the paper's, "
-        "analysis/paper.yaml. It is checked when the protocol is loaded.",
+        "analysis/paper.yaml, bundled with the package. It is checked when the protocol is loaded.",
     )
 
     @field_validator("plan")

@@ -16,6 +16,7 @@ from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from study._config import InputFile, RelativePath, StrictModel
 from study.paper import table2_cells
+from study.resources import DEFAULT_QUESTIONNAIRE
 
 Condition = Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_-]*$")]
 
@@ -140,8 +141,9 @@ class SurveyConfig(StrictModel):
     """The instrument, the respondents, the conditions and where answers come from."""
 
     questionnaire: RelativePath = Field(
-        default=RelativePath("../questionnaires/nao_gaze_evaluation.yaml"),
-        description="Instrument definition, relative to the protocol file.",
+        default=DEFAULT_QUESTIONNAIRE,
+        description="Instrument definition, relative to the protocol file; default: the paper's, "
+        "questionnaires/nao_gaze_evaluation.yaml, bundled with the package.",
     )
     respondents: RespondentsConfig = Field(default_factory=RespondentsConfig)
     conditions: list[Condition] = Field(
@@ -170,7 +172,7 @@ class SurveyConfig(StrictModel):
         return value
 
     @model_validator(mode="after")
-    def _import_file(self) -> "SurveyConfig":
+    def _import_file(self) -> SurveyConfig:
         if self.source == "import" and self.import_.file is None:
             raise ValueError("source import needs import.file (the CSV of responses)")
         return self
