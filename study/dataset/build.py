@@ -103,27 +103,11 @@ def build_dataset(
     >>> ds = build_dataset(schedule, labels, 24, ["P01", "P02"])  # doctest: +SKIP
     >>> windows = ds.windows(ds.sample_unique)  # one row per sample, (n_samples, 24, 28)  # doctest: +SKIP
     """
-    features = np.asarray(schedule.features)
-    n_frames, n_persons, n_features = features.shape
     labels = np.asarray(labels)
-    if labels.ndim != 2 or labels.shape[1] != n_frames:
-        raise DataError(
-            f"labels.npy: shape {labels.shape} does not match the schedule's {n_frames} frames (participants x frames)"
-        )
-    if labels.shape[0] != len(participant_ids):
-        raise DataError(f"labels.npy: {labels.shape[0]} rows but {len(participant_ids)} participant ids")
+    frames = _checked_frames(schedule, labels, window, participant_ids)
+    n_frames = len(frames)
+    n_persons = schedule.features.shape[1]
     n_classes = len(schedule.target_names)
-    if labels.size and (labels.max() >= n_classes or labels.min() < -1):
-        raise DataError(f"labels.npy: labels must lie in -1..{n_classes - 1} ({', '.join(schedule.target_names)})")
-    if window >= n_frames:
-        raise ProtocolError(
-            f"window_sizes: a window of {window} frames leaves no frame to label in a {schedule.experiment} "
-            f"schedule of {n_frames} frames"
-        )
-    frames = np.ascontiguousarray(features.reshape(n_frames, n_persons * n_features), dtype=np.float32)
-    if not np.isfinite(frames).all():
-        frame = int(np.argwhere(~np.isfinite(frames))[0, 0])
-        raise DataError(f"features.npy: frame {frame} has a value that is not finite")
 
     # Window starting at frame s (s = 0 .. n_frames - window - 1) ends at s + m - 1
     # and is labelled by frame s + m; the last frame labels nothing after it.
@@ -162,3 +146,28 @@ def build_dataset(
         sample_frame=labelled[column].astype(np.int32),
         participant_ids=tuple(str(p) for p in participant_ids),
     )
+
+
+def _checked_frames(schedule: Schedule, labels: np.ndarray, window: int, participant_ids: Sequence[str]) -> np.ndarray:
+    """The schedule's features as (frames, persons x features) float32, once labels and window fit them."""
+    features = np.asarray(schedule.features)
+    n_frames, n_persons, n_features = features.shape
+    if labels.ndim != 2 or labels.shape[1] != n_frames:
+        raise DataError(
+            f"labels.npy: shape {labels.shape} does not match the schedule's {n_frames} frames (participants x frames)"
+        )
+    if labels.shape[0] != len(participant_ids):
+        raise DataError(f"labels.npy: {labels.shape[0]} rows but {len(participant_ids)} participant ids")
+    n_classes = len(schedule.target_names)
+    if labels.size and (labels.max() >= n_classes or labels.min() < -1):
+        raise DataError(f"labels.npy: labels must lie in -1..{n_classes - 1} ({', '.join(schedule.target_names)})")
+    if window >= n_frames:
+        raise ProtocolError(
+            f"window_sizes: a window of {window} frames leaves no frame to label in a {schedule.experiment} "
+            f"schedule of {n_frames} frames"
+        )
+    frames = np.ascontiguousarray(features.reshape(n_frames, n_persons * n_features), dtype=np.float32)
+    if not np.isfinite(frames).all():
+        frame = int(np.argwhere(~np.isfinite(frames))[0, 0])
+        raise DataError(f"features.npy: frame {frame} has a value that is not finite")
+    return frames
