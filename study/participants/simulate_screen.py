@@ -146,112 +146,24 @@ def simulate_eye_recording(
     stim_ms = np.arange(n, dtype=np.int64) - lead_in  # stimulus time of each sample
     frame = np.clip(np.searchsorted(onsets, stim_ms, side="right") - 1, 0, n_frames - 1)
 
-    # Segments: a lead-in fixation on the screen centre (the fixation cross), then the looks.
-    seg_start = np.round(looks.start_ms).astype(np.int64) + lead_in
-    seg_target = looks.target.astype(np.int64)
-    if lead_in > 0:
-        seg_start = np.concatenate([[0], seg_start])
-        seg_target = np.concatenate([[NOTHING], seg_target])
-    seg_start[0] = 0
-    # A look shorter than a sample vanishes (keep the later of two looks that start together).
-    keep = (np.append(seg_start[1:], n) > seg_start) & (seg_start < n)
-    seg_start, seg_target = seg_start[keep], seg_target[keep]
-    n_seg = len(seg_start)
-    seg_len = np.diff(np.append(seg_start, n))
-    seg = np.repeat(np.arange(n_seg), seg_len)
-    local = np.arange(n) - seg_start[seg]
-
-    # Landing point of each segment: inside the target's box (upper body), or an empty point.
-    spread = config.fixation_spread
-    offset = np.column_stack([
-        np.clip(rng.normal(0.0, spread, n_seg), -0.8, 0.8),
-        np.clip(rng.normal(-0.35, spread, n_seg), -0.85, 0.6),
-    ])
-    fixed = np.full((n_seg, 2), np.nan)
-    for i in np.nonzero(seg_target == NOTHING)[0]:
-        if i == 0 and lead_in > 0:
-            fixed[i] = (width / 2, height / 2)
-        else:
-            fixed[i] = _empty_point(tracks, int(frame[seg_start[i]]), config, width, height, rng)
-    target = seg_target[seg]
-    on_target = target != NOTHING
-    goal = fixed[seg].copy()
-    if on_target.any():
-        centre = tracks.center_px[frame[on_target], target[on_target]]
-        half = tracks.half_size_px[frame[on_target], target[on_target]]
-        goal[on_target] = centre + offset[seg[on_target]] * half
-        # A person who walks out of the frame mid-look leaves the gaze where it last saw them.
-        gone = np.zeros(n, dtype=bool)
-        gone[on_target] = ~tracks.visible[frame[on_target], target[on_target]]
-        if gone.any():
-            goal[gone] = np.nan
-            goal = pd.DataFrame(goal).ffill().bfill().to_numpy()
-
-    # Saccades at the start of every segment but the first (main sequence, minimum-jerk profile).
-    first = seg_start
-    last = np.append(seg_start[1:] - 1, n - 1)
-    landing = goal[first]
-    leaving = np.vstack([landing[:1], goal[last[:-1]]])
-    amplitude = np.hypot(*(landing - leaving).T) / PX_PER_DEG
-    duration = np.clip(np.round(21 + 2.2 * amplitude), 8, None).astype(np.int64)
-    duration[0] = 0
-    duration = np.minimum(duration, np.maximum(seg_len - 20, 0))
-    in_saccade = local < duration[seg]
-    p = (local[in_saccade] + 1) / duration[seg[in_saccade]]
-    s = seg[in_saccade]
-    x = goal[:, 0].copy()
-    y = goal[:, 1].copy()
-    x[in_saccade] = leaving[s, 0] + (landing[s, 0] - leaving[s, 0]) * _minimum_jerk(p)
-    y[in_saccade] = leaving[s, 1] + (landing[s, 1] - leaving[s, 1]) * _minimum_jerk(p)
-
-    # Fixational jitter (AR(1), slow drift plus tremor) and the calibration error.
-    tremor = config.tremor_px
-    if tremor > 0:
-        a = 0.95
-        x += lfilter([np.sqrt(1 - a * a) * tremor], [1, -a], rng.normal(size=n))
-        y += lfilter([np.sqrt(1 - a * a) * tremor], [1, -a], rng.normal(size=n))
-    calibration = rng.normal(0.0, config.calibration_offset_sd_px, 2)
-    x += calibration[0]
-    y += calibration[1]
-
+    # The generator is drawn from in a fixed order (goals, jitter, calibration, pupil,
+    # blinks): the same seed gives the same file.
+    segments = _Segments.of(looks, lead_in, n)
+    goal = _segment_goals(segments, tracks, frame, config, width, height, rng)
+    x, y, in_saccade = _saccade_paths(segments, goal)
+    calibration = _add_jitter_and_calibration(x, y, config, rng)
     state = np.where(in_saccade, SACCADE, FIXATING).astype(np.int8)
     base_pupil = rng.uniform(700, 1400)
     drift = lfilter([0.002], [1, -0.998], rng.normal(size=n)) * 8
     pupil = np.round(base_pupil * (1 + 0.05 * drift), 0)
-
-    # Blinks and corneal-reflection losses: Poisson processes whose rate doubles
-    # linearly over the last minute, as participants tire (thinning of a 2x process).
-    minutes = n / 60000.0
-    fatigue_ms = 60000.0
-    blink_events = []
-    for kind, rate, median in (
-        (BLINK, config.blink_rate_per_min, config.blink_median_ms),
-        (LOSS, config.tracking_loss_per_min, 150.0),
-    ):
-        count = rng.poisson(2.0 * rate * minutes)
-        times = np.sort(rng.uniform(0, n, count)).astype(np.int64)
-        tired = np.clip((times - (n - fatigue_ms)) / fatigue_ms, 0.0, 1.0)
-        accepted = times[rng.random(count) < (1.0 + tired) / 2.0]
-        lengths = np.clip(rng.lognormal(np.log(median), 0.35, len(accepted)), 40, 600).astype(np.int64)
-        for t0, length in zip(accepted.tolist(), lengths.tolist()):
-            t1 = min(n, t0 + length)
-            if t0 < _BLINK_MARGIN_MS + 1 or t1 > n - _BLINK_MARGIN_MS - 1 or (state[t0 - _BLINK_MARGIN_MS:t1 + _BLINK_MARGIN_MS] >= BLINK).any():
-                continue
-            state[t0:t1] = kind
-            if kind == BLINK:
-                blink_events.append((t0, t1 - 1))
+    blink_events = _blinks_and_losses(state, config, rng)
     missing = state >= BLINK
     x[missing] = np.nan
     y[missing] = np.nan
     pupil[state == BLINK] = 0.0
-    # The parser reports a blink inside a saccade that starts and ends a few samples away.
-    for t0, t1 in blink_events:
-        lo, hi = max(0, t0 - _BLINK_MARGIN_MS), min(n, t1 + 1 + _BLINK_MARGIN_MS)
-        window = state[lo:hi]
-        window[window == FIXATING] = SACCADE
 
     time_ms = start_ms + np.arange(n, dtype=np.int64)
-    events = _events(time_ms, x, y, pupil, state, seg, blink_events)
+    events = _events(time_ms, x, y, pupil, state, segments.index, blink_events)
     return EyeRecording(
         time_ms=time_ms,
         x_px=x,
@@ -265,6 +177,147 @@ def simulate_eye_recording(
         screen_height_px=height,
         video_name=config.video_name,
     )
+
+
+@dataclass(frozen=True)
+class _Segments:
+    """The recording cut into looks: a lead-in fixation on the screen centre (the fixation cross), then the looks.
+
+    ``start``, ``target`` and ``length`` have one entry per segment; ``index`` is
+    each sample's segment and ``local`` its sample number inside it.
+    """
+
+    start: np.ndarray
+    target: np.ndarray
+    length: np.ndarray
+    index: np.ndarray
+    local: np.ndarray
+    lead_in: int
+
+    @classmethod
+    def of(cls, looks: Looks, lead_in: int, n: int) -> _Segments:
+        start = np.round(looks.start_ms).astype(np.int64) + lead_in
+        target = looks.target.astype(np.int64)
+        if lead_in > 0:
+            start = np.concatenate([[0], start])
+            target = np.concatenate([[NOTHING], target])
+        start[0] = 0
+        # A look shorter than a sample vanishes (keep the later of two looks that start together).
+        keep = (np.append(start[1:], n) > start) & (start < n)
+        start, target = start[keep], target[keep]
+        length = np.diff(np.append(start, n))
+        index = np.repeat(np.arange(len(start)), length)
+        return cls(start, target, length, index, np.arange(n) - start[index], lead_in)
+
+
+def _segment_goals(segments: _Segments, tracks: TargetTracks, frame: np.ndarray, config: ScreenSimulationConfig,
+                   width: int, height: int, rng: np.random.Generator) -> np.ndarray:
+    """Where each sample's gaze rests: inside the target's box (upper body), or an empty point."""
+    n_seg = len(segments.start)
+    spread = config.fixation_spread
+    offset = np.column_stack([
+        np.clip(rng.normal(0.0, spread, n_seg), -0.8, 0.8),
+        np.clip(rng.normal(-0.35, spread, n_seg), -0.85, 0.6),
+    ])
+    fixed = np.full((n_seg, 2), np.nan)
+    for i in np.nonzero(segments.target == NOTHING)[0]:
+        if i == 0 and segments.lead_in > 0:
+            fixed[i] = (width / 2, height / 2)
+        else:
+            fixed[i] = _empty_point(tracks, int(frame[segments.start[i]]), config, width, height, rng)
+    seg = segments.index
+    target = segments.target[seg]
+    on_target = target != NOTHING
+    goal = fixed[seg].copy()
+    if on_target.any():
+        centre = tracks.center_px[frame[on_target], target[on_target]]
+        half = tracks.half_size_px[frame[on_target], target[on_target]]
+        goal[on_target] = centre + offset[seg[on_target]] * half
+        # A person who walks out of the frame mid-look leaves the gaze where it last saw them.
+        gone = np.zeros(len(seg), dtype=bool)
+        gone[on_target] = ~tracks.visible[frame[on_target], target[on_target]]
+        if gone.any():
+            goal[gone] = np.nan
+            goal = pd.DataFrame(goal).ffill().bfill().to_numpy()
+    return goal
+
+
+def _saccade_paths(segments: _Segments, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Gaze x and y with a saccade at the start of every segment but the first, and where saccades are.
+
+    Durations follow the main sequence (21 ms + 2.2 ms per degree), positions a
+    minimum-jerk profile.
+    """
+    n = len(goal)
+    seg, local = segments.index, segments.local
+    first = segments.start
+    last = np.append(segments.start[1:] - 1, n - 1)
+    landing = goal[first]
+    leaving = np.vstack([landing[:1], goal[last[:-1]]])
+    amplitude = np.hypot(*(landing - leaving).T) / PX_PER_DEG
+    duration = np.clip(np.round(21 + 2.2 * amplitude), 8, None).astype(np.int64)
+    duration[0] = 0
+    duration = np.minimum(duration, np.maximum(segments.length - 20, 0))
+    in_saccade = local < duration[seg]
+    p = (local[in_saccade] + 1) / duration[seg[in_saccade]]
+    s = seg[in_saccade]
+    x = goal[:, 0].copy()
+    y = goal[:, 1].copy()
+    x[in_saccade] = leaving[s, 0] + (landing[s, 0] - leaving[s, 0]) * _minimum_jerk(p)
+    y[in_saccade] = leaving[s, 1] + (landing[s, 1] - leaving[s, 1]) * _minimum_jerk(p)
+    return x, y, in_saccade
+
+
+def _add_jitter_and_calibration(x: np.ndarray, y: np.ndarray, config: ScreenSimulationConfig,
+                                rng: np.random.Generator) -> np.ndarray:
+    """Add fixational jitter (AR(1): slow drift plus tremor) and one calibration error to x and y; return the error."""
+    n = len(x)
+    tremor = config.tremor_px
+    if tremor > 0:
+        a = 0.95
+        x += lfilter([np.sqrt(1 - a * a) * tremor], [1, -a], rng.normal(size=n))
+        y += lfilter([np.sqrt(1 - a * a) * tremor], [1, -a], rng.normal(size=n))
+    calibration = rng.normal(0.0, config.calibration_offset_sd_px, 2)
+    x += calibration[0]
+    y += calibration[1]
+    return calibration
+
+
+def _blinks_and_losses(state: np.ndarray, config: ScreenSimulationConfig,
+                       rng: np.random.Generator) -> list[tuple[int, int]]:
+    """Mark blinks and corneal-reflection losses in ``state``; return the blinks as (first, last) samples.
+
+    Both are Poisson processes whose rate doubles linearly over the last minute,
+    as participants tire (thinning of a 2x process). The parser reports a blink
+    inside a saccade that starts and ends a few samples away, so the samples
+    around a blink become saccade samples.
+    """
+    n = len(state)
+    minutes = n / 60000.0
+    fatigue_ms = 60000.0
+    blink_events = []
+    for kind, rate, median in (
+        (BLINK, config.blink_rate_per_min, config.blink_median_ms),
+        (LOSS, config.tracking_loss_per_min, 150.0),
+    ):
+        count = rng.poisson(2.0 * rate * minutes)
+        times = np.sort(rng.uniform(0, n, count)).astype(np.int64)
+        tired = np.clip((times - (n - fatigue_ms)) / fatigue_ms, 0.0, 1.0)
+        accepted = times[rng.random(count) < (1.0 + tired) / 2.0]
+        lengths = np.clip(rng.lognormal(np.log(median), 0.35, len(accepted)), 40, 600).astype(np.int64)
+        for t0, length in zip(accepted.tolist(), lengths.tolist(), strict=True):
+            t1 = min(n, t0 + length)
+            margin = _BLINK_MARGIN_MS
+            if t0 < margin + 1 or t1 > n - margin - 1 or (state[t0 - margin:t1 + margin] >= BLINK).any():
+                continue
+            state[t0:t1] = kind
+            if kind == BLINK:
+                blink_events.append((t0, t1 - 1))
+    for t0, t1 in blink_events:
+        lo, hi = max(0, t0 - _BLINK_MARGIN_MS), min(n, t1 + 1 + _BLINK_MARGIN_MS)
+        window = state[lo:hi]
+        window[window == FIXATING] = SACCADE
+    return blink_events
 
 
 def _runs(mask: np.ndarray, split: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
