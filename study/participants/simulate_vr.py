@@ -69,9 +69,42 @@ def simulate_head_recording(
     end_ms = n_steps * step_ms + config.lead_out_s * 1000.0
     grid = np.arange(-lead_in, end_ms + _GRID_MS, _GRID_MS)
     step = np.clip((grid // step_ms).astype(np.int64), 0, n_steps - 1)
+    seg = np.clip(np.searchsorted(looks.start_ms, grid, side="right") - 1, 0, len(looks) - 1)
 
+    # The generator is drawn from in a fixed order (yaw, pitch and roll, sample times,
+    # noise): the same seed gives the same file.
+    yaw, on_person = _head_yaw(looks, tracks, grid, step, seg, step_ms, config, rng)
+    # People nearer than the eye line make the head tilt down a little; roll is small.
+    target = looks.target[seg]
+    distance = np.where(on_person, tracks.distance_m[step, np.where(on_person, target, 0)], 3.0)
+    pitch_base = rng.normal(-2.0, 2.0)
+    pitch = pitch_base - np.degrees(np.arctan2(0.15, np.maximum(distance, 0.5)))
+    roll = np.full(len(grid), rng.normal(0.0, 1.5))
+    times = _sample_times(-lead_in, end_ms, config, rng)
+
+    noise = config.head_noise_deg
+    yaw_s = np.interp(times, grid, yaw) + rng.normal(0.0, noise, len(times))
+    pitch_s = np.interp(times, grid, pitch) + rng.normal(0.0, noise, len(times))
+    roll_s = np.interp(times, grid, roll) + rng.normal(0.0, noise / 2, len(times))
+    return pd.DataFrame({
+        "time_s": times / 1000.0,
+        "yaw_deg": (yaw_s + 180.0) % 360.0 - 180.0,
+        "pitch_deg": pitch_s,
+        "roll_deg": roll_s,
+    })
+
+
+def _head_yaw(looks: Looks, tracks: TargetTracks, grid: np.ndarray, step: np.ndarray, seg: np.ndarray,
+              step_ms: float, config: VRSimulationConfig, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Head yaw on the time grid, and whether each grid point looks at a person.
+
+    Each look aims at its person's angle plus a look error, or away from
+    everyone; the head turns there on a minimum-jerk path from where it is when
+    the look starts (which may be mid-turn, if the previous look was short).
+    The headset's yaw zero is off by one offset per participant.
+    """
+    n_steps = tracks.n_frames
     seg_start = looks.start_ms
-    seg = np.clip(np.searchsorted(seg_start, grid, side="right") - 1, 0, len(looks) - 1)
     target = looks.target[seg]
     n_seg = len(looks)
     error = rng.normal(0.0, config.look_error_sd_deg, n_seg)
@@ -84,8 +117,6 @@ def simulate_head_recording(
     goal = fixed[seg].copy()
     goal[on_person] = tracks.angle_deg[step[on_person], target[on_person]] + error[seg[on_person]]
 
-    # Head turns: minimum-jerk from where the head is when a look starts (which
-    # may be mid-turn, if the previous look was short) to the look's goal.
     bounds = np.searchsorted(seg, np.arange(n_seg + 1))
     yaw = goal.copy()
     for i in range(1, n_seg):
@@ -98,39 +129,25 @@ def simulate_head_recording(
         turning = local < duration
         p = np.clip(local[turning] / duration, 0.0, 1.0)
         yaw[a:b][turning] = start_yaw + (goal[a:b][turning] - start_yaw) * _minimum_jerk(p)
-    yaw += yaw_zero
+    return yaw + yaw_zero, on_person
 
-    # People nearer than the eye line make the head tilt down a little; roll is small.
-    distance = np.where(on_person, tracks.distance_m[step, np.where(on_person, target, 0)], 3.0)
-    pitch_base = rng.normal(-2.0, 2.0)
-    pitch = pitch_base - np.degrees(np.arctan2(0.15, np.maximum(distance, 0.5)))
-    roll = np.full(len(grid), rng.normal(0.0, 1.5))
 
-    # Headset sample times: ~72 Hz with jitter, single drops and longer gaps.
+def _sample_times(start_ms: float, end_ms: float, config: VRSimulationConfig, rng: np.random.Generator) -> np.ndarray:
+    """Headset sample times (ms): ~72 Hz with jitter, single drops and longer gaps; first and last kept."""
     period = 1000.0 / config.rate_hz
-    n_max = int((end_ms + lead_in) / period * 1.2) + 10
+    span = end_ms - start_ms
+    n_max = int(span / period * 1.2) + 10
     intervals = np.clip(rng.normal(period, config.jitter_ms, n_max), 0.3 * period, None)
-    times = -lead_in + np.concatenate([[0.0], np.cumsum(intervals)])
+    times = start_ms + np.concatenate([[0.0], np.cumsum(intervals)])
     times = times[times <= end_ms]
     keep = rng.random(len(times)) >= config.drop_share
     keep[0] = keep[-1] = True
-    n_gaps = rng.poisson(config.gaps_per_min * (end_ms + lead_in) / 60000.0)
-    for g0 in rng.uniform(-lead_in, end_ms, n_gaps):
+    n_gaps = rng.poisson(config.gaps_per_min * span / 60000.0)
+    for g0 in rng.uniform(start_ms, end_ms, n_gaps):
         length = float(np.clip(rng.lognormal(np.log(config.gap_median_ms), 0.5), 60.0, 2000.0))
         keep &= ~((times > g0) & (times < g0 + length))
     keep[0] = keep[-1] = True
-    times = times[keep]
-
-    noise = config.head_noise_deg
-    yaw_s = np.interp(times, grid, yaw) + rng.normal(0.0, noise, len(times))
-    pitch_s = np.interp(times, grid, pitch) + rng.normal(0.0, noise, len(times))
-    roll_s = np.interp(times, grid, roll) + rng.normal(0.0, noise / 2, len(times))
-    return pd.DataFrame({
-        "time_s": times / 1000.0,
-        "yaw_deg": (yaw_s + 180.0) % 360.0 - 180.0,
-        "pitch_deg": pitch_s,
-        "roll_deg": roll_s,
-    })
+    return times[keep]
 
 
 def write_headset_csv(path: Path, samples: pd.DataFrame) -> int:
