@@ -57,17 +57,29 @@ def read_responses(path: str | Path, plan: AnalysisPlan) -> pd.DataFrame:
         or a respondent has two scores for one statement and level.
     """
     path = Path(path)
+    data = _key_columns(_read_table(path), path, plan)
+    _check_levels(data, path, plan)
+    data = _scores(data, path, plan)
+    _check_subjects(data, path, plan)
+    return _included(data, path, plan)
+
+
+def _read_table(path: Path) -> pd.DataFrame:
+    """The file as text, every cell a string (an empty cell stays ``""``)."""
     try:
-        data = pd.read_csv(path, dtype=str, keep_default_na=False)
+        return pd.read_csv(path, dtype=str, keep_default_na=False)
     except FileNotFoundError:
         raise DataError(f"{path}: file not found") from None
     except pd.errors.EmptyDataError:
         raise DataError(f"{path}: the file is empty, expected a header line and responses") from None
     except (pd.errors.ParserError, UnicodeDecodeError) as error:
         raise DataError(f"{path}: not a readable CSV: {str(error).splitlines()[0]}") from None
-    within, between = plan.factors.within, plan.factors.between
+
+
+def _key_columns(data: pd.DataFrame, path: Path, plan: AnalysisPlan) -> pd.DataFrame:
+    """The table with the plan's columns present and stripped, and each row's ``line`` in the file."""
     dv = plan.dependent_variables
-    needed = [plan.subject, within.name, between.name, dv.by, dv.column]
+    needed = [plan.subject, plan.factors.within.name, plan.factors.between.name, dv.by, dv.column]
     missing = [column for column in needed if column not in data.columns]
     if missing:
         raise DataError(f"{path}: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
@@ -78,18 +90,33 @@ def read_responses(path: str | Path, plan: AnalysisPlan) -> pd.DataFrame:
     data["line"] = np.arange(len(data)) + 2
     for column in needed:
         data[column] = data[column].str.strip()
-    for factor in (within, between):
+    return data
+
+
+def _check_levels(data: pd.DataFrame, path: Path, plan: AnalysisPlan) -> None:
+    for factor in (plan.factors.within, plan.factors.between):
         bad = ~data[factor.name].isin(list(factor.levels))
         if bad.any():
             row = data[bad].iloc[0]
             raise DataError(f"{path}:{row['line']}: {factor.name} {row[factor.name]!r} is not one of "
                             f"{', '.join(factor.levels)} (the levels of the analysis plan {plan.name})")
-    score = pd.to_numeric(data[dv.column].replace("", np.nan), errors="coerce")
-    bad = score.isna() & data[dv.column].ne("")
+
+
+def _scores(data: pd.DataFrame, path: Path, plan: AnalysisPlan) -> pd.DataFrame:
+    """The score column as float: NaN where a respondent left it blank, an error where it is not a number."""
+    column = plan.dependent_variables.column
+    score = pd.to_numeric(data[column].replace("", np.nan), errors="coerce")
+    bad = score.isna() & data[column].ne("")
     if bad.any():
         row = data[bad].iloc[0]
-        raise DataError(f"{path}:{row['line']}: {dv.column} {row[dv.column]!r} is not a number")
-    data[dv.column] = score.astype(float)
+        raise DataError(f"{path}:{row['line']}: {column} {row[column]!r} is not a number")
+    data[column] = score.astype(float)
+    return data
+
+
+def _check_subjects(data: pd.DataFrame, path: Path, plan: AnalysisPlan) -> None:
+    """Each subject in one group, with at most one score per dependent variable and within level."""
+    within, between, dv = plan.factors.within, plan.factors.between, plan.dependent_variables
     groups = data.groupby(plan.subject)[between.name].nunique()
     if (groups > 1).any():
         subject = groups.index[groups > 1][0]
@@ -102,8 +129,13 @@ def read_responses(path: str | Path, plan: AnalysisPlan) -> pd.DataFrame:
         row = data[duplicated].iloc[0]
         raise DataError(f"{path}:{row['line']}: second {dv.column} of {plan.subject} {row[plan.subject]} for "
                         f"{dv.by} {row[dv.by]} under {within.name} {row[within.name]}")
-    present = sorted(data[dv.by].unique(), key=natural_key)
+
+
+def _included(data: pd.DataFrame, path: Path, plan: AnalysisPlan) -> pd.DataFrame:
+    """The rows of the plan's dependent variables (all, or those ``include`` names, each of which must be there)."""
+    dv = plan.dependent_variables
     if dv.include != "all":
+        present = set(data[dv.by].unique())
         absent = [item for item in dv.include if item not in present]
         if absent:
             raise DataError(f"{path}: no responses for {dv.by} {', '.join(absent)} "
