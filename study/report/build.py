@@ -1,9 +1,14 @@
-"""Building a protocol's report folder: index.html, its assets and every table as CSV."""
+"""Building a study's report folder: index.html, its assets and every table as CSV.
+
+Everything the page shows comes from the report stage's typed slice
+(:class:`~study.report.config.ReportConfig`: the study's facts and every
+earlier stage's settings) and from the stages' folders, read through their
+loaders (``study/<stage>/files.py``).
+"""
 
 from __future__ import annotations
 
 import datetime as _dt
-import hashlib
 import importlib.metadata
 import platform
 import shutil
@@ -12,12 +17,17 @@ from pathlib import Path
 from typing import Any
 
 import jinja2
+import pandas as pd
 
 from study import __version__
+from study._manifest import hash_config, hash_file
+from study.analysis.plan import AnalysisPlan, load_plan
+from study.participants.config import ExperimentParticipants
 from study.report.config import ReportConfig
+from study.report.files import INDEX
+from study.report.results import analysis_section
 from study.report.sections import (
     Section,
-    analysis_section,
     manifest_rows,
     models_section,
     participants_section,
@@ -25,7 +35,10 @@ from study.report.sections import (
     schedule_section,
     survey_section,
 )
-from study.report.tables import TableWriter, number
+from study.report.tables import Table, TableWriter, number
+from study.robot.config import RobotConfig
+from study.survey.config import SurveyConfig
+from study.train.config import TrainConfig
 
 PACKAGES = ("numpy", "pandas", "scipy", "statsmodels", "pingouin", "torch", "mujoco", "matplotlib", "jinja2",
             "pydantic", "imageio-ffmpeg", "sqlalchemy")
@@ -57,18 +70,26 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
-def protocol_hashes(protocol: Any) -> dict[str, str]:
-    """The protocol file's SHA-256 and the hash of its validated content (files it names included).
+def protocol_hashes(config: ReportConfig) -> dict[str, str]:
+    """The protocol file's SHA-256 and the hash of the study's validated settings.
 
-    The content hash leaves out ``paths``: where runs and reports go is not
-    part of the study, and hashing those folders would hash every output.
+    ``file`` is the hash of the protocol file as written (``config.study.source``).
+    ``content`` hashes the report stage's slice as the runner hashes a slice
+    (every stage's settings, the study's facts, and the content of every file
+    they name: the questionnaire, the analysis plan), but not the protocol
+    file's text: two protocols that differ only in comments, layout or where
+    runs and reports go have the same content hash.
     """
-    from study.runner import hash_config
+    source = config.study.source
+    file_hash = hash_file(source) if source is not None and source.is_file() else ""
+    settings = config.model_copy(update={"study": config.study.model_copy(update={"source": None})})
+    return {"file": file_hash, "content": hash_config(settings)}
 
-    source = protocol.source
-    file_hash = hashlib.sha256(Path(source).read_bytes()).hexdigest() if source and Path(source).is_file() else ""
-    content = {name: getattr(protocol, name) for name in type(protocol).model_fields if name != "paths"}
-    return {"file": file_hash, "content": hash_config(content)}
+
+def protocol_text(config: ReportConfig) -> str:
+    """The protocol file as written (shown in full in the page), or '' without a file."""
+    source = config.study.source
+    return source.read_text(encoding="utf-8") if source is not None and source.is_file() else ""
 
 
 def copy_static(output: Path) -> None:
@@ -77,19 +98,18 @@ def copy_static(output: Path) -> None:
     shutil.copyfile(TEMPLATES / "report.css", output / "assets" / "report.css")
 
 
-def build_report(protocol: Any, inputs: Mapping[str, Path], output: Path, config: ReportConfig,
+def build_report(config: ReportConfig, inputs: Mapping[str, Path], output: Path,
                  built: _dt.datetime | None = None) -> list[Section]:
     """Write ``output/index.html`` with its assets and tables from a completed run's stage folders.
 
     Parameters
     ----------
-    protocol : Protocol
-        The protocol the run used.
+    config : ReportConfig
+        The report stage's slice: its options, the study's facts and every earlier stage's settings.
     inputs : mapping of str to Path
         Each stage's completed output folder, by stage name.
     output : Path
         An existing, empty folder.
-    config : ReportConfig
     built : datetime, optional
         The build time shown in the provenance (default: now, UTC).
 
@@ -103,88 +123,95 @@ def build_report(protocol: Any, inputs: Mapping[str, Path], output: Path, config
     DataError
         If a completed stage folder lacks a file the report needs.
     """
-    from study.analysis import load_plan
-
     output = Path(output)
-    assets = output / "assets"
     copy_static(output)
     tables = TableWriter(output)
-    plan = load_plan(protocol.analysis.plan)
-    sections = [
-        schedule_section(inputs["schedule"], protocol, tables),
-        participants_section(inputs["participants"], protocol, tables),
-    ]
-    manifests = manifest_rows(dict(inputs))
-    summaries = dict(zip(manifests["stage"], manifests["summary"]))
-    sections.append(models_section(inputs["train"], inputs["dataset"], protocol, tables, assets, sections[1].origin))
-    sections.append(robot_section(inputs["robot"], protocol, assets, summaries.get("robot", "")))
-    survey = survey_section(inputs["survey"], protocol, tables)
-    sections.append(survey)
-    sections.append(analysis_section(inputs["analysis"], protocol, plan, tables, assets, config.error_bars,
-                                     survey.origin))
-
-    built = built or _dt.datetime.now(_dt.UTC)
-    hashes = protocol_hashes(protocol)
-    provenance = {
-        "protocol": str(protocol.source or protocol.name), "protocol_sha256": hashes["file"],
-        "content_hash": hashes["content"], "seed": protocol.seed, "built": built.isoformat(timespec="seconds"),
-        "versions": package_versions(), "plan": str(protocol.analysis.plan),
-    }
-    stage_table = tables.add("stages", manifests, "Each stage's run: when it ended, how long it took, the hash "
-                             "of its protocol slice and of its outputs.",
-                             formats={"seconds": number(1)})
-    versions_table = tables.add(
-        "versions", _frame([{"package": k, "version": v} for k, v in provenance["versions"].items()]),
-        "Package versions.")
-    summary = _protocol_summary(protocol)
+    plan = load_plan(config.analysis.plan)
+    sections = _sections(config, plan, inputs, tables, output / "assets")
+    stage_table, versions_table, provenance = _provenance(config, inputs, tables, built)
     page = environment().get_template("index.html.j2").render(
-        title=config.title or protocol.description or protocol.name, protocol=protocol, summary=summary,
-        provenance=provenance, sections=sections, stage_table=stage_table, versions_table=versions_table,
-        ss_type=plan.tests.mixed_anova.ss_type, protocol_yaml=protocol_text(protocol),
-        plan_yaml=Path(protocol.analysis.plan).read_text(encoding="utf-8"),
+        title=config.options.title or config.study.description or config.study.name, study=config.study,
+        summary=protocol_summary(config), provenance=provenance, sections=sections, stage_table=stage_table,
+        versions_table=versions_table, ss_type=plan.tests.mixed_anova.ss_type, protocol_yaml=protocol_text(config),
+        plan_yaml=Path(config.analysis.plan).read_text(encoding="utf-8"),
     )
-    (output / "index.html").write_text(page, encoding="utf-8")
+    (output / INDEX).write_text(page, encoding="utf-8")
     return sections
 
 
-def _frame(rows: list[dict[str, Any]]):
-    import pandas as pd
+def _sections(config: ReportConfig, plan: AnalysisPlan, inputs: Mapping[str, Path], tables: TableWriter,
+              assets: Path) -> list[Section]:
+    """Every stage's section, in page order (each reads its stage's folder)."""
+    manifests = manifest_rows(dict(inputs))
+    summaries = dict(zip(manifests["stage"], manifests["summary"], strict=True))
+    sections = [schedule_section(inputs["schedule"], config, tables)]
+    participants = participants_section(inputs["participants"], config, tables)
+    sections.append(participants)
+    sections.append(models_section(inputs["train"], config, tables, assets, participants.origin))
+    sections.append(robot_section(inputs["robot"], config, assets, summaries.get("robot", "")))
+    survey = survey_section(inputs["survey"], config, tables)
+    sections.append(survey)
+    sections.append(analysis_section(inputs["analysis"], plan, tables, assets, config.options.error_bars,
+                                     survey.origin))
+    return sections
 
-    return pd.DataFrame(rows)
+
+def _provenance(config: ReportConfig, inputs: Mapping[str, Path], tables: TableWriter,
+                built: _dt.datetime | None) -> tuple[Table, Table, dict[str, Any]]:
+    """The stages table, the versions table and the facts of the provenance section."""
+    hashes = protocol_hashes(config)
+    provenance = {
+        "protocol": str(config.study.source or config.study.name), "protocol_sha256": hashes["file"],
+        "content_hash": hashes["content"], "seed": config.study.seed,
+        "built": (built or _dt.datetime.now(_dt.UTC)).isoformat(timespec="seconds"),
+        "versions": package_versions(), "plan": str(config.analysis.plan),
+    }
+    stage_table = tables.add("stages", manifest_rows(dict(inputs)), "Each stage's run: when it ended, how long it "
+                             "took, the hash of its protocol slice and of its outputs.",
+                             formats={"seconds": number(1)})
+    versions = pd.DataFrame([{"package": k, "version": v} for k, v in provenance["versions"].items()])
+    versions_table = tables.add("versions", versions, "Package versions.")
+    return stage_table, versions_table, provenance
 
 
-def _protocol_summary(protocol: Any) -> list[tuple[str, str]]:
-    """Key facts of the protocol, in words, for the page's first table (the full file follows it)."""
-    rows: list[tuple[str, str]] = [("name", protocol.name), ("seed", str(protocol.seed))]
-    for name, experiment in protocol.experiments.items():
-        participants = experiment.participants
-        source = "simulated" if getattr(participants, "source", "simulate") == "simulate" else "recorded"
-        count = getattr(participants, "count", None)
-        if source == "recorded":
-            count = len(getattr(participants, "files", ()) or ())
-        windows = ", ".join(str(w) for w in experiment.window_sizes)
-        rows.append((f"{name} experiment", f"{count} {source} participants; window sizes {windows}"))
-    models = protocol.models
-    facts = [", ".join(getattr(models, "architectures", []))]
-    for key, text in (("folds", "{}-fold cross-validation"), ("batch_size", "batch {}"),
-                      ("learning_rate", "learning rate {}"), ("patience", "patience {}"),
-                      ("early_stopping", "early stopping on {}")):
-        if hasattr(models, key):
-            facts.append(text.format(getattr(models, key)))
-    rows.append(("models", "; ".join(f for f in facts if f)))
-    robot = protocol.robot
-    robot_facts = (("duration_s", "{:g} s"), ("fps", "{} fps"), ("width_px", "{} px wide"), ("height_px", "{} px high"))
-    rows.append(("robot videos", ", ".join(text.format(getattr(robot, key)) for key, text in robot_facts
-                                           if hasattr(robot, key))))
-    survey = protocol.survey
-    survey_text = (f"{survey.respondents.experts} experts and {survey.respondents.novices} novices; "
-                   f"responses: {getattr(survey, 'source', 'simulate')}; questionnaire {Path(survey.questionnaire).name}")
-    rows.append(("survey", survey_text))
-    rows.append(("analysis plan", Path(protocol.analysis.plan).name))
+# ---------------------------------------------------------------- the protocol in words
+
+def protocol_summary(config: ReportConfig) -> list[tuple[str, str]]:
+    """Key facts of the study, in words, for the page's first table (the full protocol file follows it)."""
+    participants = dict(config.participants.items())
+    windows = dict(config.dataset.items())
+    rows: list[tuple[str, str]] = [("name", config.study.name), ("seed", str(config.study.seed))]
+    for name in config.experiments():
+        rows.append((f"{name} experiment", f"{_participant_facts(participants[name])}; "
+                                           f"window sizes {', '.join(str(w) for w in windows[name])}"))
+    rows.append(("models", _model_facts(config.train)))
+    rows.append(("robot videos", _robot_facts(config.robot)))
+    rows.append(("survey", _survey_facts(config.survey)))
+    rows.append(("analysis plan", Path(config.analysis.plan).name))
     return rows
 
 
-def protocol_text(protocol: Any) -> str:
-    """The protocol file as written (shown in full in the page), or '' without a file."""
-    source = protocol.source
-    return Path(source).read_text(encoding="utf-8") if source and Path(source).is_file() else ""
+def _participant_facts(part: ExperimentParticipants) -> str:
+    section = part.participants
+    if section.source == "simulate":
+        return f"{section.count} simulated participants"
+    if section.files:
+        return f"{len(section.files)} recorded participants"
+    return f"recorded participants from {section.folder}"
+
+
+def _model_facts(train: TrainConfig) -> str:
+    return "; ".join((
+        ", ".join(train.architectures), f"{train.folds}-fold cross-validation", f"batch {train.batch_size}",
+        f"learning rate {train.learning_rate}", f"patience {train.patience}",
+        f"early stopping on {train.early_stopping}",
+    ))
+
+
+def _robot_facts(robot: RobotConfig) -> str:
+    return f"{robot.duration_s:g} s, {robot.fps} fps, {robot.width_px} px wide, {robot.height_px} px high"
+
+
+def _survey_facts(survey: SurveyConfig) -> str:
+    return (f"{survey.respondents.experts} experts and {survey.respondents.novices} novices; "
+            f"responses: {survey.source}; questionnaire {Path(survey.questionnaire).name}")

@@ -6,14 +6,11 @@ import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")  # files only: no display on a server or in CI
-
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 from scipy import stats
+
+from study._svg import save_svg, svg_style
 
 ERROR_BARS = {"ci95": "95% confidence interval of the mean", "se": "standard error of the mean",
               "sd": "standard deviation"}
@@ -65,7 +62,7 @@ def point_plots(
     ----------
     cells : DataFrame
         One row per item, within level and between level with ``mean``, ``sd``
-        and ``n`` (the analysis stage's ``cells.csv``; its ``within`` and
+        and ``n`` (the analysis stage's ``cells`` table; its ``within`` and
         ``between`` columns hold the levels).
     item_column : str
         The column naming the item (``statement``, ``subscale``).
@@ -89,23 +86,18 @@ def point_plots(
     rows = math.ceil(len(items) / columns)
     columns = min(columns, len(items))
     # The SVG must be the same bytes for the same data (a rebuilt report changes only where its data did).
-    with plt.rc_context({"svg.hashsalt": "study-report", "font.size": 9, "svg.fonttype": "none"}):
+    with svg_style(**{"font.size": 9}):
+        import matplotlib.pyplot as plt
+
         figure, axes = plt.subplots(rows, columns, figsize=(2.3 * columns, 2.3 * rows + 0.5), sharey=True,
                                     squeeze=False)
         x = np.arange(len(within_levels))
         dodge = np.linspace(-0.08, 0.08, len(between_levels))
-        for panel, item in zip(axes.flat, items):
-            here = cells[cells[item_column] == item]
-            for k, (level, label) in enumerate(between_levels.items()):
-                part = here[here["between"] == level].set_index("within").reindex(list(within_levels))
-                panel.errorbar(x + dodge[k], part["mean"], yerr=error_half_widths(part, error_bars),
-                               marker="o", capsize=3, color=_COLOURS[k % len(_COLOURS)], label=label, lw=1.4)
+        for panel, item in zip(axes.flat, items, strict=False):
+            _panel(panel, cells[cells[item_column] == item], x, dodge, within_levels, between_levels, error_bars)
             panel.set_title(titles.get(item, item), fontsize=9)
-            panel.set_xticks(x, list(within_levels.values()), fontsize=8)
-            panel.set_xlim(-0.5, len(within_levels) - 0.5)
             if ylim is not None:
                 panel.set_ylim(ylim[0] - 0.25, ylim[1] + 0.25)
-            panel.grid(axis="y", color="#dddddd", lw=0.6)
         for panel in axes.flat[len(items):]:
             panel.set_visible(False)
         for row in axes:
@@ -114,7 +106,16 @@ def point_plots(
         figure.legend(handles, labels, loc="upper center", ncol=len(labels), frameon=False,
                       bbox_to_anchor=(0.5, 1.0))
         figure.tight_layout(rect=(0, 0, 1, 0.93))
-        path.parent.mkdir(parents=True, exist_ok=True)
-        figure.savefig(path, format="svg", metadata={"Date": None, "Creator": None})
-        plt.close(figure)
-    return path
+        return save_svg(figure, path)
+
+
+def _panel(panel, here: pd.DataFrame, x: np.ndarray, dodge: np.ndarray, within_levels: Mapping[str, str],
+           between_levels: Mapping[str, str], error_bars: str) -> None:
+    """One item's panel: a line with error bars per between level across the within levels."""
+    for k, (level, label) in enumerate(between_levels.items()):
+        part = here[here["between"] == level].set_index("within").reindex(list(within_levels))
+        panel.errorbar(x + dodge[k], part["mean"], yerr=error_half_widths(part, error_bars),
+                       marker="o", capsize=3, color=_COLOURS[k % len(_COLOURS)], label=label, lw=1.4)
+    panel.set_xticks(x, list(within_levels.values()), fontsize=8)
+    panel.set_xlim(-0.5, len(within_levels) - 0.5)
+    panel.grid(axis="y", color="#dddddd", lw=0.6)

@@ -2,33 +2,33 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from study.context import StageContext
+from study.report.build import build_report
+from study.report.config import ReportConfig
+from study.report.files import INDEX
+
+__all__ = ["run"]
 
 
-def run(config: Any, ctx: StageContext) -> str:
+def run(config: ReportConfig, ctx: StageContext) -> str:
     """The report stage: ``index.html`` and its assets from every stage's folder.
 
     Parameters
     ----------
-    config : dict
-        ``{"report": ReportConfig, "protocol": Protocol}``.
-    ctx : study.runner.StageContext
-        ``ctx.inputs`` holds every upstream stage's folder; the page goes to ``ctx.output``
-        (the runner renames it to ``reports/<protocol name>/``).
+    config : ReportConfig
+        The report's options, the study's facts and every earlier stage's slice.
+    ctx : StageContext
+        ``ctx.inputs`` holds every upstream stage's folder; the page goes to
+        ``ctx.output`` (the runner publishes it as ``reports/<protocol name>/``).
 
     Returns
     -------
     str
-        The report's final path and what it holds.
+        What the page holds: sections, tables and videos.
     """
-    from study.report.build import build_report
-
-    protocol = config["protocol"]
     with ctx.progress.task("report: tables, plots and page") as task:
-        sections = build_report(protocol, ctx.inputs, ctx.output, config["report"])
+        sections = build_report(config, ctx.inputs, ctx.output)
         task.advance()
     n_tables = sum(len(s.tables) + len(s.beyond_paper) for s in sections)
     n_videos = sum(len(s.videos) for s in sections)
-    return f"{protocol.report_dir / 'index.html'} ({len(sections)} sections, {n_tables} tables, {n_videos} videos)"
+    return f"{INDEX}: {len(sections)} sections, {n_tables} tables, {n_videos} videos"

@@ -100,7 +100,8 @@ def html_table(frame: pd.DataFrame, formats: Mapping[str, Formatter] | None = No
             elif numeric:
                 text = html.escape(_default_number(value))
             else:
-                text = html.escape("" if value is None or (isinstance(value, float) and np.isnan(value)) else str(value))
+                blank = value is None or (isinstance(value, float) and np.isnan(value))
+                text = html.escape("" if blank else str(value))
             cells.append(f'<td class="num">{text}</td>' if numeric else f"<td>{text}</td>")
         body.append("<tr>" + "".join(cells) + "</tr>")
     return f"<table>\n<thead><tr>{head}</tr></thead>\n<tbody>\n" + "\n".join(body) + "\n</tbody>\n</table>"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from report_data import make_run
 
-from study.report.cli import build_reports
+from study.commands.report import build_reports
 
 
 @pytest.fixture(scope="session")

@@ -1,7 +1,8 @@
 """A hand-made completed run: every stage folder the report reads, small enough for tests.
 
 Import as ``report_data``. The analysis folder comes from the real analysis stage
-run through the runner on the hand-made responses.
+run through the runner on the hand-made responses. Files are named as the
+stages' ``files.py`` name them, and folders as the runner places them.
 """
 
 from __future__ import annotations
@@ -17,12 +18,18 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from study._manifest import MANIFEST
+from study.analysis import PAPER_PLAN
+from study.participants.files import PARTICIPANTS, QC
 from study.progress import Progress
 from study.protocol import load_protocol
-from study.runner import run_protocol
+from study.robot.files import BLINDING, video_file
+from study.runner import run_protocol, stage_dir
+from study.survey.files import responses_file
+from study.train.files import FIGURES, METRICS_JSON, SUMMARY_CSV
 
-ROOT = Path(__file__).resolve().parents[2]
-TARGETS = {"screen": ["person_1", "person_2", "person_3", "person_4", "box"], "vr": ["person_1", "person_2", "person_3"]}
+TARGETS = {"screen": ["person_1", "person_2", "person_3", "person_4", "box"],
+           "vr": ["person_1", "person_2", "person_3"]}
 
 
 def write_mp4(path: Path, frames: int = 48, width: int = 64, height: int = 48, fps: int = 24) -> Path:
@@ -42,7 +49,7 @@ def write_mp4(path: Path, frames: int = 48, width: int = 64, height: int = 48, f
 
 def _manifest(folder: Path, stage: str, summary: str) -> None:
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "manifest.json").write_text(json.dumps({
+    (folder / MANIFEST).write_text(json.dumps({
         "stage": stage, "summary": summary, "ended": "2024-06-01T10:00:00+00:00", "seconds": 1.5,
         "config_hash": "c" * 64, "output_hash": f"{stage:0<64}"[:64], "outputs": {},
     }))
@@ -63,8 +70,9 @@ def _schedule(folder: Path, experiments: list[str]) -> None:
                 row[f"person_{k}_speech"] = "Hey, look at me over here" if activity == "waving" else ""
             rows.append(row)
         pd.DataFrame(rows).to_csv(sub / "events.csv", index=False)
-        (sub / "meta.json").write_text(json.dumps({"experiment": experiment, "rate_hz": rate, "n_frames": int(30 * rate),
-                                                   "feature_names": [], "target_names": TARGETS[experiment]}))
+        meta = {"experiment": experiment, "rate_hz": rate, "n_frames": int(30 * rate), "feature_names": [],
+                "target_names": TARGETS[experiment]}
+        (sub / "meta.json").write_text(json.dumps(meta))
     _manifest(folder, "schedule", "hand-made schedules")
 
 
@@ -74,54 +82,56 @@ def _participants(folder: Path, experiments: list[str]) -> None:
         sub.mkdir(parents=True)
         people = pd.DataFrame({"id": ["P01", "P02", "P03"], "sex": ["m", "f", "m"], "age_y": [24, 26, 25],
                                "file": [f"raw/P0{k}.asc" for k in (1, 2, 3)], "source": "simulated", "onset_s": 0.0})
-        people.to_csv(sub / "participants.csv", index=False)
+        people.to_csv(sub / PARTICIPANTS, index=False)
         qc = pd.DataFrame({"participant": people["id"], "device": "eyelink" if experiment == "screen" else "quest",
-                           "samples_read": [30000, 30100, 29900], "samples_framed": 30000, "samples_blink": [300, 500, 200],
-                           "samples_missing": [10, 0, 5], "samples_offscreen": [100, 50, 20],
+                           "samples_read": [30000, 30100, 29900], "samples_framed": 30000,
+                           "samples_blink": [300, 500, 200], "samples_missing": [10, 0, 5],
+                           "samples_offscreen": [100, 50, 20],
                            "samples_valid": [29590, 29450, 29775], "frames": 720, "frames_no_gaze": [3, 8, 1],
                            "frames_noise": [40, 35, 60], "frames_kept": [677, 677, 659]})
         qc["kept_share"] = qc["frames_kept"] / qc["frames"]
         for target in TARGETS[experiment]:
             qc[f"label_{target}"] = qc["frames_kept"] // len(TARGETS[experiment])
-        qc.to_csv(sub / "qc.csv", index=False)
+        qc.to_csv(sub / QC, index=False)
     _manifest(folder, "participants", "hand-made participants")
 
 
 def _train(folder: Path, experiments: list[str]) -> None:
     rows = []
+    models = (("network", "lstm", 0.6), ("network", "transformer", 0.59), ("oracle", "oracle", 0.7),
+              ("baseline", "majority", 0.3), ("baseline", "mashaghi", 0.5))
     for experiment in experiments:
         windows = [12, 24] if experiment == "screen" else [30]
         for window in windows:
-            for kind, model, base in (("network", "lstm", 0.6), ("network", "transformer", 0.59), ("oracle", "oracle", 0.7),
-                                      ("baseline", "majority", 0.3), ("baseline", "mashaghi", 0.5)):
+            for kind, model, base in models:
                 for split in ("train", "test"):
                     for k in (1, 2, 3):
                         mean = min(1.0, base + 0.15 * (k - 1) + (0.05 if split == "train" else 0))
                         rows.append({"experiment": experiment, "window": window, "model": model, "kind": kind,
                                      "split": split, "top_k": k, "mean": mean, "sd": 0.02, "folds": 3})
     folder.mkdir(parents=True)
-    pd.DataFrame(rows).to_csv(folder / "summary.csv", index=False)
+    pd.DataFrame(rows).to_csv(folder / SUMMARY_CSV, index=False)
     metrics = {"early_stopping": "validation", "early_stopping_note": "stopped on a validation split",
                "experiments": {e: {"predictor": {"architecture": "lstm", "window": 12 if e == "screen" else 30},
                                    "datasets": {"12" if e == "screen" else "30": {"n_windows": 400, "n_samples": 2000,
                                                                                  "compression_ratio": 5.0}}}
                                for e in experiments}}
-    (folder / "metrics.json").write_text(json.dumps(metrics))
-    (folder / "figures").mkdir()
+    (folder / METRICS_JSON).write_text(json.dumps(metrics))
+    (folder / FIGURES).mkdir()
     for experiment in experiments:
         for kind in ("accuracy", "comparison"):
             figure, axes = plt.subplots(figsize=(3, 2))
             axes.plot([1, 2, 3], [0.6, 0.8, 0.93], marker="o")
             axes.set_title(f"{experiment} {kind}")
-            figure.savefig(folder / "figures" / f"{experiment}_{kind}.svg", format="svg")
+            figure.savefig(folder / FIGURES / f"{experiment}_{kind}.svg", format="svg")
             plt.close(figure)
     _manifest(folder, "train", "hand-made metrics")
 
 
 def _robot(folder: Path) -> None:
-    write_mp4(folder / "videos" / "video_0a1b2c3d.mp4")
-    write_mp4(folder / "videos" / "video_4e5f6a7b.mp4", frames=60)
-    (folder / "blinding.json").write_text(json.dumps({"video_0a1b2c3d.mp4": "vr", "video_4e5f6a7b.mp4": "screen"}))
+    write_mp4(video_file(folder, "video_0a1b2c3d.mp4"))
+    write_mp4(video_file(folder, "video_4e5f6a7b.mp4"), frames=60)
+    (folder / BLINDING).write_text(json.dumps({"video_0a1b2c3d.mp4": "vr", "video_4e5f6a7b.mp4": "screen"}))
     _manifest(folder, "robot", "2 videos of 2 s")
 
 
@@ -146,8 +156,9 @@ def responses(experts: int, novices: int, seed: int = 0) -> pd.DataFrame:
 
 def small_plan(folder: Path) -> Path:
     """The paper's plan with few simulated studies, for speed."""
-    text = (ROOT / "analysis" / "paper.yaml").read_text()
-    text = text.replace("simulations: 200", "simulations: 10").replace("[18, 36, 54, 72, 108, 144, 216, 288]", "[12, 36]")
+    text = PAPER_PLAN.read_text()
+    text = text.replace("simulations: 200", "simulations: 10")
+    text = text.replace("[18, 36, 54, 72, 108, 144, 216, 288]", "[12, 36]")
     path = folder / "small_plan.yaml"
     path.write_text(text.replace("name: paper", "name: small"))
     return path
@@ -161,18 +172,19 @@ def make_run(root: Path, name: str = "handmade", experiments: tuple[str, ...] = 
     lines = [f"name: {name}", "description: A hand-made run for the report tests.", "seed: 3",
              "paths: {runs: runs, reports: reports}", "experiments:"]
     lines += [f"  {e}: {{}}" for e in experiments]
-    lines += ["survey:", f"  respondents: {{experts: {experts}, novices: {novices}}}", "analysis:", f"  plan: {plan.name}"]
+    lines += ["survey:", f"  respondents: {{experts: {experts}, novices: {novices}}}",
+              "analysis:", f"  plan: {plan.name}"]
     path = root / f"{name}.yaml"
     path.write_text("\n".join(lines) + "\n")
     protocol = load_protocol(path)
-    run = protocol.run_dir
-    _schedule(run / "schedule", list(experiments))
-    _participants(run / "participants", list(experiments))
-    _manifest(run / "dataset", "dataset", "hand-made windows")
-    _train(run / "train", list(experiments))
-    _robot(run / "robot")
-    (run / "survey").mkdir(parents=True)
-    responses(experts, novices, seed).to_csv(run / "survey" / "responses.csv", index=False)
-    _manifest(run / "survey", "survey", f"{experts + novices} respondents")
+    _schedule(stage_dir(protocol, "schedule"), list(experiments))
+    _participants(stage_dir(protocol, "participants"), list(experiments))
+    _manifest(stage_dir(protocol, "dataset"), "dataset", "hand-made windows")
+    _train(stage_dir(protocol, "train"), list(experiments))
+    _robot(stage_dir(protocol, "robot"))
+    survey = stage_dir(protocol, "survey")
+    survey.mkdir(parents=True)
+    responses(experts, novices, seed).to_csv(responses_file(survey), index=False)
+    _manifest(survey, "survey", f"{experts + novices} respondents")
     run_protocol(protocol, only="analysis", progress=Progress(quiet=True))
     return protocol

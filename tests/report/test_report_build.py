@@ -9,8 +9,8 @@ import pandas as pd
 import pytest
 from report_data import make_run
 
+from study.commands.report import build_reports
 from study.errors import DataError, StudyError
-from study.report.cli import build_reports
 
 
 def _links(page: str) -> list[str]:

@@ -28,7 +28,9 @@ def test_the_demo_run_ends_in_a_complete_report(tmp_path):
     reports = run_protocol(protocol, progress=Progress(quiet=True))
     assert [r.stage for r in reports][-2:] == ["analysis", "report"]
     index = protocol.report_dir / "index.html"
-    assert reports[-1].summary.startswith(str(index))
+    # the runner knows where the report went; the stage's line says what the page holds
+    assert reports[-1].output / "index.html" == index
+    assert re.fullmatch(r"index\.html: 6 sections, \d+ tables, 2 videos", reports[-1].summary)
     page = index.read_text()
     for link in re.findall(r'(?:src|href)="([^"#][^"]*)"', page):
         assert (index.parent / link).is_file(), link
