@@ -602,7 +602,7 @@ class _AscParser:
             table = pd.read_csv(
                 io.BytesIO(data), sep="\t", header=None, names=[*names, "status"][: n_numeric + block.has_status],
                 usecols=range(n_numeric), dtype=np.float64, na_values=list(_MISSING), keep_default_na=False,
-                engine="c",
+                engine="c", lineterminator="\n",  # (a stray carriage return is a byte like any other)
             )
         except (ValueError, pd.errors.ParserError):
             raise self._sample_error(block, names, lines, buf) from None
