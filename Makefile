@@ -1,8 +1,8 @@
 # `make demo`: set up and run the bundled demo protocol.
-# `make test`: set up and run the test suite.
+# `make test`: set up, lint (ruff) and run the test suite.
 VENV ?= .venv
 
-.PHONY: setup demo test test-slow bench clean
+.PHONY: setup demo lint test test-slow bench clean
 
 setup:
 	@bash scripts/setup.sh
@@ -10,7 +10,11 @@ setup:
 demo: setup
 	$(VENV)/bin/study run protocols/demo.yaml
 
-test: setup
+lint: setup
+	$(VENV)/bin/ruff check study tests benchmarks
+	$(VENV)/bin/ruff format --check study tests benchmarks
+
+test: lint
 	$(VENV)/bin/python -m pytest -q
 
 test-slow: setup
