@@ -120,7 +120,7 @@ def _group_rows(scene_key: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, 
 class _Baseline:
     name = "baseline"
 
-    def fit(self, scene: Scene, counts: np.ndarray, rng: np.random.Generator) -> "_Baseline":
+    def fit(self, scene: Scene, counts: np.ndarray, rng: np.random.Generator) -> _Baseline:
         return self
 
     def scores(self, scene: Scene) -> np.ndarray:  # pragma: no cover - abstract
@@ -132,7 +132,7 @@ class MajorityClass(_Baseline):
 
     name = "majority"
 
-    def fit(self, scene: Scene, counts: np.ndarray, rng: np.random.Generator) -> "MajorityClass":
+    def fit(self, scene: Scene, counts: np.ndarray, rng: np.random.Generator) -> MajorityClass:
         self.frequency_ = np.asarray(counts, dtype=np.float64).sum(axis=0)
         return self
 
@@ -184,7 +184,7 @@ class _AttentionEquation(_Baseline):
         other = np.broadcast_to(params[:, -n_other:][:, None, :], persons.shape[:2] + (n_other,))
         return np.concatenate([persons, other], axis=2)
 
-    def fit(self, scene: Scene, counts: np.ndarray, rng: np.random.Generator) -> "_AttentionEquation":
+    def fit(self, scene: Scene, counts: np.ndarray, rng: np.random.Generator) -> _AttentionEquation:
         cues = self._cue_matrix(scene)
         key = np.concatenate(
             [scene.present, scene.distance_m, scene.angle_deg, cues.reshape(len(cues), -1)], axis=1

@@ -1,21 +1,30 @@
-"""One training run of the cross-validation (a fold, or the final retraining), runnable in a worker process.
+"""The jobs of the cross-validation, runnable in a worker process: one network run, one fold of baselines.
 
-A :class:`RunSpec` names everything a run needs by value (situation ids,
-seeds, settings), so a run gives the same result wherever and in whatever
-order it executes. :func:`train_run` is what joblib workers call.
+A :class:`RunSpec` names everything a network run needs by value (situation
+ids, seeds, settings), so a run gives the same result wherever and in whatever
+order it executes. :func:`train_run` (a network on a fold, or the final
+retraining) and :func:`baseline_fold` (every baseline on one fold) are what
+joblib workers call; they answer with a :class:`RunResult` and a list of
+:class:`~study.train.metrics.MetricRow`.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
-from study.train.metrics import TOP_K, top_k_accuracy
+from study.train._parallel import THREADS_PER_RUN
+from study.train.baselines import evaluate_baseline, make_baseline, scene_from_frames
+from study.train.metrics import TOP_K, MetricRow, metric_rows, top_k_accuracy
 from study.train.networks import build_model
 from study.train.training import FitResult, TrainSettings, fit, normalisation, normalise, predict_proba
+
+if TYPE_CHECKING:
+    from study.dataset import WindowDataset
 
 
 @dataclass(frozen=True)
@@ -30,7 +39,8 @@ class RunData:
     counts: np.ndarray
 
     @classmethod
-    def from_dataset(cls, dataset) -> "RunData":
+    def from_dataset(cls, dataset: WindowDataset) -> RunData:
+        """The arrays of ``dataset`` (no copies)."""
         return cls(dataset.experiment, dataset.window, dataset.frames, dataset.end_frame, dataset.situation,
                    dataset.counts)
 
@@ -56,8 +66,6 @@ class RunSpec:
         ``early_stopping: test`` the monitored situations are the test ones.
     init_seed, shuffle_seed : int
     settings : TrainSettings
-    threads : int
-        torch threads inside the run.
     keep_state : bool
         Return the trained weights (for export).
     """
@@ -72,7 +80,6 @@ class RunSpec:
     init_seed: int
     shuffle_seed: int
     settings: TrainSettings
-    threads: int = 1
     keep_state: bool = False
 
     @property
@@ -81,12 +88,103 @@ class RunSpec:
         return f"{self.experiment} {self.architecture} w{self.window} {fold}"
 
 
+@dataclass(frozen=True)
+class TrainedState:
+    """What exporting a trained network needs besides its architecture: weights and input statistics.
+
+    Attributes
+    ----------
+    weights : dict of str to Tensor
+        The network's ``state_dict`` (copied).
+    mean, std : ndarray, shape (n_values,)
+        The normalisation of the run's training windows.
+    low, high : ndarray, shape (n_values,)
+        The smallest and largest value of each input in the training windows.
+    """
+
+    weights: dict[str, torch.Tensor]
+    mean: np.ndarray
+    std: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+
+
+Scores = Mapping[int, float]
+"""Top-k accuracy by k (:data:`~study.train.metrics.TOP_K`)."""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """How one network run went: its epochs, its accuracies and, with ``keep_state``, its weights.
+
+    Attributes
+    ----------
+    experiment, architecture : str
+    window : int
+    fold : int
+        0-based test fold, or -1 for the final model.
+    epochs, best_epoch : int
+        Epochs run, and the 1-based epoch whose weights were kept.
+    monitored, train_loss : list of float
+        Monitored top-1 accuracy and mean training loss after each epoch.
+    seconds : list of float
+        Wall time of each training pass (logged, never written to a file).
+    train, monitor, test : dict of int to float, or None
+        Top-k accuracy on the fitted, monitored and test windows (None when
+        there are none: no monitor without early stopping, no test for the
+        final model).
+    n_train_windows, n_train_samples, n_test_samples : int
+    state : TrainedState or None
+        Set when the spec asked to keep it.
+    """
+
+    experiment: str
+    architecture: str
+    window: int
+    fold: int
+    epochs: int
+    best_epoch: int
+    monitored: list[float]
+    train_loss: list[float]
+    seconds: list[float]
+    train: Scores | None
+    monitor: Scores | None
+    test: Scores | None
+    n_train_windows: int
+    n_train_samples: int
+    n_test_samples: int
+    state: TrainedState | None = None
+
+    def record(self) -> dict[str, Any]:
+        """The run as ``metrics.json`` lists it: everything but the timings and the weights."""
+        return {
+            "experiment": self.experiment, "architecture": self.architecture, "window": self.window,
+            "fold": self.fold, "epochs": self.epochs, "best_epoch": self.best_epoch, "monitored": self.monitored,
+            "train_loss": self.train_loss, "train": self.train, "monitor": self.monitor, "test": self.test,
+            "n_train_windows": self.n_train_windows, "n_train_samples": self.n_train_samples,
+            "n_test_samples": self.n_test_samples,
+        }
+
+    def metric_rows(self) -> list[MetricRow]:
+        """The run's rows of ``metrics.csv``: train and test accuracy by detection attempts."""
+        return [row for split, scores in (("train", self.train), ("test", self.test))
+                for row in metric_rows(self.experiment, self.window, self.architecture, "network", self.fold,
+                                       split, scores or {})]
+
+
+def _send(relay: Any, message: tuple) -> None:
+    """Pass a progress message on: call ``relay`` in this process, or put it on a worker's queue."""
+    if relay is None:
+        return
+    relay(message) if callable(relay) else relay.put(message)
+
+
 def _mask(data: RunData, situations: tuple[int, ...]) -> np.ndarray:
     return np.isin(data.situation, np.asarray(situations, dtype=data.situation.dtype))
 
 
-def train_run(spec: RunSpec, data: RunData, relay: Any = None) -> dict[str, Any]:
-    """Train one network as ``spec`` says and evaluate it.
+def train_run(spec: RunSpec, data: RunData, relay: Any = None) -> RunResult:
+    """Train one network as ``spec`` says and evaluate it, on :data:`~study.train._parallel.THREADS_PER_RUN` threads.
 
     Parameters
     ----------
@@ -98,22 +196,19 @@ def train_run(spec: RunSpec, data: RunData, relay: Any = None) -> dict[str, Any]
 
     Returns
     -------
-    dict
-        ``spec`` fields, ``epochs``, ``best_epoch``, ``monitored`` and
-        ``train_loss`` per epoch, ``seconds`` (training passes), top-k accuracy
-        on ``train``/``monitor``/``test``, the sample counts, and with
-        ``keep_state`` the weights, the normalisation and the
-        training range of each feature (``low``, ``high``).
+    RunResult
+        With the weights, normalisation and input range when ``spec.keep_state``.
+        The caller's torch thread count is restored afterwards.
     """
     previous_threads = torch.get_num_threads()
-    torch.set_num_threads(spec.threads)
+    torch.set_num_threads(THREADS_PER_RUN)
     try:
         return _train_run(spec, data, relay)
     finally:
         torch.set_num_threads(previous_threads)
 
 
-def _train_run(spec: RunSpec, data: RunData, relay: Any) -> dict[str, Any]:
+def _train_run(spec: RunSpec, data: RunData, relay: Any) -> RunResult:
     train = _mask(data, spec.train_situations)
     monitor = _mask(data, spec.monitor_situations)
     test = _mask(data, spec.test_situations)
@@ -125,10 +220,7 @@ def _train_run(spec: RunSpec, data: RunData, relay: Any) -> dict[str, Any]:
     model = build_model(spec.architecture, spec.window, data.frames.shape[1], data.counts.shape[1])
 
     def on_epoch(epoch: int, accuracy: float | None, best: float | None) -> None:
-        if relay is None:
-            return
-        message = (spec.label, epoch, accuracy, best)
-        relay(message) if callable(relay) else relay.put(message)
+        _send(relay, (spec.label, epoch, accuracy, best))
 
     result: FitResult = fit(
         model,
@@ -147,27 +239,69 @@ def _train_run(spec: RunSpec, data: RunData, relay: Any) -> dict[str, Any]:
         probabilities = predict_proba(model, x)
         return {k: top_k_accuracy(probabilities, data.counts[mask], k) for k in TOP_K}
 
-    out: dict[str, Any] = {
-        "experiment": spec.experiment,
-        "architecture": spec.architecture,
-        "window": spec.window,
-        "fold": spec.fold,
-        "epochs": result.epochs,
-        "best_epoch": result.best_epoch,
-        "monitored": result.monitored,
-        "train_loss": result.train_loss,
-        "seconds": result.seconds,
-        "train": scores(train, x_train),
-        "monitor": scores(monitor, x_monitor),
-        "test": scores(test),
-        "n_train_windows": int(train.sum()),
-        "n_train_samples": int(data.counts[train].sum()),
-        "n_test_samples": int(data.counts[test].sum()),
-    }
+    state = None
     if spec.keep_state:
-        out["state"] = {k: v.detach().clone() for k, v in model.state_dict().items()}
-        out["mean"] = mean
-        out["std"] = std
-        out["low"] = train_windows.min(axis=(0, 1))
-        out["high"] = train_windows.max(axis=(0, 1))
-    return out
+        weights = {k: v.detach().clone() for k, v in model.state_dict().items()}
+        state = TrainedState(weights, mean, std, train_windows.min(axis=(0, 1)), train_windows.max(axis=(0, 1)))
+    return RunResult(
+        spec.experiment, spec.architecture, spec.window, spec.fold, result.epochs, result.best_epoch,
+        result.monitored, result.train_loss, result.seconds,
+        train=scores(train, x_train), monitor=scores(monitor, x_monitor), test=scores(test),
+        n_train_windows=int(train.sum()), n_train_samples=int(data.counts[train].sum()),
+        n_test_samples=int(data.counts[test].sum()), state=state,
+    )
+
+
+@dataclass(frozen=True)
+class BaselineSpec:
+    """Every baseline of one experiment, window and fold: fitted on the fold's training situations.
+
+    Attributes
+    ----------
+    experiment : str
+    window, fold : int
+        The dataset's window size and the 0-based test fold.
+    names : tuple of str
+        Baselines by protocol name (:func:`~study.train.baselines.make_baseline`).
+    feature_names : tuple of str
+        Per-person features of a frame.
+    n_persons : int
+    train_situations, test_situations : tuple of int
+        All of the fold's training situations (a baseline needs no early stopping) and its test ones.
+    seeds : dict of str to int
+        Each baseline's seed.
+    generations, population : int
+        The attention equations' differential evolution settings.
+    """
+
+    experiment: str
+    window: int
+    fold: int
+    names: tuple[str, ...]
+    feature_names: tuple[str, ...]
+    n_persons: int
+    train_situations: tuple[int, ...]
+    test_situations: tuple[int, ...]
+    seeds: Mapping[str, int]
+    generations: int
+    population: int
+
+
+def baseline_fold(spec: BaselineSpec, data: RunData, relay: Any = None) -> list[MetricRow]:
+    """Fit and score every baseline of ``spec`` on its fold: their rows of ``metrics.csv``."""
+    train = np.isin(data.situation, spec.train_situations)
+    test = np.isin(data.situation, spec.test_situations)
+    last = data.frames[data.end_frame]
+    n_classes = data.counts.shape[1]
+    source = f"{spec.experiment}_w{spec.window}"
+    scene_train = scene_from_frames(last[train], spec.feature_names, spec.n_persons, n_classes, source)
+    scene_test = scene_from_frames(last[test], spec.feature_names, spec.n_persons, n_classes, source)
+    rows = []
+    for name in spec.names:
+        baseline = make_baseline(name, spec.generations, spec.population)
+        result = evaluate_baseline(baseline, scene_train, data.counts[train], scene_test, data.counts[test],
+                                   np.random.default_rng(spec.seeds[name]))
+        for split, by_k in result.items():
+            rows += metric_rows(spec.experiment, spec.window, name, "baseline", spec.fold, split, by_k)
+    _send(relay, (f"{spec.experiment} baselines w{spec.window} fold {spec.fold + 1}", 1, None, None))
+    return rows

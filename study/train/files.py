@@ -18,13 +18,18 @@ from study.context import Published
 if TYPE_CHECKING:  # torch is imported only when a predictor is loaded
     from study.train.predictor import GazePredictor
 
-__all__ = ["PUBLISHES", "figure_files", "load_metrics", "load_predictor", "load_summary", "predictor_file"]
+__all__ = [
+    "FIGURE_KINDS", "PUBLISHES", "figure_file", "figure_files", "load_metrics", "load_predictor", "load_summary",
+    "predictor_file",
+]
 
 METRICS_CSV = "metrics.csv"
 SUMMARY_CSV = "summary.csv"
 METRICS_JSON = "metrics.json"
 FIGURES = "figures"
 PREDICTORS = "predictors"
+FIGURE_KINDS = ("accuracy", "comparison")
+"""Each experiment's figures: accuracy by detection attempts, and the networks against the baselines."""
 
 PUBLISHES = (
     Published(METRICS_CSV, "one row per experiment, window, model, fold, split and detection attempts"),
@@ -49,6 +54,13 @@ def load_metrics(folder: Path) -> dict[str, Any]:
 def figure_files(folder: Path) -> list[Path]:
     """The stage's SVG figures, sorted by name."""
     return sorted((folder / FIGURES).glob("*.svg"))
+
+
+def figure_file(folder: Path, experiment: str, kind: str) -> Path:
+    """Where the figure of ``kind`` (one of :data:`FIGURE_KINDS`) for ``experiment`` is."""
+    if kind not in FIGURE_KINDS:
+        raise ValueError(f"no {kind!r} figure (figures: {', '.join(FIGURE_KINDS)})")
+    return folder / FIGURES / f"{experiment}_{kind}.svg"
 
 
 def predictor_file(folder: Path, experiment: str) -> Path:

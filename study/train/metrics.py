@@ -7,10 +7,57 @@ for nine samples, seven of which a model answering class 0 gets right.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
+
 import numpy as np
 
 TOP_K = (1, 2, 3)
 """The paper's 'detection attempts' (Figures 5 and 6)."""
+
+
+@dataclass(frozen=True)
+class MetricRow:
+    """One row of the train stage's ``metrics.csv`` (its columns, in order).
+
+    Attributes
+    ----------
+    experiment : str
+    window : int
+    model : str
+        An architecture, a baseline's name, or ``oracle``.
+    kind : str
+        ``network``, ``baseline`` or ``oracle``.
+    fold : int
+        The test fold, 1-based.
+    split : str
+        ``train`` or ``test``.
+    top_k : int
+        Detection attempts.
+    accuracy : float
+    """
+
+    experiment: str
+    window: int
+    model: str
+    kind: str
+    fold: int
+    split: str
+    top_k: int
+    accuracy: float
+
+
+def metric_rows(experiment: str, window: int, model: str, kind: str, fold: int, split: str,
+                scores: Mapping[int, float]) -> list[MetricRow]:
+    """One :class:`MetricRow` per detection attempt of ``scores`` (top-k accuracy by k); ``fold`` is 0-based.
+
+    Examples
+    --------
+    >>> metric_rows("vr", 30, "lstm", "network", 0, "test", {1: 0.5})
+    [MetricRow(experiment='vr', window=30, model='lstm', kind='network', fold=1, split='test', top_k=1, accuracy=0.5)]
+    """
+    return [MetricRow(experiment, int(window), model, kind, int(fold) + 1, split, int(k), float(accuracy))
+            for k, accuracy in scores.items()]
 
 
 def rank_classes(scores: np.ndarray) -> np.ndarray:

@@ -41,6 +41,18 @@ class _Deployable(nn.Module):
         return torch.softmax(self.net((window - self.mean) / self.std), dim=-1)
 
 
+def _normalisation_metadata(mean: np.ndarray, std: np.ndarray, low: np.ndarray, high: np.ndarray) -> dict[str, Any]:
+    """The input statistics as a predictor file's metadata lists them (JSON: no NumPy, no infinities)."""
+    return {
+        "mean": [float(v) for v in np.asarray(mean).ravel()],
+        "std": [float(v) for v in np.asarray(std).ravel()],
+        # JSON has no infinity: an unbounded side is null.
+        "input_low": [float(v) if np.isfinite(v) else None for v in low],
+        "input_high": [float(v) if np.isfinite(v) else None for v in high],
+        "input_range": "inputs are clamped to the training set's range before normalisation",
+    }
+
+
 def export_predictor(
     path: Path,
     model: nn.Module,
@@ -112,12 +124,7 @@ def export_predictor(
         "n_persons": int(n_persons),
         "feature_names": list(feature_names),
         "target_names": list(target_names),
-        "mean": [float(v) for v in np.asarray(mean).ravel()],
-        "std": [float(v) for v in np.asarray(std).ravel()],
-        # JSON has no infinity: an unbounded side is null.
-        "input_low": [float(v) if np.isfinite(v) else None for v in low],
-        "input_high": [float(v) if np.isfinite(v) else None for v in high],
-        "input_range": "inputs are clamped to the training set's range before normalisation",
+        **_normalisation_metadata(mean, std, low, high),
         "padding": "edge: until a window is full, the first frame after reset() is repeated",
         **(extra or {}),
     }
@@ -185,7 +192,7 @@ class GazePredictor:
         self._buffer: np.ndarray | None = None
 
     @classmethod
-    def load(cls, path: str | Path) -> "GazePredictor":
+    def load(cls, path: str | Path) -> GazePredictor:
         """Read a predictor written by :func:`export_predictor`.
 
         Raises

@@ -1,6 +1,7 @@
 """The train stage: cross-validate the networks and baselines, draw the figures, export the predictors.
 
 Reads the dataset stage's ``<experiment>_w<window>.npz`` files and writes
+(names in :mod:`study.train.files`)
 
 * ``metrics.csv``: one row per experiment, window, model, fold, split and
   detection attempts (networks, baselines and the oracle ceiling);
@@ -13,8 +14,14 @@ Reads the dataset stage's ``<experiment>_w<window>.npz`` files and writes
 * ``predictors/<experiment>.pt``: the best network of each experiment
   (highest mean test top-1), loadable with :class:`~study.train.GazePredictor`.
 
-Timings are logged and given in the summary line but kept out of the output
-files, so a rerun with the same inputs writes the same bytes.
+The steps, in :func:`run`'s order: load and check the datasets; plan the
+folds (:mod:`study.train.plan`); cross-validate the networks and the
+baselines in one pool of jobs (:func:`cross_validate`); add the oracle
+ceiling and summarise across folds; choose and train the deployable
+predictors (:mod:`study.train.deploy`); write the tables, figures, predictors
+and ``metrics.json``. Timings are logged and given in the summary line but
+kept out of the output files, so a rerun with the same inputs writes the same
+bytes.
 """
 
 from __future__ import annotations
@@ -23,34 +30,35 @@ import json
 import logging
 import time
 import zipfile
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from study.context import StageContext
 from study.dataset import WindowDataset, load_datasets
+from study.dataset.files import dataset_name
 from study.errors import DataError
-from study.train.baselines import evaluate_baseline, make_baseline, scene_from_frames
+from study.train import files
+from study.train._parallel import run_jobs
 from study.train.config import TrainConfig
-from study.train.crossval import RunData, RunSpec, train_run
+from study.train.crossval import RunData, RunResult, baseline_fold, train_run
+from study.train.deploy import Predictor, Retrained, best_fold, choose, export
 from study.train.figures import plot_accuracy, plot_comparison
-from study.train.folds import Folds, situation_folds, validation_situations
-from study.train.metrics import TOP_K, oracle_accuracy
-from study.train.networks import build_model
-from study.train.predictor import export_predictor
-from study.train.training import TrainSettings
-from study.train._parallel import run_jobs, threads_per_worker
-from study.seeds import derive_seed, make_rng
+from study.train.metrics import TOP_K, MetricRow, metric_rows, oracle_accuracy
+from study.train.plan import Datasets, ExperimentPlan, baseline_specs, final_spec, ids, network_specs, plan_folds
 
 log = logging.getLogger("study")
 
 _ORDER = {"screen": 0, "vr": 1}
-# Rough cost of one window in a training pass, relative to the LSTM, for scheduling the longest runs first.
-_COST = {"lstm": 1.0, "transformer": 2.5}
+_SORT = ["experiment", "window", "kind", "model", "fold", "split", "top_k"]
+"""metrics.csv's row order (one row per combination)."""
 
 
 def _check(dataset: WindowDataset, path: str) -> None:
+    """A DataError naming ``path`` where a dataset's arrays do not fit together or hold no samples."""
     n_values = dataset.n_persons * len(dataset.feature_names)
     if dataset.frames.ndim != 2 or dataset.frames.shape[1] != n_values:
         raise DataError(f"{path}: frames have shape {dataset.frames.shape}, expected (n_frames, {n_values})")
@@ -67,6 +75,7 @@ def _check(dataset: WindowDataset, path: str) -> None:
 
 
 def _load(folder: Path) -> dict[tuple[str, int], WindowDataset]:
+    """The dataset stage's window datasets, checked, screen before VR and by window size."""
     try:
         datasets = load_datasets(folder)
     except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as error:
@@ -75,7 +84,7 @@ def _load(folder: Path) -> dict[tuple[str, int], WindowDataset]:
         raise DataError(f"{folder}: no window datasets (<experiment>_w<window>.npz) to train on")
     by_experiment: dict[str, WindowDataset] = {}
     for (experiment, window), dataset in datasets.items():
-        _check(dataset, str(folder / f"{experiment}_w{window}.npz"))
+        _check(dataset, str(folder / dataset_name(experiment, window)))
         first = by_experiment.setdefault(experiment, dataset)
         if (first.feature_names, first.target_names, first.n_persons) != (
             dataset.feature_names, dataset.target_names, dataset.n_persons
@@ -84,103 +93,14 @@ def _load(folder: Path) -> dict[tuple[str, int], WindowDataset]:
     return dict(sorted(datasets.items(), key=lambda kv: (_ORDER.get(kv[0][0], 9), kv[0][0], kv[0][1])))
 
 
-def _plan_folds(config: TrainConfig, seed: int, datasets: dict[tuple[str, int], WindowDataset]) -> dict[str, Any]:
-    """Per experiment: the folds and each fold's fit, monitor and test situations (shared by every window and model)."""
-    plan: dict[str, Any] = {}
-    for experiment in dict.fromkeys(e for e, _ in datasets):
-        situations = np.unique(np.concatenate([d.situation for (e, _), d in datasets.items() if e == experiment]))
-        folds = situation_folds(situations, config.folds, make_rng(seed, "folds", experiment))
-        splits = []
-        for fold in range(folds.n_folds):
-            train = folds.train_situations(fold)
-            test = folds.test_situations[fold]
-            if config.early_stopping == "validation":
-                val = validation_situations(train, config.validation_fraction,
-                                            make_rng(seed, "validation", experiment, fold))
-                fit_on, monitor = np.setdiff1d(train, val), val
-            else:
-                fit_on, monitor = train, test
-            splits.append({"train": train, "fit": fit_on, "monitor": monitor, "test": test})
-        final_val = validation_situations(situations, config.validation_fraction,
-                                          make_rng(seed, "validation", experiment, "final"))
-        plan[experiment] = {
-            "folds": folds,
-            "splits": splits,
-            "final": {"fit": np.setdiff1d(situations, final_val), "monitor": final_val},
-        }
-    return plan
-
-
-def _ids(values: np.ndarray) -> tuple[int, ...]:
-    return tuple(int(v) for v in values)
-
-
-def _baseline_fold(
-    experiment: str,
-    window: int,
-    fold: int,
-    names: tuple[str, ...],
-    data: RunData,
-    feature_names: tuple[str, ...],
-    n_persons: int,
-    train_situations: tuple[int, ...],
-    test_situations: tuple[int, ...],
-    seeds: dict[str, int],
-    generations: int,
-    population: int,
-    relay: Any = None,
-) -> list[dict[str, Any]]:
-    """Fit and score every baseline on one fold (fitted on all of the fold's training situations)."""
-    train = np.isin(data.situation, train_situations)
-    test = np.isin(data.situation, test_situations)
-    last = data.frames[data.end_frame]
-    n_classes = data.counts.shape[1]
-    source = f"{experiment}_w{window}"
-    scene_train = scene_from_frames(last[train], feature_names, n_persons, n_classes, source)
-    scene_test = scene_from_frames(last[test], feature_names, n_persons, n_classes, source)
-    rows = []
-    for name in names:
-        result = evaluate_baseline(make_baseline(name, generations, population), scene_train, data.counts[train],
-                                   scene_test, data.counts[test], np.random.default_rng(seeds[name]))
-        for split, by_k in result.items():
-            for k, accuracy in by_k.items():
-                rows.append(_row(experiment, window, name, "baseline", fold, split, k, accuracy))
-    if relay is not None:
-        message = (f"{experiment} baselines w{window} fold {fold + 1}", 1, None, None)
-        relay(message) if callable(relay) else relay.put(message)
-    return rows
-
-
-def _row(experiment: str, window: int, model: str, kind: str, fold: int, split: str, k: int,
-         accuracy: float) -> dict[str, Any]:
-    return {"experiment": experiment, "window": int(window), "model": model, "kind": kind, "fold": int(fold) + 1,
-            "split": split, "top_k": int(k), "accuracy": float(accuracy)}
-
-
-def summarise(rows: pd.DataFrame) -> pd.DataFrame:
-    """Mean and standard deviation (ddof=1) across folds of each experiment, window, model, split and top-k."""
-    keys = ["experiment", "window", "model", "kind", "split", "top_k"]
-    grouped = rows.groupby(keys, sort=False)["accuracy"]
-    out = grouped.agg(mean="mean", sd="std", folds="count").reset_index()
-    return out
-
-
-def _best(summary: pd.DataFrame, experiment: str) -> pd.Series:
-    candidates = summary[(summary["experiment"] == experiment) & (summary["kind"] == "network")
-                         & (summary["split"] == "test") & (summary["top_k"] == 1)]
-    # Ties go to the smaller window, then the earlier architecture name: cheaper to run on a robot.
-    ordered = candidates.sort_values(["mean", "window", "model"], ascending=[False, True, True], kind="stable")
-    return ordered.iloc[0]
-
-
-def run(config: TrainConfig, ctx) -> str:
+def run(config: TrainConfig, ctx: StageContext) -> str:
     """The train stage (see the module docstring for what it writes).
 
     Parameters
     ----------
     config : TrainConfig
         The protocol's ``models`` section.
-    ctx : study.runner.StageContext
+    ctx : StageContext
         ``ctx.inputs["dataset"]`` holds the window datasets.
 
     Returns
@@ -191,194 +111,175 @@ def run(config: TrainConfig, ctx) -> str:
     """
     started = time.perf_counter()
     datasets = _load(Path(ctx.inputs["dataset"]))
-    settings = TrainSettings.from_config(config)
-    threads = threads_per_worker(config.n_jobs)
-    plan = _plan_folds(config, ctx.seed, datasets)
+    plan = plan_folds(config, ctx.seed, datasets)
     data = {key: RunData.from_dataset(d) for key, d in datasets.items()}
-    keep_fold_states = config.predictor == "best_fold"
-
-    jobs: list[tuple[Any, tuple]] = []
-    costs: list[float] = []
-    for (experiment, window), dataset in datasets.items():
-        for architecture in config.architectures:
-            for fold, split in enumerate(plan[experiment]["splits"]):
-                spec = RunSpec(
-                    experiment, architecture, window, fold,
-                    train_situations=_ids(split["fit"]),
-                    monitor_situations=_ids(split["monitor"]),
-                    test_situations=_ids(split["test"]),
-                    init_seed=derive_seed(ctx.seed, "init", experiment, window, architecture, fold),
-                    shuffle_seed=derive_seed(ctx.seed, "shuffle", experiment, window, architecture, fold),
-                    settings=settings, threads=threads, keep_state=keep_fold_states,
-                )
-                jobs.append((train_run, (spec, data[(experiment, window)])))
-                costs.append(dataset.n_unique * window * _COST[architecture])
-        if config.baselines:
-            for fold, split in enumerate(plan[experiment]["splits"]):
-                seeds = {name: derive_seed(ctx.seed, "baseline", name, experiment, window, fold)
-                         for name in config.baselines}
-                args = (experiment, window, fold, tuple(config.baselines), data[(experiment, window)],
-                        dataset.feature_names, dataset.n_persons, _ids(split["train"]), _ids(split["test"]), seeds,
-                        config.baseline_generations, config.baseline_population)
-                jobs.append((_baseline_fold, args))
-                costs.append(0.0)
-    # Longest runs first, so that the last to finish are the short ones (better use of the workers).
-    order = sorted(range(len(jobs)), key=lambda i: -costs[i])
-    monitored = "val" if config.early_stopping == "validation" else "test"
-    n_runs = len(jobs)
-    outputs = run_jobs([jobs[i] for i in order], n_jobs=config.n_jobs, progress=ctx.progress,
-                       description=f"train: {n_runs} runs", monitored=monitored)
-    results: list[Any] = [None] * len(jobs)
-    for position, index in enumerate(order):
-        results[index] = outputs[position]
-
-    rows: list[dict[str, Any]] = []
-    runs: list[dict[str, Any]] = []
-    states: dict[tuple, dict[str, Any]] = {}
-    for result in results:
-        if isinstance(result, list):  # a baseline fold
-            rows.extend(result)
-            continue
-        key = (result["experiment"], result["window"], result["architecture"], result["fold"])
-        if keep_fold_states:
-            states[key] = {k: result.pop(k) for k in ("state", "mean", "std", "low", "high")}
-        for split in ("train", "test"):
-            for k, accuracy in result[split].items():
-                rows.append(_row(result["experiment"], result["window"], result["architecture"], "network",
-                                 result["fold"], split, k, accuracy))
-        runs.append({k: v for k, v in result.items() if k != "seconds"})
-        seconds = result["seconds"]
-        log.info("train: %s %s w%d fold %d: %d epochs (best %d), %.2f s per pass", result["experiment"],
-                 result["architecture"], result["window"], result["fold"] + 1, result["epochs"],
-                 result["best_epoch"], float(np.median(seconds)) if seconds else 0.0)
-
-    for (experiment, window), dataset in datasets.items():
-        windows = data[(experiment, window)]
-        for fold, split in enumerate(plan[experiment]["splits"]):
-            for name, situations in (("train", split["fit"]), ("test", split["test"])):
-                mask = np.isin(dataset.situation, situations)
-                view = windows.windows(mask)
-                for k in TOP_K:
-                    rows.append(_row(experiment, window, "oracle", "oracle", fold, name, k,
-                                     oracle_accuracy(view, dataset.counts[mask], k)))
-
-    table = pd.DataFrame(rows).sort_values(
-        ["experiment", "window", "kind", "model", "fold", "split", "top_k"],
-        key=lambda s: s.map(_ORDER).fillna(9) if s.name == "experiment" else s, kind="stable",
-    ).reset_index(drop=True)
+    runs, baseline_rows = cross_validate(config, ctx, datasets, plan, data)
+    network_rows = [row for result in runs for row in result.metric_rows()]
+    table = metrics_table(network_rows + baseline_rows + oracle_rows(datasets, data, plan))
     summary = summarise(table)
-
-    # The deployable model of each experiment.
-    chosen: dict[str, dict[str, Any]] = {}
-    final_jobs = []
-    for experiment in plan:
-        best = _best(summary, experiment)
-        chosen[experiment] = {"architecture": str(best["model"]), "window": int(best["window"]),
-                              "test_top1_mean": float(best["mean"]), "test_top1_sd": float(best["sd"])}
-        if config.predictor == "retrain":
-            final = plan[experiment]["final"]
-            spec = RunSpec(
-                experiment, chosen[experiment]["architecture"], chosen[experiment]["window"], -1,
-                train_situations=_ids(final["fit"]), monitor_situations=_ids(final["monitor"]),
-                test_situations=(),
-                init_seed=derive_seed(ctx.seed, "init", experiment, "final"),
-                shuffle_seed=derive_seed(ctx.seed, "shuffle", experiment, "final"),
-                settings=settings, threads=threads, keep_state=True,
-            )
-            final_jobs.append((train_run, (spec, data[(experiment, spec.window)])))
-    finals = run_jobs(final_jobs, n_jobs=config.n_jobs, progress=ctx.progress,
-                      description="train: final models", monitored="val")
-    for experiment, final in zip([e for e in plan if config.predictor == "retrain"], finals):
-        chosen[experiment].update(source="retrain", epochs=final["epochs"], best_epoch=final["best_epoch"],
-                                  validation_top1=final["monitor"][1] if final["monitor"] else None,
-                                  train_top1=final["train"][1])
-        states[(experiment, "final")] = {k: final[k] for k in ("state", "mean", "std", "low", "high")}
-    if config.predictor == "best_fold":
-        for experiment, info in chosen.items():
-            folds_top1 = table[(table["experiment"] == experiment) & (table["model"] == info["architecture"])
-                               & (table["window"] == info["window"]) & (table["split"] == "test")
-                               & (table["top_k"] == 1)].sort_values(["accuracy", "fold"], ascending=[False, True])
-            fold = int(folds_top1.iloc[0]["fold"]) - 1
-            info.update(source="best_fold", fold=fold + 1, test_top1=float(folds_top1.iloc[0]["accuracy"]))
-            states[(experiment, "final")] = states[(experiment, info["window"], info["architecture"], fold)]
+    predictors = _predictors(config, ctx, plan, data, table, summary, runs)
 
     out = Path(ctx.output)
-    for experiment, info in chosen.items():
-        dataset = datasets[(experiment, info["window"])]
-        state = states[(experiment, "final")]
-        model = build_model(info["architecture"], info["window"], dataset.frames.shape[1], dataset.n_classes)
-        model.load_state_dict(state["state"])
-        path = export_predictor(
-            out / "predictors" / f"{experiment}.pt", model,
-            experiment=experiment, architecture=info["architecture"], window=info["window"],
-            mean=state["mean"], std=state["std"], low=state["low"], high=state["high"],
-            feature_names=dataset.feature_names,
-            target_names=dataset.target_names, n_persons=dataset.n_persons,
-            extra={"training": {**info, "early_stopping": config.early_stopping, "mode": config.training,
-                                "protocol": ctx.protocol_name}},
-        )
-        info["path"] = str(path.relative_to(out))
-
-    table.to_csv(out / "metrics.csv", index=False, float_format="%.6f")
-    summary.to_csv(out / "summary.csv", index=False, float_format="%.6f")
+    paths = _write_predictors(out, predictors, datasets, config, ctx.protocol_name)
+    table.to_csv(out / files.METRICS_CSV, index=False, float_format="%.6f")
+    summary.to_csv(out / files.SUMMARY_CSV, index=False, float_format="%.6f")
     for experiment in plan:
-        plot_accuracy(summary, experiment, out / "figures" / f"{experiment}_accuracy.svg")
-        plot_comparison(summary, experiment, out / "figures" / f"{experiment}_comparison.svg")
-    metrics = {
+        plot_accuracy(summary, experiment, files.figure_file(out, experiment, "accuracy"))
+        plot_comparison(summary, experiment, files.figure_file(out, experiment, "comparison"))
+    document = _metrics_document(config, datasets, plan, predictors, paths, runs, summary, table)
+    (out / files.METRICS_JSON).write_text(json.dumps(document, indent=1, default=_json_default) + "\n")
+    minutes = (time.perf_counter() - started) / 60
+    how = f"early stopping on {_monitored(config)}, {len(runs)} runs in {minutes:.1f} min"
+    return f"{_summary_line(predictors, summary)}; {how}"
+
+
+def _monitored(config: TrainConfig) -> str:
+    """What early stopping watches, as the progress bar and the summary line say it."""
+    return "val" if config.early_stopping == "validation" else "test"
+
+
+def cross_validate(config: TrainConfig, ctx: StageContext, datasets: Datasets, plan: Mapping[str, ExperimentPlan],
+                   data: Mapping[tuple[str, int], RunData]) -> tuple[list[RunResult], list[MetricRow]]:
+    """Every network run and every baseline fold, in one pool of jobs (the costliest networks first).
+
+    Returns
+    -------
+    runs : list of RunResult
+        By dataset, architecture and fold.
+    baseline_rows : list of MetricRow
+        The baselines' rows of ``metrics.csv``.
+    """
+    networks = network_specs(config, ctx.seed, datasets, plan)
+    baselines = baseline_specs(config, ctx.seed, datasets, plan)
+    jobs = [(train_run, (spec, data[(spec.experiment, spec.window)])) for spec, _ in networks]
+    jobs += [(baseline_fold, (spec, data[(spec.experiment, spec.window)])) for spec in baselines]
+    # Baselines are cheap next to a network: they go last, to fill the gaps.
+    costs = [cost for _, cost in networks] + [0.0] * len(baselines)
+    results = run_jobs(jobs, n_jobs=config.n_jobs, progress=ctx.progress, description=f"train: {len(jobs)} runs",
+                       monitored=_monitored(config), costs=costs)
+    runs: list[RunResult] = results[: len(networks)]
+    for result in runs:
+        log.info("train: %s %s w%d fold %d: %d epochs (best %d), %.2f s per pass", result.experiment,
+                 result.architecture, result.window, result.fold + 1, result.epochs, result.best_epoch,
+                 float(np.median(result.seconds)) if result.seconds else 0.0)
+    return runs, [row for rows in results[len(networks):] for row in rows]
+
+
+def oracle_rows(datasets: Datasets, data: Mapping[tuple[str, int], RunData],
+                plan: Mapping[str, ExperimentPlan]) -> list[MetricRow]:
+    """The oracle ceiling of every dataset and fold, on the situations a network fits and on the test fold."""
+    rows = []
+    for (experiment, window), dataset in datasets.items():
+        for fold, split in enumerate(plan[experiment].splits):
+            for name, situations in (("train", split.fit), ("test", split.test)):
+                mask = np.isin(dataset.situation, situations)
+                view = data[(experiment, window)].windows(mask)
+                accuracy = {k: oracle_accuracy(view, dataset.counts[mask], k) for k in TOP_K}
+                rows += metric_rows(experiment, window, "oracle", "oracle", fold, name, accuracy)
+    return rows
+
+
+def metrics_table(rows: Sequence[MetricRow]) -> pd.DataFrame:
+    """``metrics.csv``: the rows sorted by experiment (screen first), window, kind, model, fold, split, top-k."""
+    return pd.DataFrame(rows).sort_values(
+        _SORT, key=lambda s: s.map(_ORDER).fillna(9) if s.name == "experiment" else s, kind="stable",
+    ).reset_index(drop=True)
+
+
+def summarise(rows: pd.DataFrame) -> pd.DataFrame:
+    """Mean and standard deviation (ddof=1) across folds of each experiment, window, model, split and top-k."""
+    keys = ["experiment", "window", "model", "kind", "split", "top_k"]
+    grouped = rows.groupby(keys, sort=False)["accuracy"]
+    return grouped.agg(mean="mean", sd="std", folds="count").reset_index()
+
+
+def _predictors(config: TrainConfig, ctx: StageContext, plan: Mapping[str, ExperimentPlan],
+                data: Mapping[tuple[str, int], RunData], table: pd.DataFrame, summary: pd.DataFrame,
+                runs: Sequence[RunResult]) -> dict[str, Predictor]:
+    """Each experiment's deployable network: its best fold model, or the best network retrained on everything."""
+    choices = {experiment: choose(summary, experiment) for experiment in plan}
+    if config.predictor == "best_fold":
+        return {experiment: best_fold(experiment, choice, table, runs) for experiment, choice in choices.items()}
+    specs = [final_spec(config, ctx.seed, experiment, choice.architecture, choice.window, plan[experiment].final)
+             for experiment, choice in choices.items()]
+    finals = run_jobs([(train_run, (spec, data[(spec.experiment, spec.window)])) for spec in specs],
+                      n_jobs=config.n_jobs, progress=ctx.progress, description="train: final models", monitored="val")
+    return {spec.experiment: Predictor(spec.experiment, choices[spec.experiment], Retrained.of(final), final.state)
+            for spec, final in zip(specs, finals, strict=True)}
+
+
+def _write_predictors(out: Path, predictors: Mapping[str, Predictor], datasets: Datasets, config: TrainConfig,
+                      protocol_name: str) -> dict[str, str]:
+    """Export each predictor; their paths relative to ``out``, by experiment."""
+    training = {"early_stopping": config.early_stopping, "mode": config.training, "protocol": protocol_name}
+    paths = {}
+    for experiment, predictor in predictors.items():
+        dataset = datasets[(experiment, predictor.choice.window)]
+        path = export(files.predictor_file(out, experiment), predictor, dataset, training)
+        paths[experiment] = str(path.relative_to(out))
+    return paths
+
+
+def _metrics_document(config: TrainConfig, datasets: Datasets, plan: Mapping[str, ExperimentPlan],
+                      predictors: Mapping[str, Predictor], paths: Mapping[str, str], runs: Sequence[RunResult],
+                      summary: pd.DataFrame, table: pd.DataFrame) -> dict[str, Any]:
+    """``metrics.json``: settings, each experiment's folds, datasets and predictor, every run, both tables."""
+    validation = config.early_stopping == "validation"
+    experiments = {
+        experiment: {
+            "n_situations": int(len(info.folds.situations)),
+            "folds": [ids(test) for test in info.folds.test_situations],
+            "validation": [ids(split.monitor) for split in info.splits] if validation else None,
+            "datasets": {
+                str(d.window): {"n_windows": d.n_unique, "n_samples": d.n_samples,
+                                "compression_ratio": round(d.compression_ratio, 3)}
+                for (e, _), d in datasets.items() if e == experiment
+            },
+            "predictor": {**predictors[experiment].record(), "path": paths[experiment]},
+        }
+        for experiment, info in plan.items()
+    }
+    return {
         "early_stopping": config.early_stopping,
         "early_stopping_note": (
-            "stopped on a validation split of each fold's training situations"
-            if config.early_stopping == "validation"
+            "stopped on a validation split of each fold's training situations" if validation
             else "stopped on the test fold, as the paper did: test accuracy is optimistically biased"
         ),
         "training": config.training,
         "settings": config.model_dump(mode="json"),
-        "experiments": {
-            experiment: {
-                "n_situations": int(len(info["folds"].situations)),
-                "folds": [_ids(ids) for ids in info["folds"].test_situations],
-                "validation": [_ids(s["monitor"]) for s in info["splits"]] if config.early_stopping == "validation"
-                else None,
-                "datasets": {
-                    str(d.window): {"n_windows": d.n_unique, "n_samples": d.n_samples,
-                                    "compression_ratio": round(d.compression_ratio, 3)}
-                    for (e, _), d in datasets.items() if e == experiment
-                },
-                "predictor": chosen[experiment],
-            }
-            for experiment, info in plan.items()
-        },
-        "runs": runs,
+        "experiments": experiments,
+        "runs": [result.record() for result in runs],
         "summary": summary.replace({np.nan: None}).to_dict(orient="records"),
         "metrics": table.to_dict(orient="records"),
     }
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=1, default=_json_default) + "\n")
 
+
+def _summary_line(predictors: Mapping[str, Predictor], summary: pd.DataFrame) -> str:
+    """Per experiment: the chosen network's test top-1, with the oracle ceiling and the best baseline of its window."""
     parts = []
-    for experiment, info in chosen.items():
-        here = summary[(summary["experiment"] == experiment) & (summary["window"] == info["window"])
+    for experiment, predictor in predictors.items():
+        choice = predictor.choice
+        here = summary[(summary["experiment"] == experiment) & (summary["window"] == choice.window)
                        & (summary["split"] == "test") & (summary["top_k"] == 1)]
         oracle = here[here["kind"] == "oracle"]["mean"]
         baselines = here[here["kind"] == "baseline"].sort_values("mean", ascending=False)
-        text = (f"{experiment}: {info['architecture']} w{info['window']} test top-1 "
-                f"{100 * info['test_top1_mean']:.1f}±{100 * np.nan_to_num(info['test_top1_sd']):.1f}%")
+        text = (f"{experiment}: {choice.architecture} w{choice.window} test top-1 "
+                f"{100 * choice.test_top1_mean:.1f}±{100 * np.nan_to_num(choice.test_top1_sd):.1f}%")
         if len(oracle):
             text += f" (oracle {100 * float(oracle.iloc[0]):.1f}%"
             if len(baselines):
                 text += f", {baselines.iloc[0]['model']} {100 * float(baselines.iloc[0]['mean']):.1f}%"
             text += ")"
         parts.append(text)
-    minutes = (time.perf_counter() - started) / 60
-    return "; ".join(parts) + f"; early stopping on {monitored}, {len(runs)} runs in {minutes:.1f} min"
+    return "; ".join(parts)
 
 
 def _json_default(value: Any) -> Any:
-    if isinstance(value, (np.integer,)):
+    """numpy scalars and arrays as JSON (the accuracies and seeds some records hold)."""
+    if isinstance(value, np.integer):
         return int(value)
-    if isinstance(value, (np.floating,)):
+    if isinstance(value, np.floating):
         return float(value)
     if isinstance(value, np.ndarray):
         return value.tolist()
-    if isinstance(value, Folds):
-        return [list(map(int, ids)) for ids in value.test_situations]
     raise TypeError(f"not JSON-able: {type(value).__name__}")

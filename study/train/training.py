@@ -49,7 +49,7 @@ class TrainSettings:
     mode: str = "unique"
 
     @classmethod
-    def from_config(cls, config) -> "TrainSettings":
+    def from_config(cls, config) -> TrainSettings:
         """Settings of a ``models`` protocol section."""
         return cls(
             batch_size=config.batch_size,
@@ -172,6 +172,42 @@ def _accuracy(model: nn.Module, x: torch.Tensor, counts: np.ndarray) -> float:
     return top_k_accuracy(predict_proba(model, x), counts, 1)
 
 
+def _batch_loss(model: nn.Module, x: torch.Tensor, counts: np.ndarray,
+                mode: str) -> tuple[int, Callable[[torch.Tensor], torch.Tensor]]:
+    """The number of rows an epoch shuffles, and the loss of a batch of those rows, in a training mode.
+
+    A row is a unique window (``unique``: the batch loss is
+    :func:`count_weighted_loss`) or one sample (``per_sample``:
+    :func:`per_sample_loss`).
+    """
+    counts_t = torch.from_numpy(np.ascontiguousarray(counts, dtype=np.float32))
+    if mode == "per_sample":
+        sample_window, sample_label = expand_counts(np.asarray(counts))
+        window_t, label_t = torch.from_numpy(sample_window), torch.from_numpy(sample_label)
+        return len(sample_window), lambda rows: per_sample_loss(model(x[window_t[rows]]), label_t[rows])
+    if mode == "unique":
+        # Expected samples in a batch of batch_size windows: the normaliser that makes
+        # each batch loss an unbiased estimate of the per-sample mean loss.
+        per_window = float(counts_t.sum()) / max(len(x), 1)
+        return len(x), lambda rows: count_weighted_loss(model(x[rows]), counts_t[rows], len(rows) * per_window)
+    raise ValueError(f"unknown training mode {mode!r}")
+
+
+def _train_epoch(optimiser: torch.optim.Optimizer, order: torch.Tensor, batch_size: int,
+                 batch_loss: Callable[[torch.Tensor], torch.Tensor]) -> float:
+    """One pass over the rows in ``order``, a step per batch; the epoch's mean loss per row."""
+    n_rows = len(order)
+    epoch_loss = 0.0
+    for begin in range(0, n_rows, batch_size):
+        rows = order[begin : begin + batch_size]
+        loss = batch_loss(rows)
+        epoch_loss += loss.item() * len(rows) / n_rows
+        optimiser.zero_grad(set_to_none=True)
+        loss.backward()
+        optimiser.step()
+    return epoch_loss
+
+
 def fit(
     model: nn.Module,
     x: torch.Tensor,
@@ -209,21 +245,7 @@ def fit(
     params = [p for p in model.parameters() if p.requires_grad]
     optimiser = torch.optim.Adam(params, lr=settings.learning_rate, eps=ADAM_EPSILON, fused=True)
     generator = torch.Generator().manual_seed(int(seed) % (2**63))
-    counts_t = torch.from_numpy(np.ascontiguousarray(counts, dtype=np.float32))
-    n_windows = len(x)
-    n_samples = float(counts_t.sum())
-    if settings.mode == "per_sample":
-        sample_window, sample_label = expand_counts(np.asarray(counts))
-        sample_window_t = torch.from_numpy(sample_window)
-        sample_label_t = torch.from_numpy(sample_label)
-        n_rows = len(sample_window)
-    elif settings.mode == "unique":
-        n_rows = n_windows
-        # Expected samples in a batch of batch_size windows: the normaliser that makes
-        # each batch loss an unbiased estimate of the per-sample mean loss.
-        per_window = n_samples / max(n_windows, 1)
-    else:
-        raise ValueError(f"unknown training mode {settings.mode!r}")
+    n_rows, batch_loss = _batch_loss(model, x, counts, settings.mode)
 
     result = FitResult()
     best_accuracy = -np.inf
@@ -232,20 +254,7 @@ def fit(
     for epoch in range(1, settings.max_epochs + 1):
         start = time.perf_counter()
         order = torch.randperm(n_rows, generator=generator)
-        epoch_loss = 0.0
-        for begin in range(0, n_rows, settings.batch_size):
-            rows = order[begin : begin + settings.batch_size]
-            if settings.mode == "per_sample":
-                logits = model(x[sample_window_t[rows]])
-                loss = per_sample_loss(logits, sample_label_t[rows])
-                epoch_loss += loss.item() * len(rows) / n_rows
-            else:
-                logits = model(x[rows])
-                loss = count_weighted_loss(logits, counts_t[rows], len(rows) * per_window)
-                epoch_loss += loss.item() * len(rows) / n_rows
-            optimiser.zero_grad(set_to_none=True)
-            loss.backward()
-            optimiser.step()
+        epoch_loss = _train_epoch(optimiser, order, settings.batch_size, batch_loss)
         result.seconds.append(time.perf_counter() - start)
         result.train_loss.append(epoch_loss)
         result.epochs = epoch
