@@ -1,31 +1,26 @@
 """Figures like the paper's Figures 5 and 6: accuracy against detection attempts, as SVG.
 
-Written with matplotlib's Agg backend and fixed SVG metadata and ids, so the
-same metrics give byte-identical files (the runner compares outputs by content).
+Drawn under :func:`study._svg.svg_style` and written by
+:func:`study._svg.save_svg`, so the same metrics give byte-identical files (the
+runner compares outputs by content). matplotlib is imported by the functions
+that draw, and its backend is chosen there, not when this module is imported.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import matplotlib
+import pandas as pd
 
-matplotlib.use("Agg")
+from study._svg import save_svg, svg_style
+from study.train.metrics import TOP_K
 
-import matplotlib.pyplot as plt  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from study.train.metrics import TOP_K  # noqa: E402
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 _TITLES = {"screen": "screen (2D animation)", "vr": "VR (3D animation)"}
 _BASELINE_STYLE = {"mashaghi": "s", "aliasghari": "D", "majority": "v", "nearest": "^"}
-
-
-def _save(fig: plt.Figure, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with plt.rc_context({"svg.hashsalt": "study-models", "svg.fonttype": "none"}):
-        fig.savefig(path, format="svg", metadata={"Date": None, "Creator": None}, bbox_inches="tight")
-    plt.close(fig)
 
 
 def plot_accuracy(summary: pd.DataFrame, experiment: str, path: Path) -> Path:
@@ -40,75 +35,99 @@ def plot_accuracy(summary: pd.DataFrame, experiment: str, path: Path) -> Path:
     path : Path
         The SVG to write.
 
+    Returns
+    -------
+    Path
+        ``path``.
+
     Notes
     -----
     Error bars are one standard deviation across folds; the dotted line on
     each panel is the oracle ceiling of the same window size.
     """
+    import matplotlib.pyplot as plt
+
     rows = summary[summary["experiment"] == experiment]
     networks = rows[rows["kind"] == "network"]
     architectures = sorted(networks["model"].unique())
     splits = ["train", "test"]
-    fig, axes = plt.subplots(len(splits), max(1, len(architectures)), figsize=(4.2 * max(1, len(architectures)), 6.4),
-                             squeeze=False, sharey=True, layout="constrained")
-    windows = sorted(networks["window"].unique())
+    with svg_style():
+        figure, axes = plt.subplots(len(splits), max(1, len(architectures)),
+                                    figsize=(4.2 * max(1, len(architectures)), 6.4), squeeze=False, sharey=True,
+                                    layout="constrained")
+        for r, split in enumerate(splits):
+            for c, architecture in enumerate(architectures):
+                ax = axes[r][c]
+                _accuracy_lines(ax, rows, architecture, split)
+                letter = "abcdefgh"[r * len(architectures) + c]
+                ax.set_title(f"{letter}) {architecture}, {split} data")
+                ax.set_xticks(list(TOP_K))
+                if r == len(splits) - 1:
+                    ax.set_xlabel("detection attempts")
+                ax.grid(alpha=0.3)
+                if c == 0:
+                    ax.set_ylabel("accuracy (%)")
+                ax.legend(fontsize=8, loc="lower right")
+        figure.suptitle(f"{_TITLES.get(experiment, experiment)}: accuracy by detection attempts "
+                        "(dotted: oracle ceiling)")
+    return save_svg(figure, path, bbox_inches="tight")
+
+
+def _accuracy_lines(ax: Axes, rows: pd.DataFrame, architecture: str, split: str) -> None:
+    """One panel of :func:`plot_accuracy`: a line per window size, each with its oracle ceiling dotted."""
+    import matplotlib.pyplot as plt
+
+    networks = rows[rows["kind"] == "network"]
     colours = plt.get_cmap("tab10")
-    for r, split in enumerate(splits):
-        for c, architecture in enumerate(architectures):
-            ax = axes[r][c]
-            for i, window in enumerate(windows):
-                line = networks[(networks["model"] == architecture) & (networks["window"] == window)
-                                & (networks["split"] == split)].sort_values("top_k")
-                if line.empty:
-                    continue
-                ax.errorbar(line["top_k"], 100 * line["mean"], yerr=100 * line["sd"].fillna(0), marker="o",
-                            capsize=3, color=colours(i), label=f"window {window}")
-                oracle = rows[(rows["kind"] == "oracle") & (rows["window"] == window)
-                              & (rows["split"] == split)].sort_values("top_k")
-                if not oracle.empty:
-                    ax.plot(oracle["top_k"], 100 * oracle["mean"], linestyle=":", color=colours(i), alpha=0.8)
-            letter = "abcdefgh"[r * len(architectures) + c]
-            ax.set_title(f"{letter}) {architecture}, {split} data")
-            ax.set_xticks(list(TOP_K))
-            if r == len(splits) - 1:
-                ax.set_xlabel("detection attempts")
-            ax.grid(alpha=0.3)
-            if c == 0:
-                ax.set_ylabel("accuracy (%)")
-            ax.legend(fontsize=8, loc="lower right")
-    fig.suptitle(f"{_TITLES.get(experiment, experiment)}: accuracy by detection attempts (dotted: oracle ceiling)")
-    _save(fig, path)
-    return path
+    for i, window in enumerate(sorted(networks["window"].unique())):
+        line = networks[(networks["model"] == architecture) & (networks["window"] == window)
+                        & (networks["split"] == split)].sort_values("top_k")
+        if line.empty:
+            continue
+        ax.errorbar(line["top_k"], 100 * line["mean"], yerr=100 * line["sd"].fillna(0), marker="o",
+                    capsize=3, color=colours(i), label=f"window {window}")
+        oracle = rows[(rows["kind"] == "oracle") & (rows["window"] == window)
+                      & (rows["split"] == split)].sort_values("top_k")
+        if not oracle.empty:
+            ax.plot(oracle["top_k"], 100 * oracle["mean"], linestyle=":", color=colours(i), alpha=0.8)
 
 
 def plot_comparison(summary: pd.DataFrame, experiment: str, path: Path) -> Path:
-    """Test accuracy of the networks, the baselines and the oracle ceiling, one panel per window size."""
+    """Test accuracy of the networks, the baselines and the oracle ceiling, one panel per window size; ``path``."""
+    import matplotlib.pyplot as plt
+
     rows = summary[(summary["experiment"] == experiment) & (summary["split"] == "test")]
     windows = sorted(rows["window"].unique())
-    fig, axes = plt.subplots(1, max(1, len(windows)), figsize=(4.4 * max(1, len(windows)), 3.8), squeeze=False,
-                             sharey=True, layout="constrained")
+    with svg_style():
+        figure, axes = plt.subplots(1, max(1, len(windows)), figsize=(4.4 * max(1, len(windows)), 3.8),
+                                    squeeze=False, sharey=True, layout="constrained")
+        for c, window in enumerate(windows):
+            ax = axes[0][c]
+            _comparison_lines(ax, rows[rows["window"] == window])
+            ax.set_title(f"window {window}")
+            ax.set_xticks(list(TOP_K))
+            ax.set_xlabel("detection attempts")
+            ax.grid(alpha=0.3)
+            if c == 0:
+                ax.set_ylabel("test accuracy (%)")
+            ax.legend(fontsize=7, loc="lower right")
+        figure.suptitle(f"{_TITLES.get(experiment, experiment)}: networks, baselines and the oracle ceiling")
+    return save_svg(figure, path, bbox_inches="tight")
+
+
+def _comparison_lines(ax: Axes, here: pd.DataFrame) -> None:
+    """One panel of :func:`plot_comparison`: networks solid, baselines dashed, the oracle dotted black."""
+    import matplotlib.pyplot as plt
+
     colours = plt.get_cmap("tab10")
-    for c, window in enumerate(windows):
-        ax = axes[0][c]
-        here = rows[rows["window"] == window]
-        models = list(here.drop_duplicates("model")[["model", "kind"]].itertuples(index=False))
-        for i, (model, kind) in enumerate(models):
-            line = here[here["model"] == model].sort_values("top_k")
-            if kind == "oracle":
-                style = dict(color="black", linestyle=":", marker="")
-            elif kind == "baseline":
-                style = dict(color=colours(i), linestyle="--", marker=_BASELINE_STYLE.get(model, "x"))
-            else:
-                style = dict(color=colours(i), linestyle="-", marker="o")
-            ax.errorbar(line["top_k"], 100 * line["mean"], yerr=100 * line["sd"].fillna(0), capsize=3,
-                        label=model, **style)
-        ax.set_title(f"window {window}")
-        ax.set_xticks(list(TOP_K))
-        ax.set_xlabel("detection attempts")
-        ax.grid(alpha=0.3)
-        if c == 0:
-            ax.set_ylabel("test accuracy (%)")
-        ax.legend(fontsize=7, loc="lower right")
-    fig.suptitle(f"{_TITLES.get(experiment, experiment)}: networks, baselines and the oracle ceiling")
-    _save(fig, path)
-    return path
+    models = list(here.drop_duplicates("model")[["model", "kind"]].itertuples(index=False))
+    for i, (model, kind) in enumerate(models):
+        line = here[here["model"] == model].sort_values("top_k")
+        if kind == "oracle":
+            style = dict(color="black", linestyle=":", marker="")
+        elif kind == "baseline":
+            style = dict(color=colours(i), linestyle="--", marker=_BASELINE_STYLE.get(model, "x"))
+        else:
+            style = dict(color=colours(i), linestyle="-", marker="o")
+        ax.errorbar(line["top_k"], 100 * line["mean"], yerr=100 * line["sd"].fillna(0), capsize=3,
+                    label=model, **style)
