@@ -6,10 +6,12 @@ the same network called in memory (eager PyTorch, no export), on one thread.
 
 Run::
 
-    .venv/bin/python benchmarks/train_latency.py [--predictors runs/paper/train/predictors]
+    .venv/bin/python benchmarks/train_latency.py [--train runs/paper/train]
 
-Without trained predictors (the default folder missing), networks of the
-paper's four shapes with random weights are exported to a temporary folder:
+``--train`` is a train stage's folder (default: the paper protocol's, where
+``study run protocols/paper.yaml`` puts it); its predictors are found with
+:func:`study.train.files.predictor_file`. Without trained predictors, networks
+of the paper's shapes with random weights are exported to a temporary folder:
 latency does not depend on the weights.
 """
 
@@ -28,9 +30,12 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from study.protocol import load_protocol  # noqa: E402
+from study.runner import stage_dir  # noqa: E402
+from study.schedule.model import SCREEN_FEATURES, SCREEN_TARGETS, VR_FEATURES, VR_TARGETS  # noqa: E402
+from study.train.files import predictor_file  # noqa: E402
 from study.train.networks import build_model  # noqa: E402
 from study.train.predictor import GazePredictor, export_predictor  # noqa: E402
-from study.schedule.model import SCREEN_FEATURES, SCREEN_TARGETS, VR_FEATURES, VR_TARGETS  # noqa: E402
 
 SHAPES = (  # experiment, architecture, window
     ("screen", "lstm", 24),
@@ -70,15 +75,42 @@ def _time(function, n: int) -> list[float]:
     return out
 
 
+def _measure(predictor: GazePredictor, n_frames: int, rng: np.random.Generator) -> str:
+    """One line of the table: ``step`` latency (median, 95th percentile), the eager network's, the budget."""
+    budget = 1000 / (24 if predictor.experiment == "screen" else 25)
+    frames = rng.normal(size=(n_frames, predictor.n_persons, predictor.n_features)).astype(np.float32)
+    iterator = iter(range(10**9))
+
+    def step() -> None:
+        predictor.step(frames[next(iterator) % len(frames)])
+
+    step_ms = _time(step, n_frames)
+    n_values = predictor.n_persons * predictor.n_features
+    model = build_model(predictor.architecture, predictor.window, n_values, len(predictor.target_names)).eval()
+    window = torch.from_numpy(rng.normal(size=(1, predictor.window, n_values)).astype(np.float32))
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    with torch.inference_mode():
+        eager_ms = _time(lambda: torch.softmax(model(window), dim=1), n_frames)
+    torch.set_num_threads(previous)
+    median = statistics.median(step_ms)
+    p95 = float(np.percentile(step_ms, 95))
+    label = f"{predictor.experiment} {predictor.architecture} w{predictor.window}"
+    return (f"{label:34}{median:16.3f}{p95:9.3f}{statistics.median(eager_ms):10.3f}{budget:11.1f}"
+            f"{100 * median / budget:7.1f}%")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--predictors", type=Path, default=ROOT / "runs" / "paper" / "train" / "predictors")
+    parser.add_argument("--train", type=Path, default=None,
+                        help="a train stage's folder (default: the paper protocol's)")
     parser.add_argument("--frames", type=int, default=500)
     args = parser.parse_args()
+    train = args.train or stage_dir(load_protocol(ROOT / "protocols" / "paper.yaml"), "train")
     temporary = None
-    if args.predictors.is_dir() and any(args.predictors.glob("*.pt")):
-        paths = sorted(args.predictors.glob("*.pt"))
-        print(f"predictors: {args.predictors}")
+    paths = [p for p in (predictor_file(train, e) for e in ("screen", "vr")) if p.is_file()]
+    if paths:
+        print(f"predictors: {', '.join(map(str, paths))}")
     else:
         temporary = tempfile.TemporaryDirectory()
         paths = _random_predictors(Path(temporary.name))
@@ -86,29 +118,7 @@ def main() -> int:
     rng = np.random.default_rng(0)
     print(f"\n{'predictor':34}{'step median ms':>16}{'p95 ms':>9}{'eager ms':>10}{'budget ms':>11}{'share':>8}")
     for path in paths:
-        predictor = GazePredictor.load(path)
-        budget = 1000 / (24 if predictor.experiment == "screen" else 25)
-        frames = rng.normal(size=(args.frames, predictor.n_persons, predictor.n_features)).astype(np.float32)
-        iterator = iter(range(10**9))
-
-        def step() -> None:
-            predictor.step(frames[next(iterator) % len(frames)])
-
-        step_ms = _time(step, args.frames)
-        model = build_model(predictor.architecture, predictor.window, predictor.n_persons * predictor.n_features,
-                            len(predictor.target_names)).eval()
-        window = torch.from_numpy(rng.normal(size=(1, predictor.window, predictor.n_persons * predictor.n_features))
-                                  .astype(np.float32))
-        previous = torch.get_num_threads()
-        torch.set_num_threads(1)
-        with torch.inference_mode():
-            eager_ms = _time(lambda: torch.softmax(model(window), dim=1), args.frames)
-        torch.set_num_threads(previous)
-        median = statistics.median(step_ms)
-        p95 = float(np.percentile(step_ms, 95))
-        label = f"{predictor.experiment} {predictor.architecture} w{predictor.window}"
-        print(f"{label:34}{median:16.3f}{p95:9.3f}{statistics.median(eager_ms):10.3f}{budget:11.1f}"
-              f"{100 * median / budget:7.1f}%")
+        print(_measure(GazePredictor.load(path), args.frames, rng))
     if temporary is not None:
         temporary.cleanup()
     return 0

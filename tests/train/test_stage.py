@@ -1,4 +1,4 @@
-"""The train stage end to end on tiny synthetic datasets."""
+"""The train stage end to end on the window datasets of a tiny protocol (see conftest.py)."""
 
 import dataclasses
 import json
@@ -7,25 +7,17 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from study.context import StageContext, missing_files, undeclared_files
+from study.dataset import load_datasets
+from study.dataset.files import dataset_name
 from study.errors import DataError
-from study.train import GazePredictor, TrainConfig, run
-from study.train._synthetic import synthetic_dataset
 from study.progress import Progress
-from study.runner import StageContext
-
-DATASETS = (("screen", 6), ("screen", 10), ("vr", 8))
-
-
-def _datasets(folder):
-    folder.mkdir()
-    for experiment, window in DATASETS:
-        dataset = synthetic_dataset(experiment, window, n_situations=9, situation_frames=30, n_participants=3, seed=4)
-        dataset.save(folder / f"{experiment}_w{window}.npz")
-    return folder
+from study.train import GazePredictor, TrainConfig, run
+from study.train.files import PUBLISHES, figure_files, load_metrics, load_predictor, load_summary
 
 
-def _run(tmp_path, config, datasets):
-    out = tmp_path / "out"
+def _run(tmp_path, config, datasets, name="out"):
+    out = tmp_path / name
     out.mkdir()
     ctx = StageContext("train", 99, {"dataset": datasets}, out, Progress(quiet=True), "tiny")
     with ctx.progress:
@@ -33,12 +25,16 @@ def _run(tmp_path, config, datasets):
     return out, summary
 
 
+def _files(folder):
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
 @pytest.fixture(scope="module")
-def stage(tmp_path_factory):
+def stage(tmp_path_factory, tiny_datasets):
     tmp_path = tmp_path_factory.mktemp("stage")
     config = TrainConfig(folds=3, max_epochs=2, patience=1, n_jobs=2, baseline_generations=5,
-                          baseline_population=5)
-    out, summary = _run(tmp_path, config, _datasets(tmp_path / "dataset"))
+                         baseline_population=5)
+    out, summary = _run(tmp_path, config, tiny_datasets)
     return config, out, summary
 
 
@@ -52,13 +48,29 @@ def test_writes_every_output(stage):
     ]
     assert summary.startswith("screen: ") and "; vr: " in summary and "early stopping on val" in summary
     assert "<svg" in (out / "figures/screen_accuracy.svg").read_text()
+    # What it writes is what train/files.py declares, and all of it.
+    assert undeclared_files(out, PUBLISHES) == [] and missing_files(out, PUBLISHES) == []
 
 
-def test_metrics_cover_every_model_fold_split_and_attempt(stage):
+def test_the_loaders_read_what_the_stage_wrote(stage):
+    _, out, _ = stage
+    assert load_summary(out).equals(pd.read_csv(out / "summary.csv"))
+    assert load_metrics(out) == json.loads((out / "metrics.json").read_text())
+    assert [p.name for p in figure_files(out)] == [
+        "screen_accuracy.svg", "screen_comparison.svg", "vr_accuracy.svg", "vr_comparison.svg"]
+    for experiment in ("screen", "vr"):
+        predictor = load_predictor(out, experiment)
+        chosen = load_metrics(out)["experiments"][experiment]["predictor"]
+        assert (predictor.experiment, predictor.architecture, predictor.window) == (
+            experiment, chosen["architecture"], chosen["window"])
+
+
+def test_metrics_cover_every_model_fold_split_and_attempt(stage, tiny_datasets):
     _, out, _ = stage
     table = pd.read_csv(out / "metrics.csv")
-    # Per dataset: 2 networks + 4 baselines + the oracle, x 3 folds x 2 splits x 3 attempts.
-    assert len(table) == len(DATASETS) * 7 * 3 * 2 * 3
+    # Per dataset (screen w6 and w10, VR w8): 2 networks + 4 baselines + the oracle, x 3 folds x 2 splits x 3 attempts.
+    n_datasets = len(load_datasets(tiny_datasets))
+    assert n_datasets == 3 and len(table) == n_datasets * 7 * 3 * 2 * 3
     per_model = table.groupby(["experiment", "window", "model"]).size()
     assert set(per_model) == {18}
     assert set(table["model"]) == {"lstm", "transformer", "mashaghi", "aliasghari", "majority", "nearest", "oracle"}
@@ -77,19 +89,23 @@ def test_metrics_cover_every_model_fold_split_and_attempt(stage):
         assert row.folds == 3
 
 
-def test_folds_and_runs_in_metrics_json(stage):
+def test_folds_and_runs_in_metrics_json(stage, tiny_datasets):
     config, out, _ = stage
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["early_stopping"] == "validation" and metrics["training"] == "unique"
+    datasets = load_datasets(tiny_datasets)
     for experiment in ("screen", "vr"):
+        situations = sorted({int(s) for (e, _), d in datasets.items() if e == experiment for s in d.situation})
         info = metrics["experiments"][experiment]
+        assert info["n_situations"] == len(situations) >= 8
         tested = sorted(s for fold in info["folds"] for s in fold)
-        assert tested == list(range(9))  # each situation in exactly one test fold
-        for fold, validation in zip(info["folds"], info["validation"]):
-            assert not set(fold) & set(validation)  # validation comes from training situations
+        assert tested == situations  # each situation in exactly one test fold
+        for fold, validation in zip(info["folds"], info["validation"], strict=True):
+            assert validation and not set(fold) & set(validation)  # validation comes from training situations
     runs = metrics["runs"]
     assert len(runs) == 3 * 2 * 3
     assert all(1 <= r["epochs"] <= config.max_epochs and len(r["monitored"]) == r["epochs"] for r in runs)
+    assert all("seconds" not in r for r in runs)  # timings stay out of the files
 
 
 def test_exported_predictors_are_the_best_models(stage):
@@ -105,23 +121,29 @@ def test_exported_predictors_are_the_best_models(stage):
         assert (predictor.experiment, predictor.architecture, predictor.window) == (
             experiment, chosen["architecture"], chosen["window"])
         assert predictor.metadata["training"]["source"] == "retrain"
+        assert {k: predictor.metadata["training"][k] for k in chosen if k != "path"} == {
+            k: v for k, v in chosen.items() if k != "path"}
         # The training range travels with the model: every feature bounded, presence within 0..1.
         low, high = (np.array(predictor.metadata[k], dtype=float) for k in ("input_low", "input_high"))
         assert np.isfinite(low).all() and (low <= high).all()
         presence = list(predictor.feature_names).index("presence")
-        assert set(low[presence::predictor.n_features]) <= {0.0, 1.0} and set(high[presence::predictor.n_features]) == {1.0}
+        assert set(low[presence::predictor.n_features]) <= {0.0, 1.0}
+        assert set(high[presence::predictor.n_features]) == {1.0}
         target, probabilities = predictor.step(np.zeros((predictor.n_persons, predictor.n_features)))
         assert 0 <= target < len(predictor.target_names) == len(probabilities)
 
 
-def test_paper_mode_stops_on_the_test_fold(tmp_path):
+def _vr_only(tmp_path, vr_dataset):
+    folder = tmp_path / "dataset"
+    folder.mkdir()
+    vr_dataset.save(folder / dataset_name("vr", 8))
+    return folder
+
+
+def test_paper_mode_stops_on_the_test_fold(tmp_path, vr_dataset):
     config = TrainConfig(architectures=["lstm"], folds=3, max_epochs=2, patience=1, early_stopping="test",
-                          baselines=[])
-    datasets = tmp_path / "dataset"
-    datasets.mkdir()
-    synthetic_dataset("vr", 8, n_situations=9, situation_frames=30, n_participants=3, seed=4).save(
-        datasets / "vr_w8.npz")
-    out, summary = _run(tmp_path, config, datasets)
+                         baselines=[])
+    out, summary = _run(tmp_path, config, _vr_only(tmp_path, vr_dataset))
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["early_stopping"] == "test" and "early stopping on test" in summary
     assert metrics["experiments"]["vr"]["validation"] is None
@@ -130,50 +152,77 @@ def test_paper_mode_stops_on_the_test_fold(tmp_path):
     assert set(pd.read_csv(out / "metrics.csv")["model"]) == {"lstm", "oracle"}
 
 
-def _counts_mismatch(folder):
-    dataset = synthetic_dataset("vr", 8, n_situations=9, situation_frames=30, n_participants=3, seed=4)
+def test_best_fold_exports_the_chosen_networks_best_fold_model(tmp_path, vr_dataset):
+    config = TrainConfig(architectures=["lstm"], folds=3, max_epochs=2, patience=1, predictor="best_fold",
+                         baselines=["nearest"], n_jobs=1)
+    out, _ = _run(tmp_path, config, _vr_only(tmp_path, vr_dataset))
+    chosen = load_metrics(out)["experiments"]["vr"]["predictor"]
+    table = pd.read_csv(out / "metrics.csv")
+    folds = table[(table["model"] == "lstm") & (table["split"] == "test") & (table["top_k"] == 1)]
+    best = folds.sort_values(["accuracy", "fold"], ascending=[False, True]).iloc[0]
+    assert chosen["source"] == "best_fold" and chosen["fold"] == best["fold"]
+    assert chosen["test_top1"] == pytest.approx(best["accuracy"], abs=1e-6)
+    assert load_predictor(out, "vr").metadata["training"]["fold"] == best["fold"]
+
+
+def test_same_inputs_give_the_same_bytes_whatever_the_number_of_workers(tmp_path, vr_dataset):
+    config = TrainConfig(architectures=["lstm"], folds=3, max_epochs=2, patience=1, baselines=["majority", "nearest"])
+    datasets = _vr_only(tmp_path, vr_dataset)
+    serial, _ = _run(tmp_path, config.model_copy(update={"n_jobs": 1}), datasets, "serial")
+    parallel, _ = _run(tmp_path, config.model_copy(update={"n_jobs": 2}), datasets, "parallel")
+    first, second = _files(serial), _files(parallel)
+    assert sorted(first) == sorted(second) and len(first) == 6
+    for name in first:
+        if name != "metrics.json":  # it records the settings, n_jobs among them
+            assert first[name] == second[name], name
+    documents = [json.loads(files["metrics.json"]) for files in (first, second)]
+    for document in documents:
+        document["settings"].pop("n_jobs")
+    assert documents[0] == documents[1]
+
+
+def _counts_mismatch(folder, dataset):
     dataclasses.replace(dataset, counts=dataset.counts[:, :2]).save(folder / "vr_w8.npz")
 
 
-def _no_samples(folder):
-    dataset = synthetic_dataset("vr", 8, n_situations=9, situation_frames=30, n_participants=3, seed=4)
+def _no_samples(folder, dataset):
     dataclasses.replace(dataset, counts=np.zeros_like(dataset.counts)).save(folder / "vr_w8.npz")
 
 
 @pytest.mark.parametrize(
     ("make", "message"),
     [
-        (lambda folder: None, r"dataset: no window datasets \(<experiment>_w<window>.npz\) to train on"),
+        (lambda folder, dataset: None, r"dataset: no window datasets \(<experiment>_w<window>.npz\) to train on"),
         (_counts_mismatch, r"vr_w8.npz: counts have shape \(\d+, 2\), expected \(\d+, 3\)"),
         (_no_samples, r"vr_w8.npz: no labelled samples"),
-        (lambda folder: (folder / "vr_w8.npz").write_bytes(b"PK\x03\x04 truncated"),
+        (lambda folder, dataset: (folder / "vr_w8.npz").write_bytes(b"PK\x03\x04 truncated"),
          r"dataset: cannot read the window datasets"),
     ],
 )
-def test_bad_datasets_are_data_errors(tmp_path, make, message):
+def test_bad_datasets_are_data_errors(tmp_path, vr_dataset, make, message):
     folder = tmp_path / "dataset"
     folder.mkdir()
-    make(folder)
+    make(folder, vr_dataset)
     with pytest.raises(DataError, match=message):
         _run(tmp_path, TrainConfig(folds=3), folder)
 
 
-def test_results_do_not_depend_on_the_number_of_workers(stage):
+def test_results_do_not_depend_on_the_number_of_workers(vr_dataset):
     from study.train._parallel import run_jobs
     from study.train.crossval import RunData, RunSpec, train_run
     from study.train.training import TrainSettings
 
-    dataset = synthetic_dataset("vr", 8, n_situations=9, situation_frames=30, n_participants=3, seed=4)
-    data = RunData.from_dataset(dataset)
+    data = RunData.from_dataset(vr_dataset)
+    situations = tuple(int(s) for s in np.unique(vr_dataset.situation))
     specs = [
-        RunSpec("vr", architecture, 8, 0, train_situations=(0, 1, 2, 3, 4, 5), monitor_situations=(6,),
-                test_situations=(7, 8), init_seed=11, shuffle_seed=12,
+        RunSpec("vr", architecture, 8, 0, train_situations=situations[:8], monitor_situations=situations[8:9],
+                test_situations=situations[9:], init_seed=11, shuffle_seed=12,
                 settings=TrainSettings(max_epochs=2, patience=1))
         for architecture in ("lstm", "transformer")
     ]
     parallel = run_jobs([(train_run, (s, data)) for s in specs], n_jobs=2, progress=Progress(quiet=True),
                         description="parallel")
     serial = [train_run(s, data) for s in specs]
-    for a, b in zip(parallel, serial):
-        a.pop("seconds"), b.pop("seconds")
-        assert a == b
+    for a, b in zip(parallel, serial, strict=True):
+        assert dataclasses.replace(a, seconds=[]) == dataclasses.replace(b, seconds=[])
+        assert a.test is not None and a.monitor is not None
