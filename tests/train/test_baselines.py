@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from study.errors import DataError
-from study.train.baselines import evaluate_baseline, make_baseline, scene_from_frames
 from study.schedule.model import SCREEN_FEATURES, VR_FEATURES
+from study.train.baselines import evaluate_baseline, make_baseline, scene_from_frames
 
 N_PERSONS, N_CLASSES = 4, 5  # four people and the box
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from study.errors import ProtocolError
-from study.train.folds import situation_folds, validation_situations
 from study.seeds import make_rng
+from study.train.folds import situation_folds, validation_situations
 
 
 def test_every_situation_is_in_exactly_one_test_fold():
@@ -28,8 +28,8 @@ def test_folds_are_reproducible_from_the_seed():
     a = situation_folds(np.arange(50), 5, make_rng(1, "folds", "vr"))
     b = situation_folds(np.arange(50), 5, make_rng(1, "folds", "vr"))
     c = situation_folds(np.arange(50), 5, make_rng(2, "folds", "vr"))
-    assert all(np.array_equal(x, y) for x, y in zip(a.test_situations, b.test_situations))
-    assert not all(np.array_equal(x, y) for x, y in zip(a.test_situations, c.test_situations))
+    assert all(np.array_equal(x, y) for x, y in zip(a.test_situations, b.test_situations, strict=True))
+    assert not all(np.array_equal(x, y) for x, y in zip(a.test_situations, c.test_situations, strict=True))
 
 
 def test_validation_split_comes_from_the_training_situations():
@@ -44,8 +44,10 @@ def test_validation_split_comes_from_the_training_situations():
 @pytest.mark.parametrize(
     ("call", "message"),
     [
-        (lambda: situation_folds(np.arange(4), 10, make_rng(0)), "models.folds: 10 folds need at least 10 social situations, the dataset has 4"),
-        (lambda: validation_situations(np.array([3]), 0.1, make_rng(0)), "models.validation_fraction: a validation split needs at least 2"),
+        (lambda: situation_folds(np.arange(4), 10, make_rng(0)),
+         "models.folds: 10 folds need at least 10 social situations, the dataset has 4"),
+        (lambda: validation_situations(np.array([3]), 0.1, make_rng(0)),
+         "models.validation_fraction: a validation split needs at least 2"),
     ],
 )
 def test_impossible_splits_are_protocol_errors(call, message):

@@ -82,7 +82,7 @@ def test_transformer_matches_keras(keras, window, n_features, n_classes):
 
     with torch.no_grad():
         net.position.copy_(_t(position.embedding.weights[0].numpy()))
-        for block, (attention, norm_attention, ff_in, ff_out, norm_ff) in zip(net.blocks, blocks):
+        for block, (attention, norm_attention, ff_in, ff_out, norm_ff) in zip(net.blocks, blocks, strict=True):
             for mine, theirs in ((block.attention.query, attention._query_dense),
                                  (block.attention.key, attention._key_dense),
                                  (block.attention.value, attention._value_dense)):

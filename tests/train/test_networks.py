@@ -3,6 +3,7 @@
 import pytest
 import torch
 
+from study.errors import ProtocolError
 from study.train.networks import (
     GazeLSTM,
     GazeTransformer,
@@ -10,7 +11,6 @@ from study.train.networks import (
     build_model,
     count_parameters,
 )
-from study.errors import ProtocolError
 
 
 @pytest.mark.parametrize(

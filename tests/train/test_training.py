@@ -44,7 +44,7 @@ def test_count_weighted_loss_equals_per_sample_loss(windows_and_counts, architec
     model.zero_grad()
     sample_loss = per_sample_loss(model(x[torch.from_numpy(window)]), torch.from_numpy(label))
     sample_grads = torch.autograd.grad(sample_loss, [p for p in model.parameters() if p.requires_grad])
-    for a, b in zip(unique_grads, sample_grads):
+    for a, b in zip(unique_grads, sample_grads, strict=True):
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
 
 
@@ -87,7 +87,7 @@ def _train(mode, seed=5, max_epochs=3, patience=10, monitor=True):
 def test_training_is_reproducible(mode):
     a, result_a = _train(mode)
     b, result_b = _train(mode)
-    for pa, pb in zip(a.state_dict().values(), b.state_dict().values()):
+    for pa, pb in zip(a.state_dict().values(), b.state_dict().values(), strict=True):
         assert torch.equal(pa, pb)
     assert result_a.monitored == result_b.monitored
     c, _ = _train(mode, seed=6)
