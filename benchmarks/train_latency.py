@@ -56,11 +56,20 @@ def _random_predictors(folder: Path) -> list[Path]:
         n_values = persons * len(features)
         torch.manual_seed(0)
         model = build_model(architecture, window, n_values, len(targets))
-        paths.append(export_predictor(
-            folder / f"{experiment}_{architecture}_w{window}.pt", model, experiment=experiment,
-            architecture=architecture, window=window, mean=np.zeros(n_values), std=np.ones(n_values),
-            feature_names=features, target_names=targets, n_persons=persons,
-        ))
+        paths.append(
+            export_predictor(
+                folder / f"{experiment}_{architecture}_w{window}.pt",
+                model,
+                experiment=experiment,
+                architecture=architecture,
+                window=window,
+                mean=np.zeros(n_values),
+                std=np.ones(n_values),
+                feature_names=features,
+                target_names=targets,
+                n_persons=persons,
+            )
+        )
     return paths
 
 
@@ -96,14 +105,17 @@ def _measure(predictor: GazePredictor, n_frames: int, rng: np.random.Generator) 
     median = statistics.median(step_ms)
     p95 = float(np.percentile(step_ms, 95))
     label = f"{predictor.experiment} {predictor.architecture} w{predictor.window}"
-    return (f"{label:34}{median:16.3f}{p95:9.3f}{statistics.median(eager_ms):10.3f}{budget:11.1f}"
-            f"{100 * median / budget:7.1f}%")
+    return (
+        f"{label:34}{median:16.3f}{p95:9.3f}{statistics.median(eager_ms):10.3f}{budget:11.1f}"
+        f"{100 * median / budget:7.1f}%"
+    )
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--train", type=Path, default=None,
-                        help="a train stage's folder (default: the paper protocol's)")
+    parser.add_argument(
+        "--train", type=Path, default=None, help="a train stage's folder (default: the paper protocol's)"
+    )
     parser.add_argument("--frames", type=int, default=500)
     args = parser.parse_args()
     train = args.train or stage_dir(load_protocol(ROOT / "protocols" / "paper.yaml"), "train")

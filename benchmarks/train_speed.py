@@ -81,12 +81,14 @@ def _keras_epoch(x_train: np.ndarray, counts: np.ndarray, n_features: int, n_cla
     from study.train.training import expand_counts
 
     window_index, label = expand_counts(counts)
-    model = keras.Sequential([
-        keras.Input(shape=x_train.shape[1:]),
-        keras.layers.LSTM(64, return_sequences=True),
-        keras.layers.LSTM(64),
-        keras.layers.Dense(n_classes, activation="softmax"),
-    ])
+    model = keras.Sequential(
+        [
+            keras.Input(shape=x_train.shape[1:]),
+            keras.layers.LSTM(64, return_sequences=True),
+            keras.layers.LSTM(64),
+            keras.layers.Dense(n_classes, activation="softmax"),
+        ]
+    )
     model.compile(optimizer=keras.optimizers.Adam(0.001), loss="sparse_categorical_crossentropy")
     xs = x_train[window_index]
     start = time.perf_counter()
@@ -129,8 +131,12 @@ def _train_to_early_stopping(initial: torch.nn.Module, fold: Fold, mode: str) ->
     result = fit(model, fold.x_train, fold.c_train, TrainSettings(mode=mode), seed=7, monitor=(fold.x_val, fold.c_val))
     total = time.perf_counter() - start
     probabilities = predict_proba(model, fold.x_test)
-    return {"epochs": result.epochs, "best": result.best_epoch, "total_s": total,
-            "test": [top_k_accuracy(probabilities, fold.c_test, k) for k in TOP_K]}
+    return {
+        "epochs": result.epochs,
+        "best": result.best_epoch,
+        "total_s": total,
+        "test": [top_k_accuracy(probabilities, fold.c_test, k) for k in TOP_K],
+    }
 
 
 def _print_speed(passes: int, per_sample_s: float, unique_s: float, keras_s: float | None, n_samples: int) -> None:
@@ -146,8 +152,10 @@ def _print_speed(passes: int, per_sample_s: float, unique_s: float, keras_s: flo
     issue = f"{KERAS_EPOCH_S[0] / unique_s:9.0f}-{KERAS_EPOCH_S[1] / unique_s:.0f}x"
     print(f"{'speed-up over Keras epoch (issue)':34}{'':14}{issue}{'target >= 20x':>16}")
     if keras_s is not None:
-        print(f"{'speed-up over Keras epoch (here)':34}{keras_s / per_sample_s:13.1f}x{keras_s / unique_s:15.1f}x"
-              f"{'target >= 20x':>16}")
+        print(
+            f"{'speed-up over Keras epoch (here)':34}{keras_s / per_sample_s:13.1f}x{keras_s / unique_s:15.1f}x"
+            f"{'target >= 20x':>16}"
+        )
     if per_sample_s > 0:
         scale = n_samples / 160_000
         print(f"{'per-sample pass vs issue (40 s)':34}{per_sample_s / scale:14.1f}  (scaled to 160k samples)")
@@ -182,19 +190,25 @@ def main() -> int:
     torch.manual_seed(1)
     initial = build_model(args.architecture, args.window, fold.x_train.shape[2], dataset.n_classes)
     print(f"data: {source}")
-    print(f"{args.experiment} {args.architecture} window {args.window}, fold {args.fold + 1} of 10: "
-          f"{n_samples} training samples in {len(fold.c_train)} unique windows "
-          f"({n_samples / len(fold.c_train):.1f} samples per window); batch 20, one torch thread")
+    print(
+        f"{args.experiment} {args.architecture} window {args.window}, fold {args.fold + 1} of 10: "
+        f"{n_samples} training samples in {len(fold.c_train)} unique windows "
+        f"({n_samples / len(fold.c_train):.1f} samples per window); batch 20, one torch thread"
+    )
 
     # Passes alternate between the modes, so that a busy machine slows both alike.
     times: dict[str, list[float]] = {"per_sample": [], "unique": []}
     for p in range(args.passes):
         for mode in times:
             times[mode].append(_one_pass(copy.deepcopy(initial), fold.x_train, fold.c_train, mode, seed=100 + p))
-    keras_s = (_keras_epoch(fold.raw_train, fold.c_train, fold.x_train.shape[2], dataset.n_classes)
-               if args.architecture == "lstm" else None)
-    _print_speed(args.passes, statistics.median(times["per_sample"]), statistics.median(times["unique"]), keras_s,
-                 n_samples)
+    keras_s = (
+        _keras_epoch(fold.raw_train, fold.c_train, fold.x_train.shape[2], dataset.n_classes)
+        if args.architecture == "lstm"
+        else None
+    )
+    _print_speed(
+        args.passes, statistics.median(times["per_sample"]), statistics.median(times["unique"]), keras_s, n_samples
+    )
     if not args.quick:
         _print_training({mode: _train_to_early_stopping(initial, fold, mode) for mode in times})
     return 0

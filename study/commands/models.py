@@ -16,8 +16,13 @@ if TYPE_CHECKING:
     from study.protocol import Protocol, ScreenExperiment, VRExperiment
 
 COLUMNS: tuple[tuple[str, str], ...] = (
-    ("experiment", "left"), ("architecture", "left"), ("window", "right"), ("input (frames x values)", "left"),
-    ("targets", "right"), ("trainable parameters", "right"), ("paper", "right"),
+    ("experiment", "left"),
+    ("architecture", "left"),
+    ("window", "right"),
+    ("input (frames x values)", "left"),
+    ("targets", "right"),
+    ("trainable parameters", "right"),
+    ("paper", "right"),
 )
 """The printed table's columns and their justification."""
 
@@ -53,15 +58,17 @@ def model_rows(protocol: Protocol) -> list[dict]:
         for architecture in protocol.models.architectures:
             for window in config.window_sizes:
                 model = build_model(architecture, window, n_values, targets)
-                rows.append({
-                    "experiment": experiment,
-                    "architecture": architecture,
-                    "window": window,
-                    "input": f"{window} x {n_values} ({persons} x {features})",
-                    "targets": targets,
-                    "parameters": count_parameters(model),
-                    "paper": paper_count(architecture, experiment, window),
-                })
+                rows.append(
+                    {
+                        "experiment": experiment,
+                        "architecture": architecture,
+                        "window": window,
+                        "input": f"{window} x {n_values} ({persons} x {features})",
+                        "targets": targets,
+                        "parameters": count_parameters(model),
+                        "paper": paper_count(architecture, experiment, window),
+                    }
+                )
     return rows
 
 
@@ -81,6 +88,13 @@ def print_models(protocol: Protocol, console: Console) -> None:
         table.add_column(column, justify=justify)
     for row in model_rows(protocol):
         paper = "" if row["paper"] is None else f"{row['paper']:,}"
-        table.add_row(row["experiment"], row["architecture"], str(row["window"]), row["input"], str(row["targets"]),
-                      f"{row['parameters']:,}", paper)
+        table.add_row(
+            row["experiment"],
+            row["architecture"],
+            str(row["window"]),
+            row["input"],
+            str(row["targets"]),
+            f"{row['parameters']:,}",
+            paper,
+        )
     console.print(table)

@@ -91,6 +91,7 @@ def run_jobs(
     indexed = [(i, *jobs[i]) for i in order]
     workers = min(worker_count(n_jobs), len(jobs))
     with progress.task(description, total=len(jobs)) as bar:
+
         def show(message: tuple) -> None:
             bar.update(description=f"{description} - {_describe(message, monitored)}")
 
@@ -113,8 +114,7 @@ def _in_process(jobs: Sequence[IndexedJob], show: Callable[[tuple], None]) -> It
         yield index, function(*args, relay=show)
 
 
-def _in_workers(jobs: Sequence[IndexedJob], show: Callable[[tuple], None],
-                workers: int) -> Iterator[tuple[int, Any]]:
+def _in_workers(jobs: Sequence[IndexedJob], show: Callable[[tuple], None], workers: int) -> Iterator[tuple[int, Any]]:
     """Each job's ``(index, result)`` as joblib workers finish them; their epoch messages come over a queue."""
     from joblib import Parallel, delayed
 

@@ -66,8 +66,9 @@ class Scene:
         return int(self.present.shape[1])
 
 
-def scene_from_frames(last_frames: np.ndarray, feature_names: tuple[str, ...], n_persons: int, n_classes: int,
-                      source: str = "dataset") -> Scene:
+def scene_from_frames(
+    last_frames: np.ndarray, feature_names: tuple[str, ...], n_persons: int, n_classes: int, source: str = "dataset"
+) -> Scene:
     """Read presence, distance, angle and the social cues out of last frames (person-major).
 
     Understands the screen features (``waving``, ``pointing``, ``talking``,
@@ -98,8 +99,15 @@ def scene_from_frames(last_frames: np.ndarray, feature_names: tuple[str, ...], n
             cues[name] = (movement == code).astype(np.float64)
     if "characteristic" in names:
         characteristic = np.rint(column("characteristic"))
-        for code, name in ((2, "moving_sideways"), (3, "moving_forward"), (4, "waving"), (5, "crossed_arms"),
-                           (6, "conversation"), (7, "entering_or_leaving"), (8, "pointing")):
+        for code, name in (
+            (2, "moving_sideways"),
+            (3, "moving_forward"),
+            (4, "waving"),
+            (5, "crossed_arms"),
+            (6, "conversation"),
+            (7, "entering_or_leaving"),
+            (8, "pointing"),
+        ):
             cues[name] = (characteristic == code).astype(np.float64)
     if "pointed_at_by" in names:
         cues["pointed_at_by"] = np.clip(column("pointed_at_by"), 0, None)
@@ -186,12 +194,15 @@ class _AttentionEquation(_Baseline):
 
     def fit(self, scene: Scene, counts: np.ndarray, rng: np.random.Generator) -> _AttentionEquation:
         cues = self._cue_matrix(scene)
-        key = np.concatenate(
-            [scene.present, scene.distance_m, scene.angle_deg, cues.reshape(len(cues), -1)], axis=1
-        )
+        key = np.concatenate([scene.present, scene.distance_m, scene.angle_deg, cues.reshape(len(cues), -1)], axis=1)
         first, merged = _group_rows(key, np.asarray(counts))
-        sub = Scene(scene.present[first], scene.distance_m[first], scene.angle_deg[first],
-                    {k: v[first] for k, v in scene.cues.items()}, scene.n_classes)
+        sub = Scene(
+            scene.present[first],
+            scene.distance_m[first],
+            scene.angle_deg[first],
+            {k: v[first] for k, v in scene.cues.items()},
+            scene.n_classes,
+        )
         sub_cues = cues[first]
         total = merged.sum()
         n_other = scene.n_classes - scene.n_persons
@@ -311,8 +322,15 @@ def make_baseline(name: str, generations: int = 100, population: int = 15) -> _B
     raise ValueError(f"unknown baseline {name!r}")
 
 
-def evaluate_baseline(baseline: _Baseline, train: Scene, train_counts: np.ndarray, test: Scene,
-                      test_counts: np.ndarray, rng: np.random.Generator, ks=(1, 2, 3)) -> dict[str, dict[int, float]]:
+def evaluate_baseline(
+    baseline: _Baseline,
+    train: Scene,
+    train_counts: np.ndarray,
+    test: Scene,
+    test_counts: np.ndarray,
+    rng: np.random.Generator,
+    ks=(1, 2, 3),
+) -> dict[str, dict[int, float]]:
     """Fit on one fold's training windows and report top-k accuracy on its training and test windows."""
     baseline.fit(train, train_counts, rng)
     return {

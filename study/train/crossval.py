@@ -41,8 +41,9 @@ class RunData:
     @classmethod
     def from_dataset(cls, dataset: WindowDataset) -> RunData:
         """The arrays of ``dataset`` (no copies)."""
-        return cls(dataset.experiment, dataset.window, dataset.frames, dataset.end_frame, dataset.situation,
-                   dataset.counts)
+        return cls(
+            dataset.experiment, dataset.window, dataset.frames, dataset.end_frame, dataset.situation, dataset.counts
+        )
 
     def windows(self, mask: np.ndarray) -> np.ndarray:
         """Windows of the selected unique windows, shape (n, window, n_values)."""
@@ -158,18 +159,31 @@ class RunResult:
     def record(self) -> dict[str, Any]:
         """The run as ``metrics.json`` lists it: everything but the timings and the weights."""
         return {
-            "experiment": self.experiment, "architecture": self.architecture, "window": self.window,
-            "fold": self.fold, "epochs": self.epochs, "best_epoch": self.best_epoch, "monitored": self.monitored,
-            "train_loss": self.train_loss, "train": self.train, "monitor": self.monitor, "test": self.test,
-            "n_train_windows": self.n_train_windows, "n_train_samples": self.n_train_samples,
+            "experiment": self.experiment,
+            "architecture": self.architecture,
+            "window": self.window,
+            "fold": self.fold,
+            "epochs": self.epochs,
+            "best_epoch": self.best_epoch,
+            "monitored": self.monitored,
+            "train_loss": self.train_loss,
+            "train": self.train,
+            "monitor": self.monitor,
+            "test": self.test,
+            "n_train_windows": self.n_train_windows,
+            "n_train_samples": self.n_train_samples,
             "n_test_samples": self.n_test_samples,
         }
 
     def metric_rows(self) -> list[MetricRow]:
         """The run's rows of ``metrics.csv``: train and test accuracy by detection attempts."""
-        return [row for split, scores in (("train", self.train), ("test", self.test))
-                for row in metric_rows(self.experiment, self.window, self.architecture, "network", self.fold,
-                                       split, scores or {})]
+        return [
+            row
+            for split, scores in (("train", self.train), ("test", self.test))
+            for row in metric_rows(
+                self.experiment, self.window, self.architecture, "network", self.fold, split, scores or {}
+            )
+        ]
 
 
 def _send(relay: Any, message: tuple) -> None:
@@ -244,11 +258,22 @@ def _train_run(spec: RunSpec, data: RunData, relay: Any) -> RunResult:
         weights = {k: v.detach().clone() for k, v in model.state_dict().items()}
         state = TrainedState(weights, mean, std, train_windows.min(axis=(0, 1)), train_windows.max(axis=(0, 1)))
     return RunResult(
-        spec.experiment, spec.architecture, spec.window, spec.fold, result.epochs, result.best_epoch,
-        result.monitored, result.train_loss, result.seconds,
-        train=scores(train, x_train), monitor=scores(monitor, x_monitor), test=scores(test),
-        n_train_windows=int(train.sum()), n_train_samples=int(data.counts[train].sum()),
-        n_test_samples=int(data.counts[test].sum()), state=state,
+        spec.experiment,
+        spec.architecture,
+        spec.window,
+        spec.fold,
+        result.epochs,
+        result.best_epoch,
+        result.monitored,
+        result.train_loss,
+        result.seconds,
+        train=scores(train, x_train),
+        monitor=scores(monitor, x_monitor),
+        test=scores(test),
+        n_train_windows=int(train.sum()),
+        n_train_samples=int(data.counts[train].sum()),
+        n_test_samples=int(data.counts[test].sum()),
+        state=state,
     )
 
 
@@ -299,8 +324,14 @@ def baseline_fold(spec: BaselineSpec, data: RunData, relay: Any = None) -> list[
     rows = []
     for name in spec.names:
         baseline = make_baseline(name, spec.generations, spec.population)
-        result = evaluate_baseline(baseline, scene_train, data.counts[train], scene_test, data.counts[test],
-                                   np.random.default_rng(spec.seeds[name]))
+        result = evaluate_baseline(
+            baseline,
+            scene_train,
+            data.counts[train],
+            scene_test,
+            data.counts[test],
+            np.random.default_rng(spec.seeds[name]),
+        )
         for split, by_k in result.items():
             rows += metric_rows(spec.experiment, spec.window, name, "baseline", spec.fold, split, by_k)
     _send(relay, (f"{spec.experiment} baselines w{spec.window} fold {spec.fold + 1}", 1, None, None))

@@ -57,8 +57,13 @@ class Retrained:
 
     def record(self) -> dict[str, Any]:
         """The fields ``metrics.json`` and the predictor's metadata give for this provenance."""
-        return {"source": self.source, "epochs": self.epochs, "best_epoch": self.best_epoch,
-                "validation_top1": self.validation_top1, "train_top1": self.train_top1}
+        return {
+            "source": self.source,
+            "epochs": self.epochs,
+            "best_epoch": self.best_epoch,
+            "validation_top1": self.validation_top1,
+            "train_top1": self.train_top1,
+        }
 
 
 @dataclass(frozen=True)
@@ -92,9 +97,13 @@ class Predictor:
 
     def record(self) -> dict[str, Any]:
         """The choice and the provenance, as ``metrics.json`` lists them (before the file's path)."""
-        return {"architecture": self.choice.architecture, "window": self.choice.window,
-                "test_top1_mean": self.choice.test_top1_mean, "test_top1_sd": self.choice.test_top1_sd,
-                **self.provenance.record()}
+        return {
+            "architecture": self.choice.architecture,
+            "window": self.choice.window,
+            "test_top1_mean": self.choice.test_top1_mean,
+            "test_top1_sd": self.choice.test_top1_sd,
+            **self.provenance.record(),
+        }
 
 
 def choose(summary: pd.DataFrame, experiment: str) -> Choice:
@@ -102,8 +111,12 @@ def choose(summary: pd.DataFrame, experiment: str) -> Choice:
 
     Ties go to the smaller window, then the earlier architecture name: cheaper to run on a robot.
     """
-    candidates = summary[(summary["experiment"] == experiment) & (summary["kind"] == "network")
-                         & (summary["split"] == "test") & (summary["top_k"] == 1)]
+    candidates = summary[
+        (summary["experiment"] == experiment)
+        & (summary["kind"] == "network")
+        & (summary["split"] == "test")
+        & (summary["top_k"] == 1)
+    ]
     best = candidates.sort_values(["mean", "window", "model"], ascending=[False, True, True], kind="stable").iloc[0]
     return Choice(str(best["model"]), int(best["window"]), float(best["mean"]), float(best["sd"]))
 
@@ -113,12 +126,19 @@ def best_fold(experiment: str, choice: Choice, table: pd.DataFrame, runs: Sequen
 
     ``table`` holds ``metrics.csv``'s rows; ``runs`` the fold runs, with their weights.
     """
-    folds_top1 = table[(table["experiment"] == experiment) & (table["model"] == choice.architecture)
-                       & (table["window"] == choice.window) & (table["split"] == "test")
-                       & (table["top_k"] == 1)].sort_values(["accuracy", "fold"], ascending=[False, True])
+    folds_top1 = table[
+        (table["experiment"] == experiment)
+        & (table["model"] == choice.architecture)
+        & (table["window"] == choice.window)
+        & (table["split"] == "test")
+        & (table["top_k"] == 1)
+    ].sort_values(["accuracy", "fold"], ascending=[False, True])
     fold = int(folds_top1.iloc[0]["fold"]) - 1
-    (run,) = (r for r in runs if (r.experiment, r.architecture, r.window, r.fold)
-              == (experiment, choice.architecture, choice.window, fold))
+    (run,) = (
+        r
+        for r in runs
+        if (r.experiment, r.architecture, r.window, r.fold) == (experiment, choice.architecture, choice.window, fold)
+    )
     return Predictor(experiment, choice, BestFold(fold + 1, float(folds_top1.iloc[0]["accuracy"])), run.state)
 
 
@@ -140,8 +160,17 @@ def export(path: Path, predictor: Predictor, dataset: WindowDataset, training: M
     model = build_model(choice.architecture, choice.window, dataset.frames.shape[1], dataset.n_classes)
     model.load_state_dict(state.weights)
     return export_predictor(
-        path, model, experiment=predictor.experiment, architecture=choice.architecture, window=choice.window,
-        mean=state.mean, std=state.std, low=state.low, high=state.high, feature_names=dataset.feature_names,
-        target_names=dataset.target_names, n_persons=dataset.n_persons,
+        path,
+        model,
+        experiment=predictor.experiment,
+        architecture=choice.architecture,
+        window=choice.window,
+        mean=state.mean,
+        std=state.std,
+        low=state.low,
+        high=state.high,
+        feature_names=dataset.feature_names,
+        target_names=dataset.target_names,
+        n_persons=dataset.n_persons,
         extra={"training": {**predictor.record(), **training}},
     )

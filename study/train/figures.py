@@ -52,9 +52,14 @@ def plot_accuracy(summary: pd.DataFrame, experiment: str, path: Path) -> Path:
     architectures = sorted(networks["model"].unique())
     splits = ["train", "test"]
     with svg_style():
-        figure, axes = plt.subplots(len(splits), max(1, len(architectures)),
-                                    figsize=(4.2 * max(1, len(architectures)), 6.4), squeeze=False, sharey=True,
-                                    layout="constrained")
+        figure, axes = plt.subplots(
+            len(splits),
+            max(1, len(architectures)),
+            figsize=(4.2 * max(1, len(architectures)), 6.4),
+            squeeze=False,
+            sharey=True,
+            layout="constrained",
+        )
         for r, split in enumerate(splits):
             for c, architecture in enumerate(architectures):
                 ax = axes[r][c]
@@ -68,8 +73,9 @@ def plot_accuracy(summary: pd.DataFrame, experiment: str, path: Path) -> Path:
                 if c == 0:
                     ax.set_ylabel("accuracy (%)")
                 ax.legend(fontsize=8, loc="lower right")
-        figure.suptitle(f"{_TITLES.get(experiment, experiment)}: accuracy by detection attempts "
-                        "(dotted: oracle ceiling)")
+        figure.suptitle(
+            f"{_TITLES.get(experiment, experiment)}: accuracy by detection attempts (dotted: oracle ceiling)"
+        )
     return save_svg(figure, path, bbox_inches="tight")
 
 
@@ -80,14 +86,23 @@ def _accuracy_lines(ax: Axes, rows: pd.DataFrame, architecture: str, split: str)
     networks = rows[rows["kind"] == "network"]
     colours = plt.get_cmap("tab10")
     for i, window in enumerate(sorted(networks["window"].unique())):
-        line = networks[(networks["model"] == architecture) & (networks["window"] == window)
-                        & (networks["split"] == split)].sort_values("top_k")
+        line = networks[
+            (networks["model"] == architecture) & (networks["window"] == window) & (networks["split"] == split)
+        ].sort_values("top_k")
         if line.empty:
             continue
-        ax.errorbar(line["top_k"], 100 * line["mean"], yerr=100 * line["sd"].fillna(0), marker="o",
-                    capsize=3, color=colours(i), label=f"window {window}")
-        oracle = rows[(rows["kind"] == "oracle") & (rows["window"] == window)
-                      & (rows["split"] == split)].sort_values("top_k")
+        ax.errorbar(
+            line["top_k"],
+            100 * line["mean"],
+            yerr=100 * line["sd"].fillna(0),
+            marker="o",
+            capsize=3,
+            color=colours(i),
+            label=f"window {window}",
+        )
+        oracle = rows[(rows["kind"] == "oracle") & (rows["window"] == window) & (rows["split"] == split)].sort_values(
+            "top_k"
+        )
         if not oracle.empty:
             ax.plot(oracle["top_k"], 100 * oracle["mean"], linestyle=":", color=colours(i), alpha=0.8)
 
@@ -99,8 +114,14 @@ def plot_comparison(summary: pd.DataFrame, experiment: str, path: Path) -> Path:
     rows = summary[(summary["experiment"] == experiment) & (summary["split"] == "test")]
     windows = sorted(rows["window"].unique())
     with svg_style():
-        figure, axes = plt.subplots(1, max(1, len(windows)), figsize=(4.4 * max(1, len(windows)), 3.8),
-                                    squeeze=False, sharey=True, layout="constrained")
+        figure, axes = plt.subplots(
+            1,
+            max(1, len(windows)),
+            figsize=(4.4 * max(1, len(windows)), 3.8),
+            squeeze=False,
+            sharey=True,
+            layout="constrained",
+        )
         for c, window in enumerate(windows):
             ax = axes[0][c]
             _comparison_lines(ax, rows[rows["window"] == window])
@@ -129,5 +150,4 @@ def _comparison_lines(ax: Axes, here: pd.DataFrame) -> None:
             style = dict(color=colours(i), linestyle="--", marker=_BASELINE_STYLE.get(model, "x"))
         else:
             style = dict(color=colours(i), linestyle="-", marker="o")
-        ax.errorbar(line["top_k"], 100 * line["mean"], yerr=100 * line["sd"].fillna(0), capsize=3,
-                    label=model, **style)
+        ax.errorbar(line["top_k"], 100 * line["mean"], yerr=100 * line["sd"].fillna(0), capsize=3, label=model, **style)

@@ -19,7 +19,13 @@ if TYPE_CHECKING:  # torch is imported only when a predictor is loaded
     from study.train.predictor import GazePredictor
 
 __all__ = [
-    "FIGURE_KINDS", "PUBLISHES", "figure_file", "figure_files", "load_metrics", "load_predictor", "load_summary",
+    "FIGURE_KINDS",
+    "PUBLISHES",
+    "figure_file",
+    "figure_files",
+    "load_metrics",
+    "load_predictor",
+    "load_summary",
     "predictor_file",
 ]
 

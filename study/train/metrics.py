@@ -47,8 +47,9 @@ class MetricRow:
     accuracy: float
 
 
-def metric_rows(experiment: str, window: int, model: str, kind: str, fold: int, split: str,
-                scores: Mapping[int, float]) -> list[MetricRow]:
+def metric_rows(
+    experiment: str, window: int, model: str, kind: str, fold: int, split: str, scores: Mapping[int, float]
+) -> list[MetricRow]:
     """One :class:`MetricRow` per detection attempt of ``scores`` (top-k accuracy by k); ``fold`` is 0-based.
 
     Examples
@@ -56,8 +57,10 @@ def metric_rows(experiment: str, window: int, model: str, kind: str, fold: int, 
     >>> metric_rows("vr", 30, "lstm", "network", 0, "test", {1: 0.5})
     [MetricRow(experiment='vr', window=30, model='lstm', kind='network', fold=1, split='test', top_k=1, accuracy=0.5)]
     """
-    return [MetricRow(experiment, int(window), model, kind, int(fold) + 1, split, int(k), float(accuracy))
-            for k, accuracy in scores.items()]
+    return [
+        MetricRow(experiment, int(window), model, kind, int(fold) + 1, split, int(k), float(accuracy))
+        for k, accuracy in scores.items()
+    ]
 
 
 def rank_classes(scores: np.ndarray) -> np.ndarray:

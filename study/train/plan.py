@@ -79,8 +79,9 @@ def _fold_split(config: TrainConfig, seed: int, experiment: str, folds: Folds, f
     train = folds.train_situations(fold)
     test = folds.test_situations[fold]
     if config.early_stopping == "validation":
-        validation = validation_situations(train, config.validation_fraction,
-                                           make_rng(seed, "validation", experiment, fold))
+        validation = validation_situations(
+            train, config.validation_fraction, make_rng(seed, "validation", experiment, fold)
+        )
         return Split(train, np.setdiff1d(train, validation), validation, test)
     return Split(train, train, test, test)
 
@@ -92,15 +93,17 @@ def plan_folds(config: TrainConfig, seed: int, datasets: Datasets) -> dict[str, 
         situations = np.unique(np.concatenate([d.situation for (e, _), d in datasets.items() if e == experiment]))
         folds = situation_folds(situations, config.folds, make_rng(seed, "folds", experiment))
         splits = tuple(_fold_split(config, seed, experiment, folds, fold) for fold in range(folds.n_folds))
-        final_validation = validation_situations(situations, config.validation_fraction,
-                                                 make_rng(seed, "validation", experiment, "final"))
+        final_validation = validation_situations(
+            situations, config.validation_fraction, make_rng(seed, "validation", experiment, "final")
+        )
         final = Split(situations, np.setdiff1d(situations, final_validation), final_validation, situations[:0])
         plan[experiment] = ExperimentPlan(folds, splits, final)
     return plan
 
 
-def network_specs(config: TrainConfig, seed: int, datasets: Datasets,
-                  plan: Mapping[str, ExperimentPlan]) -> list[tuple[RunSpec, float]]:
+def network_specs(
+    config: TrainConfig, seed: int, datasets: Datasets, plan: Mapping[str, ExperimentPlan]
+) -> list[tuple[RunSpec, float]]:
     """Every network run of the cross-validation with its rough cost, by dataset, architecture and fold.
 
     The fold models keep their weights only when one of them is exported
@@ -112,41 +115,61 @@ def network_specs(config: TrainConfig, seed: int, datasets: Datasets,
         for architecture in config.architectures:
             for fold, split in enumerate(plan[experiment].splits):
                 spec = RunSpec(
-                    experiment, architecture, window, fold,
-                    train_situations=ids(split.fit), monitor_situations=ids(split.monitor),
+                    experiment,
+                    architecture,
+                    window,
+                    fold,
+                    train_situations=ids(split.fit),
+                    monitor_situations=ids(split.monitor),
                     test_situations=ids(split.test),
                     init_seed=derive_seed(seed, "init", experiment, window, architecture, fold),
                     shuffle_seed=derive_seed(seed, "shuffle", experiment, window, architecture, fold),
-                    settings=settings, keep_state=config.predictor == "best_fold",
+                    settings=settings,
+                    keep_state=config.predictor == "best_fold",
                 )
                 specs.append((spec, dataset.n_unique * window * _COST[architecture]))
     return specs
 
 
-def baseline_specs(config: TrainConfig, seed: int, datasets: Datasets,
-                   plan: Mapping[str, ExperimentPlan]) -> list[BaselineSpec]:
+def baseline_specs(
+    config: TrainConfig, seed: int, datasets: Datasets, plan: Mapping[str, ExperimentPlan]
+) -> list[BaselineSpec]:
     """One job per dataset and fold fitting every configured baseline (none without baselines)."""
     if not config.baselines:
         return []
     return [
         BaselineSpec(
-            experiment, window, fold, tuple(config.baselines), dataset.feature_names, dataset.n_persons,
-            train_situations=ids(split.train), test_situations=ids(split.test),
+            experiment,
+            window,
+            fold,
+            tuple(config.baselines),
+            dataset.feature_names,
+            dataset.n_persons,
+            train_situations=ids(split.train),
+            test_situations=ids(split.test),
             seeds={name: derive_seed(seed, "baseline", name, experiment, window, fold) for name in config.baselines},
-            generations=config.baseline_generations, population=config.baseline_population,
+            generations=config.baseline_generations,
+            population=config.baseline_population,
         )
         for (experiment, window), dataset in datasets.items()
         for fold, split in enumerate(plan[experiment].splits)
     ]
 
 
-def final_spec(config: TrainConfig, seed: int, experiment: str, architecture: str, window: int,
-               final: Split) -> RunSpec:
+def final_spec(
+    config: TrainConfig, seed: int, experiment: str, architecture: str, window: int, final: Split
+) -> RunSpec:
     """The chosen network of ``experiment`` retrained on every situation, early-stopped on the final split."""
     return RunSpec(
-        experiment, architecture, window, -1,
-        train_situations=ids(final.fit), monitor_situations=ids(final.monitor), test_situations=(),
+        experiment,
+        architecture,
+        window,
+        -1,
+        train_situations=ids(final.fit),
+        monitor_situations=ids(final.monitor),
+        test_situations=(),
         init_seed=derive_seed(seed, "init", experiment, "final"),
         shuffle_seed=derive_seed(seed, "shuffle", experiment, "final"),
-        settings=TrainSettings.from_config(config), keep_state=True,
+        settings=TrainSettings.from_config(config),
+        keep_state=True,
     )

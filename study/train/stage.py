@@ -63,12 +63,14 @@ def _check(dataset: WindowDataset, path: str) -> None:
     if dataset.frames.ndim != 2 or dataset.frames.shape[1] != n_values:
         raise DataError(f"{path}: frames have shape {dataset.frames.shape}, expected (n_frames, {n_values})")
     if dataset.counts.shape != (dataset.n_unique, dataset.n_classes):
-        raise DataError(f"{path}: counts have shape {dataset.counts.shape}, expected ({dataset.n_unique}, "
-                        f"{dataset.n_classes})")
+        raise DataError(
+            f"{path}: counts have shape {dataset.counts.shape}, expected ({dataset.n_unique}, {dataset.n_classes})"
+        )
     if dataset.situation.shape != (dataset.n_unique,):
         raise DataError(f"{path}: situation has {dataset.situation.shape[0]} entries for {dataset.n_unique} windows")
-    if dataset.n_unique and (dataset.end_frame.min() < dataset.window - 1
-                             or dataset.end_frame.max() >= len(dataset.frames)):
+    if dataset.n_unique and (
+        dataset.end_frame.min() < dataset.window - 1 or dataset.end_frame.max() >= len(dataset.frames)
+    ):
         raise DataError(f"{path}: end_frame outside the clip for window {dataset.window}")
     if dataset.counts.sum() == 0:
         raise DataError(f"{path}: no labelled samples")
@@ -87,7 +89,9 @@ def _load(folder: Path) -> dict[tuple[str, int], WindowDataset]:
         _check(dataset, str(folder / dataset_name(experiment, window)))
         first = by_experiment.setdefault(experiment, dataset)
         if (first.feature_names, first.target_names, first.n_persons) != (
-            dataset.feature_names, dataset.target_names, dataset.n_persons
+            dataset.feature_names,
+            dataset.target_names,
+            dataset.n_persons,
         ):
             raise DataError(f"{folder}: the {experiment} datasets disagree on features, targets or persons")
     return dict(sorted(datasets.items(), key=lambda kv: (_ORDER.get(kv[0][0], 9), kv[0][0], kv[0][1])))
@@ -138,8 +142,13 @@ def _monitored(config: TrainConfig) -> str:
     return "val" if config.early_stopping == "validation" else "test"
 
 
-def cross_validate(config: TrainConfig, ctx: StageContext, datasets: Datasets, plan: Mapping[str, ExperimentPlan],
-                   data: Mapping[tuple[str, int], RunData]) -> tuple[list[RunResult], list[MetricRow]]:
+def cross_validate(
+    config: TrainConfig,
+    ctx: StageContext,
+    datasets: Datasets,
+    plan: Mapping[str, ExperimentPlan],
+    data: Mapping[tuple[str, int], RunData],
+) -> tuple[list[RunResult], list[MetricRow]]:
     """Every network run and every baseline fold, in one pool of jobs (the costliest networks first).
 
     Returns
@@ -155,18 +164,32 @@ def cross_validate(config: TrainConfig, ctx: StageContext, datasets: Datasets, p
     jobs += [(baseline_fold, (spec, data[(spec.experiment, spec.window)])) for spec in baselines]
     # Baselines are cheap next to a network: they go last, to fill the gaps.
     costs = [cost for _, cost in networks] + [0.0] * len(baselines)
-    results = run_jobs(jobs, n_jobs=config.n_jobs, progress=ctx.progress, description=f"train: {len(jobs)} runs",
-                       monitored=_monitored(config), costs=costs)
+    results = run_jobs(
+        jobs,
+        n_jobs=config.n_jobs,
+        progress=ctx.progress,
+        description=f"train: {len(jobs)} runs",
+        monitored=_monitored(config),
+        costs=costs,
+    )
     runs: list[RunResult] = results[: len(networks)]
     for result in runs:
-        log.info("train: %s %s w%d fold %d: %d epochs (best %d), %.2f s per pass", result.experiment,
-                 result.architecture, result.window, result.fold + 1, result.epochs, result.best_epoch,
-                 float(np.median(result.seconds)) if result.seconds else 0.0)
-    return runs, [row for rows in results[len(networks):] for row in rows]
+        log.info(
+            "train: %s %s w%d fold %d: %d epochs (best %d), %.2f s per pass",
+            result.experiment,
+            result.architecture,
+            result.window,
+            result.fold + 1,
+            result.epochs,
+            result.best_epoch,
+            float(np.median(result.seconds)) if result.seconds else 0.0,
+        )
+    return runs, [row for rows in results[len(networks) :] for row in rows]
 
 
-def oracle_rows(datasets: Datasets, data: Mapping[tuple[str, int], RunData],
-                plan: Mapping[str, ExperimentPlan]) -> list[MetricRow]:
+def oracle_rows(
+    datasets: Datasets, data: Mapping[tuple[str, int], RunData], plan: Mapping[str, ExperimentPlan]
+) -> list[MetricRow]:
     """The oracle ceiling of every dataset and fold, on the situations a network fits and on the test fold."""
     rows = []
     for (experiment, window), dataset in datasets.items():
@@ -181,9 +204,15 @@ def oracle_rows(datasets: Datasets, data: Mapping[tuple[str, int], RunData],
 
 def metrics_table(rows: Sequence[MetricRow]) -> pd.DataFrame:
     """``metrics.csv``: the rows sorted by experiment (screen first), window, kind, model, fold, split, top-k."""
-    return pd.DataFrame(rows).sort_values(
-        _SORT, key=lambda s: s.map(_ORDER).fillna(9) if s.name == "experiment" else s, kind="stable",
-    ).reset_index(drop=True)
+    return (
+        pd.DataFrame(rows)
+        .sort_values(
+            _SORT,
+            key=lambda s: s.map(_ORDER).fillna(9) if s.name == "experiment" else s,
+            kind="stable",
+        )
+        .reset_index(drop=True)
+    )
 
 
 def summarise(rows: pd.DataFrame) -> pd.DataFrame:
@@ -193,23 +222,39 @@ def summarise(rows: pd.DataFrame) -> pd.DataFrame:
     return grouped.agg(mean="mean", sd="std", folds="count").reset_index()
 
 
-def _predictors(config: TrainConfig, ctx: StageContext, plan: Mapping[str, ExperimentPlan],
-                data: Mapping[tuple[str, int], RunData], table: pd.DataFrame, summary: pd.DataFrame,
-                runs: Sequence[RunResult]) -> dict[str, Predictor]:
+def _predictors(
+    config: TrainConfig,
+    ctx: StageContext,
+    plan: Mapping[str, ExperimentPlan],
+    data: Mapping[tuple[str, int], RunData],
+    table: pd.DataFrame,
+    summary: pd.DataFrame,
+    runs: Sequence[RunResult],
+) -> dict[str, Predictor]:
     """Each experiment's deployable network: its best fold model, or the best network retrained on everything."""
     choices = {experiment: choose(summary, experiment) for experiment in plan}
     if config.predictor == "best_fold":
         return {experiment: best_fold(experiment, choice, table, runs) for experiment, choice in choices.items()}
-    specs = [final_spec(config, ctx.seed, experiment, choice.architecture, choice.window, plan[experiment].final)
-             for experiment, choice in choices.items()]
-    finals = run_jobs([(train_run, (spec, data[(spec.experiment, spec.window)])) for spec in specs],
-                      n_jobs=config.n_jobs, progress=ctx.progress, description="train: final models", monitored="val")
-    return {spec.experiment: Predictor(spec.experiment, choices[spec.experiment], Retrained.of(final), final.state)
-            for spec, final in zip(specs, finals, strict=True)}
+    specs = [
+        final_spec(config, ctx.seed, experiment, choice.architecture, choice.window, plan[experiment].final)
+        for experiment, choice in choices.items()
+    ]
+    finals = run_jobs(
+        [(train_run, (spec, data[(spec.experiment, spec.window)])) for spec in specs],
+        n_jobs=config.n_jobs,
+        progress=ctx.progress,
+        description="train: final models",
+        monitored="val",
+    )
+    return {
+        spec.experiment: Predictor(spec.experiment, choices[spec.experiment], Retrained.of(final), final.state)
+        for spec, final in zip(specs, finals, strict=True)
+    }
 
 
-def _write_predictors(out: Path, predictors: Mapping[str, Predictor], datasets: Datasets, config: TrainConfig,
-                      protocol_name: str) -> dict[str, str]:
+def _write_predictors(
+    out: Path, predictors: Mapping[str, Predictor], datasets: Datasets, config: TrainConfig, protocol_name: str
+) -> dict[str, str]:
     """Export each predictor; their paths relative to ``out``, by experiment."""
     training = {"early_stopping": config.early_stopping, "mode": config.training, "protocol": protocol_name}
     paths = {}
@@ -220,9 +265,16 @@ def _write_predictors(out: Path, predictors: Mapping[str, Predictor], datasets: 
     return paths
 
 
-def _metrics_document(config: TrainConfig, datasets: Datasets, plan: Mapping[str, ExperimentPlan],
-                      predictors: Mapping[str, Predictor], paths: Mapping[str, str], runs: Sequence[RunResult],
-                      summary: pd.DataFrame, table: pd.DataFrame) -> dict[str, Any]:
+def _metrics_document(
+    config: TrainConfig,
+    datasets: Datasets,
+    plan: Mapping[str, ExperimentPlan],
+    predictors: Mapping[str, Predictor],
+    paths: Mapping[str, str],
+    runs: Sequence[RunResult],
+    summary: pd.DataFrame,
+    table: pd.DataFrame,
+) -> dict[str, Any]:
     """``metrics.json``: settings, each experiment's folds, datasets and predictor, every run, both tables."""
     validation = config.early_stopping == "validation"
     experiments = {
@@ -231,9 +283,13 @@ def _metrics_document(config: TrainConfig, datasets: Datasets, plan: Mapping[str
             "folds": [ids(test) for test in info.folds.test_situations],
             "validation": [ids(split.monitor) for split in info.splits] if validation else None,
             "datasets": {
-                str(d.window): {"n_windows": d.n_unique, "n_samples": d.n_samples,
-                                "compression_ratio": round(d.compression_ratio, 3)}
-                for (e, _), d in datasets.items() if e == experiment
+                str(d.window): {
+                    "n_windows": d.n_unique,
+                    "n_samples": d.n_samples,
+                    "compression_ratio": round(d.compression_ratio, 3),
+                }
+                for (e, _), d in datasets.items()
+                if e == experiment
             },
             "predictor": {**predictors[experiment].record(), "path": paths[experiment]},
         }
@@ -242,7 +298,8 @@ def _metrics_document(config: TrainConfig, datasets: Datasets, plan: Mapping[str
     return {
         "early_stopping": config.early_stopping,
         "early_stopping_note": (
-            "stopped on a validation split of each fold's training situations" if validation
+            "stopped on a validation split of each fold's training situations"
+            if validation
             else "stopped on the test fold, as the paper did: test accuracy is optimistically biased"
         ),
         "training": config.training,
@@ -259,12 +316,18 @@ def _summary_line(predictors: Mapping[str, Predictor], summary: pd.DataFrame) ->
     parts = []
     for experiment, predictor in predictors.items():
         choice = predictor.choice
-        here = summary[(summary["experiment"] == experiment) & (summary["window"] == choice.window)
-                       & (summary["split"] == "test") & (summary["top_k"] == 1)]
+        here = summary[
+            (summary["experiment"] == experiment)
+            & (summary["window"] == choice.window)
+            & (summary["split"] == "test")
+            & (summary["top_k"] == 1)
+        ]
         oracle = here[here["kind"] == "oracle"]["mean"]
         baselines = here[here["kind"] == "baseline"].sort_values("mean", ascending=False)
-        text = (f"{experiment}: {choice.architecture} w{choice.window} test top-1 "
-                f"{100 * choice.test_top1_mean:.1f}±{100 * np.nan_to_num(choice.test_top1_sd):.1f}%")
+        text = (
+            f"{experiment}: {choice.architecture} w{choice.window} test top-1 "
+            f"{100 * choice.test_top1_mean:.1f}±{100 * np.nan_to_num(choice.test_top1_sd):.1f}%"
+        )
         if len(oracle):
             text += f" (oracle {100 * float(oracle.iloc[0]):.1f}%"
             if len(baselines):

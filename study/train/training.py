@@ -172,8 +172,9 @@ def _accuracy(model: nn.Module, x: torch.Tensor, counts: np.ndarray) -> float:
     return top_k_accuracy(predict_proba(model, x), counts, 1)
 
 
-def _batch_loss(model: nn.Module, x: torch.Tensor, counts: np.ndarray,
-                mode: str) -> tuple[int, Callable[[torch.Tensor], torch.Tensor]]:
+def _batch_loss(
+    model: nn.Module, x: torch.Tensor, counts: np.ndarray, mode: str
+) -> tuple[int, Callable[[torch.Tensor], torch.Tensor]]:
     """The number of rows an epoch shuffles, and the loss of a batch of those rows, in a training mode.
 
     A row is a unique window (``unique``: the batch loss is
@@ -193,8 +194,12 @@ def _batch_loss(model: nn.Module, x: torch.Tensor, counts: np.ndarray,
     raise ValueError(f"unknown training mode {mode!r}")
 
 
-def _train_epoch(optimiser: torch.optim.Optimizer, order: torch.Tensor, batch_size: int,
-                 batch_loss: Callable[[torch.Tensor], torch.Tensor]) -> float:
+def _train_epoch(
+    optimiser: torch.optim.Optimizer,
+    order: torch.Tensor,
+    batch_size: int,
+    batch_loss: Callable[[torch.Tensor], torch.Tensor],
+) -> float:
     """One pass over the rows in ``order``, a step per batch; the epoch's mean loss per row."""
     n_rows = len(order)
     epoch_loss = 0.0

@@ -31,15 +31,22 @@ def test_the_paper_protocol_prints_the_papers_parameter_counts(repo_root):
     assert title == "models of paper"
     networks = {(e, a, int(w)): (inputs, int(t), _number(p), _number(paper)) for e, a, w, inputs, t, p, paper in rows}
     # Every configured network once: each architecture for every window of each experiment.
-    expected = {(e, a, w) for e, exp in protocol.experiments.items() for a in protocol.models.architectures
-                for w in exp.window_sizes}
+    expected = {
+        (e, a, w)
+        for e, exp in protocol.experiments.items()
+        for a in protocol.models.architectures
+        for w in exp.window_sizes
+    }
     assert set(networks) == expected and len(rows) == len(expected)
     # Each count the paper reports is printed, and the configured network has exactly that many parameters.
     compared = 0
     for key, count in PARAMETER_COUNTS.items():
         architecture, experiment = key[:2]
-        matching = [v for (e, a, w), v in networks.items() if (a, e) == (architecture, experiment)
-                    and (len(key) == 2 or w == key[2])]
+        matching = [
+            v
+            for (e, a, w), v in networks.items()
+            if (a, e) == (architecture, experiment) and (len(key) == 2 or w == key[2])
+        ]
         assert matching, key
         for _, _, parameters, paper in matching:
             assert paper == count and parameters == count, key
@@ -72,7 +79,8 @@ def test_the_command_line_prints_the_table(repo_root, monkeypatch):
 @pytest.mark.parametrize("architectures", [["lstm"], ["transformer"]])
 def test_only_the_configured_architectures_are_listed(tmp_path, architectures):
     path = tmp_path / "one.yaml"
-    path.write_text("name: one\nseed: 1\nexperiments:\n  vr: {window_sizes: [30]}\n"
-                    f"models:\n  architectures: {architectures}\n")
+    path.write_text(
+        f"name: one\nseed: 1\nexperiments:\n  vr: {{window_sizes: [30]}}\nmodels:\n  architectures: {architectures}\n"
+    )
     _, rows = _printed(load_protocol(path))
     assert [(row[0], row[1], row[2]) for row in rows] == [("vr", architectures[0], "30")]

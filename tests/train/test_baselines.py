@@ -45,8 +45,9 @@ def test_baseline_beats_chance_on_known_answers(name, at_least):
     test_frames, test_counts, talker = _screen_scenes(200, rng)
     train = scene_from_frames(train_frames, SCREEN_FEATURES, N_PERSONS, N_CLASSES)
     test = scene_from_frames(test_frames, SCREEN_FEATURES, N_PERSONS, N_CLASSES)
-    result = evaluate_baseline(make_baseline(name, generations=30), train, train_counts, test, test_counts,
-                               np.random.default_rng(1))
+    result = evaluate_baseline(
+        make_baseline(name, generations=30), train, train_counts, test, test_counts, np.random.default_rng(1)
+    )
     chance = 1 / N_CLASSES
     assert result["test"][1] > chance
     assert result["test"][1] >= at_least

@@ -30,8 +30,10 @@ def _protocol(tmp_path, models: str):
         ("folds: 1\n", r"p.yaml:6: models.folds: must be >= 2, got 1"),
         ("architectures: [lstm, lstm]\n", r"p.yaml:6: models.architectures: each entry may appear once"),
         ("architectures: []\n", r"p.yaml:6: models.architectures: list should have at least 1 item"),
-        ("architectures: [gru]\n",
-         r"p.yaml:6: models.architectures\[0\]: must be one of 'lstm' or 'transformer', got 'gru'"),
+        (
+            "architectures: [gru]\n",
+            r"p.yaml:6: models.architectures\[0\]: must be one of 'lstm' or 'transformer', got 'gru'",
+        ),
         ("early_stopping: train\n", r"p.yaml:6: models.early_stopping: must be one of 'validation' or 'test'"),
         ("validation_fraction: 0.7\n", r"p.yaml:6: models.validation_fraction: must be <= 0.5, got 0.7"),
         ("baselines: [oracle]\n", r"p.yaml:6: models.baselines\[0\]: must be one of"),

@@ -44,10 +44,14 @@ def test_validation_split_comes_from_the_training_situations():
 @pytest.mark.parametrize(
     ("call", "message"),
     [
-        (lambda: situation_folds(np.arange(4), 10, make_rng(0)),
-         "models.folds: 10 folds need at least 10 social situations, the dataset has 4"),
-        (lambda: validation_situations(np.array([3]), 0.1, make_rng(0)),
-         "models.validation_fraction: a validation split needs at least 2"),
+        (
+            lambda: situation_folds(np.arange(4), 10, make_rng(0)),
+            "models.folds: 10 folds need at least 10 social situations, the dataset has 4",
+        ),
+        (
+            lambda: validation_situations(np.array([3]), 0.1, make_rng(0)),
+            "models.validation_fraction: a validation split needs at least 2",
+        ),
     ],
 )
 def test_impossible_splits_are_protocol_errors(call, message):

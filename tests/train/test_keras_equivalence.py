@@ -68,9 +68,13 @@ def test_transformer_matches_keras(keras, window, n_features, n_classes):
     x = position(inputs)
     blocks = []
     for _ in range(2):
-        parts = (layers.MultiHeadAttention(num_heads=2, key_dim=n_features), layers.LayerNormalization(epsilon=1e-6),
-                 layers.Dense(1024, activation="swish"), layers.Dense(n_features),
-                 layers.LayerNormalization(epsilon=1e-6))
+        parts = (
+            layers.MultiHeadAttention(num_heads=2, key_dim=n_features),
+            layers.LayerNormalization(epsilon=1e-6),
+            layers.Dense(1024, activation="swish"),
+            layers.Dense(n_features),
+            layers.LayerNormalization(epsilon=1e-6),
+        )
         attention, norm_attention, ff_in, ff_out, norm_ff = parts
         res = norm_attention(attention(x, x)) + x
         x = norm_ff(ff_out(ff_in(res))) + res
@@ -83,9 +87,11 @@ def test_transformer_matches_keras(keras, window, n_features, n_classes):
     with torch.no_grad():
         net.position.copy_(_t(position.embedding.weights[0].numpy()))
         for block, (attention, norm_attention, ff_in, ff_out, norm_ff) in zip(net.blocks, blocks, strict=True):
-            for mine, theirs in ((block.attention.query, attention._query_dense),
-                                 (block.attention.key, attention._key_dense),
-                                 (block.attention.value, attention._value_dense)):
+            for mine, theirs in (
+                (block.attention.query, attention._query_dense),
+                (block.attention.key, attention._key_dense),
+                (block.attention.value, attention._value_dense),
+            ):
                 kernel, bias = (w.numpy() for w in theirs.weights)  # (d, heads, key_dim), (heads, key_dim)
                 mine.weight.copy_(_t(kernel.reshape(kernel.shape[0], -1).T))
                 mine.bias.copy_(_t(bias.reshape(-1)))

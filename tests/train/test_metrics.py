@@ -6,22 +6,26 @@ import pytest
 from study.train.metrics import oracle_accuracy, rank_classes, top_k_accuracy
 
 # Three unique windows standing for 10 + 5 + 5 = 20 samples over 4 classes.
-SCORES = np.array([
-    [0.50, 0.30, 0.15, 0.05],  # ranks 0, 1, 2, 3
-    [0.10, 0.20, 0.30, 0.40],  # ranks 3, 2, 1, 0
-    [0.25, 0.25, 0.40, 0.10],  # ranks 2, then the tie 0 before 1, then 3
-])
-COUNTS = np.array([
-    [6, 2, 1, 1],
-    [0, 1, 1, 3],
-    [2, 3, 0, 0],
-])
+SCORES = np.array(
+    [
+        [0.50, 0.30, 0.15, 0.05],  # ranks 0, 1, 2, 3
+        [0.10, 0.20, 0.30, 0.40],  # ranks 3, 2, 1, 0
+        [0.25, 0.25, 0.40, 0.10],  # ranks 2, then the tie 0 before 1, then 3
+    ]
+)
+COUNTS = np.array(
+    [
+        [6, 2, 1, 1],
+        [0, 1, 1, 3],
+        [2, 3, 0, 0],
+    ]
+)
 
 
 @pytest.mark.parametrize(
     ("k", "hits"),
     [
-        (1, 6 + 3 + 0),           # class 0 of window 1, class 3 of window 2, class 2 of window 3
+        (1, 6 + 3 + 0),  # class 0 of window 1, class 3 of window 2, class 2 of window 3
         (2, 6 + 2 + 3 + 1 + 0 + 2),  # adds class 1, class 2, class 0
         (3, 6 + 2 + 1 + 3 + 1 + 1 + 0 + 2 + 3),
         (4, 20),

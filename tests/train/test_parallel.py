@@ -25,10 +25,13 @@ def _job(name: str, relay=None) -> str:
     return name.upper()
 
 
-@pytest.mark.parametrize(("costs", "started"), [
-    (None, ["a", "b", "c", "d"]),
-    ([1.0, 5.0, 0.0, 5.0], ["b", "d", "a", "c"]),  # costliest first, ties in job order
-])
+@pytest.mark.parametrize(
+    ("costs", "started"),
+    [
+        (None, ["a", "b", "c", "d"]),
+        ([1.0, 5.0, 0.0, 5.0], ["b", "d", "a", "c"]),  # costliest first, ties in job order
+    ],
+)
 def test_results_come_back_in_job_order_whatever_order_the_jobs_start_in(costs, started):
     STARTED.clear()
     jobs = [(_job, (name,)) for name in "abcd"]
@@ -44,9 +47,19 @@ def test_no_jobs_start_no_bar():
 @pytest.fixture(scope="module")
 def vr_run(vr_dataset):
     situations = tuple(int(s) for s in np.unique(vr_dataset.situation))
-    spec = RunSpec("vr", "lstm", 8, 0, train_situations=situations[:8], monitor_situations=situations[8:9],
-                   test_situations=situations[9:], init_seed=3, shuffle_seed=4,
-                   settings=TrainSettings(max_epochs=2, patience=2), keep_state=True)
+    spec = RunSpec(
+        "vr",
+        "lstm",
+        8,
+        0,
+        train_situations=situations[:8],
+        monitor_situations=situations[8:9],
+        test_situations=situations[9:],
+        init_seed=3,
+        shuffle_seed=4,
+        settings=TrainSettings(max_epochs=2, patience=2),
+        keep_state=True,
+    )
     return spec, RunData.from_dataset(vr_dataset)
 
 
@@ -72,8 +85,11 @@ def test_a_run_trains_on_its_own_threads_and_gives_the_callers_back(vr_run):
 def test_importing_the_train_modules_changes_no_environment_variable_and_draws_nothing():
     # joblib sets KMP_INIT_AT_FORK when imported, so it is imported only where jobs run; matplotlib
     # (and its backend choice) only when a figure is drawn.
-    modules = sorted(f"study.train.{p.stem}" for p in (Path(__file__).parents[2] / "study" / "train").glob("*.py")
-                     if p.stem != "__init__")
+    modules = sorted(
+        f"study.train.{p.stem}"
+        for p in (Path(__file__).parents[2] / "study" / "train").glob("*.py")
+        if p.stem != "__init__"
+    )
     code = (
         "import importlib, json, os, sys\n"
         "before = dict(os.environ)\n"

@@ -21,9 +21,17 @@ def exported(request, tmp_path_factory):
     mean = rng.normal(size=9).astype(np.float32)
     std = rng.uniform(0.5, 2.0, size=9).astype(np.float32)
     path = export_predictor(
-        tmp_path_factory.mktemp("predictor") / "screen.pt", model, experiment="screen",
-        architecture=request.param, window=window, mean=mean, std=std, feature_names=FEATURES,
-        target_names=("person_1", "person_2", "person_3", "box"), n_persons=n_persons, extra={"note": "test"},
+        tmp_path_factory.mktemp("predictor") / "screen.pt",
+        model,
+        experiment="screen",
+        architecture=request.param,
+        window=window,
+        mean=mean,
+        std=std,
+        feature_names=FEATURES,
+        target_names=("person_1", "person_2", "person_3", "box"),
+        n_persons=n_persons,
+        extra={"note": "test"},
     )
     return model, mean, std, path
 
@@ -94,8 +102,17 @@ def test_inputs_are_clamped_to_the_training_range(tmp_path):
     low = np.array([0, 1.5, 0, 0, 1.5, 0], np.float32)
     high = np.array([1, 3.0, 1, 1, 3.0, 1], np.float32)
     path = export_predictor(
-        tmp_path / "vr.pt", model, experiment="vr", architecture="lstm", window=window, mean=mean, std=std,
-        low=low, high=high, feature_names=FEATURES, target_names=("person_1", "person_2", "box"),
+        tmp_path / "vr.pt",
+        model,
+        experiment="vr",
+        architecture="lstm",
+        window=window,
+        mean=mean,
+        std=std,
+        low=low,
+        high=high,
+        feature_names=FEATURES,
+        target_names=("person_1", "person_2", "box"),
         n_persons=n_persons,
     )
     predictor = GazePredictor.load(path)

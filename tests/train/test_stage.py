@@ -32,8 +32,7 @@ def _files(folder):
 @pytest.fixture(scope="module")
 def stage(tmp_path_factory, tiny_datasets):
     tmp_path = tmp_path_factory.mktemp("stage")
-    config = TrainConfig(folds=3, max_epochs=2, patience=1, n_jobs=2, baseline_generations=5,
-                         baseline_population=5)
+    config = TrainConfig(folds=3, max_epochs=2, patience=1, n_jobs=2, baseline_generations=5, baseline_population=5)
     out, summary = _run(tmp_path, config, tiny_datasets)
     return config, out, summary
 
@@ -42,8 +41,14 @@ def test_writes_every_output(stage):
     _, out, summary = stage
     names = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
     assert names == [
-        "figures/screen_accuracy.svg", "figures/screen_comparison.svg", "figures/vr_accuracy.svg",
-        "figures/vr_comparison.svg", "metrics.csv", "metrics.json", "predictors/screen.pt", "predictors/vr.pt",
+        "figures/screen_accuracy.svg",
+        "figures/screen_comparison.svg",
+        "figures/vr_accuracy.svg",
+        "figures/vr_comparison.svg",
+        "metrics.csv",
+        "metrics.json",
+        "predictors/screen.pt",
+        "predictors/vr.pt",
         "summary.csv",
     ]
     assert summary.startswith("screen: ") and "; vr: " in summary and "early stopping on val" in summary
@@ -57,12 +62,19 @@ def test_the_loaders_read_what_the_stage_wrote(stage):
     assert load_summary(out).equals(pd.read_csv(out / "summary.csv"))
     assert load_metrics(out) == json.loads((out / "metrics.json").read_text())
     assert [p.name for p in figure_files(out)] == [
-        "screen_accuracy.svg", "screen_comparison.svg", "vr_accuracy.svg", "vr_comparison.svg"]
+        "screen_accuracy.svg",
+        "screen_comparison.svg",
+        "vr_accuracy.svg",
+        "vr_comparison.svg",
+    ]
     for experiment in ("screen", "vr"):
         predictor = load_predictor(out, experiment)
         chosen = load_metrics(out)["experiments"][experiment]["predictor"]
         assert (predictor.experiment, predictor.architecture, predictor.window) == (
-            experiment, chosen["architecture"], chosen["window"])
+            experiment,
+            chosen["architecture"],
+            chosen["window"],
+        )
 
 
 def test_metrics_cover_every_model_fold_split_and_attempt(stage, tiny_datasets):
@@ -74,8 +86,9 @@ def test_metrics_cover_every_model_fold_split_and_attempt(stage, tiny_datasets):
     per_model = table.groupby(["experiment", "window", "model"]).size()
     assert set(per_model) == {18}
     assert set(table["model"]) == {"lstm", "transformer", "mashaghi", "aliasghari", "majority", "nearest", "oracle"}
-    wide = table.pivot_table(index=["experiment", "window", "model", "fold", "split"], columns="top_k",
-                             values="accuracy")
+    wide = table.pivot_table(
+        index=["experiment", "window", "model", "fold", "split"], columns="top_k", values="accuracy"
+    )
     assert ((wide[1] <= wide[2] + 1e-12) & (wide[2] <= wide[3] + 1e-12)).all()
     # Nothing beats the oracle ceiling on the same test fold.
     test1 = table[(table["split"] == "test") & (table["top_k"] == 1)]
@@ -114,21 +127,29 @@ def test_exported_predictors_are_the_best_models(stage):
     summary = pd.read_csv(out / "summary.csv")
     for experiment in ("screen", "vr"):
         chosen = metrics["experiments"][experiment]["predictor"]
-        networks = summary[(summary["experiment"] == experiment) & (summary["kind"] == "network")
-                           & (summary["split"] == "test") & (summary["top_k"] == 1)]
+        networks = summary[
+            (summary["experiment"] == experiment)
+            & (summary["kind"] == "network")
+            & (summary["split"] == "test")
+            & (summary["top_k"] == 1)
+        ]
         assert chosen["test_top1_mean"] == pytest.approx(networks["mean"].max(), abs=1e-6)
         predictor = GazePredictor.load(out / chosen["path"])
         assert (predictor.experiment, predictor.architecture, predictor.window) == (
-            experiment, chosen["architecture"], chosen["window"])
+            experiment,
+            chosen["architecture"],
+            chosen["window"],
+        )
         assert predictor.metadata["training"]["source"] == "retrain"
         assert {k: predictor.metadata["training"][k] for k in chosen if k != "path"} == {
-            k: v for k, v in chosen.items() if k != "path"}
+            k: v for k, v in chosen.items() if k != "path"
+        }
         # The training range travels with the model: every feature bounded, presence within 0..1.
         low, high = (np.array(predictor.metadata[k], dtype=float) for k in ("input_low", "input_high"))
         assert np.isfinite(low).all() and (low <= high).all()
         presence = list(predictor.feature_names).index("presence")
-        assert set(low[presence::predictor.n_features]) <= {0.0, 1.0}
-        assert set(high[presence::predictor.n_features]) == {1.0}
+        assert set(low[presence :: predictor.n_features]) <= {0.0, 1.0}
+        assert set(high[presence :: predictor.n_features]) == {1.0}
         target, probabilities = predictor.step(np.zeros((predictor.n_persons, predictor.n_features)))
         assert 0 <= target < len(predictor.target_names) == len(probabilities)
 
@@ -141,8 +162,7 @@ def _vr_only(tmp_path, vr_dataset):
 
 
 def test_paper_mode_stops_on_the_test_fold(tmp_path, vr_dataset):
-    config = TrainConfig(architectures=["lstm"], folds=3, max_epochs=2, patience=1, early_stopping="test",
-                         baselines=[])
+    config = TrainConfig(architectures=["lstm"], folds=3, max_epochs=2, patience=1, early_stopping="test", baselines=[])
     out, summary = _run(tmp_path, config, _vr_only(tmp_path, vr_dataset))
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["early_stopping"] == "test" and "early stopping on test" in summary
@@ -153,8 +173,15 @@ def test_paper_mode_stops_on_the_test_fold(tmp_path, vr_dataset):
 
 
 def test_best_fold_exports_the_chosen_networks_best_fold_model(tmp_path, vr_dataset):
-    config = TrainConfig(architectures=["lstm"], folds=3, max_epochs=2, patience=1, predictor="best_fold",
-                         baselines=["nearest"], n_jobs=1)
+    config = TrainConfig(
+        architectures=["lstm"],
+        folds=3,
+        max_epochs=2,
+        patience=1,
+        predictor="best_fold",
+        baselines=["nearest"],
+        n_jobs=1,
+    )
     out, _ = _run(tmp_path, config, _vr_only(tmp_path, vr_dataset))
     chosen = load_metrics(out)["experiments"]["vr"]["predictor"]
     table = pd.read_csv(out / "metrics.csv")
@@ -195,8 +222,10 @@ def _no_samples(folder, dataset):
         (lambda folder, dataset: None, r"dataset: no window datasets \(<experiment>_w<window>.npz\) to train on"),
         (_counts_mismatch, r"vr_w8.npz: counts have shape \(\d+, 2\), expected \(\d+, 3\)"),
         (_no_samples, r"vr_w8.npz: no labelled samples"),
-        (lambda folder, dataset: (folder / "vr_w8.npz").write_bytes(b"PK\x03\x04 truncated"),
-         r"dataset: cannot read the window datasets"),
+        (
+            lambda folder, dataset: (folder / "vr_w8.npz").write_bytes(b"PK\x03\x04 truncated"),
+            r"dataset: cannot read the window datasets",
+        ),
     ],
 )
 def test_bad_datasets_are_data_errors(tmp_path, vr_dataset, make, message):
@@ -215,13 +244,23 @@ def test_results_do_not_depend_on_the_number_of_workers(vr_dataset):
     data = RunData.from_dataset(vr_dataset)
     situations = tuple(int(s) for s in np.unique(vr_dataset.situation))
     specs = [
-        RunSpec("vr", architecture, 8, 0, train_situations=situations[:8], monitor_situations=situations[8:9],
-                test_situations=situations[9:], init_seed=11, shuffle_seed=12,
-                settings=TrainSettings(max_epochs=2, patience=1))
+        RunSpec(
+            "vr",
+            architecture,
+            8,
+            0,
+            train_situations=situations[:8],
+            monitor_situations=situations[8:9],
+            test_situations=situations[9:],
+            init_seed=11,
+            shuffle_seed=12,
+            settings=TrainSettings(max_epochs=2, patience=1),
+        )
         for architecture in ("lstm", "transformer")
     ]
-    parallel = run_jobs([(train_run, (s, data)) for s in specs], n_jobs=2, progress=Progress(quiet=True),
-                        description="parallel")
+    parallel = run_jobs(
+        [(train_run, (s, data)) for s in specs], n_jobs=2, progress=Progress(quiet=True), description="parallel"
+    )
     serial = [train_run(s, data) for s in specs]
     for a, b in zip(parallel, serial, strict=True):
         assert dataclasses.replace(a, seconds=[]) == dataclasses.replace(b, seconds=[])

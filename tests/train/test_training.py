@@ -100,7 +100,7 @@ def test_early_stopping_stops_patience_epochs_after_the_best():
     assert result.epochs - result.best_epoch == 2
     assert result.monitored[result.best_epoch - 1] == max(result.monitored)
     # Strict improvement: no later epoch reached the best accuracy.
-    assert all(a < max(result.monitored) for a in result.monitored[result.best_epoch:])
+    assert all(a < max(result.monitored) for a in result.monitored[result.best_epoch :])
 
 
 def test_without_monitor_all_epochs_run():
