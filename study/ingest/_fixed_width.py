@@ -29,6 +29,7 @@ import numpy as np
 
 _ONES = 0x0101010101010101
 _HIGH = 0x8080808080808080
+_ALL = 0xFFFFFFFFFFFFFFFF
 _NUMBER = re.compile(rb"( *-?)(\d+)(?:\.(\d+))?")
 _MISSING = re.compile(rb" *\.")
 # The largest integer part a word holds (sign and padding included) and the most digits kept exact in a float64.
@@ -127,9 +128,11 @@ def records(data: np.ndarray, width: int) -> np.ndarray:
 
 def status_codes(all_words: np.ndarray, line_ends: np.ndarray, width: int) -> np.ndarray:
     """The last ``width`` bytes of each line as one integer (first byte lowest), for grouping."""
-    word = all_words[line_ends - _WORD]
-    word >>= np.uint64(8 * (_WORD - width))
-    return word
+    return all_words[line_ends - _WORD] >> np.uint64(8 * (_WORD - width))
+
+
+# Lines decoded together: a chunk's arrays (8 bytes a line each) stay in a 1-2 MiB cache.
+_CHUNK = 32768
 
 
 def read_layout(buf: np.ndarray, line_starts: np.ndarray, line_lengths: np.ndarray,
@@ -158,53 +161,37 @@ def read_layout(buf: np.ndarray, line_starts: np.ndarray, line_lengths: np.ndarr
     columns = np.empty((len(layout.columns), n))
     status = np.empty(n, dtype=np.uint64) if layout.status_width else None
     ok = np.empty(n, dtype=bool)
-    # Neighbouring columns written alike (x, y, pupil) are decoded together, as the rows of one array.
-    groups = []
-    for k, column in enumerate(layout.columns):
-        if groups and groups[-1][1] == k and _same_format(layout.columns[groups[-1][0]], column):
-            groups[-1][1] = k + 1
-        else:
-            groups.append([k, k + 1])
-    for lo, hi in groups:
-        if layout.columns[lo].missing:
-            columns[lo:hi] = np.nan
-    # In chunks whose dozen scratch arrays stay in the processor's cache, reused by every group and
-    # chunk (a fresh array of the whole length would cost its page faults each time).
-    work = _Work(max(hi - lo for lo, hi in groups), min(n, _CHUNK))
     margin = layout.margin
     pitch = margin + layout.length
+    size = min(n, _CHUNK)
+    groups = [(lo, hi, _Decoder(layout.columns[lo:hi], margin, size)) for lo, hi in _groups(layout.columns)]
+    status_decoder = _StatusDecoder(pitch - _WORD, layout.status_width, size) if layout.status_width else None
     windows = records(buf, pitch)
-    views: dict[int, dict[object, _Work]] = {}
     for lo in range(0, n, _CHUNK):
         hi = min(lo + _CHUNK, n)
-        m = hi - lo
-        if m not in views:
-            views[m] = {(start, stop): work.view(stop - start, m) for start, stop in groups}
-            views[m]["status"] = work.view(1, m, flat=True)
         first = line_starts[lo:hi] - margin
-        fault = work.fault[:m]
-        np.bitwise_xor(line_lengths[lo:hi], layout.length, out=fault.view(np.int64))  # another length: a fault
-        # Lines too near either end of the file for a whole row are read elsewhere.
-        reach = (first < 0) | (first > len(buf) - pitch)
-        if reach.any():
-            fault[reach] = 1
-            first = np.clip(first, 0, max(len(buf) - pitch, 0))
-        rows = windows[first].view(np.uint8).reshape(m, pitch)  # the lines' bytes, one row each
-        for start, stop in groups:
-            group = views[m][start, stop]
-            _read_columns(rows, margin, layout.columns[start:stop], columns[start:stop, lo:hi], group)
-            fault |= group.fault[0] if stop - start == 1 else np.bitwise_or.reduce(group.fault, axis=0)
+        # A line of another length, or too near either end of the file for a whole row, is read elsewhere.
+        fault = line_lengths[lo:hi] != layout.length
+        fault |= first < 0
+        fault |= first > len(buf) - pitch
+        rows = windows[np.clip(first, 0, max(len(buf) - pitch, 0))].view(np.uint8).reshape(hi - lo, pitch)
+        for start, stop, decoder in groups:
+            fault |= decoder.decode(rows, columns[start:stop, lo:hi]).any(axis=0)
         if status is not None:
-            flat = views[m]["status"]
-            word = _word(rows, margin + layout.length - _WORD, flat.word)
-            np.right_shift(word, np.uint64(8 * (_WORD - layout.status_width)), out=status[lo:hi])
-            _status_fault(word, layout.status_width, fault, flat)
-        np.equal(fault, 0, out=ok[lo:hi])
+            fault |= status_decoder.decode(rows, status[lo:hi]) != 0
+        np.logical_not(fault, out=ok[lo:hi])
     return columns, status, ok
 
 
-# Lines per chunk: its scratch arrays (about a dozen of 8 bytes a line) stay in a 1-2 MiB cache.
-_CHUNK = 32768
+def _groups(columns: tuple[_Column, ...]) -> list[tuple[int, int]]:
+    """Runs of neighbouring columns written alike (x, y, pupil), decoded together as the rows of one array."""
+    groups: list[list[int]] = []
+    for k, column in enumerate(columns):
+        if groups and _same_format(columns[groups[-1][0]], column):
+            groups[-1][1] = k + 1
+        else:
+            groups.append([k, k + 1])
+    return [(lo, hi) for lo, hi in groups]
 
 
 def _same_format(a: _Column, b: _Column) -> bool:
@@ -212,168 +199,198 @@ def _same_format(a: _Column, b: _Column) -> bool:
             == (b.width, b.missing, b.int_width, b.decimals, b.tab_before, b.digits_only))
 
 
-class _Work:
-    """Scratch arrays for up to ``k`` columns of ``n`` lines, or views of their corner."""
-
-    def __init__(self, k: int, n: int, arrays: dict[str, np.ndarray] | None = None) -> None:
-        if arrays is None:
-            arrays = {name: np.empty((k, n), dtype=np.uint64) for name in ("word", "a", "b", "c", "d")}
-            arrays["negative"] = np.empty((k, n), dtype=bool)
-            arrays["group_fault"] = np.empty((k, n), dtype=np.uint64)
-            arrays["fault"] = np.empty(n, dtype=np.uint64)
-        self.arrays = arrays
-        for name, array in arrays.items():
-            setattr(self, name, array)
-
-    def view(self, k: int, n: int, flat: bool = False) -> _Work:
-        """The first ``k`` rows and ``n`` columns of each array (``flat``: the first row, one-dimensional)."""
-        views = {name: (array[:n] if array.ndim == 1 else array[0, :n] if flat else array[:k, :n])
-                 for name, array in self.arrays.items() if name != "fault"}
-        views["fault"] = views.pop("group_fault")
-        return _Work(k, n, views)
-
-
-def _word(rows: np.ndarray, offset: int, out: np.ndarray) -> np.ndarray:
-    """The 8 bytes at ``offset`` of each row, as one little-endian word each."""
-    view = np.ndarray((rows.shape[0],), dtype="<u8", buffer=rows, offset=offset, strides=(rows.shape[1],))
-    np.copyto(out, view)
-    return out
-
-
-def _words(rows: np.ndarray, offsets: list[int], out: np.ndarray) -> np.ndarray:
-    """:func:`_word` at several offsets, one row of ``out`` each."""
+def _gather(rows: np.ndarray, offsets: list[int], out: np.ndarray) -> np.ndarray:
+    """The 8 bytes at each of ``offsets`` in every row as little-endian words, into a row of ``out`` per offset."""
+    n, pitch = rows.shape
     for k, offset in enumerate(offsets):
-        _word(rows, offset, out[k])
+        np.copyto(out[k], np.ndarray((n,), dtype="<u8", buffer=rows, offset=offset, strides=(pitch,)))
     return out
 
 
-def _read_columns(rows: np.ndarray, margin: int, columns: tuple[_Column, ...], out: np.ndarray, work: _Work) -> None:
-    """Columns written alike, decoded into the rows of ``out``; ``work.fault`` nonzero for lines that do not fit."""
-    u = np.uint64
-    column = columns[0]
-    fault = work.fault
-    word = _words(rows, [margin + c.end - _WORD for c in columns], work.word)  # the 8 bytes that end each column
-    if column.missing:
-        width = column.width + column.tab_before
-        expected = (_byte(0x09, _WORD - width) if column.tab_before else 0) | sum(
-            _byte(0x20, lane) for lane in range(_WORD - column.width, _WORD - 1)) | _byte(0x2E, _WORD - 1)
-        word &= u(_lanes(width))
-        np.bitwise_xor(word, u(expected), out=fault)
-        return
-    decimals = column.decimals
-    fraction_width = decimals + (decimals > 0)  # the point and the digits after it
-    a = work.a
-    # Fixed bytes of the word: the point, and the tab before the column when it lies in the word.
-    fixed_mask, fixed = 0, 0
-    if decimals:
-        fixed_mask |= _byte(0xFF, _WORD - 1 - decimals)
-        fixed |= _byte(0x2E, _WORD - 1 - decimals)
-    tab_in_word = column.tab_before and column.width < _WORD
-    if tab_in_word:
-        fixed_mask |= _byte(0xFF, _WORD - 1 - column.width)
-        fixed |= _byte(0x09, _WORD - 1 - column.width)
-    if fixed_mask:  # (the first fault found: written, not added)
-        np.bitwise_and(word, u(fixed_mask), out=fault)
-        fault ^= u(fixed)
-    else:
-        fault.fill(0)
-    if column.tab_before and not tab_in_word:  # a wide column: its tab is read on its own
-        tab = _words(rows, [margin + c.end - c.width - _WORD for c in columns], a)
-        tab >>= u(56)
-        tab ^= u(0x09)
-        fault |= tab
+class _Decoder:
+    """Decodes a run of neighbouring columns written alike, chunk after chunk.
 
-    # The digits after the point, into work.c (first digit in the lowest byte).
-    fraction = work.c
-    if decimals:
-        np.right_shift(word, u(8 * (_WORD - decimals)), out=fraction)
-        fraction ^= u(0x30 * (_ONES >> (8 * (_WORD - decimals))))
-        if decimals == 1:
-            np.add(fraction, u(256 - 10), out=a)  # bit 8 set for a byte that is not a digit
-            a &= u(0x100)
-            fault |= a
+    Its arrays (a row per column, a column per line of a chunk) are made once for all chunks, since
+    fresh ones for every chunk would cost their page faults and cache misses each time; each belongs to
+    one method, and no other decoder shares them.
+    """
+
+    def __init__(self, columns: tuple[_Column, ...], margin: int, size: int) -> None:
+        column = self.column = columns[0]
+        fraction_width = column.decimals + (column.decimals > 0)  # the point and the digits after it
+        self.word_at = [margin + c.end - _WORD for c in columns]  # the 8 bytes that end each column
+        self.tab_at = [margin + c.end - c.width - _WORD for c in columns]  # a wide column's tab: the top byte
+        self.integer_at = [margin + c.end - fraction_width - _WORD for c in columns]
+        self.fraction_shift = 8 * fraction_width
+
+        def array(needed: bool = True, dtype: type = np.uint64) -> np.ndarray | None:
+            return np.empty((len(columns), size), dtype=dtype) if needed else None
+
+        signed = not column.missing and not column.digits_only
+        self.word, self.fault = array(), array()
+        self.tab = array(column.tab_before and column.width >= _WORD and not column.missing)
+        self.fraction, self.fraction_check = array(column.decimals > 0), array(column.decimals > 0)
+        self.digit_check = array(column.digits_only)
+        self.prefix, self.sign, self.last = array(signed), array(signed), array(signed)
+        self.negative = array(signed, bool)
+
+    def decode(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Write the columns' values of ``rows`` (a line each) into ``out``; returns the fault words (0: fits)."""
+        u = np.uint64
+        m = rows.shape[0]
+        column = self.column
+        word, fault = _gather(rows, self.word_at, self.word[:, :m]), self.fault[:, :m]
+        if column.missing:
+            width = column.width + column.tab_before
+            expected = (_byte(0x09, _WORD - width) if column.tab_before else 0) | sum(
+                _byte(0x20, lane) for lane in range(_WORD - column.width, _WORD - 1)) | _byte(0x2E, _WORD - 1)
+            np.bitwise_and(word, u(_lanes(width)), out=fault)
+            fault ^= u(expected)
+            out.fill(np.nan)
+            return fault
+        self._fixed_bytes(word, fault)
+        if self.tab is not None:
+            tab = _gather(rows, self.tab_at, self.tab[:, :m])
+            tab >>= u(56)
+            tab ^= u(0x09)
+            fault |= tab
+        fraction = self._fraction(word, fault) if column.decimals else None
+        # The word, read, becomes the integer part: right-aligned in a word of its own, or moved up in this one.
+        integer = word
+        if column.width > _WORD:
+            _gather(rows, self.integer_at, integer)
         else:
-            high = u(_HIGH >> (8 * (_WORD - decimals)))
-            np.bitwise_or(fraction, high, out=a)
-            a -= u(0x0A * (_ONES >> (8 * (_WORD - decimals))))
-            a |= fraction
-            a &= high
-            fault |= a
-            fraction <<= u(8 * (_WORD - decimals))  # leading zero digits do not change the number
-            _fold_digits(fraction)
+            integer <<= u(self.fraction_shift)
+        if column.digits_only:
+            self._digits(integer, fault)
+        else:
+            self._signed_integer(integer, fault)
+        if fraction is not None:
+            integer *= u(10**column.decimals)
+            integer += fraction
+        # To float64 by the exponent trick (exact below 2**52, and vectorised, unlike a cast from uint64).
+        integer |= u(0x4330000000000000)
+        np.subtract(integer.view(np.float64), 2.0**52, out=out)
+        if not column.digits_only:
+            np.negative(out, out=out, where=self.negative[:, :m])
+        if column.decimals:
+            out /= 10.0**column.decimals  # an exact integer over a power of ten: rounded as float() rounds the text
+        return fault
 
-    # The integer part: padding, an optional minus and digits, right-aligned in a word.
-    if column.width > _WORD:
-        x = _words(rows, [margin + c.end - fraction_width - _WORD for c in columns], word)
-    else:
-        x = word
-        if fraction_width:
-            x <<= u(8 * fraction_width)
-    if column.digits_only:
-        _digits_part(x, column.int_width, fault, work)
-    else:
-        _integer_part(x, column.int_width, fault, work)
-    if decimals:
-        x *= u(10**decimals)
-        x += fraction
-    # To float64 by the exponent trick (exact below 2**52, and vectorised, unlike a cast from uint64).
-    x |= u(0x4330000000000000)
-    np.subtract(x.view(np.float64), 2.0**52, out=out)
-    if not column.digits_only:
-        np.negative(out, out=out, where=work.negative)
-    if decimals:
-        out /= 10.0**decimals  # an exact integer over a power of ten: rounded as float() rounds the text
+    def _fixed_bytes(self, word: np.ndarray, fault: np.ndarray) -> None:
+        """Set ``fault`` nonzero where the word lacks its fixed bytes: the point, and the tab before the column."""
+        column = self.column
+        mask, fixed = 0, 0
+        if column.decimals:
+            mask |= _byte(0xFF, _WORD - 1 - column.decimals)
+            fixed |= _byte(0x2E, _WORD - 1 - column.decimals)
+        if column.tab_before and column.width < _WORD:
+            mask |= _byte(0xFF, _WORD - 1 - column.width)
+            fixed |= _byte(0x09, _WORD - 1 - column.width)
+        np.bitwise_and(word, np.uint64(mask), out=fault)
+        fault ^= np.uint64(fixed)
+
+    def _fraction(self, word: np.ndarray, fault: np.ndarray) -> np.ndarray:
+        """The digits after the point as an integer; a byte that is not a digit set in ``fault``."""
+        u = np.uint64
+        m = word.shape[1]
+        decimals = self.column.decimals
+        lanes = (1 << (8 * decimals)) - 1
+        digits = self.fraction[:, :m]
+        np.right_shift(word, u(8 * (_WORD - decimals)), out=digits)  # the first digit in the lowest byte
+        digits ^= u(0x30 * _ONES & lanes)
+        check = self.fraction_check[:, :m]
+        if decimals == 1:  # one byte: bit 8 is set by adding 246 to a byte that is 10 or more
+            np.add(digits, u(256 - 10), out=check)
+            check &= u(0x100)
+            fault |= check
+            return digits
+        fault |= _not_digits(digits, lanes, check)
+        digits <<= u(8 * (_WORD - decimals))  # leading zero digits do not change the number
+        _fold_digits(digits)
+        return digits
+
+    def _digits(self, x: np.ndarray, fault: np.ndarray) -> None:
+        """The number in the top ``int_width`` bytes of each word, all digits, in place; faults set in ``fault``."""
+        u = np.uint64
+        lanes = _lanes(self.column.int_width)
+        x &= u(lanes)
+        x ^= u(0x30 * _ONES & lanes)  # bytes outside the field are 0: leading zeros
+        fault |= _not_digits(x, lanes, self.digit_check[:, : x.shape[1]])
+        _fold_digits(x)
+
+    def _signed_integer(self, x: np.ndarray, fault: np.ndarray) -> None:
+        """The magnitude in the top ``int_width`` bytes of each word (`` *-?\\d+``), in place; the sign in
+        ``self.negative``, faults set in ``fault``."""
+        u = np.uint64
+        m = x.shape[1]
+        width = self.column.int_width
+        prefix, sign, last = self.prefix[:, :m], self.sign[:, :m], self.last[:, :m]
+        # Bytes outside the field become spaces; then digits map to 0..9, a space to 0x10, a minus to 0x1D.
+        x &= u(_lanes(width))
+        x ^= u((0x20 * _ONES) & ~_lanes(width) ^ (0x30 * _ONES))
+        _not_digits(x, _ALL, prefix)
+        prefix >>= u(7)
+        prefix *= u(0xFF)  # 0xFF on each byte that is not a digit
+        # Those must be a prefix of the word (padding then sign) leaving at least the last byte a digit:
+        # the mask plus one is then a power of two, at most 2**56.
+        np.add(prefix, u(1), out=last)
+        last &= prefix
+        fault |= last
+        np.right_shift(prefix, u(56), out=last)
+        fault |= last
+        # In the prefix, spaces but for an optional minus in its last byte.
+        np.bitwise_xor(x, u(0x10 * _ONES), out=sign)
+        sign &= prefix  # 0 for a space, 0x0D for a minus
+        np.not_equal(sign, u(0), out=self.negative[:, :m])
+        np.right_shift(prefix, u(8), out=last)
+        last ^= prefix  # 0xFF on the last byte of the prefix
+        last &= u(0x0D * _ONES)  # ...and a minus there
+        last ^= sign
+        np.minimum(sign, last, out=sign)  # nonzero unless no sign or the one expected
+        fault |= sign
+        np.invert(prefix, out=prefix)
+        x &= prefix
+        _fold_digits(x)
 
 
-def _digits_part(x: np.ndarray, width: int, fault: np.ndarray, work: _Work) -> None:
-    """The number in the top ``width`` bytes of each word, all digits, in place."""
+class _StatusDecoder:
+    """Reads the status field that ends each line, and checks it is a tab and ``width`` bytes none a tab."""
+
+    def __init__(self, word_at: int, width: int, size: int) -> None:
+        self.word_at, self.width = word_at, width
+        self.word, self.check, self.fault = (np.empty((1, size), dtype=np.uint64) for _ in range(3))
+
+    def decode(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Write the status codes (as :func:`status_codes`) into ``out``; returns the fault words (0: fits)."""
+        u = np.uint64
+        m = rows.shape[0]
+        word, check, fault = _gather(rows, [self.word_at], self.word[:, :m])[0], self.check[0, :m], self.fault[0, :m]
+        np.right_shift(word, u(8 * (_WORD - self.width)), out=out)
+        word ^= u(0x09 * _ONES)  # a zero byte where the word has a tab
+        lanes = _lanes(self.width)
+        # A zero byte among the status bytes: the classic "has zero byte" test, on those bytes only.
+        np.bitwise_and(word, u(lanes), out=fault)
+        fault -= u(_ONES & lanes)
+        np.invert(word, out=check)
+        fault &= check
+        fault &= u(_HIGH & lanes)
+        word >>= u(8 * (_WORD - 1 - self.width))  # the byte before the status: a tab
+        word &= u(0xFF)
+        fault |= word
+        return fault
+
+
+def _not_digits(x: np.ndarray, lanes: int, out: np.ndarray) -> np.ndarray:
+    """The 0x80 bit of each byte in ``lanes`` that is not 0..9 (a digit less 0x30), into ``out``."""
+    # A byte of 10 or more (or with its high bit) keeps its 0x80 bit through the subtraction.
     u = np.uint64
-    lanes = _lanes(width)
-    x &= u(lanes)
-    x ^= u(0x30 * _ONES & lanes)  # bytes outside the field are 0: leading zeros
-    not_digit = work.a
-    np.bitwise_or(x, u(_HIGH), out=not_digit)
-    not_digit -= u(0x0A * _ONES)
-    not_digit |= x
-    not_digit &= u(_HIGH & lanes)
-    fault |= not_digit
-    _fold_digits(x)
-
-
-def _integer_part(x: np.ndarray, width: int, fault: np.ndarray, work: _Work) -> None:
-    """The number in the top ``width`` bytes of each word (`` *-?\\d+``), in place; its sign in work.negative."""
-    u = np.uint64
-    not_digit, b, top = work.a, work.b, work.d
-    # Bytes outside the field become spaces; then digits map to 0..9, a space to 0x10, a minus to 0x1D.
-    x &= u(_lanes(width))
-    x ^= u((0x20 * _ONES) & ~_lanes(width) ^ (0x30 * _ONES))
-    # A byte is not a digit when it is 10 or more (or has its high bit): its 0x80 bit survives the subtraction.
-    np.bitwise_or(x, u(_HIGH), out=not_digit)
-    not_digit -= u(0x0A * _ONES)
-    not_digit |= x
-    not_digit &= u(_HIGH)
-    not_digit >>= u(7)
-    not_digit *= u(0xFF)  # 0xFF on each byte that is not a digit
-    # Those must be a prefix of the word (padding then sign) leaving at least the last byte a digit:
-    # the mask plus one is then a power of two, at most 2**56.
-    np.add(not_digit, u(1), out=b)
-    b &= not_digit
-    fault |= b
-    np.right_shift(not_digit, u(56), out=b)
-    fault |= b
-    # In the prefix, spaces but for an optional minus in its last byte.
-    np.bitwise_xor(x, u(0x10 * _ONES), out=b)
-    b &= not_digit  # 0 for a space, 0x0D for a minus
-    np.not_equal(b, u(0), out=work.negative)
-    np.right_shift(not_digit, u(8), out=top)
-    top ^= not_digit  # 0xFF on the last byte of the prefix
-    top &= u(0x0D * _ONES)  # ...and a minus there
-    top ^= b
-    np.minimum(b, top, out=b)  # nonzero unless no sign or the one expected
-    fault |= b
-    np.invert(not_digit, out=not_digit)
-    x &= not_digit
-    _fold_digits(x)
+    high = u(_HIGH & lanes)
+    np.bitwise_or(x, high, out=out)
+    out -= u(0x0A * _ONES & lanes)
+    out |= x
+    out &= high
+    return out
 
 
 def _fold_digits(x: np.ndarray) -> None:
@@ -391,21 +408,3 @@ def _fold_digits(x: np.ndarray) -> None:
     x &= u(0x0000FFFF0000FFFF)
     x *= u(1 + (10000 << 32))
     x >>= u(32)
-
-
-def _status_fault(word: np.ndarray, width: int, fault: np.ndarray, work: _Work) -> None:
-    """Mark lines whose word does not end with a tab and ``width`` status bytes none of which is a tab."""
-    u = np.uint64
-    word ^= u(0x09 * _ONES)  # a zero byte where the word has a tab
-    lanes = _lanes(width)
-    a = work.a
-    # A zero byte among the status bytes: the classic "has zero byte" test, on those bytes only.
-    np.bitwise_and(word, u(lanes), out=a)
-    a -= u(_ONES & lanes)
-    np.invert(word, out=work.b)
-    a &= work.b
-    a &= u(_HIGH & lanes)
-    fault |= a
-    word >>= u(8 * (_WORD - 1 - width))
-    word &= u(0xFF)
-    fault |= word

@@ -172,7 +172,7 @@ def _corrupt(data: bytes, rng: np.random.Generator) -> bytes:
     candidates = [i for i, line in enumerate(lines) if line[:1].isdigit() or line[:3] in fast_kinds]
     i = int(rng.choice(candidates)) if candidates and rng.random() < 0.9 else int(rng.integers(0, len(lines)))
     line = lines[i].decode("utf-8", "replace")
-    what = int(rng.integers(0, 6))
+    what = int(rng.integers(0, 7))
     at = int(rng.integers(0, len(line) + 1))
     stray = str(rng.choice(_STRAY))
     if what == 0 and line:
@@ -185,8 +185,12 @@ def _corrupt(data: bytes, rng: np.random.Generator) -> bytes:
         lines.insert(i, lines[i])  # a repeated line
     elif what == 4 and i + 1 < len(lines):
         lines[i], lines[i + 1] = lines[i + 1], lines[i]
-    else:
+    elif what == 5:
         line = line.replace("\t", " ", 1) if rng.random() < 0.5 else line.replace(" ", "", 1)
+    elif "\t" in line:  # a tab (a column's edge) that is no longer one
+        tabs = [k for k, char in enumerate(line) if char == "\t"]
+        k = tabs[int(rng.integers(0, len(tabs)))]
+        line = line[:k] + stray.replace("\t", "9") + line[k + 1 :]
     lines[i] = line.encode("utf-8")
     return b"\n".join(lines)
 
@@ -196,7 +200,8 @@ def test_a_corrupted_line_gives_the_same_error_or_result_both_ways(tmp_path, see
     rng = np.random.default_rng(1000 + seed)
     blocks = [BlockSpec(eyes=str(rng.choice(EYES)), rate_hz=int(rng.choice(RATES)), velocity=bool(rng.random() < 0.3),
                         status=bool(rng.random() < 0.8), n_samples=int(rng.integers(5, 80)), message_share=0.3,
-                        event_share=0.2) for _ in range(int(rng.integers(1, 3)))]
+                        event_share=0.2, width=int(rng.choice([7, 8, 9])), decimals=int(rng.choice([1, 2])))
+              for _ in range(int(rng.integers(1, 3)))]
     data = generate_asc(rng, blocks)
     for _ in range(int(rng.integers(1, 3))):
         data = _corrupt(data, rng)
