@@ -97,6 +97,18 @@ def numbers(matrix: np.ndarray, start: np.ndarray, stop: np.ndarray, signs: byte
     return np.where(negative, -value, value), ok
 
 
+def floats(values: list[str | None]) -> np.ndarray | None:
+    """Number strings to float64 (``nan`` allowed); None when one is missing or not a number.
+
+    ``float`` over a list is faster than numpy's text parsing for the few thousand values of messages
+    and events.
+    """
+    try:
+        return np.array(list(map(float, values)), dtype=np.float64)
+    except (TypeError, ValueError):
+        return None
+
+
 @dataclass
 class Messages:
     """The MSG lines read in bulk; ``regex`` marks the lines left to the regular expression."""

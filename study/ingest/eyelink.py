@@ -31,7 +31,9 @@ read in bulk from byte matrices and the positions of their blanks
 lines (block boundaries, descriptions, inputs, calibration headers) are handled
 one by one. A line the bulk readers doubt is always left to the general one,
 which also finds and reports a malformed line, so that both give the same
-result.
+result: ``_read_eyelink(..., fast=False)`` reads with the general readers only,
+and tests/ingest/test_ingest_eyelink_paths.py compares the two on generated
+files of every layout.
 """
 
 from __future__ import annotations
@@ -51,7 +53,7 @@ import pandas as pd
 
 from study.errors import DataError
 from study.ingest import _fixed_width, _messages
-from study.ingest.recording import EyeLinkRecording, _decimals, frame_sync_from_messages
+from study.ingest.recording import EyeLinkRecording, frame_sync_from_messages
 
 # "MSG <time> [<offset>] <text>": the offset is a signed integer followed by more text.
 _MSG_LINE = re.compile(r"^MSG[ \t]+(\S*)(?:[ \t]+([-+]?\d+)(?=[ \t]+\S))?[ \t]*((?:.*\S)?)[ \t]*$", re.MULTILINE)
@@ -209,14 +211,16 @@ def _read_file(path: Path) -> bytes | mmap.mmap:
 
 
 class _AscParser:
+    """One file's lines, scanned as bytes, and the tables made of them (:meth:`parse`)."""
+
     def __init__(self, path: Path, raw: bytes | mmap.mmap, encoding: str, allow_truncated: bool, fast: bool) -> None:
         self.path = path
-        self.fast = fast
+        self.fast = fast  # False: the general readers only (see _read_eyelink)
         self.allow_truncated = allow_truncated
         self.raw = raw
-        self.words = _fixed_width.words(raw)
         self.buf = np.frombuffer(raw, dtype=np.uint8)
         self.encoding = encoding
+        self.starts = self.ends = np.empty(0, np.int64)  # of every line, without its newline or carriage return
         self.blocks: list[_Block] = []
         self.msg_lines = np.empty(0, np.int64)
         self.continuations: list[tuple[int, str]] = []  # (message number, indented line)
@@ -230,8 +234,41 @@ class _AscParser:
         where = f"{self.path}:{line_index + 1}" if line_index is not None else f"{self.path}"
         return DataError(f"{where}: {what}")
 
-    # -- the byte-level scan ------------------------------------------------------------------------------
     def parse(self, frame_pattern: str | None) -> EyeLinkRecording:
+        self._check_text()
+        self._find_lines()
+        sample_lines = self._classify_lines()
+        if self.blocks and np.isnan(self.blocks[-1].end_ms):
+            block = self.blocks[-1]
+            if not self.allow_truncated:
+                raise self.fail(block.start_line, "START without END: the recording block is not closed (truncated file?)")
+            block.complete = False
+            block.end_line = len(self.starts) - 1
+        if not self.blocks:
+            raise self.fail(None, "no recording block (START ... END) in the file")
+
+        samples = self._samples(sample_lines)
+        for block in self.blocks:
+            if not block.complete:
+                in_block = samples["time_ms"].to_numpy()[samples["block"].to_numpy() == block.index]
+                block.end_ms = float(in_block[-1]) if len(in_block) else block.start_ms
+        messages, bulk = self._messages_table()
+        continued = np.array([number for number, _ in self.continuations], dtype=np.int64)
+        return EyeLinkRecording(
+            path=self.path,
+            samples=samples,
+            messages=messages,
+            events=self._events_table(),
+            blocks=self._blocks_table(),
+            frame_sync=_frame_sync(messages, bulk, continued, frame_pattern, self.path),
+            inputs=pd.DataFrame(self.inputs, columns=["time_ms", "kind", "value", "button", "pressed"]),
+            calibrations=self._calibrations_table(messages),
+            header=MappingProxyType(dict(self.header)),
+        )
+
+    # -- the byte-level scan ------------------------------------------------------------------------------
+    def _check_text(self) -> None:
+        """Refuse an empty file, a binary one (an EDF) and text that is not ASC."""
         raw = self.raw
         head = raw[:65536]
         if not head.strip() and not raw[:].strip():
@@ -242,8 +279,10 @@ class _AscParser:
             first = head.lstrip().split(b"\n", 1)[0][:60].decode(self.encoding, "replace").strip()
             raise self.fail(None, f"not an EyeLink ASC file: no '**' preamble and no START line (first line: {first!r})")
 
+    def _find_lines(self) -> None:
+        """Where every line starts and ends (``self.starts``, ``self.ends``), without its newline or carriage return."""
         buf = self.buf
-        newlines = _newlines(buf)
+        newlines = np.flatnonzero(buf == 10)
         starts = np.empty(len(newlines) + 1, dtype=np.int64)
         starts[0] = 0
         np.add(newlines, 1, out=starts[1:])
@@ -252,64 +291,41 @@ class _AscParser:
             ends = newlines
         else:
             ends = np.append(newlines, len(buf))
-        if raw.find(b"\r") >= 0:  # (a fast byte search; most files have none)
+        if self.raw.find(b"\r") >= 0:  # (a fast byte search; most files have none)
             ends -= (ends > starts) & (buf[np.maximum(ends - 1, 0)] == 13)
-        n_lines = len(starts)
-        ends_with_newline = raw[-1:] == b"\n"
-        cut = not ends_with_newline and self.allow_truncated
-        if cut:
+        if self.raw[-1:] != b"\n" and self.allow_truncated:
             ends[-1] = starts[-1]  # drop the cut last line, whatever it is
         self.starts, self.ends = starts, ends
 
-        # Classify lines by their first bytes: samples start with a digit; messages, the
-        # start-of-event lines (ignored: the end-of-event line repeats the start) and the rest.
+    def _classify_lines(self) -> np.ndarray:
+        """Sort the lines by their first bytes; returns the sample lines' indices.
+
+        Samples start with a digit. Of the others, MSG lines (``self.msg_lines``) and end-of-event lines
+        (``self.event_lines``) are kept for the tables, start-of-event lines and empty lines are skipped
+        (the end-of-event line repeats the start), and the rare rest is read one by one.
+        """
+        buf, starts, ends = self.buf, self.starts, self.ends
         length = ends - starts
-        last = len(buf) - 1
         b0 = buf[starts]  # (an empty line's is its newline or carriage return)
-        if cut:
-            b0[-1] = 10
+        ends_with_newline = self.raw[-1:] == b"\n"
+        if not ends_with_newline and self.allow_truncated:
+            b0[-1] = 10  # (the cut last line, emptied)
         is_sample = (b0 >= 48) & (b0 <= 57)
         if is_sample[-1] and not ends_with_newline:
-            raise self.fail(n_lines - 1, "the file ends in the middle of a sample line (truncated file?)")
-        # The other lines by their next bytes too: messages, end-of-event lines, and start-of-event
-        # lines (skipped: the end-of-event line repeats the start), and the rare rest.
+            raise self.fail(len(starts) - 1, "the file ends in the middle of a sample line (truncated file?)")
         other = np.flatnonzero(~is_sample)
-        o0 = b0[other]
-        o1, o2, o3 = (np.where(length[other] > k, buf[np.minimum(starts[other] + k, last)], 10) for k in (1, 2, 3))
-        is_msg = (o0 == ord("M")) & (o1 == ord("S")) & (o2 == ord("G")) & ((o3 == 9) | (o3 == 32)) & (length[other] > 3)
+        o0, n = b0[other], length[other]
+        last = len(buf) - 1
+        o1, o2, o3 = (np.where(n > k, buf[np.minimum(starts[other] + k, last)], 10) for k in (1, 2, 3))
+        is_msg = (o0 == ord("M")) & (o1 == ord("S")) & (o2 == ord("G")) & ((o3 == 9) | (o3 == 32)) & (n > 3)
         is_skip = (o0 == ord("S")) & (((o1 == ord("F")) & (o2 == ord("I"))) | ((o1 == ord("S")) & (o2 == ord("A"))))
-        is_skip |= length[other] == 0
+        is_skip |= n == 0
         is_event = (o0 == ord("E")) & ((o1 == ord("F")) | (o1 == ord("S")) | (o1 == ord("B")))
         self.event_lines = {head: other[is_event & (o1 == ord(head[1]))] for head in _EVENT_VALUES}
         self.msg_lines = other[is_msg]
-        for index in other[~(is_msg | is_skip | is_event)]:
-            self._other_line(int(index))
-        if self.blocks and np.isnan(self.blocks[-1].end_ms):
-            block = self.blocks[-1]
-            if not self.allow_truncated:
-                raise self.fail(block.start_line, "START without END: the recording block is not closed (truncated file?)")
-            block.complete = False
-            block.end_line = n_lines - 1
-        if not self.blocks:
-            raise self.fail(None, "no recording block (START ... END) in the file")
-
-        samples = self._samples(buf, np.flatnonzero(is_sample))
-        for block in self.blocks:
-            if not block.complete:
-                in_block = samples["time_ms"].to_numpy()[samples["block"].to_numpy() == block.index]
-                block.end_ms = float(in_block[-1]) if len(in_block) else block.start_ms
-        messages = self._messages_table()
-        return EyeLinkRecording(
-            path=self.path,
-            samples=samples,
-            messages=messages,
-            events=self._events_table(),
-            blocks=self._blocks_table(),
-            frame_sync=self._frame_sync(messages, frame_pattern),
-            inputs=pd.DataFrame(self.inputs, columns=["time_ms", "kind", "value", "button", "pressed"]),
-            calibrations=self._calibrations_table(messages),
-            header=MappingProxyType(dict(self.header)),
-        )
+        for index in other[~(is_msg | is_skip | is_event)].tolist():
+            self._other_line(index)
+        return np.flatnonzero(is_sample)
 
     def _block_of_lines(self, lines: np.ndarray) -> np.ndarray:
         """The block each line lies in (between its START and END, inclusive), -1 outside all."""
@@ -482,7 +498,7 @@ class _AscParser:
             self._number(index, token, tokens[0])
 
     # -- the sample lines, all at once --------------------------------------------------------------------
-    def _samples(self, buf: np.ndarray, lines: np.ndarray) -> pd.DataFrame:
+    def _samples(self, lines: np.ndarray) -> pd.DataFrame:
         # Each block's sample lines are a run of the sorted line numbers: find its ends, not each line's block.
         bounds = [np.searchsorted(lines, [block.start_line, block.end_line], side="right") for block in self.blocks]
         if sum(int(hi - lo) for lo, hi in bounds) != len(lines):
@@ -490,11 +506,11 @@ class _AscParser:
             raise self.fail(int(lines[np.argmax(outside)]), "sample line outside a recording block (START ... END)")
 
         frames = []
-        for block, (lo, hi) in zip(self.blocks, bounds):
+        for block, (lo, hi) in zip(self.blocks, bounds, strict=True):
             block.n_samples = int(hi - lo)
             if hi == lo:
                 continue
-            frames.append(self._block_samples(block, lines[lo:hi], buf))
+            frames.append(self._block_samples(block, lines[lo:hi]))
         if not frames:
             return pd.DataFrame({"time_ms": np.empty(0), "block": np.empty(0, np.int32)})
         samples = frames[0] if len(frames) == 1 else pd.concat(frames, ignore_index=True)
@@ -509,70 +525,71 @@ class _AscParser:
             )
         return samples
 
-    def _block_samples(self, block: _Block, lines: np.ndarray, buf: np.ndarray) -> pd.DataFrame:
+    def _block_samples(self, block: _Block, lines: np.ndarray) -> pd.DataFrame:
+        """One block's sample lines: the fixed-width decoder takes those of its layouts, pandas the rest."""
         if block.samples_line < 0:
             raise self.fail(int(lines[0]), f"sample line but no SAMPLES line after the START at line {block.start_line + 1}")
         names = _sample_columns(block)
         n_numeric = len(names)
-        status_width = 5 if len(block.sample_eyes) == 2 else 3
         block.first_sample_line = int(lines[0])
         first_fields = self.raw[self.starts[lines[0]] : self.ends[lines[0]]].count(b"\t") + 1
         block.has_status = first_fields == n_numeric + 1
         if first_fields not in (n_numeric, n_numeric + 1):
-            raise self._sample_error(block, names, lines, buf)
+            raise self._sample_error(block, names, lines)
+        status_width = (5 if len(block.sample_eyes) == 2 else 3) if block.has_status else 0
 
-        # Lines of the common layouts word by word; the rest (other layouts, malformed lines) by pandas.
-        if not self.fast:
-            table = self._csv_samples(block, names, lines, buf)
-            if block.has_status:
-                table["status"] = pd.Categorical([self.raw[end - status_width : end].decode("ascii", "replace")
-                                                  for end in self.ends[lines].tolist()])
-            table.insert(1, "block", np.full(len(lines), block.index, dtype=np.int32))
-            return table
-        columns, status, rest = self._fixed_width_samples(buf, lines, n_numeric, status_width if block.has_status else 0)
+        if self.fast:
+            columns, status, rest = self._fixed_width_samples(lines, n_numeric, status_width)
+        else:
+            columns, status, rest = np.empty((n_numeric, len(lines))), None, np.arange(len(lines))
         if len(rest):
-            table = self._csv_samples(block, names, lines[rest], buf)
-            columns[:, rest] = table.to_numpy(np.float64).T
-            if block.has_status:
-                status[rest] = _fixed_width.status_codes(self.words, self.ends[lines[rest]], status_width)
+            columns[:, rest] = self._csv_samples(block, names, lines[rest]).to_numpy(np.float64).T
         # One block of floats, as pandas keeps them (a row per column), then the block and status columns.
         table = pd.DataFrame(columns.T, columns=names, copy=False)
         table.insert(1, "block", np.full(len(lines), block.index, dtype=np.int32))
-        if block.has_status:
+        if status is not None:
+            if len(rest):
+                status[rest] = _fixed_width.status_codes(_fixed_width.words(self.raw), self.ends[lines[rest]], status_width)
             table["status"] = _status_categorical(status, status_width)
+        elif status_width:  # the general path: the last bytes of each line as text
+            table["status"] = pd.Categorical([self.raw[end - status_width : end].decode("ascii", "replace")
+                                              for end in self.ends[lines].tolist()])
         return table
 
-    def _fixed_width_samples(self, buf: np.ndarray, lines: np.ndarray, n_numeric: int,
+    def _fixed_width_samples(self, lines: np.ndarray, n_numeric: int,
                              status_width: int) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
         """The numeric columns and status codes of the lines that fit the layout of their length.
 
-        Returns the columns, the status codes (None without status) and the positions of the lines
-        left to read.
+        Returns the columns (a row each), the status codes (None without status) and the positions of
+        the lines left to read.
         """
-        starts, ends = self.starts[lines], self.ends[lines]
-        n = len(starts)
+        buf, starts, ends = self.buf, self.starts[lines], self.ends[lines]
         length = ends - starts
-        # The commonest length's layout over all lines (a line of another length does not fit it), so
-        # that its results are the columns; the other lengths' layouts over the lines left, commonest first.
-        value, first = _commonest_length(length)
-        layout = _fixed_width.Layout.of_line(self.raw[starts[first] : ends[first]], n_numeric, status_width)
+
+        def layout_of(position: int) -> _fixed_width.Layout | None:
+            return _fixed_width.Layout.of_line(self.raw[starts[position] : ends[position]], n_numeric, status_width)
+
+        # The commonest length's layout is tried on all lines (one of another length does not fit it),
+        # so that its results are the columns without a copy.
+        _, first = _commonest_length(length)
+        layout = layout_of(first)
         if layout is None:
-            columns = np.full((n_numeric, n), np.nan)
-            status = np.zeros(n, dtype=np.uint64) if status_width else None
-            rest = np.arange(n)
+            columns = np.full((n_numeric, len(lines)), np.nan)
+            status = np.zeros(len(lines), dtype=np.uint64) if status_width else None
+            unread = np.ones(len(lines), dtype=bool)
         else:
             columns, status, ok = _fixed_width.read_layout(buf, starts, length, layout)
-            rest = np.flatnonzero(~ok)
-        # Lines of a length whose layout reads none of them stay for pandas; the loop tries the next length.
-        eligible = rest
+            unread = ~ok
+        # The other lengths' layouts, commonest first, on the lines left (also those of a length whose
+        # layout read none of them: another length may yet read its lines).
+        left = np.flatnonzero(unread)
         for _ in range(_FIXED_MAX_LAYOUTS - 1):
-            if len(eligible) == 0:
+            if len(left) == 0:
                 break
-            eligible_length = length[eligible]
-            value, _ = _commonest_length(eligible_length)
-            same = eligible[eligible_length == value]
-            layout = _fixed_width.Layout.of_line(self.raw[starts[same[0]] : ends[same[0]]], n_numeric, status_width)
-            eligible = eligible[eligible_length != value]
+            value, _ = _commonest_length(length[left])
+            same = left[length[left] == value]
+            left = left[length[left] != value]
+            layout = layout_of(same[0])
             if layout is None:
                 continue
             values, codes, ok = _fixed_width.read_layout(buf, starts[same], length[same], layout)
@@ -580,24 +597,24 @@ class _AscParser:
             columns[:, read] = values[:, ok]
             if status is not None:
                 status[read] = codes[ok]
-            rest = np.setdiff1d(rest, read, assume_unique=True)
-        return columns, status, rest
+            unread[read] = False
+        return columns, status, np.flatnonzero(unread)
 
-    def _csv_samples(self, block: _Block, names: list[str], lines: np.ndarray, buf: np.ndarray) -> pd.DataFrame:
+    def _csv_samples(self, block: _Block, names: list[str], lines: np.ndarray) -> pd.DataFrame:
         """Sample lines by pandas' C reader, with the checks that find a malformed line."""
         n_numeric = len(names)
         status_width = 5 if len(block.sample_eyes) == 2 else 3
-        raw, starts, ends = self.raw, self.starts[lines], self.ends[lines]
-        data = b"\n".join([raw[a:b] for a, b in zip(starts.tolist(), ends.tolist())]) + b"\n"
+        raw, buf, starts, ends = self.raw, self.buf, self.starts[lines], self.ends[lines]
+        data = b"\n".join([raw[a:b] for a, b in zip(starts.tolist(), ends.tolist(), strict=True)]) + b"\n"
         # Fast checks; anything odd goes to _sample_error, which finds the line and says what is wrong.
         if block.has_status and not (buf[ends - status_width - 1] == 9).all():
-            raise self._sample_error(block, names, lines, buf)
-        if not block.has_status and not (self._field_counts(lines, buf) == n_numeric).all():
-            raise self._sample_error(block, names, lines, buf)
+            raise self._sample_error(block, names, lines)
+        if not block.has_status and not (self._field_counts(lines) == n_numeric).all():
+            raise self._sample_error(block, names, lines)
         # A line with a column too few fails conversion below (its status lands in a number column), so
         # the right total of tabs means no line has a column too many either.
         if data.count(b"\t") != len(lines) * (n_numeric + block.has_status - 1):
-            raise self._sample_error(block, names, lines, buf)
+            raise self._sample_error(block, names, lines)
         try:
             table = pd.read_csv(
                 io.BytesIO(data), sep="\t", header=None, names=[*names, "status"][: n_numeric + block.has_status],
@@ -605,23 +622,23 @@ class _AscParser:
                 engine="c", lineterminator="\n",  # (a stray carriage return is a byte like any other)
             )
         except (ValueError, pd.errors.ParserError):
-            raise self._sample_error(block, names, lines, buf) from None
+            raise self._sample_error(block, names, lines) from None
         if len(table) != len(lines):
-            raise self._sample_error(block, names, lines, buf)
+            raise self._sample_error(block, names, lines)
         return table
 
-    def _field_counts(self, lines: np.ndarray, buf: np.ndarray) -> np.ndarray:
-        tabs = np.flatnonzero(buf == 9)
+    def _field_counts(self, lines: np.ndarray) -> np.ndarray:
+        tabs = np.flatnonzero(self.buf == 9)
         return np.searchsorted(tabs, self.ends[lines]) - np.searchsorted(tabs, self.starts[lines]) + 1
 
-    def _sample_error(self, block: _Block, names: list[str], lines: np.ndarray, buf: np.ndarray) -> DataError:
+    def _sample_error(self, block: _Block, names: list[str], lines: np.ndarray) -> DataError:
         """Find the first bad sample line of a block and say what is wrong with it (error path only)."""
         n_numeric = len(names)
         n_eyes = len(block.sample_eyes)
         eyes = "binocular" if n_eyes == 2 else "monocular"
         status_width = 5 if n_eyes == 2 else 3
         extras = names[1 + 3 * n_eyes :]
-        n_fields = self._field_counts(lines, buf)
+        n_fields = self._field_counts(lines)
         expected = n_numeric + block.has_status
         described = (f"{eyes}{', ' + ', '.join(extras) if extras else ''}{', with status' if block.has_status else ''}, "
                      f"as the SAMPLES line at line {block.samples_line + 1} declares")
@@ -630,7 +647,7 @@ class _AscParser:
             i = int(wrong[0])
             return self.fail(int(lines[i]), f"sample line has {int(n_fields[i])} tab-separated columns, expected {expected} ({described})")
         if block.has_status:
-            tabs = np.flatnonzero(buf == 9)
+            tabs = np.flatnonzero(self.buf == 9)
             last_tab = tabs[np.searchsorted(tabs, self.ends[lines]) - 1]
             width = self.ends[lines] - last_tab - 1
             bad = np.flatnonzero(width != status_width)
@@ -645,136 +662,97 @@ class _AscParser:
         return self.fail(block.first_sample_line, "sample lines could not be read as numbers")
 
     # -- tables -------------------------------------------------------------------------------------------
-    def _messages_table(self) -> pd.DataFrame:
-        """All MSG lines at once: in bulk on the bytes, a regular expression for the lines written otherwise."""
+    def _messages_table(self) -> tuple[pd.DataFrame, _messages.Messages | None]:
+        """All MSG lines at once: in bulk on the bytes, a regular expression for the lines written otherwise.
+
+        Returns the table and what the bulk reader read (None on the general path), for the frame sync.
+        """
         lines = self.msg_lines
         if self.fast:
-            parsed = _messages.read_messages(self.buf, self.starts[lines], self.ends[lines], self.encoding)
-            time_ms, offset, texts = parsed.time_ms, parsed.offset, parsed.texts
-            others = np.flatnonzero(parsed.regex)
+            bulk = _messages.read_messages(self.buf, self.starts[lines], self.ends[lines], self.encoding)
+            time_ms, offset, texts = bulk.time_ms, bulk.offset, bulk.texts
+            others = np.flatnonzero(bulk.regex)
         else:
-            parsed = None
+            bulk = None
             time_ms, offset = np.zeros(len(lines)), np.zeros(len(lines), dtype=np.int64)
             texts = np.full(len(lines), None, dtype=object)
             others = np.arange(len(lines))
-        self.parsed_messages = parsed
-        found = []
+        found = []  # (a malformed line is reported before a bad time, wherever each is)
         for k in others.tolist():
             text = self.raw[self.starts[lines[k]] : self.ends[lines[k]]].decode(self.encoding, "replace")
             match = _MSG_LINE.fullmatch(text)
             if not match:
                 raise self.fail(int(lines[k]), f"MSG line is not 'MSG <time> [<offset>] <text>': {text[:60]!r}")
             found.append(match.groups())
-        for k, (time, shift, text) in zip(others.tolist(), found):
+        for k, (time, shift, text) in zip(others.tolist(), found, strict=True):
             if not _is_number(time):
-                raise self.fail(int(lines[k]), f"MSG time {time!r} is not a number" if time else "MSG line without a timestamp")
+                what = f"MSG time {time!r} is not a number" if time else "MSG line without a timestamp"
+                raise self.fail(int(lines[k]), what)
             time_ms[k] = float(time)
             offset[k] = int(shift) if shift else 0
             texts[k] = text
         for number, extra in self.continuations:
             texts[number] = texts[number] + "\n" + extra
-        return pd.DataFrame(
+        table = pd.DataFrame(
             {"time_ms": time_ms, "offset": offset, "onset_ms": time_ms - offset, "text": texts,
              "block": self._block_of_lines(lines).astype(np.int32), "line": lines.astype(np.int64) + 1}
         )
-
-    def _frame_sync(self, messages: pd.DataFrame, frame_pattern: str | None) -> pd.DataFrame:
-        """The frame-sync table: Data Viewer's VFRAME messages in bulk where they are written the usual way."""
-        parsed = self.parsed_messages
-        if frame_pattern is not None or len(messages) == 0 or parsed is None:
-            return frame_sync_from_messages(messages, frame_pattern, source=self.path)
-        # Bulk-read texts that begin with "!V" (the pattern's start) and have no continuation lines.
-        bulk = ~parsed.regex
-        bulk[[number for number, _ in self.continuations]] = False
-        bulk &= parsed.text_lengths >= 2
-        at = np.where(bulk, parsed.text_starts, 0)
-        data = parsed.text_bytes
-        bulk &= (data[np.minimum(at, len(data) - 1)] == ord("!")) & (data[np.minimum(at + 1, len(data) - 1)] == ord("V")) \
-            if len(data) else False
-        candidates = np.flatnonzero(bulk)
-        read, values = _messages.vframes(parsed, candidates)
-        rows = candidates[read]
-        # The rest for the regular expression: the texts not read in bulk (or continued), and the "!V" ones
-        # not read here.
-        rest = parsed.regex.copy()
-        rest[[number for number, _ in self.continuations]] = True
-        unread = np.ones(len(candidates), dtype=bool)
-        unread[read] = False
-        rest[candidates[unread]] = True
-        fast = pd.DataFrame({"frame": values["frame"], "time_ms": messages["onset_ms"].to_numpy(np.float64)[rows],
-                             "x": values["x"], "y": values["y"], "video": values["video"],
-                             "line": messages["line"].to_numpy(np.int64)[rows]})
-        if not rest.any():
-            return fast
-        slow = frame_sync_from_messages(messages.iloc[np.flatnonzero(rest)], None, source=self.path)
-        if len(slow) == 0:
-            return fast
-        if len(fast) == 0:
-            return slow
-        both = pd.concat([fast, slow], ignore_index=True)
-        return both.iloc[np.argsort(both["line"].to_numpy(), kind="stable")].reset_index(drop=True)
+        return table, bulk
 
     def _events_table(self) -> pd.DataFrame:
         """EFIX, ESACC and EBLINK lines, all of a kind at once; blinks left open at END closed there."""
-        columns: dict[str, list[np.ndarray]] = {name: [] for name in _EVENT_COLUMNS}
+        parts: list[dict[str, np.ndarray]] = []
         eblinks: list[tuple[int, str, int]] = []  # block, eye, line index
-
-        def add(n: int, values: dict[str, np.ndarray | list]) -> None:
-            for name in _EVENT_COLUMNS:
-                default = np.full(n, np.nan) if name not in ("kind", "eye") else np.full(n, "", dtype=object)
-                columns[name].append(np.asarray(values[name]) if name in values else default)
-
         for head, lines in self.event_lines.items():
             if len(lines) == 0:
                 continue
-            kind, names = _EVENT_VALUES[head]
-            expected = 5 + len(names)
-            allowed = {expected, expected + 2} if names else {expected}
-            uniform = self._uniform_tokens(lines, head, allowed) if self.fast else None
-            if uniform is not None:  # every line has the same number of tokens: read in bulk
-                n_tokens, eyes, bulk_values = uniform
-                rows = None
-                lengths = np.full(len(lines), n_tokens)
-            else:
-                rows = [text.split() for text in self._texts(lines)]
-                lengths = np.array([len(r) for r in rows])
-                eyes = np.array([r[1] if len(r) > 1 else "" for r in rows], dtype=object)
+            eyes, block, tables = self._events_of_kind(head, lines)
+            parts += tables
+            if head == "EBLINK":
+                eblinks = list(zip(block.tolist(), eyes.tolist(), lines.tolist(), strict=True))
+        parts += [{name: np.asarray([value]) for name, value in blink.items()} for blink in self._open_blinks(eblinks)]
+        return _events_frame(parts)
+
+    def _events_of_kind(self, head: str, lines: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[dict[str, np.ndarray]]]:
+        """The eyes and blocks of one kind's end lines, and their columns (a table per number of values)."""
+        kind, names = _EVENT_VALUES[head]
+        expected = 5 + len(names)
+        allowed = {expected, expected + 2} if names else {expected}
+        bulk = self._uniform_tokens(lines, head, allowed) if self.fast else None
+        rows = None
+        if bulk is not None:  # every line has the same number of tokens, all as expected: read in bulk
+            n_tokens, eyes, bulk_values = bulk
+            lengths = np.full(len(lines), n_tokens)
+        else:
+            rows = [text.split() for text in self._texts(lines)]
+            lengths = np.array([len(r) for r in rows])
+            eyes = np.array([r[1] if len(r) > 1 else "" for r in rows], dtype=object)
             if (not set(lengths.tolist()) <= allowed or not np.isin(eyes, ("L", "R")).all()
-                    or (rows is not None and any(row[0] != head for row in rows))):
-                rows = rows or [text.split() for text in self._texts(lines)]
-                for index, row in zip(lines.tolist(), rows):
+                    or any(row[0] != head for row in rows)):
+                for index, row in zip(lines.tolist(), rows, strict=True):
                     self._check_event_line(index, row)  # raises on the first bad line
-            block = self._block_of_lines(lines)
-            if (block < 0).any():
-                raise self.fail(int(lines[np.argmax(block < 0)]), f"{head} line outside a recording block (no START before it)")
-            for n_tokens in sorted(set(lengths.tolist())):
-                chosen = np.flatnonzero(lengths == n_tokens)
-                if rows is None:
-                    values = bulk_values
-                else:
-                    values = _decimals(["nan" if t == "." else t for j in chosen.tolist() for t in rows[j][2:]])
+        block = self._block_of_lines(lines)
+        if (block < 0).any():
+            raise self.fail(int(lines[np.argmax(block < 0)]), f"{head} line outside a recording block (no START before it)")
+        tables = []
+        for n_tokens in sorted(set(lengths.tolist())):
+            chosen = np.flatnonzero(lengths == n_tokens)
+            if rows is None:
+                values = bulk_values
+            else:
+                values = _messages.floats(["nan" if t == "." else t for j in chosen.tolist() for t in rows[j][2:]])
                 if values is None:
-                    rows = rows or [text.split() for text in self._texts(lines)]
                     for j in chosen.tolist():
                         self._check_event_line(int(lines[j]), rows[j])  # raises on the first bad value
-                values = values.reshape(len(chosen), n_tokens - 2)
-                table = {"kind": np.full(len(chosen), kind, dtype=object), "eye": eyes[chosen], "start_ms": values[:, 0],
-                         "end_ms": values[:, 1], "duration_ms": values[:, 2], "block": block[chosen],
-                         "line": lines[chosen] + 1, "complete": np.ones(len(chosen), dtype=bool)}
-                table.update({name: values[:, 3 + k] for k, name in enumerate(names)})
-                if n_tokens == expected + 2:
-                    table["x_resolution_px_deg"], table["y_resolution_px_deg"] = values[:, -2], values[:, -1]
-                add(len(chosen), table)
-            if head == "EBLINK":
-                eblinks = list(zip(block.tolist(), eyes.tolist(), lines.tolist()))
-        for blink in self._open_blinks(eblinks):
-            add(1, {name: [value] for name, value in blink.items()})
-        joined = {name: np.concatenate(parts) if parts else np.empty(0) for name, parts in columns.items()}
-        order = np.lexsort((joined["line"], joined["start_ms"])) if len(joined["line"]) else np.empty(0, np.int64)
-        dtypes = {"block": np.int32, "line": np.int64, "complete": bool, "start_ms": np.float64, "end_ms": np.float64,
-                  "duration_ms": np.float64}
-        return pd.DataFrame({name: values[order].astype(dtypes[name], copy=False) if name in dtypes else values[order]
-                             for name, values in joined.items()})
+            values = values.reshape(len(chosen), n_tokens - 2)
+            table = {"kind": np.full(len(chosen), kind, dtype=object), "eye": eyes[chosen], "start_ms": values[:, 0],
+                     "end_ms": values[:, 1], "duration_ms": values[:, 2], "block": block[chosen],
+                     "line": lines[chosen] + 1, "complete": np.ones(len(chosen), dtype=bool)}
+            table.update({name: values[:, 3 + k] for k, name in enumerate(names)})
+            if n_tokens == expected + 2:
+                table["x_resolution_px_deg"], table["y_resolution_px_deg"] = values[:, -2], values[:, -1]
+            tables.append(table)
+        return eyes, block, tables
 
     def _uniform_tokens(self, lines: np.ndarray, head: str,
                         allowed: set[int]) -> tuple[int, np.ndarray, np.ndarray] | None:
@@ -895,18 +873,63 @@ class _AscParser:
         return table.sort_values("line", kind="stable").reset_index(drop=True)
 
 
-def _newlines(buf: np.ndarray, chunk: int = 1 << 20) -> np.ndarray:
-    """Positions of the newline bytes, a cache-sized chunk at a time (no file-sized temporary array)."""
-    scratch = np.empty(min(chunk, len(buf)), dtype=bool)
-    found = []
-    for start in range(0, len(buf), chunk):
-        part = buf[start : start + chunk]
-        flags = scratch[: len(part)]
-        np.equal(part, 10, out=flags)
-        positions = np.flatnonzero(flags)
-        positions += start
-        found.append(positions)
-    return np.concatenate(found) if found else np.empty(0, dtype=np.int64)
+def _frame_sync(messages: pd.DataFrame, bulk: _messages.Messages | None, continued: np.ndarray,
+                frame_pattern: str | None, source: Path) -> pd.DataFrame:
+    """The frame-sync table: Data Viewer's VFRAME messages in bulk where they are written the usual way.
+
+    ``bulk`` is what :func:`_messages.read_messages` read of the MSG lines (None: nothing), ``continued``
+    the messages whose text has continuation lines after it (their bulk-read text is not all of it).
+    Every message whose text may match and is not read here goes to :func:`frame_sync_from_messages`,
+    as do all with a lab's own ``frame_pattern``.
+    """
+    if frame_pattern is not None or bulk is None or len(messages) == 0:
+        return frame_sync_from_messages(messages, frame_pattern, source=source)
+    whole = ~bulk.regex
+    whole[continued] = False
+    # Candidates: the whole bulk-read texts that begin with "!V" (the pattern's start).
+    data, last = bulk.text_bytes, max(len(bulk.text_bytes) - 1, 0)
+    at = np.where(whole, bulk.text_starts, 0)
+    whole &= bulk.text_lengths >= 2
+    if len(data):
+        whole &= (data[np.minimum(at, last)] == ord("!")) & (data[np.minimum(at + 1, last)] == ord("V"))
+    candidates = np.flatnonzero(whole)
+    read, values = _messages.vframes(bulk, candidates)
+    rows = candidates[read]
+    fast = pd.DataFrame({"frame": values["frame"], "time_ms": messages["onset_ms"].to_numpy(np.float64)[rows],
+                         "x": values["x"], "y": values["y"], "video": values["video"],
+                         "line": messages["line"].to_numpy(np.int64)[rows]})
+    # The rest for the regular expression: the texts not read in bulk or continued, and the "!V" ones
+    # not read here.
+    rest = bulk.regex.copy()
+    rest[continued] = True
+    rest[candidates] = True
+    rest[rows] = False
+    if not rest.any():
+        return fast
+    slow = frame_sync_from_messages(messages.iloc[np.flatnonzero(rest)], None, source=source)
+    if len(slow) == 0:
+        return fast
+    if len(fast) == 0:
+        return slow
+    both = pd.concat([fast, slow], ignore_index=True)
+    return both.iloc[np.argsort(both["line"].to_numpy(), kind="stable")].reset_index(drop=True)
+
+
+def _events_frame(parts: list[dict[str, np.ndarray]]) -> pd.DataFrame:
+    """The events table of its parts (columns of rows of one kind and number of values), by start and line."""
+    def column(name: str, part: dict[str, np.ndarray]) -> np.ndarray:
+        if name in part:
+            return np.asarray(part[name])
+        n = len(part["line"])
+        return np.full(n, "", dtype=object) if name in ("kind", "eye") else np.full(n, np.nan)
+
+    joined = {name: np.concatenate([column(name, part) for part in parts]) if parts else np.empty(0)
+              for name in _EVENT_COLUMNS}
+    order = np.lexsort((joined["line"], joined["start_ms"])) if len(joined["line"]) else np.empty(0, np.int64)
+    dtypes = {"block": np.int32, "line": np.int64, "complete": bool, "start_ms": np.float64, "end_ms": np.float64,
+              "duration_ms": np.float64}
+    return pd.DataFrame({name: values[order].astype(dtypes[name], copy=False) if name in dtypes else values[order]
+                         for name, values in joined.items()})
 
 
 def _commonest_length(length: np.ndarray) -> tuple[int, int]:

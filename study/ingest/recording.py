@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from study.errors import ProtocolError
+from study.ingest._messages import floats
 
 VFRAME_PATTERN = r"^!V\s+VFRAME\s+(?P<frame>-?\d+)\s+(?P<x>[-+]?\d+(?:\.\d*)?)\s+(?P<y>[-+]?\d+(?:\.\d*)?)\s+(?P<video>\S+)"
 """Data Viewer's video frame message, ``!V VFRAME <frame> <x> <y> <video>``.
@@ -334,7 +335,7 @@ def frame_sync_from_messages(
         if name not in groups:
             return np.full(len(hits), np.nan)
         values = [found[name] for found in hits]
-        fast = _decimals(values)
+        fast = floats(values)
         if fast is not None:
             return fast
         return pd.to_numeric(pd.Series(values, dtype=object), errors="coerce").to_numpy(np.float64)
@@ -350,18 +351,6 @@ def frame_sync_from_messages(
             "line": lines,
         }
     )
-
-
-def _decimals(values: list[str | None]) -> np.ndarray | None:
-    """Number strings to float64 (``nan`` allowed); None when one is missing or not a number.
-
-    ``float`` over a list is faster than numpy's text parsing for the few
-    thousand values of messages and events.
-    """
-    try:
-        return np.array(list(map(float, values)), dtype=np.float64)
-    except (TypeError, ValueError):
-        return None
 
 
 def _empty_frame_sync() -> pd.DataFrame:
