@@ -31,6 +31,7 @@ at the nominal frame rate up to one period beyond the first or last).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
 
@@ -154,80 +155,154 @@ def bin_to_frames(
     >>> frames["x_px"].tolist()                     # means of 0..41, 42..83, 84..124, ...
     [20.5, 62.5, 104.0, 145.5, 187.5, 229.0]
     """
+    gaze, frame_sync = _gaze_input(recording_or_samples, frame_sync, rate_hz=rate_hz, eye=eye, source=source)
+    if n_frames <= 0:
+        raise ValueError(f"n_frames must be positive, got {n_frames}")
+    if len(gaze.time_ms) == 0:
+        raise DataError(f"{gaze.source}: no samples, cannot make frames")
+    grid = _FrameGrid(frame_sample_counts(gaze.rate_hz, fps), gaze.rate_hz, fps, n_frames)
+    sync = _usable_sync(frame_sync, first_frame, video, gaze.source)
+    spans = _frame_spans(gaze, grid, sync)
+    counts = _count_samples(gaze, spans.lo, spans.hi, screen_width_px, screen_height_px)
+    return pd.DataFrame({"frame": np.arange(n_frames), "start_ms": spans.start_ms, **counts.means,
+                         "n_expected": spans.n_expected, **counts.numbers})
+
+
+@dataclass(frozen=True)
+class _Gaze:
+    """What framing needs of each sample, from a recording or a sample table."""
+
+    time_ms: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    blink: np.ndarray
+    has_position: np.ndarray  # a usable position (for a recording: an eye is valid)
+    rate_hz: float
+    source: str | Path
+
+
+def _gaze_input(recording_or_samples: EyeLinkRecording | pd.DataFrame, frame_sync: pd.DataFrame | None, *,
+                rate_hz: float | None, eye: str, source: str | Path | None) -> tuple[_Gaze, pd.DataFrame]:
+    """The samples' gaze and the frame-sync table to use (a recording's own unless one is given)."""
     if isinstance(recording_or_samples, EyeLinkRecording):
         recording = recording_or_samples
         source = recording.path if source is None else source
-        time_ms, _, x, y, _, blink, has_position = recording._gaze(eye, with_pupil=False, masked=False)
+        arrays = recording.gaze_arrays(eye, with_pupil=False, masked=False)
         rate = recording.rate_hz if rate_hz is None else float(rate_hz)
-        if frame_sync is None:
-            frame_sync = recording.frame_sync
-    else:
-        if frame_sync is None:
-            raise ValueError("frame_sync is required with a sample table")
-        time_ms, x, y, blink = _gaze_from_table(recording_or_samples, source)
-        has_position = np.isfinite(x) & np.isfinite(y)
-        rate = _rate_from_times(time_ms, source) if rate_hz is None else float(rate_hz)
+        gaze = _Gaze(arrays.time_ms, arrays.x_px, arrays.y_px, arrays.blink, arrays.valid, rate, source)
+        return gaze, recording.frame_sync if frame_sync is None else frame_sync
+    if frame_sync is None:
+        raise ValueError("frame_sync is required with a sample table")
+    time_ms, x, y, blink = _gaze_from_table(recording_or_samples, source)
+    rate = _rate_from_times(time_ms, source) if rate_hz is None else float(rate_hz)
     source = "samples" if source is None else source
-    if n_frames <= 0:
-        raise ValueError(f"n_frames must be positive, got {n_frames}")
-    if len(time_ms) == 0:
-        raise DataError(f"{source}: no samples, cannot make frames")
+    return _Gaze(time_ms, x, y, blink, np.isfinite(x) & np.isfinite(y), rate, source), frame_sync
 
-    counts = frame_sample_counts(rate, fps)
-    period = len(counts)
-    slot_ms = 1000.0 / rate
-    offsets = np.concatenate(([0], np.cumsum(counts)))  # slot offset of each frame in its period
 
-    sync = _usable_sync(frame_sync, first_frame, video, source)
-    n_periods = -(-n_frames // period)
-    period_frames = np.arange(n_periods) * period
-    period_sync_ms = _sync_times(sync, period_frames, fps, period, n_frames, source)
+@dataclass(frozen=True)
+class _FrameGrid:
+    """The binning pattern laid onto the stimulus: per-frame sample counts, repeating every ``period`` frames."""
 
-    # Anchor of each period: the first sample at or after its sync time.
+    counts: np.ndarray  # samples per frame over one period (42, 42, 41)
+    rate_hz: float
+    fps: float
+    n_frames: int
+
+    @property
+    def period(self) -> int:
+        return len(self.counts)
+
+    @property
+    def slot_ms(self) -> float:
+        """One sample slot."""
+        return 1000.0 / self.rate_hz
+
+    @property
+    def offsets(self) -> np.ndarray:
+        """The slot at which each frame of a period starts, and the period's end."""
+        return np.concatenate(([0], np.cumsum(self.counts)))
+
+    @property
+    def n_periods(self) -> int:
+        return -(-self.n_frames // self.period)
+
+
+@dataclass(frozen=True)
+class _FrameSpans:
+    """Each frame's first sample slot (tracker time), its expected count and its samples ``lo:hi``."""
+
+    start_ms: np.ndarray
+    n_expected: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+
+
+def _frame_spans(gaze: _Gaze, grid: _FrameGrid, sync: pd.DataFrame) -> _FrameSpans:
+    """Lay every period on its anchor, the first sample at or after its first frame's sync onset."""
+    time_ms, slot_ms, offsets, period = gaze.time_ms, grid.slot_ms, grid.offsets, grid.period
+    period_sync_ms = _sync_times(sync, np.arange(grid.n_periods) * period, grid.fps, period, grid.n_frames,
+                                 gaze.source)
     anchor_index = np.searchsorted(time_ms, period_sync_ms - 1e-9, side="left")
     if period_sync_ms[0] < time_ms[0] - slot_ms:
         raise DataError(
-            f"{source}: the recording starts at {time_ms[0]:g} ms, after the first stimulus frame "
+            f"{gaze.source}: the recording starts at {time_ms[0]:g} ms, after the first stimulus frame "
             f"(frame-sync onset {period_sync_ms[0]:g} ms)"
         )
-    last_needed = period_sync_ms[-1] + (offsets[n_frames - (n_periods - 1) * period] - 1) * slot_ms
+    n_frames = grid.n_frames
+    last_needed = period_sync_ms[-1] + (offsets[n_frames - (grid.n_periods - 1) * period] - 1) * slot_ms
     if time_ms[-1] < last_needed - slot_ms / 2:
         raise DataError(
-            f"{source}: the recording is shorter than the stimulus: it ends at {time_ms[-1]:g} ms, but frame "
+            f"{gaze.source}: the recording is shorter than the stimulus: it ends at {time_ms[-1]:g} ms, but frame "
             f"{n_frames - 1} (the last of {n_frames}) needs samples until {last_needed:g} ms"
         )
     # A sync time in a gap of the recording (between blocks) keeps its own time: its frames find no samples.
     first_after = time_ms[np.minimum(anchor_index, len(time_ms) - 1)]
     anchor_ms = np.where(first_after - period_sync_ms <= slot_ms, first_after, period_sync_ms)
 
-    frame = np.arange(n_frames)
-    w, k = np.divmod(frame, period)
+    w, k = np.divmod(np.arange(n_frames), period)
     start_ms = anchor_ms[w] + offsets[k] * slot_ms
-    # Each frame's span of sample slots, half a slot either side so that clock jitter does not move a sample.
+    # Each frame's span of sample slots, half a slot either side so that clock jitter does not move a sample;
+    # a period whose next anchor comes early is cut there.
     lo_ms = start_ms - slot_ms / 2
     hi_ms = anchor_ms[w] + (offsets[k + 1] - 0.5) * slot_ms
     next_anchor = np.append(anchor_ms[1:] - slot_ms / 2, np.inf)
     hi_ms = np.minimum(hi_ms, next_anchor[w])
     lo = np.searchsorted(time_ms, lo_ms, side="left")
     hi = np.maximum(np.searchsorted(time_ms, hi_ms, side="left"), lo)
+    return _FrameSpans(start_ms, grid.counts[k], lo, hi)
 
-    # Per sample: valid (on the screen, not a blink), blink, missing (no position, not a blink); the
-    # rest of a frame's samples are off-screen. The three flags are packed into one integer per sample
-    # (a field each, wide enough for a frame's count) so that one reduceat counts them all, over the
-    # interleaved span edges (the odd entries are the gaps between spans, dropped). The arrays have one
-    # zero more than there are samples, for the edges at the end.
-    n = len(time_ms)
+
+@dataclass(frozen=True)
+class _Counts:
+    """Per frame: the mean position of the valid samples, and the samples of each kind."""
+
+    means: dict[str, np.ndarray]  # x_px, y_px
+    numbers: dict[str, np.ndarray]  # n_samples, n_valid, n_blink, n_missing, n_offscreen
+
+
+def _count_samples(gaze: _Gaze, lo: np.ndarray, hi: np.ndarray, width_px: float, height_px: float) -> _Counts:
+    """Count each frame's samples by kind and average its valid positions.
+
+    Valid: on the screen and not a blink; blink; missing: no position and not a blink; the rest of a
+    frame's samples are off-screen.
+    """
+    x, y, blink, has_position = gaze.x, gaze.y, gaze.blink, gaze.has_position
+    n = len(gaze.time_ms)
     # (A recording's positions are meaningless where no eye is valid: has_position is that.)
     with np.errstate(invalid="ignore"):
         is_valid = x >= 0
-        is_valid &= x < screen_width_px
+        is_valid &= x < width_px
         is_valid &= y >= 0
-        is_valid &= y < screen_height_px
+        is_valid &= y < height_px
     is_valid &= has_position
     is_valid &= ~blink
     missing = has_position | blink
     np.invert(missing, out=missing)
     n_samples = (hi - lo).astype(np.int64)
+    # The three flags are packed into one integer per sample (a field each, wide enough for a frame's
+    # count) so that one reduceat counts them all, over the interleaved span edges (the odd entries are
+    # the gaps between spans, dropped). The arrays have one zero more than there are samples, for the
+    # edges at the end.
     bits, dtype = (8, np.uint32) if n_samples.max(initial=0) < 256 else (21, np.uint64)
     code = np.zeros(n + 1, dtype=dtype)
     flags = code[:n]
@@ -243,31 +318,17 @@ def bin_to_frames(
     n_valid = (packed & field).astype(np.int64)
     n_blink = ((packed >> bits) & field).astype(np.int64)
     n_missing = (packed >> (2 * bits)).astype(np.int64)
-    n_offscreen = n_samples - n_valid - n_blink - n_missing
-    sums = []
-    for values in (x, y):
+    means = {}
+    for name, values in (("x_px", x), ("y_px", y)):
         valid_values = np.zeros(n + 1)
         np.copyto(valid_values[:n], values, where=is_valid)
         total = np.add.reduceat(valid_values, edges)[::2]
         total[n_samples == 0] = 0.0
-        sums.append(total)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean_x = np.where(n_valid > 0, sums[0] / n_valid, np.nan)
-        mean_y = np.where(n_valid > 0, sums[1] / n_valid, np.nan)
-    return pd.DataFrame(
-        {
-            "frame": frame,
-            "start_ms": start_ms,
-            "x_px": mean_x,
-            "y_px": mean_y,
-            "n_expected": counts[k],
-            "n_samples": n_samples,
-            "n_valid": n_valid,
-            "n_blink": n_blink,
-            "n_missing": n_missing,
-            "n_offscreen": n_offscreen,
-        }
-    )
+        with np.errstate(invalid="ignore", divide="ignore"):
+            means[name] = np.where(n_valid > 0, total / n_valid, np.nan)
+    numbers = {"n_samples": n_samples, "n_valid": n_valid, "n_blink": n_blink, "n_missing": n_missing,
+               "n_offscreen": n_samples - n_valid - n_blink - n_missing}
+    return _Counts(means, numbers)
 
 
 def _gaze_from_table(samples: pd.DataFrame, source: str | Path | None) -> tuple[np.ndarray, ...]:

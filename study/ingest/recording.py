@@ -11,6 +11,7 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -25,6 +26,18 @@ VFRAME_PATTERN = r"^!V\s+VFRAME\s+(?P<frame>-?\d+)\s+(?P<x>[-+]?\d+(?:\.\d*)?)\s
 after the video file name (e.g. Experiment Builder's ``resize W H``) is ignored.
 """
 
+
+
+class GazeArrays(NamedTuple):
+    """One gaze position per sample, as :meth:`EyeLinkRecording.gaze_arrays` gives it."""
+
+    time_ms: np.ndarray
+    block: np.ndarray
+    x_px: np.ndarray
+    y_px: np.ndarray
+    pupil: np.ndarray | None
+    blink: np.ndarray  # bool: no eye valid, and one in a blink
+    valid: np.ndarray  # bool: at least one eye valid
 
 
 @dataclass(frozen=True)
@@ -142,13 +155,26 @@ class EyeLinkRecording:
         An eye's sample is valid when both coordinates are present, its pupil
         is not 0 and it lies outside that eye's blink events.
         """
-        time_ms, block, x, y, pupil, blink, _ = self._gaze(eye)
+        time_ms, block, x, y, pupil, blink, _ = self.gaze_arrays(eye)
         return pd.DataFrame({"time_ms": time_ms, "block": block, "x_px": x, "y_px": y, "pupil": pupil, "blink": blink})
 
-    def _gaze(self, eye: str, with_pupil: bool = True, masked: bool = True) -> tuple[np.ndarray, ...]:
-        """:meth:`gaze` as arrays: time_ms, block, x_px, y_px, pupil (None unless ``with_pupil``), blink
-        and valid (an eye is valid). ``masked=False``: positions are not set to NaN where no eye is
-        valid (they are meaningless there)."""
+    def gaze_arrays(self, eye: str = "auto", *, with_pupil: bool = True, masked: bool = True) -> GazeArrays:
+        """:meth:`gaze` as arrays, without a table, and which samples have a valid eye.
+
+        Parameters
+        ----------
+        eye : {"auto", "left", "right"}
+            As for :meth:`gaze`.
+        with_pupil : bool
+            Whether to compute the pupil (None otherwise).
+        masked : bool
+            Whether positions are NaN where no eye is valid; with False they are left as they are
+            there (meaningless, and cheaper for a caller that excludes those samples anyway).
+
+        Returns
+        -------
+        GazeArrays
+        """
         if eye not in ("auto", "left", "right"):
             raise ValueError(f"eye must be 'auto', 'left' or 'right', got {eye!r}")
         samples = self.samples
@@ -188,7 +214,7 @@ class EyeLinkRecording:
                 )
             valid = n_valid > 0
             blink = ~valid & any_blink
-        return time_ms, block, out_x, out_y, out_p, blink, valid
+        return GazeArrays(time_ms, block, out_x, out_y, out_p, blink, valid)
 
     def _eye_arrays(self, side: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None] | None:
         """x, y, pupil of one eye over all samples (NaN where another layout holds), and where it was recorded."""
