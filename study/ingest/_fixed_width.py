@@ -220,8 +220,13 @@ class _Decoder:
         fraction_width = column.decimals + (column.decimals > 0)  # the point and the digits after it
         self.word_at = [margin + c.end - _WORD for c in columns]  # the 8 bytes that end each column
         self.tab_at = [margin + c.end - c.width - _WORD for c in columns]  # a wide column's tab: the top byte
-        self.integer_at = [margin + c.end - fraction_width - _WORD for c in columns]
-        self.fraction_shift = 8 * fraction_width
+        self.integer_at = [margin + c.end - fraction_width - _WORD for c in columns]  # (a wide column's)
+        # A narrow column's digits before and after the point are joined into one number (the point taken
+        # out); a wide one's integer part is a word of its own and its fraction is read apart.
+        self.joined = column.decimals > 0 and column.width <= _WORD
+        joined_decimals = column.decimals if self.joined else 0
+        self.number_width = column.int_width + joined_decimals  # the bytes of the number in the word
+        self.last_integer_shift = 8 * (_WORD - 1 - joined_decimals)  # leaves the integer part's last byte
 
         def array(needed: bool = True, dtype: type = np.uint64) -> np.ndarray | None:
             return np.empty((len(columns), size), dtype=dtype) if needed else None
@@ -229,7 +234,7 @@ class _Decoder:
         signed = not column.missing and not column.digits_only
         self.word, self.fault = array(), array()
         self.tab = array(column.tab_before and column.width >= _WORD and not column.missing)
-        self.fraction, self.fraction_check = array(column.decimals > 0), array(column.decimals > 0)
+        self.fraction, self.fraction_check = array(column.decimals > 0), array(column.decimals > 0 and not self.joined)
         self.digit_check = array(column.digits_only)
         self.prefix, self.sign, self.last = array(signed), array(signed), array(signed)
         self.negative = array(signed, bool)
@@ -254,13 +259,19 @@ class _Decoder:
             tab >>= u(56)
             tab ^= u(0x09)
             fault |= tab
-        fraction = self._fraction(word, fault) if column.decimals else None
-        # The word, read, becomes the integer part: right-aligned in a word of its own, or moved up in this one.
+        # The word, read, becomes the number: its integer part right-aligned in a word of its own (after the
+        # fraction is read), or moved up in this one, over the point (onto the fraction, or next to it).
+        fraction = None
         integer = word
-        if column.width > _WORD:
+        if self.joined:
+            digits = self.fraction[:, :m]
+            np.bitwise_and(word, u(_lanes(column.decimals)), out=digits)
+            integer <<= u(8)
+            integer &= u(_lanes(self.number_width) & ~_lanes(column.decimals))
+            integer |= digits
+        elif column.decimals:
+            fraction = self._fraction(word, fault)
             _gather(rows, self.integer_at, integer)
-        else:
-            integer <<= u(self.fraction_shift)
         if column.digits_only:
             self._digits(integer, fault)
         else:
@@ -291,7 +302,7 @@ class _Decoder:
         fault ^= np.uint64(fixed)
 
     def _fraction(self, word: np.ndarray, fault: np.ndarray) -> np.ndarray:
-        """The digits after the point as an integer; a byte that is not a digit set in ``fault``."""
+        """A wide column's digits after the point as an integer; a byte that is not a digit set in ``fault``."""
         u = np.uint64
         m = word.shape[1]
         decimals = self.column.decimals
@@ -311,20 +322,20 @@ class _Decoder:
         return digits
 
     def _digits(self, x: np.ndarray, fault: np.ndarray) -> None:
-        """The number in the top ``int_width`` bytes of each word, all digits, in place; faults set in ``fault``."""
+        """The number in the top ``number_width`` bytes of each word, all digits, in place; faults set in ``fault``."""
         u = np.uint64
-        lanes = _lanes(self.column.int_width)
+        lanes = _lanes(self.number_width)
         x &= u(lanes)
         x ^= u(0x30 * _ONES & lanes)  # bytes outside the field are 0: leading zeros
         fault |= _not_digits(x, lanes, self.digit_check[:, : x.shape[1]])
         _fold_digits(x)
 
     def _signed_integer(self, x: np.ndarray, fault: np.ndarray) -> None:
-        """The magnitude in the top ``int_width`` bytes of each word (`` *-?\\d+``), in place; the sign in
+        """The magnitude in the top ``number_width`` bytes of each word (`` *-?\\d+``), in place; the sign in
         ``self.negative``, faults set in ``fault``."""
         u = np.uint64
         m = x.shape[1]
-        width = self.column.int_width
+        width = self.number_width
         prefix, sign, last = self.prefix[:, :m], self.sign[:, :m], self.last[:, :m]
         # Bytes outside the field become spaces; then digits map to 0..9, a space to 0x10, a minus to 0x1D.
         x &= u(_lanes(width))
@@ -332,12 +343,12 @@ class _Decoder:
         _not_digits(x, _ALL, prefix)
         prefix >>= u(7)
         prefix *= u(0xFF)  # 0xFF on each byte that is not a digit
-        # Those must be a prefix of the word (padding then sign) leaving at least the last byte a digit:
-        # the mask plus one is then a power of two, at most 2**56.
+        # Those must be a prefix of the word (padding then sign): the mask plus one is then a power of two;
+        # and the integer part's last byte (and all after it) a digit.
         np.add(prefix, u(1), out=last)
         last &= prefix
         fault |= last
-        np.right_shift(prefix, u(56), out=last)
+        np.right_shift(prefix, u(self.last_integer_shift), out=last)
         fault |= last
         # In the prefix, spaces but for an optional minus in its last byte.
         np.bitwise_xor(x, u(0x10 * _ONES), out=sign)

@@ -67,34 +67,43 @@ def numbers(matrix: np.ndarray, start: np.ndarray, stop: np.ndarray, signs: byte
     point, at most 15 digits).
     """
     n = len(matrix)
+    ok = (stop > start) & (stop - start <= TOKEN) & (stop <= matrix.shape[1])
+    if n == 0 or not ok.any():
+        return np.zeros(n), ok
+    lo, hi = int(start[ok].min()), int(stop[ok].max())
+    columns = np.ascontiguousarray(matrix[:, lo:hi].T)  # (a column's bytes side by side)
     mantissa = np.zeros(n)
     digits = np.zeros(n, dtype=np.int64)
     decimals = np.zeros(n, dtype=np.int64)
     seen_point = np.zeros(n, dtype=bool)
     negative = np.zeros(n, dtype=bool)
-    ok = (stop > start) & (stop - start <= TOKEN) & (stop <= matrix.shape[1])
-    if n == 0 or not ok.any():
-        return mantissa, ok
-    for column in range(int(start[ok].min()), int(stop[ok].max())):
-        byte = matrix[:, column]
-        active = ok & (start <= column) & (column < stop)
-        digit = active & (byte >= 48) & (byte <= 57)
-        mantissa = np.where(digit, mantissa * 10.0 + (byte - 48.0), mantissa)
+    last_start = int(start.max())
+    for column, byte in enumerate(columns, start=lo):
+        active = ok & (start <= column)
+        active &= column < stop
+        value = byte - np.uint8(48)  # (wraps below "0": a byte that is not a digit is 10 or more)
+        digit = active & (value < 10)
+        np.multiply(mantissa, 10.0, out=mantissa, where=digit)  # Horner's rule, exact up to 15 digits
+        np.add(mantissa, value, out=mantissa, where=digit)
         digits += digit
-        decimals += digit & seen_point
         rest = active & ~digit
         if point:
+            decimals += digit & seen_point
             is_point = rest & (byte == ord(".")) & ~seen_point & (digits > 0)
             seen_point |= is_point
             rest &= ~is_point
-        if signs:
-            is_sign = rest & (column == start) & np.isin(byte, np.frombuffer(signs, dtype=np.uint8))
+        if signs and column <= last_start:
+            is_sign = np.zeros(n, dtype=bool)
+            for sign in signs:
+                is_sign |= byte == sign
+            is_sign &= rest & (column == start)
             negative |= is_sign & (byte == ord("-"))
             rest &= ~is_sign
         ok &= ~rest
     ok &= (digits > decimals) & (digits <= _MAX_DIGITS)
     value = mantissa / _POWERS[np.minimum(decimals, TOKEN)]  # an exact integer over a power of ten
-    return np.where(negative, -value, value), ok
+    np.negative(value, out=value, where=negative)
+    return value, ok
 
 
 def floats(values: list[str | None]) -> np.ndarray | None:

@@ -85,10 +85,13 @@ def test_read_layout_decodes_the_lines_of_its_layout():
              b"1004\t  512.0\t  384.5\t  900.0\t..",   # another length
              b"1005\t  512.0\t  384.5\t  900.0\t.\t.",  # a tab in the status
              b"1006\t  512.0\t 384.5 \t  900.0\t...",  # the point elsewhere
-             b"1007\t  - 12.0\t 384.5\t  900.0\t..."]  # a blank after the sign (one byte longer)
+             b"1007\t  - 12.0\t 384.5\t  900.0\t...",  # a blank after the sign (one byte longer)
+             b"1008\t    -.5\t  384.5\t  900.0\t...",  # no digit before the point
+             b"1009\t  -12.0\t  3-4.5\t  900.0\t...",  # a sign inside the digits
+             b"1010\t  -12.0\t  384.5\t  900.0\t.\t."]  # a tab inside the status
     buf, starts, lengths = _lines(lines)
     columns, status, ok = read_layout(buf, starts, lengths, Layout.of_line(LINE, 4, 3))
-    assert ok.tolist() == [True, True, True, False, False, False, False, False]
+    assert ok.tolist() == [True, True, True, False, False, False, False, False, False, False, False]
     assert columns[:, :3].tolist() == [[1000.0, 1001.0, 1002.0], [512.0, -512.5, -0.0], [384.5, 0.0, 9999.9],
                                        [900.0, 0.1, 12.3]]
     assert np.signbit(columns[1, 2]) and not np.signbit(columns[2, 1])
