@@ -156,8 +156,10 @@ def read_eyelink(
     --------
     >>> import tempfile, pathlib
     >>> asc = "\\n".join(["** DATE: Mon Jan  1 00:00:00 2024", "MSG\\t999 !V VFRAME 1 0 0 a.mp4",
-    ...     "START\\t1000 \\tLEFT\\tSAMPLES\\tEVENTS", "SAMPLES\\tGAZE\\tLEFT\\tRATE\\t1000.00\\tTRACKING\\tCR\\tFILTER\\t2",
-    ...     "1000\\t  512.0\\t  384.5\\t  900.0\\t...", "1001\\t   .\\t   .\\t    0.0\\t...", "END\\t1002 \\tSAMPLES\\tEVENTS", ""])
+    ...     "START\\t1000 \\tLEFT\\tSAMPLES\\tEVENTS",
+    ...     "SAMPLES\\tGAZE\\tLEFT\\tRATE\\t1000.00\\tTRACKING\\tCR\\tFILTER\\t2",
+    ...     "1000\\t  512.0\\t  384.5\\t  900.0\\t...", "1001\\t   .\\t   .\\t    0.0\\t...",
+    ...     "END\\t1002 \\tSAMPLES\\tEVENTS", ""])
     >>> file = pathlib.Path(tempfile.mkdtemp()) / "p01.asc"
     >>> _ = file.write_text(asc)
     >>> rec = read_eyelink(file)
@@ -241,7 +243,8 @@ class _AscParser:
         if self.blocks and np.isnan(self.blocks[-1].end_ms):
             block = self.blocks[-1]
             if not self.allow_truncated:
-                raise self.fail(block.start_line, "START without END: the recording block is not closed (truncated file?)")
+                what = "START without END: the recording block is not closed (truncated file?)"
+                raise self.fail(block.start_line, what)
             block.complete = False
             block.end_line = len(self.starts) - 1
         if not self.blocks:
@@ -277,7 +280,8 @@ class _AscParser:
             raise self.fail(None, "binary file, not EyeLink ASC text (convert an EDF with SR Research's edf2asc)")
         if not (re.match(rb"\s*\*\*", head) or re.search(rb"(?m)^START[ \t]", raw)):
             first = head.lstrip().split(b"\n", 1)[0][:60].decode(self.encoding, "replace").strip()
-            raise self.fail(None, f"not an EyeLink ASC file: no '**' preamble and no START line (first line: {first!r})")
+            what = f"not an EyeLink ASC file: no '**' preamble and no START line (first line: {first!r})"
+            raise self.fail(None, what)
 
     def _find_lines(self) -> None:
         """Where every line starts and ends (``self.starts``, ``self.ends``), without its newline or carriage return."""
@@ -361,7 +365,8 @@ class _AscParser:
             tokens = text.split()
             if len(tokens) != 3:
                 raise self.fail(index, f"INPUT line has {len(tokens) - 1} values, expected 2 (time, value)")
-            self.inputs.append((self._number(index, tokens[1], "time"), "input", self._number(index, tokens[2], "value"), np.nan, np.nan))
+            time, value = self._number(index, tokens[1], "time"), self._number(index, tokens[2], "value")
+            self.inputs.append((time, "input", value, np.nan, np.nan))
         elif head == "BUTTON":
             tokens = text.split()
             if len(tokens) != 4:
@@ -400,7 +405,8 @@ class _AscParser:
     def _start(self, index: int, tokens: list[str]) -> None:
         if self.blocks and np.isnan(self.blocks[-1].end_ms):
             open_line = self.blocks[-1].start_line + 1
-            raise self.fail(index, f"START before the END of the block that starts at line {open_line} (truncated block?)")
+            what = f"START before the END of the block that starts at line {open_line} (truncated block?)"
+            raise self.fail(index, what)
         if len(tokens) < 3:
             raise self.fail(index, "START line needs a time and the recorded eyes (LEFT, RIGHT)")
         eyes = "".join(letter for word, letter in (("LEFT", "L"), ("RIGHT", "R")) if word in tokens[2:])
@@ -453,7 +459,8 @@ class _AscParser:
             raise self.fail(index, "SAMPLES with HTARGET (remote-mode target columns) are not supported")
         block.samples_line = index
         block.sample_type = rest[0] if rest and rest[0] in ("GAZE", "HREF", "PUPIL") else "GAZE"
-        block.sample_eyes = "".join(letter for word, letter in (("LEFT", "L"), ("RIGHT", "R")) if word in rest) or block.eyes
+        named = "".join(letter for word, letter in (("LEFT", "L"), ("RIGHT", "R")) if word in rest)
+        block.sample_eyes = named or block.eyes
         block.rate_hz = rate
         block.tracking = self._keyword_text(rest, "TRACKING")
         block.filter = self._keyword_text(rest, "FILTER")
@@ -528,7 +535,8 @@ class _AscParser:
     def _block_samples(self, block: _Block, lines: np.ndarray) -> pd.DataFrame:
         """One block's sample lines: the fixed-width decoder takes those of its layouts, pandas the rest."""
         if block.samples_line < 0:
-            raise self.fail(int(lines[0]), f"sample line but no SAMPLES line after the START at line {block.start_line + 1}")
+            what = f"sample line but no SAMPLES line after the START at line {block.start_line + 1}"
+            raise self.fail(int(lines[0]), what)
         names = _sample_columns(block)
         n_numeric = len(names)
         block.first_sample_line = int(lines[0])
@@ -549,7 +557,8 @@ class _AscParser:
         table.insert(1, "block", np.full(len(lines), block.index, dtype=np.int32))
         if status is not None:
             if len(rest):
-                status[rest] = _fixed_width.status_codes(_fixed_width.words(self.raw), self.ends[lines[rest]], status_width)
+                words = _fixed_width.words(self.raw)
+                status[rest] = _fixed_width.status_codes(words, self.ends[lines[rest]], status_width)
             table["status"] = _status_categorical(status, status_width)
         elif status_width:  # the general path: the last bytes of each line as text
             table["status"] = pd.Categorical([self.raw[end - status_width : end].decode("ascii", "replace")
@@ -640,12 +649,14 @@ class _AscParser:
         extras = names[1 + 3 * n_eyes :]
         n_fields = self._field_counts(lines)
         expected = n_numeric + block.has_status
-        described = (f"{eyes}{', ' + ', '.join(extras) if extras else ''}{', with status' if block.has_status else ''}, "
+        described = (f"{eyes}{', ' + ', '.join(extras) if extras else ''}"
+                     f"{', with status' if block.has_status else ''}, "
                      f"as the SAMPLES line at line {block.samples_line + 1} declares")
         wrong = np.flatnonzero(n_fields != expected)
         if len(wrong):
             i = int(wrong[0])
-            return self.fail(int(lines[i]), f"sample line has {int(n_fields[i])} tab-separated columns, expected {expected} ({described})")
+            what = f"sample line has {int(n_fields[i])} tab-separated columns, expected {expected} ({described})"
+            return self.fail(int(lines[i]), what)
         if block.has_status:
             tabs = np.flatnonzero(self.buf == 9)
             last_tab = tabs[np.searchsorted(tabs, self.ends[lines]) - 1]
@@ -653,12 +664,14 @@ class _AscParser:
             bad = np.flatnonzero(width != status_width)
             if len(bad):
                 i = int(bad[0])
-                return self.fail(int(lines[i]), f"status field has {int(width[i])} characters, expected {status_width} ({eyes})")
-        for i, line in enumerate(lines.tolist()):
+                what = f"status field has {int(width[i])} characters, expected {status_width} ({eyes})"
+                return self.fail(int(lines[i]), what)
+        for line in lines.tolist():
             fields = self.raw[self.starts[line] : self.ends[line]].decode(self.encoding, "replace").split("\t")
-            for column, (name, value) in enumerate(zip(names, fields)):
+            for column, (name, value) in enumerate(zip(names, fields, strict=False)):
                 if value.strip() != "." and not _is_number(value):
-                    return self.fail(line, f"sample column {column + 1} ({name}) {value.strip()!r} is not a number or '.'")
+                    what = f"sample column {column + 1} ({name}) {value.strip()!r} is not a number or '.'"
+                    return self.fail(line, what)
         return self.fail(block.first_sample_line, "sample lines could not be read as numbers")
 
     # -- tables -------------------------------------------------------------------------------------------
@@ -713,7 +726,8 @@ class _AscParser:
         parts += [{name: np.asarray([value]) for name, value in blink.items()} for blink in self._open_blinks(eblinks)]
         return _events_frame(parts)
 
-    def _events_of_kind(self, head: str, lines: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[dict[str, np.ndarray]]]:
+    def _events_of_kind(self, head: str,
+                        lines: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[dict[str, np.ndarray]]]:
         """The eyes and blocks of one kind's end lines, and their columns (a table per number of values)."""
         kind, names = _EVENT_VALUES[head]
         expected = 5 + len(names)
@@ -733,7 +747,8 @@ class _AscParser:
                     self._check_event_line(index, row)  # raises on the first bad line
         block = self._block_of_lines(lines)
         if (block < 0).any():
-            raise self.fail(int(lines[np.argmax(block < 0)]), f"{head} line outside a recording block (no START before it)")
+            what = f"{head} line outside a recording block (no START before it)"
+            raise self.fail(int(lines[np.argmax(block < 0)]), what)
         tables = []
         for n_tokens in sorted(set(lengths.tolist())):
             chosen = np.flatnonzero(lengths == n_tokens)
@@ -764,7 +779,7 @@ class _AscParser:
         blanks (non-ASCII, control characters), an eye that is not L or R, a value that is not a number.
         """
         raw, starts, ends = self.raw, self.starts[lines].tolist(), self.ends[lines].tolist()
-        data = b"\n".join([raw[a:b] for a, b in zip(starts, ends)])
+        data = b"\n".join([raw[a:b] for a, b in zip(starts, ends, strict=True)])
         b = np.frombuffer(data, dtype=np.uint8)
         if not len(b) or ((b >= 0x80) | ((b >= 0x0B) & (b <= 0x0C)) | ((b >= 0x1C) & (b <= 0x1F))).any():
             return None
@@ -827,7 +842,8 @@ class _AscParser:
 
     def _texts(self, lines: np.ndarray) -> list[str]:
         raw, starts, ends = self.raw, self.starts[lines].tolist(), self.ends[lines].tolist()
-        return b"\n".join([raw[a:b] for a, b in zip(starts, ends)]).decode(self.encoding, "replace").split("\n")
+        data = b"\n".join([raw[a:b] for a, b in zip(starts, ends, strict=True)])
+        return data.decode(self.encoding, "replace").split("\n")
 
     def _blocks_table(self) -> pd.DataFrame:
         rows = []
@@ -850,9 +866,10 @@ class _AscParser:
         times = messages["time_ms"].to_numpy()
         rows = [{**row, "time_ms": times[row.pop("message")] if row["message"] >= 0 else np.nan}
                 for row in (dict(r) for r in self.calibrations)]
-        # Results come in later messages: "!CAL CALIBRATION HV9 L LEFT GOOD", "!CAL VALIDATION ... ERROR 0.27 avg. 0.83 max".
+        # Results come in later messages: "!CAL CALIBRATION HV9 L LEFT GOOD",
+        # "!CAL VALIDATION ... ERROR 0.27 avg. 0.83 max".
         cal = messages[messages["text"].str.startswith("!CAL ", na=False)] if len(messages) else messages
-        for time_ms, text, line in zip(cal.get("time_ms", []), cal.get("text", []), cal.get("line", [])):
+        for time_ms, text, line in zip(cal.get("time_ms", []), cal.get("text", []), cal.get("line", []), strict=True):
             found = _VALIDATION.match(text)
             if found:
                 rows.append(
@@ -869,7 +886,8 @@ class _AscParser:
                         break
         columns = ["time_ms", "kind", "eye", "points", "model", "result", "error_avg_deg", "error_max_deg", "line"]
         table = pd.DataFrame(rows, columns=columns)
-        table[["time_ms", "error_avg_deg", "error_max_deg"]] = table[["time_ms", "error_avg_deg", "error_max_deg"]].astype(float)
+        numbers = ["time_ms", "error_avg_deg", "error_max_deg"]
+        table[numbers] = table[numbers].astype(float)
         return table.sort_values("line", kind="stable").reset_index(drop=True)
 
 

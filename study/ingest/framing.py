@@ -343,7 +343,8 @@ def _gaze_from_table(samples: pd.DataFrame, source: str | Path | None) -> tuple[
     bad = np.flatnonzero(np.diff(time_ms) <= 0)
     if len(bad):
         i = int(bad[0]) + 1
-        raise DataError(f"{source or 'samples'}: sample {i} at {time_ms[i]:g} ms is not after the previous one; times must increase")
+        raise DataError(f"{source or 'samples'}: sample {i} at {time_ms[i]:g} ms is not after the previous one; "
+                        "times must increase")
     return time_ms, samples["x_px"].to_numpy(np.float64), samples["y_px"].to_numpy(np.float64), blink
 
 
@@ -371,7 +372,8 @@ def _usable_sync(frame_sync: pd.DataFrame, first_frame: int, video: str | None, 
         videos = [names.iloc[0]] if len(names) and bool((names == names.iloc[0]).all()) else pd.unique(names)
         videos = [v for v in videos if v]
         if len(videos) > 1:
-            raise DataError(f"{source}: frame-sync messages name several videos ({', '.join(map(str, videos))}); choose one")
+            named = ", ".join(map(str, videos))
+            raise DataError(f"{source}: frame-sync messages name several videos ({named}); choose one")
     lines = sync["line"].to_numpy() if "line" in sync else np.full(len(sync), -1)
     order = np.argsort(sync["time_ms"].to_numpy(np.float64), kind="stable")
     frame = sync["frame"].to_numpy(np.int64)[order] - first_frame

@@ -35,7 +35,8 @@ REQUIRED = ("time_ms", "x_px", "y_px")
 OPTIONAL = ("pupil", "blink", "frame", "message")
 
 
-def read_gaze_csv(path: str | Path, *, frame_pattern: str | None = None, rate_hz: float | None = None) -> EyeLinkRecording:
+def read_gaze_csv(path: str | Path, *, frame_pattern: str | None = None,
+                  rate_hz: float | None = None) -> EyeLinkRecording:
     """Read the plain gaze CSV into the same recording type as :func:`read_eyelink`.
 
     Parameters
@@ -75,7 +76,8 @@ def read_gaze_csv(path: str | Path, *, frame_pattern: str | None = None, rate_hz
     table.columns = [str(c).strip().lower() for c in table.columns]
     missing = [c for c in REQUIRED if c not in table]
     if missing:
-        raise DataError(f"{path}:1: missing column(s) {', '.join(missing)}; columns: {', '.join(table.columns) or 'none'}")
+        found = ", ".join(table.columns) or "none"
+        raise DataError(f"{path}:1: missing column(s) {', '.join(missing)}; columns: {found}")
     if len(table) == 0:
         raise DataError(f"{path}: no samples (only the header)")
 
@@ -95,7 +97,8 @@ def read_gaze_csv(path: str | Path, *, frame_pattern: str | None = None, rate_hz
     if len(bad):
         i = int(bad[0]) + 1
         what = "repeats" if time_ms[i] == time_ms[i - 1] else "goes back from"
-        raise DataError(f"{path}:{i + 2}: time {time_ms[i]:g} ms {what} the previous row's {time_ms[i - 1]:g} ms; times must increase")
+        raise DataError(f"{path}:{i + 2}: time {time_ms[i]:g} ms {what} the previous row's {time_ms[i - 1]:g} ms; "
+                        "times must increase")
     samples = pd.DataFrame({"time_ms": time_ms, "block": np.zeros(len(table), np.int32),
                             "x_px": numbers("x_px", True), "y_px": numbers("y_px", True)})
     if "pupil" in table:
@@ -103,11 +106,13 @@ def read_gaze_csv(path: str | Path, *, frame_pattern: str | None = None, rate_hz
     events = _blink_events(numbers("blink", False) if "blink" in table else None, time_ms, path)
 
     messages = pd.DataFrame({"time_ms": np.empty(0), "offset": np.empty(0, np.int64), "onset_ms": np.empty(0),
-                             "text": np.empty(0, dtype=object), "block": np.empty(0, np.int32), "line": np.empty(0, np.int64)})
+                             "text": np.empty(0, dtype=object), "block": np.empty(0, np.int32),
+                             "line": np.empty(0, np.int64)})
     if "message" in table:
         has = (table["message"].str.strip() != "").to_numpy()
         rows = np.flatnonzero(has)
-        messages = pd.DataFrame({"time_ms": time_ms[rows], "offset": np.zeros(len(rows), np.int64), "onset_ms": time_ms[rows],
+        messages = pd.DataFrame({"time_ms": time_ms[rows], "offset": np.zeros(len(rows), np.int64),
+                                 "onset_ms": time_ms[rows],
                                  "text": table["message"].str.strip().to_numpy()[rows].astype(object),
                                  "block": np.zeros(len(rows), np.int32), "line": rows.astype(np.int64) + 2})
     frame_sync = frame_sync_from_messages(messages, frame_pattern, source=path)
@@ -118,7 +123,8 @@ def read_gaze_csv(path: str | Path, *, frame_pattern: str | None = None, rate_hz
     if rate_hz is None:
         rate_hz = float(round(1000.0 / float(np.median(np.diff(time_ms))))) if len(time_ms) > 1 else np.nan
     blocks = pd.DataFrame([{
-        "block": 0, "start_ms": time_ms[0], "end_ms": time_ms[-1], "eyes": "", "has_samples": True, "has_events": len(events) > 0,
+        "block": 0, "start_ms": time_ms[0], "end_ms": time_ms[-1], "eyes": "", "has_samples": True,
+        "has_events": len(events) > 0,
         "sample_type": "GAZE", "rate_hz": rate_hz, "tracking": "", "filter": "", "pupil_type": "", "prescaler": np.nan,
         "vprescaler": np.nan, "velocity": False, "resolution": False, "input": False, "has_status": False,
         "events_rate_hz": np.nan, "end_x_resolution": np.nan, "end_y_resolution": np.nan, "n_samples": len(samples),
@@ -138,7 +144,8 @@ def _blink_events(blink: np.ndarray | None, time_ms: np.ndarray, path: Path) -> 
     edges = np.diff(np.concatenate(([0], (blink != 0).astype(np.int8), [0])))
     first, after = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
     return pd.DataFrame({"kind": "blink", "eye": "", "start_ms": time_ms[first], "end_ms": time_ms[after - 1],
-                         "duration_ms": time_ms[after - 1] - time_ms[first], "block": 0, "line": first + 2, "complete": True})
+                         "duration_ms": time_ms[after - 1] - time_ms[first], "block": 0, "line": first + 2,
+                         "complete": True})
 
 
 def _frame_column_sync(frame: np.ndarray, time_ms: np.ndarray, path: Path) -> pd.DataFrame:
@@ -147,7 +154,8 @@ def _frame_column_sync(frame: np.ndarray, time_ms: np.ndarray, path: Path) -> pd
         return _empty_frame_sync()
     bad = np.flatnonzero(shown & (frame != np.round(frame)))
     if len(bad):
-        raise DataError(f"{path}:{int(bad[0]) + 2}: column 'frame' must hold whole frame numbers, got {frame[bad[0]]:g}")
+        line = int(bad[0]) + 2
+        raise DataError(f"{path}:{line}: column 'frame' must hold whole frame numbers, got {frame[bad[0]]:g}")
     rows = np.flatnonzero(shown)
     value = frame[rows]
     onset = np.concatenate(([True], value[1:] != value[:-1]))

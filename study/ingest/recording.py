@@ -19,7 +19,8 @@ import pandas as pd
 from study.errors import ProtocolError
 from study.ingest._messages import floats
 
-VFRAME_PATTERN = r"^!V\s+VFRAME\s+(?P<frame>-?\d+)\s+(?P<x>[-+]?\d+(?:\.\d*)?)\s+(?P<y>[-+]?\d+(?:\.\d*)?)\s+(?P<video>\S+)"
+VFRAME_PATTERN = (r"^!V\s+VFRAME\s+(?P<frame>-?\d+)\s+(?P<x>[-+]?\d+(?:\.\d*)?)\s+(?P<y>[-+]?\d+(?:\.\d*)?)"
+                  r"\s+(?P<video>\S+)")
 """Data Viewer's video frame message, ``!V VFRAME <frame> <x> <y> <video>``.
 
 ``x`` and ``y`` are the top-left corner of the video on the display; anything
@@ -128,7 +129,8 @@ class EyeLinkRecording:
         if len(rates) == 0:
             raise DataError(f"{self.path}: no samples (no sample lines in any START ... END block)")
         if len(rates) > 1:
-            raise DataError(f"{self.path}: blocks were recorded at different rates ({', '.join(f'{r:g}' for r in rates)} Hz)")
+            listed = ", ".join(f"{r:g}" for r in rates)
+            raise DataError(f"{self.path}: blocks were recorded at different rates ({listed} Hz)")
         return float(rates[0])
 
     def gaze(self, eye: str = "auto") -> pd.DataFrame:
@@ -209,7 +211,8 @@ class EyeLinkRecording:
             any_blink = np.logical_or.reduce(blink_eyes)
             with np.errstate(invalid="ignore", divide="ignore"):
                 out_x, out_y, out_p = (
-                    np.sum([np.where(v, per_eye[side][k], 0.0) for side, v in zip(use, valid_eyes)], axis=0) / n_valid
+                    np.sum([np.where(v, per_eye[side][k], 0.0) for side, v in zip(use, valid_eyes, strict=True)],
+                           axis=0) / n_valid
                     for k in range(3)
                 )
             valid = n_valid > 0
@@ -223,7 +226,7 @@ class EyeLinkRecording:
         binocular = (f"x_{side}_px", f"y_{side}_px", f"pupil_{side}")
         monocular = ("x_px", "y_px", "pupil")
         layouts = []
-        for b, eyes in zip(self.blocks["block"], self.blocks["eyes"]) if len(self.blocks) else ():
+        for b, eyes in zip(self.blocks["block"], self.blocks["eyes"], strict=True) if len(self.blocks) else ():
             if eyes == "LR":
                 layouts.append((b, binocular))
             elif eyes == letter or (eyes == "" and side == "left"):
@@ -259,7 +262,8 @@ class EyeLinkRecording:
         eye = events["eye"]
         mine = (eye == letter) | (eye == "") if side == "left" else eye == letter
         mask = ((events["kind"] == "blink") & mine).to_numpy(bool)
-        return np.column_stack([events["start_ms"].to_numpy(np.float64)[mask], events["end_ms"].to_numpy(np.float64)[mask]])
+        start_ms, end_ms = events["start_ms"].to_numpy(np.float64), events["end_ms"].to_numpy(np.float64)
+        return np.column_stack([start_ms[mask], end_ms[mask]])
 
 
 def _inside_intervals(times: np.ndarray, intervals: np.ndarray) -> np.ndarray:
@@ -277,7 +281,7 @@ def _inside_intervals(times: np.ndarray, intervals: np.ndarray) -> np.ndarray:
     first, after = first[covers], after[covers]
     if len(first) <= 4096:  # (a few blinks a minute: marking each run beats a pass over all samples)
         inside = np.zeros(len(times), dtype=bool)
-        for a, b in zip(first.tolist(), after.tolist()):
+        for a, b in zip(first.tolist(), after.tolist(), strict=True):
             inside[a:b] = True
         return inside
     marks = np.zeros(len(times) + 1, dtype=np.int32)

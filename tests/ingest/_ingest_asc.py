@@ -24,7 +24,9 @@ MONO_START = [
 
 def sample(t: float, x: float | None, y: float | None, pupil: float, status: str = "...") -> str:
     """A monocular sample line as edf2asc writes it (``.`` for a missing position)."""
-    fmt = lambda v: "   ." if v is None else f"{v:7.1f}"
+    def fmt(v: float | None) -> str:
+        return "   ." if v is None else f"{v:7.1f}"
+
     return f"{timestamp(t)}\t{fmt(x)}\t{fmt(y)}\t{pupil:7.1f}\t{status}"
 
 

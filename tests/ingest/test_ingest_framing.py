@@ -158,7 +158,8 @@ def test_a_sample_table_and_binocular_mean():
     samples = pd.DataFrame({"time_ms": t, "x_px": t - 5000, "y_px": 10.0, "pupil": 900.0})
     samples.loc[0, "pupil"] = 0.0  # a blink
     frames = bin_to_frames(samples, pd.DataFrame({"frame": [1], "time_ms": [5000.0]}), 3)
-    assert frames["n_blink"].tolist() == [1, 0, 0] and frames["x_px"].iloc[0] == pytest.approx(np.mean(np.arange(1, 42)))
+    assert frames["n_blink"].tolist() == [1, 0, 0]
+    assert frames["x_px"].iloc[0] == pytest.approx(np.mean(np.arange(1, 42)))
 
 
 BINOCULAR = [
@@ -189,12 +190,14 @@ def test_binocular_frames_average_the_valid_eyes(write_asc):
 BAD_FRAMING = [
     ("no frame-sync messages", {}, 260, 6, {}, "no frame-sync messages"),
     ("recording shorter than the stimulus", vframes(paper_onsets(6)), 240, 6, {},
-     "the recording is shorter than the stimulus: it ends at 5239 ms, but frame 5 \\(the last of 6\\) needs samples until 5249 ms"),
+     "the recording is shorter than the stimulus: it ends at 5239 ms, but frame 5 \\(the last of 6\\) needs samples "
+     "until 5249 ms"),
     ("too few sync messages for the stimulus", vframes(paper_onsets(3)), 2000, 30, {},
      "frame-sync messages cover stimulus frames 0..2 \\(counted from 0\\), but the stimulus has frames 0..29"),
     ("recording starts after the first frame", {0: [f"MSG\t{T0} 20 !V VFRAME 1 0 0 clip.mp4"]},
      260, 3, {}, "the recording starts at 5000 ms, after the first stimulus frame \\(frame-sync onset 4980 ms\\)"),
-    ("frames out of order", {0: [f"MSG\t{T0} !V VFRAME 2 0 0 clip.mp4"], 42: [f"MSG\t{T0 + 42} !V VFRAME 1 0 0 clip.mp4"]},
+    ("frames out of order",
+     {0: [f"MSG\t{T0} !V VFRAME 2 0 0 clip.mp4"], 42: [f"MSG\t{T0 + 42} !V VFRAME 1 0 0 clip.mp4"]},
      260, 3, {}, "frame-sync message for frame 1 at 5042 ms comes after frame 2 at 5000 ms"),
     ("several videos", {0: [f"MSG\t{T0} !V VFRAME 1 0 0 a.mp4"], 42: [f"MSG\t{T0 + 42} !V VFRAME 2 0 0 b.mp4"]},
      260, 3, {}, "frame-sync messages name several videos \\(a.mp4, b.mp4\\); choose one"),
@@ -232,7 +235,8 @@ def test_frames_in_a_gap_between_blocks_find_no_samples(write_asc):
     # Block 1: samples 0..99; the tracker pauses; block 2: samples 250..499. Frames 3..5 (125..249) fall in the gap.
     lines = recording_lines(100, vframes(paper_onsets(12)))[:-1]
     lines.append(f"END\t{T0 + 100} \tSAMPLES\tEVENTS")
-    lines += [f"START\t{T0 + 250} \tLEFT\tSAMPLES\tEVENTS", "SAMPLES\tGAZE\tLEFT\tRATE\t1000.00\tTRACKING\tCR\tFILTER\t2"]
+    lines += [f"START\t{T0 + 250} \tLEFT\tSAMPLES\tEVENTS",
+              "SAMPLES\tGAZE\tLEFT\tRATE\t1000.00\tTRACKING\tCR\tFILTER\t2"]
     messages = vframes(paper_onsets(12))
     for i in range(250, 500):
         lines.append(sample(T0 + i, float(i), 500.0, 800.0))
@@ -240,7 +244,8 @@ def test_frames_in_a_gap_between_blocks_find_no_samples(write_asc):
     lines.append(f"END\t{T0 + 500} \tSAMPLES\tEVENTS")
     # the messages of frames 4..6 (onsets 125..209) were sent during the pause: written before block 2
     pause = [m for i in (125, 167, 209) for m in messages[i]]
-    lines[lines.index(f"START\t{T0 + 250} \tLEFT\tSAMPLES\tEVENTS"):lines.index(f"START\t{T0 + 250} \tLEFT\tSAMPLES\tEVENTS")] = pause
+    at = lines.index(f"START\t{T0 + 250} \tLEFT\tSAMPLES\tEVENTS")
+    lines[at:at] = pause
     frames = bin_to_frames(read_eyelink(write_asc(lines)), None, 12)
     assert frames["n_samples"].tolist() == [42, 42, 16, 0, 0, 0, 42, 42, 41, 42, 42, 41]
     assert frames["n_expected"].tolist() == [42, 42, 41] * 4

@@ -72,7 +72,8 @@ def test_read_headset_columns_and_wrap(tmp_path):
 
 
 def test_wrap_deg():
-    assert wrap_deg(np.array([-540.0, -180.0, 179.999, 180.0, 540.0])).tolist() == pytest.approx([-180.0, -180.0, 179.999, -180.0, -180.0])
+    assert wrap_deg(np.array([-540.0, -180.0, 179.999, 180.0, 540.0])).tolist() == pytest.approx(
+        [-180.0, -180.0, 179.999, -180.0, -180.0])
 
 
 def head(times, yaws):
@@ -122,14 +123,17 @@ def test_start_time_shifts_the_steps():
 BAD_CSV = [
     ("no time column", "t,yaw_deg,pitch_deg,roll_deg\n0,1,2,3\n", r":1: no time column \(one of time_s"),
     ("missing angle columns", "time_s,yaw_deg,pitch_deg\n0,1,2\n",
-     r":1: missing column\(s\): need yaw_deg, pitch_deg, roll_deg \(lacking roll_deg\) or qx, qy, qz, qw \(lacking qx, qy, qz, qw\)"),
+     r":1: missing column\(s\): need yaw_deg, pitch_deg, roll_deg \(lacking roll_deg\) "
+     r"or qx, qy, qz, qw \(lacking qx, qy, qz, qw\)"),
     ("non-numeric value", "time_s,yaw_deg,pitch_deg,roll_deg\n0,1,2,3\n0.014,north,2,3\n",
      r":3: column 'yaw_deg' has a non-numeric value 'north'; expected a number"),
-    ("empty value", "time_s,yaw_deg,pitch_deg,roll_deg\n0,1,2,3\n0.014,,2,3\n", r":3: column 'yaw_deg' has an empty value"),
+    ("empty value", "time_s,yaw_deg,pitch_deg,roll_deg\n0,1,2,3\n0.014,,2,3\n",
+     r":3: column 'yaw_deg' has an empty value"),
     ("timestamps go backwards", "time_s,yaw_deg,pitch_deg,roll_deg\n0,1,2,3\n0.5,1,2,3\n0.4,1,2,3\n",
      r":4: timestamp 0.4 s goes back from the previous row's 0.5 s"),
     ("timestamps repeat", "time_s,yaw_deg,pitch_deg,roll_deg\n0,1,2,3\n0,1,2,3\n", r":3: timestamp 0 s repeats"),
-    ("zero quaternion", "time_s,qx,qy,qz,qw\n0,0,0,0,1\n0.1,0,0,0,0\n", r":3: quaternion \(0, 0, 0, 0\) is not a rotation"),
+    ("zero quaternion", "time_s,qx,qy,qz,qw\n0,0,0,0,1\n0.1,0,0,0,0\n",
+     r":3: quaternion \(0, 0, 0, 0\) is not a rotation"),
     ("only a header", "time_s,yaw_deg,pitch_deg,roll_deg\n", r": no samples \(only the header\)"),
     ("an empty file", "", r": not a headset CSV"),
 ]
@@ -145,10 +149,11 @@ def test_bad_headset_files(tmp_path, text, match):
 
 def test_recording_shorter_than_the_stimulus():
     samples = head(np.arange(0, 10, 1 / 72), 0.0)
-    with pytest.raises(DataError, match=r"^p01.csv: the headset recording \(0 to 9.98611 s\) is shorter than the stimulus "
-                                        r"\(300 steps of 0.04 s from 0 s, to 11.96 s\)"):
+    with pytest.raises(DataError, match=r"^p01.csv: the headset recording \(0 to 9.98611 s\) is shorter than the "
+                                        r"stimulus \(300 steps of 0.04 s from 0 s, to 11.96 s\)"):
         resample_headset(samples, 300, source="p01.csv")
-    with pytest.raises(DataError, match=r"^p01.csv: the headset recording starts at 1 s, after the stimulus onset at 0 s"):
+    starts_late = r"^p01.csv: the headset recording starts at 1 s, after the stimulus onset at 0 s"
+    with pytest.raises(DataError, match=starts_late):
         resample_headset(head([1.0, 20.0], [0.0, 0.0]), 10, source="p01.csv")
     with pytest.raises(DataError, match=r"^p01.csv:4: timestamp 1 s repeats"):
         resample_headset(head([0.0, 1.0, 1.0], [0.0, 0.0, 0.0]), 2, source="p01.csv")
