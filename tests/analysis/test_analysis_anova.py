@@ -9,7 +9,7 @@ import pandas as pd
 import pingouin as pg
 import pytest
 import statsmodels.formula.api as smf
-from analysis_data import make_responses
+from _analysis_data import make_responses
 from statsmodels.stats.anova import anova_lm
 
 from study.analysis import anova_arrays, mixed_anova

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-from analysis_data import make_responses
+from _analysis_data import make_responses
 from scipy import stats
 
 from study.analysis import (

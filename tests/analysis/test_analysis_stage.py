@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from analysis_data import make_responses
+from _analysis_data import make_responses
 
 from study.analysis import PAPER_PLAN, AnalysisConfig, load_meta, load_table, run
 from study.analysis.files import PUBLISHES, TABLES

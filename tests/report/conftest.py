@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from report_data import make_run
+from _report_data import make_run
 
 from study.commands.report import build_reports
 

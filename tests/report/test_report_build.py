@@ -7,7 +7,7 @@ import re
 
 import pandas as pd
 import pytest
-from report_data import make_run
+from _report_data import make_run
 
 from study.commands.report import build_reports
 from study.errors import DataError, StudyError

@@ -10,7 +10,7 @@ import re
 from pathlib import Path
 
 import pytest
-from report_data import make_run
+from _report_data import make_run
 
 from study._manifest import hash_config
 from study.context import StageContext, missing_files, undeclared_files

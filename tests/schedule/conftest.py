@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from schedule_files import protocol_slice, read_written, run_stage
+from _schedule_files import protocol_slice, read_written, run_stage
 
 
 @pytest.fixture(scope="session")

@@ -14,7 +14,7 @@ from study.protocol import load_protocol
 from study.schedule import ScreenScheduleConfig, VRScheduleConfig, load_schedules
 from study.schedule._balance import balanced_flags, balanced_labels
 
-from schedule_files import protocol_slice, read_written, run_stage
+from _schedule_files import protocol_slice, read_written, run_stage
 
 FILES = {"features.npy", "situation.npy", "positions.csv", "events.csv", "meta.json"}
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
-from conftest import QUESTIONNAIRE, ROOT, write_protocol
+from _survey_data import QUESTIONNAIRE, ROOT, write_protocol
 
 from study.commands.survey import export_responses, import_responses, open_web_store, write_forms
 from study.context import StageContext, missing_files, undeclared_files

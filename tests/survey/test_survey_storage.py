@@ -16,7 +16,7 @@ from pathlib import Path
 
 import httpx
 import pytest
-from conftest import ROOT
+from _survey_data import ROOT
 
 from study.errors import ProtocolError
 from study.survey import AlreadySubmitted, FormError, NotYet, SurveyStore, UnknownRespondent, assign

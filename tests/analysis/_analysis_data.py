@@ -1,4 +1,4 @@
-"""Hand-made response tables for the analysis and report tests (import as ``analysis_data``)."""
+"""Hand-made response tables for the analysis and report tests (import as ``_analysis_data``)."""
 
 from __future__ import annotations
 

@@ -6,7 +6,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from conftest import QUESTIONNAIRE
+from _survey_data import QUESTIONNAIRE
 
 from study.errors import ProtocolError
 from study.survey import load_questionnaire

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from conftest import write_protocol
+from _survey_data import write_protocol
 
 from study.commands.survey import write_forms
 from study.errors import DataError

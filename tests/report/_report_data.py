@@ -1,6 +1,6 @@
 """A hand-made completed run: every stage folder the report reads, small enough for tests.
 
-Import as ``report_data``. The analysis folder comes from the real analysis stage
+Import as ``_report_data``. The analysis folder comes from the real analysis stage
 run through the runner on the hand-made responses. Files are named as the
 stages' ``files.py`` name them, and folders as the runner places them.
 """

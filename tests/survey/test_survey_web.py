@@ -12,7 +12,7 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     from starlette.testclient import TestClient
 
-from conftest import write_protocol
+from _survey_data import write_protocol
 
 from study.commands.survey import build_app, web_database
 from study.errors import DataError
