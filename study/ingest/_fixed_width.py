@@ -21,7 +21,9 @@ general reader would read differently.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import itertools
 import re
 from dataclasses import dataclass
 
@@ -185,18 +187,10 @@ def read_layout(buf: np.ndarray, line_starts: np.ndarray, line_lengths: np.ndarr
 
 def _groups(columns: tuple[_Column, ...]) -> list[tuple[int, int]]:
     """Runs of neighbouring columns written alike (x, y, pupil), decoded together as the rows of one array."""
-    groups: list[list[int]] = []
-    for k, column in enumerate(columns):
-        if groups and _same_format(columns[groups[-1][0]], column):
-            groups[-1][1] = k + 1
-        else:
-            groups.append([k, k + 1])
-    return [(lo, hi) for lo, hi in groups]
-
-
-def _same_format(a: _Column, b: _Column) -> bool:
-    return ((a.width, a.missing, a.int_width, a.decimals, a.tab_before, a.digits_only)
-            == (b.width, b.missing, b.int_width, b.decimals, b.tab_before, b.digits_only))
+    bounds = [0]
+    for _, run in itertools.groupby(columns, key=lambda column: dataclasses.replace(column, end=0)):
+        bounds.append(bounds[-1] + len(list(run)))
+    return list(itertools.pairwise(bounds))
 
 
 def _gather(rows: np.ndarray, offsets: list[int], out: np.ndarray) -> np.ndarray:
