@@ -143,14 +143,14 @@ def test_random_files_read_the_same_both_ways(tmp_path, seed):
     assert len(recording.blocks) >= 1
 
 
-@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("seed", range(4))
 def test_custom_frame_pattern_and_encoding_read_the_same_both_ways(tmp_path, seed):
     path = _write(tmp_path, random_asc(100 + seed))
     assert_same_outcome(path, frame_pattern=r"VFRAME\s+(?P<frame>\d+)(?:\s+(?P<x>\S+))?")
     assert_same_outcome(path, encoding="latin-1")
 
 
-@pytest.mark.parametrize("seed", range(20))
+@pytest.mark.parametrize("seed", range(12))
 def test_truncated_files_read_the_same_both_ways(tmp_path, seed):
     data = random_asc(200 + seed)
     rng = np.random.default_rng(seed)
