@@ -304,13 +304,7 @@ class _Decoder:
         digits = self.fraction[:, :m]
         np.right_shift(word, u(8 * (_WORD - decimals)), out=digits)  # the first digit in the lowest byte
         digits ^= u(0x30 * _ONES & lanes)
-        check = self.fraction_check[:, :m]
-        if decimals == 1:  # one byte: bit 8 is set by adding 246 to a byte that is 10 or more
-            np.add(digits, u(256 - 10), out=check)
-            check &= u(0x100)
-            fault |= check
-            return digits
-        fault |= _not_digits(digits, lanes, check)
+        fault |= _not_digits(digits, lanes, self.fraction_check[:, :m])
         digits <<= u(8 * (_WORD - decimals))  # leading zero digits do not change the number
         _fold_digits(digits)
         return digits
