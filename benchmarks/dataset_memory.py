@@ -36,8 +36,10 @@ def main() -> int:
     windows = {"screen": (12, 24, 48), "vr": (30,)}
     ids = [f"P{k:02d}" for k in range(1, N_PARTICIPANTS + 1)]
     rng = np.random.default_rng(0)
-    print(f"{'dataset':<11} {'samples':>9} {'unique':>7} {'ratio':>6} {'peak MiB':>9} {'/ 2 GiB':>8} "
-          f"{'per-sample MiB':>15} {'peak / per-sample':>18} {'seconds':>8}")
+    print(
+        f"{'dataset':<11} {'samples':>9} {'unique':>7} {'ratio':>6} {'peak MiB':>9} {'/ 2 GiB':>8} "
+        f"{'per-sample MiB':>15} {'peak / per-sample':>18} {'seconds':>8}"
+    )
     worst = 0
     with tempfile.TemporaryDirectory() as folder:
         for name, schedule in schedules.items():
@@ -54,13 +56,18 @@ def main() -> int:
                 tracemalloc.stop()
                 worst = max(worst, peak)
                 per_sample = dataset.n_samples * window * dataset.frames.shape[1] * 4
-                print(f"{name + '_w' + str(window):<11} {dataset.n_samples:>9,} {dataset.n_unique:>7,} "
-                      f"{dataset.compression_ratio:>5.1f}x {peak / 2**20:>9.1f} {peak / BUDGET_BYTES:>8.4f} "
-                      f"{per_sample / 2**20:>15.1f} {peak / per_sample:>18.4f} {seconds:>8.2f}")
+                print(
+                    f"{name + '_w' + str(window):<11} {dataset.n_samples:>9,} {dataset.n_unique:>7,} "
+                    f"{dataset.compression_ratio:>5.1f}x {peak / 2**20:>9.1f} {peak / BUDGET_BYTES:>8.4f} "
+                    f"{per_sample / 2**20:>15.1f} {peak / per_sample:>18.4f} {seconds:>8.2f}"
+                )
                 del dataset
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # KiB on Linux
-    print(f"largest tracemalloc peak {worst / 2**20:.1f} MiB = {worst / BUDGET_BYTES:.4f} x the 2 GiB budget; "
-          f"process peak RSS (schedules, labels, interpreter included) {rss / 2**20:.1f} MiB = {rss / BUDGET_BYTES:.3f} x budget")
+    print(
+        f"largest tracemalloc peak {worst / 2**20:.1f} MiB = {worst / BUDGET_BYTES:.4f} x the 2 GiB budget; "
+        f"process peak RSS (schedules, labels, interpreter included) {rss / 2**20:.1f} MiB = "
+        f"{rss / BUDGET_BYTES:.3f} x budget"
+    )
     return 0 if max(worst, rss) < BUDGET_BYTES else 1
 
 

@@ -90,8 +90,9 @@ def read_yaml_mapping(path: Path) -> tuple[dict[str, Any], dict[tuple, int]]:
     return data, lines
 
 
-def _collect_lines(node: yaml.Node | None, key: tuple, lines: dict[tuple, int],
-                   constructor: yaml.constructor.SafeConstructor) -> None:
+def _collect_lines(
+    node: yaml.Node | None, key: tuple, lines: dict[tuple, int], constructor: yaml.constructor.SafeConstructor
+) -> None:
     if node is None:
         return
     lines[key] = node.start_mark.line + 1
@@ -127,7 +128,14 @@ def format_validation_error(path: Path, error: ValidationError, lines: dict[tupl
 def _user_loc(loc: tuple) -> tuple:
     # pydantic inserts the tag of a union member ("ScreenExperiment", "int") and
     # validator names into loc; the user only knows their own keys.
-    return tuple(part for part in loc if not (isinstance(part, str) and (part[:1].isupper() or "[" in part or part in {"function-after", "function-plain", "constrained-str"})))
+    return tuple(
+        part
+        for part in loc
+        if not (
+            isinstance(part, str)
+            and (part[:1].isupper() or "[" in part or part in {"function-after", "function-plain", "constrained-str"})
+        )
+    )
 
 
 def format_loc(loc: tuple) -> str:
@@ -177,7 +185,9 @@ def _describe(error: dict[str, Any]) -> str:
         return "required key is missing"
     if kind in {"greater_than", "greater_than_equal", "less_than", "less_than_equal"}:
         op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}[kind]
-        bound = ctx.get({"greater_than": "gt", "greater_than_equal": "ge", "less_than": "lt", "less_than_equal": "le"}[kind])
+        bound = ctx.get(
+            {"greater_than": "gt", "greater_than_equal": "ge", "less_than": "lt", "less_than_equal": "le"}[kind]
+        )
         # An integer bound comes from an integer field (PositiveInt); a float field has 0.0.
         if kind == "greater_than" and bound == 0:
             message = "must be a positive integer" if isinstance(bound, int) else "must be a positive number"
@@ -203,4 +213,3 @@ def _describe(error: dict[str, Any]) -> str:
 def _short(value: Any) -> str:
     text = repr(value) if isinstance(value, str) else str(value)
     return text if len(text) <= 60 else text[:57] + "..."
-

@@ -62,7 +62,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
     for path in args.protocols:
         protocol = load_protocol(path)
-        console.print(f"{path}: ok ({protocol.name}, experiments: {', '.join(n for n, _ in protocol.experiments.items())})")
+        console.print(
+            f"{path}: ok ({protocol.name}, experiments: {', '.join(n for n, _ in protocol.experiments.items())})"
+        )
     return 0
 
 
@@ -75,8 +77,8 @@ def cmd_models(args: argparse.Namespace) -> int:
 
 
 def cmd_forms(args: argparse.Namespace) -> int:
-    from study.protocol import load_protocol
     from study.commands.survey import write_forms
+    from study.protocol import load_protocol
 
     folder = write_forms(load_protocol(args.protocol), output=args.output)
     console.print(f"forms written to {_relative(folder)}/")
@@ -84,16 +86,16 @@ def cmd_forms(args: argparse.Namespace) -> int:
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
-    from study.protocol import load_protocol
     from study.commands.survey import serve
+    from study.protocol import load_protocol
 
     serve(load_protocol(args.protocol), host=args.host, port=args.port)
     return 0
 
 
 def cmd_responses_export(args: argparse.Namespace) -> int:
-    from study.protocol import load_protocol
     from study.commands.survey import export_responses
+    from study.protocol import load_protocol
 
     path = export_responses(load_protocol(args.protocol), args.output)
     console.print(f"responses exported to {_relative(path)}")
@@ -101,8 +103,8 @@ def cmd_responses_export(args: argparse.Namespace) -> int:
 
 
 def cmd_responses_import(args: argparse.Namespace) -> int:
-    from study.protocol import load_protocol
     from study.commands.survey import import_responses
+    from study.protocol import load_protocol
 
     count = import_responses(load_protocol(args.protocol), args.file)
     console.print(f"{count} responses imported from {args.file}")
@@ -121,8 +123,10 @@ def cmd_init(args: argparse.Namespace) -> int:
     from study.commands.init import init_study
 
     folder = init_study(args.folder, design=args.design)
-    console.print(f"study folder written to {_relative(folder)}/; edit it, then run "
-                  f"`study validate {_relative(folder / 'protocol.yaml')}`")
+    console.print(
+        f"study folder written to {_relative(folder)}/; edit it, then run "
+        f"`study validate {_relative(folder / 'protocol.yaml')}`"
+    )
     return 0
 
 
@@ -135,16 +139,26 @@ def build_parser() -> argparse.ArgumentParser:
 
     init = commands.add_parser("init", help="write a study folder to edit: protocol, questionnaire, analysis plan")
     init.add_argument("folder", type=Path)
-    init.add_argument("--design", choices=("paper", "demo"), default="paper",
-                      help="start from the paper's full design (default) or the quick demo's")
+    init.add_argument(
+        "--design",
+        choices=("paper", "demo"),
+        default="paper",
+        help="start from the paper's full design (default) or the quick demo's",
+    )
     init.set_defaults(handler=cmd_init)
 
     run = commands.add_parser("run", help="run a protocol's stages (skipping those already up to date)")
     run.add_argument("protocol", type=Path)
     run.add_argument("--until", metavar="STAGE", choices=STAGE_ORDER, help="stop after this stage")
     run.add_argument("--only", metavar="STAGE", choices=STAGE_ORDER, help="run this stage alone")
-    run.add_argument("--force", metavar="STAGE", action="append", default=[], choices=STAGE_ORDER,
-                     help="rerun this stage even if it is up to date (repeatable)")
+    run.add_argument(
+        "--force",
+        metavar="STAGE",
+        action="append",
+        default=[],
+        choices=STAGE_ORDER,
+        help="rerun this stage even if it is up to date (repeatable)",
+    )
     run.add_argument("--quiet", action="store_true", help="log lines instead of progress bars")
     run.set_defaults(handler=cmd_run)
 

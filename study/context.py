@@ -106,4 +106,3 @@ def missing_files(folder: Path, published: tuple[Published, ...] | list[Publishe
     """Patterns of non-optional :class:`Published` entries that no file under ``folder`` matches."""
     names = [str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()]
     return [f.pattern for f in published if not f.optional and not any(f.matches(n) for n in names)]
-

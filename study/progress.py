@@ -23,7 +23,7 @@ log = logging.getLogger("study")
 class Task:
     """One progress bar; ``advance`` it and optionally change its ``description``."""
 
-    def __init__(self, owner: "Progress", task_id: int | None, description: str, total: float | None) -> None:
+    def __init__(self, owner: Progress, task_id: int | None, description: str, total: float | None) -> None:
         self._owner = owner
         self._id = task_id
         self.description = description
@@ -70,7 +70,7 @@ class Progress:
                 transient=True,
             )
 
-    def __enter__(self) -> "Progress":
+    def __enter__(self) -> Progress:
         if self._rich is not None:
             self._rich.start()
         return self

@@ -21,14 +21,12 @@ from study._yaml import load_yaml_model
 from study.analysis.config import AnalysisConfig
 from study.dataset.config import WindowSizes
 from study.ingest.config import ScreenIngestConfig, VRIngestConfig
-from study.train.config import TrainConfig
 from study.participants.config import ScreenParticipantsConfig, VRParticipantsConfig
 from study.report.config import ReportOptions
 from study.robot.config import RobotConfig
 from study.schedule.config import ScreenScheduleConfig, VRScheduleConfig
 from study.survey.config import SurveyConfig
-
-
+from study.train.config import TrainConfig
 
 # Sections default to an empty mapping, not to an instance: validating the
 # mapping (validate_default) passes the protocol's folder to the path fields in
@@ -68,7 +66,7 @@ class Experiments(StrictModel):
     vr: VRExperiment | None = None
 
     @model_validator(mode="after")
-    def _at_least_one(self) -> "Experiments":
+    def _at_least_one(self) -> Experiments:
         if self.screen is None and self.vr is None:
             raise ValueError("at least one experiment (screen or vr) is needed")
         return self

@@ -48,8 +48,19 @@ from study.schedule.config import ScheduleConfig
 from study.seeds import derive_seed
 
 __all__ = [
-    "MANIFEST", "STAGES", "STAGE_ORDER", "Stage", "StageReport", "hash_config", "published_files",
-    "read_manifest", "run_protocol", "select_stages", "stage_config", "stage_dir", "stage_seed",
+    "MANIFEST",
+    "STAGES",
+    "STAGE_ORDER",
+    "Stage",
+    "StageReport",
+    "hash_config",
+    "published_files",
+    "read_manifest",
+    "run_protocol",
+    "select_stages",
+    "stage_config",
+    "stage_dir",
+    "stage_seed",
 ]
 
 log = logging.getLogger("study")
@@ -88,15 +99,18 @@ class Stage:
 
 # ---------------------------------------------------------------- the protocol's slices
 
+
 def _schedule(protocol: Protocol) -> ScheduleConfig:
     return ScheduleConfig(**{name: exp.schedule for name, exp in protocol.experiments.items()})
 
 
 def _participants(protocol: Protocol) -> ParticipantsConfig:
-    return ParticipantsConfig(**{
-        name: ExperimentParticipants(participants=exp.participants, ingest=exp.ingest)
-        for name, exp in protocol.experiments.items()
-    })
+    return ParticipantsConfig(
+        **{
+            name: ExperimentParticipants(participants=exp.participants, ingest=exp.ingest)
+            for name, exp in protocol.experiments.items()
+        }
+    )
 
 
 def _dataset(protocol: Protocol) -> DatasetConfig:
@@ -104,11 +118,16 @@ def _dataset(protocol: Protocol) -> DatasetConfig:
 
 
 def _report(protocol: Protocol) -> ReportConfig:
-    facts = StudyFacts(name=protocol.name, description=protocol.description, seed=protocol.seed,
-                       source=protocol.source)
+    facts = StudyFacts(name=protocol.name, description=protocol.description, seed=protocol.seed, source=protocol.source)
     return ReportConfig(
-        options=protocol.report, study=facts, schedule=_schedule(protocol), participants=_participants(protocol),
-        dataset=_dataset(protocol), train=protocol.models, robot=protocol.robot, survey=protocol.survey,
+        options=protocol.report,
+        study=facts,
+        schedule=_schedule(protocol),
+        participants=_participants(protocol),
+        dataset=_dataset(protocol),
+        train=protocol.models,
+        robot=protocol.robot,
+        survey=protocol.survey,
         analysis=protocol.analysis,
     )
 
@@ -119,12 +138,21 @@ STAGES: tuple[Stage, ...] = (
     Stage("dataset", "study.dataset.stage:run", _dataset, needs=("schedule", "participants")),
     Stage("train", "study.train.stage:run", lambda p: p.models, needs=("dataset",)),
     Stage("robot", "study.robot.stage:run", lambda p: p.robot, needs=("train",)),
-    Stage("survey", "study.survey.stage:run", lambda p: p.survey, needs=("robot",),
-          volatile=lambda p: p.survey.source == "web"),
+    Stage(
+        "survey",
+        "study.survey.stage:run",
+        lambda p: p.survey,
+        needs=("robot",),
+        volatile=lambda p: p.survey.source == "web",
+    ),
     Stage("analysis", "study.analysis.stage:run", lambda p: p.analysis, needs=("survey", "train")),
-    Stage("report", "study.report.stage:run", _report,
-          needs=("schedule", "participants", "dataset", "train", "robot", "survey", "analysis"),
-          output=lambda p: p.report_dir),
+    Stage(
+        "report",
+        "study.report.stage:run",
+        _report,
+        needs=("schedule", "participants", "dataset", "train", "robot", "survey", "analysis"),
+        output=lambda p: p.report_dir,
+    ),
 )
 """The pipeline, in order."""
 
@@ -185,9 +213,8 @@ class StageReport:
 
 # ---------------------------------------------------------------- running
 
-def select_stages(
-    until: str | None = None, only: str | None = None, stages: Sequence[Stage] = STAGES
-) -> list[Stage]:
+
+def select_stages(until: str | None = None, only: str | None = None, stages: Sequence[Stage] = STAGES) -> list[Stage]:
     """The stages a run covers: all, those up to ``until``, or only ``only``."""
     names = [s.name for s in stages]
     for option, value in (("--until", until), ("--only", only)):
@@ -291,7 +318,7 @@ def _run_stage(
     partial = output.parent / f".{output.name}.partial"
     shutil.rmtree(partial, ignore_errors=True)
     partial.mkdir()
-    started = _dt.datetime.now(_dt.timezone.utc)
+    started = _dt.datetime.now(_dt.UTC)
     clock = time.perf_counter()
     ctx = StageContext(stage.name, seed, dict(inputs), partial, progress, protocol.name, protocol.run_dir)
     log.info("%s: running", stage.name)
@@ -306,7 +333,7 @@ def _run_stage(
     manifest = {
         **expected,
         "started": started.isoformat(timespec="seconds"),
-        "ended": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "ended": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "seconds": round(seconds, 3),
         "summary": summary,
         "outputs": outputs,
@@ -323,7 +350,7 @@ class _lock:
     def __init__(self, run_dir: Path) -> None:
         self.path = run_dir / ".lock"
 
-    def __enter__(self) -> "_lock":
+    def __enter__(self) -> _lock:
         self.handle = open(self.path, "w")
         try:
             fcntl.flock(self.handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -335,4 +362,3 @@ class _lock:
     def __exit__(self, *exc: object) -> None:
         fcntl.flock(self.handle, fcntl.LOCK_UN)
         self.handle.close()
-

@@ -19,8 +19,19 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "study"
 
 GROUND = {
-    "study", "study.errors", "study.seeds", "study._lazy", "study._files", "study._config", "study._yaml",
-    "study._manifest", "study.context", "study.progress", "study._svg", "study._mujoco", "study.paper",
+    "study",
+    "study.errors",
+    "study.seeds",
+    "study._lazy",
+    "study._files",
+    "study._config",
+    "study._yaml",
+    "study._manifest",
+    "study.context",
+    "study.progress",
+    "study._svg",
+    "study._mujoco",
+    "study.paper",
     "study.resources",
 }
 """Modules every layer may import; they import only each other."""
@@ -28,9 +39,18 @@ GROUND = {
 # Libraries used by stages, then the stages in pipeline order, then the orchestration.
 LAYERS = (
     "study.ingest",
-    "study.schedule", "study.participants", "study.dataset", "study.train",
-    "study.robot", "study.survey", "study.analysis", "study.report",
-    "study.protocol", "study.runner", "study.commands", "study.cli",
+    "study.schedule",
+    "study.participants",
+    "study.dataset",
+    "study.train",
+    "study.robot",
+    "study.survey",
+    "study.analysis",
+    "study.report",
+    "study.protocol",
+    "study.runner",
+    "study.commands",
+    "study.cli",
 )
 
 
@@ -122,7 +142,7 @@ def test_no_import_cycle():
         state[node] = 1
         for target in sorted(graph[node]):
             if state.get(target) == 1:
-                cycles.append(" -> ".join(path[path.index(target):] + [target]))
+                cycles.append(" -> ".join(path[path.index(target) :] + [target]))
             elif target not in state:
                 visit(target, path + [target])
         state[node] = 2
@@ -147,10 +167,13 @@ def test_the_layer_check_sees_an_upward_import():
         GROUND.discard("study._probe_ground")
 
 
-@pytest.mark.parametrize("statement", [
-    "from study.protocol import load_protocol; load_protocol(sys.argv[1])",
-    "import study.robot, study.survey, study.train, study.analysis, study.report, study.ingest",
-])
+@pytest.mark.parametrize(
+    "statement",
+    [
+        "from study.protocol import load_protocol; load_protocol(sys.argv[1])",
+        "import study.robot, study.survey, study.train, study.analysis, study.report, study.ingest",
+    ],
+)
 def test_loading_a_protocol_imports_no_heavy_library_and_changes_no_environment(statement, repo_root):
     code = (
         "import json, os, sys\n"
@@ -162,6 +185,11 @@ def test_loading_a_protocol_imports_no_heavy_library_and_changes_no_environment(
         "print(json.dumps({'heavy': heavy, 'changed': changed}))\n"
     )
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
-    result = subprocess.run([sys.executable, "-c", code, str(repo_root / "protocols" / "paper.yaml")],
-                            capture_output=True, text=True, env=env, check=True)
+    result = subprocess.run(
+        [sys.executable, "-c", code, str(repo_root / "protocols" / "paper.yaml")],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
+    )
     assert json.loads(result.stdout.splitlines()[-1]) == {"heavy": [], "changed": []}

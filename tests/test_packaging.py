@@ -93,16 +93,35 @@ def _environment(folder: Path) -> Path:
     """
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(folder)], check=True)
     python = folder / "bin" / "python"
-    site = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
-                          capture_output=True, text=True, check=True).stdout.strip()
+    site = subprocess.run(
+        [str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
     reused = dict.fromkeys([sysconfig.get_path("purelib"), sysconfig.get_path("platlib")])
     (Path(site) / "_reuse_dependencies.pth").write_text("".join(f"{p}\n" for p in reused))
     return python
 
 
 def _install(python: Path, *args: str) -> None:
-    result = subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "--quiet", "--no-deps",
-                             "--no-index", "--no-build-isolation", *args], capture_output=True, text=True)
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "--python",
+            str(python),
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--no-index",
+            "--no-build-isolation",
+            *args,
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, f"pip install {' '.join(args)}:\n{result.stdout}\n{result.stderr}"
 
 
@@ -113,17 +132,21 @@ def _clean_env() -> dict[str, str]:
 
 def _where(python: Path, cwd: Path) -> dict:
     """Where the environment's ``study`` and its bundled files are, seen from ``cwd``."""
-    code = ("import json, study, study.resources as r\n"
-            "print(json.dumps({'study': study.__file__, **{k: str(r.bundled_dir(k)) for k in r.KINDS},"
-            " 'protocols_found': sorted(r.bundled_protocols())}))")
-    result = subprocess.run([str(python), "-c", code], cwd=cwd, env=_clean_env(), capture_output=True, text=True,
-                            check=True)
+    code = (
+        "import json, study, study.resources as r\n"
+        "print(json.dumps({'study': study.__file__, **{k: str(r.bundled_dir(k)) for k in r.KINDS},"
+        " 'protocols_found': sorted(r.bundled_protocols())}))"
+    )
+    result = subprocess.run(
+        [str(python), "-c", code], cwd=cwd, env=_clean_env(), capture_output=True, text=True, check=True
+    )
     return json.loads(result.stdout)
 
 
 def _study(venv: Path, cwd: Path, *args: str) -> subprocess.CompletedProcess:
-    result = subprocess.run([str(venv / "bin" / "study"), *args], cwd=cwd, env=_clean_env(), capture_output=True,
-                            text=True)
+    result = subprocess.run(
+        [str(venv / "bin" / "study"), *args], cwd=cwd, env=_clean_env(), capture_output=True, text=True
+    )
     assert result.returncode == 0, f"study {' '.join(args)}: {result.stdout}\n{result.stderr}"
     return result
 
@@ -131,8 +154,22 @@ def _study(venv: Path, cwd: Path, *args: str) -> subprocess.CompletedProcess:
 def test_a_wheel_installed_without_e_runs_init_validate_and_run_outside_the_repository(source_tree, tmp_path):
     start = time.perf_counter()
     dist = tmp_path / "dist"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-index",
-                    "--no-build-isolation", "--wheel-dir", str(dist), str(source_tree)], check=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "--quiet",
+            "--no-deps",
+            "--no-index",
+            "--no-build-isolation",
+            "--wheel-dir",
+            str(dist),
+            str(source_tree),
+        ],
+        check=True,
+    )
     (wheel,) = dist.glob("study-*.whl")
 
     # The wheel holds every module and data file of study/ and the bundled study files, and nothing else.

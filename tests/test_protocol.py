@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
+from study._yaml import format_loc
 from study.cli import main
 from study.errors import ProtocolError
-from study._yaml import format_loc
 from study.protocol import load_protocol
 from study.resources import DEFAULT_QUESTIONNAIRE, PAPER_PLAN
 
@@ -84,11 +84,27 @@ BROKEN = [
         id="negative-window",
     ),
     pytest.param(GOOD.replace("folds: 3", "folds: 0"), r":9: models\.folds: must be >= 2, got 0$", id="zero-folds"),
-    pytest.param(GOOD + "robot: {duration_s: -1}\n", r":10: robot\.duration_s: must be a positive number, got -1$", id="negative-float-given-as-int"),
+    pytest.param(
+        GOOD + "robot: {duration_s: -1}\n",
+        r":10: robot\.duration_s: must be a positive number, got -1$",
+        id="negative-float-given-as-int",
+    ),
     pytest.param(GOOD.replace("name: tiny\n", ""), r": name: required key is missing$", id="missing-key"),
-    pytest.param(GOOD + "  early_stopping: sometimes\n", r":10: models\.early_stopping: must be one of 'validation' or 'test', got 'sometimes'$", id="bad-choice"),
-    pytest.param(GOOD.replace("name: tiny", "name: my study"), r":1: name: must match the pattern .*, got 'my study'$", id="bad-name"),
-    pytest.param("name: x\nseed: 1\nexperiments: {}\n", r":3: experiments: at least one experiment \(screen or vr\) is needed$", id="no-experiment"),
+    pytest.param(
+        GOOD + "  early_stopping: sometimes\n",
+        r":10: models\.early_stopping: must be one of 'validation' or 'test', got 'sometimes'$",
+        id="bad-choice",
+    ),
+    pytest.param(
+        GOOD.replace("name: tiny", "name: my study"),
+        r":1: name: must match the pattern .*, got 'my study'$",
+        id="bad-name",
+    ),
+    pytest.param(
+        "name: x\nseed: 1\nexperiments: {}\n",
+        r":3: experiments: at least one experiment \(screen or vr\) is needed$",
+        id="no-experiment",
+    ),
     pytest.param(
         GOOD + "  learning_rate: -0.1\n",
         r":10: models\.learning_rate: must be a positive number, got -0\.1$",
@@ -102,7 +118,11 @@ BROKEN = [
     pytest.param("name: x\nseed: 1\nexperiments: [\n", r":4: malformed YAML: .*", id="malformed-yaml"),
     pytest.param("name: x\n\tseed: 1\n", r":2: malformed YAML: .*", id="tab-indent"),
     pytest.param("- just\n- a list\n", r": expected a mapping of keys at the top level, got list$", id="not-a-mapping"),
-    pytest.param(GOOD + "survey: {respondents: {experts: -1}}\n", r":10: survey\.respondents\.experts: must be >= 0, got -1$", id="negative-count"),
+    pytest.param(
+        GOOD + "survey: {respondents: {experts: -1}}\n",
+        r":10: survey\.respondents\.experts: must be >= 0, got -1$",
+        id="negative-count",
+    ),
 ]
 
 
@@ -114,7 +134,7 @@ def test_broken_protocols_are_refused_with_one_line(tmp_path, text, pattern):
     message = str(info.value)
     assert "\n" not in message
     assert message.startswith(str(path))
-    assert re.search(pattern, message[len(str(path)):]), message
+    assert re.search(pattern, message[len(str(path)) :]), message
 
 
 def test_missing_protocol_file(tmp_path):

@@ -217,11 +217,21 @@ def _table(out: dict[str, np.ndarray], within: str, between: str, ss_type: int, 
     rows = []
     for effect, source in (("within", within), ("between", between), ("interaction", f"{within} * {between}")):
         ss = float(out[f"{effect}_ss"])
-        rows.append({
-            "source": source, "effect": effect, "ss": ss, "df1": 1, "df2": int(out["df2"]), "ms": ss,
-            "f": float(out[f"{effect}_f"]), "p_unc": float(out[f"{effect}_p"]),
-            "np2": float(out[f"{effect}_np2"]), "ss_type": ss_type, "n": n,
-        })
+        rows.append(
+            {
+                "source": source,
+                "effect": effect,
+                "ss": ss,
+                "df1": 1,
+                "df2": int(out["df2"]),
+                "ms": ss,
+                "f": float(out[f"{effect}_f"]),
+                "p_unc": float(out[f"{effect}_p"]),
+                "np2": float(out[f"{effect}_np2"]),
+                "ss_type": ss_type,
+                "n": n,
+            }
+        )
     return pd.DataFrame(rows, columns=list(ANOVA_COLUMNS))
 
 
@@ -240,9 +250,19 @@ def _pingouin(data: pd.DataFrame, dv: str, within: str, between: str, subject: s
         ("interaction", "Interaction", f"{within} * {between}"),
     ):
         row = by_source.loc[key]
-        rows.append({
-            "source": source, "effect": effect, "ss": float(row["SS"]), "df1": int(row["DF1"]),
-            "df2": int(row["DF2"]), "ms": float(row["MS"]), "f": float(row["F"]),
-            "p_unc": float(row["p_unc"]), "np2": float(row["np2"]), "ss_type": 2, "n": n,
-        })
+        rows.append(
+            {
+                "source": source,
+                "effect": effect,
+                "ss": float(row["SS"]),
+                "df1": int(row["DF1"]),
+                "df2": int(row["DF2"]),
+                "ms": float(row["MS"]),
+                "f": float(row["F"]),
+                "p_unc": float(row["p_unc"]),
+                "np2": float(row["np2"]),
+                "ss_type": 2,
+                "n": n,
+            }
+        )
     return pd.DataFrame(rows, columns=list(ANOVA_COLUMNS))

@@ -73,16 +73,26 @@ def correct_pvalues(anova: pd.DataFrame, plan: AnalysisPlan, method: str = "holm
         corrected = np.full_like(p, np.nan)
         if finite.any():
             corrected[finite] = multipletests(p[finite], alpha=plan.alpha, method=method)[1]
-        parts.append(pd.DataFrame({
-            by: family[by].to_numpy(), "source": family["source"].to_numpy(), "effect": effect,
-            "p_unc": p, "p_corr": corrected, "reject": corrected < plan.alpha, "method": method,
-            "m": int(finite.sum()),
-        }))
+        parts.append(
+            pd.DataFrame(
+                {
+                    by: family[by].to_numpy(),
+                    "source": family["source"].to_numpy(),
+                    "effect": effect,
+                    "p_unc": p,
+                    "p_corr": corrected,
+                    "reject": corrected < plan.alpha,
+                    "method": method,
+                    "m": int(finite.sum()),
+                }
+            )
+        )
     table = pd.concat(parts, ignore_index=True)
     order = {item: i for i, item in enumerate(dict.fromkeys(anova[by]))}
     effects = {e: i for i, e in enumerate(("within", "between", "interaction"))}
-    return table.sort_values([by, "effect"], key=lambda s: s.map(order if s.name == by else effects),
-                             kind="stable").reset_index(drop=True)
+    return table.sort_values(
+        [by, "effect"], key=lambda s: s.map(order if s.name == by else effects), kind="stable"
+    ).reset_index(drop=True)
 
 
 def nonparametric_tests(data: pd.DataFrame, plan: AnalysisPlan) -> pd.DataFrame:
@@ -122,12 +132,32 @@ def nonparametric_tests(data: pd.DataFrame, plan: AnalysisPlan) -> pd.DataFrame:
             paired = pg.wilcoxon(second, first_scores, method=_wilcoxon_method(second - first_scores)).iloc[0]
             mean = wide.mean(axis=1)
             ranks = pg.mwu(mean[group == b2].to_numpy(), mean[group == b1].to_numpy()).iloc[0]
-        rows.append({by: item, "source": within.name, "effect": "within", "test": "wilcoxon",
-                     "statistic": float(paired["W_val"]), "p_unc": float(paired["p_val"]),
-                     "rbc": float(paired["RBC"]), "cles": float(paired["CLES"]), "n": len(wide)})
-        rows.append({by: item, "source": between.name, "effect": "between", "test": "mann_whitney",
-                     "statistic": float(ranks["U_val"]), "p_unc": float(ranks["p_val"]),
-                     "rbc": float(ranks["RBC"]), "cles": float(ranks["CLES"]), "n": len(wide)})
+        rows.append(
+            {
+                by: item,
+                "source": within.name,
+                "effect": "within",
+                "test": "wilcoxon",
+                "statistic": float(paired["W_val"]),
+                "p_unc": float(paired["p_val"]),
+                "rbc": float(paired["RBC"]),
+                "cles": float(paired["CLES"]),
+                "n": len(wide),
+            }
+        )
+        rows.append(
+            {
+                by: item,
+                "source": between.name,
+                "effect": "between",
+                "test": "mann_whitney",
+                "statistic": float(ranks["U_val"]),
+                "p_unc": float(ranks["p_val"]),
+                "rbc": float(ranks["RBC"]),
+                "cles": float(ranks["CLES"]),
+                "n": len(wide),
+            }
+        )
     return pd.DataFrame(rows, columns=[by, *NONPARAMETRIC_COLUMNS])
 
 
@@ -148,8 +178,10 @@ def _check_subscales(data: pd.DataFrame, plan: AnalysisPlan) -> dict[str, list[s
         unknown = [item for item in items if item not in present]
         if unknown:
             have = ", ".join(dependent_variable_order(data, plan))
-            raise DataError(f"analysis plan {plan.name}: tests.reliability.subscales.{name}: no responses for "
-                            f"{by} {', '.join(unknown)} (the responses have {have})")
+            raise DataError(
+                f"analysis plan {plan.name}: tests.reliability.subscales.{name}: no responses for "
+                f"{by} {', '.join(unknown)} (the responses have {have})"
+            )
     return plan.tests.reliability.subscales
 
 
@@ -201,9 +233,20 @@ def reliability(data: pd.DataFrame, plan: AnalysisPlan) -> pd.DataFrame:
             wide = wide.reindex(columns=items).dropna()
             with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
                 warnings.simplefilter("ignore", RuntimeWarning)
-                alpha, interval = (pg.cronbach_alpha(data=wide, ci=config.ci) if len(wide) > 1
-                                   else (np.nan, [np.nan, np.nan]))
-            rows.append({"subscale": name, "within": level, "items": ",".join(items), "n_items": len(items),
-                         "n": len(wide), "alpha": float(alpha), "ci_low": float(interval[0]),
-                         "ci_high": float(interval[1]), "ci": config.ci})
+                alpha, interval = (
+                    pg.cronbach_alpha(data=wide, ci=config.ci) if len(wide) > 1 else (np.nan, [np.nan, np.nan])
+                )
+            rows.append(
+                {
+                    "subscale": name,
+                    "within": level,
+                    "items": ",".join(items),
+                    "n_items": len(items),
+                    "n": len(wide),
+                    "alpha": float(alpha),
+                    "ci_low": float(interval[0]),
+                    "ci_high": float(interval[1]),
+                    "ci": config.ci,
+                }
+            )
     return pd.DataFrame(rows, columns=list(RELIABILITY_COLUMNS))

@@ -29,8 +29,10 @@ TABLES: dict[str, str] = {
     "anova": "the two-way mixed ANOVA per dependent variable (study.analysis.ANOVA_COLUMNS)",
     "cells": "mean, SD and n per dependent variable x within level x between level",
     "table2": "the paper's Table 2 layout: mean (SD) per cell and the three p-values",
-    **{method: f"the ANOVA p-values corrected by {method} across the dependent variables, per effect"
-       for method in CORRECTION_METHODS},
+    **{
+        method: f"the ANOVA p-values corrected by {method} across the dependent variables, per effect"
+        for method in CORRECTION_METHODS
+    },
     "nonparametric": "Wilcoxon signed-rank (within) and Mann-Whitney U (between) per dependent variable",
     "subscale_scores": "each subject's subscale scores",
     "subscale_cells": "mean, SD and n of the subscale scores per cell",
@@ -61,8 +63,11 @@ def table_file(name: str) -> str:
 PUBLISHES = (
     *(Published(table_file(name), description, optional=name not in ALWAYS) for name, description in TABLES.items()),
     Published(TABLE2_HTML, "Table 2 as an HTML table (p < alpha in bold)"),
-    Published(ANALYSIS_JSON, "what was run: the plan, the sums-of-squares type, subjects per group, the response "
-              "source, the tables written, the power settings"),
+    Published(
+        ANALYSIS_JSON,
+        "what was run: the plan, the sums-of-squares type, subjects per group, the response "
+        "source, the tables written, the power settings",
+    ),
 )
 
 

@@ -175,8 +175,13 @@ class AnalysisPlan(StrictModel):
 
     @model_validator(mode="after")
     def _columns_distinct(self) -> AnalysisPlan:
-        columns = [self.subject, self.factors.within.name, self.factors.between.name,
-                   self.dependent_variables.column, self.dependent_variables.by]
+        columns = [
+            self.subject,
+            self.factors.within.name,
+            self.factors.between.name,
+            self.dependent_variables.column,
+            self.dependent_variables.by,
+        ]
         if len(set(columns)) != len(columns):
             raise ValueError("subject, the factors, dependent_variables.column and .by must name different columns")
         if self.tests.reliability is not None and self.dependent_variables.include != "all":

@@ -46,13 +46,15 @@ class SimulatedScores:
         n_items, n_subjects, _ = self.scores.shape
         within, between = list(plan.factors.within.levels), list(plan.factors.between.levels)
         subject = np.repeat(np.arange(n_subjects), n_items * 2)
-        return pd.DataFrame({
-            plan.subject: subject.astype(str),
-            plan.factors.between.name: np.where(self.in_second[subject], between[1], between[0]),
-            plan.factors.within.name: np.tile(within, n_subjects * n_items),
-            plan.dependent_variables.by: np.tile(np.repeat(self.items, 2), n_subjects),
-            plan.dependent_variables.column: self.scores.transpose(1, 0, 2).reshape(-1),
-        })
+        return pd.DataFrame(
+            {
+                plan.subject: subject.astype(str),
+                plan.factors.between.name: np.where(self.in_second[subject], between[1], between[0]),
+                plan.factors.within.name: np.tile(within, n_subjects * n_items),
+                plan.dependent_variables.by: np.tile(np.repeat(self.items, 2), n_subjects),
+                plan.dependent_variables.column: self.scores.transpose(1, 0, 2).reshape(-1),
+            }
+        )
 
 
 Simulator = Callable[[Mapping[str, int], np.random.Generator], "pd.DataFrame | SimulatedScores"]
@@ -195,15 +197,24 @@ def simulate_power(
             p = out[f"{effect}_p"]  # (simulations, n_dv)
             power = np.where(np.isfinite(p), p < plan.alpha, False).mean(axis=0)
             for item, value in zip(order, power, strict=True):
-                rows.append({by: item, "source": source, "effect": effect, "n_total": n_total,
-                             **{f"n_{level}": int(count[level]) for level in between.levels},
-                             "power": float(value), "simulations": simulations})
+                rows.append(
+                    {
+                        by: item,
+                        "source": source,
+                        "effect": effect,
+                        "n_total": n_total,
+                        **{f"n_{level}": int(count[level]) for level in between.levels},
+                        "power": float(value),
+                        "simulations": simulations,
+                    }
+                )
     table = pd.DataFrame(rows)
     effects = {e: i for i, e in enumerate(sources)}
     items = {item: i for i, item in enumerate(order or [])}
     ranks = {by: items, "effect": effects}
-    return table.sort_values([by, "effect", "n_total"], key=lambda s: s.map(ranks[s.name]) if s.name in ranks else s,
-                             kind="stable").reset_index(drop=True)
+    return table.sort_values(
+        [by, "effect", "n_total"], key=lambda s: s.map(ranks[s.name]) if s.name in ranks else s, kind="stable"
+    ).reset_index(drop=True)
 
 
 def required_sizes(power: pd.DataFrame, plan: AnalysisPlan, target: float) -> pd.DataFrame:
@@ -223,11 +234,16 @@ def required_sizes(power: pd.DataFrame, plan: AnalysisPlan, target: float) -> pd
     for (item, effect), curve in power.groupby([by, "effect"], sort=False):
         curve = curve.sort_values("n_total")
         reached = curve[curve["power"] >= target]
-        rows.append({
-            by: item, "source": curve["source"].iloc[0], "effect": effect,
-            "n_required": float(reached["n_total"].iloc[0]) if len(reached) else np.nan,
-            "power_at_n_required": float(reached["power"].iloc[0]) if len(reached) else np.nan,
-            "largest_n": int(curve["n_total"].iloc[-1]), "power_at_largest_n": float(curve["power"].iloc[-1]),
-            "target": target,
-        })
+        rows.append(
+            {
+                by: item,
+                "source": curve["source"].iloc[0],
+                "effect": effect,
+                "n_required": float(reached["n_total"].iloc[0]) if len(reached) else np.nan,
+                "power_at_n_required": float(reached["power"].iloc[0]) if len(reached) else np.nan,
+                "largest_n": int(curve["n_total"].iloc[-1]),
+                "power_at_largest_n": float(curve["power"].iloc[-1]),
+                "target": target,
+            }
+        )
     return pd.DataFrame(rows)

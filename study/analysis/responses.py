@@ -82,8 +82,10 @@ def _key_columns(data: pd.DataFrame, path: Path, plan: AnalysisPlan) -> pd.DataF
     needed = [plan.subject, plan.factors.within.name, plan.factors.between.name, dv.by, dv.column]
     missing = [column for column in needed if column not in data.columns]
     if missing:
-        raise DataError(f"{path}: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
-                        f"(the analysis plan {plan.name} needs {', '.join(needed)})")
+        raise DataError(
+            f"{path}: missing column{'s' if len(missing) > 1 else ''} {', '.join(missing)} "
+            f"(the analysis plan {plan.name} needs {', '.join(needed)})"
+        )
     if data.empty:
         raise DataError(f"{path}: no responses (only a header line)")
     data = data.copy()
@@ -98,8 +100,10 @@ def _check_levels(data: pd.DataFrame, path: Path, plan: AnalysisPlan) -> None:
         bad = ~data[factor.name].isin(list(factor.levels))
         if bad.any():
             row = data[bad].iloc[0]
-            raise DataError(f"{path}:{row['line']}: {factor.name} {row[factor.name]!r} is not one of "
-                            f"{', '.join(factor.levels)} (the levels of the analysis plan {plan.name})")
+            raise DataError(
+                f"{path}:{row['line']}: {factor.name} {row[factor.name]!r} is not one of "
+                f"{', '.join(factor.levels)} (the levels of the analysis plan {plan.name})"
+            )
 
 
 def _scores(data: pd.DataFrame, path: Path, plan: AnalysisPlan) -> pd.DataFrame:
@@ -122,13 +126,16 @@ def _check_subjects(data: pd.DataFrame, path: Path, plan: AnalysisPlan) -> None:
         subject = groups.index[groups > 1][0]
         row = data[data[plan.subject].eq(subject)].iloc[0]
         levels = ", ".join(sorted(data.loc[data[plan.subject].eq(subject), between.name].unique()))
-        raise DataError(f"{path}:{row['line']}: {plan.subject} {subject} appears under more than one "
-                        f"{between.name} ({levels})")
+        raise DataError(
+            f"{path}:{row['line']}: {plan.subject} {subject} appears under more than one {between.name} ({levels})"
+        )
     duplicated = data.duplicated([plan.subject, within.name, dv.by], keep="first")
     if duplicated.any():
         row = data[duplicated].iloc[0]
-        raise DataError(f"{path}:{row['line']}: second {dv.column} of {plan.subject} {row[plan.subject]} for "
-                        f"{dv.by} {row[dv.by]} under {within.name} {row[within.name]}")
+        raise DataError(
+            f"{path}:{row['line']}: second {dv.column} of {plan.subject} {row[plan.subject]} for "
+            f"{dv.by} {row[dv.by]} under {within.name} {row[within.name]}"
+        )
 
 
 def _included(data: pd.DataFrame, path: Path, plan: AnalysisPlan) -> pd.DataFrame:
@@ -138,8 +145,10 @@ def _included(data: pd.DataFrame, path: Path, plan: AnalysisPlan) -> pd.DataFram
         present = set(data[dv.by].unique())
         absent = [item for item in dv.include if item not in present]
         if absent:
-            raise DataError(f"{path}: no responses for {dv.by} {', '.join(absent)} "
-                            f"(named in the analysis plan {plan.name}'s dependent_variables.include)")
+            raise DataError(
+                f"{path}: no responses for {dv.by} {', '.join(absent)} "
+                f"(named in the analysis plan {plan.name}'s dependent_variables.include)"
+            )
         data = data[data[dv.by].isin(dv.include)]
     return data.reset_index(drop=True)
 

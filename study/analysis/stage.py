@@ -25,8 +25,13 @@ __all__ = ["response_source", "run"]
 FLOAT_FORMAT = "%.10g"
 
 # How the survey's export names the origin of each respondent (storage: simulate, web, import).
-_SOURCES = {"simulate": "simulated", "simulated": "simulated", "web": "recorded", "import": "recorded",
-            "recorded": "recorded"}
+_SOURCES = {
+    "simulate": "simulated",
+    "simulated": "simulated",
+    "web": "recorded",
+    "import": "recorded",
+    "recorded": "recorded",
+}
 
 
 def run(config: AnalysisConfig, ctx: StageContext) -> str:
@@ -95,12 +100,24 @@ def _power(data: pd.DataFrame, plan: AnalysisPlan, counts: dict[str, int], ctx: 
     summary = required_sizes(power, plan, config.target)
     power.to_csv(ctx.output / table_file("power"), index=False, float_format=FLOAT_FORMAT)
     summary.to_csv(ctx.output / table_file("power_summary"), index=False, float_format=FLOAT_FORMAT)
-    return {"target": config.target, "simulations": config.simulations, "sizes": sizes,
-            "observed_n": n_observed, "simulator": description}
+    return {
+        "target": config.target,
+        "simulations": config.simulations,
+        "sizes": sizes,
+        "observed_n": n_observed,
+        "simulator": description,
+    }
 
 
-def _meta(plan: AnalysisPlan, plan_path: Path, responses: Path, data: pd.DataFrame,
-          tables: dict[str, pd.DataFrame], counts: dict[str, int], power: dict[str, Any] | None) -> dict[str, Any]:
+def _meta(
+    plan: AnalysisPlan,
+    plan_path: Path,
+    responses: Path,
+    data: pd.DataFrame,
+    tables: dict[str, pd.DataFrame],
+    counts: dict[str, int],
+    power: dict[str, Any] | None,
+) -> dict[str, Any]:
     """What ``analysis.json`` records: the plan, the design, what was significant and which tables hold it."""
     anova = tables["anova"]
     significant = {

@@ -52,8 +52,13 @@ def anova_by(data: pd.DataFrame, plan: AnalysisPlan, ss_type: int | None = None)
         rows = complete[complete[by] == item]
         _check_groups(rows, plan, item)
         table = mixed_anova(
-            rows, dv=plan.dependent_variables.column, within=within.name, between=between.name,
-            subject=plan.subject, ss_type=ss_type, within_levels=list(within.levels),
+            rows,
+            dv=plan.dependent_variables.column,
+            within=within.name,
+            between=between.name,
+            subject=plan.subject,
+            ss_type=ss_type,
+            within_levels=list(within.levels),
             between_levels=list(between.levels),
         )
         table.insert(0, by, item)
@@ -171,8 +176,11 @@ def table2_html(table: pd.DataFrame, plan: AnalysisPlan) -> str:
     head1 += [f'<th colspan="{len(between.levels)}">{esc(label)}</th>' for label in within.levels.values()]
     head1.append('<th colspan="3">p-value</th>')
     head2 = [f"<th>{esc(label)}</th>" for _ in within.levels for label in between.levels.values()]
-    head2 += [f"<th>Factor 1: {esc(within.title)}</th>", f"<th>Factor 2: {esc(between.title)}</th>",
-              "<th>Interaction of factors</th>"]
+    head2 += [
+        f"<th>Factor 1: {esc(within.title)}</th>",
+        f"<th>Factor 2: {esc(between.title)}</th>",
+        "<th>Interaction of factors</th>",
+    ]
     body = []
     for _, row in table.iterrows():
         cells = [f'<th scope="row" title="{esc(str(row[by]))}">{esc(str(row["label"]))}</th>']
@@ -192,10 +200,14 @@ def table2_html(table: pd.DataFrame, plan: AnalysisPlan) -> str:
             cells.append(f'<td class="num{" sig" if significant else ""}">{shown}</td>')
         body.append("<tr>" + "".join(cells) + "</tr>")
     return (
-        '<table class="table2">\n<thead>\n<tr>' + "".join(head1) + "</tr>\n<tr>" + "".join(head2)
-        + "</tr>\n</thead>\n<tbody>\n" + "\n".join(body) + "\n</tbody>\n</table>"
+        '<table class="table2">\n<thead>\n<tr>'
+        + "".join(head1)
+        + "</tr>\n<tr>"
+        + "".join(head2)
+        + "</tr>\n</thead>\n<tbody>\n"
+        + "\n".join(body)
+        + "\n</tbody>\n</table>"
     )
 
 
-__all__ = ["ANOVA_COLUMNS", "CELL_COLUMNS", "anova_by", "describe_cells", "format_p",
-           "table2", "table2_html"]
+__all__ = ["ANOVA_COLUMNS", "CELL_COLUMNS", "anova_by", "describe_cells", "format_p", "table2", "table2_html"]

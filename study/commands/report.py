@@ -70,7 +70,8 @@ def build_comparison(protocols: Sequence[Protocol], built: _dt.datetime | None =
 def _compared(protocol: Protocol, page: Path) -> ComparedRun:
     report = stage_dir(protocol, "report") / INDEX
     return ComparedRun(
-        config=stage_config(protocol, "report"), train=_completed(protocol, "train"),
+        config=stage_config(protocol, "report"),
+        train=_completed(protocol, "train"),
         analysis=_completed(protocol, "analysis"),
         report=os.path.relpath(report, page) if report.is_file() else None,
     )
@@ -79,6 +80,8 @@ def _compared(protocol: Protocol, page: Path) -> ComparedRun:
 def _completed(protocol: Protocol, stage: str) -> Path:
     folder = stage_dir(protocol, stage)
     if read_manifest(folder) is None:
-        raise StudyError(f"protocol {protocol.name}: stage {stage} has not completed; run "
-                         f"`study run {protocol.source or protocol.name} --until {stage}` first")
+        raise StudyError(
+            f"protocol {protocol.name}: stage {stage} has not completed; run "
+            f"`study run {protocol.source or protocol.name} --until {stage}` first"
+        )
     return folder

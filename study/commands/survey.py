@@ -33,8 +33,16 @@ from study.survey.storage import SurveyStore, database_exists, database_url, dis
 if TYPE_CHECKING:  # starlette is imported only by the commands that build the app
     from starlette.applications import Starlette
 
-__all__ = ["admin_token", "build_app", "export_responses", "import_responses", "open_web_store", "serve",
-           "web_database", "write_forms"]
+__all__ = [
+    "admin_token",
+    "build_app",
+    "export_responses",
+    "import_responses",
+    "open_web_store",
+    "serve",
+    "web_database",
+    "write_forms",
+]
 
 
 def web_database(protocol: Protocol) -> str:
@@ -72,8 +80,9 @@ def open_web_store(protocol: Protocol, videos: dict[str, Video] | None = None, m
     config = protocol.survey
     url = web_database(protocol)
     if must_exist and not database_exists(url):
-        raise DataError(f"{display_url(url)}: no survey database yet; "
-                        "`study serve` or `study responses import` creates it")
+        raise DataError(
+            f"{display_url(url)}: no survey database yet; `study serve` or `study responses import` creates it"
+        )
     names = {c: v.name for c, v in videos.items()} if videos else None
     return SurveyStore(url, load_survey(config), config.conditions, stage_seed(protocol, "survey"), videos=names)
 
@@ -140,8 +149,10 @@ def build_app(protocol: Protocol, token: str | None = None) -> Starlette:
     videos = _videos(protocol)
     if videos is None:
         source = protocol.source or protocol.name
-        raise DataError(f"{stage_dir(protocol, 'robot') / BLINDING}: not found; the survey shows the robot videos, "
-                        f"render them first with `study run {source} --until robot`")
+        raise DataError(
+            f"{stage_dir(protocol, 'robot') / BLINDING}: not found; the survey shows the robot videos, "
+            f"render them first with `study run {source} --until robot`"
+        )
     store = open_web_store(protocol, videos)
     return create_app(store, videos, token or admin_token(protocol)[0])
 
@@ -163,8 +174,11 @@ def serve(protocol: Protocol, host: str = "127.0.0.1", port: int = 8000) -> None
     if configured:
         print(f"admin:  http://{host}:{port}/admin  (token from {variable} or the protocol)", flush=True)
     else:
-        print(f"admin:  http://{host}:{port}/admin?token={token}  (random token for this run; set "
-              f"{variable} to choose one)", flush=True)
+        print(
+            f"admin:  http://{host}:{port}/admin?token={token}  (random token for this run; set "
+            f"{variable} to choose one)",
+            flush=True,
+        )
     uvicorn.run(app, host=host, port=port, log_level="info", access_log=False)
 
 

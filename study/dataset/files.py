@@ -8,8 +8,11 @@ from study.dataset.windows import WindowDataset, load_datasets
 __all__ = ["PUBLISHES", "WindowDataset", "dataset_name", "load_datasets"]
 
 PUBLISHES = (
-    Published("<e>_w<m>.npz", "unique training windows of experiment e and size m, with per-label counts and "
-              "situation ids (WindowDataset.load)"),
+    Published(
+        "<e>_w<m>.npz",
+        "unique training windows of experiment e and size m, with per-label counts and "
+        "situation ids (WindowDataset.load)",
+    ),
 )
 
 

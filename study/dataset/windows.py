@@ -126,7 +126,7 @@ class WindowDataset:
         )
 
     @classmethod
-    def load(cls, path: Path) -> "WindowDataset":
+    def load(cls, path: Path) -> WindowDataset:
         """Read a dataset written by :meth:`save`."""
         with np.load(path, allow_pickle=False) as data:
             return cls(

@@ -58,7 +58,7 @@ def _fixed(values: np.ndarray, width: int = 7, missing: bytes = b"   .") -> np.n
         out[np.nonzero(negative)[0], column[negative]] = _MINUS
     if not finite.all():
         field = np.full(width, _FILL, dtype=np.uint8)
-        field[width - len(missing):] = np.frombuffer(missing, dtype=np.uint8)
+        field[width - len(missing) :] = np.frombuffer(missing, dtype=np.uint8)
         out[~finite] = field
     return out
 
@@ -79,14 +79,20 @@ def sample_lines(recording: EyeRecording) -> tuple[bytes, np.ndarray]:
     time_width = len(str(int(recording.time_ms.max())))
     status = _column(b"...", n)
     status[recording.state == LOSS, 1] = ord("C")
-    matrix = np.hstack([
-        _digits(recording.time_ms, time_width, _FILL),
-        _column(b"\t", n), _fixed(recording.x_px),
-        _column(b"\t", n), _fixed(recording.y_px),
-        _column(b"\t", n), _fixed(recording.pupil),
-        _column(b"\t", n), status,
-        _column(b"\n", n),
-    ])
+    matrix = np.hstack(
+        [
+            _digits(recording.time_ms, time_width, _FILL),
+            _column(b"\t", n),
+            _fixed(recording.x_px),
+            _column(b"\t", n),
+            _fixed(recording.y_px),
+            _column(b"\t", n),
+            _fixed(recording.pupil),
+            _column(b"\t", n),
+            status,
+            _column(b"\n", n),
+        ]
+    )
     keep = matrix != _FILL
     lengths = keep.sum(axis=1)
     offsets = np.concatenate([[0], np.cumsum(lengths)])
@@ -108,13 +114,21 @@ def _event_lines(recording: EyeRecording) -> list[tuple[int, int, str]]:
         if e.kind == "fixation":
             out.append((i0, _START, f"SFIX L   {t0}"))
             pupil = 0 if not np.isfinite(e.pupil_mean) else int(round(e.pupil_mean))
-            out.append((i1, _END, f"EFIX L   {t0}\t{t1}\t{duration}\t{_number(e.x_mean)}\t{_number(e.y_mean)}\t{pupil:7d}"))
+            out.append(
+                (i1, _END, f"EFIX L   {t0}\t{t1}\t{duration}\t{_number(e.x_mean)}\t{_number(e.y_mean)}\t{pupil:7d}")
+            )
         elif e.kind == "saccade":
             out.append((i0, _START, f"SSACC L  {t0}"))
             amplitude = "   ." if not np.isfinite(e.amplitude_deg) else f"{e.amplitude_deg:7.2f}"
             velocity = "   ." if not np.isfinite(e.peak_velocity) else f"{int(round(e.peak_velocity)):7d}"
-            out.append((i1, _END, f"ESACC L  {t0}\t{t1}\t{duration}\t{_number(e.x_start)}\t{_number(e.y_start)}\t"
-                                  f"{_number(e.x_end)}\t{_number(e.y_end)}\t{amplitude}\t{velocity}"))
+            out.append(
+                (
+                    i1,
+                    _END,
+                    f"ESACC L  {t0}\t{t1}\t{duration}\t{_number(e.x_start)}\t{_number(e.y_start)}\t"
+                    f"{_number(e.x_end)}\t{_number(e.y_end)}\t{amplitude}\t{velocity}",
+                )
+            )
         elif e.kind == "blink":
             out.append((i0, _START + 1, f"SBLINK L {t0}"))
             out.append((i1, _END - 1, f"EBLINK L {t0}\t{t1}\t{duration}"))
@@ -213,7 +227,13 @@ def write_asc(
     others = _event_lines(recording)
     for number, t in enumerate(recording.frame_ms.tolist(), start=1):
         others.append((t - start, _MESSAGE, f"MSG\t{t} !V VFRAME {number} 0 0 {recording.video_name}"))
-    others.append((int(recording.frame_ms[0]) - start, _MESSAGE - 1, f"MSG\t{int(recording.frame_ms[0])} VIDEO_ONSET {recording.video_name}"))
+    others.append(
+        (
+            int(recording.frame_ms[0]) - start,
+            _MESSAGE - 1,
+            f"MSG\t{int(recording.frame_ms[0])} VIDEO_ONSET {recording.video_name}",
+        )
+    )
     others.sort(key=lambda item: (item[0], item[1]))
     pieces: list[bytes] = [_header(recording, participant_id, date).encode("ascii")]
     n = len(recording.time_ms)
@@ -225,11 +245,13 @@ def write_asc(
         while index < len(others) and min(max(others[index][0], 0), n) == position:
             block.append(others[index][2])
             index += 1
-        pieces.append(samples[offsets[previous]:offsets[position]])
+        pieces.append(samples[offsets[previous] : offsets[position]])
         pieces.append(("\n".join(block) + "\n").encode("ascii"))
         previous = position
-    pieces.append(samples[offsets[previous]:])
-    pieces.append(f"END\t{end} \tSAMPLES\tEVENTS\tRES\t  38.00\t  38.00\nMSG\t{end + 1} TRIAL_RESULT 0\n".encode("ascii"))
+    pieces.append(samples[offsets[previous] :])
+    pieces.append(
+        f"END\t{end} \tSAMPLES\tEVENTS\tRES\t  38.00\t  38.00\nMSG\t{end + 1} TRIAL_RESULT 0\n".encode("ascii")
+    )
     data = b"".join(pieces)
     Path(path).write_bytes(data)
     return data.count(b"\n")

@@ -31,7 +31,17 @@ from study.schedule.model import Schedule
 NOTHING = -1
 """Target index of a look at nothing (noise, excluded when labelling)."""
 
-_CUES = ("talking", "waving", "pointing", "pointed_at", "moving", "crossed_arms", "conversation", "proximity", "centrality")
+_CUES = (
+    "talking",
+    "waving",
+    "pointing",
+    "pointed_at",
+    "moving",
+    "crossed_arms",
+    "conversation",
+    "proximity",
+    "centrality",
+)
 
 
 @dataclass(frozen=True)

@@ -103,17 +103,23 @@ class AttentionConfig(StrictModel):
     temperature: PositiveFloat = Field(
         0.92,
         description="Softmax temperature: larger means less agreement. 0.92 puts the screen group's oracle "
-        "ceiling (15 participants) at about 67% (66.4-67.8% over simulation seeds), the paper's screen training accuracy.",
+        "ceiling (15 participants) at about 67% (66.4-67.8% over simulation seeds), the paper's screen training "
+        "accuracy.",
     )
     inertia: Share = Field(0.55, description="Probability of re-fixating the current target after a fixation.")
     fixation_mean_ms: PositiveFloat = Field(330.0, description="Mean fixation (dwell) duration.")
     fixation_shape: PositiveFloat = Field(
-        3.0, description="Gamma shape of fixation durations (3 gives the right-skewed 150-700 ms spread of scene viewing)."
+        3.0,
+        description="Gamma shape of fixation durations (3 gives the right-skewed 150-700 ms spread of scene viewing).",
     )
     noise_share: Share = Field(0.03, description="Share of fixations that land on nothing.")
     capture_probability: Share = Field(0.7, description="Chance that a salience onset interrupts the current fixation.")
-    capture_threshold: PositiveFloat = Field(1.0, description="Rise in log-salience between frames that counts as an onset.")
-    capture_latency_ms: PositiveFloat = Field(200.0, description="Mean latency of a captured shift (saccadic reaction time).")
+    capture_threshold: PositiveFloat = Field(
+        1.0, description="Rise in log-salience between frames that counts as an onset."
+    )
+    capture_latency_ms: PositiveFloat = Field(
+        200.0, description="Mean latency of a captured shift (saccadic reaction time)."
+    )
     preference_sd: NonNegativeFloat = Field(
         0.4, description="Per participant and target: sd of a fixed additive salience bias (personal preferences)."
     )
@@ -121,7 +127,9 @@ class AttentionConfig(StrictModel):
         0.25, description="Per participant: sd of a log-normal factor on each cue weight."
     )
     fatigue_s: NonNegativeFloat = Field(
-        60.0, description="Fatigue over the last this many seconds (the paper's participants tired in the last minute, section 6)."
+        60.0,
+        description="Fatigue over the last this many seconds (the paper's participants tired in the last minute, "
+        "section 6).",
     )
     fatigue_temperature: PositiveFloat = Field(1.6, description="Temperature factor at the very end of the stimulus.")
     fatigue_noise: PositiveFloat = Field(3.0, description="Noise-share factor at the very end of the stimulus.")
@@ -181,9 +189,13 @@ class VRSimulationConfig(StrictModel):
     gaps_per_min: NonNegativeFloat = Field(0.5, description="Longer logging gaps per minute.")
     gap_median_ms: PositiveFloat = Field(200.0, description="Median duration of a longer gap (log-normal).")
     yaw_offset_sd_deg: NonNegativeFloat = Field(3.0, description="Per participant: sd of the headset's yaw zero.")
-    look_error_sd_deg: NonNegativeFloat = Field(4.0, description="Per look: sd of where the head ends up around the target.")
+    look_error_sd_deg: NonNegativeFloat = Field(
+        4.0, description="Per look: sd of where the head ends up around the target."
+    )
     head_noise_deg: NonNegativeFloat = Field(0.4, description="Sd of sample-to-sample head tremor.")
-    lead_in_s: NonNegativeFloat = Field(0.0, description="Recording before the animation starts (timestamps still count from it).")
+    lead_in_s: NonNegativeFloat = Field(
+        0.0, description="Recording before the animation starts (timestamps still count from it)."
+    )
     lead_out_s: NonNegativeFloat = Field(0.5, description="Recording after the animation ends.")
 
 
@@ -204,7 +216,7 @@ class _ParticipantsSection(StrictModel):
     pattern: str = Field("*", description="Glob of recordings in folder; each file's stem is its participant id.")
 
     @model_validator(mode="after")
-    def _check_source(self) -> "_ParticipantsSection":
+    def _check_source(self) -> _ParticipantsSection:
         if self.source == "recorded":
             if not self.files and self.folder is None:
                 raise ValueError("source recorded needs files or folder")

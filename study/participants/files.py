@@ -45,8 +45,12 @@ def load_labels(folder: Path, experiment: str) -> tuple[np.ndarray, list[str]]:
 def load_participants(folder: Path, experiment: str) -> pd.DataFrame:
     """An experiment's ``participants.csv`` (:data:`PARTICIPANT_COLUMNS`), ids as strings."""
     # Only the numeric columns may be empty: an id such as "NA" stays an id.
-    return pd.read_csv(folder / experiment / PARTICIPANTS, dtype={"id": str, "sex": str, "file": str},
-                       keep_default_na=False, na_values={"age_y": [""], "onset_s": [""]})
+    return pd.read_csv(
+        folder / experiment / PARTICIPANTS,
+        dtype={"id": str, "sex": str, "file": str},
+        keep_default_na=False,
+        na_values={"age_y": [""], "onset_s": [""]},
+    )
 
 
 def load_qc(folder: Path, experiment: str) -> pd.DataFrame:

@@ -83,8 +83,9 @@ def _minimum_jerk(p: np.ndarray) -> np.ndarray:
     return p**3 * (10 - 15 * p + 6 * p**2)
 
 
-def _empty_point(tracks: TargetTracks, frame: int, config: ScreenSimulationConfig, width: int, height: int,
-                 rng: np.random.Generator) -> tuple[float, float]:
+def _empty_point(
+    tracks: TargetTracks, frame: int, config: ScreenSimulationConfig, width: int, height: int, rng: np.random.Generator
+) -> tuple[float, float]:
     """A point that looks at nothing: off the screen, or on it away from every present box."""
     if rng.random() < config.offscreen_share:
         side = rng.integers(4)
@@ -100,7 +101,9 @@ def _empty_point(tracks: TargetTracks, frame: int, config: ScreenSimulationConfi
     pad = 80.0
     for _ in range(100):
         x, y = rng.uniform(0, width), rng.uniform(0, height)
-        inside = (x >= boxes[:, 0] - pad) & (x <= boxes[:, 2] + pad) & (y >= boxes[:, 1] - pad) & (y <= boxes[:, 3] + pad)
+        inside = (
+            (x >= boxes[:, 0] - pad) & (x <= boxes[:, 2] + pad) & (y >= boxes[:, 1] - pad) & (y <= boxes[:, 3] + pad)
+        )
         if not inside.any():
             return x, y
     return x, height - 5.0  # a crowded frame: the bottom edge is free of people's heads
@@ -210,15 +213,24 @@ class _Segments:
         return cls(start, target, length, index, np.arange(n) - start[index], lead_in)
 
 
-def _segment_goals(segments: _Segments, tracks: TargetTracks, frame: np.ndarray, config: ScreenSimulationConfig,
-                   width: int, height: int, rng: np.random.Generator) -> np.ndarray:
+def _segment_goals(
+    segments: _Segments,
+    tracks: TargetTracks,
+    frame: np.ndarray,
+    config: ScreenSimulationConfig,
+    width: int,
+    height: int,
+    rng: np.random.Generator,
+) -> np.ndarray:
     """Where each sample's gaze rests: inside the target's box (upper body), or an empty point."""
     n_seg = len(segments.start)
     spread = config.fixation_spread
-    offset = np.column_stack([
-        np.clip(rng.normal(0.0, spread, n_seg), -0.8, 0.8),
-        np.clip(rng.normal(-0.35, spread, n_seg), -0.85, 0.6),
-    ])
+    offset = np.column_stack(
+        [
+            np.clip(rng.normal(0.0, spread, n_seg), -0.8, 0.8),
+            np.clip(rng.normal(-0.35, spread, n_seg), -0.85, 0.6),
+        ]
+    )
     fixed = np.full((n_seg, 2), np.nan)
     for i in np.nonzero(segments.target == NOTHING)[0]:
         if i == 0 and segments.lead_in > 0:
@@ -268,8 +280,9 @@ def _saccade_paths(segments: _Segments, goal: np.ndarray) -> tuple[np.ndarray, n
     return x, y, in_saccade
 
 
-def _add_jitter_and_calibration(x: np.ndarray, y: np.ndarray, config: ScreenSimulationConfig,
-                                rng: np.random.Generator) -> np.ndarray:
+def _add_jitter_and_calibration(
+    x: np.ndarray, y: np.ndarray, config: ScreenSimulationConfig, rng: np.random.Generator
+) -> np.ndarray:
     """Add fixational jitter (AR(1): slow drift plus tremor) and one calibration error to x and y; return the error."""
     n = len(x)
     tremor = config.tremor_px
@@ -283,8 +296,9 @@ def _add_jitter_and_calibration(x: np.ndarray, y: np.ndarray, config: ScreenSimu
     return calibration
 
 
-def _blinks_and_losses(state: np.ndarray, config: ScreenSimulationConfig,
-                       rng: np.random.Generator) -> list[tuple[int, int]]:
+def _blinks_and_losses(
+    state: np.ndarray, config: ScreenSimulationConfig, rng: np.random.Generator
+) -> list[tuple[int, int]]:
     """Mark blinks and corneal-reflection losses in ``state``; return the blinks as (first, last) samples.
 
     Both are Poisson processes whose rate doubles linearly over the last minute,
@@ -308,7 +322,7 @@ def _blinks_and_losses(state: np.ndarray, config: ScreenSimulationConfig,
         for t0, length in zip(accepted.tolist(), lengths.tolist(), strict=True):
             t1 = min(n, t0 + length)
             margin = _BLINK_MARGIN_MS
-            if t0 < margin + 1 or t1 > n - margin - 1 or (state[t0 - margin:t1 + margin] >= BLINK).any():
+            if t0 < margin + 1 or t1 > n - margin - 1 or (state[t0 - margin : t1 + margin] >= BLINK).any():
                 continue
             state[t0:t1] = kind
             if kind == BLINK:
@@ -343,16 +357,20 @@ def _events(time_ms, x, y, pupil, state, seg, blinks) -> pd.DataFrame:
         cy = np.concatenate([[0], np.cumsum(np.nan_to_num(y))])
         cp = np.concatenate([[0], np.cumsum(pupil)])
         count = fe - fs + 1
-        fix = pd.DataFrame({
-            "kind": "fixation",
-            "start_ms": time_ms[fs], "end_ms": time_ms[fe],
-            "x_mean": (cx[fe + 1] - cx[fs]) / count, "y_mean": (cy[fe + 1] - cy[fs]) / count,
-            "pupil_mean": (cp[fe + 1] - cp[fs]) / count,
-        })
+        fix = pd.DataFrame(
+            {
+                "kind": "fixation",
+                "start_ms": time_ms[fs],
+                "end_ms": time_ms[fe],
+                "x_mean": (cx[fe + 1] - cx[fs]) / count,
+                "y_mean": (cy[fe + 1] - cy[fs]) / count,
+                "pupil_mean": (cp[fe + 1] - cp[fs]) / count,
+            }
+        )
         rows.append(fix)
     ss, se = _runs(state != FIXATING)
     # A run of non-fixation samples is a saccade unless it is a bare corneal-reflection loss.
-    has_saccade = np.array([(state[a:b + 1] == SACCADE).any() for a, b in zip(ss, se)], dtype=bool)
+    has_saccade = np.array([(state[a : b + 1] == SACCADE).any() for a, b in zip(ss, se)], dtype=bool)
     ss, se = ss[has_saccade], se[has_saccade]
     if len(ss):
         x0 = np.where(state[ss] == SACCADE, x[ss], np.nan)
@@ -360,19 +378,35 @@ def _events(time_ms, x, y, pupil, state, seg, blinks) -> pd.DataFrame:
         x1 = np.where(state[se] == SACCADE, x[se], np.nan)
         y1 = np.where(state[se] == SACCADE, y[se], np.nan)
         amplitude = np.hypot(x1 - x0, y1 - y0) / PX_PER_DEG
-        sac = pd.DataFrame({
-            "kind": "saccade",
-            "start_ms": time_ms[ss], "end_ms": time_ms[se],
-            "x_start": x0, "y_start": y0, "x_end": x1, "y_end": y1,
-            "amplitude_deg": amplitude,
-            "peak_velocity": np.where(np.isnan(amplitude), np.nan, 30 + 650 * (1 - np.exp(-amplitude / 14))),
-        })
+        sac = pd.DataFrame(
+            {
+                "kind": "saccade",
+                "start_ms": time_ms[ss],
+                "end_ms": time_ms[se],
+                "x_start": x0,
+                "y_start": y0,
+                "x_end": x1,
+                "y_end": y1,
+                "amplitude_deg": amplitude,
+                "peak_velocity": np.where(np.isnan(amplitude), np.nan, 30 + 650 * (1 - np.exp(-amplitude / 14))),
+            }
+        )
         rows.append(sac)
     if blinks:
         b = np.asarray(blinks)
         rows.append(pd.DataFrame({"kind": "blink", "start_ms": time_ms[b[:, 0]], "end_ms": time_ms[b[:, 1]]}))
     events = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame(columns=["kind", "start_ms", "end_ms"])
-    for column in ("x_start", "y_start", "x_end", "y_end", "x_mean", "y_mean", "pupil_mean", "amplitude_deg", "peak_velocity"):
+    for column in (
+        "x_start",
+        "y_start",
+        "x_end",
+        "y_end",
+        "x_mean",
+        "y_mean",
+        "pupil_mean",
+        "amplitude_deg",
+        "peak_velocity",
+    ):
         if column not in events:
             events[column] = np.nan
     return events.sort_values(["start_ms", "kind"], kind="stable").reset_index(drop=True)

@@ -25,6 +25,7 @@ from study.participants.targets import TargetTracks
 
 _GRID_MS = 5.0  # the head trajectory is built on a 200 Hz grid and sampled at the headset's times
 
+
 def _minimum_jerk(p: np.ndarray) -> np.ndarray:
     return p**3 * (10 - 15 * p + 6 * p**2)
 
@@ -86,16 +87,26 @@ def simulate_head_recording(
     yaw_s = np.interp(times, grid, yaw) + rng.normal(0.0, noise, len(times))
     pitch_s = np.interp(times, grid, pitch) + rng.normal(0.0, noise, len(times))
     roll_s = np.interp(times, grid, roll) + rng.normal(0.0, noise / 2, len(times))
-    return pd.DataFrame({
-        "time_s": times / 1000.0,
-        "yaw_deg": (yaw_s + 180.0) % 360.0 - 180.0,
-        "pitch_deg": pitch_s,
-        "roll_deg": roll_s,
-    })
+    return pd.DataFrame(
+        {
+            "time_s": times / 1000.0,
+            "yaw_deg": (yaw_s + 180.0) % 360.0 - 180.0,
+            "pitch_deg": pitch_s,
+            "roll_deg": roll_s,
+        }
+    )
 
 
-def _head_yaw(looks: Looks, tracks: TargetTracks, grid: np.ndarray, step: np.ndarray, seg: np.ndarray,
-              step_ms: float, config: VRSimulationConfig, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def _head_yaw(
+    looks: Looks,
+    tracks: TargetTracks,
+    grid: np.ndarray,
+    step: np.ndarray,
+    seg: np.ndarray,
+    step_ms: float,
+    config: VRSimulationConfig,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray]:
     """Head yaw on the time grid, and whether each grid point looks at a person.
 
     Each look aims at its person's angle plus a look error, or away from
@@ -166,9 +177,11 @@ def write_headset_csv(path: Path, samples: pd.DataFrame) -> int:
         Number of samples written.
     """
     # One format per column: times to 0.1 ms, angles to 0.001 deg.
-    body = pd.DataFrame({
-        "time_s": samples["time_s"].map("{:.4f}".format),
-        **{c: samples[c].map("{:.3f}".format) for c in HEADSET_COLUMNS[1:]},
-    })
+    body = pd.DataFrame(
+        {
+            "time_s": samples["time_s"].map("{:.4f}".format),
+            **{c: samples[c].map("{:.3f}".format) for c in HEADSET_COLUMNS[1:]},
+        }
+    )
     body.to_csv(path, index=False, lineterminator="\n")
     return len(body)

@@ -10,10 +10,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from study.context import StageContext
 from study.errors import DataError
 from study.participants.asc import write_asc
 from study.participants.attention import simulate_looks
-from study.context import StageContext
 from study.participants.config import (
     ExperimentParticipants,
     ParticipantsConfig,
@@ -112,7 +112,12 @@ def _run_experiment(name: str, schedule: Schedule, section: ExperimentParticipan
         ]
         for index, person in enumerate(ctx.progress.track(people, f"{name}: simulating participants")):
             simulate_participant(
-                schedule, tracks, config, make_rng(ctx.seed, name, person["id"]), person["path"], person["id"],
+                schedule,
+                tracks,
+                config,
+                make_rng(ctx.seed, name, person["id"]),
+                person["path"],
+                person["id"],
                 date=_session_date(ctx.seed, name, index),
             )
     else:
@@ -128,7 +133,9 @@ def _run_experiment(name: str, schedule: Schedule, section: ExperimentParticipan
         if screen:
             labels[k], row = ingest_screen(person["path"], person["id"], schedule, tracks, ingest_config)
         else:
-            labels[k], row = ingest_vr(person["path"], person["id"], schedule, tracks, ingest_config, onset_s=person["onset_s"])
+            labels[k], row = ingest_vr(
+                person["path"], person["id"], schedule, tracks, ingest_config, onset_s=person["onset_s"]
+            )
         if row["frames_kept"] == 0:
             raise DataError(
                 f"{person['path']}: no frame looks at any target ({row['frames_no_gaze']} without gaze, "
@@ -138,14 +145,17 @@ def _run_experiment(name: str, schedule: Schedule, section: ExperimentParticipan
 
     np.save(folder / LABELS, labels)
     qc_table(rows).to_csv(folder / QC, index=False, float_format="%.6g")
-    table = pd.DataFrame({
-        "id": [p["id"] for p in people],
-        "sex": [p["sex"] for p in people],
-        "age_y": [p["age_y"] for p in people],
-        "file": [str(Path(p["path"]).relative_to(folder)) for p in people],
-        "source": "simulated" if config.source == "simulate" else "recorded",
-        "onset_s": [p["onset_s"] for p in people],
-    }, columns=list(PARTICIPANT_COLUMNS))
+    table = pd.DataFrame(
+        {
+            "id": [p["id"] for p in people],
+            "sex": [p["sex"] for p in people],
+            "age_y": [p["age_y"] for p in people],
+            "file": [str(Path(p["path"]).relative_to(folder)) for p in people],
+            "source": "simulated" if config.source == "simulate" else "recorded",
+            "onset_s": [p["onset_s"] for p in people],
+        },
+        columns=list(PARTICIPANT_COLUMNS),
+    )
     table.to_csv(folder / PARTICIPANTS, index=False)
     ceiling = oracle_ceiling(labels, len(schedule.target_names))
     kept = float((labels >= 0).mean())

@@ -55,14 +55,18 @@ class TargetTracks:
         """Box centres, shape (n_frames, n_targets, 2)."""
         if self.box_px is None:
             raise ValueError("a VR schedule has no on-screen boxes")
-        return np.stack([(self.box_px[..., 0] + self.box_px[..., 2]) / 2, (self.box_px[..., 1] + self.box_px[..., 3]) / 2], axis=-1)
+        return np.stack(
+            [(self.box_px[..., 0] + self.box_px[..., 2]) / 2, (self.box_px[..., 1] + self.box_px[..., 3]) / 2], axis=-1
+        )
 
     @property
     def half_size_px(self) -> np.ndarray:
         """Box half widths and heights, shape (n_frames, n_targets, 2)."""
         if self.box_px is None:
             raise ValueError("a VR schedule has no on-screen boxes")
-        return np.stack([(self.box_px[..., 2] - self.box_px[..., 0]) / 2, (self.box_px[..., 3] - self.box_px[..., 1]) / 2], axis=-1)
+        return np.stack(
+            [(self.box_px[..., 2] - self.box_px[..., 0]) / 2, (self.box_px[..., 3] - self.box_px[..., 1]) / 2], axis=-1
+        )
 
 
 def target_tracks(schedule: Schedule) -> TargetTracks:
@@ -90,7 +94,8 @@ def target_tracks(schedule: Schedule) -> TargetTracks:
     k = target.to_numpy(dtype=np.int64)
     if len(positions) != n_frames * len(names) or frame.min(initial=0) < 0 or frame.max(initial=-1) >= n_frames:
         raise DataError(
-            f"positions.csv: expected one row per frame and target ({n_frames} x {len(names)}), got {len(positions)} rows"
+            f"positions.csv: expected one row per frame and target ({n_frames} x {len(names)}), "
+            f"got {len(positions)} rows"
         )
     seen = np.zeros((n_frames, len(names)), dtype=bool)
     seen[frame, k] = True

@@ -40,8 +40,20 @@ from study.robot.config import RobotConfig
 from study.survey.config import SurveyConfig
 from study.train.config import TrainConfig
 
-PACKAGES = ("numpy", "pandas", "scipy", "statsmodels", "pingouin", "torch", "mujoco", "matplotlib", "jinja2",
-            "pydantic", "imageio-ffmpeg", "sqlalchemy")
+PACKAGES = (
+    "numpy",
+    "pandas",
+    "scipy",
+    "statsmodels",
+    "pingouin",
+    "torch",
+    "mujoco",
+    "matplotlib",
+    "jinja2",
+    "pydantic",
+    "imageio-ffmpeg",
+    "sqlalchemy",
+)
 """Package versions the provenance table lists."""
 
 TEMPLATES = Path(__file__).parent / "templates"
@@ -98,8 +110,9 @@ def copy_static(output: Path) -> None:
     shutil.copyfile(TEMPLATES / "report.css", output / "assets" / "report.css")
 
 
-def build_report(config: ReportConfig, inputs: Mapping[str, Path], output: Path,
-                 built: _dt.datetime | None = None) -> list[Section]:
+def build_report(
+    config: ReportConfig, inputs: Mapping[str, Path], output: Path, built: _dt.datetime | None = None
+) -> list[Section]:
     """Write ``output/index.html`` with its assets and tables from a completed run's stage folders.
 
     Parameters
@@ -129,18 +142,29 @@ def build_report(config: ReportConfig, inputs: Mapping[str, Path], output: Path,
     plan = load_plan(config.analysis.plan)
     sections = _sections(config, plan, inputs, tables, output / "assets")
     stage_table, versions_table, provenance = _provenance(config, inputs, tables, built)
-    page = environment().get_template("index.html.j2").render(
-        title=config.options.title or config.study.description or config.study.name, study=config.study,
-        summary=protocol_summary(config), provenance=provenance, sections=sections, stage_table=stage_table,
-        versions_table=versions_table, ss_type=plan.tests.mixed_anova.ss_type, protocol_yaml=protocol_text(config),
-        plan_yaml=Path(config.analysis.plan).read_text(encoding="utf-8"),
+    page = (
+        environment()
+        .get_template("index.html.j2")
+        .render(
+            title=config.options.title or config.study.description or config.study.name,
+            study=config.study,
+            summary=protocol_summary(config),
+            provenance=provenance,
+            sections=sections,
+            stage_table=stage_table,
+            versions_table=versions_table,
+            ss_type=plan.tests.mixed_anova.ss_type,
+            protocol_yaml=protocol_text(config),
+            plan_yaml=Path(config.analysis.plan).read_text(encoding="utf-8"),
+        )
     )
     (output / INDEX).write_text(page, encoding="utf-8")
     return sections
 
 
-def _sections(config: ReportConfig, plan: AnalysisPlan, inputs: Mapping[str, Path], tables: TableWriter,
-              assets: Path) -> list[Section]:
+def _sections(
+    config: ReportConfig, plan: AnalysisPlan, inputs: Mapping[str, Path], tables: TableWriter, assets: Path
+) -> list[Section]:
     """Every stage's section, in page order (each reads its stage's folder)."""
     manifests = manifest_rows(dict(inputs))
     summaries = dict(zip(manifests["stage"], manifests["summary"], strict=True))
@@ -151,24 +175,32 @@ def _sections(config: ReportConfig, plan: AnalysisPlan, inputs: Mapping[str, Pat
     sections.append(robot_section(inputs["robot"], config, assets, summaries.get("robot", "")))
     survey = survey_section(inputs["survey"], config, tables)
     sections.append(survey)
-    sections.append(analysis_section(inputs["analysis"], plan, tables, assets, config.options.error_bars,
-                                     survey.origin))
+    sections.append(
+        analysis_section(inputs["analysis"], plan, tables, assets, config.options.error_bars, survey.origin)
+    )
     return sections
 
 
-def _provenance(config: ReportConfig, inputs: Mapping[str, Path], tables: TableWriter,
-                built: _dt.datetime | None) -> tuple[Table, Table, dict[str, Any]]:
+def _provenance(
+    config: ReportConfig, inputs: Mapping[str, Path], tables: TableWriter, built: _dt.datetime | None
+) -> tuple[Table, Table, dict[str, Any]]:
     """The stages table, the versions table and the facts of the provenance section."""
     hashes = protocol_hashes(config)
     provenance = {
-        "protocol": str(config.study.source or config.study.name), "protocol_sha256": hashes["file"],
-        "content_hash": hashes["content"], "seed": config.study.seed,
+        "protocol": str(config.study.source or config.study.name),
+        "protocol_sha256": hashes["file"],
+        "content_hash": hashes["content"],
+        "seed": config.study.seed,
         "built": (built or _dt.datetime.now(_dt.UTC)).isoformat(timespec="seconds"),
-        "versions": package_versions(), "plan": str(config.analysis.plan),
+        "versions": package_versions(),
+        "plan": str(config.analysis.plan),
     }
-    stage_table = tables.add("stages", manifest_rows(dict(inputs)), "Each stage's run: when it ended, how long it "
-                             "took, the hash of its protocol slice and of its outputs.",
-                             formats={"seconds": number(1)})
+    stage_table = tables.add(
+        "stages",
+        manifest_rows(dict(inputs)),
+        "Each stage's run: when it ended, how long it took, the hash of its protocol slice and of its outputs.",
+        formats={"seconds": number(1)},
+    )
     versions = pd.DataFrame([{"package": k, "version": v} for k, v in provenance["versions"].items()])
     versions_table = tables.add("versions", versions, "Package versions.")
     return stage_table, versions_table, provenance
@@ -176,14 +208,19 @@ def _provenance(config: ReportConfig, inputs: Mapping[str, Path], tables: TableW
 
 # ---------------------------------------------------------------- the protocol in words
 
+
 def protocol_summary(config: ReportConfig) -> list[tuple[str, str]]:
     """Key facts of the study, in words, for the page's first table (the full protocol file follows it)."""
     participants = dict(config.participants.items())
     windows = dict(config.dataset.items())
     rows: list[tuple[str, str]] = [("name", config.study.name), ("seed", str(config.study.seed))]
     for name in config.experiments():
-        rows.append((f"{name} experiment", f"{_participant_facts(participants[name])}; "
-                                           f"window sizes {', '.join(str(w) for w in windows[name])}"))
+        rows.append(
+            (
+                f"{name} experiment",
+                f"{_participant_facts(participants[name])}; window sizes {', '.join(str(w) for w in windows[name])}",
+            )
+        )
     rows.append(("models", _model_facts(config.train)))
     rows.append(("robot videos", _robot_facts(config.robot)))
     rows.append(("survey", _survey_facts(config.survey)))
@@ -201,11 +238,16 @@ def _participant_facts(part: ExperimentParticipants) -> str:
 
 
 def _model_facts(train: TrainConfig) -> str:
-    return "; ".join((
-        ", ".join(train.architectures), f"{train.folds}-fold cross-validation", f"batch {train.batch_size}",
-        f"learning rate {train.learning_rate}", f"patience {train.patience}",
-        f"early stopping on {train.early_stopping}",
-    ))
+    return "; ".join(
+        (
+            ", ".join(train.architectures),
+            f"{train.folds}-fold cross-validation",
+            f"batch {train.batch_size}",
+            f"learning rate {train.learning_rate}",
+            f"patience {train.patience}",
+            f"early stopping on {train.early_stopping}",
+        )
+    )
 
 
 def _robot_facts(robot: RobotConfig) -> str:
@@ -213,5 +255,7 @@ def _robot_facts(robot: RobotConfig) -> str:
 
 
 def _survey_facts(survey: SurveyConfig) -> str:
-    return (f"{survey.respondents.experts} experts and {survey.respondents.novices} novices; "
-            f"responses: {survey.source}; questionnaire {Path(survey.questionnaire).name}")
+    return (
+        f"{survey.respondents.experts} experts and {survey.respondents.novices} novices; "
+        f"responses: {survey.source}; questionnaire {Path(survey.questionnaire).name}"
+    )

@@ -76,21 +76,36 @@ def write_comparison(folder: Path, runs: Sequence[ComparedRun], built: _dt.datet
         groups.append(_by_factor(cells, anova, plan, "between", run.name))
         model_effect.append(_by_factor(cells, anova, plan, "within", run.name))
         facts.append(_run_facts(run))
-    all_models, all_groups, all_effects = (pd.concat(parts, ignore_index=True)
-                                           for parts in (models, groups, model_effect))
-    page = environment().get_template("compare.html.j2").render(
-        runs=facts, built=(built or _dt.datetime.now(_dt.UTC)).isoformat(timespec="seconds"),
-        versions=package_versions(),
-        models=tables.add("models", all_models,
-                          "Test top-1 accuracy, mean (± sd) across folds, per experiment, model and window; "
-                          "the oracle ceiling and the baselines included.",
-                          shown=_models_side_by_side(all_models, names)),
-        groups=tables.add("expertise_groups", all_groups,
-                          "Expertise groups: each group's mean score over both videos, and the Knowledge "
-                          "p-value, per protocol.", shown=_side_by_side(groups, names)),
-        effects=tables.add("model_effect", all_effects,
-                           "The two models: each video's mean score over both groups, and the Model p-value, "
-                           "per protocol.", shown=_side_by_side(model_effect, names)),
+    all_models, all_groups, all_effects = (
+        pd.concat(parts, ignore_index=True) for parts in (models, groups, model_effect)
+    )
+    page = (
+        environment()
+        .get_template("compare.html.j2")
+        .render(
+            runs=facts,
+            built=(built or _dt.datetime.now(_dt.UTC)).isoformat(timespec="seconds"),
+            versions=package_versions(),
+            models=tables.add(
+                "models",
+                all_models,
+                "Test top-1 accuracy, mean (± sd) across folds, per experiment, model and window; "
+                "the oracle ceiling and the baselines included.",
+                shown=_models_side_by_side(all_models, names),
+            ),
+            groups=tables.add(
+                "expertise_groups",
+                all_groups,
+                "Expertise groups: each group's mean score over both videos, and the Knowledge p-value, per protocol.",
+                shown=_side_by_side(groups, names),
+            ),
+            effects=tables.add(
+                "model_effect",
+                all_effects,
+                "The two models: each video's mean score over both groups, and the Model p-value, per protocol.",
+                shown=_side_by_side(model_effect, names),
+            ),
+        )
     )
     (folder / INDEX).write_text(page, encoding="utf-8")
     return folder / INDEX
@@ -100,9 +115,16 @@ def _run_facts(run: ComparedRun) -> dict[str, Any]:
     """The run's box on the page: who it is, how many respondents, where they come from, its report."""
     meta = load_meta(run.analysis)
     study = run.config.study
-    return {"name": study.name, "description": study.description, "seed": study.seed,
-            "respondents": meta["n_subjects"], "subjects": meta["subjects"], "source": meta.get("source", "unknown"),
-            "hash": protocol_hashes(run.config)["content"][:12], "report": run.report}
+    return {
+        "name": study.name,
+        "description": study.description,
+        "seed": study.seed,
+        "respondents": meta["n_subjects"],
+        "subjects": meta["subjects"],
+        "source": meta.get("source", "unknown"),
+        "hash": protocol_hashes(run.config)["content"][:12],
+        "report": run.report,
+    }
 
 
 def _by_factor(cells: pd.DataFrame, anova: pd.DataFrame, plan: AnalysisPlan, effect: str, name: str) -> pd.DataFrame:
@@ -116,9 +138,14 @@ def _by_factor(cells: pd.DataFrame, anova: pd.DataFrame, plan: AnalysisPlan, eff
     rows = []
     for item in dict.fromkeys(cells[by]):
         p = anova[(anova[by] == item) & (anova["effect"] == effect)]["p_unc"]
-        rows.append({"protocol": name, by: item,
-                     **{factor.levels[level]: float(means.loc[item, level]) for level in factor.levels},
-                     "p": float(p.iloc[0]) if len(p) else float("nan")})
+        rows.append(
+            {
+                "protocol": name,
+                by: item,
+                **{factor.levels[level]: float(means.loc[item, level]) for level in factor.levels},
+                "p": float(p.iloc[0]) if len(p) else float("nan"),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -147,11 +174,14 @@ def _cell(value: float, p_value: bool) -> str:
 def _models_side_by_side(summary: pd.DataFrame, names: list[str]) -> pd.DataFrame:
     """Test top-1 accuracy per experiment, kind, model and window, one column per protocol."""
     test = summary[(summary["split"] == "test") & (summary["top_k"] == 1)].copy()
-    test["accuracy"] = [f"{100 * m:.1f}% (±{100 * s:.1f})" if pd.notna(s) else f"{100 * m:.1f}%"
-                        for m, s in zip(test["mean"], test["sd"], strict=True)]
+    test["accuracy"] = [
+        f"{100 * m:.1f}% (±{100 * s:.1f})" if pd.notna(s) else f"{100 * m:.1f}%"
+        for m, s in zip(test["mean"], test["sd"], strict=True)
+    ]
     order = {"network": 0, "oracle": 1, "baseline": 2}
-    wide = test.pivot_table(index=["experiment", "kind", "model", "window"], columns="protocol", values="accuracy",
-                            aggfunc="first").reindex(columns=names)
+    wide = test.pivot_table(
+        index=["experiment", "kind", "model", "window"], columns="protocol", values="accuracy", aggfunc="first"
+    ).reindex(columns=names)
     wide = wide.reset_index()
     wide = wide.assign(_o=wide["kind"].map(order)).sort_values(["experiment", "_o", "window", "model"])
     wide = wide.drop(columns="_o")

@@ -15,9 +15,14 @@ ASSETS = "assets"
 TABLES = "tables"
 
 PUBLISHES = (
-    Published(INDEX, "the study report: every stage's results, each section saying whether its data were "
-              "simulated or recorded, and the provenance"),
-    Published(f"{ASSETS}/", "the stylesheet, the questionnaire's point plots, the train stage's figures and the "
-              "robot's videos"),
+    Published(
+        INDEX,
+        "the study report: every stage's results, each section saying whether its data were "
+        "simulated or recorded, and the provenance",
+    ),
+    Published(
+        f"{ASSETS}/",
+        "the stylesheet, the questionnaire's point plots, the train stage's figures and the robot's videos",
+    ),
     Published(f"{TABLES}/", "every table of the page as CSV"),
 )

@@ -12,8 +12,11 @@ from scipy import stats
 
 from study._svg import save_svg, svg_style
 
-ERROR_BARS = {"ci95": "95% confidence interval of the mean", "se": "standard error of the mean",
-              "sd": "standard deviation"}
+ERROR_BARS = {
+    "ci95": "95% confidence interval of the mean",
+    "se": "standard error of the mean",
+    "sd": "standard deviation",
+}
 """What each ``report.error_bars`` setting draws, for captions."""
 
 _COLOURS = ("#1f5f99", "#c2571a", "#3b8a3e", "#7a3b8a")
@@ -89,8 +92,9 @@ def point_plots(
     with svg_style(**{"font.size": 9}):
         import matplotlib.pyplot as plt
 
-        figure, axes = plt.subplots(rows, columns, figsize=(2.3 * columns, 2.3 * rows + 0.5), sharey=True,
-                                    squeeze=False)
+        figure, axes = plt.subplots(
+            rows, columns, figsize=(2.3 * columns, 2.3 * rows + 0.5), sharey=True, squeeze=False
+        )
         x = np.arange(len(within_levels))
         dodge = np.linspace(-0.08, 0.08, len(between_levels))
         for panel, item in zip(axes.flat, items, strict=False):
@@ -98,24 +102,38 @@ def point_plots(
             panel.set_title(titles.get(item, item), fontsize=9)
             if ylim is not None:
                 panel.set_ylim(ylim[0] - 0.25, ylim[1] + 0.25)
-        for panel in axes.flat[len(items):]:
+        for panel in axes.flat[len(items) :]:
             panel.set_visible(False)
         for row in axes:
             row[0].set_ylabel(ylabel)
         handles, labels = axes.flat[0].get_legend_handles_labels()
-        figure.legend(handles, labels, loc="upper center", ncol=len(labels), frameon=False,
-                      bbox_to_anchor=(0.5, 1.0))
+        figure.legend(handles, labels, loc="upper center", ncol=len(labels), frameon=False, bbox_to_anchor=(0.5, 1.0))
         figure.tight_layout(rect=(0, 0, 1, 0.93))
         return save_svg(figure, path)
 
 
-def _panel(panel, here: pd.DataFrame, x: np.ndarray, dodge: np.ndarray, within_levels: Mapping[str, str],
-           between_levels: Mapping[str, str], error_bars: str) -> None:
+def _panel(
+    panel,
+    here: pd.DataFrame,
+    x: np.ndarray,
+    dodge: np.ndarray,
+    within_levels: Mapping[str, str],
+    between_levels: Mapping[str, str],
+    error_bars: str,
+) -> None:
     """One item's panel: a line with error bars per between level across the within levels."""
     for k, (level, label) in enumerate(between_levels.items()):
         part = here[here["between"] == level].set_index("within").reindex(list(within_levels))
-        panel.errorbar(x + dodge[k], part["mean"], yerr=error_half_widths(part, error_bars),
-                       marker="o", capsize=3, color=_COLOURS[k % len(_COLOURS)], label=label, lw=1.4)
+        panel.errorbar(
+            x + dodge[k],
+            part["mean"],
+            yerr=error_half_widths(part, error_bars),
+            marker="o",
+            capsize=3,
+            color=_COLOURS[k % len(_COLOURS)],
+            label=label,
+            lw=1.4,
+        )
     panel.set_xticks(x, list(within_levels.values()), fontsize=8)
     panel.set_xlim(-0.5, len(within_levels) - 0.5)
     panel.grid(axis="y", color="#dddddd", lw=0.6)

@@ -30,8 +30,10 @@ from study.schedule.files import load_events, load_meta
 from study.survey.files import load_responses
 from study.train.files import figure_files, load_metrics, load_summary
 
-EXPERIMENT_TITLES = {"screen": "Screen experiment (2D animation, eye tracker)",
-                     "vr": "VR experiment (3D animation, headset)"}
+EXPERIMENT_TITLES = {
+    "screen": "Screen experiment (2D animation, eye tracker)",
+    "vr": "VR experiment (3D animation, headset)",
+}
 CONDITION_TITLES = {"screen": "screen-trained model (2D animation)", "vr": "VR-trained model (3D animation)"}
 ORIGIN_TEXT = {
     "simulated": "simulated",
@@ -78,8 +80,9 @@ def read(load: Callable[..., Loaded], folder: Path, *args: Any) -> Loaded:
         missing = error.filename or folder
         raise DataError(f"{missing}: missing from a completed stage folder (rerun that stage with --force)") from None
     except (pd.errors.ParserError, pd.errors.EmptyDataError, json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise DataError(f"{folder}: a file of this completed stage folder is not readable: "
-                        f"{str(error).splitlines()[0]}") from None
+        raise DataError(
+            f"{folder}: a file of this completed stage folder is not readable: {str(error).splitlines()[0]}"
+        ) from None
 
 
 def experiment_title(experiment: str) -> str:
@@ -90,16 +93,24 @@ def experiment_title(experiment: str) -> str:
 def absent_experiments(config: ReportConfig) -> list[str]:
     """A sentence for each experiment the protocol leaves out."""
     present = set(config.experiments())
-    return [f"The protocol has no {EXPERIMENT_TITLES[name].split(' (')[0].lower()}: nothing to show for it."
-            for name in ("screen", "vr") if name not in present]
+    return [
+        f"The protocol has no {EXPERIMENT_TITLES[name].split(' (')[0].lower()}: nothing to show for it."
+        for name in ("screen", "vr")
+        if name not in present
+    ]
 
 
 # ---------------------------------------------------------------- schedule
 
+
 def schedule_section(folder: Path, config: ReportConfig, tables: TableWriter) -> Section:
     """The stimulus schedules: length, situations and how often each activity occurs."""
-    section = Section("schedule", "Stimulus schedules", "generated",
-                      "Built from the protocol's schedule settings (the paper's sections 3.1.1 and 3.1.2).")
+    section = Section(
+        "schedule",
+        "Stimulus schedules",
+        "generated",
+        "Built from the protocol's schedule settings (the paper's sections 3.1.1 and 3.1.2).",
+    )
     overview = []
     for experiment in config.experiments():
         meta = read(load_meta, folder, experiment)
@@ -107,22 +118,42 @@ def schedule_section(folder: Path, config: ReportConfig, tables: TableWriter) ->
         activities, spoken = _activities(events)
         n_frames = int(meta["n_frames"])
         rate = float(meta["rate_hz"])
-        overview.append({
-            "experiment": experiment, "rate_hz": rate, "n_frames": n_frames, "duration_s": n_frames / rate,
-            "situations": len(events), "targets": ", ".join(meta.get("target_names", [])),
-            "person_situations": len(activities), "with_speech": spoken,
-        })
+        overview.append(
+            {
+                "experiment": experiment,
+                "rate_hz": rate,
+                "n_frames": n_frames,
+                "duration_s": n_frames / rate,
+                "situations": len(events),
+                "targets": ", ".join(meta.get("target_names", [])),
+                "person_situations": len(activities),
+                "with_speech": spoken,
+            }
+        )
         counts = activities.value_counts().rename_axis("activity").reset_index(name="person_situations")
-        section.tables.append(tables.add(
-            f"schedule_{experiment}_activities", counts,
-            f"{experiment_title(experiment)}: how often each activity occurs (one count per person and situation).",
-        ))
-    section.tables.insert(0, tables.add(
-        "schedule_overview", pd.DataFrame(overview), "Length and content of each stimulus.",
-        formats={"rate_hz": number(2), "duration_s": number(1)},
-        headers={"rate_hz": "rate (Hz)", "n_frames": "frames", "duration_s": "duration (s)",
-                 "person_situations": "person-situations", "with_speech": "with a speech line"},
-    ))
+        section.tables.append(
+            tables.add(
+                f"schedule_{experiment}_activities",
+                counts,
+                f"{experiment_title(experiment)}: how often each activity occurs (one count per person and situation).",
+            )
+        )
+    section.tables.insert(
+        0,
+        tables.add(
+            "schedule_overview",
+            pd.DataFrame(overview),
+            "Length and content of each stimulus.",
+            formats={"rate_hz": number(2), "duration_s": number(1)},
+            headers={
+                "rate_hz": "rate (Hz)",
+                "n_frames": "frames",
+                "duration_s": "duration (s)",
+                "person_situations": "person-situations",
+                "with_speech": "with a speech line",
+            },
+        ),
+    )
     section.absent = absent_experiments(config)
     return section
 
@@ -139,6 +170,7 @@ def _activities(events: pd.DataFrame) -> tuple[pd.Series, int]:
 
 # ---------------------------------------------------------------- participants
 
+
 def participants_section(folder: Path, config: ReportConfig, tables: TableWriter) -> Section:
     """Who watched the stimuli, and the ingestion quality control per participant."""
     origins = set()
@@ -151,18 +183,25 @@ def participants_section(folder: Path, config: ReportConfig, tables: TableWriter
         described = _demographics(people)
         section.paragraphs.append(
             f"{experiment_title(experiment)}: {len(people)} {'simulated' if simulated else 'recorded'} participants"
-            + (f" ({described})" if described else "") + "; "
+            + (f" ({described})" if described else "")
+            + "; "
             f"{qc['frames_kept'].sum() / max(qc['frames'].sum(), 1):.1%} of their frames kept."
         )
-        section.tables.append(tables.add(
-            f"qc_{experiment}", qc, f"{experiment_title(experiment)}: ingestion quality control, "
-            "one row per participant (samples read and excluded, frames kept, kept frames per target).",
-            formats={"kept_share": percent(1)},
-        ))
+        section.tables.append(
+            tables.add(
+                f"qc_{experiment}",
+                qc,
+                f"{experiment_title(experiment)}: ingestion quality control, "
+                "one row per participant (samples read and excluded, frames kept, kept frames per target).",
+                formats={"kept_share": percent(1)},
+            )
+        )
     section.origin = origins.pop() if len(origins) == 1 else "mixed"
-    section.origin_note = ("Device files written by the participant simulator and read through the same "
-                           "ingestion as real recordings." if section.origin == "simulated" else
-                           "Device recordings ingested by the study's readers.")
+    section.origin_note = (
+        "Device files written by the participant simulator and read through the same ingestion as real recordings."
+        if section.origin == "simulated"
+        else "Device recordings ingested by the study's readers."
+    )
     section.absent = absent_experiments(config)
     return section
 
@@ -172,13 +211,16 @@ def _demographics(people: pd.DataFrame) -> str:
     ages = pd.to_numeric(people["age_y"], errors="coerce") if "age_y" in people else pd.Series(dtype=float)
     sexes = people["sex"].astype(object).fillna("").astype(str).value_counts().to_dict() if "sex" in people else {}
     words = {"m": ("man", "men"), "f": ("woman", "women")}
-    sex_text = ", ".join(f"{n} {words[s][n != 1]}" if s in words else f"sex not recorded for {n}"
-                         for s, n in sorted(sexes.items(), key=lambda kv: (kv[0] not in words, kv[0])))
+    sex_text = ", ".join(
+        f"{n} {words[s][n != 1]}" if s in words else f"sex not recorded for {n}"
+        for s, n in sorted(sexes.items(), key=lambda kv: (kv[0] not in words, kv[0]))
+    )
     age_text = f"age {ages.mean():.1f} ± {ages.std(ddof=1):.2f} years" if ages.notna().sum() > 1 else ""
     return ", ".join(t for t in (sex_text, age_text) if t)
 
 
 # ---------------------------------------------------------------- models
+
 
 def mean_sd(mean: float, sd: float) -> str:
     """An accuracy share as ``61.5% (±3.9)``; blank when there is none."""
@@ -205,21 +247,30 @@ def model_results_table(summary: pd.DataFrame, experiment: str) -> pd.DataFrame:
             for k in sorted(part["top_k"].unique()):
                 cell = part[(part["split"] == split) & (part["top_k"] == k)]
                 row[f"{split} top-{k}"] = mean_sd(cell["mean"].iloc[0], cell["sd"].iloc[0]) if len(cell) else ""
-        oracle = here[(here["kind"] == "oracle") & (here["window"] == key["window"]) & (here["split"] == "test")
-                      & (here["top_k"] == 1)]["mean"]
+        oracle = here[
+            (here["kind"] == "oracle")
+            & (here["window"] == key["window"])
+            & (here["split"] == "test")
+            & (here["top_k"] == 1)
+        ]["mean"]
         mine = part[(part["split"] == "test") & (part["top_k"] == 1)]["mean"]
         row["share of oracle (test top-1)"] = (
-            f"{mine.iloc[0] / oracle.iloc[0]:.0%}" if len(oracle) and len(mine) and oracle.iloc[0] > 0 else "")
+            f"{mine.iloc[0] / oracle.iloc[0]:.0%}" if len(oracle) and len(mine) and oracle.iloc[0] > 0 else ""
+        )
         rows.append(row)
     return pd.DataFrame(rows)
 
 
-def models_section(train: Path, config: ReportConfig, tables: TableWriter, assets: Path,
-                   participants_origin: str) -> Section:
+def models_section(
+    train: Path, config: ReportConfig, tables: TableWriter, assets: Path, participants_origin: str
+) -> Section:
     """Cross-validated accuracy per architecture and window, baselines, oracle ceiling, Figures 5 and 6."""
-    section = Section("models", "Gaze models", participants_origin,
-                      f"Trained and evaluated on the {ORIGIN_TEXT.get(participants_origin, participants_origin)} "
-                      "participants' gaze.")
+    section = Section(
+        "models",
+        "Gaze models",
+        participants_origin,
+        f"Trained and evaluated on the {ORIGIN_TEXT.get(participants_origin, participants_origin)} participants' gaze.",
+    )
     summary = read(load_summary, train)
     metrics = read(load_metrics, train)
     section.paragraphs.append(
@@ -233,21 +284,37 @@ def models_section(train: Path, config: ReportConfig, tables: TableWriter, asset
     for experiment in config.experiments():
         if experiment not in set(summary["experiment"]):
             raise DataError(f"{train}: the train stage's summary has no results for experiment {experiment}")
-        _experiment_models(section, tables, experiment, summary, metrics.get("experiments", {}).get(experiment, {}),
-                           paper[paper["experiment"] == experiment])
+        _experiment_models(
+            section,
+            tables,
+            experiment,
+            summary,
+            metrics.get("experiments", {}).get(experiment, {}),
+            paper[paper["experiment"] == experiment],
+        )
     section.figures = _train_figures(train, assets)
     section.absent = absent_experiments(config)
     return section
 
 
-def _experiment_models(section: Section, tables: TableWriter, experiment: str, summary: pd.DataFrame,
-                       info: dict[str, Any], reported: pd.DataFrame) -> None:
+def _experiment_models(
+    section: Section,
+    tables: TableWriter,
+    experiment: str,
+    summary: pd.DataFrame,
+    info: dict[str, Any],
+    reported: pd.DataFrame,
+) -> None:
     """One experiment's accuracy table, chosen predictor, training windows and the paper's figures."""
     title = experiment_title(experiment)
-    section.tables.append(tables.add(
-        f"models_{experiment}", summary[summary["experiment"] == experiment],
-        f"{title}: accuracy, mean (± sd) across folds.", shown=model_results_table(summary, experiment),
-    ))
+    section.tables.append(
+        tables.add(
+            f"models_{experiment}",
+            summary[summary["experiment"] == experiment],
+            f"{title}: accuracy, mean (± sd) across folds.",
+            shown=model_results_table(summary, experiment),
+        )
+    )
     chosen = info.get("predictor") or {}
     if chosen:
         section.paragraphs.append(
@@ -257,18 +324,29 @@ def _experiment_models(section: Section, tables: TableWriter, experiment: str, s
     datasets = info.get("datasets") or {}
     if datasets:
         frame = pd.DataFrame([{"window": int(w), **d} for w, d in datasets.items()])
-        section.tables.append(tables.add(
-            f"datasets_{experiment}", frame, f"{title}: training windows (unique windows with per-label counts).",
-            headers={"n_windows": "unique windows", "n_samples": "samples",
-                     "compression_ratio": "samples per unique window"},
-        ))
+        section.tables.append(
+            tables.add(
+                f"datasets_{experiment}",
+                frame,
+                f"{title}: training windows (unique windows with per-label counts).",
+                headers={
+                    "n_windows": "unique windows",
+                    "n_samples": "samples",
+                    "compression_ratio": "samples per unique window",
+                },
+            )
+        )
     if len(reported):
         accuracy = [mean_sd(m, s) for m, s in zip(reported["mean"], reported["sd"], strict=True)]
         shown = reported.assign(accuracy=accuracy)[["model", "window", "split", "top_k", "accuracy"]]
-        section.tables.append(tables.add(
-            f"paper_models_{experiment}", reported, f"{title}: what the paper reports (sections 4 and 5), for "
-            "comparison.", shown=shown.astype(object).fillna(""),
-        ))
+        section.tables.append(
+            tables.add(
+                f"paper_models_{experiment}",
+                reported,
+                f"{title}: what the paper reports (sections 4 and 5), for comparison.",
+                shown=shown.astype(object).fillna(""),
+            )
+        )
 
 
 def _train_figures(train: Path, assets: Path) -> list[dict[str, str]]:
@@ -280,9 +358,12 @@ def _train_figures(train: Path, assets: Path) -> list[dict[str, str]]:
         shutil.copyfile(svg, target)
         # The train stage names its figures <e>_accuracy.svg and <e>_comparison.svg (study.train.files).
         experiment = svg.stem.split("_")[0]
-        what = ("accuracy against detection attempts per window and architecture, train and test (as the paper's "
-                f"Figure {5 if experiment == 'screen' else 6})" if svg.stem.endswith("accuracy")
-                else "networks against the baselines and the oracle ceiling")
+        what = (
+            "accuracy against detection attempts per window and architecture, train and test (as the paper's "
+            f"Figure {5 if experiment == 'screen' else 6})"
+            if svg.stem.endswith("accuracy")
+            else "networks against the baselines and the oracle ceiling"
+        )
         figures.append({"src": f"assets/figures/{svg.name}", "caption": f"{experiment_title(experiment)}: {what}."})
     if not figures:
         raise DataError(f"{train}: no figures in a completed train stage folder")
@@ -291,10 +372,15 @@ def _train_figures(train: Path, assets: Path) -> list[dict[str, str]]:
 
 # ---------------------------------------------------------------- robot
 
+
 def robot_section(folder: Path, config: ReportConfig, assets: Path, manifest_summary: str) -> Section:
     """The evaluation videos the respondents rated, playable in the page, in the survey's condition order."""
-    section = Section("robot", "The robot's evaluation videos", "simulated",
-                      "Rendered with MuJoCo: a simulated Nao whose head follows each condition's gaze model.")
+    section = Section(
+        "robot",
+        "The robot's evaluation videos",
+        "simulated",
+        "Rendered with MuJoCo: a simulated Nao whose head follows each condition's gaze model.",
+    )
     conditions = config.survey.conditions
     videos = read_blinding(folder, conditions)
     if videos is None:
@@ -304,8 +390,14 @@ def robot_section(folder: Path, config: ReportConfig, assets: Path, manifest_sum
     for condition in conditions:
         video = videos[condition]
         shutil.copyfile(video.path, target / video.name)
-        section.videos.append({"src": f"assets/videos/{video.name}", "condition": condition,
-                               "title": CONDITION_TITLES.get(condition, condition), "name": video.name})
+        section.videos.append(
+            {
+                "src": f"assets/videos/{video.name}",
+                "condition": condition,
+                "title": CONDITION_TITLES.get(condition, condition),
+                "name": video.name,
+            }
+        )
     section.paragraphs.append(
         "Respondents saw these as 'Video 1' and 'Video 2' without knowing which model drives which; "
         f"the report names the conditions (from {BLINDING})."
@@ -318,7 +410,7 @@ def robot_section(folder: Path, config: ReportConfig, assets: Path, manifest_sum
 
 SURVEY_SOURCES = {
     "simulate": "Simulated respondents (the survey stage's respondent model, stored through the same path as "
-                "web answers).",
+    "web answers).",
     "web": "Answers collected with the survey web app.",
     "import": "Answers imported from an online form tool's export.",
 }
@@ -327,30 +419,43 @@ SURVEY_SOURCES = {
 def survey_section(folder: Path, config: ReportConfig, tables: TableWriter) -> Section:
     """Who answered the questionnaire, in which counterbalanced order."""
     source = config.survey.source
-    section = Section("survey", "Questionnaire respondents", "simulated" if source == "simulate" else "recorded",
-                      SURVEY_SOURCES[source])
+    section = Section(
+        "survey",
+        "Questionnaire respondents",
+        "simulated" if source == "simulate" else "recorded",
+        SURVEY_SOURCES[source],
+    )
     responses = load_responses(folder)
     people = responses.drop_duplicates("respondent")
     columns = [c for c in ("knowledge", "sequence") if c in people.columns]
     if columns:
         counts = people.groupby(columns).size().rename("respondents").reset_index()
-        section.tables.append(tables.add(
-            "survey_respondents", counts, "Respondents per knowledge group and video order (counterbalanced)."))
+        section.tables.append(
+            tables.add(
+                "survey_respondents", counts, "Respondents per knowledge group and video order (counterbalanced)."
+            )
+        )
     section.paragraphs.append(f"{len(people)} respondents gave {len(responses)} ratings.")
     return section
 
 
 # ---------------------------------------------------------------- provenance
 
+
 def manifest_rows(inputs: dict[str, Path]) -> pd.DataFrame:
     """One row per stage: when it ran, how long, its hashes and its summary line."""
     rows = []
     for stage, folder in inputs.items():
         manifest = read_manifest(folder) or {}
-        rows.append({
-            "stage": stage, "ended": manifest.get("ended", ""), "seconds": manifest.get("seconds"),
-            "config_hash": str(manifest.get("config_hash", ""))[:12],
-            "output_hash": str(manifest.get("output_hash", ""))[:12],
-            "files": len(manifest.get("outputs", {})), "summary": manifest.get("summary", ""),
-        })
+        rows.append(
+            {
+                "stage": stage,
+                "ended": manifest.get("ended", ""),
+                "seconds": manifest.get("seconds"),
+                "config_hash": str(manifest.get("config_hash", ""))[:12],
+                "output_hash": str(manifest.get("output_hash", ""))[:12],
+                "files": len(manifest.get("outputs", {})),
+                "summary": manifest.get("summary", ""),
+            }
+        )
     return pd.DataFrame(rows)

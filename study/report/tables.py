@@ -31,12 +31,14 @@ def number(digits: int = 2) -> Formatter:
     >>> number(1)(3.14159), number(1)(float("nan"))
     ('3.1', '')
     """
+
     def format_(value: object) -> str:
         if value is None or (isinstance(value, float) and not np.isfinite(value)):
             return ""
         if isinstance(value, (int, np.integer)):
             return str(value)
         return f"{float(value):.{digits}f}"
+
     return format_
 
 
@@ -48,15 +50,18 @@ def percent(digits: int = 1) -> Formatter:
     >>> percent()(0.6153)
     '61.5%'
     """
+
     def format_(value: object) -> str:
         if value is None or (isinstance(value, float) and not np.isfinite(value)):
             return ""
         return f"{100 * float(value):.{digits}f}%"
+
     return format_
 
 
 def p_value(alpha: float = 0.05) -> Formatter:
     """p-values to three decimals (``< 0.001`` below), in bold below ``alpha``."""
+
     def format_(value: object) -> str:
         try:
             p = float(value)
@@ -66,11 +71,16 @@ def p_value(alpha: float = 0.05) -> Formatter:
             return "n/a"
         text = "&lt; 0.001" if p < 0.001 else f"{p:.3f}"
         return f"<b>{text}</b>" if p < alpha else text
+
     return format_
 
 
-def html_table(frame: pd.DataFrame, formats: Mapping[str, Formatter] | None = None,
-               headers: Mapping[str, str] | None = None, raw: frozenset[str] = frozenset()) -> str:
+def html_table(
+    frame: pd.DataFrame,
+    formats: Mapping[str, Formatter] | None = None,
+    headers: Mapping[str, str] | None = None,
+    raw: frozenset[str] = frozenset(),
+) -> str:
     """A DataFrame as a plain HTML table: numbers right-aligned, text escaped.
 
     Parameters
@@ -127,9 +137,19 @@ class TableWriter:
         self.folder.mkdir(parents=True, exist_ok=True)
         self.names: list[str] = []
 
-    def add(self, name: str, frame: pd.DataFrame, caption: str, *, shown: pd.DataFrame | None = None,
-            formats: Mapping[str, Formatter] | None = None, headers: Mapping[str, str] | None = None,
-            raw: frozenset[str] = frozenset(), note: str = "", html_text: str | None = None) -> Table:
+    def add(
+        self,
+        name: str,
+        frame: pd.DataFrame,
+        caption: str,
+        *,
+        shown: pd.DataFrame | None = None,
+        formats: Mapping[str, Formatter] | None = None,
+        headers: Mapping[str, str] | None = None,
+        raw: frozenset[str] = frozenset(),
+        note: str = "",
+        html_text: str | None = None,
+    ) -> Table:
         """Write ``frame`` as ``tables/<name>.csv`` and return the table for the page.
 
         ``shown`` is what the page shows (default: ``frame``); ``html_text``
@@ -139,6 +159,9 @@ class TableWriter:
             raise ValueError(f"table name {name!r} used twice")
         self.names.append(name)
         frame.to_csv(self.folder / f"{name}.csv", index=False, float_format="%.10g")
-        text = html_text if html_text is not None else html_table(shown if shown is not None else frame,
-                                                                 formats, headers, raw)
+        text = (
+            html_text
+            if html_text is not None
+            else html_table(shown if shown is not None else frame, formats, headers, raw)
+        )
         return Table(caption=caption, html=text, csv=f"tables/{name}.csv", note=note)

@@ -91,7 +91,7 @@ class ScreenScheduleConfig(StrictModel):
         return round(self.n_scenarios * self.scenario_s * self.fps)
 
     @model_validator(mode="after")
-    def _check(self) -> "ScreenScheduleConfig":
+    def _check(self) -> ScreenScheduleConfig:
         if len(self.person_angles_deg) != 4:
             raise ValueError(f"person_angles_deg: the screen layout has 4 people, got {len(self.person_angles_deg)}")
         if self.far_m <= self.near_m:
@@ -103,7 +103,9 @@ class ScreenScheduleConfig(StrictModel):
                 f"(slow_walk_s, fast_walk_s, distance_change_s <= scenario_s = {self.scenario_s}), got {longest}"
             )
         if self.scenario_s * self.fps < 2:
-            raise ValueError(f"scenario_s x fps must give at least 2 frames per scenario, got {self.scenario_s * self.fps}")
+            raise ValueError(
+                f"scenario_s x fps must give at least 2 frames per scenario, got {self.scenario_s * self.fps}"
+            )
         if self.n_scenarios == 0:
             raise ValueError("scenarios_by_people: at least one scenario is needed")
         problem = _people_counts_problem(self.scenarios_by_people)
@@ -116,7 +118,8 @@ class ScreenScheduleConfig(StrictModel):
             )
         if self.frame_height_px / 2 + self.focal_px * self.eye_height_m / self.near_m > self.frame_height_px:
             raise ValueError(
-                "focal_px x eye_height_m / near_m must be <= frame_height_px / 2 so that a near person's feet are on the frame"
+                "focal_px x eye_height_m / near_m must be <= frame_height_px / 2 so that a near person's feet are "
+                "on the frame"
             )
         return self
 
@@ -191,7 +194,7 @@ class VRScheduleConfig(StrictModel):
         return 20 if self.permutations is None else self.permutations
 
     @model_validator(mode="after")
-    def _check(self) -> "VRScheduleConfig":
+    def _check(self) -> VRScheduleConfig:
         if len(self.person_angles_deg) != 3:
             raise ValueError(f"person_angles_deg: the VR layout has 3 people, got {len(self.person_angles_deg)}")
         if self.far_m <= self.near_m:
@@ -199,20 +202,17 @@ class VRScheduleConfig(StrictModel):
         if self.permutations is not None and self.permutations > 20:
             raise ValueError(f"permutations: there are 20 standing permutations, got {self.permutations}")
         if self.move_forward_m >= self.near_m:
-            raise ValueError(
-                f"move_forward_m must be smaller than near_m ({self.near_m}), got {self.move_forward_m}"
-            )
+            raise ValueError(f"move_forward_m must be smaller than near_m ({self.near_m}), got {self.move_forward_m}")
         if self.walk_s > self.situation_s / 2:
             raise ValueError(f"walk_s must be <= situation_s / 2 ({self.situation_s / 2:g}), got {self.walk_s}")
         steps = self.situation_s / self.step_s
         if not math.isclose(steps, round(steps), rel_tol=0, abs_tol=1e-6) or round(steps) < 10:
-            raise ValueError(
-                f"situation_s / step_s must be a whole number of at least 10 steps, got {steps:g}"
-            )
+            raise ValueError(f"situation_s / step_s must be a whole number of at least 10 steps, got {steps:g}")
         outermost = max(abs(a) for a in self.person_angles_deg) + self.move_offset_deg
         if self.enter_angle_deg <= outermost:
             raise ValueError(
-                f"enter_angle_deg must lie beyond every place and move ({outermost:g} degrees), got {self.enter_angle_deg:g}"
+                f"enter_angle_deg must lie beyond every place and move ({outermost:g} degrees), "
+                f"got {self.enter_angle_deg:g}"
             )
         return self
 

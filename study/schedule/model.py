@@ -105,7 +105,7 @@ class Schedule:
         (folder / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
 
     @classmethod
-    def load(cls, folder: Path) -> "Schedule":
+    def load(cls, folder: Path) -> Schedule:
         """Read a schedule written by :meth:`save`."""
         meta = json.loads((folder / "meta.json").read_text())
         return cls(

@@ -357,7 +357,9 @@ def _render(
             if before != after:
                 start = int(boundaries[k])
                 stop = min(start + step_frames, int(boundaries[k + 1]))
-                feature["distance_m"][start:stop, person] = ramp(before, after, step_frames, include_end=True)[: stop - start]
+                feature["distance_m"][start:stop, person] = ramp(before, after, step_frames, include_end=True)[
+                    : stop - start
+                ]
 
     # Entries and exits: from or to just outside the frame, on the person's side.
     for k, person, movement in walks:
@@ -391,10 +393,16 @@ def _positions_table(config: ScreenScheduleConfig, features: np.ndarray) -> pd.D
     present = features[:, :, index["presence"]] > 0
     angle = features[:, :, index["angle_deg"]].astype(np.float64)
     distance = features[:, :, index["distance_m"]].astype(np.float64)
-    boxes = project_to_screen(angle, np.where(present, distance, 1.0), config.person_width_m, config.person_height_m, config)
+    boxes = project_to_screen(
+        angle, np.where(present, distance, 1.0), config.person_width_m, config.person_height_m, config
+    )
     boxes[~present] = 0
     box_box = project_to_screen(
-        np.array([config.box_angle_deg]), np.array([config.box_distance_m]), config.box_size_m, config.box_size_m, config
+        np.array([config.box_angle_deg]),
+        np.array([config.box_distance_m]),
+        config.box_size_m,
+        config.box_size_m,
+        config,
     )[0]
     n_targets = len(SCREEN_TARGETS)
     all_present = np.concatenate([present, np.ones((n_frames, 1), dtype=bool)], axis=1)
@@ -447,7 +455,10 @@ def _events_table(
                 doing = [a for a in ("waving", "pointing", "talking") if flags[a]] or ["standing"]
                 settled = ", ".join(["near" if flags["near"] else "far", *doing])
                 activity = f"{movement.replace('_', ' ')}, then {settled}" if movement else settled
-                values = ["near" if flags["near"] else "far", *(int(flags[a]) for a in ("waving", "pointing", "talking"))]
+                values = [
+                    "near" if flags["near"] else "far",
+                    *(int(flags[a]) for a in ("waving", "pointing", "talking")),
+                ]
             else:
                 activity = movement.replace("_", " ") if movement else "absent"
                 values = ["", 0, 0, 0]

@@ -185,8 +185,8 @@ def _plan_activities(present: np.ndarray, n_per: int, rng: np.random.Generator) 
     situation, person = np.nonzero(activity == "moving")
     forward = balanced_flags([1] * len(person), person, rng)
     left = balanced_flags([1] * len(person), list(zip(person, forward)), rng)
-    for s, p, f, l in zip(situation, person, forward, left):
-        activity[s, p] = "moving_forward" if f else ("moving_left" if l else "moving_right")
+    for s, p, to_front, to_left in zip(situation, person, forward, left):
+        activity[s, p] = "moving_forward" if to_front else ("moving_left" if to_left else "moving_right")
 
     spoken = np.zeros((n_situations, N_PERSONS), dtype=bool)
     situation, person = np.nonzero(np.isin(activity, _SPOKEN_OR_SILENT))
@@ -377,7 +377,9 @@ def _render(
                 begin = start + walk
             elif was != now:  # steps between near and far
                 transitions[(s, person)] = "steps_forward" if now == "near" else "steps_back"
-                feature["distance_m"][start : start + walk, person] = ramp(distance_m[was], base, walk, include_end=True)
+                feature["distance_m"][start : start + walk, person] = ramp(
+                    distance_m[was], base, walk, include_end=True
+                )
                 feature["characteristic"][start : start + walk, person] = CHARACTERISTIC_CODES["moving_forward"]
                 begin = start + walk
             _act(config, feature, plan, s, person, begin, stop, base, slots[person])

@@ -20,6 +20,7 @@ from study.resources import DEFAULT_QUESTIONNAIRE
 
 Condition = Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_-]*$")]
 
+
 class RespondentsConfig(StrictModel):
     """How many respondents of each knowledge group (the paper: 12 experts, 24 novices)."""
 
@@ -53,15 +54,15 @@ class SimulateConfig(StrictModel):
         description="cells[statement][model][knowledge] = {mean, sd}; default: the paper's Table 2.",
     )
     respondent_share: float = Field(
-        0.5, ge=0, lt=1,
+        0.5,
+        ge=0,
+        lt=1,
         description="Share of each cell's latent variance that is the respondent's random intercept. "
         "The paper reports no correlation between a respondent's scores; 0.5 is a moderate default.",
     )
     age_mean: float = Field(24.34, description="Mean age of the simulated respondents (paper: 24.34).")
     age_sd: float = Field(3.83, ge=0, description="SD of their age (paper: 3.83).")
-    male_share: float = Field(
-        23 / 36, ge=0, le=1, description="Share of men among them (paper: 23 men, 13 women)."
-    )
+    male_share: float = Field(23 / 36, ge=0, le=1, description="Share of men among them (paper: 23 men, 13 women).")
 
 
 class ImportConfig(StrictModel):

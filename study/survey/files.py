@@ -24,11 +24,16 @@ RESPONSES = "responses.csv"
 
 PUBLISHES = (
     Published(f"{FORMS}/<code>.html", "one printable form per planned respondent (videos by position only)"),
-    Published(MANIFEST, "per respondent code: planned group, sequence, each video position's model, "
-                        "blinded file and statement order"),
+    Published(
+        MANIFEST,
+        "per respondent code: planned group, sequence, each video position's model, blinded file and statement order",
+    ),
     Published(RESPONSES_DB, "the response database (SQLite): respondents, assignments, answers"),
-    Published(RESPONSES, "one row per answer: respondent, knowledge, sequence, model, video_position, "
-                         "statement, statement_position, score, timestamps"),
+    Published(
+        RESPONSES,
+        "one row per answer: respondent, knowledge, sequence, model, video_position, "
+        "statement, statement_position, score, timestamps",
+    ),
 )
 
 

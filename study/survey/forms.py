@@ -51,7 +51,11 @@ def manifest_table(assignments: Sequence[Assignment], videos: Mapping[str, Video
     records = []
     for a in assignments:
         record: dict[str, object] = {
-            "code": a.code, "group": a.group, "slot": a.slot, "sequence": a.sequence, "form": f"{a.code}.html"
+            "code": a.code,
+            "group": a.group,
+            "slot": a.slot,
+            "sequence": a.sequence,
+            "form": f"{a.code}.html",
         }
         for position, (condition, order) in enumerate(zip(a.conditions, a.permutations, strict=True), start=1):
             record[f"video_{position}_model"] = condition

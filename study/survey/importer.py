@@ -34,9 +34,7 @@ def answer_column(config: ImportConfig, video: int, item_id: str, number: int) -
     return config.answers.format(video=video, statement=item_id, number=number)
 
 
-def import_csv(
-    store: SurveyStore, path: Path, config: ImportConfig, assignments: Mapping[str, Assignment]
-) -> int:
+def import_csv(store: SurveyStore, path: Path, config: ImportConfig, assignments: Mapping[str, Assignment]) -> int:
     """Validate and store every row of an exported CSV; returns the number of respondents.
 
     Parameters
@@ -63,8 +61,9 @@ def import_csv(
     demographic_columns = {d.id: config.demographics.get(d.id, d.id) for d in questionnaire.demographics}
     unknown = [k for k in config.demographics if k not in demographic_columns]
     if unknown:
-        raise DataError(f"survey.import.demographics.{unknown[0]}: "
-                        f"not a demographic of questionnaire {questionnaire.id}")
+        raise DataError(
+            f"survey.import.demographics.{unknown[0]}: not a demographic of questionnaire {questionnaire.id}"
+        )
     n_videos = len(store.conditions)
     answer_columns = {
         (video, item.id): answer_column(config, video, item.id, number)
@@ -90,8 +89,11 @@ def import_csv(
             needed.append(config.submitted_at)
         missing = [c for c in needed if c not in header]
         if missing:
-            raise DataError(f"{path}:1: missing column {missing[0]!r} (and {len(missing) - 1} more)"
-                            if len(missing) > 1 else f"{path}:1: missing column {missing[0]!r}")
+            raise DataError(
+                f"{path}:1: missing column {missing[0]!r} (and {len(missing) - 1} more)"
+                if len(missing) > 1
+                else f"{path}:1: missing column {missing[0]!r}"
+            )
         seen: dict[str, int] = {}
         clock = store.clock
         try:
@@ -107,8 +109,9 @@ def import_csv(
                     line = reader.line_num
                     if None in row or any(v is None for v in row.values()):
                         raise DataError(f"{path}:{line}: expected {len(header)} columns, got a different number")
-                    stored += _import_row(store, path, line, row, config, assignments, seen,
-                                          demographic_columns, answer_columns, scores)
+                    stored += _import_row(
+                        store, path, line, row, config, assignments, seen, demographic_columns, answer_columns, scores
+                    )
         finally:
             store.clock = clock
     if stored == 0:

@@ -28,9 +28,7 @@ class Scale(StrictModel):
 
     min: int = Field(1, description="Lowest score.")
     max: int = Field(5, description="Highest score.")
-    anchors: dict[int, Text] = Field(
-        description="Verbal anchor of each labelled score; the two ends must be labelled."
-    )
+    anchors: dict[int, Text] = Field(description="Verbal anchor of each labelled score; the two ends must be labelled.")
 
     @field_validator("max")
     @classmethod
@@ -140,9 +138,7 @@ class Questionnaire(StrictModel):
         default_factory=dict, description="Named groups of item ids (e.g. satisfaction: [s1, s2])."
     )
     demographics: list[Demographic] = Field(default_factory=list, description="Questions about the respondent.")
-    group_by: str = Field(
-        description="The choice demographic whose value is the between-subjects group (Knowledge)."
-    )
+    group_by: str = Field(description="The choice demographic whose value is the between-subjects group (Knowledge).")
 
     @field_validator("items")
     @classmethod

@@ -96,8 +96,10 @@ def check_cells(
     where = "survey.simulate.cells"
     unknown = [s for s in cells if s not in questionnaire.item_ids]
     if unknown:
-        raise ProtocolError(f"{where}.{unknown[0]}: not a statement of questionnaire {questionnaire.id} "
-                            f"(statements: {', '.join(questionnaire.item_ids)})")
+        raise ProtocolError(
+            f"{where}.{unknown[0]}: not a statement of questionnaire {questionnaire.id} "
+            f"(statements: {', '.join(questionnaire.item_ids)})"
+        )
     for statement in questionnaire.item_ids:
         if statement not in cells:
             raise ProtocolError(f"{where}: no means and SDs for statement {statement!r}")

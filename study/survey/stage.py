@@ -51,8 +51,9 @@ def run(config: SurveyConfig, ctx: StageContext) -> str:
     videos = read_blinding(ctx.inputs.get("robot"), config.conditions)
     plan = planned(config, questionnaire, ctx.seed)
     with ctx.progress.task("survey: forms", total=None):
-        write_forms(ctx.output / FORMS, questionnaire, plan, videos, config.forms.embed_videos,
-                    manifest=ctx.output / MANIFEST)
+        write_forms(
+            ctx.output / FORMS, questionnaire, plan, videos, config.forms.embed_videos, manifest=ctx.output / MANIFEST
+        )
 
     database = ctx.output / RESPONSES_DB
     names = {c: v.name for c, v in videos.items()} if videos else None
@@ -87,8 +88,10 @@ def _snapshot_web(store: SurveyStore, config: SurveyConfig, ctx: StageContext) -
     run_dir = ctx.run_dir if ctx.run_dir is not None else ctx.output.parent
     url = database_url(config.web.database, run_dir)
     if not database_exists(url):
-        raise DataError(f"{display_url(url)}: no web survey database (survey.source is web); "
-                        "collect answers with `study serve` first")
+        raise DataError(
+            f"{display_url(url)}: no web survey database (survey.source is web); "
+            "collect answers with `study serve` first"
+        )
     with SurveyStore(url, store.questionnaire, store.conditions, store.seed) as web:
         store.copy_from(web)
 
@@ -96,6 +99,7 @@ def _snapshot_web(store: SurveyStore, config: SurveyConfig, ctx: StageContext) -
 def _who(people: list[Respondent], config: SurveyConfig) -> str:
     """``"6 respondents (2 experts, 4 novices; 3 AB / 3 BA)"``: the complete respondents by group and order."""
     groups = ", ".join(f"{sum(p.knowledge == g for p in people)} {g}s" for g in config.respondents.counts())
-    sequences = " / ".join(f"{sum(p.sequence == s for p in people)} {s}"
-                           for s in sorted({p.sequence for p in people if p.sequence}))
+    sequences = " / ".join(
+        f"{sum(p.sequence == s for p in people)} {s}" for s in sorted({p.sequence for p in people if p.sequence})
+    )
     return f"{len(people)} respondents ({groups}; {sequences or 'none'})"

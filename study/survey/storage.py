@@ -373,9 +373,12 @@ class SurveyStore:
             row |= {"code": f"pending-{row['token_sha256'][:16]}", "pool": "web"}
         try:
             with self._begin() as conn:
-                if assignment is not None and conn.execute(
-                    select(respondents_table.c.id).where(respondents_table.c.code == assignment.code)
-                ).first():
+                if (
+                    assignment is not None
+                    and conn.execute(
+                        select(respondents_table.c.id).where(respondents_table.c.code == assignment.code)
+                    ).first()
+                ):
                     raise AlreadySubmitted(f"respondent {assignment.code} has already been stored")
                 new_id = conn.execute(insert(respondents_table).values(**row)).inserted_primary_key[0]
                 if assignment is None:
@@ -405,9 +408,11 @@ class SurveyStore:
             return self._load(conn, token)
 
     def _load(self, conn: Connection, token: str) -> Respondent:
-        row = conn.execute(
-            select(respondents_table).where(respondents_table.c.token_sha256 == _hash_token(token))
-        ).mappings().first()
+        row = (
+            conn.execute(select(respondents_table).where(respondents_table.c.token_sha256 == _hash_token(token)))
+            .mappings()
+            .first()
+        )
         if row is None:
             raise UnknownRespondent("unknown or expired survey link")
         return _respondent(row)
@@ -566,9 +571,22 @@ class SurveyStore:
             .order_by(respondents_table.c.code, answers_table.c.video_position, answers_table.c.statement_position)
         )
         columns = [
-            "respondent", "source", "knowledge", *extra, "sequence", "video_position", "video", "model",
-            "statement", "subscale", "statement_position", "score", "score_coded",
-            "started_at", "answered_at", "submitted_at",
+            "respondent",
+            "source",
+            "knowledge",
+            *extra,
+            "sequence",
+            "video_position",
+            "video",
+            "model",
+            "statement",
+            "subscale",
+            "statement_position",
+            "score",
+            "score_coded",
+            "started_at",
+            "answered_at",
+            "submitted_at",
         ]
         records = []
         with self._begin() as conn:

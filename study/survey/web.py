@@ -98,6 +98,7 @@ def create_app(store: SurveyStore, videos: Mapping[str, Video], admin_token: str
 
 # ---------------------------------------------------------------- what every page shares
 
+
 def page(questionnaire: Questionnaire, template: str, status: int = 200, **context: Any) -> HTMLResponse:
     """One of the survey's templates as a response that no cache or referrer keeps."""
     html = render(template, questionnaire=questionnaire, **context)
@@ -132,6 +133,7 @@ async def health(request: Request) -> Response:
 
 # ---------------------------------------------------------------- respondent pages
 
+
 class RespondentPages:
     """The pages a respondent goes through: consent, demographics, each video with its statements, thanks.
 
@@ -156,8 +158,7 @@ class RespondentPages:
         try:
             return await run_in_threadpool(self.store.get, token)
         except UnknownRespondent:
-            return self.message("Survey link not found", "This survey link is not known. Please start again.",
-                                404, "/")
+            return self.message("Survey link not found", "This survey link is not known. Please start again.", 404, "/")
 
     async def consent(self, request: Request) -> Response:
         """``GET /``: the consent page; ``POST /start``: a new respondent once they agree."""
@@ -165,8 +166,12 @@ class RespondentPages:
             return self.page("consent.html.j2", action="/start", problems=[])
         fields = await form_fields(request)
         if fields.get("consent") != "yes":
-            return self.page("consent.html.j2", 400, action="/start",
-                             problems=["Please tick the box to confirm that you agree to take part."])
+            return self.page(
+                "consent.html.j2",
+                400,
+                action="/start",
+                problems=["Please tick the box to confirm that you agree to take part."],
+            )
         token = await run_in_threadpool(self.store.start, "web")
         return redirect(f"/s/{token}/demographics")
 
@@ -196,8 +201,12 @@ class RespondentPages:
             return self.page("demographics.html.j2", 400, action=action, values=fields, problems=error.problems)
         except AlreadySubmitted:
             current = await run_in_threadpool(self.store.get, token)
-            return self.message("Already submitted", "Your answers about yourself have already been saved.", 409,
-                                next_page(current, token))
+            return self.message(
+                "Already submitted",
+                "Your answers about yourself have already been saved.",
+                409,
+                next_page(current, token),
+            )
         return redirect(next_page(stored, token))
 
     async def video(self, request: Request) -> Response:
@@ -235,14 +244,21 @@ class RespondentPages:
             # Only unanswered statements: the page says how many, beside each one.
             missing = sum(1 for text in error.problems.values() if text == _MISSING)
             only_missing = missing == len(error.problems)
-            return self.page("video.html.j2", 400, values=fields, problems=error.problems,
-                             missing=missing if only_missing else 0, **context)
+            return self.page(
+                "video.html.j2",
+                400,
+                values=fields,
+                problems=error.problems,
+                missing=missing if only_missing else 0,
+                **context,
+            )
         except AlreadySubmitted:
             current = await run_in_threadpool(self.store.get, token)
             return self.message(
                 "Already submitted",
                 f"Your answers about Video {position} have already been saved; they are not stored twice.",
-                409, next_page(current, token),
+                409,
+                next_page(current, token),
             )
         except NotYet as error:
             text = str(error)[:1].upper() + str(error)[1:] + "."
@@ -260,8 +276,11 @@ class RespondentPages:
         if not 1 <= position <= len(conditions):
             return PlainTextResponse("not found", status_code=404)
         # Served by position: the URL says nothing about the condition or the blinded name.
-        return FileResponse(self.videos[conditions[position - 1]].path, media_type="video/mp4",
-                            headers={"Cache-Control": "private, max-age=3600"})
+        return FileResponse(
+            self.videos[conditions[position - 1]].path,
+            media_type="video/mp4",
+            headers={"Cache-Control": "private, max-age=3600"},
+        )
 
     async def thanks(self, request: Request) -> Response:
         """``/s/<token>/thanks``: the closing page with the respondent's code, once every part is stored."""
@@ -276,6 +295,7 @@ class RespondentPages:
 
 # ---------------------------------------------------------------- researcher pages
 
+
 class ResearcherPages:
     """The pages under ``/admin``: the overview of respondents and the long export, behind the admin token."""
 
@@ -288,8 +308,11 @@ class ResearcherPages:
         header = request.headers.get("authorization", "")
         given = header[7:].strip() if header.lower().startswith("bearer ") else request.query_params.get("token")
         if not given:
-            return PlainTextResponse("admin token required", status_code=401,
-                                     headers={"WWW-Authenticate": 'Bearer realm="study survey"', **_NO_STORE})
+            return PlainTextResponse(
+                "admin token required",
+                status_code=401,
+                headers={"WWW-Authenticate": 'Bearer realm="study survey"', **_NO_STORE},
+            )
         # Compared in constant time: the response time tells nothing about how much of a guess was right.
         if not secrets.compare_digest(given.encode(), self.admin_token.encode()):
             return PlainTextResponse("wrong admin token", status_code=403, headers=_NO_STORE)
@@ -303,8 +326,14 @@ class ResearcherPages:
         summary = await run_in_threadpool(self.store.summary)
         token = request.query_params.get("token")
         export = "/admin/responses.csv" + (f"?token={token}" if token else "")
-        return page(self.store.questionnaire, "admin.html.j2", summary=summary.to_dict("records"),
-                    conditions=self.store.conditions, database=display_url(self.store.url), export=export)
+        return page(
+            self.store.questionnaire,
+            "admin.html.j2",
+            summary=summary.to_dict("records"),
+            conditions=self.store.conditions,
+            database=display_url(self.store.url),
+            export=export,
+        )
 
     async def export(self, request: Request) -> Response:
         """``/admin/responses.csv``: the long table of every complete respondent's answers, as a download."""
@@ -312,5 +341,8 @@ class ResearcherPages:
         if refused is not None:
             return refused
         frame = await run_in_threadpool(self.store.long_table)
-        return Response(frame.to_csv(index=False), media_type="text/csv",
-                        headers={"Content-Disposition": 'attachment; filename="responses.csv"', **_NO_STORE})
+        return Response(
+            frame.to_csv(index=False),
+            media_type="text/csv",
+            headers={"Content-Disposition": 'attachment; filename="responses.csv"', **_NO_STORE},
+        )

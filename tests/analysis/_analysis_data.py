@@ -27,9 +27,18 @@ def make_responses(
                     score = mean + rng.normal(0, 0.8)
                     if likert:
                         score = float(np.clip(np.round(score), 1, 5))
-                    rows.append({
-                        "respondent": subject, "knowledge": group, "sequence": "AB", "model": model,
-                        "video_position": position, "statement": f"s{s}", "statement_position": s,
-                        "score": score, "started_at": "2024-06-01T10:00:00", "submitted_at": "2024-06-01T10:10:00",
-                    })
+                    rows.append(
+                        {
+                            "respondent": subject,
+                            "knowledge": group,
+                            "sequence": "AB",
+                            "model": model,
+                            "video_position": position,
+                            "statement": f"s{s}",
+                            "statement_position": s,
+                            "score": score,
+                            "started_at": "2024-06-01T10:00:00",
+                            "submitted_at": "2024-06-01T10:10:00",
+                        }
+                    )
     return pd.DataFrame(rows)

@@ -9,10 +9,11 @@ import pandas as pd
 import pingouin as pg
 import pytest
 import statsmodels.formula.api as smf
-from _analysis_data import make_responses
 from statsmodels.stats.anova import anova_lm
 
 from study.analysis import anova_arrays, mixed_anova
+
+from _analysis_data import make_responses
 
 TOL = {"rtol": 1e-8, "atol": 1e-10}
 
@@ -42,8 +43,12 @@ def _statsmodels_type3(data: pd.DataFrame) -> dict[str, dict[str, float]]:
     for effect, reduced_formula in reduced_formulas:
         reduced = smf.ols(reduced_formula, long).fit()
         test = anova_lm(reduced, full)
-        out[effect] = {"ss": test["ss_diff"].iloc[1], "f": test["F"].iloc[1], "p": test["Pr(>F)"].iloc[1],
-                       "df2": test["df_resid"].iloc[1]}
+        out[effect] = {
+            "ss": test["ss_diff"].iloc[1],
+            "f": test["F"].iloc[1],
+            "p": test["Pr(>F)"].iloc[1],
+            "df2": test["df_resid"].iloc[1],
+        }
     means = long.groupby(["respondent", "knowledge"], as_index=False)["score"].mean()
     table = anova_lm(smf.ols("score ~ C(knowledge, Sum)", means).fit(), typ=3)
     row = table.loc["C(knowledge, Sum)"]
@@ -57,15 +62,17 @@ def _difference_regression(data: pd.DataFrame) -> dict[str, dict[str, float]]:
     wide["d"] = wide["vr"] - wide["screen"]
     wide["knowledge"] = data.drop_duplicates("respondent").set_index("respondent")["knowledge"]
     table = anova_lm(smf.ols("d ~ C(knowledge, Sum)", wide).fit(), typ=3)
-    return {"within": {"f": table.loc["Intercept", "F"], "p": table.loc["Intercept", "PR(>F)"]},
-            "interaction": {"f": table.loc["C(knowledge, Sum)", "F"], "p": table.loc["C(knowledge, Sum)", "PR(>F)"]}}
+    return {
+        "within": {"f": table.loc["Intercept", "F"], "p": table.loc["Intercept", "PR(>F)"]},
+        "interaction": {"f": table.loc["C(knowledge, Sum)", "F"], "p": table.loc["C(knowledge, Sum)", "PR(>F)"]},
+    }
 
 
 DESIGNS = [
-    ({"expert": 12, "novice": 24}, 1, True),   # the paper's design
+    ({"expert": 12, "novice": 24}, 1, True),  # the paper's design
     ({"expert": 12, "novice": 24}, 2, False),  # continuous scores, no ties
     ({"expert": 5, "novice": 17}, 3, True),
-    ({"expert": 10, "novice": 10}, 4, True),   # balanced
+    ({"expert": 10, "novice": 10}, 4, True),  # balanced
     ({"expert": 3, "novice": 3}, 5, False),
 ]
 
@@ -113,14 +120,16 @@ def test_unbalanced_type2_is_pingouins_and_differs_from_type3():
     wide = data.pivot(index="respondent", columns="model", values="score")[["screen", "vr"]]
     group = data.drop_duplicates("respondent").set_index("respondent")["knowledge"].reindex(wide.index) == "expert"
     core = anova_arrays(wide.to_numpy(), group.to_numpy(), ss_type=2)
-    np.testing.assert_allclose([core["within_f"], core["between_f"], core["interaction_f"]],
-                               theirs["F"].to_numpy(float), **TOL)
+    np.testing.assert_allclose(
+        [core["within_f"], core["between_f"], core["interaction_f"]], theirs["F"].to_numpy(float), **TOL
+    )
     type3 = mixed_anova(data, dv="score", within="model", between="knowledge", subject="respondent").set_index("effect")
     type2 = type2.set_index("effect")
     # only the within main effect depends on the type, and only when the groups are unequal
     assert abs(type3.loc["within", "ss"] - type2.loc["within", "ss"]) > 1e-3
-    np.testing.assert_allclose(type3.loc[["between", "interaction"], "f"], type2.loc[["between", "interaction"], "f"],
-                               **TOL)
+    np.testing.assert_allclose(
+        type3.loc[["between", "interaction"], "f"], type2.loc[["between", "interaction"], "f"], **TOL
+    )
 
 
 def test_hand_computed_example():
@@ -157,8 +166,10 @@ def test_constant_scores_give_nan_not_a_warning():
 @pytest.mark.parametrize(
     "change, message",
     [
-        (lambda d: d.drop(index=d.index[d.model == "vr"][0]),
-         "every subject needs exactly one score per level of model"),
+        (
+            lambda d: d.drop(index=d.index[d.model == "vr"][0]),
+            "every subject needs exactly one score per level of model",
+        ),
         (lambda d: pd.concat([d, d.iloc[:1]]), "every subject needs exactly one score per level of model"),
         (lambda d: d.assign(knowledge="novice"), "knowledge must have exactly 2 levels, got 1"),
         (lambda d: d.assign(model=np.where(d.index % 3 == 0, "x", d.model)), "model must have exactly 2 levels"),

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-from _analysis_data import make_responses
 from scipy import stats
 
 from study.analysis import (
@@ -21,14 +20,18 @@ from study.analysis import (
 )
 from study.analysis.simulator import bootstrap_simulator
 
+from _analysis_data import make_responses
+
 
 def test_holm_by_hand(paper_plan):
-    anova = pd.DataFrame({
-        "statement": ["s1", "s2", "s3", "s4"] * 2,
-        "source": ["model"] * 4 + ["knowledge"] * 4,
-        "effect": ["within"] * 4 + ["between"] * 4,
-        "p_unc": [0.01, 0.04, 0.03, 0.005, 0.2, 0.01, 0.5, 0.02],
-    })
+    anova = pd.DataFrame(
+        {
+            "statement": ["s1", "s2", "s3", "s4"] * 2,
+            "source": ["model"] * 4 + ["knowledge"] * 4,
+            "effect": ["within"] * 4 + ["between"] * 4,
+            "p_unc": [0.01, 0.04, 0.03, 0.005, 0.2, 0.01, 0.5, 0.02],
+        }
+    )
     table = correct_pvalues(anova, paper_plan, "holm")
     within = table[table.effect == "within"].set_index("statement")["p_corr"]
     # sorted 0.005, 0.01, 0.03, 0.04 times 4, 3, 2, 1, then made monotone
@@ -84,11 +87,24 @@ def test_subscale_scores_and_alpha_by_hand(paper_plan):
 def test_analyse_writes_every_requested_table(paper_plan):
     data = make_responses({"expert": 6, "novice": 9}, statements=10, seed=2)
     tables = analyse(data, paper_plan)
-    assert set(tables) == {"anova", "cells", "table2", "holm", "nonparametric", "subscale_scores",
-                           "subscale_cells", "subscale_anova", "reliability"}
+    assert set(tables) == {
+        "anova",
+        "cells",
+        "table2",
+        "holm",
+        "nonparametric",
+        "subscale_scores",
+        "subscale_cells",
+        "subscale_anova",
+        "reliability",
+    }
     assert len(tables["anova"]) == 30 and len(tables["table2"]) == 10 and len(tables["cells"]) == 40
     assert tables["subscale_anova"]["subscale"].unique().tolist() == [
-        "satisfaction", "human_likeness", "attention_and_intelligence", "understanding"]
+        "satisfaction",
+        "human_likeness",
+        "attention_and_intelligence",
+        "understanding",
+    ]
     # the subscale ANOVA is the ANOVA of the subscale scores
     scores = tables["subscale_scores"].rename(columns={"subscale": "statement"})
     direct = anova_by(scores[scores.statement == "understanding"], paper_plan)
@@ -103,9 +119,17 @@ def _normal_simulator(shift_vr: float):
             for k in range(count):
                 base = rng.normal()
                 for model, shift in (("screen", 0.0), ("vr", shift_vr)):
-                    rows.append({"respondent": f"{level}{k}", "knowledge": level, "model": model,
-                                 "statement": "s1", "score": base + shift + rng.normal(0, 0.7)})
+                    rows.append(
+                        {
+                            "respondent": f"{level}{k}",
+                            "knowledge": level,
+                            "model": model,
+                            "statement": "s1",
+                            "score": base + shift + rng.normal(0, 0.7),
+                        }
+                    )
         return pd.DataFrame(rows)
+
     return simulate
 
 
@@ -123,10 +147,16 @@ def test_power_under_the_null_is_alpha_and_grows_with_the_effect(paper_plan):
 
 
 def test_required_sizes(paper_plan):
-    power = pd.DataFrame({
-        "statement": "s1", "source": "model", "effect": "within",
-        "n_total": [18, 36, 72, 144], "power": [0.3, 0.6, 0.82, 0.97], "simulations": 100,
-    })
+    power = pd.DataFrame(
+        {
+            "statement": "s1",
+            "source": "model",
+            "effect": "within",
+            "n_total": [18, 36, 72, 144],
+            "power": [0.3, 0.6, 0.82, 0.97],
+            "simulations": 100,
+        }
+    )
     low = power.assign(effect="between", source="knowledge", power=[0.05, 0.06, 0.04, 0.1])
     table = required_sizes(pd.concat([power, low]), paper_plan, 0.8).set_index("effect")
     assert table.loc["within", "n_required"] == 72
@@ -137,7 +167,10 @@ def test_required_sizes(paper_plan):
 
 def test_split_sizes_keep_the_design_ratio():
     assert split_sizes([36, 18, 5], {"novice": 2 / 3, "expert": 1 / 3}) == [
-        {"novice": 24, "expert": 12}, {"novice": 12, "expert": 6}, {"novice": 3, "expert": 2}]
+        {"novice": 24, "expert": 12},
+        {"novice": 12, "expert": 6},
+        {"novice": 3, "expert": 2},
+    ]
 
 
 def test_bootstrap_simulator_draws_whole_respondents(paper_plan):

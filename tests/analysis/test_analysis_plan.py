@@ -48,21 +48,33 @@ factors:
 BAD = [
     ("name: t\nfactors: {}\n", r"t\.yaml:2: factors\.within: required key is missing"),
     (GOOD + "colour: red\n", r"t\.yaml:9: colour: unknown key"),
-    (GOOD.replace("{screen: 2D, vr: VR}", "{screen: 2D, vr: VR, x: X}"),
-     r"t\.yaml:5: factors\.within\.levels: the mixed ANOVA here takes a factor with exactly 2 levels, got 3"),
+    (
+        GOOD.replace("{screen: 2D, vr: VR}", "{screen: 2D, vr: VR, x: X}"),
+        r"t\.yaml:5: factors\.within\.levels: the mixed ANOVA here takes a factor with exactly 2 levels, got 3",
+    ),
     (GOOD + "alpha: 1.5\n", r"t\.yaml:9: alpha: must be < 1.0, got 1.5"),
-    (GOOD + "tests:\n  mixed_anova:\n    ss_type: 1\n",
-     r"t\.yaml:11: tests\.mixed_anova\.ss_type: must be one of 2 or 3, got 1"),
-    (GOOD + "corrections: [holm, tukey]\n",
-     r"t\.yaml:9: corrections\[1\]: must be one of 'holm', .* or 'fdr_by', got 'tukey'"),
+    (
+        GOOD + "tests:\n  mixed_anova:\n    ss_type: 1\n",
+        r"t\.yaml:11: tests\.mixed_anova\.ss_type: must be one of 2 or 3, got 1",
+    ),
+    (
+        GOOD + "corrections: [holm, tukey]\n",
+        r"t\.yaml:9: corrections\[1\]: must be one of 'holm', .* or 'fdr_by', got 'tukey'",
+    ),
     (GOOD + "tests:\n  power:\n    sizes: [36, 18]\n", r"t\.yaml:11: tests\.power\.sizes: .*strictly increasing"),
     (GOOD + "tests:\n  power:\n    simulations: 2\n", r"t\.yaml:11: tests\.power\.simulations: must be >= 10, got 2"),
-    (GOOD + "tests:\n  reliability:\n    subscales: {a: [s1]}\n",
-     r"t\.yaml:11: tests\.reliability\.subscales\.a: list should have at least 2 items"),
-    (GOOD + "dependent_variables: {include: [s1, s2]}\ntests:\n  reliability:\n    subscales: {a: [s1, s3]}\n",
-     r"t\.yaml:1: tests\.reliability\.subscales\.a: s3 not in dependent_variables\.include"),
-    (GOOD.replace("name: knowledge", "name: model"),
-     r"t\.yaml:2: factors: the within and the between factor must be different"),
+    (
+        GOOD + "tests:\n  reliability:\n    subscales: {a: [s1]}\n",
+        r"t\.yaml:11: tests\.reliability\.subscales\.a: list should have at least 2 items",
+    ),
+    (
+        GOOD + "dependent_variables: {include: [s1, s2]}\ntests:\n  reliability:\n    subscales: {a: [s1, s3]}\n",
+        r"t\.yaml:1: tests\.reliability\.subscales\.a: s3 not in dependent_variables\.include",
+    ),
+    (
+        GOOD.replace("name: knowledge", "name: model"),
+        r"t\.yaml:2: factors: the within and the between factor must be different",
+    ),
     ("name: t\nfactors: [1, 2\n", r"t\.yaml:3: malformed YAML: expected ',' or ']'"),
     ("- just\n- a list\n", r"t\.yaml: expected a mapping of keys at the top level, got list"),
 ]

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from _analysis_data import make_responses
 
 from study.analysis import PAPER_PLAN, AnalysisConfig, load_meta, load_table, run
 from study.analysis.files import PUBLISHES, TABLES
@@ -17,6 +16,8 @@ from study.errors import DataError
 from study.progress import Progress
 from study.survey.files import responses_file
 
+from _analysis_data import make_responses
+
 
 def _small_plan(tmp_path: Path, extras: bool = True) -> Path:
     text = PAPER_PLAN.read_text()
@@ -24,14 +25,15 @@ def _small_plan(tmp_path: Path, extras: bool = True) -> Path:
     text = text.replace("[18, 36, 54, 72, 108, 144, 216, 288]", "[12, 24]")
     if not extras:
         # the paper's own analysis only: no rank tests, subscales, power or corrections
-        text = text[:text.index("  # Beyond the paper: rank-based")] + "corrections: []\n"
+        text = text[: text.index("  # Beyond the paper: rank-based")] + "corrections: []\n"
     path = tmp_path / "small.yaml"
     path.write_text(text.replace("name: paper", "name: small"))
     return path
 
 
-def _run(tmp_path: Path, responses: pd.DataFrame, name: str = "out", seed: int = 11,
-         extras: bool = True) -> tuple[Path, str]:
+def _run(
+    tmp_path: Path, responses: pd.DataFrame, name: str = "out", seed: int = 11, extras: bool = True
+) -> tuple[Path, str]:
     survey = tmp_path / "survey"
     survey.mkdir(exist_ok=True)
     responses.to_csv(responses_file(survey), index=False)
@@ -75,8 +77,9 @@ def test_stage_writes_what_it_declares_and_loads_it_back(tmp_path):
     meta = load_meta(out)
     # analysis.json lists every table file the folder holds, and only those
     assert meta["tables"] == sorted(p.name for p in out.glob("*.csv"))
-    assert set(meta["tables"]) == {f"{name}.csv" for name in TABLES if name not in
-                                   ("bonferroni", "sidak", "holm-sidak", "fdr_bh", "fdr_by")}
+    assert set(meta["tables"]) == {
+        f"{name}.csv" for name in TABLES if name not in ("bonferroni", "sidak", "holm-sidak", "fdr_bh", "fdr_by")
+    }
     cells = load_table(out, "cells", text_columns=["statement"])
     assert cells.equals(pd.read_csv(out / "cells.csv", dtype={"statement": str}))
     with pytest.raises(ValueError, match="'summary' is not a table of the analysis stage"):
@@ -86,8 +89,13 @@ def test_stage_writes_what_it_declares_and_loads_it_back(tmp_path):
 def test_a_plan_without_extras_writes_only_the_papers_tables(tmp_path):
     responses = make_responses({"expert": 3, "novice": 5}, statements=10, seed=4)
     out, _ = _run(tmp_path, responses, extras=False)
-    assert sorted(p.name for p in out.iterdir()) == ["analysis.json", "anova.csv", "cells.csv", "table2.csv",
-                                                     "table2.html"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        "analysis.json",
+        "anova.csv",
+        "cells.csv",
+        "table2.csv",
+        "table2.html",
+    ]
     assert undeclared_files(out, PUBLISHES) == [] and missing_files(out, PUBLISHES) == []
     assert load_meta(out)["power"] is None
     with pytest.raises(DataError, match=r"holm\.csv: missing from a completed stage folder"):
@@ -117,13 +125,16 @@ def test_stage_refuses_responses_without_a_group(tmp_path):
         _run(tmp_path, responses)
 
 
-@pytest.mark.parametrize(("sources", "expected"), [
-    (["simulate", "simulate"], "simulated"),
-    (["web", "import"], "recorded"),
-    (["simulate", "web"], "mixed"),
-    (["", ""], "unknown"),
-    (None, "unknown"),
-])
+@pytest.mark.parametrize(
+    ("sources", "expected"),
+    [
+        (["simulate", "simulate"], "simulated"),
+        (["web", "import"], "recorded"),
+        (["simulate", "web"], "mixed"),
+        (["", ""], "unknown"),
+        (None, "unknown"),
+    ],
+)
 def test_the_response_source_comes_from_the_survey_export(sources, expected):
     data = pd.DataFrame({"respondent": ["a", "b"]})
     if sources is not None:

@@ -53,10 +53,18 @@ def test_table2_cells_by_hand(hand_file, paper_plan):
     table = table2(cells, anova, paper_plan).set_index("statement")
     expected = {
         # statement: {cell: (mean, sd, n)} from the scores above
-        "s1": {"screen_novice": (3.0, 1.0, 3), "screen_expert": (4.0, math.sqrt(2), 2),
-               "vr_novice": (13 / 3, math.sqrt(1 / 3), 3), "vr_expert": (4.5, math.sqrt(0.5), 2)},
-        "s2": {"screen_novice": (2.0, 0.0, 2), "screen_expert": (4.5, math.sqrt(0.5), 2),
-               "vr_novice": (2.5, math.sqrt(0.5), 2), "vr_expert": (5.0, 0.0, 2)},
+        "s1": {
+            "screen_novice": (3.0, 1.0, 3),
+            "screen_expert": (4.0, math.sqrt(2), 2),
+            "vr_novice": (13 / 3, math.sqrt(1 / 3), 3),
+            "vr_expert": (4.5, math.sqrt(0.5), 2),
+        },
+        "s2": {
+            "screen_novice": (2.0, 0.0, 2),
+            "screen_expert": (4.5, math.sqrt(0.5), 2),
+            "vr_novice": (2.5, math.sqrt(0.5), 2),
+            "vr_expert": (5.0, 0.0, 2),
+        },
     }
     for statement, cells_expected in expected.items():
         for cell, (mean, sd, n) in cells_expected.items():
@@ -87,8 +95,9 @@ def test_table2_html_bolds_p_below_alpha(paper_plan):
         screen = base + rng.normal(0, 0.3)
         # the VR score differs by +-0.2 in turn: no model effect
         for model, score in (("screen", screen), ("vr", screen + (0.2 if k % 2 else -0.2))):
-            rows.append({"respondent": f"R{k}", "knowledge": knowledge, "model": model, "statement": "s1",
-                         "score": score})
+            rows.append(
+                {"respondent": f"R{k}", "knowledge": knowledge, "model": model, "statement": "s1", "score": score}
+            )
     data = pd.DataFrame(rows)
     cells = describe_cells(data, paper_plan)
     anova = anova_by(data, paper_plan)
@@ -119,14 +128,17 @@ BAD = [
     ("", r"responses\.csv: the file is empty"),
     (HEADER, r"responses\.csv: no responses \(only a header line\)"),
     ("respondent,knowledge,model,score\nR1,novice,vr,3\n", r"responses\.csv: missing column statement"),
-    (HEADER + "R1,novice,vr,s1,3\nR1,novice,xr,s1,3\n",
-     r"responses\.csv:3: model 'xr' is not one of screen, vr"),
+    (HEADER + "R1,novice,vr,s1,3\nR1,novice,xr,s1,3\n", r"responses\.csv:3: model 'xr' is not one of screen, vr"),
     (HEADER + "R1,layman,vr,s1,3\n", r"responses\.csv:2: knowledge 'layman' is not one of novice, expert"),
     (HEADER + "R1,novice,vr,s1,3\nR1,novice,screen,s1,three\n", r"responses\.csv:3: score 'three' is not a number"),
-    (HEADER + "R1,novice,vr,s1,3\nR1,expert,screen,s1,3\n",
-     r"responses\.csv:2: respondent R1 appears under more than one knowledge \(expert, novice\)"),
-    (HEADER + "R1,novice,vr,s1,3\nR1,novice,vr,s1,4\n",
-     r"responses\.csv:3: second score of respondent R1 for statement s1 under model vr"),
+    (
+        HEADER + "R1,novice,vr,s1,3\nR1,expert,screen,s1,3\n",
+        r"responses\.csv:2: respondent R1 appears under more than one knowledge \(expert, novice\)",
+    ),
+    (
+        HEADER + "R1,novice,vr,s1,3\nR1,novice,vr,s1,4\n",
+        r"responses\.csv:3: second score of respondent R1 for statement s1 under model vr",
+    ),
 ]
 
 
@@ -146,7 +158,8 @@ def test_missing_file(tmp_path, paper_plan):
 def test_a_group_too_small_for_a_statement(tmp_path, paper_plan):
     path = tmp_path / "responses.csv"
     text = HEADER + "".join(
-        f"{r},{k},{m},s1,{3 + (m == 'vr')}\n" for r, k in (("N1", "novice"), ("N2", "novice"), ("E1", "expert"))
+        f"{r},{k},{m},s1,{3 + (m == 'vr')}\n"
+        for r, k in (("N1", "novice"), ("N2", "novice"), ("E1", "expert"))
         for m in ("screen", "vr")
     )
     path.write_text(text)

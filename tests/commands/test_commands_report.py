@@ -29,8 +29,11 @@ def test_a_protocol_named_twice_is_refused(tmp_path):
 
 def test_a_comparison_needs_every_run_trained_and_analysed(tmp_path):
     first, second = _protocol(tmp_path, "a.yaml", "one"), _protocol(tmp_path, "b.yaml", "two")
-    with pytest.raises(StudyError, match=r"protocol one: stage train has not completed; run `study run .*a\.yaml "
-                                         r"--until train` first"):
+    with pytest.raises(
+        StudyError,
+        match=r"protocol one: stage train has not completed; run `study run .*a\.yaml "
+        r"--until train` first",
+    ):
         build_reports([first, second])
     assert not (tmp_path / "reports").exists()  # nothing written, not even a partial folder
 

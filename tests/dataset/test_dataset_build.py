@@ -103,7 +103,16 @@ def test_round_trip_through_npz(tmp_path, repetitive_schedule):
     ds = build_dataset(repetitive_schedule, labels, 6, ["P1", "P2"])
     ds.save(tmp_path / "screen_w6.npz")
     back = WindowDataset.load(tmp_path / "screen_w6.npz")
-    for field in ("frames", "end_frame", "situation", "counts", "sample_unique", "sample_label", "sample_participant", "sample_frame"):
+    for field in (
+        "frames",
+        "end_frame",
+        "situation",
+        "counts",
+        "sample_unique",
+        "sample_label",
+        "sample_participant",
+        "sample_frame",
+    ):
         np.testing.assert_array_equal(getattr(back, field), getattr(ds, field))
         assert getattr(back, field).dtype == getattr(ds, field).dtype
     assert back.participant_ids == ("P1", "P2") and back.window == 6
@@ -112,12 +121,40 @@ def test_round_trip_through_npz(tmp_path, repetitive_schedule):
 @pytest.mark.parametrize(
     ("features_kind", "labels", "window", "ids", "error", "match"),
     [
-        ("zeros", np.zeros((1, 10), np.int8), 10, ["P1"], ProtocolError, "a window of 10 frames leaves no frame to label"),
-        ("zeros", np.zeros((1, 9), np.int8), 3, ["P1"], DataError, r"labels.npy: shape \(1, 9\) does not match the schedule's 10 frames"),
+        (
+            "zeros",
+            np.zeros((1, 10), np.int8),
+            10,
+            ["P1"],
+            ProtocolError,
+            "a window of 10 frames leaves no frame to label",
+        ),
+        (
+            "zeros",
+            np.zeros((1, 9), np.int8),
+            3,
+            ["P1"],
+            DataError,
+            r"labels.npy: shape \(1, 9\) does not match the schedule's 10 frames",
+        ),
         ("zeros", np.zeros((2, 10), np.int8), 3, ["P1"], DataError, "2 rows but 1 participant ids"),
         ("zeros", np.full((1, 10), 5, np.int8), 3, ["P1"], DataError, r"labels must lie in -1..4"),
-        ("zeros", np.full((1, 10), -1, np.int8), 3, ["P1"], DataError, "no samples: every screen frame after the first 3 is excluded"),
-        ("nan", np.zeros((1, 10), np.int8), 3, ["P1"], DataError, "features.npy: frame 3 has a value that is not finite"),
+        (
+            "zeros",
+            np.full((1, 10), -1, np.int8),
+            3,
+            ["P1"],
+            DataError,
+            "no samples: every screen frame after the first 3 is excluded",
+        ),
+        (
+            "nan",
+            np.zeros((1, 10), np.int8),
+            3,
+            ["P1"],
+            DataError,
+            "features.npy: frame 3 has a value that is not finite",
+        ),
     ],
 )
 def test_bad_input(make_schedule, features_kind, labels, window, ids, error, match):

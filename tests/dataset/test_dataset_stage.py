@@ -6,10 +6,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from study.context import StageContext
 from study.dataset import DatasetConfig, load_datasets, run
 from study.errors import DataError
 from study.progress import Progress
-from study.context import StageContext
 from study.schedule import ScreenScheduleConfig, VRScheduleConfig, build_schedule
 
 
@@ -35,7 +35,9 @@ def upstream(tmp_path):
         folder.mkdir(parents=True)
         labels[name] = rng.integers(-1, len(schedule.target_names), (3, schedule.n_frames)).astype(np.int8)
         np.save(folder / "labels.npy", labels[name])
-        pd.DataFrame({"id": ["P01", "P02", "P03"], "sex": "", "age_y": 24.0}).to_csv(folder / "participants.csv", index=False)
+        pd.DataFrame({"id": ["P01", "P02", "P03"], "sex": "", "age_y": 24.0}).to_csv(
+            folder / "participants.csv", index=False
+        )
     return schedules, labels
 
 
@@ -50,7 +52,10 @@ def test_writes_one_dataset_per_experiment_and_window(tmp_path, upstream):
         assert ds.n_samples == int((labels[name][:, window:] >= 0).sum())
         assert ds.frames.shape == (schedules[name].n_frames, schedules[name].features[0].size)
         assert ds.participant_ids == ("P01", "P02", "P03")
-        assert f"{name} w{window}: {ds.n_samples:,} samples in {ds.n_unique:,} unique windows ({ds.compression_ratio:.1f}x)" in summary
+        assert (
+            f"{name} w{window}: {ds.n_samples:,} samples in {ds.n_unique:,} unique windows "
+            f"({ds.compression_ratio:.1f}x)" in summary
+        )
 
 
 def test_same_inputs_give_byte_identical_files(tmp_path, upstream):

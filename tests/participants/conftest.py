@@ -32,11 +32,30 @@ def _box_schedule(n_frames: int, box_of_frame) -> Schedule:
     for f in range(n_frames):
         for k, name in enumerate(SCREEN_TARGETS):
             box = box_of_frame(f) if k == 0 else (0.0, 0.0, 0.0, 0.0)
-            rows.append({"frame": f, "time_s": f / 24.0, "target": name, "present": k == 0,
-                         "angle_deg": 0.0, "distance_m": 1.5 if k == 0 else 0.0,
-                         "x_min_px": box[0], "y_min_px": box[1], "x_max_px": box[2], "y_max_px": box[3]})
-    return Schedule("screen", 24.0, features, SCREEN_FEATURES, SCREEN_TARGETS, np.zeros(n_frames, np.int32),
-                    pd.DataFrame(rows), pd.DataFrame({"situation_id": [0]}))
+            rows.append(
+                {
+                    "frame": f,
+                    "time_s": f / 24.0,
+                    "target": name,
+                    "present": k == 0,
+                    "angle_deg": 0.0,
+                    "distance_m": 1.5 if k == 0 else 0.0,
+                    "x_min_px": box[0],
+                    "y_min_px": box[1],
+                    "x_max_px": box[2],
+                    "y_max_px": box[3],
+                }
+            )
+    return Schedule(
+        "screen",
+        24.0,
+        features,
+        SCREEN_FEATURES,
+        SCREEN_TARGETS,
+        np.zeros(n_frames, np.int32),
+        pd.DataFrame(rows),
+        pd.DataFrame({"situation_id": [0]}),
+    )
 
 
 @pytest.fixture

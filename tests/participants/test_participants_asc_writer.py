@@ -7,7 +7,13 @@ import pandas as pd
 import pytest
 
 from study.ingest import bin_to_frames, read_eyelink
-from study.participants import ScreenParticipantsConfig, simulate_eye_recording, simulate_looks, target_tracks, write_asc
+from study.participants import (
+    ScreenParticipantsConfig,
+    simulate_eye_recording,
+    simulate_looks,
+    target_tracks,
+    write_asc,
+)
 from study.participants.asc import _fixed, sample_lines
 from study.participants.simulate_screen import BLINK, LOSS, EyeRecording
 
@@ -93,5 +99,5 @@ def test_framing_the_written_file_sees_the_simulated_gaze(simulated, screen_sche
     # A frame's mean gaze is the mean of its valid samples, rounded to 0.1 px in the file.
     f = int(np.argmax(frames["n_valid"].to_numpy() == 42))
     lo = start + int(frames["n_samples"].to_numpy()[:f].sum())
-    x = np.round(recording.x_px[lo:lo + 42], 1)
+    x = np.round(recording.x_px[lo : lo + 42], 1)
     assert frames["x_px"].iloc[f] == pytest.approx(np.mean(x), abs=1e-9)

@@ -5,7 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from study.participants import EXCLUDED, label_screen_frames, label_vr_steps, majority_labels, oracle_ceiling, target_tracks
+from study.participants import (
+    EXCLUDED,
+    label_screen_frames,
+    label_vr_steps,
+    majority_labels,
+    oracle_ceiling,
+    target_tracks,
+)
 from study.participants.targets import TargetTracks
 
 
@@ -26,10 +33,10 @@ def test_a_walking_person_is_labelled_while_the_gaze_is_on_their_moving_box(box_
 @pytest.mark.parametrize(
     ("x", "y", "margin", "expected"),
     [
-        (150.0, 500.0, 0.0, 0),      # inside
-        (215.0, 500.0, 0.0, -1),     # 15 px right of the box, no margin: noise
-        (215.0, 500.0, 20.0, 0),     # within a 20 px margin
-        (150.0, 725.0, 20.0, -1),    # 25 px below: beyond the margin
+        (150.0, 500.0, 0.0, 0),  # inside
+        (215.0, 500.0, 0.0, -1),  # 15 px right of the box, no margin: noise
+        (215.0, 500.0, 20.0, 0),  # within a 20 px margin
+        (150.0, 725.0, 20.0, -1),  # 25 px below: beyond the margin
         (float("nan"), 500.0, 20.0, -1),  # no gaze
     ],
 )
@@ -50,13 +57,17 @@ def test_overlapping_margins_pick_the_box_the_point_is_in():
 def test_an_absent_person_is_never_looked_at(box_schedule):
     schedule = box_schedule(1, lambda f: (100.0, 300.0, 200.0, 700.0))
     tracks = target_tracks(schedule)
-    hidden = TargetTracks(tracks.target_names, np.zeros_like(tracks.present), tracks.angle_deg, tracks.distance_m, tracks.box_px)
+    hidden = TargetTracks(
+        tracks.target_names, np.zeros_like(tracks.present), tracks.angle_deg, tracks.distance_m, tracks.box_px
+    )
     assert label_screen_frames(np.array([150.0]), np.array([500.0]), hidden, 20.0).tolist() == [EXCLUDED]
 
 
 def test_vr_nearest_person_within_tolerance_and_the_wrap(vr_tracks):
-    tracks = vr_tracks([[-45.0, 0.0, 45.0], [-45.0, 0.0, 45.0], [-45.0, 0.0, 45.0], [170.0, 0.0, -170.0], [-45.0, 0.0, 45.0]],
-                       present=[[1, 1, 1], [1, 1, 1], [1, 0, 1], [1, 1, 1], [1, 1, 1]])
+    tracks = vr_tracks(
+        [[-45.0, 0.0, 45.0], [-45.0, 0.0, 45.0], [-45.0, 0.0, 45.0], [170.0, 0.0, -170.0], [-45.0, 0.0, 45.0]],
+        present=[[1, 1, 1], [1, 1, 1], [1, 0, 1], [1, 1, 1], [1, 1, 1]],
+    )
     yaw = np.array([-30.0, 21.0, 10.0, 179.0, np.nan])
     # -30: 15 deg from person 1; 21: 21 deg from person 2 (> 20): noise; 10: person 2 absent, person 3 is 35 away;
     # 179: 9 deg from person 1 at 170, 11 deg from person 3 at -170 across the +-180 wrap; NaN: no gaze.
@@ -65,12 +76,14 @@ def test_vr_nearest_person_within_tolerance_and_the_wrap(vr_tracks):
 
 
 def test_majority_and_oracle_ceiling_by_hand():
-    labels = np.array([
-        [0, 1, 2, -1],
-        [0, 1, 1, -1],
-        [1, 2, 1, -1],
-        [0, -1, 2, -1],
-    ])
+    labels = np.array(
+        [
+            [0, 1, 2, -1],
+            [0, 1, 1, -1],
+            [1, 2, 1, -1],
+            [0, -1, 2, -1],
+        ]
+    )
     majority, count = majority_labels(labels, 3)
     # Frame 0: 0,0,1,0 -> 0 (3); frame 1: 1,1,2 -> 1 (2); frame 2: 2,1,1,2 -> tie, lowest index 1 (2); frame 3: nobody.
     assert majority.tolist() == [0, 1, 1, -1]

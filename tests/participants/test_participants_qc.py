@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 import pandas as pd
+import pytest
 
 from study.errors import DataError
 from study.ingest.config import ScreenIngestConfig
@@ -31,9 +31,17 @@ def test_qc_counts_by_hand(box_schedule, tmp_path):
     x[177:219] = 900.0  # frame 4 on the screen but on nobody: noise
     events = pd.DataFrame({"kind": ["blink"], "start_ms": [start + 60], "end_ms": [start + 69]})
     recording = EyeRecording(
-        time_ms=start + np.arange(n), x_px=x, y_px=y, pupil=pupil, state=state, events=events,
-        frame_ms=start + onsets, calibration_offset_px=(0.0, 0.0), screen_width_px=1920,
-        screen_height_px=1080, video_name="clip.mp4",
+        time_ms=start + np.arange(n),
+        x_px=x,
+        y_px=y,
+        pupil=pupil,
+        state=state,
+        events=events,
+        frame_ms=start + onsets,
+        calibration_offset_px=(0.0, 0.0),
+        screen_width_px=1920,
+        screen_height_px=1080,
+        video_name="clip.mp4",
     )
     path = tmp_path / "P01.asc"
     write_asc(path, recording, participant_id="P01")
@@ -41,11 +49,24 @@ def test_qc_counts_by_hand(box_schedule, tmp_path):
     labels, row = ingest_screen(path, "P01", schedule, target_tracks(schedule), ScreenIngestConfig())
     assert labels.tolist() == [0, 0, 0, -1, -1, 0]
     expected = {
-        "participant": "P01", "device": "eyelink",
-        "samples_read": 270, "samples_framed": 250, "samples_blink": 10, "samples_missing": 5,
-        "samples_offscreen": 42, "samples_valid": 250 - 10 - 5 - 42,
-        "frames": 6, "frames_no_gaze": 1, "frames_noise": 1, "frames_kept": 4, "kept_share": round(4 / 6, 6),
-        "label_person_1": 4, "label_person_2": 0, "label_person_3": 0, "label_person_4": 0, "label_box": 0,
+        "participant": "P01",
+        "device": "eyelink",
+        "samples_read": 270,
+        "samples_framed": 250,
+        "samples_blink": 10,
+        "samples_missing": 5,
+        "samples_offscreen": 42,
+        "samples_valid": 250 - 10 - 5 - 42,
+        "frames": 6,
+        "frames_no_gaze": 1,
+        "frames_noise": 1,
+        "frames_kept": 4,
+        "kept_share": round(4 / 6, 6),
+        "label_person_1": 4,
+        "label_person_2": 0,
+        "label_person_3": 0,
+        "label_person_4": 0,
+        "label_box": 0,
     }
     assert row == expected
     assert list(qc_table([row]).columns[: len(QC_COLUMNS)]) == list(QC_COLUMNS)
@@ -58,9 +79,17 @@ def test_min_valid_samples_drops_thin_frames(box_schedule, tmp_path):
     x[:40] = np.nan  # frame 0 keeps 2 of its 42 samples
     state = np.where(np.isnan(x), LOSS, FIXATING).astype(np.int8)
     recording = EyeRecording(
-        time_ms=5_000_000 + np.arange(n), x_px=x, y_px=np.full(n, 500.0), pupil=np.full(n, 800.0), state=state,
-        events=pd.DataFrame(columns=["kind", "start_ms", "end_ms"]), frame_ms=5_000_000 + frame_onsets_ms(3, 24.0),
-        calibration_offset_px=(0.0, 0.0), screen_width_px=1920, screen_height_px=1080, video_name="clip.mp4",
+        time_ms=5_000_000 + np.arange(n),
+        x_px=x,
+        y_px=np.full(n, 500.0),
+        pupil=np.full(n, 800.0),
+        state=state,
+        events=pd.DataFrame(columns=["kind", "start_ms", "end_ms"]),
+        frame_ms=5_000_000 + frame_onsets_ms(3, 24.0),
+        calibration_offset_px=(0.0, 0.0),
+        screen_width_px=1920,
+        screen_height_px=1080,
+        video_name="clip.mp4",
     )
     write_asc(tmp_path / "P02.asc", recording)
     tracks = target_tracks(schedule)
@@ -75,14 +104,26 @@ def test_frame_numbering_and_video_settings_reach_the_framing(box_schedule, tmp_
     schedule = box_schedule(3, lambda f: (100.0, 300.0, 200.0, 700.0))
     n = 125
     recording = EyeRecording(
-        time_ms=7_000_000 + np.arange(n), x_px=np.full(n, 150.0), y_px=np.full(n, 500.0), pupil=np.full(n, 800.0),
-        state=np.zeros(n, np.int8), events=pd.DataFrame(columns=["kind", "start_ms", "end_ms"]),
-        frame_ms=7_000_000 + frame_onsets_ms(3, 24.0), calibration_offset_px=(0.0, 0.0),
-        screen_width_px=1920, screen_height_px=1080, video_name="clip.mp4",
+        time_ms=7_000_000 + np.arange(n),
+        x_px=np.full(n, 150.0),
+        y_px=np.full(n, 500.0),
+        pupil=np.full(n, 800.0),
+        state=np.zeros(n, np.int8),
+        events=pd.DataFrame(columns=["kind", "start_ms", "end_ms"]),
+        frame_ms=7_000_000 + frame_onsets_ms(3, 24.0),
+        calibration_offset_px=(0.0, 0.0),
+        screen_width_px=1920,
+        screen_height_px=1080,
+        video_name="clip.mp4",
     )
     path = tmp_path / "P03.asc"
     write_asc(path, recording)
-    path.write_text(path.read_text().replace("VFRAME 1 ", "VFRAME 0 ").replace("VFRAME 2 ", "VFRAME 1 ").replace("VFRAME 3 ", "VFRAME 2 "))
+    path.write_text(
+        path.read_text()
+        .replace("VFRAME 1 ", "VFRAME 0 ")
+        .replace("VFRAME 2 ", "VFRAME 1 ")
+        .replace("VFRAME 3 ", "VFRAME 2 ")
+    )
     tracks = target_tracks(schedule)
     labels, _ = ingest_screen(path, "P03", schedule, tracks, ScreenIngestConfig(first_frame=0, video="clip.mp4"))
     assert labels.tolist() == [0, 0, 0]

@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from study.context import StageContext
 from study.ingest.config import ScreenIngestConfig, VRIngestConfig
 from study.participants import (
     NOTHING,
@@ -20,7 +21,6 @@ from study.participants import (
 )
 from study.participants.simulate_screen import BLINK
 from study.progress import Progress
-from study.context import StageContext
 from study.schedule import ScreenScheduleConfig, VRScheduleConfig, build_schedule
 from study.schedule.model import SCREEN_FEATURES, SCREEN_TARGETS, Schedule
 
@@ -37,19 +37,37 @@ def _standing_schedule(n_frames: int, talker_from: int | None = None) -> Schedul
     frame = np.repeat(np.arange(n_frames), 5)
     target = np.tile(SCREEN_TARGETS, n_frames)
     box = np.array([boxes.get(t, (0, 0, 0, 0)) for t in SCREEN_TARGETS] * n_frames, dtype=float)
-    positions = pd.DataFrame({
-        "frame": frame, "time_s": frame / 24.0, "target": target,
-        "present": np.isin(target, ["person_1", "person_2", "box"]),
-        "angle_deg": np.tile([-60.0, -30.0, 30.0, 60.0, 0.0], n_frames), "distance_m": np.tile([3.0, 3.0, 0, 0, 2.0], n_frames),
-        "x_min_px": box[:, 0], "y_min_px": box[:, 1], "x_max_px": box[:, 2], "y_max_px": box[:, 3],
-    })
-    return Schedule("screen", 24.0, features, SCREEN_FEATURES, SCREEN_TARGETS, np.zeros(n_frames, np.int32),
-                    positions, pd.DataFrame({"situation_id": [0]}))
+    positions = pd.DataFrame(
+        {
+            "frame": frame,
+            "time_s": frame / 24.0,
+            "target": target,
+            "present": np.isin(target, ["person_1", "person_2", "box"]),
+            "angle_deg": np.tile([-60.0, -30.0, 30.0, 60.0, 0.0], n_frames),
+            "distance_m": np.tile([3.0, 3.0, 0, 0, 2.0], n_frames),
+            "x_min_px": box[:, 0],
+            "y_min_px": box[:, 1],
+            "x_max_px": box[:, 2],
+            "y_max_px": box[:, 3],
+        }
+    )
+    return Schedule(
+        "screen",
+        24.0,
+        features,
+        SCREEN_FEATURES,
+        SCREEN_TARGETS,
+        np.zeros(n_frames, np.int32),
+        positions,
+        pd.DataFrame({"situation_id": [0]}),
+    )
 
 
 def test_looks_tile_the_stimulus_and_land_on_present_targets(screen_schedule):
     tracks = target_tracks(screen_schedule)
-    looks = simulate_looks(screen_schedule, tracks, ScreenParticipantsConfig().simulation.attention, np.random.default_rng(0))
+    looks = simulate_looks(
+        screen_schedule, tracks, ScreenParticipantsConfig().simulation.attention, np.random.default_rng(0)
+    )
     assert looks.start_ms[0] == 0.0
     np.testing.assert_array_equal(looks.start_ms[1:], looks.end_ms[:-1])
     assert looks.end_ms[-1] >= screen_schedule.n_frames * 1000 / 24
@@ -100,13 +118,18 @@ def test_blink_rate_and_calibration_offset():
     tracks = target_tracks(schedule)
     config = ScreenParticipantsConfig().simulation
     rng = np.random.default_rng(2)
-    recording = simulate_eye_recording(simulate_looks(schedule, tracks, config.attention, rng), tracks, 24.0, config, rng)
+    recording = simulate_eye_recording(
+        simulate_looks(schedule, tracks, config.attention, rng), tracks, 24.0, config, rng
+    )
     blinks = recording.events[recording.events["kind"] == "blink"]
     minutes = len(recording.time_ms) / 60_000
     # 12 per minute on average, up to twice that as fatigue sets in over the last minute: about 18 in 2 minutes.
     assert 12 * minutes * 0.6 < len(blinks) < 12 * minutes * 1.5 * 1.6
     assert (recording.state == BLINK).sum() == (blinks["end_ms"] - blinks["start_ms"] + 1).sum()
-    assert np.isnan(recording.x_px[recording.state == BLINK]).all() and (recording.pupil[recording.state == BLINK] == 0).all()
+    assert (
+        np.isnan(recording.x_px[recording.state == BLINK]).all()
+        and (recording.pupil[recording.state == BLINK] == 0).all()
+    )
     assert 0 < np.hypot(*recording.calibration_offset_px) < 60
 
 
@@ -119,9 +142,25 @@ def test_cues_from_features_by_hand():
     features[0, :, 4] = [1, 0, 0]  # person 1 is pointed at
     features[0, :, 5] = [-45.0, 0.0, 45.0]
     schedule = build_schedule("vr", VRScheduleConfig(permutations=1, situations_per_permutation=1), 0)
-    schedule = Schedule("vr", 25.0, features, schedule.feature_names, schedule.target_names, np.zeros(1, np.int32),
-                        pd.DataFrame({"frame": [0, 0, 0], "time_s": 0.0, "target": list(schedule.target_names), "present": True,
-                                      "angle_deg": [-45.0, 0.0, 45.0], "distance_m": [1.5, 3.0, 1.5]}), schedule.events)
+    schedule = Schedule(
+        "vr",
+        25.0,
+        features,
+        schedule.feature_names,
+        schedule.target_names,
+        np.zeros(1, np.int32),
+        pd.DataFrame(
+            {
+                "frame": [0, 0, 0],
+                "time_s": 0.0,
+                "target": list(schedule.target_names),
+                "present": True,
+                "angle_deg": [-45.0, 0.0, 45.0],
+                "distance_m": [1.5, 3.0, 1.5],
+            }
+        ),
+        schedule.events,
+    )
     cues = cue_channels(schedule, target_tracks(schedule))
     assert cues["waving"][0].tolist() == [1, 0, 0]
     assert cues["pointing"][0].tolist() == [0, 1, 0]
@@ -135,7 +174,10 @@ def test_cues_from_features_by_hand():
 def test_screen_box_is_pointed_at_by_every_pointing_person(screen_schedule):
     cues = cue_channels(screen_schedule, target_tracks(screen_schedule))
     names = list(screen_schedule.feature_names)
-    pointing = screen_schedule.features[:, :, names.index("pointing")] * screen_schedule.features[:, :, names.index("presence")]
+    pointing = (
+        screen_schedule.features[:, :, names.index("pointing")]
+        * screen_schedule.features[:, :, names.index("presence")]
+    )
     np.testing.assert_array_equal(cues["pointed_at"][:, 4], pointing.sum(axis=1))
 
 
@@ -145,12 +187,21 @@ def test_oracle_ceilings_of_the_paper_sized_groups_match_the_paper(tmp_path):
     for name, config in (("screen", ScreenScheduleConfig()), ("vr", VRScheduleConfig())):
         build_schedule(name, config, 20240601).save(tmp_path / "schedule" / name)
     (tmp_path / "out").mkdir()
-    ctx = StageContext("participants", 99, {"schedule": tmp_path / "schedule"}, tmp_path / "out", Progress(quiet=True), "paper")
-    summary = run(ParticipantsConfig.model_validate({
-        "screen": {"participants": ScreenParticipantsConfig(), "ingest": ScreenIngestConfig()},
-        "vr": {"participants": VRParticipantsConfig(), "ingest": VRIngestConfig()},
-    }), ctx)
-    ceiling = {part.split(":")[0]: float(part.rsplit("oracle ceiling ", 1)[1].rstrip("%")) for part in summary.split("; ")}
+    ctx = StageContext(
+        "participants", 99, {"schedule": tmp_path / "schedule"}, tmp_path / "out", Progress(quiet=True), "paper"
+    )
+    summary = run(
+        ParticipantsConfig.model_validate(
+            {
+                "screen": {"participants": ScreenParticipantsConfig(), "ingest": ScreenIngestConfig()},
+                "vr": {"participants": VRParticipantsConfig(), "ingest": VRIngestConfig()},
+            }
+        ),
+        ctx,
+    )
+    ceiling = {
+        part.split(":")[0]: float(part.rsplit("oracle ceiling ", 1)[1].rstrip("%")) for part in summary.split("; ")
+    }
     # The paper's training accuracies: about 67% (screen) and 75% (VR).
     assert 64.0 < ceiling["screen"] < 70.0
     assert 72.0 < ceiling["vr"] < 78.0

@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 from pydantic import ValidationError
 
+from study.context import StageContext
 from study.errors import DataError
 from study.ingest import read_headset
 from study.ingest.config import ScreenIngestConfig, VRIngestConfig
@@ -24,7 +25,6 @@ from study.participants import (
     write_headset_csv,
 )
 from study.progress import Progress
-from study.context import StageContext
 
 
 def _context(root, name="participants", seed=5):
@@ -39,10 +39,12 @@ def simulated(tmp_path_factory, screen_schedule, vr_schedule):
     root = tmp_path_factory.mktemp("stage")
     screen_schedule.save(root / "schedule" / "screen")
     vr_schedule.save(root / "schedule" / "vr")
-    config = ParticipantsConfig.model_validate({
-        "screen": {"participants": ScreenParticipantsConfig(count=3), "ingest": ScreenIngestConfig()},
-        "vr": {"participants": VRParticipantsConfig(count=3), "ingest": VRIngestConfig()},
-    })
+    config = ParticipantsConfig.model_validate(
+        {
+            "screen": {"participants": ScreenParticipantsConfig(count=3), "ingest": ScreenIngestConfig()},
+            "vr": {"participants": VRParticipantsConfig(count=3), "ingest": VRIngestConfig()},
+        }
+    )
     ctx = _context(root)
     summary = run(config, ctx)
     return root, ctx.output, summary
@@ -67,7 +69,10 @@ def test_writes_raw_files_labels_qc_and_metadata(simulated, experiment, suffix, 
     assert people["file"].tolist() == [f"raw/P0{k}{suffix}" for k in (1, 2, 3)]
     assert (people["source"] == "simulated").all()
     ceiling = oracle_ceiling(labels, len(schedule.target_names))
-    assert f"{experiment}: 3 simulated participants, {(labels >= 0).mean():.1%} of frames kept, oracle ceiling {ceiling:.1%}" in summary
+    assert (
+        f"{experiment}: 3 simulated participants, {(labels >= 0).mean():.1%} of frames kept, "
+        f"oracle ceiling {ceiling:.1%}" in summary
+    )
     # Most frames are kept and every target is looked at by someone.
     assert (labels >= 0).mean() > 0.8
 
@@ -75,10 +80,14 @@ def test_writes_raw_files_labels_qc_and_metadata(simulated, experiment, suffix, 
 def test_labels_are_what_ingesting_the_raw_files_gives(simulated, screen_schedule, vr_schedule):
     _, out, _ = simulated
     labels = np.load(out / "screen" / "labels.npy")
-    again, _ = ingest_screen(out / "screen" / "raw" / "P02.asc", "P02", screen_schedule, target_tracks(screen_schedule), ScreenIngestConfig())
+    again, _ = ingest_screen(
+        out / "screen" / "raw" / "P02.asc", "P02", screen_schedule, target_tracks(screen_schedule), ScreenIngestConfig()
+    )
     np.testing.assert_array_equal(again, labels[1])
     labels = np.load(out / "vr" / "labels.npy")
-    again, _ = ingest_vr(out / "vr" / "raw" / "P03.csv", "P03", vr_schedule, target_tracks(vr_schedule), VRIngestConfig())
+    again, _ = ingest_vr(
+        out / "vr" / "raw" / "P03.csv", "P03", vr_schedule, target_tracks(vr_schedule), VRIngestConfig()
+    )
     np.testing.assert_array_equal(again, labels[2])
 
 
@@ -86,12 +95,16 @@ def test_headset_csv_round_trip(vr_schedule, tmp_path):
     config = VRParticipantsConfig().simulation
     tracks = target_tracks(vr_schedule)
     rng = np.random.default_rng(8)
-    samples = simulate_head_recording(simulate_looks(vr_schedule, tracks, config.attention, rng), tracks, vr_schedule.rate_hz, config, rng)
+    samples = simulate_head_recording(
+        simulate_looks(vr_schedule, tracks, config.attention, rng), tracks, vr_schedule.rate_hz, config, rng
+    )
     assert write_headset_csv(tmp_path / "P01.csv", samples) == len(samples)
     back = read_headset(tmp_path / "P01.csv")
     assert list(back.columns) == ["time_s", "yaw_deg", "pitch_deg", "roll_deg"]
     np.testing.assert_allclose(back["time_s"], samples["time_s"], atol=5e-5)
-    np.testing.assert_allclose(back[["yaw_deg", "pitch_deg", "roll_deg"]], samples[["yaw_deg", "pitch_deg", "roll_deg"]], atol=5e-4)
+    np.testing.assert_allclose(
+        back[["yaw_deg", "pitch_deg", "roll_deg"]], samples[["yaw_deg", "pitch_deg", "roll_deg"]], atol=5e-4
+    )
     interval = np.diff(back["time_s"].to_numpy())
     assert 1 / np.median(interval) == pytest.approx(72.0, rel=0.05)  # about 72 Hz
     assert interval.std() > 0.0005  # jittered
@@ -101,7 +114,9 @@ def test_headset_csv_round_trip(vr_schedule, tmp_path):
 
 def test_same_seed_same_files(simulated, tmp_path):
     root, out, _ = simulated
-    config = ParticipantsConfig.model_validate({"vr": {"participants": VRParticipantsConfig(count=3), "ingest": VRIngestConfig()}})
+    config = ParticipantsConfig.model_validate(
+        {"vr": {"participants": VRParticipantsConfig(count=3), "ingest": VRIngestConfig()}}
+    )
     ctx = StageContext("participants", 5, {"schedule": root / "schedule"}, tmp_path, Progress(quiet=True), "test")
     run(config, ctx)
     for name in ("labels.npy", "qc.csv", "participants.csv", "raw/P02.csv"):
@@ -116,7 +131,10 @@ def test_recorded_files_are_copied_and_ingested_like_simulated_ones(simulated, t
     ]
     participants = ScreenParticipantsConfig.model_validate({"source": "recorded", "files": files})
     ctx = StageContext("participants", 5, {"schedule": root / "schedule"}, tmp_path, Progress(quiet=True), "test")
-    summary = run(ParticipantsConfig.model_validate({"screen": {"participants": participants, "ingest": ScreenIngestConfig()}}), ctx)
+    summary = run(
+        ParticipantsConfig.model_validate({"screen": {"participants": participants, "ingest": ScreenIngestConfig()}}),
+        ctx,
+    )
     assert summary.startswith("screen: 2 recorded participants")
     simulated_labels = np.load(out / "screen" / "labels.npy")
     np.testing.assert_array_equal(np.load(tmp_path / "screen" / "labels.npy"), simulated_labels[[0, 2]])
@@ -168,7 +186,12 @@ def _repeated_time(path, target):
 @pytest.mark.parametrize(
     ("experiment", "source", "damage", "match"),
     [
-        ("screen", "P01.asc", _truncate_asc, r"bad\.asc:\d+: the file ends in the middle of a (sample|message|event) line"),
+        (
+            "screen",
+            "P01.asc",
+            _truncate_asc,
+            r"bad\.asc:\d+: the file ends in the middle of a (sample|message|event) line",
+        ),
         ("screen", "P01.asc", _not_asc, r"bad\.asc: not an EyeLink ASC file"),
         ("screen", "P01.asc", _without_vframes, r"bad\.asc: no frame-sync messages"),
         ("vr", "P01.csv", _csv_without_yaw, r"bad\.csv:1: missing column"),
@@ -184,7 +207,9 @@ def test_a_bad_recording_stops_the_stage_with_one_clear_error(simulated, tmp_pat
     ingest = ScreenIngestConfig() if experiment == "screen" else VRIngestConfig()
     participants = cls.model_validate({"source": "recorded", "files": [{"id": "bad", "path": str(bad)}]})
     (tmp_path / "out").mkdir()
-    ctx = StageContext("participants", 5, {"schedule": root / "schedule"}, tmp_path / "out", Progress(quiet=True), "test")
+    ctx = StageContext(
+        "participants", 5, {"schedule": root / "schedule"}, tmp_path / "out", Progress(quiet=True), "test"
+    )
     with pytest.raises(DataError, match=match):
         run(ParticipantsConfig.model_validate({experiment: {"participants": participants, "ingest": ingest}}), ctx)
 
@@ -205,12 +230,20 @@ def test_a_recording_that_never_looks_at_a_target_is_an_error(simulated, tmp_pat
     ("data", "match"),
     [
         ({"source": "recorded"}, "source recorded needs files or folder"),
-        ({"source": "simulate", "files": [{"id": "a", "path": "P01.asc"}]}, "files and folder apply to source recorded only"),
-        ({"source": "recorded", "files": [{"id": "a", "path": "P01.asc"}, {"id": "a", "path": "P01.asc"}]},
-         "participant ids must be unique"),
+        (
+            {"source": "simulate", "files": [{"id": "a", "path": "P01.asc"}]},
+            "files and folder apply to source recorded only",
+        ),
+        (
+            {"source": "recorded", "files": [{"id": "a", "path": "P01.asc"}, {"id": "a", "path": "P01.asc"}]},
+            "participant ids must be unique",
+        ),
         ({"source": "recorded", "files": [{"id": "a", "path": "missing.asc"}]}, "file not found"),
         ({"source": "recorded", "files": [{"id": "a b", "path": "P01.asc"}]}, "should match pattern"),
-        ({"source": "recorded", "folder": ".", "files": [{"id": "a", "path": "P01.asc"}]}, "give files or folder, not both"),
+        (
+            {"source": "recorded", "folder": ".", "files": [{"id": "a", "path": "P01.asc"}]},
+            "give files or folder, not both",
+        ),
         ({"count": 0}, "greater than 0"),
         ({"simulation": {"attention": {"inertia": 1.5}}}, "less than or equal to 1"),
     ],

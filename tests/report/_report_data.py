@@ -28,20 +28,29 @@ from study.runner import run_protocol, stage_dir
 from study.survey.files import responses_file
 from study.train.files import FIGURES, METRICS_JSON, SUMMARY_CSV
 
-TARGETS = {"screen": ["person_1", "person_2", "person_3", "person_4", "box"],
-           "vr": ["person_1", "person_2", "person_3"]}
+TARGETS = {
+    "screen": ["person_1", "person_2", "person_3", "person_4", "box"],
+    "vr": ["person_1", "person_2", "person_3"],
+}
 
 
 def write_mp4(path: Path, frames: int = 48, width: int = 64, height: int = 48, fps: int = 24) -> Path:
     """A tiny real H.264 MP4: a bright square moving across a changing background."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    writer = imageio_ffmpeg.write_frames(str(path), (width, height), fps=fps, codec="libx264", pix_fmt_in="rgb24",
-                                         pix_fmt_out="yuv420p", macro_block_size=2)
+    writer = imageio_ffmpeg.write_frames(
+        str(path),
+        (width, height),
+        fps=fps,
+        codec="libx264",
+        pix_fmt_in="rgb24",
+        pix_fmt_out="yuv420p",
+        macro_block_size=2,
+    )
     writer.send(None)
     for i in range(frames):
         frame = np.zeros((height, width, 3), np.uint8)
         frame[:, :, 2] = (40 + 4 * i) % 256
-        frame[10:26, i % (width - 16):i % (width - 16) + 16, 1] = 255
+        frame[10:26, i % (width - 16) : i % (width - 16) + 16, 1] = 255
         writer.send(frame.tobytes())
     writer.close()
     return path
@@ -49,10 +58,19 @@ def write_mp4(path: Path, frames: int = 48, width: int = 64, height: int = 48, f
 
 def _manifest(folder: Path, stage: str, summary: str) -> None:
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / MANIFEST).write_text(json.dumps({
-        "stage": stage, "summary": summary, "ended": "2024-06-01T10:00:00+00:00", "seconds": 1.5,
-        "config_hash": "c" * 64, "output_hash": f"{stage:0<64}"[:64], "outputs": {},
-    }))
+    (folder / MANIFEST).write_text(
+        json.dumps(
+            {
+                "stage": stage,
+                "summary": summary,
+                "ended": "2024-06-01T10:00:00+00:00",
+                "seconds": 1.5,
+                "config_hash": "c" * 64,
+                "output_hash": f"{stage:0<64}"[:64],
+                "outputs": {},
+            }
+        )
+    )
 
 
 def _schedule(folder: Path, experiments: list[str]) -> None:
@@ -70,8 +88,13 @@ def _schedule(folder: Path, experiments: list[str]) -> None:
                 row[f"person_{k}_speech"] = "Hey, look at me over here" if activity == "waving" else ""
             rows.append(row)
         pd.DataFrame(rows).to_csv(sub / "events.csv", index=False)
-        meta = {"experiment": experiment, "rate_hz": rate, "n_frames": int(30 * rate), "feature_names": [],
-                "target_names": TARGETS[experiment]}
+        meta = {
+            "experiment": experiment,
+            "rate_hz": rate,
+            "n_frames": int(30 * rate),
+            "feature_names": [],
+            "target_names": TARGETS[experiment],
+        }
         (sub / "meta.json").write_text(json.dumps(meta))
     _manifest(folder, "schedule", "hand-made schedules")
 
@@ -80,15 +103,33 @@ def _participants(folder: Path, experiments: list[str]) -> None:
     for experiment in experiments:
         sub = folder / experiment
         sub.mkdir(parents=True)
-        people = pd.DataFrame({"id": ["P01", "P02", "P03"], "sex": ["m", "f", "m"], "age_y": [24, 26, 25],
-                               "file": [f"raw/P0{k}.asc" for k in (1, 2, 3)], "source": "simulated", "onset_s": 0.0})
+        people = pd.DataFrame(
+            {
+                "id": ["P01", "P02", "P03"],
+                "sex": ["m", "f", "m"],
+                "age_y": [24, 26, 25],
+                "file": [f"raw/P0{k}.asc" for k in (1, 2, 3)],
+                "source": "simulated",
+                "onset_s": 0.0,
+            }
+        )
         people.to_csv(sub / PARTICIPANTS, index=False)
-        qc = pd.DataFrame({"participant": people["id"], "device": "eyelink" if experiment == "screen" else "quest",
-                           "samples_read": [30000, 30100, 29900], "samples_framed": 30000,
-                           "samples_blink": [300, 500, 200], "samples_missing": [10, 0, 5],
-                           "samples_offscreen": [100, 50, 20],
-                           "samples_valid": [29590, 29450, 29775], "frames": 720, "frames_no_gaze": [3, 8, 1],
-                           "frames_noise": [40, 35, 60], "frames_kept": [677, 677, 659]})
+        qc = pd.DataFrame(
+            {
+                "participant": people["id"],
+                "device": "eyelink" if experiment == "screen" else "quest",
+                "samples_read": [30000, 30100, 29900],
+                "samples_framed": 30000,
+                "samples_blink": [300, 500, 200],
+                "samples_missing": [10, 0, 5],
+                "samples_offscreen": [100, 50, 20],
+                "samples_valid": [29590, 29450, 29775],
+                "frames": 720,
+                "frames_no_gaze": [3, 8, 1],
+                "frames_noise": [40, 35, 60],
+                "frames_kept": [677, 677, 659],
+            }
+        )
         qc["kept_share"] = qc["frames_kept"] / qc["frames"]
         for target in TARGETS[experiment]:
             qc[f"label_{target}"] = qc["frames_kept"] // len(TARGETS[experiment])
@@ -98,8 +139,13 @@ def _participants(folder: Path, experiments: list[str]) -> None:
 
 def _train(folder: Path, experiments: list[str]) -> None:
     rows = []
-    models = (("network", "lstm", 0.6), ("network", "transformer", 0.59), ("oracle", "oracle", 0.7),
-              ("baseline", "majority", 0.3), ("baseline", "mashaghi", 0.5))
+    models = (
+        ("network", "lstm", 0.6),
+        ("network", "transformer", 0.59),
+        ("oracle", "oracle", 0.7),
+        ("baseline", "majority", 0.3),
+        ("baseline", "mashaghi", 0.5),
+    )
     for experiment in experiments:
         windows = [12, 24] if experiment == "screen" else [30]
         for window in windows:
@@ -107,15 +153,34 @@ def _train(folder: Path, experiments: list[str]) -> None:
                 for split in ("train", "test"):
                     for k in (1, 2, 3):
                         mean = min(1.0, base + 0.15 * (k - 1) + (0.05 if split == "train" else 0))
-                        rows.append({"experiment": experiment, "window": window, "model": model, "kind": kind,
-                                     "split": split, "top_k": k, "mean": mean, "sd": 0.02, "folds": 3})
+                        rows.append(
+                            {
+                                "experiment": experiment,
+                                "window": window,
+                                "model": model,
+                                "kind": kind,
+                                "split": split,
+                                "top_k": k,
+                                "mean": mean,
+                                "sd": 0.02,
+                                "folds": 3,
+                            }
+                        )
     folder.mkdir(parents=True)
     pd.DataFrame(rows).to_csv(folder / SUMMARY_CSV, index=False)
-    metrics = {"early_stopping": "validation", "early_stopping_note": "stopped on a validation split",
-               "experiments": {e: {"predictor": {"architecture": "lstm", "window": 12 if e == "screen" else 30},
-                                   "datasets": {"12" if e == "screen" else "30": {"n_windows": 400, "n_samples": 2000,
-                                                                                 "compression_ratio": 5.0}}}
-                               for e in experiments}}
+    metrics = {
+        "early_stopping": "validation",
+        "early_stopping_note": "stopped on a validation split",
+        "experiments": {
+            e: {
+                "predictor": {"architecture": "lstm", "window": 12 if e == "screen" else 30},
+                "datasets": {
+                    "12" if e == "screen" else "30": {"n_windows": 400, "n_samples": 2000, "compression_ratio": 5.0}
+                },
+            }
+            for e in experiments
+        },
+    }
     (folder / METRICS_JSON).write_text(json.dumps(metrics))
     (folder / FIGURES).mkdir()
     for experiment in experiments:
@@ -147,10 +212,20 @@ def responses(experts: int, novices: int, seed: int = 0) -> pd.DataFrame:
             for position, model in enumerate(("screen", "vr") if sequence == "AB" else ("vr", "screen"), start=1):
                 for s in range(1, 11):
                     mean = 3.0 + level + (0.8 if group == "expert" else 0) + (0.3 if model == "vr" else 0)
-                    rows.append({"respondent": code, "source": "simulate", "knowledge": group, "sequence": sequence,
-                                 "video_position": position, "model": model, "statement": f"s{s}",
-                                 "statement_position": s, "score": int(np.clip(round(mean + rng.normal(0, 0.8)), 1, 5)),
-                                 "submitted_at": "2000-01-01T00:10:00+00:00"})
+                    rows.append(
+                        {
+                            "respondent": code,
+                            "source": "simulate",
+                            "knowledge": group,
+                            "sequence": sequence,
+                            "video_position": position,
+                            "model": model,
+                            "statement": f"s{s}",
+                            "statement_position": s,
+                            "score": int(np.clip(round(mean + rng.normal(0, 0.8)), 1, 5)),
+                            "submitted_at": "2000-01-01T00:10:00+00:00",
+                        }
+                    )
     return pd.DataFrame(rows)
 
 
@@ -164,16 +239,31 @@ def small_plan(folder: Path) -> Path:
     return path
 
 
-def make_run(root: Path, name: str = "handmade", experiments: tuple[str, ...] = ("screen", "vr"),
-             experts: int = 4, novices: int = 8, seed: int = 0):
+def make_run(
+    root: Path,
+    name: str = "handmade",
+    experiments: tuple[str, ...] = ("screen", "vr"),
+    experts: int = 4,
+    novices: int = 8,
+    seed: int = 0,
+):
     """Write a protocol and its completed run (every stage but report) under ``root``; return the protocol."""
     root.mkdir(parents=True, exist_ok=True)
     plan = small_plan(root)
-    lines = [f"name: {name}", "description: A hand-made run for the report tests.", "seed: 3",
-             "paths: {runs: runs, reports: reports}", "experiments:"]
+    lines = [
+        f"name: {name}",
+        "description: A hand-made run for the report tests.",
+        "seed: 3",
+        "paths: {runs: runs, reports: reports}",
+        "experiments:",
+    ]
     lines += [f"  {e}: {{}}" for e in experiments]
-    lines += ["survey:", f"  respondents: {{experts: {experts}, novices: {novices}}}",
-              "analysis:", f"  plan: {plan.name}"]
+    lines += [
+        "survey:",
+        f"  respondents: {{experts: {experts}, novices: {novices}}}",
+        "analysis:",
+        f"  plan: {plan.name}",
+    ]
     path = root / f"{name}.yaml"
     path.write_text("\n".join(lines) + "\n")
     protocol = load_protocol(path)

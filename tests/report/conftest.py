@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import pytest
-from _report_data import make_run
 
 from study.commands.report import build_reports
+
+from _report_data import make_run
 
 
 @pytest.fixture(scope="session")

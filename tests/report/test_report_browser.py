@@ -48,8 +48,10 @@ def test_the_page_shows_tables_plots_and_a_playing_video(built, page, tmp_path):
     video.scroll_into_view_if_needed()
     page.evaluate("document.querySelector('video').play()")
     page.wait_for_function("document.querySelector('video').currentTime > 0.5", timeout=10_000)
-    state = page.evaluate("(() => { const v = document.querySelector('video');"
-                          " return [v.readyState, v.currentTime, v.duration, v.error && v.error.message]; })()")
+    state = page.evaluate(
+        "(() => { const v = document.querySelector('video');"
+        " return [v.readyState, v.currentTime, v.duration, v.error && v.error.message]; })()"
+    )
     ready, current, duration, error = state
     # the page lists the conditions in order: first the screen-trained model's video, 60 frames at 24 fps
     assert page.locator("video").first.get_attribute("data-condition") == "screen"

@@ -7,10 +7,11 @@ import re
 
 import pandas as pd
 import pytest
-from _report_data import make_run
 
 from study.commands.report import build_reports
 from study.errors import DataError, StudyError
+
+from _report_data import make_run
 
 
 def _links(page: str) -> list[str]:
@@ -33,8 +34,12 @@ def test_report_folder_is_self_contained(built):
     assert page.count("<table") == len(csvs)
     # the two videos, the plots and the train figures
     assert page.count("<video") == 2
-    assert {"assets/plots/statements.svg", "assets/plots/subscales.svg", "assets/figures/screen_accuracy.svg",
-            "assets/figures/vr_accuracy.svg"} <= set(links)
+    assert {
+        "assets/plots/statements.svg",
+        "assets/plots/subscales.svg",
+        "assets/figures/screen_accuracy.svg",
+        "assets/figures/vr_accuracy.svg",
+    } <= set(links)
     assert (index.parent / "manifest.json").is_file()  # written by the runner: the stage completed
 
 
@@ -47,8 +52,8 @@ def test_table2_in_the_page_matches_the_analysis(built):
         for cell in ("screen_novice", "screen_expert", "vr_novice", "vr_expert"):
             assert f"{row[cell + '_mean']:.2f} ({row[cell + '_sd']:.2f})" in page
     significant = int((table2[["p_model", "p_knowledge", "p_interaction"]] < 0.05).to_numpy().sum())
-    table2_html = page[page.index('<table class="table2">'):]
-    table2_html = table2_html[:table2_html.index("</table>")]
+    table2_html = page[page.index('<table class="table2">') :]
+    table2_html = table2_html[: table2_html.index("</table>")]
     assert table2_html.count("<b>") == significant
     # the paper's design: its own Table 2 is shown beside the run's
     assert "The paper&#39;s own Table 2" in page and "3.83 (1.21)" in page
@@ -59,8 +64,14 @@ def test_each_section_says_where_its_data_come_from(built):
     _, index = built
     page = index.read_text()
     badges = re.findall(r'<section id="(\w+)">\s*<h2>[^<]*<span class="origin (\w+)"', page)
-    assert dict(badges) == {"schedule": "generated", "participants": "simulated", "models": "simulated",
-                            "robot": "simulated", "survey": "simulated", "analysis": "simulated"}
+    assert dict(badges) == {
+        "schedule": "generated",
+        "participants": "simulated",
+        "models": "simulated",
+        "robot": "simulated",
+        "survey": "simulated",
+        "analysis": "simulated",
+    }
     assert "Beyond the paper" in page and "Holm correction" in page and "Cronbach" in page
     assert "Simulated power" in page and "Mann-Whitney" in page
 

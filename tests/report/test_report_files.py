@@ -10,7 +10,6 @@ import re
 from pathlib import Path
 
 import pytest
-from _report_data import make_run
 
 from study._manifest import hash_config
 from study.context import StageContext, missing_files, undeclared_files
@@ -19,6 +18,8 @@ from study.protocol import load_protocol
 from study.report import ReportConfig, protocol_hashes, run
 from study.report.files import PUBLISHES
 from study.runner import STAGE_ORDER, stage_config, stage_dir
+
+from _report_data import make_run
 
 REPORT = Path(__file__).resolve().parents[2] / "study" / "report"
 
@@ -42,8 +43,11 @@ def test_the_report_spells_no_file_name_of_another_stage():
     found = []
     for path in sorted(REPORT.rglob("*")):
         if path.suffix == ".py":
-            texts = [node.value for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
-                     if isinstance(node, ast.Constant) and isinstance(node.value, str)]
+            texts = [
+                node.value
+                for node in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+                if isinstance(node, ast.Constant) and isinstance(node.value, str)
+            ]
         elif path.suffix in (".j2", ".css"):
             texts = [path.read_text(encoding="utf-8")]
         else:
@@ -69,8 +73,9 @@ def test_the_stage_runs_from_its_slice_alone(built, tmp_path):
     out.mkdir()
     summary = run(config, StageContext("report", 1, inputs, out, Progress(quiet=True), protocol.name))
     assert re.fullmatch(r"index\.html: 6 sections, \d+ tables, 2 videos", summary)
-    assert sorted(p.name for p in (out / "tables").iterdir()) == sorted(p.name for p in (index.parent / "tables")
-                                                                        .iterdir())
+    assert sorted(p.name for p in (out / "tables").iterdir()) == sorted(
+        p.name for p in (index.parent / "tables").iterdir()
+    )
     assert (out / "index.html").read_text().count("<table") == index.read_text().count("<table")
 
 
@@ -79,12 +84,15 @@ def test_protocol_hashes_come_from_the_file_and_the_slice(tmp_path):
     config = stage_config(protocol, "report")
     hashes = protocol_hashes(config)
     assert hashes["file"] == hashlib.sha256(protocol.source.read_bytes()).hexdigest()
-    assert hashes["content"] == hash_config(config.model_copy(update={"study": config.study.model_copy(
-        update={"source": None})}))
+    assert hashes["content"] == hash_config(
+        config.model_copy(update={"study": config.study.model_copy(update={"source": None})})
+    )
     # where runs go and how the file is laid out are no part of the study's settings ...
     moved = protocol.source.with_name("moved.yaml")
-    moved.write_text("# the same study, run elsewhere\n" + protocol.source.read_text().replace(
-        "{runs: runs, reports: reports}", "{runs: elsewhere, reports: elsewhere}"))
+    moved.write_text(
+        "# the same study, run elsewhere\n"
+        + protocol.source.read_text().replace("{runs: runs, reports: reports}", "{runs: elsewhere, reports: elsewhere}")
+    )
     elsewhere = protocol_hashes(stage_config(load_protocol(moved), "report"))
     assert elsewhere["file"] != hashes["file"] and elsewhere["content"] == hashes["content"]
     # ... but what the files it names say is

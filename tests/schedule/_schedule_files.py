@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from study.context import StageContext
 from study.progress import Progress
 from study.protocol import load_protocol
-from study.context import StageContext
 from study.schedule import run
 from study.seeds import derive_seed
 

@@ -37,7 +37,13 @@ def test_shapes_and_metadata(paper_screen):
     assert paper_screen["features"].shape == (128 * SCENARIO_FRAMES, 4, 7)
     assert paper_screen["features"].dtype == np.float32
     assert paper_screen["meta"]["feature_names"] == [
-        "presence", "distance_m", "waving", "pointing", "talking", "angle_deg", "movement"
+        "presence",
+        "distance_m",
+        "waving",
+        "pointing",
+        "talking",
+        "angle_deg",
+        "movement",
     ]
     assert paper_screen["meta"]["target_names"] == ["person_1", "person_2", "person_3", "person_4", "box"]
     assert paper_screen["meta"]["rate_hz"] == FPS
@@ -200,7 +206,10 @@ def test_boxes_of_standing_people_do_not_overlap(paper_screen):
     positions = paper_screen["positions"]
     boxes = positions[["x_min_px", "y_min_px", "x_max_px", "y_max_px"]].to_numpy().reshape(-1, 5, 4)
     standing = np.hstack(
-        [(column(paper_screen, "presence") > 0) & (column(paper_screen, "movement") == 0), np.ones((len(boxes), 1), bool)]
+        [
+            (column(paper_screen, "presence") > 0) & (column(paper_screen, "movement") == 0),
+            np.ones((len(boxes), 1), bool),
+        ]
     )
     for a in range(5):
         for b in range(a + 1, 5):

@@ -117,7 +117,8 @@ def test_refused_configurations(model, values, message):
 def test_a_bad_schedule_key_in_a_protocol_names_file_and_key(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text(
-        "name: bad\nseed: 1\nexperiments:\n  screen:\n    schedule:\n      scenarios_by_people: {2: 1, 3: 1, 4: 1, 1: 1}\n"
+        "name: bad\nseed: 1\nexperiments:\n  screen:\n    schedule:\n"
+        "      scenarios_by_people: {2: 1, 3: 1, 4: 1, 1: 1}\n"
     )
     with pytest.raises(ProtocolError, match=r"bad\.yaml:\d+: experiments\.screen\.schedule: scenarios_by_people: 4"):
         load_protocol(path)

@@ -20,8 +20,14 @@ LINES = {
 }
 # The paper's characteristic codes (section 3.1.3.2).
 CODES = {
-    "standing": 1, "moving_left": 2, "moving_right": 2, "moving_forward": 3, "waving": 4,
-    "crossed_arms": 5, "conversation": 6, "pointing": 8,
+    "standing": 1,
+    "moving_left": 2,
+    "moving_right": 2,
+    "moving_forward": 3,
+    "waving": 4,
+    "crossed_arms": 5,
+    "conversation": 6,
+    "pointing": 8,
 }
 
 
@@ -42,7 +48,12 @@ def kind(activity: str) -> str:
 def test_shapes_and_metadata(paper_vr):
     assert paper_vr["features"].shape == (120 * STEPS, 3, 6)
     assert paper_vr["meta"]["feature_names"] == [
-        "presence", "distance_m", "characteristic", "talking", "pointed_at_by", "angle_deg"
+        "presence",
+        "distance_m",
+        "characteristic",
+        "talking",
+        "pointed_at_by",
+        "angle_deg",
     ]
     assert paper_vr["meta"]["target_names"] == ["person_1", "person_2", "person_3"]
     assert paper_vr["meta"]["rate_hz"] == 25.0

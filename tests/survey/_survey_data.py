@@ -20,8 +20,9 @@ def make_mp4(path: Path, colour: tuple[int, int, int], frames: int = 8) -> Path:
     import imageio_ffmpeg
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    writer = imageio_ffmpeg.write_frames(str(path), (64, 48), fps=8, codec="libx264", pix_fmt_out="yuv420p",
-                                         output_params=["-loglevel", "error"])
+    writer = imageio_ffmpeg.write_frames(
+        str(path), (64, 48), fps=8, codec="libx264", pix_fmt_out="yuv420p", output_params=["-loglevel", "error"]
+    )
     writer.send(None)
     frame = np.zeros((48, 64, 3), np.uint8)
     frame[:] = colour

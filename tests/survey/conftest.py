@@ -12,6 +12,7 @@ from study.survey import Questionnaire, load_questionnaire
 
 from _survey_data import QUESTIONNAIRE, make_mp4, write_protocol
 
+
 @pytest.fixture(scope="session")
 def videos_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A robot stage folder with two blinded videos and blinding.json (made once per session)."""

@@ -48,7 +48,8 @@ def page():
         pytest.fail("Debian's chromium is needed for the browser tests (apt-get install chromium)")
     with playwright_sync.sync_playwright() as p:
         browser = p.chromium.launch(
-            executable_path=executable, headless=True,
+            executable_path=executable,
+            headless=True,
             args=["--no-sandbox", "--disable-gpu", "--disable-background-networking"],
         )
         try:
@@ -98,10 +99,12 @@ def test_a_respondent_completes_the_survey(server, page, protocol, videos_dir):
     # The row is in the database, and each video position maps to the model whose file was shown.
     database = Path(protocol.run_dir) / "survey.sqlite"
     with closing(sqlite3.connect(database)) as db:
-        (rid, code, knowledge, age_json), = db.execute(
-            "select id, code, knowledge, demographics from respondents where submitted_at is not null").fetchall()
-        answers = db.execute("select video_position, model, score from answers where respondent_id = ?",
-                             (rid,)).fetchall()
+        ((rid, code, knowledge, age_json),) = db.execute(
+            "select id, code, knowledge, demographics from respondents where submitted_at is not null"
+        ).fetchall()
+        answers = db.execute(
+            "select video_position, model, score from answers where respondent_id = ?", (rid,)
+        ).fetchall()
     assert code == "W0001" and knowledge == "expert" and '"age": 29' in age_json
     assert len(answers) == 20
     by_position = {position: model for position, model, _ in answers}
@@ -114,8 +117,9 @@ def test_a_respondent_completes_the_survey(server, page, protocol, videos_dir):
     assert by_position == {1: "screen", 2: "vr"}
 
     # A second submission with the same token is refused and changes nothing.
-    replay = page.request.post(f"{server}/s/{token}/video/2",
-                               form={f"s{i}": "5" for i in range(1, 11)}, max_redirects=0)
+    replay = page.request.post(
+        f"{server}/s/{token}/video/2", form={f"s{i}": "5" for i in range(1, 11)}, max_redirects=0
+    )
     assert replay.status == 409
     page.go_back()  # the browser's own resubmission path lands on the current part, not a fresh form
     expect(page.locator("#thanks")).to_be_visible()

@@ -41,7 +41,10 @@ def test_paper_design_36_respondents_18_ab_18_ba_balanced_within_groups():
     assert len(plan) == 36
     assert Counter(a.sequence for a in plan) == {"AB": 18, "BA": 18}
     assert Counter((a.group, a.sequence) for a in plan) == {
-        ("expert", "AB"): 6, ("expert", "BA"): 6, ("novice", "AB"): 12, ("novice", "BA"): 12,
+        ("expert", "AB"): 6,
+        ("expert", "BA"): 6,
+        ("novice", "AB"): 12,
+        ("novice", "BA"): 12,
     }
     # AB means the screen-trained video first.
     for a in plan:

@@ -9,12 +9,13 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from _survey_data import write_protocol
 
 from study.commands.survey import write_forms
 from study.errors import DataError
 from study.protocol import load_protocol
 from study.robot.files import read_blinding
+
+from _survey_data import write_protocol
 
 
 def statement_order(html: str, position: int) -> list[str]:

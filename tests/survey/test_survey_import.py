@@ -36,8 +36,13 @@ def score_of(code, video, number):
 
 
 def row(code, knowledge="novice", words=False):
-    values = {"Timestamp": "2024-03-05 14:30:00", "Respondent code": code, "How old are you?": "23",
-              "Gender": "male", "Robotics": knowledge}
+    values = {
+        "Timestamp": "2024-03-05 14:30:00",
+        "Respondent code": code,
+        "How old are you?": "23",
+        "Gender": "male",
+        "Robotics": knowledge,
+    }
     for v in (1, 2):
         for n in range(1, 11):
             score = score_of(code + "x" * (v == 2), v, n)
@@ -65,7 +70,10 @@ def test_import_round_trip(tmp_path, store, plan):
     table = store.long_table()
     assert len(table) == 60 and set(table.source) == {"import"}
     assert table.drop_duplicates("respondent").set_index("respondent").knowledge.to_dict() == {
-        "E01": "expert", "E02": "novice", "N02": "novice"}  # knowledge is what they answered
+        "E01": "expert",
+        "E02": "novice",
+        "N02": "novice",
+    }  # knowledge is what they answered
     assert set(table.submitted_at) == {"2024-03-05T14:30:00+00:00"}
     for record in table.itertuples():
         number = int(record.statement[1:])
@@ -80,14 +88,20 @@ BAD = [
     ({"Respondent code": "X99"}, r"export\.csv:3: column 'Respondent code': respondent 'X99' is not in manifest\.csv"),
     ({"Respondent code": ""}, r"export\.csv:3: column 'Respondent code': respondent code is empty"),
     ({"Respondent code": "E01"}, r"export\.csv:3: respondent 'E01' appears twice \(first on line 2\)"),
-    ({"How old are you?": "twenty"},
-     r"export\.csv:3: column 'How old are you\?': must be a whole number, got 'twenty'"),
+    (
+        {"How old are you?": "twenty"},
+        r"export\.csv:3: column 'How old are you\?': must be a whole number, got 'twenty'",
+    ),
     ({"Robotics": "guru"}, r"export\.csv:3: column 'Robotics': must be one of expert, novice, got 'guru'"),
     ({"Video 2 - Statement 7": ""}, r"export\.csv:3: column 'Video 2 - Statement 7': please choose an answer"),
-    ({"Video 1 - Statement 10": "7"},
-     r"export\.csv:3: column 'Video 1 - Statement 10': must be a score from 1 to 5, got '7'"),
-    ({"Video 1 - Statement 2": "maybe"},
-     r"export\.csv:3: column 'Video 1 - Statement 2': must be a score from 1 to 5, got 'maybe'"),
+    (
+        {"Video 1 - Statement 10": "7"},
+        r"export\.csv:3: column 'Video 1 - Statement 10': must be a score from 1 to 5, got '7'",
+    ),
+    (
+        {"Video 1 - Statement 2": "maybe"},
+        r"export\.csv:3: column 'Video 1 - Statement 2': must be a score from 1 to 5, got 'maybe'",
+    ),
     ({"Timestamp": "yesterday-ish"}, r"export\.csv:3: column 'Timestamp': not a date and time: 'yesterday-ish'"),
 ]
 

@@ -6,10 +6,11 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from _survey_data import QUESTIONNAIRE
 
 from study.errors import ProtocolError
 from study.survey import load_questionnaire
+
+from _survey_data import QUESTIONNAIRE
 
 # Paper, Table 1, typed from the paper.
 TABLE_1 = [
@@ -77,18 +78,27 @@ GOOD = textwrap.dedent(
     [
         ("- {id: b, text: B}", "- {id: a, text: B}", r"q\.yaml:6: items: .*item id 'a' appears twice"),
         ("both: [a, b]", "both: [a, z]", r"q\.yaml:10: subscales: both: unknown item 'z'"),
-        ("anchors: {1: low, 5: high}", "anchors: {1: low}",
-         r"q\.yaml:5: scale.anchors: the end point 5 needs a verbal anchor"),
-        ("anchors: {1: low, 5: high}", "anchors: {1: low, 5: high, 7: x}",
-         r"q\.yaml:5: scale.anchors: score 7 is outside"),
+        (
+            "anchors: {1: low, 5: high}",
+            "anchors: {1: low}",
+            r"q\.yaml:5: scale.anchors: the end point 5 needs a verbal anchor",
+        ),
+        (
+            "anchors: {1: low, 5: high}",
+            "anchors: {1: low, 5: high, 7: x}",
+            r"q\.yaml:5: scale.anchors: score 7 is outside",
+        ),
         ("group_by: group", "group_by: age", r"q\.yaml:14: group_by: must name a choice demographic .*got 'age'"),
         ("scale:\n  anchors", "scale:\n  max: 1\n  anchors", r"q\.yaml:5: scale\.max: must be > min \(1\), got 1"),
         ("title: T", "title: T\ncolour: red", r"q\.yaml:3: colour: unknown key"),
         ("- {id: a, text: A}", "- {id: a, txt: A}", r"q\.yaml:7: items\[0\]\.text: required key is missing"),
         ("- {id: a, text: A}", "- {id: 1a, text: A}", r"q\.yaml:7: items\[0\]\.id: must match the pattern"),
         ("options: [expert, novice]", "options: []", r"q\.yaml:13: demographics\[0\]: .*needs options"),
-        ("- {id: group,", "- {id: email, label: E, type: text}\n  - {id: group,",
-         r"q\.yaml:12: demographics: .email' identifies a respondent"),
+        (
+            "- {id: group,",
+            "- {id: email, label: E, type: text}\n  - {id: group,",
+            r"q\.yaml:12: demographics: .email' identifies a respondent",
+        ),
         ("items:", "items: [", r"q\.yaml:\d+: malformed YAML"),
     ],
 )

@@ -60,8 +60,9 @@ def test_simulated_cells_reproduce_table_2(tmp_path, questionnaire):
 
 def test_respondent_random_effect_correlates_a_respondents_scores(tmp_path, questionnaire):
     def correlation(share):
-        table = _simulate(tmp_path / str(share), questionnaire, {"expert": 0, "novice": 200}, seed=9,
-                          respondent_share=share)
+        table = _simulate(
+            tmp_path / str(share), questionnaire, {"expert": 0, "novice": 200}, seed=9, respondent_share=share
+        )
         wide = table.pivot_table(index="respondent", columns=["model", "statement"], values="score")
         return np.corrcoef(wide[("screen", "s1")], wide[("vr", "s1")])[0, 1]
 
@@ -85,12 +86,16 @@ def test_simulation_is_reproducible_and_demographics_follow_the_paper(tmp_path, 
 @pytest.mark.parametrize(
     ("cells", "match"),
     [
-        ({k: v for k, v in PAPER.items() if k != "s4"},
-         r"survey\.simulate\.cells: no means and SDs for statement 's4'"),
+        (
+            {k: v for k, v in PAPER.items() if k != "s4"},
+            r"survey\.simulate\.cells: no means and SDs for statement 's4'",
+        ),
         (PAPER | {"s11": PAPER["s1"]}, r"survey\.simulate\.cells\.s11: not a statement"),
         (PAPER | {"s2": {"screen": PAPER["s2"]["screen"]}}, r"cells\.s2: no means and SDs for model 'vr'"),
-        (PAPER | {"s2": {"screen": {"novice": {"mean": 3, "sd": 1}}, "vr": PAPER["s2"]["vr"]}},
-         r"cells\.s2\.screen: no mean and SD for knowledge 'expert'"),
+        (
+            PAPER | {"s2": {"screen": {"novice": {"mean": 3, "sd": 1}}, "vr": PAPER["s2"]["vr"]}},
+            r"cells\.s2\.screen: no mean and SD for knowledge 'expert'",
+        ),
     ],
 )
 def test_incomplete_cell_tables_are_refused(tmp_path, questionnaire, cells, match):

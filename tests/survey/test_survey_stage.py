@@ -12,7 +12,6 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
-from _survey_data import QUESTIONNAIRE, ROOT, write_protocol
 
 from study.commands.survey import export_responses, import_responses, open_web_store, write_forms
 from study.context import StageContext, missing_files, undeclared_files
@@ -22,6 +21,8 @@ from study.protocol import load_protocol
 from study.runner import run_protocol, stage_dir, stage_seed
 from study.survey.files import PUBLISHES, load_responses, responses_file
 from study.survey.stage import run
+
+from _survey_data import QUESTIONNAIRE, ROOT, write_protocol
 
 
 def fake_robot_stage(protocol, videos_dir):
@@ -52,8 +53,18 @@ def test_demo_protocol_writes_forms_stores_simulated_responses_and_exports_them(
         assert db.execute("select count(*) from answers").fetchone() == (n * 20,)
     table = pd.read_csv(stage / "responses.csv")
     assert len(table) == n * 20
-    for column in ("respondent", "knowledge", "sequence", "model", "video_position", "statement",
-                   "statement_position", "score", "started_at", "submitted_at"):
+    for column in (
+        "respondent",
+        "knowledge",
+        "sequence",
+        "model",
+        "video_position",
+        "statement",
+        "statement_position",
+        "score",
+        "started_at",
+        "submitted_at",
+    ):
         assert column in table.columns
     people = table.drop_duplicates("respondent")
     assert people.knowledge.value_counts().to_dict() == {"novice": novices, "expert": experts}
@@ -61,7 +72,12 @@ def test_demo_protocol_writes_forms_stores_simulated_responses_and_exports_them(
     assert f"{n} respondents ({experts} experts, {novices} novices; {n // 2} AB / {n // 2} BA)" in report.summary
     # Nothing but the declared outputs (no SQLite journal left behind), so a rerun is skipped.
     assert sorted(p.name for p in stage.iterdir()) == [
-        "forms", "manifest.csv", "manifest.json", "responses.csv", "responses.sqlite"]
+        "forms",
+        "manifest.csv",
+        "manifest.json",
+        "responses.csv",
+        "responses.sqlite",
+    ]
     assert undeclared_files(stage, PUBLISHES) == [] and missing_files(stage, PUBLISHES) == []
     # `study forms` plans with the runner's survey seed and robot folder, so its forms are the stage's.
     forms = write_forms(protocol, tmp_path / "printed")
@@ -110,8 +126,15 @@ def test_the_stage_finds_the_web_database_in_the_run_folder_it_is_given(tmp_path
 
     def context(output, run_dir):
         output.mkdir(parents=True)
-        return StageContext("survey", stage_seed(protocol, "survey"), {"robot": robot}, output,
-                            Progress(quiet=True), protocol.name, run_dir)
+        return StageContext(
+            "survey",
+            stage_seed(protocol, "survey"),
+            {"robot": robot},
+            output,
+            Progress(quiet=True),
+            protocol.name,
+            run_dir,
+        )
 
     # Neither the output nor the robot folder is in the run folder: the database is found through ctx.run_dir.
     summary = run(protocol.survey, context(tmp_path / "elsewhere" / "survey", protocol.run_dir))
@@ -165,8 +188,10 @@ def test_import_source_and_the_researcher_commands(tmp_path, videos_dir, questio
         ("import: {answers: 'q{number}'}\n", r"survey\.import\.answers: must contain \{video\}"),
         ("import: {file: missing.csv}\n", r"survey\.import\.file: file not found"),
         ("simulate: {respondent_share: 1.5}\n", r"survey\.simulate\.respondent_share: must be < 1"),
-        ("simulate: {cells: {s1: {screen: {novice: {mean: 6, sd: 1}}}}}\n",
-         r"survey\.simulate\.cells\.s1\.screen\.novice\.mean: must be <= 5"),
+        (
+            "simulate: {cells: {s1: {screen: {novice: {mean: 6, sd: 1}}}}}\n",
+            r"survey\.simulate\.cells\.s1\.screen\.novice\.mean: must be <= 5",
+        ),
         ("web: {admin_token: short}\n", r"survey\.web\.admin_token: string should have at least 8 characters"),
         ("colour: blue\n", r"survey\.colour: unknown key"),
     ],

@@ -16,11 +16,12 @@ from pathlib import Path
 
 import httpx
 import pytest
-from _survey_data import ROOT
 
 from study.errors import ProtocolError
 from study.survey import AlreadySubmitted, FormError, NotYet, SurveyStore, UnknownRespondent, assign
 from study.survey.instrument import Questionnaire
+
+from _survey_data import ROOT
 
 DEMOGRAPHICS = {"age": "31", "gender": "female", "familiarity": "expert"}
 
@@ -31,8 +32,13 @@ def ratings(order, score=4):
 
 @pytest.fixture
 def store(tmp_path, questionnaire):
-    with SurveyStore(f"sqlite:///{tmp_path / 'r.sqlite'}", questionnaire, ["screen", "vr"], seed=3,
-                     videos={"screen": "q7b2.mp4", "vr": "k3f9.mp4"}) as s:
+    with SurveyStore(
+        f"sqlite:///{tmp_path / 'r.sqlite'}",
+        questionnaire,
+        ["screen", "vr"],
+        seed=3,
+        videos={"screen": "q7b2.mp4", "vr": "k3f9.mp4"},
+    ) as s:
         yield s
 
 
@@ -167,8 +173,13 @@ def test_answers_survive_a_killed_server(protocol):
         "import sys; from study.protocol import load_protocol; from study.commands.survey import serve; "
         f"serve(load_protocol(sys.argv[1]), '127.0.0.1', {port})"
     )
-    server = subprocess.Popen([sys.executable, "-c", code, str(protocol.source)], cwd=ROOT,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    server = subprocess.Popen(
+        [sys.executable, "-c", code, str(protocol.source)],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     try:
         base = f"http://127.0.0.1:{port}"
         deadline = time.monotonic() + 30

@@ -12,11 +12,11 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     from starlette.testclient import TestClient
 
-from _survey_data import write_protocol
-
 from study.commands.survey import build_app, web_database
 from study.errors import DataError
 from study.protocol import load_protocol
+
+from _survey_data import write_protocol
 
 ADMIN = "admin-token-for-tests"
 ABOUT = {"age": "27", "gender": "male", "familiarity": "novice"}
@@ -75,7 +75,7 @@ def test_incomplete_and_replayed_ratings_are_refused(client):
     partial = client.post(f"/s/{token}/video/1", data={n: "3" for n in names[:7]})
     assert partial.status_code == 400
     assert "3 of 10 are missing" in partial.text
-    assert partial.text.count('checked') == 7
+    assert partial.text.count("checked") == 7
     done = client.post(f"/s/{token}/video/1", data={n: "3" for n in names})
     assert done.headers["location"] == f"/s/{token}/video/2"
     replay = client.post(f"/s/{token}/video/1", data={n: "1" for n in names})
@@ -94,8 +94,13 @@ def test_incomplete_and_replayed_ratings_are_refused(client):
 
 @pytest.mark.parametrize(
     ("headers", "params", "status"),
-    [({}, {}, 401), ({"Authorization": "Bearer wrong-token"}, {}, 403), ({}, {"token": "nope"}, 403),
-     ({"Authorization": f"Bearer {ADMIN}"}, {}, 200), ({}, {"token": ADMIN}, 200)],
+    [
+        ({}, {}, 401),
+        ({"Authorization": "Bearer wrong-token"}, {}, 403),
+        ({}, {"token": "nope"}, 403),
+        ({"Authorization": f"Bearer {ADMIN}"}, {}, 200),
+        ({}, {"token": ADMIN}, 200),
+    ],
 )
 @pytest.mark.parametrize("path", ["/admin", "/admin/responses.csv"])
 def test_admin_pages_need_the_token(client, path, headers, params, status):
