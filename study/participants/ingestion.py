@@ -90,7 +90,12 @@ def ingest_vr(
     """
     samples = ingest.read_headset(path)
     steps = ingest.resample_headset(
-        samples, schedule.n_frames, step_s=1.0 / schedule.rate_hz, start_s=onset_s, max_gap_s=config.max_gap_s, source=path
+        samples,
+        schedule.n_frames,
+        step_s=1.0 / schedule.rate_hz,
+        start_s=onset_s,
+        max_gap_s=config.max_gap_s,
+        source=path,
     )
     if len(steps) != schedule.n_frames:
         raise DataError(f"{path}: resampling gave {len(steps)} steps, the stimulus has {schedule.n_frames}")
@@ -113,4 +118,3 @@ def ingest_vr(
         no_gaze=no_gaze,
     )
     return labels, row
-
