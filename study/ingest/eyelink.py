@@ -18,7 +18,7 @@ preamble, then lines of these kinds, in time order within each recording block:
   continuation lines of the preceding message; empty lines; ``;`` or ``#``
   comments.
 
-Speed (about 30 times MNE-Python's reader on a 10-minute 1000 Hz file, see
+Speed (24 to 32 times MNE-Python's reader on a 10-minute 1000 Hz file, read and framed, see
 benchmarks/ingest_eyelink.py): the file is mapped, not copied, and scanned as
 bytes with numpy (line starts, first characters), never a Python loop per
 line. The sample lines, nearly all of the file, come in a few fixed layouts
