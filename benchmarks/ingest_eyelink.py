@@ -44,8 +44,9 @@ def write_participant(path: Path, duration_s: float = DURATION_S, seed: int = 3)
 
     # The paper's 128 scenarios (640 s) cut to the stimulus length.
     schedule = build_schedule("screen", ScreenScheduleConfig(n_frames=int(round(duration_s * FPS))), seed)
-    simulate_participant(schedule, target_tracks(schedule), ScreenParticipantsConfig(), np.random.default_rng(seed),
-                         path, "P01")
+    simulate_participant(
+        schedule, target_tracks(schedule), ScreenParticipantsConfig(), np.random.default_rng(seed), path, "P01"
+    )
     return schedule.n_frames
 
 
@@ -109,11 +110,15 @@ def main() -> None:
         seconds, cpu_seconds, results = _best_times(readers, args.repeats)
 
         recording, frames = results[OURS]
-        print(f"file: {path.stat().st_size / 1e6:.1f} MB, {len(recording.samples):,} samples at "
-              f"{recording.rate_hz:g} Hz, {len(recording.frame_sync):,} VFRAME messages "
-              "(written by study.participants.simulate_participant with study.participants.asc.write_asc)")
-        print(f"study.ingest: {len(recording.samples):,} samples, {len(recording.frame_sync):,} frame-sync messages "
-              f"kept, {int(frames['x_px'].notna().sum()):,} of {len(frames):,} frames with gaze")
+        print(
+            f"file: {path.stat().st_size / 1e6:.1f} MB, {len(recording.samples):,} samples at "
+            f"{recording.rate_hz:g} Hz, {len(recording.frame_sync):,} VFRAME messages "
+            "(written by study.participants.simulate_participant with study.participants.asc.write_asc)"
+        )
+        print(
+            f"study.ingest: {len(recording.samples):,} samples, {len(recording.frame_sync):,} frame-sync messages "
+            f"kept, {int(frames['x_px'].notna().sum()):,} of {len(frames):,} frames with gaze"
+        )
         for name, result in results.items():
             if name.startswith("mne"):
                 kept = sum("VFRAME" in str(d) for d in result.annotations.description)
@@ -124,18 +129,24 @@ def main() -> None:
         ours_s, ours_cpu = seconds[OURS], cpu_seconds[OURS]
         print(f"best of {args.repeats} {'reader':36s} {'wall s':>7s} {'ratio':>7s} {'CPU s':>7s} {'ratio':>7s}")
         for name, wall in seconds.items():
-            print(f"{name:46s} {wall:7.3f} {wall / ours_s:6.1f}x {cpu_seconds[name]:7.3f} "
-                  f"{cpu_seconds[name] / ours_cpu:6.1f}x")
+            print(
+                f"{name:46s} {wall:7.3f} {wall / ours_s:6.1f}x {cpu_seconds[name]:7.3f} "
+                f"{cpu_seconds[name] / ours_cpu:6.1f}x"
+            )
         mne_name = next((name for name in seconds if name.startswith("mne")), None)
         if mne_name is not None:
             ratio, cpu_ratio = seconds[mne_name] / ours_s, cpu_seconds[mne_name] / ours_cpu
             verdict = "met" if ratio >= 20 else "NOT met"
-            print(f"target (issue 11): study at least 20x faster than MNE -> {ratio:.1f}x wall-clock ({verdict}), "
-                  f"{cpu_ratio:.1f}x CPU time")
+            print(
+                f"target (issue 11): study at least 20x faster than MNE -> {ratio:.1f}x wall-clock ({verdict}), "
+                f"{cpu_ratio:.1f}x CPU time"
+            )
         if load_before is not None:
             load_after = os.getloadavg()
-            print(f"load average (1 min) before and after the runs: {load_before[0]:.2f}, {load_after[0]:.2f} "
-                  f"on {os.cpu_count()} cores")
+            print(
+                f"load average (1 min) before and after the runs: {load_before[0]:.2f}, {load_after[0]:.2f} "
+                f"on {os.cpu_count()} cores"
+            )
 
 
 if __name__ == "__main__":

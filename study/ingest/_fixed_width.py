@@ -75,9 +75,11 @@ class Layout:
     def margin(self) -> int:
         """How many bytes before the line its words reach (a short first column's word starts in the
         line before; those bytes are masked off): a line must start at least this far into the file."""
-        first = min([c.end - _WORD for c in self.columns]
-                    + [c.end - c.width - _WORD for c in self.columns if c.tab_before and c.width >= _WORD]
-                    + [c.end - c.decimals - 1 - _WORD for c in self.columns if c.width > _WORD])
+        first = min(
+            [c.end - _WORD for c in self.columns]
+            + [c.end - c.width - _WORD for c in self.columns if c.tab_before and c.width >= _WORD]
+            + [c.end - c.decimals - 1 - _WORD for c in self.columns if c.width > _WORD]
+        )
         return max(0, -first)
 
     @classmethod
@@ -103,8 +105,17 @@ class Layout:
                 decimals = len(found[3]) if found[3] is not None else 0
                 if int_width > _WORD or decimals >= _WORD or len(found[2]) + decimals > _MAX_DIGITS:
                     return None
-                columns.append(_Column(end, len(text), False, int_width, decimals, tab_before=k > 0,
-                                       digits_only=k == 0 and not found[1]))
+                columns.append(
+                    _Column(
+                        end,
+                        len(text),
+                        False,
+                        int_width,
+                        decimals,
+                        tab_before=k > 0,
+                        digits_only=k == 0 and not found[1],
+                    )
+                )
             offset = end + 1
         return cls(len(line), tuple(columns), status_width)
 
@@ -137,8 +148,9 @@ def status_codes(all_words: np.ndarray, line_ends: np.ndarray, width: int) -> np
 _CHUNK = 32768
 
 
-def read_layout(buf: np.ndarray, line_starts: np.ndarray, line_lengths: np.ndarray,
-                layout: Layout) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+def read_layout(
+    buf: np.ndarray, line_starts: np.ndarray, line_lengths: np.ndarray, layout: Layout
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
     """Decode the numeric columns and the status of the lines that fit ``layout``.
 
     Parameters
@@ -241,8 +253,11 @@ class _Decoder:
         word, fault = _gather(rows, self.word_at, self.word[:, :m]), self.fault[:, :m]
         if column.missing:
             width = column.width + column.tab_before
-            expected = (_byte(0x09, _WORD - width) if column.tab_before else 0) | sum(
-                _byte(0x20, lane) for lane in range(_WORD - column.width, _WORD - 1)) | _byte(0x2E, _WORD - 1)
+            expected = (
+                (_byte(0x09, _WORD - width) if column.tab_before else 0)
+                | sum(_byte(0x20, lane) for lane in range(_WORD - column.width, _WORD - 1))
+                | _byte(0x2E, _WORD - 1)
+            )
             np.bitwise_and(word, u(_lanes(width)), out=fault)
             fault ^= u(expected)
             out.fill(np.nan)

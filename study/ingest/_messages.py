@@ -58,8 +58,9 @@ def _at(matrix: np.ndarray, column: np.ndarray) -> np.ndarray:
     return np.where(inside, values, np.zeros((), dtype=matrix.dtype))
 
 
-def numbers(matrix: np.ndarray, start: np.ndarray, stop: np.ndarray, signs: bytes = b"-+",
-            point: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def numbers(
+    matrix: np.ndarray, start: np.ndarray, stop: np.ndarray, signs: bytes = b"-+", point: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
     """The numbers ``<sign>?<digits>[.<digits>]`` written in ``matrix[row, start:stop]``.
 
     ``signs`` are the signs allowed, ``point`` whether a point is. Returns the values (float64, rounded

@@ -76,9 +76,25 @@ _EVENT_VALUES = {
     "EBLINK": ("blink", ()),
 }
 _EVENT_COLUMNS = (
-    "kind", "eye", "start_ms", "end_ms", "duration_ms", "x_px", "y_px", "pupil", "start_x_px", "start_y_px",
-    "end_x_px", "end_y_px", "amplitude_deg", "peak_velocity_deg_s", "x_resolution_px_deg", "y_resolution_px_deg",
-    "block", "line", "complete",
+    "kind",
+    "eye",
+    "start_ms",
+    "end_ms",
+    "duration_ms",
+    "x_px",
+    "y_px",
+    "pupil",
+    "start_x_px",
+    "start_y_px",
+    "end_x_px",
+    "end_y_px",
+    "amplitude_deg",
+    "peak_velocity_deg_s",
+    "x_resolution_px_deg",
+    "y_resolution_px_deg",
+    "block",
+    "line",
+    "complete",
 )
 
 
@@ -171,8 +187,14 @@ def read_eyelink(
     return _read_eyelink(path, frame_pattern=frame_pattern, encoding=encoding, allow_truncated=allow_truncated)
 
 
-def _read_eyelink(path: str | Path, *, frame_pattern: str | None = None, encoding: str = "utf-8",
-                  allow_truncated: bool = False, fast: bool = True) -> EyeLinkRecording:
+def _read_eyelink(
+    path: str | Path,
+    *,
+    frame_pattern: str | None = None,
+    encoding: str = "utf-8",
+    allow_truncated: bool = False,
+    fast: bool = True,
+) -> EyeLinkRecording:
     """:func:`read_eyelink`; ``fast=False`` reads every line by the general readers only.
 
     The general readers are pandas' C reader for the sample lines (their status fields cut out as text),
@@ -498,8 +520,9 @@ class _AscParser:
         with_res = expected + 2 if names else expected
         if len(tokens) not in (expected, with_res) or tokens[1] not in ("L", "R"):
             raise self.fail(
-                index, f"{tokens[0]} line has {len(tokens) - 1} values, expected {expected - 1} "
-                f"(eye, start, end, duration{', ' if names else ''}{', '.join(names)})"
+                index,
+                f"{tokens[0]} line has {len(tokens) - 1} values, expected {expected - 1} "
+                f"(eye, start, end, duration{', ' if names else ''}{', '.join(names)})",
             )
         for token in tokens[2:]:
             self._number(index, token, tokens[0])
@@ -527,8 +550,9 @@ class _AscParser:
             i = int(np.flatnonzero(~(np.diff(time_ms) > 0))[0]) + 1
             what = "repeats" if time_ms[i] == time_ms[i - 1] else "goes back from"
             raise self.fail(
-                int(lines[i]), f"sample time {time_ms[i]:g} ms {what} the previous sample's {time_ms[i - 1]:g} ms "
-                f"(line {int(lines[i - 1]) + 1}); sample timestamps must increase"
+                int(lines[i]),
+                f"sample time {time_ms[i]:g} ms {what} the previous sample's {time_ms[i - 1]:g} ms "
+                f"(line {int(lines[i - 1]) + 1}); sample timestamps must increase",
             )
         return samples
 
@@ -561,12 +585,14 @@ class _AscParser:
                 status[rest] = _fixed_width.status_codes(words, self.ends[lines[rest]], status_width)
             table["status"] = _status_categorical(status, status_width)
         elif status_width:  # the general path: the last bytes of each line as text
-            table["status"] = pd.Categorical([self.raw[end - status_width : end].decode("ascii", "replace")
-                                              for end in self.ends[lines].tolist()])
+            table["status"] = pd.Categorical(
+                [self.raw[end - status_width : end].decode("ascii", "replace") for end in self.ends[lines].tolist()]
+            )
         return table
 
-    def _fixed_width_samples(self, lines: np.ndarray, n_numeric: int,
-                             status_width: int) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+    def _fixed_width_samples(
+        self, lines: np.ndarray, n_numeric: int, status_width: int
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
         """The numeric columns and status codes of the lines that fit the layout of their length.
 
         Returns the columns (a row each), the status codes (None without status) and the positions of
@@ -626,9 +652,16 @@ class _AscParser:
             raise self._sample_error(block, names, lines)
         try:
             table = pd.read_csv(
-                io.BytesIO(data), sep="\t", header=None, names=[*names, "status"][: n_numeric + block.has_status],
-                usecols=range(n_numeric), dtype=np.float64, na_values=list(_MISSING), keep_default_na=False,
-                engine="c", lineterminator="\n",  # (a stray carriage return is a byte like any other)
+                io.BytesIO(data),
+                sep="\t",
+                header=None,
+                names=[*names, "status"][: n_numeric + block.has_status],
+                usecols=range(n_numeric),
+                dtype=np.float64,
+                na_values=list(_MISSING),
+                keep_default_na=False,
+                engine="c",
+                lineterminator="\n",  # (a stray carriage return is a byte like any other)
             )
         except (ValueError, pd.errors.ParserError):
             raise self._sample_error(block, names, lines) from None
@@ -649,9 +682,11 @@ class _AscParser:
         extras = names[1 + 3 * n_eyes :]
         n_fields = self._field_counts(lines)
         expected = n_numeric + block.has_status
-        described = (f"{eyes}{', ' + ', '.join(extras) if extras else ''}"
-                     f"{', with status' if block.has_status else ''}, "
-                     f"as the SAMPLES line at line {block.samples_line + 1} declares")
+        described = (
+            f"{eyes}{', ' + ', '.join(extras) if extras else ''}"
+            f"{', with status' if block.has_status else ''}, "
+            f"as the SAMPLES line at line {block.samples_line + 1} declares"
+        )
         wrong = np.flatnonzero(n_fields != expected)
         if len(wrong):
             i = int(wrong[0])
@@ -707,8 +742,14 @@ class _AscParser:
         for number, extra in self.continuations:
             texts[number] = texts[number] + "\n" + extra
         table = pd.DataFrame(
-            {"time_ms": time_ms, "offset": offset, "onset_ms": time_ms - offset, "text": texts,
-             "block": self._block_of_lines(lines).astype(np.int32), "line": lines.astype(np.int64) + 1}
+            {
+                "time_ms": time_ms,
+                "offset": offset,
+                "onset_ms": time_ms - offset,
+                "text": texts,
+                "block": self._block_of_lines(lines).astype(np.int32),
+                "line": lines.astype(np.int64) + 1,
+            }
         )
         return table, bulk
 
@@ -726,8 +767,9 @@ class _AscParser:
         parts += [{name: np.asarray([value]) for name, value in blink.items()} for blink in self._open_blinks(eblinks)]
         return _events_frame(parts)
 
-    def _events_of_kind(self, head: str,
-                        lines: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[dict[str, np.ndarray]]]:
+    def _events_of_kind(
+        self, head: str, lines: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, list[dict[str, np.ndarray]]]:
         """The eyes and blocks of one kind's end lines, and their columns (a table per number of values)."""
         kind, names = _EVENT_VALUES[head]
         expected = 5 + len(names)
@@ -741,8 +783,11 @@ class _AscParser:
             rows = [text.split() for text in self._texts(lines)]
             lengths = np.array([len(r) for r in rows])
             eyes = np.array([r[1] if len(r) > 1 else "" for r in rows], dtype=object)
-            if (not set(lengths.tolist()) <= allowed or not np.isin(eyes, ("L", "R")).all()
-                    or any(row[0] != head for row in rows)):
+            if (
+                not set(lengths.tolist()) <= allowed
+                or not np.isin(eyes, ("L", "R")).all()
+                or any(row[0] != head for row in rows)
+            ):
                 for index, row in zip(lines.tolist(), rows, strict=True):
                     self._check_event_line(index, row)  # raises on the first bad line
         block = self._block_of_lines(lines)
@@ -760,17 +805,25 @@ class _AscParser:
                     for j in chosen.tolist():
                         self._check_event_line(int(lines[j]), rows[j])  # raises on the first bad value
             values = values.reshape(len(chosen), n_tokens - 2)
-            table = {"kind": np.full(len(chosen), kind, dtype=object), "eye": eyes[chosen], "start_ms": values[:, 0],
-                     "end_ms": values[:, 1], "duration_ms": values[:, 2], "block": block[chosen],
-                     "line": lines[chosen] + 1, "complete": np.ones(len(chosen), dtype=bool)}
+            table = {
+                "kind": np.full(len(chosen), kind, dtype=object),
+                "eye": eyes[chosen],
+                "start_ms": values[:, 0],
+                "end_ms": values[:, 1],
+                "duration_ms": values[:, 2],
+                "block": block[chosen],
+                "line": lines[chosen] + 1,
+                "complete": np.ones(len(chosen), dtype=bool),
+            }
             table.update({name: values[:, 3 + k] for k, name in enumerate(names)})
             if n_tokens == expected + 2:
                 table["x_resolution_px_deg"], table["y_resolution_px_deg"] = values[:, -2], values[:, -1]
             tables.append(table)
         return eyes, block, tables
 
-    def _uniform_tokens(self, lines: np.ndarray, head: str,
-                        allowed: set[int]) -> tuple[int, np.ndarray, np.ndarray] | None:
+    def _uniform_tokens(
+        self, lines: np.ndarray, head: str, allowed: set[int]
+    ) -> tuple[int, np.ndarray, np.ndarray] | None:
         """Eyes and values of event lines that all have the same allowed number of blank-separated tokens.
 
         Read on the bytes: the tokens from where blanks start and stop, the numbers by
@@ -801,8 +854,10 @@ class _AscParser:
         # The first token is the line's kind (the line classification only looked at its first bytes).
         padded = np.concatenate([b, np.zeros(_messages.TOKEN, dtype=np.uint8)])
         kind = _fixed_width.records(padded, len(head))[token_start[:, 0]].view(np.uint8).reshape(-1, len(head))
-        if not ((token_stop[:, 0] - token_start[:, 0] == len(head)).all()
-                and (kind == np.frombuffer(head.encode(), dtype=np.uint8)).all()):
+        if not (
+            (token_stop[:, 0] - token_start[:, 0] == len(head)).all()
+            and (kind == np.frombuffer(head.encode(), dtype=np.uint8)).all()
+        ):
             return None
         eye = b[token_start[:, 1]]
         if not ((token_stop[:, 1] - token_start[:, 1] == 1) & ((eye == ord("L")) | (eye == ord("R")))).all():
@@ -826,8 +881,10 @@ class _AscParser:
         Their samples are blink samples all the same (a blink at the end of a recording).
         """
         out = []
-        marks = sorted([(b, eye, line, "start", t) for b, eye, t, line in self.blink_starts]
-                       + [(b, eye, line, "end", np.nan) for b, eye, line in eblinks])
+        marks = sorted(
+            [(b, eye, line, "start", t) for b, eye, t, line in self.blink_starts]
+            + [(b, eye, line, "end", np.nan) for b, eye, line in eblinks]
+        )
         open_at: dict[tuple[int, str], tuple[float, int]] = {}
         for b, eye, line, what, t in marks:
             if what == "start":
@@ -836,8 +893,18 @@ class _AscParser:
                 open_at.pop((b, eye), None)
         for (b, eye), (start_ms, line) in sorted(open_at.items()):
             end_ms = max(self.blocks[b].end_ms, start_ms)
-            out.append({"kind": "blink", "eye": eye, "start_ms": start_ms, "end_ms": end_ms,
-                        "duration_ms": end_ms - start_ms, "block": b, "line": line + 1, "complete": False})
+            out.append(
+                {
+                    "kind": "blink",
+                    "eye": eye,
+                    "start_ms": start_ms,
+                    "end_ms": end_ms,
+                    "duration_ms": end_ms - start_ms,
+                    "block": b,
+                    "line": line + 1,
+                    "complete": False,
+                }
+            )
         return out
 
     def _texts(self, lines: np.ndarray) -> list[str]:
@@ -850,22 +917,40 @@ class _AscParser:
         for b in self.blocks:
             rows.append(
                 {
-                    "block": b.index, "start_ms": b.start_ms, "end_ms": b.end_ms, "eyes": b.sample_eyes or b.eyes,
-                    "has_samples": b.has_samples, "has_events": b.has_events, "sample_type": b.sample_type,
-                    "rate_hz": b.rate_hz, "tracking": b.tracking, "filter": b.filter, "pupil_type": b.pupil_type,
-                    "prescaler": b.prescaler, "vprescaler": b.vprescaler, "velocity": b.velocity,
-                    "resolution": b.resolution, "input": b.input, "has_status": b.has_status,
-                    "events_rate_hz": b.events_rate_hz, "end_x_resolution": b.end_x_resolution,
-                    "end_y_resolution": b.end_y_resolution, "n_samples": b.n_samples, "complete": b.complete,
-                    "start_line": b.start_line + 1, "end_line": b.end_line + 1,
+                    "block": b.index,
+                    "start_ms": b.start_ms,
+                    "end_ms": b.end_ms,
+                    "eyes": b.sample_eyes or b.eyes,
+                    "has_samples": b.has_samples,
+                    "has_events": b.has_events,
+                    "sample_type": b.sample_type,
+                    "rate_hz": b.rate_hz,
+                    "tracking": b.tracking,
+                    "filter": b.filter,
+                    "pupil_type": b.pupil_type,
+                    "prescaler": b.prescaler,
+                    "vprescaler": b.vprescaler,
+                    "velocity": b.velocity,
+                    "resolution": b.resolution,
+                    "input": b.input,
+                    "has_status": b.has_status,
+                    "events_rate_hz": b.events_rate_hz,
+                    "end_x_resolution": b.end_x_resolution,
+                    "end_y_resolution": b.end_y_resolution,
+                    "n_samples": b.n_samples,
+                    "complete": b.complete,
+                    "start_line": b.start_line + 1,
+                    "end_line": b.end_line + 1,
                 }
             )
         return pd.DataFrame(rows)
 
     def _calibrations_table(self, messages: pd.DataFrame) -> pd.DataFrame:
         times = messages["time_ms"].to_numpy()
-        rows = [{**row, "time_ms": times[row.pop("message")] if row["message"] >= 0 else np.nan}
-                for row in (dict(r) for r in self.calibrations)]
+        rows = [
+            {**row, "time_ms": times[row.pop("message")] if row["message"] >= 0 else np.nan}
+            for row in (dict(r) for r in self.calibrations)
+        ]
         # Results come in later messages: "!CAL CALIBRATION HV9 L LEFT GOOD",
         # "!CAL VALIDATION ... ERROR 0.27 avg. 0.83 max".
         cal = messages[messages["text"].str.startswith("!CAL ", na=False)] if len(messages) else messages
@@ -873,9 +958,16 @@ class _AscParser:
             found = _VALIDATION.match(text)
             if found:
                 rows.append(
-                    {"time_ms": time_ms, "kind": "validation", "eye": found["eye"], "points": found["points"],
-                     "result": found["result"], "error_avg_deg": float(found["avg"]) if found["avg"] else np.nan,
-                     "error_max_deg": float(found["max"]) if found["max"] else np.nan, "line": line}
+                    {
+                        "time_ms": time_ms,
+                        "kind": "validation",
+                        "eye": found["eye"],
+                        "points": found["points"],
+                        "result": found["result"],
+                        "error_avg_deg": float(found["avg"]) if found["avg"] else np.nan,
+                        "error_max_deg": float(found["max"]) if found["max"] else np.nan,
+                        "line": line,
+                    }
                 )
                 continue
             found = _CAL_RESULT.match(text)
@@ -891,8 +983,13 @@ class _AscParser:
         return table.sort_values("line", kind="stable").reset_index(drop=True)
 
 
-def _frame_sync(messages: pd.DataFrame, bulk: _messages.Messages | None, continued: np.ndarray,
-                frame_pattern: str | None, source: Path) -> pd.DataFrame:
+def _frame_sync(
+    messages: pd.DataFrame,
+    bulk: _messages.Messages | None,
+    continued: np.ndarray,
+    frame_pattern: str | None,
+    source: Path,
+) -> pd.DataFrame:
     """The frame-sync table: Data Viewer's VFRAME messages in bulk where they are written the usual way.
 
     ``bulk`` is what :func:`_messages.read_messages` read of the MSG lines (None: nothing), ``continued``
@@ -913,9 +1010,16 @@ def _frame_sync(messages: pd.DataFrame, bulk: _messages.Messages | None, continu
     candidates = np.flatnonzero(whole)
     read, values = _messages.vframes(bulk, candidates)
     rows = candidates[read]
-    fast = pd.DataFrame({"frame": values["frame"], "time_ms": messages["onset_ms"].to_numpy(np.float64)[rows],
-                         "x": values["x"], "y": values["y"], "video": values["video"],
-                         "line": messages["line"].to_numpy(np.int64)[rows]})
+    fast = pd.DataFrame(
+        {
+            "frame": values["frame"],
+            "time_ms": messages["onset_ms"].to_numpy(np.float64)[rows],
+            "x": values["x"],
+            "y": values["y"],
+            "video": values["video"],
+            "line": messages["line"].to_numpy(np.int64)[rows],
+        }
+    )
     # The rest for the regular expression: the texts not read in bulk or continued, and the "!V" ones
     # not read here.
     rest = bulk.regex.copy()
@@ -935,19 +1039,32 @@ def _frame_sync(messages: pd.DataFrame, bulk: _messages.Messages | None, continu
 
 def _events_frame(parts: list[dict[str, np.ndarray]]) -> pd.DataFrame:
     """The events table of its parts (columns of rows of one kind and number of values), by start and line."""
+
     def column(name: str, part: dict[str, np.ndarray]) -> np.ndarray:
         if name in part:
             return np.asarray(part[name])
         n = len(part["line"])
         return np.full(n, "", dtype=object) if name in ("kind", "eye") else np.full(n, np.nan)
 
-    joined = {name: np.concatenate([column(name, part) for part in parts]) if parts else np.empty(0)
-              for name in _EVENT_COLUMNS}
+    joined = {
+        name: np.concatenate([column(name, part) for part in parts]) if parts else np.empty(0)
+        for name in _EVENT_COLUMNS
+    }
     order = np.lexsort((joined["line"], joined["start_ms"])) if len(joined["line"]) else np.empty(0, np.int64)
-    dtypes = {"block": np.int32, "line": np.int64, "complete": bool, "start_ms": np.float64, "end_ms": np.float64,
-              "duration_ms": np.float64}
-    return pd.DataFrame({name: values[order].astype(dtypes[name], copy=False) if name in dtypes else values[order]
-                         for name, values in joined.items()})
+    dtypes = {
+        "block": np.int32,
+        "line": np.int64,
+        "complete": bool,
+        "start_ms": np.float64,
+        "end_ms": np.float64,
+        "duration_ms": np.float64,
+    }
+    return pd.DataFrame(
+        {
+            name: values[order].astype(dtypes[name], copy=False) if name in dtypes else values[order]
+            for name, values in joined.items()
+        }
+    )
 
 
 def _commonest_length(length: np.ndarray) -> tuple[int, int]:

@@ -42,7 +42,16 @@ from study.errors import DataError
 from study.ingest.recording import EyeLinkRecording
 
 FRAME_COLUMNS = (
-    "frame", "start_ms", "x_px", "y_px", "n_expected", "n_samples", "n_valid", "n_blink", "n_missing", "n_offscreen",
+    "frame",
+    "start_ms",
+    "x_px",
+    "y_px",
+    "n_expected",
+    "n_samples",
+    "n_valid",
+    "n_blink",
+    "n_missing",
+    "n_offscreen",
 )
 
 
@@ -164,8 +173,15 @@ def bin_to_frames(
     sync = _usable_sync(frame_sync, first_frame, video, gaze.source)
     spans = _frame_spans(gaze, grid, sync)
     counts = _count_samples(gaze, spans.lo, spans.hi, screen_width_px, screen_height_px)
-    return pd.DataFrame({"frame": np.arange(n_frames), "start_ms": spans.start_ms, **counts.means,
-                         "n_expected": spans.n_expected, **counts.numbers})
+    return pd.DataFrame(
+        {
+            "frame": np.arange(n_frames),
+            "start_ms": spans.start_ms,
+            **counts.means,
+            "n_expected": spans.n_expected,
+            **counts.numbers,
+        }
+    )
 
 
 @dataclass(frozen=True)
@@ -181,8 +197,14 @@ class _Gaze:
     source: str | Path
 
 
-def _gaze_input(recording_or_samples: EyeLinkRecording | pd.DataFrame, frame_sync: pd.DataFrame | None, *,
-                rate_hz: float | None, eye: str, source: str | Path | None) -> tuple[_Gaze, pd.DataFrame]:
+def _gaze_input(
+    recording_or_samples: EyeLinkRecording | pd.DataFrame,
+    frame_sync: pd.DataFrame | None,
+    *,
+    rate_hz: float | None,
+    eye: str,
+    source: str | Path | None,
+) -> tuple[_Gaze, pd.DataFrame]:
     """The samples' gaze and the frame-sync table to use (a recording's own unless one is given)."""
     if isinstance(recording_or_samples, EyeLinkRecording):
         recording = recording_or_samples
@@ -240,8 +262,7 @@ class _FrameSpans:
 def _frame_spans(gaze: _Gaze, grid: _FrameGrid, sync: pd.DataFrame) -> _FrameSpans:
     """Lay every period on its anchor, the first sample at or after its first frame's sync onset."""
     time_ms, slot_ms, offsets, period = gaze.time_ms, grid.slot_ms, grid.offsets, grid.period
-    period_sync_ms = _sync_times(sync, np.arange(grid.n_periods) * period, grid.fps, period, grid.n_frames,
-                                 gaze.source)
+    period_sync_ms = _sync_times(sync, np.arange(grid.n_periods) * period, grid.fps, period, grid.n_frames, gaze.source)
     anchor_index = np.searchsorted(time_ms, period_sync_ms - 1e-9, side="left")
     if period_sync_ms[0] < time_ms[0] - slot_ms:
         raise DataError(
@@ -326,8 +347,13 @@ def _count_samples(gaze: _Gaze, lo: np.ndarray, hi: np.ndarray, width_px: float,
         total[n_samples == 0] = 0.0
         with np.errstate(invalid="ignore", divide="ignore"):
             means[name] = np.where(n_valid > 0, total / n_valid, np.nan)
-    numbers = {"n_samples": n_samples, "n_valid": n_valid, "n_blink": n_blink, "n_missing": n_missing,
-               "n_offscreen": n_samples - n_valid - n_blink - n_missing}
+    numbers = {
+        "n_samples": n_samples,
+        "n_valid": n_valid,
+        "n_blink": n_blink,
+        "n_missing": n_missing,
+        "n_offscreen": n_samples - n_valid - n_blink - n_missing,
+    }
     return _Counts(means, numbers)
 
 
@@ -343,8 +369,9 @@ def _gaze_from_table(samples: pd.DataFrame, source: str | Path | None) -> tuple[
     bad = np.flatnonzero(np.diff(time_ms) <= 0)
     if len(bad):
         i = int(bad[0]) + 1
-        raise DataError(f"{source or 'samples'}: sample {i} at {time_ms[i]:g} ms is not after the previous one; "
-                        "times must increase")
+        raise DataError(
+            f"{source or 'samples'}: sample {i} at {time_ms[i]:g} ms is not after the previous one; times must increase"
+        )
     return time_ms, samples["x_px"].to_numpy(np.float64), samples["y_px"].to_numpy(np.float64), blink
 
 
@@ -396,8 +423,9 @@ def _usable_sync(frame_sync: pd.DataFrame, first_frame: int, video: str | None, 
     return pd.DataFrame({"index": frame, "time_ms": time_ms})
 
 
-def _sync_times(sync: pd.DataFrame, frames: np.ndarray, fps: float, period: int, n_frames: int,
-                source: str | Path) -> np.ndarray:
+def _sync_times(
+    sync: pd.DataFrame, frames: np.ndarray, fps: float, period: int, n_frames: int, source: str | Path
+) -> np.ndarray:
     """Onset of each wanted stimulus frame: its message, else interpolated between neighbours."""
     index = sync["index"].to_numpy(np.int64)
     time_ms = sync["time_ms"].to_numpy(np.float64)

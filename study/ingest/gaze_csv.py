@@ -35,8 +35,9 @@ REQUIRED = ("time_ms", "x_px", "y_px")
 OPTIONAL = ("pupil", "blink", "frame", "message")
 
 
-def read_gaze_csv(path: str | Path, *, frame_pattern: str | None = None,
-                  rate_hz: float | None = None) -> EyeLinkRecording:
+def read_gaze_csv(
+    path: str | Path, *, frame_pattern: str | None = None, rate_hz: float | None = None
+) -> EyeLinkRecording:
     """Read the plain gaze CSV into the same recording type as :func:`read_eyelink`.
 
     Parameters
@@ -97,24 +98,45 @@ def read_gaze_csv(path: str | Path, *, frame_pattern: str | None = None,
     if len(bad):
         i = int(bad[0]) + 1
         what = "repeats" if time_ms[i] == time_ms[i - 1] else "goes back from"
-        raise DataError(f"{path}:{i + 2}: time {time_ms[i]:g} ms {what} the previous row's {time_ms[i - 1]:g} ms; "
-                        "times must increase")
-    samples = pd.DataFrame({"time_ms": time_ms, "block": np.zeros(len(table), np.int32),
-                            "x_px": numbers("x_px", True), "y_px": numbers("y_px", True)})
+        raise DataError(
+            f"{path}:{i + 2}: time {time_ms[i]:g} ms {what} the previous row's {time_ms[i - 1]:g} ms; "
+            "times must increase"
+        )
+    samples = pd.DataFrame(
+        {
+            "time_ms": time_ms,
+            "block": np.zeros(len(table), np.int32),
+            "x_px": numbers("x_px", True),
+            "y_px": numbers("y_px", True),
+        }
+    )
     if "pupil" in table:
         samples["pupil"] = numbers("pupil", True)
     events = _blink_events(numbers("blink", False) if "blink" in table else None, time_ms, path)
 
-    messages = pd.DataFrame({"time_ms": np.empty(0), "offset": np.empty(0, np.int64), "onset_ms": np.empty(0),
-                             "text": np.empty(0, dtype=object), "block": np.empty(0, np.int32),
-                             "line": np.empty(0, np.int64)})
+    messages = pd.DataFrame(
+        {
+            "time_ms": np.empty(0),
+            "offset": np.empty(0, np.int64),
+            "onset_ms": np.empty(0),
+            "text": np.empty(0, dtype=object),
+            "block": np.empty(0, np.int32),
+            "line": np.empty(0, np.int64),
+        }
+    )
     if "message" in table:
         has = (table["message"].str.strip() != "").to_numpy()
         rows = np.flatnonzero(has)
-        messages = pd.DataFrame({"time_ms": time_ms[rows], "offset": np.zeros(len(rows), np.int64),
-                                 "onset_ms": time_ms[rows],
-                                 "text": table["message"].str.strip().to_numpy()[rows].astype(object),
-                                 "block": np.zeros(len(rows), np.int32), "line": rows.astype(np.int64) + 2})
+        messages = pd.DataFrame(
+            {
+                "time_ms": time_ms[rows],
+                "offset": np.zeros(len(rows), np.int64),
+                "onset_ms": time_ms[rows],
+                "text": table["message"].str.strip().to_numpy()[rows].astype(object),
+                "block": np.zeros(len(rows), np.int32),
+                "line": rows.astype(np.int64) + 2,
+            }
+        )
     frame_sync = frame_sync_from_messages(messages, frame_pattern, source=path)
     if "frame" in table:
         if len(frame_sync):
@@ -122,16 +144,45 @@ def read_gaze_csv(path: str | Path, *, frame_pattern: str | None = None,
         frame_sync = _frame_column_sync(numbers("frame", True), time_ms, path)
     if rate_hz is None:
         rate_hz = float(round(1000.0 / float(np.median(np.diff(time_ms))))) if len(time_ms) > 1 else np.nan
-    blocks = pd.DataFrame([{
-        "block": 0, "start_ms": time_ms[0], "end_ms": time_ms[-1], "eyes": "", "has_samples": True,
-        "has_events": len(events) > 0,
-        "sample_type": "GAZE", "rate_hz": rate_hz, "tracking": "", "filter": "", "pupil_type": "", "prescaler": np.nan,
-        "vprescaler": np.nan, "velocity": False, "resolution": False, "input": False, "has_status": False,
-        "events_rate_hz": np.nan, "end_x_resolution": np.nan, "end_y_resolution": np.nan, "n_samples": len(samples),
-        "complete": True, "start_line": 2, "end_line": len(samples) + 1,
-    }])
-    return EyeLinkRecording(path=path, samples=samples, messages=messages, events=events, blocks=blocks,
-                            frame_sync=frame_sync, header=MappingProxyType({}))
+    blocks = pd.DataFrame(
+        [
+            {
+                "block": 0,
+                "start_ms": time_ms[0],
+                "end_ms": time_ms[-1],
+                "eyes": "",
+                "has_samples": True,
+                "has_events": len(events) > 0,
+                "sample_type": "GAZE",
+                "rate_hz": rate_hz,
+                "tracking": "",
+                "filter": "",
+                "pupil_type": "",
+                "prescaler": np.nan,
+                "vprescaler": np.nan,
+                "velocity": False,
+                "resolution": False,
+                "input": False,
+                "has_status": False,
+                "events_rate_hz": np.nan,
+                "end_x_resolution": np.nan,
+                "end_y_resolution": np.nan,
+                "n_samples": len(samples),
+                "complete": True,
+                "start_line": 2,
+                "end_line": len(samples) + 1,
+            }
+        ]
+    )
+    return EyeLinkRecording(
+        path=path,
+        samples=samples,
+        messages=messages,
+        events=events,
+        blocks=blocks,
+        frame_sync=frame_sync,
+        header=MappingProxyType({}),
+    )
 
 
 def _blink_events(blink: np.ndarray | None, time_ms: np.ndarray, path: Path) -> pd.DataFrame:
@@ -143,9 +194,18 @@ def _blink_events(blink: np.ndarray | None, time_ms: np.ndarray, path: Path) -> 
         raise DataError(f"{path}:{int(bad[0]) + 2}: column 'blink' must be 0 or 1, got {blink[bad[0]]:g}")
     edges = np.diff(np.concatenate(([0], (blink != 0).astype(np.int8), [0])))
     first, after = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    return pd.DataFrame({"kind": "blink", "eye": "", "start_ms": time_ms[first], "end_ms": time_ms[after - 1],
-                         "duration_ms": time_ms[after - 1] - time_ms[first], "block": 0, "line": first + 2,
-                         "complete": True})
+    return pd.DataFrame(
+        {
+            "kind": "blink",
+            "eye": "",
+            "start_ms": time_ms[first],
+            "end_ms": time_ms[after - 1],
+            "duration_ms": time_ms[after - 1] - time_ms[first],
+            "block": 0,
+            "line": first + 2,
+            "complete": True,
+        }
+    )
 
 
 def _frame_column_sync(frame: np.ndarray, time_ms: np.ndarray, path: Path) -> pd.DataFrame:
@@ -160,5 +220,13 @@ def _frame_column_sync(frame: np.ndarray, time_ms: np.ndarray, path: Path) -> pd
     value = frame[rows]
     onset = np.concatenate(([True], value[1:] != value[:-1]))
     rows = rows[onset]
-    return pd.DataFrame({"frame": frame[rows].astype(np.int64), "time_ms": time_ms[rows], "x": np.nan, "y": np.nan,
-                         "video": np.full(len(rows), "", dtype=object), "line": rows.astype(np.int64) + 2})
+    return pd.DataFrame(
+        {
+            "frame": frame[rows].astype(np.int64),
+            "time_ms": time_ms[rows],
+            "x": np.nan,
+            "y": np.nan,
+            "video": np.full(len(rows), "", dtype=object),
+            "line": rows.astype(np.int64) + 2,
+        }
+    )

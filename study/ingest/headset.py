@@ -62,8 +62,9 @@ def wrap_deg(angle_deg: np.ndarray | float) -> np.ndarray:
     return (np.asarray(angle_deg, dtype=np.float64) + 180.0) % 360.0 - 180.0
 
 
-def unity_quaternion_to_euler(qx: np.ndarray, qy: np.ndarray, qz: np.ndarray,
-                              qw: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def unity_quaternion_to_euler(
+    qx: np.ndarray, qy: np.ndarray, qz: np.ndarray, qw: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Yaw, pitch and roll in degrees (Unity's ``eulerAngles``, wrapped) of Unity quaternions.
 
     Parameters
@@ -241,8 +242,9 @@ def resample_headset(
     _check_increasing(time_s, source, first_line=2)
     steps = start_s + np.arange(n_steps) * step_s
     if steps[0] < time_s[0] - max_gap_s:
-        raise DataError(f"{source}: the headset recording starts at {time_s[0]:g} s, "
-                        f"after the stimulus onset at {start_s:g} s")
+        raise DataError(
+            f"{source}: the headset recording starts at {time_s[0]:g} s, after the stimulus onset at {start_s:g} s"
+        )
     if steps[-1] > time_s[-1] + max_gap_s:
         raise DataError(
             f"{source}: the headset recording ({time_s[0]:g} to {time_s[-1]:g} s) is shorter than the stimulus "

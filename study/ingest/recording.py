@@ -19,14 +19,15 @@ import pandas as pd
 from study.errors import ProtocolError
 from study.ingest._messages import floats
 
-VFRAME_PATTERN = (r"^!V\s+VFRAME\s+(?P<frame>-?\d+)\s+(?P<x>[-+]?\d+(?:\.\d*)?)\s+(?P<y>[-+]?\d+(?:\.\d*)?)"
-                  r"\s+(?P<video>\S+)")
+VFRAME_PATTERN = (
+    r"^!V\s+VFRAME\s+(?P<frame>-?\d+)\s+(?P<x>[-+]?\d+(?:\.\d*)?)\s+(?P<y>[-+]?\d+(?:\.\d*)?)"
+    r"\s+(?P<video>\S+)"
+)
 """Data Viewer's video frame message, ``!V VFRAME <frame> <x> <y> <video>``.
 
 ``x`` and ``y`` are the top-left corner of the video on the display; anything
 after the video file name (e.g. Experiment Builder's ``resize W H``) is ignored.
 """
-
 
 
 class GazeArrays(NamedTuple):
@@ -211,8 +212,10 @@ class EyeLinkRecording:
             any_blink = np.logical_or.reduce(blink_eyes)
             with np.errstate(invalid="ignore", divide="ignore"):
                 out_x, out_y, out_p = (
-                    np.sum([np.where(v, per_eye[side][k], 0.0) for side, v in zip(use, valid_eyes, strict=True)],
-                           axis=0) / n_valid
+                    np.sum(
+                        [np.where(v, per_eye[side][k], 0.0) for side, v in zip(use, valid_eyes, strict=True)], axis=0
+                    )
+                    / n_valid
                     for k in range(3)
                 )
             valid = n_valid > 0

@@ -24,6 +24,7 @@ MONO_START = [
 
 def sample(t: float, x: float | None, y: float | None, pupil: float, status: str = "...") -> str:
     """A monocular sample line as edf2asc writes it (``.`` for a missing position)."""
+
     def fmt(v: float | None) -> str:
         return "   ." if v is None else f"{v:7.1f}"
 
@@ -33,5 +34,3 @@ def sample(t: float, x: float | None, y: float | None, pupil: float, status: str
 def timestamp(t: float) -> str:
     """A timestamp as edf2asc prints it: whole milliseconds, or one decimal at 2000 Hz."""
     return str(int(t)) if float(t).is_integer() else f"{t:.1f}"
-
-

@@ -5,8 +5,13 @@ import importlib
 
 import pytest
 
-MODULES = ["study.ingest.eyelink", "study.ingest.framing", "study.ingest.headset", "study.ingest.gaze_csv",
-           "study.ingest.recording"]
+MODULES = [
+    "study.ingest.eyelink",
+    "study.ingest.framing",
+    "study.ingest.headset",
+    "study.ingest.gaze_csv",
+    "study.ingest.recording",
+]
 
 
 @pytest.mark.parametrize("name", MODULES)

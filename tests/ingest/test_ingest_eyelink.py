@@ -7,10 +7,11 @@ import re
 import numpy as np
 import pandas as pd
 import pytest
-from _ingest_asc import FIXTURES, HEADER, MONO_START, sample
 
 from study.errors import DataError, ProtocolError
 from study.ingest import read_eyelink
+
+from _ingest_asc import FIXTURES, HEADER, MONO_START, sample
 
 # -- the real files (values read off the files by hand) --------------------------------------------------
 
@@ -19,11 +20,21 @@ def test_binocular_fixture():
     rec = read_eyelink(FIXTURES / "eyelink_binocular_example.asc")
     s = rec.samples
     assert len(s) == 368  # grep -c '^[0-9]'
-    assert list(s.columns) == ["time_ms", "block", "x_left_px", "y_left_px", "pupil_left",
-                               "x_right_px", "y_right_px", "pupil_right", "status"]
+    assert list(s.columns) == [
+        "time_ms",
+        "block",
+        "x_left_px",
+        "y_left_px",
+        "pupil_left",
+        "x_right_px",
+        "y_right_px",
+        "pupil_right",
+        "status",
+    ]
     # line 142: 1408660  964.3  541.5  288.0  960.5  538.8  305.0  .....
-    assert s.iloc[0][["time_ms", "x_left_px", "y_left_px", "pupil_left", "x_right_px", "y_right_px",
-                      "pupil_right"]].tolist() == [1408660.0, 964.3, 541.5, 288.0, 960.5, 538.8, 305.0]
+    assert s.iloc[0][
+        ["time_ms", "x_left_px", "y_left_px", "pupil_left", "x_right_px", "y_right_px", "pupil_right"]
+    ].tolist() == [1408660.0, 964.3, 541.5, 288.0, 960.5, 538.8, 305.0]
     assert s.iloc[0]["status"] == "....."
     # line 158: 1408787  .  .  0.0  933.4  568.2  298.0  .C...  (left eye in a blink, right tracked)
     row = s[s["time_ms"] == 1408787].iloc[0]
@@ -33,9 +44,18 @@ def test_binocular_fixture():
     assert s["status"].value_counts().to_dict() == {".....": 269, ".C.C.": 80, ".C...": 15, "..R..": 2, ".C..R": 2}
     block = rec.blocks.iloc[0]
     assert (block["eyes"], block["rate_hz"], block["pupil_type"], block["tracking"], block["filter"]) == (
-        "LR", 1000.0, "AREA", "CR", "2")
+        "LR",
+        1000.0,
+        "AREA",
+        "CR",
+        "2",
+    )
     assert (block["start_ms"], block["end_ms"], block["end_x_resolution"], block["end_y_resolution"]) == (
-        1408660, 1408901, 47.75, 45.92)
+        1408660,
+        1408901,
+        47.75,
+        45.92,
+    )
     assert rec.events["kind"].value_counts().to_dict() == {"fixation": 4, "saccade": 2, "blink": 2}
     blink_r = rec.events[(rec.events["kind"] == "blink") & (rec.events["eye"] == "R")].iloc[0]
     # EBLINK R 1408793 1408872 80
@@ -79,8 +99,9 @@ def test_monocular_fixture_with_input_column_and_offsets():
     assert rec.inputs["time_ms"].tolist() == [2117909, 2126823, 2137650, 2153108, 2154556]
     # ESACC L 2339227 2339245 19 673.2 523.8 629.0 531.4 1.21 103
     esacc = rec.events[rec.events["kind"] == "saccade"].iloc[0]
-    assert esacc[["start_ms", "end_ms", "duration_ms", "start_x_px", "end_y_px", "amplitude_deg",
-                  "peak_velocity_deg_s"]].tolist() == [2339227, 2339245, 19, 673.2, 531.4, 1.21, 103]
+    assert esacc[
+        ["start_ms", "end_ms", "duration_ms", "start_x_px", "end_y_px", "amplitude_deg", "peak_velocity_deg_s"]
+    ].tolist() == [2339227, 2339245, 19, 673.2, 531.4, 1.21, 103]
     assert rec.frame_sync.empty  # no VFRAME messages in the file
 
 
@@ -165,8 +186,18 @@ def test_every_line_type(write_asc):
     assert s["time_ms"].tolist() == [1000, 1001, 1002, 1003, 2000.0, 2000.5, 2001.0]
     # Monocular block with VEL, RES and INPUT columns.
     first = s.iloc[0]
-    assert first[["x_px", "y_px", "pupil", "x_velocity_deg_s", "y_velocity_deg_s", "x_resolution_px_deg",
-                  "y_resolution_px_deg", "input"]].tolist() == [500.0, 400.0, 1000.0, 12.5, -3.0, 38.0, 37.5, 127.0]
+    assert first[
+        [
+            "x_px",
+            "y_px",
+            "pupil",
+            "x_velocity_deg_s",
+            "y_velocity_deg_s",
+            "x_resolution_px_deg",
+            "y_resolution_px_deg",
+            "input",
+        ]
+    ].tolist() == [500.0, 400.0, 1000.0, 12.5, -3.0, 38.0, 37.5, 127.0]
     assert s["status"].tolist()[:4] == ["...", "I..", "...", ".C."]
     assert np.isnan(s.iloc[3]["x_px"]) and np.isnan(s.iloc[3]["x_velocity_deg_s"]) and s.iloc[3]["pupil"] == 0
     # Binocular block at 2000 Hz: 5-character status, each eye's '.'.
@@ -181,12 +212,16 @@ def test_every_line_type(write_asc):
     assert blocks["n_samples"].tolist() == [4, 3] and blocks["start_line"].tolist() == [16, 37]
 
     m = rec.messages
-    assert m["text"].tolist() == ["DISPLAY_COORDS 0 0 1919 1079", "!CAL",
-                                  "!CAL eye check box: (L,R,T,B)\n-65     6   -72     7",
-                                  "!CAL CALIBRATION HV9 L LEFT    GOOD",
-                                  "!CAL VALIDATION HV9 L LEFT  GOOD ERROR 0.27 avg. 0.83 max  OFFSET 0.11 deg. "
-                                  "3.7,2.4 pix.",
-                                  "TRIALID 1", "!V VFRAME 1 0 0 video.mp4", "between blocks"]
+    assert m["text"].tolist() == [
+        "DISPLAY_COORDS 0 0 1919 1079",
+        "!CAL",
+        "!CAL eye check box: (L,R,T,B)\n-65     6   -72     7",
+        "!CAL CALIBRATION HV9 L LEFT    GOOD",
+        "!CAL VALIDATION HV9 L LEFT  GOOD ERROR 0.27 avg. 0.83 max  OFFSET 0.11 deg. 3.7,2.4 pix.",
+        "TRIALID 1",
+        "!V VFRAME 1 0 0 video.mp4",
+        "between blocks",
+    ]
     assert m["offset"].tolist() == [0, 0, 0, 0, 0, 12, -5, 0]
     assert m["onset_ms"].tolist() == [900, 905, 905, 906, 950, 983, 1007, 1500]
     assert m["block"].tolist() == [-1, -1, -1, -1, -1, -1, 0, -1]
@@ -194,38 +229,70 @@ def test_every_line_type(write_asc):
     e = rec.events
     assert e["kind"].tolist() == ["fixation", "saccade", "blink"]
     assert e.iloc[0][["start_ms", "end_ms", "x_px", "pupil", "x_resolution_px_deg"]].tolist() == [
-        1000, 1001, 500.5, 1000, 38.05]
+        1000,
+        1001,
+        500.5,
+        1000,
+        38.05,
+    ]
     assert e.iloc[1][["amplitude_deg", "peak_velocity_deg_s", "y_resolution_px_deg"]].tolist() == [0.70, 310, 37.70]
     assert rec.inputs[["time_ms", "kind", "value"]].values.tolist()[0] == [990, "input", 0]
     assert rec.inputs.iloc[1][["kind", "button", "pressed"]].tolist() == ["button", 1, 1]
     cal = rec.calibrations
     assert cal[["kind", "eye", "points", "model", "result"]].values.tolist()[0] == [
-        "calibration", "LEFT", "HV9", "P-CR", "GOOD"]
+        "calibration",
+        "LEFT",
+        "HV9",
+        "P-CR",
+        "GOOD",
+    ]
     assert cal.iloc[1][["kind", "error_avg_deg", "error_max_deg"]].tolist() == ["validation", 0.27, 0.83]
     assert rec.frame_sync[["frame", "time_ms", "x", "y", "video", "line"]].values.tolist() == [
-        [1, 1007.0, 0.0, 0.0, "video.mp4", 29]]
+        [1, 1007.0, 0.0, 0.0, "video.mp4", 29]
+    ]
     assert rec.header["DATE"] == "Mon Jan  1 09:00:00 2024"
 
 
 def test_windows_line_endings(tmp_path):
     path = tmp_path / "crlf.asc"
-    path.write_bytes(("\r\n".join([*HEADER, *MONO_START, sample(1000, 1.0, 2.0, 3.0), sample(1001, None, None, 0.0),
-                                    "END\t1002 \tSAMPLES\tEVENTS"]) + "\r\n").encode())
+    path.write_bytes(
+        (
+            "\r\n".join(
+                [
+                    *HEADER,
+                    *MONO_START,
+                    sample(1000, 1.0, 2.0, 3.0),
+                    sample(1001, None, None, 0.0),
+                    "END\t1002 \tSAMPLES\tEVENTS",
+                ]
+            )
+            + "\r\n"
+        ).encode()
+    )
     rec = read_eyelink(path)
     assert rec.samples["x_px"].tolist()[0] == 1.0 and rec.samples["status"].tolist() == ["...", "..."]
 
 
 def test_samples_without_status_column(write_asc):
-    path = write_asc([*HEADER, *MONO_START, "1000\t  1.0\t  2.0\t  3.0", "1001\t   .\t   .\t  0.0",
-                      "END\t1002 \tSAMPLES\tEVENTS"])
+    path = write_asc(
+        [*HEADER, *MONO_START, "1000\t  1.0\t  2.0\t  3.0", "1001\t   .\t   .\t  0.0", "END\t1002 \tSAMPLES\tEVENTS"]
+    )
     rec = read_eyelink(path)
     assert "status" not in rec.samples and rec.samples["pupil"].tolist() == [3.0, 0.0]
     assert not rec.blocks.iloc[0]["has_status"]
 
 
 def test_open_blink_at_end_is_closed_there(write_asc):
-    path = write_asc([*HEADER, *MONO_START, sample(1000, 1, 2, 3), "SBLINK L 1001", sample(1001, None, None, 0),
-                      "END\t1002 \tSAMPLES\tEVENTS"])
+    path = write_asc(
+        [
+            *HEADER,
+            *MONO_START,
+            sample(1000, 1, 2, 3),
+            "SBLINK L 1001",
+            sample(1001, None, None, 0),
+            "END\t1002 \tSAMPLES\tEVENTS",
+        ]
+    )
     blink = read_eyelink(path).events.iloc[0]
     assert (blink["kind"], blink["start_ms"], blink["end_ms"], bool(blink["complete"])) == ("blink", 1001, 1002, False)
 
@@ -249,9 +316,15 @@ def _with_messages(messages: list[str]) -> list[str]:
 
 
 def test_frame_sync_from_vframe_with_and_without_offset(write_asc):
-    path = write_asc(_with_messages(["MSG\t1010 !V VFRAME 1 100 50 clip.mp4",
-                                     "MSG\t1052 -8 !V VFRAME 2 100 50 clip.mp4",
-                                     "MSG\t1090 6 !V VFRAME 3 100.5 50 clip.mp4 resize 1680 1050"]))
+    path = write_asc(
+        _with_messages(
+            [
+                "MSG\t1010 !V VFRAME 1 100 50 clip.mp4",
+                "MSG\t1052 -8 !V VFRAME 2 100 50 clip.mp4",
+                "MSG\t1090 6 !V VFRAME 3 100.5 50 clip.mp4 resize 1680 1050",
+            ]
+        )
+    )
     sync = read_eyelink(path).frame_sync
     assert sync["frame"].tolist() == [1, 2, 3]
     assert sync["time_ms"].tolist() == [1010, 1060, 1084]  # logged time minus offset
@@ -260,20 +333,24 @@ def test_frame_sync_from_vframe_with_and_without_offset(write_asc):
 
 def test_vframe_and_msg_lines_written_every_way(write_asc):
     # The common ways are read in bulk, the others by the regular expression: both must give these values.
-    path = write_asc(_with_messages([
-        "MSG\t1010 !V VFRAME 1 0 0 clip.mp4",            # as Data Viewer writes it
-        "MSG\t1020 !V  VFRAME 2 0 0 clip.mp4",           # two blanks
-        "MSG\t1030 !V VFRAME 3\t-12 7.5 clip.mp4",       # a tab; signed and decimal positions
-        "MSG\t1040 -3 !V VFRAME 4 +4 0. clip.mp4 resize 1680 1050",  # offset, "+4", "0.", trailing fields
-        "MSG\t1050 !V VFRAME 5 0 0 clip.mp4 ",           # a trailing blank (stripped from the text)
-        "MSG\t1060 !V VFRAME 6 0 0",                     # no video: not a VFRAME message
-        "MSG\t1070 !V VFRAME 7 1e3 0 clip.mp4",          # not a position the pattern takes
-        "MSG\t1080 12abc 3",                             # a text that starts with digits
-        "MSG\t1081 12",                                  # a number alone is the text, not an offset
-        "MSG\t1082 +2 SYNC 1",                           # an offset with a plus
-        "MSG\t1083  two blanks",                         # two blanks before the text
-        "MSG\t1084",                                     # no text
-    ]))
+    path = write_asc(
+        _with_messages(
+            [
+                "MSG\t1010 !V VFRAME 1 0 0 clip.mp4",  # as Data Viewer writes it
+                "MSG\t1020 !V  VFRAME 2 0 0 clip.mp4",  # two blanks
+                "MSG\t1030 !V VFRAME 3\t-12 7.5 clip.mp4",  # a tab; signed and decimal positions
+                "MSG\t1040 -3 !V VFRAME 4 +4 0. clip.mp4 resize 1680 1050",  # offset, "+4", "0.", trailing fields
+                "MSG\t1050 !V VFRAME 5 0 0 clip.mp4 ",  # a trailing blank (stripped from the text)
+                "MSG\t1060 !V VFRAME 6 0 0",  # no video: not a VFRAME message
+                "MSG\t1070 !V VFRAME 7 1e3 0 clip.mp4",  # not a position the pattern takes
+                "MSG\t1080 12abc 3",  # a text that starts with digits
+                "MSG\t1081 12",  # a number alone is the text, not an offset
+                "MSG\t1082 +2 SYNC 1",  # an offset with a plus
+                "MSG\t1083  two blanks",  # two blanks before the text
+                "MSG\t1084",  # no text
+            ]
+        )
+    )
     rec = read_eyelink(path)
     sync = rec.frame_sync
     assert sync["frame"].tolist() == [1, 2, 3, 4, 5]
@@ -293,8 +370,12 @@ def test_sample_lines_of_several_layouts_in_one_block(write_asc):
     lines = [*HEADER, *MONO_START]
     for i in range(40):
         lines.append(sample(1000 + i, 100.0 + i, -20.5, 800.0))
-    lines += ["1040\t123456.7\t  -20.5\t  800.0\t...", sample(1041, None, None, 0.0),
-              "1042\t -100.0\t    0.0\t  1.5\tI..", "1043\t  100.0\t  -0.0\t  800.0\t..."]
+    lines += [
+        "1040\t123456.7\t  -20.5\t  800.0\t...",
+        sample(1041, None, None, 0.0),
+        "1042\t -100.0\t    0.0\t  1.5\tI..",
+        "1043\t  100.0\t  -0.0\t  800.0\t...",
+    ]
     rec = read_eyelink(write_asc([*lines, "END\t1044 \tSAMPLES\tEVENTS"]))
     s = rec.samples
     assert s["time_ms"].tolist() == list(range(1000, 1044))
@@ -316,8 +397,9 @@ def test_a_bad_line_far_into_a_long_block_is_named(write_asc):
 
 
 def test_frame_sync_from_a_custom_pattern(write_asc):
-    path = write_asc(_with_messages(["MSG\t1010 FRAME_ON 7", "MSG\t1050 FRAME_ON 8",
-                                     "MSG\t1060 !V VFRAME 9 0 0 clip.mp4"]))
+    path = write_asc(
+        _with_messages(["MSG\t1010 FRAME_ON 7", "MSG\t1050 FRAME_ON 8", "MSG\t1060 !V VFRAME 9 0 0 clip.mp4"])
+    )
     sync = read_eyelink(path, frame_pattern=r"^FRAME_ON (?P<frame>\d+)$").frame_sync
     assert sync["frame"].tolist() == [7, 8] and sync["time_ms"].tolist() == [1010, 1050]
     assert sync["x"].isna().all() and sync["video"].tolist() == ["", ""]
@@ -348,49 +430,121 @@ N = len(HEADER) + len(MONO_START)  # line number of the last description line; s
 
 BAD_FILES = [
     ("truncated: START without END", GOOD_BLOCK, "\n", rf":{len(HEADER) + 1}: START without END"),
-    ("truncated: cut last line", [*GOOD_BLOCK, "1002\t  7.0\t  8"], "",
-     rf":{N + 3}: the file ends in the middle of a sample line"),
-    ("not ASC: a CSV", ["time_s,yaw_deg", "0.0,1.0"], "\n",
-     r": not an EyeLink ASC file: no '\*\*' preamble and no START line \(first line: 'time_s,yaw_deg'\)"),
+    (
+        "truncated: cut last line",
+        [*GOOD_BLOCK, "1002\t  7.0\t  8"],
+        "",
+        rf":{N + 3}: the file ends in the middle of a sample line",
+    ),
+    (
+        "not ASC: a CSV",
+        ["time_s,yaw_deg", "0.0,1.0"],
+        "\n",
+        r": not an EyeLink ASC file: no '\*\*' preamble and no START line \(first line: 'time_s,yaw_deg'\)",
+    ),
     ("empty file", [""], "\n", ": empty file, expected EyeLink ASC text"),
-    ("timestamps go backwards", [*GOOD_BLOCK, sample(999, 1, 2, 3), END], "\n",
-     rf":{N + 3}: sample time 999 ms goes back from the previous sample's 1001 ms \(line {N + 2}\)"),
+    (
+        "timestamps go backwards",
+        [*GOOD_BLOCK, sample(999, 1, 2, 3), END],
+        "\n",
+        rf":{N + 3}: sample time 999 ms goes back from the previous sample's 1001 ms \(line {N + 2}\)",
+    ),
     ("timestamps repeat", [*GOOD_BLOCK, sample(1001, 1, 2, 3), END], "\n", rf":{N + 3}: sample time 1001 ms repeats"),
-    ("a column too few", [*GOOD_BLOCK, "1002\t  1.0\t  2.0\t...", END], "\n",
-     rf":{N + 3}: sample line has 4 tab-separated columns, expected 5 \(monocular, with status"),
-    ("a column too many", [*GOOD_BLOCK, "1002\t  1.0\t  2.0\t  3.0\t  4.0\t...", END], "\n",
-     rf":{N + 3}: sample line has 6 tab-separated columns, expected 5"),
-    ("a value that is not a number", [*GOOD_BLOCK, "1002\t  1.0\t  2,5\t  3.0\t...", END], "\n",
-     rf":{N + 3}: sample column 3 \(y_px\) '2,5' is not a number or '.'"),
-    ("status of the wrong width", [*GOOD_BLOCK, "1002\t  1.0\t  2.0\t  3.0\t..", END], "\n",
-     rf":{N + 3}: status field has 2 characters, expected 3 \(monocular\)"),
-    ("sample outside a block", [*GOOD_BLOCK, END, sample(1003, 1, 2, 3)], "\n",
-     rf":{N + 4}: sample line outside a recording block"),
-    ("START inside a block", [*GOOD_BLOCK, "START\t1003 \tLEFT\tSAMPLES\tEVENTS", END], "\n",
-     rf":{N + 3}: START before the END of the block that starts at line {len(HEADER) + 1}"),
+    (
+        "a column too few",
+        [*GOOD_BLOCK, "1002\t  1.0\t  2.0\t...", END],
+        "\n",
+        rf":{N + 3}: sample line has 4 tab-separated columns, expected 5 \(monocular, with status",
+    ),
+    (
+        "a column too many",
+        [*GOOD_BLOCK, "1002\t  1.0\t  2.0\t  3.0\t  4.0\t...", END],
+        "\n",
+        rf":{N + 3}: sample line has 6 tab-separated columns, expected 5",
+    ),
+    (
+        "a value that is not a number",
+        [*GOOD_BLOCK, "1002\t  1.0\t  2,5\t  3.0\t...", END],
+        "\n",
+        rf":{N + 3}: sample column 3 \(y_px\) '2,5' is not a number or '.'",
+    ),
+    (
+        "status of the wrong width",
+        [*GOOD_BLOCK, "1002\t  1.0\t  2.0\t  3.0\t..", END],
+        "\n",
+        rf":{N + 3}: status field has 2 characters, expected 3 \(monocular\)",
+    ),
+    (
+        "sample outside a block",
+        [*GOOD_BLOCK, END, sample(1003, 1, 2, 3)],
+        "\n",
+        rf":{N + 4}: sample line outside a recording block",
+    ),
+    (
+        "START inside a block",
+        [*GOOD_BLOCK, "START\t1003 \tLEFT\tSAMPLES\tEVENTS", END],
+        "\n",
+        rf":{N + 3}: START before the END of the block that starts at line {len(HEADER) + 1}",
+    ),
     ("END without START", [*HEADER, END], "\n", rf":{len(HEADER) + 1}: END line outside a recording block"),
     ("an unknown line", [*GOOD_BLOCK, "HELLO world", END], "\n", rf":{N + 3}: not an EyeLink ASC line: 'HELLO world'"),
-    ("EFIX with too few values", [*GOOD_BLOCK, "EFIX L   1000\t1001\t2\t  500.5", END], "\n",
-     rf":{N + 3}: EFIX line has 5 values, expected 7 \(eye, start, end, duration, x_px, y_px, pupil\)"),
-    ("ESACC with a bad value", [*GOOD_BLOCK, "EBLINK L 1000\t10O1\t2", END], "\n",
-     rf":{N + 3}: EBLINK '10O1' is not a number"),
-    ("an event line of no known kind", [*GOOD_BLOCK, "EFIXL L   1000\t1001\t2\t  1.0\t  2.0\t  3.0", END], "\n",
-     rf":{N + 3}: not an EyeLink ASC line: 'EFIXL L   1000"),
-    ("a broken event keyword", [*GOOD_BLOCK, "EB LINK L 1000\t1001\t2", END], "\n",
-     rf":{N + 3}: not an EyeLink ASC line: 'EB LINK L 1000"),
-    ("a stray byte in a sample line", [*GOOD_BLOCK, "1002\t  1.0\t  2.0\t  3x0\t...", END], "\n",
-     rf":{N + 3}: sample column 4 \(pupil\) '3x0' is not a number or '.'"),
+    (
+        "EFIX with too few values",
+        [*GOOD_BLOCK, "EFIX L   1000\t1001\t2\t  500.5", END],
+        "\n",
+        rf":{N + 3}: EFIX line has 5 values, expected 7 \(eye, start, end, duration, x_px, y_px, pupil\)",
+    ),
+    (
+        "ESACC with a bad value",
+        [*GOOD_BLOCK, "EBLINK L 1000\t10O1\t2", END],
+        "\n",
+        rf":{N + 3}: EBLINK '10O1' is not a number",
+    ),
+    (
+        "an event line of no known kind",
+        [*GOOD_BLOCK, "EFIXL L   1000\t1001\t2\t  1.0\t  2.0\t  3.0", END],
+        "\n",
+        rf":{N + 3}: not an EyeLink ASC line: 'EFIXL L   1000",
+    ),
+    (
+        "a broken event keyword",
+        [*GOOD_BLOCK, "EB LINK L 1000\t1001\t2", END],
+        "\n",
+        rf":{N + 3}: not an EyeLink ASC line: 'EB LINK L 1000",
+    ),
+    (
+        "a stray byte in a sample line",
+        [*GOOD_BLOCK, "1002\t  1.0\t  2.0\t  3x0\t...", END],
+        "\n",
+        rf":{N + 3}: sample column 4 \(pupil\) '3x0' is not a number or '.'",
+    ),
     ("MSG without a time", [*GOOD_BLOCK, "MSG\t", END], "\n", rf":{N + 3}: MSG line without a timestamp"),
-    ("MSG with text for a time", [*GOOD_BLOCK, "MSG\tstart", END], "\n",
-     rf":{N + 3}: MSG time 'start' is not a number"),
+    (
+        "MSG with text for a time",
+        [*GOOD_BLOCK, "MSG\tstart", END],
+        "\n",
+        rf":{N + 3}: MSG time 'start' is not a number",
+    ),
     ("MSG with a bad time", [*GOOD_BLOCK, "MSG\t10x0 start", END], "\n", rf":{N + 3}: MSG time '10x0' is not a number"),
     ("no recording block", [*HEADER, "MSG\t10 hello"], "\n", ": no recording block"),
-    ("no SAMPLES line", [*HEADER, "START\t1000 \tLEFT\tSAMPLES\tEVENTS", sample(1000, 1, 2, 3), END], "\n",
-     rf":{len(HEADER) + 2}: sample line but no SAMPLES line after the START at line {len(HEADER) + 1}"),
-    ("START naming no eye", [*HEADER, "START\t1000 \tSAMPLES\tEVENTS", END], "\n",
-     rf":{len(HEADER) + 1}: START line names no eye"),
-    ("SAMPLES without RATE", [*HEADER, "START\t1000 \tLEFT\tSAMPLES", "SAMPLES\tGAZE\tLEFT", END], "\n",
-     rf":{len(HEADER) + 2}: SAMPLES line needs RATE"),
+    (
+        "no SAMPLES line",
+        [*HEADER, "START\t1000 \tLEFT\tSAMPLES\tEVENTS", sample(1000, 1, 2, 3), END],
+        "\n",
+        rf":{len(HEADER) + 2}: sample line but no SAMPLES line after the START at line {len(HEADER) + 1}",
+    ),
+    (
+        "START naming no eye",
+        [*HEADER, "START\t1000 \tSAMPLES\tEVENTS", END],
+        "\n",
+        rf":{len(HEADER) + 1}: START line names no eye",
+    ),
+    (
+        "SAMPLES without RATE",
+        [*HEADER, "START\t1000 \tLEFT\tSAMPLES", "SAMPLES\tGAZE\tLEFT", END],
+        "\n",
+        rf":{len(HEADER) + 2}: SAMPLES line needs RATE",
+    ),
 ]
 
 

@@ -13,12 +13,13 @@ import re
 import numpy as np
 import pandas as pd
 import pytest
-from _generated_asc import EYES, RATES, BlockSpec, every_layout, generate_asc, random_asc
-from _ingest_asc import FIXTURES
 
 from study.errors import DataError
 from study.ingest import eyelink
 from study.ingest.eyelink import _read_eyelink
+
+from _ingest_asc import FIXTURES
+from _ingest_generated_asc import EYES, RATES, BlockSpec, every_layout, generate_asc, random_asc
 
 TABLES = ("samples", "messages", "events", "blocks", "frame_sync", "inputs", "calibrations")
 
@@ -126,9 +127,12 @@ def test_every_sample_layout_reads_the_same_both_ways(tmp_path, monkeypatch, eye
 
 
 def test_every_sample_type_and_number_format_reads_the_same_both_ways(tmp_path):
-    blocks = [BlockSpec(eyes=eyes, sample_type=kind, width=width, decimals=decimals, missing_pad=pad, n_samples=30)
-              for eyes in EYES for kind in ("GAZE", "HREF", "PUPIL") for width, decimals, pad in
-              ((7, 1, 3), (8, 2, 4), (6, 0, 0), (9, 3, 6))]
+    blocks = [
+        BlockSpec(eyes=eyes, sample_type=kind, width=width, decimals=decimals, missing_pad=pad, n_samples=30)
+        for eyes in EYES
+        for kind in ("GAZE", "HREF", "PUPIL")
+        for width, decimals, pad in ((7, 1, 3), (8, 2, 4), (6, 0, 0), (9, 3, 6))
+    ]
     path = _write(tmp_path, generate_asc(np.random.default_rng(1), blocks))
     recording = assert_same_outcome(path)
     assert set(recording.blocks["sample_type"]) == {"GAZE", "HREF", "PUPIL"}
@@ -198,10 +202,20 @@ def _corrupt(data: bytes, rng: np.random.Generator) -> bytes:
 @pytest.mark.parametrize("seed", range(100))
 def test_a_corrupted_line_gives_the_same_error_or_result_both_ways(tmp_path, seed):
     rng = np.random.default_rng(1000 + seed)
-    blocks = [BlockSpec(eyes=str(rng.choice(EYES)), rate_hz=int(rng.choice(RATES)), velocity=bool(rng.random() < 0.3),
-                        status=bool(rng.random() < 0.8), n_samples=int(rng.integers(5, 80)), message_share=0.3,
-                        event_share=0.2, width=int(rng.choice([7, 8, 9])), decimals=int(rng.choice([1, 2])))
-              for _ in range(int(rng.integers(1, 3)))]
+    blocks = [
+        BlockSpec(
+            eyes=str(rng.choice(EYES)),
+            rate_hz=int(rng.choice(RATES)),
+            velocity=bool(rng.random() < 0.3),
+            status=bool(rng.random() < 0.8),
+            n_samples=int(rng.integers(5, 80)),
+            message_share=0.3,
+            event_share=0.2,
+            width=int(rng.choice([7, 8, 9])),
+            decimals=int(rng.choice([1, 2])),
+        )
+        for _ in range(int(rng.integers(1, 3)))
+    ]
     data = generate_asc(rng, blocks)
     for _ in range(int(rng.integers(1, 3))):
         data = _corrupt(data, rng)

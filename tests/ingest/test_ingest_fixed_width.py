@@ -31,17 +31,20 @@ def test_layout_of_a_line_with_missing_values_and_no_status():
     assert [c.end for c in layout.columns] == [4, 9, 14, 22] and layout.status_width == 0
 
 
-@pytest.mark.parametrize("line, n_numeric, status_width", [
-    (LINE, 5, 3),                                   # a column too few for the declared layout
-    (LINE, 4, 5),                                   # a status field of another width
-    (LINE, 4, 0),                                   # a status field the block does not declare
-    (b"1000\t  1e3\t  384.5\t  900.0\t...", 4, 3),   # an exponent
-    (b"1000\t  512.\t  384.5\t  900.0\t...", 4, 3),  # a point without digits after it
-    (b"1000\t  +12.0\t  384.5\t  900.0\t...", 4, 3),  # a plus sign
-    (b"1000\t123456789.0\t  384.5\t  900.0\t...", 4, 3),  # an integer part wider than a word
-    (b"1000\t  1.12345678\t  384.5\t  900.0\t...", 4, 3),  # eight decimals
-    (b"1000\t        .\t  384.5\t  900.0\t...", 4, 3),  # a missing value wider than a word
-])
+@pytest.mark.parametrize(
+    "line, n_numeric, status_width",
+    [
+        (LINE, 5, 3),  # a column too few for the declared layout
+        (LINE, 4, 5),  # a status field of another width
+        (LINE, 4, 0),  # a status field the block does not declare
+        (b"1000\t  1e3\t  384.5\t  900.0\t...", 4, 3),  # an exponent
+        (b"1000\t  512.\t  384.5\t  900.0\t...", 4, 3),  # a point without digits after it
+        (b"1000\t  +12.0\t  384.5\t  900.0\t...", 4, 3),  # a plus sign
+        (b"1000\t123456789.0\t  384.5\t  900.0\t...", 4, 3),  # an integer part wider than a word
+        (b"1000\t  1.12345678\t  384.5\t  900.0\t...", 4, 3),  # eight decimals
+        (b"1000\t        .\t  384.5\t  900.0\t...", 4, 3),  # a missing value wider than a word
+    ],
+)
 def test_lines_that_cannot_be_read_word_by_word_have_no_layout(line, n_numeric, status_width):
     assert Layout.of_line(line, n_numeric, status_width) is None
 
@@ -65,8 +68,14 @@ def test_status_codes_are_the_last_bytes_of_each_line():
 
 
 def test_fold_digits_makes_an_integer_of_eight_digits():
-    digits = np.array([int.from_bytes(bytes([1, 2, 3, 4, 5, 6, 7, 8]), "little"), 0,
-                       int.from_bytes(bytes([0, 0, 0, 0, 0, 0, 0, 9]), "little")], dtype=np.uint64)
+    digits = np.array(
+        [
+            int.from_bytes(bytes([1, 2, 3, 4, 5, 6, 7, 8]), "little"),
+            0,
+            int.from_bytes(bytes([0, 0, 0, 0, 0, 0, 0, 9]), "little"),
+        ],
+        dtype=np.uint64,
+    )
     _fixed_width._fold_digits(digits)
     assert digits.tolist() == [12345678, 0, 9]
 
@@ -78,22 +87,28 @@ def _lines(lines: list[bytes], before: bytes = b"** a preamble line\n") -> tuple
 
 
 def test_read_layout_decodes_the_lines_of_its_layout():
-    lines = [LINE,
-             b"1001\t -512.5\t    0.0\t    0.1\t.C.",
-             b"1002\t   -0.0\t 9999.9\t   12.3\tI..",
-             b"1003\t  5x2.0\t  384.5\t  900.0\t...",  # a stray byte
-             b"1004\t  512.0\t  384.5\t  900.0\t..",   # another length
-             b"1005\t  512.0\t  384.5\t  900.0\t.\t.",  # a tab in the status
-             b"1006\t  512.0\t 384.5 \t  900.0\t...",  # the point elsewhere
-             b"1007\t  - 12.0\t 384.5\t  900.0\t...",  # a blank after the sign (one byte longer)
-             b"1008\t    -.5\t  384.5\t  900.0\t...",  # no digit before the point
-             b"1009\t  -12.0\t  3-4.5\t  900.0\t...",  # a sign inside the digits
-             b"1010\t  -12.0\t  384.5\t  900.0\t.\t."]  # a tab inside the status
+    lines = [
+        LINE,
+        b"1001\t -512.5\t    0.0\t    0.1\t.C.",
+        b"1002\t   -0.0\t 9999.9\t   12.3\tI..",
+        b"1003\t  5x2.0\t  384.5\t  900.0\t...",  # a stray byte
+        b"1004\t  512.0\t  384.5\t  900.0\t..",  # another length
+        b"1005\t  512.0\t  384.5\t  900.0\t.\t.",  # a tab in the status
+        b"1006\t  512.0\t 384.5 \t  900.0\t...",  # the point elsewhere
+        b"1007\t  - 12.0\t 384.5\t  900.0\t...",  # a blank after the sign (one byte longer)
+        b"1008\t    -.5\t  384.5\t  900.0\t...",  # no digit before the point
+        b"1009\t  -12.0\t  3-4.5\t  900.0\t...",  # a sign inside the digits
+        b"1010\t  -12.0\t  384.5\t  900.0\t.\t.",
+    ]  # a tab inside the status
     buf, starts, lengths = _lines(lines)
     columns, status, ok = read_layout(buf, starts, lengths, Layout.of_line(LINE, 4, 3))
     assert ok.tolist() == [True, True, True, False, False, False, False, False, False, False, False]
-    assert columns[:, :3].tolist() == [[1000.0, 1001.0, 1002.0], [512.0, -512.5, -0.0], [384.5, 0.0, 9999.9],
-                                       [900.0, 0.1, 12.3]]
+    assert columns[:, :3].tolist() == [
+        [1000.0, 1001.0, 1002.0],
+        [512.0, -512.5, -0.0],
+        [384.5, 0.0, 9999.9],
+        [900.0, 0.1, 12.3],
+    ]
     assert np.signbit(columns[1, 2]) and not np.signbit(columns[2, 1])
     assert status[:3].tolist() == [int.from_bytes(s, "little") for s in (b"...", b".C.", b"I..")]
 

@@ -7,21 +7,36 @@ import re
 import numpy as np
 import pandas as pd
 import pytest
-from _ingest_asc import HEADER, sample
 
 from study.errors import DataError
 from study.ingest import bin_to_frames, frame_sample_counts, read_eyelink
 
+from _ingest_asc import HEADER, sample
+
 T0 = 5000  # tracker time of the first sample
 
 
-def recording_lines(n_samples: int, messages: dict[int, list[str]], *, rate_hz: int = 1000, x=None, y=None,
-                    pupil=None, events: dict[int, list[str]] | None = None) -> list[str]:
+def recording_lines(
+    n_samples: int,
+    messages: dict[int, list[str]],
+    *,
+    rate_hz: int = 1000,
+    x=None,
+    y=None,
+    pupil=None,
+    events: dict[int, list[str]] | None = None,
+) -> list[str]:
     """A monocular block: sample i at T0 + i * 1000 / rate_hz, x = i unless given, y = 500."""
     step = 1000 / rate_hz
-    lines = [*HEADER, f"START\t{T0} \tLEFT\tSAMPLES\tEVENTS", "PRESCALER\t1", "VPRESCALER\t1", "PUPIL\tAREA",
-             f"EVENTS\tGAZE\tLEFT\tRATE\t{rate_hz:.2f}\tTRACKING\tCR\tFILTER\t2",
-             f"SAMPLES\tGAZE\tLEFT\tRATE\t{rate_hz:.2f}\tTRACKING\tCR\tFILTER\t2"]
+    lines = [
+        *HEADER,
+        f"START\t{T0} \tLEFT\tSAMPLES\tEVENTS",
+        "PRESCALER\t1",
+        "VPRESCALER\t1",
+        "PUPIL\tAREA",
+        f"EVENTS\tGAZE\tLEFT\tRATE\t{rate_hz:.2f}\tTRACKING\tCR\tFILTER\t2",
+        f"SAMPLES\tGAZE\tLEFT\tRATE\t{rate_hz:.2f}\tTRACKING\tCR\tFILTER\t2",
+    ]
     for i in range(n_samples):
         lines += (events or {}).get(i, [])
         xi = float(i) if x is None else x[i]
@@ -50,8 +65,13 @@ def paper_onsets(n_frames: int) -> list[int]:
 
 @pytest.mark.parametrize(
     "rate_hz, expected",
-    [(1000, [42, 42, 41]), (500, [21, 21, 21, 21, 21, 20]), (2000, [84, 83, 83]),
-     (250, [11, 10, 11, 10, 11, 10, 10, 11, 10, 11, 10, 10]), (60, [3, 2])],
+    [
+        (1000, [42, 42, 41]),
+        (500, [21, 21, 21, 21, 21, 20]),
+        (2000, [84, 83, 83]),
+        (250, [11, 10, 11, 10, 11, 10, 10, 11, 10, 11, 10, 10]),
+        (60, [3, 2]),
+    ],
 )
 def test_frame_sample_counts(rate_hz, expected):
     # ceil(k * rate / 24) differences, worked out by hand: e.g. 250 Hz: 0, 11, 21, 32, 42, 53, 63, 73, 84, ...
@@ -70,8 +90,18 @@ def test_paper_binning_against_a_hand_computation(write_asc):
     assert frames["x_px"].tolist() == [20.5, 62.5, 104.0, 145.5, 187.5, 229.0]
     assert frames["y_px"].tolist() == [500.0] * 6
     assert frames["start_ms"].tolist() == [T0 + o for o in (0, 42, 84, 125, 167, 209)]
-    assert list(frames.columns) == ["frame", "start_ms", "x_px", "y_px", "n_expected", "n_samples", "n_valid",
-                                    "n_blink", "n_missing", "n_offscreen"]
+    assert list(frames.columns) == [
+        "frame",
+        "start_ms",
+        "x_px",
+        "y_px",
+        "n_expected",
+        "n_samples",
+        "n_valid",
+        "n_blink",
+        "n_missing",
+        "n_offscreen",
+    ]
 
 
 def test_frames_are_aligned_on_the_sync_messages_and_their_offsets(write_asc):
@@ -106,14 +136,14 @@ def test_exclusions_are_counted(write_asc):
     x = [100.0] * n
     y = [200.0] * n
     pupil = [800.0] * n
-    for i in (1, 2):            # frame 0: two blink samples (pupil 0, positions missing)
+    for i in (1, 2):  # frame 0: two blink samples (pupil 0, positions missing)
         x[i] = y[i] = None
         pupil[i] = 0.0
-    for i in (3, 4, 5):         # frame 0: three missing samples (corneal reflection lost, pupil kept)
+    for i in (3, 4, 5):  # frame 0: three missing samples (corneal reflection lost, pupil kept)
         x[i] = y[i] = None
-    x[6], x[7], y[8], y[9] = -0.1, 1920.0, 1080.0, -3.0   # frame 0: four off-screen samples
-    x[10] = 1919.9              # on the screen (last pixel column)
-    for i in range(84, 125):    # frame 2: nothing valid (all off-screen)
+    x[6], x[7], y[8], y[9] = -0.1, 1920.0, 1080.0, -3.0  # frame 0: four off-screen samples
+    x[10] = 1919.9  # on the screen (last pixel column)
+    for i in range(84, 125):  # frame 2: nothing valid (all off-screen)
         x[i] = 2500.0
     # frame 1: samples 50..52 inside SBLINK/EBLINK although the tracker still reports positions
     events = {50: ["SBLINK L 5050"], 53: ["EBLINK L 5050\t5052\t3"]}
@@ -163,7 +193,9 @@ def test_a_sample_table_and_binocular_mean():
 
 
 BINOCULAR = [
-    *HEADER, "MSG\t4999 !V VFRAME 1 0 0 clip.mp4", "START\t5000 \tLEFT\tRIGHT\tSAMPLES\tEVENTS",
+    *HEADER,
+    "MSG\t4999 !V VFRAME 1 0 0 clip.mp4",
+    "START\t5000 \tLEFT\tRIGHT\tSAMPLES\tEVENTS",
     "SAMPLES\tGAZE\tLEFT\tRIGHT\tRATE\t1000.00\tTRACKING\tCR\tFILTER\t2",
 ]
 
@@ -189,25 +221,61 @@ def test_binocular_frames_average_the_valid_eyes(write_asc):
 
 BAD_FRAMING = [
     ("no frame-sync messages", {}, 260, 6, {}, "no frame-sync messages"),
-    ("recording shorter than the stimulus", vframes(paper_onsets(6)), 240, 6, {},
-     "the recording is shorter than the stimulus: it ends at 5239 ms, but frame 5 \\(the last of 6\\) needs samples "
-     "until 5249 ms"),
-    ("too few sync messages for the stimulus", vframes(paper_onsets(3)), 2000, 30, {},
-     "frame-sync messages cover stimulus frames 0..2 \\(counted from 0\\), but the stimulus has frames 0..29"),
-    ("recording starts after the first frame", {0: [f"MSG\t{T0} 20 !V VFRAME 1 0 0 clip.mp4"]},
-     260, 3, {}, "the recording starts at 5000 ms, after the first stimulus frame \\(frame-sync onset 4980 ms\\)"),
-    ("frames out of order",
-     {0: [f"MSG\t{T0} !V VFRAME 2 0 0 clip.mp4"], 42: [f"MSG\t{T0 + 42} !V VFRAME 1 0 0 clip.mp4"]},
-     260, 3, {}, "frame-sync message for frame 1 at 5042 ms comes after frame 2 at 5000 ms"),
-    ("several videos", {0: [f"MSG\t{T0} !V VFRAME 1 0 0 a.mp4"], 42: [f"MSG\t{T0 + 42} !V VFRAME 2 0 0 b.mp4"]},
-     260, 3, {}, "frame-sync messages name several videos \\(a.mp4, b.mp4\\); choose one"),
-    ("no message for the chosen video", vframes(paper_onsets(3)), 260, 3, {"video": "other.mp4"},
-     "no frame-sync message names the video 'other.mp4'"),
+    (
+        "recording shorter than the stimulus",
+        vframes(paper_onsets(6)),
+        240,
+        6,
+        {},
+        "the recording is shorter than the stimulus: it ends at 5239 ms, but frame 5 \\(the last of 6\\) needs samples "
+        "until 5249 ms",
+    ),
+    (
+        "too few sync messages for the stimulus",
+        vframes(paper_onsets(3)),
+        2000,
+        30,
+        {},
+        "frame-sync messages cover stimulus frames 0..2 \\(counted from 0\\), but the stimulus has frames 0..29",
+    ),
+    (
+        "recording starts after the first frame",
+        {0: [f"MSG\t{T0} 20 !V VFRAME 1 0 0 clip.mp4"]},
+        260,
+        3,
+        {},
+        "the recording starts at 5000 ms, after the first stimulus frame \\(frame-sync onset 4980 ms\\)",
+    ),
+    (
+        "frames out of order",
+        {0: [f"MSG\t{T0} !V VFRAME 2 0 0 clip.mp4"], 42: [f"MSG\t{T0 + 42} !V VFRAME 1 0 0 clip.mp4"]},
+        260,
+        3,
+        {},
+        "frame-sync message for frame 1 at 5042 ms comes after frame 2 at 5000 ms",
+    ),
+    (
+        "several videos",
+        {0: [f"MSG\t{T0} !V VFRAME 1 0 0 a.mp4"], 42: [f"MSG\t{T0 + 42} !V VFRAME 2 0 0 b.mp4"]},
+        260,
+        3,
+        {},
+        "frame-sync messages name several videos \\(a.mp4, b.mp4\\); choose one",
+    ),
+    (
+        "no message for the chosen video",
+        vframes(paper_onsets(3)),
+        260,
+        3,
+        {"video": "other.mp4"},
+        "no frame-sync message names the video 'other.mp4'",
+    ),
 ]
 
 
-@pytest.mark.parametrize("messages, n_samples, n_frames, kwargs, match", [c[1:] for c in BAD_FRAMING],
-                         ids=[c[0] for c in BAD_FRAMING])
+@pytest.mark.parametrize(
+    "messages, n_samples, n_frames, kwargs, match", [c[1:] for c in BAD_FRAMING], ids=[c[0] for c in BAD_FRAMING]
+)
 def test_bad_framing_input(write_asc, messages, n_samples, n_frames, kwargs, match):
     path = write_asc(recording_lines(n_samples, messages))
     with pytest.raises(DataError, match=f"^{re.escape(str(path))}(:\\d+)?: {match}"):
@@ -235,8 +303,10 @@ def test_frames_in_a_gap_between_blocks_find_no_samples(write_asc):
     # Block 1: samples 0..99; the tracker pauses; block 2: samples 250..499. Frames 3..5 (125..249) fall in the gap.
     lines = recording_lines(100, vframes(paper_onsets(12)))[:-1]
     lines.append(f"END\t{T0 + 100} \tSAMPLES\tEVENTS")
-    lines += [f"START\t{T0 + 250} \tLEFT\tSAMPLES\tEVENTS",
-              "SAMPLES\tGAZE\tLEFT\tRATE\t1000.00\tTRACKING\tCR\tFILTER\t2"]
+    lines += [
+        f"START\t{T0 + 250} \tLEFT\tSAMPLES\tEVENTS",
+        "SAMPLES\tGAZE\tLEFT\tRATE\t1000.00\tTRACKING\tCR\tFILTER\t2",
+    ]
     messages = vframes(paper_onsets(12))
     for i in range(250, 500):
         lines.append(sample(T0 + i, float(i), 500.0, 800.0))

@@ -32,11 +32,13 @@ def test_frame_column_gives_the_sync_and_frames_bin_as_the_paper(tmp_path):
 
 
 def test_message_column_and_blink_column(tmp_path):
-    text = ("time_ms,x_px,y_px,blink,message\n"
-            "0,10,20,0,!V VFRAME 1 0 0 clip.mp4\n"
-            "2,NaN,,1,\n"
-            "4,,,1,TRIALID 3\n"
-            "6,12,22,0,!V VFRAME 2 0 0 clip.mp4\n")
+    text = (
+        "time_ms,x_px,y_px,blink,message\n"
+        "0,10,20,0,!V VFRAME 1 0 0 clip.mp4\n"
+        "2,NaN,,1,\n"
+        "4,,,1,TRIALID 3\n"
+        "6,12,22,0,!V VFRAME 2 0 0 clip.mp4\n"
+    )
     rec = read_gaze_csv(write(tmp_path, text))
     assert rec.rate_hz == 500.0
     assert rec.messages["text"].tolist() == ["!V VFRAME 1 0 0 clip.mp4", "TRIALID 3", "!V VFRAME 2 0 0 clip.mp4"]
@@ -51,14 +53,23 @@ BAD = [
     ("missing columns", "time_ms,x_px\n0,1\n", r":1: missing column\(s\) y_px; columns: time_ms, x_px"),
     ("non-numeric value", "time_ms,x_px,y_px\n0,1,2\n1,1,two\n", r":3: column 'y_px' has a non-numeric value 'two'"),
     ("empty time", "time_ms,x_px,y_px\n0,1,2\n,1,2\n", r":3: column 'time_ms' has an empty value"),
-    ("times go backwards", "time_ms,x_px,y_px\n0,1,2\n2,1,2\n1,1,2\n",
-     r":4: time 1 ms goes back from the previous row's 2 ms"),
+    (
+        "times go backwards",
+        "time_ms,x_px,y_px\n0,1,2\n2,1,2\n1,1,2\n",
+        r":4: time 1 ms goes back from the previous row's 2 ms",
+    ),
     ("times repeat", "time_ms,x_px,y_px\n0,1,2\n0,1,2\n", r":3: time 0 ms repeats"),
     ("blink not 0 or 1", "time_ms,x_px,y_px,blink\n0,1,2,0\n1,1,2,2\n", r":3: column 'blink' must be 0 or 1, got 2"),
-    ("fractional frame", "time_ms,x_px,y_px,frame\n0,1,2,1\n1,1,2,1.5\n",
-     r":3: column 'frame' must hold whole frame numbers"),
-    ("two sources of sync", "time_ms,x_px,y_px,frame,message\n0,1,2,1,!V VFRAME 1 0 0 a.mp4\n",
-     r":1: both a 'frame' column and frame-sync messages"),
+    (
+        "fractional frame",
+        "time_ms,x_px,y_px,frame\n0,1,2,1\n1,1,2,1.5\n",
+        r":3: column 'frame' must hold whole frame numbers",
+    ),
+    (
+        "two sources of sync",
+        "time_ms,x_px,y_px,frame,message\n0,1,2,1,!V VFRAME 1 0 0 a.mp4\n",
+        r":1: both a 'frame' column and frame-sync messages",
+    ),
     ("only a header", "time_ms,x_px,y_px\n", r": no samples \(only the header\)"),
 ]
 

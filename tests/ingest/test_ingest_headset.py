@@ -27,13 +27,13 @@ C225, S225 = math.cos(math.radians(22.5)), math.sin(math.radians(22.5))
 QUATERNIONS = [
     # (qx, qy, qz, qw), (yaw, pitch, roll)
     ((0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0)),
-    ((0.0, S45, 0.0, C45), (90.0, 0.0, 0.0)),              # head turned right
-    ((0.0, -S45, 0.0, C45), (-90.0, 0.0, 0.0)),            # head turned left
-    ((0.0, 1.0, 0.0, 0.0), (-180.0, 0.0, 0.0)),            # turned around: yaw 180 wraps to -180
-    ((S15, 0.0, 0.0, C15), (0.0, 30.0, 0.0)),              # looking down 30 (Unity's positive x)
-    ((0.0, 0.0, S225, C225), (0.0, 0.0, 45.0)),            # rolled 45
+    ((0.0, S45, 0.0, C45), (90.0, 0.0, 0.0)),  # head turned right
+    ((0.0, -S45, 0.0, C45), (-90.0, 0.0, 0.0)),  # head turned left
+    ((0.0, 1.0, 0.0, 0.0), (-180.0, 0.0, 0.0)),  # turned around: yaw 180 wraps to -180
+    ((S15, 0.0, 0.0, C15), (0.0, 30.0, 0.0)),  # looking down 30 (Unity's positive x)
+    ((0.0, 0.0, S225, C225), (0.0, 0.0, 45.0)),  # rolled 45
     ((C45 * S15, S45 * C15, -S45 * S15, C45 * C15), (90.0, 30.0, 0.0)),
-    ((0.0, 2 * S45, 0.0, 2 * C45), (90.0, 0.0, 0.0)),      # not unit length: normalised
+    ((0.0, 2 * S45, 0.0, 2 * C45), (90.0, 0.0, 0.0)),  # not unit length: normalised
 ]
 
 
@@ -49,13 +49,11 @@ def test_quaternion_and_euler_files_agree(tmp_path):
     quaternion = tmp_path / "quaternion.csv"
     # 270 deg yaw = -90: (0, -s45, 0, c45) * roll 45 (0, 0, s22.5, c22.5)
     w = C45 * C225
-    x = -S45 * S225   # from the cross product y x z
+    x = -S45 * S225  # from the cross product y x z
     y = -S45 * C225
     z = C45 * S225
     quaternion.write_text(
-        "Timestamp,QX,QY,QZ,QW\n"
-        f"0.0,{C45 * S15},{S45 * C15},{-S45 * S15},{C45 * C15}\n"
-        f"0.5,{x},{y},{z},{w}\n"
+        f"Timestamp,QX,QY,QZ,QW\n0.0,{C45 * S15},{S45 * C15},{-S45 * S15},{C45 * C15}\n0.5,{x},{y},{z},{w}\n"
     )
     a, b = read_headset(euler), read_headset(quaternion)
     assert a["yaw_deg"].tolist() == [90.0, -90.0]
@@ -73,7 +71,8 @@ def test_read_headset_columns_and_wrap(tmp_path):
 
 def test_wrap_deg():
     assert wrap_deg(np.array([-540.0, -180.0, 179.999, 180.0, 540.0])).tolist() == pytest.approx(
-        [-180.0, -180.0, 179.999, -180.0, -180.0])
+        [-180.0, -180.0, 179.999, -180.0, -180.0]
+    )
 
 
 def head(times, yaws):
@@ -122,18 +121,33 @@ def test_start_time_shifts_the_steps():
 
 BAD_CSV = [
     ("no time column", "t,yaw_deg,pitch_deg,roll_deg\n0,1,2,3\n", r":1: no time column \(one of time_s"),
-    ("missing angle columns", "time_s,yaw_deg,pitch_deg\n0,1,2\n",
-     r":1: missing column\(s\): need yaw_deg, pitch_deg, roll_deg \(lacking roll_deg\) "
-     r"or qx, qy, qz, qw \(lacking qx, qy, qz, qw\)"),
-    ("non-numeric value", "time_s,yaw_deg,pitch_deg,roll_deg\n0,1,2,3\n0.014,north,2,3\n",
-     r":3: column 'yaw_deg' has a non-numeric value 'north'; expected a number"),
-    ("empty value", "time_s,yaw_deg,pitch_deg,roll_deg\n0,1,2,3\n0.014,,2,3\n",
-     r":3: column 'yaw_deg' has an empty value"),
-    ("timestamps go backwards", "time_s,yaw_deg,pitch_deg,roll_deg\n0,1,2,3\n0.5,1,2,3\n0.4,1,2,3\n",
-     r":4: timestamp 0.4 s goes back from the previous row's 0.5 s"),
+    (
+        "missing angle columns",
+        "time_s,yaw_deg,pitch_deg\n0,1,2\n",
+        r":1: missing column\(s\): need yaw_deg, pitch_deg, roll_deg \(lacking roll_deg\) "
+        r"or qx, qy, qz, qw \(lacking qx, qy, qz, qw\)",
+    ),
+    (
+        "non-numeric value",
+        "time_s,yaw_deg,pitch_deg,roll_deg\n0,1,2,3\n0.014,north,2,3\n",
+        r":3: column 'yaw_deg' has a non-numeric value 'north'; expected a number",
+    ),
+    (
+        "empty value",
+        "time_s,yaw_deg,pitch_deg,roll_deg\n0,1,2,3\n0.014,,2,3\n",
+        r":3: column 'yaw_deg' has an empty value",
+    ),
+    (
+        "timestamps go backwards",
+        "time_s,yaw_deg,pitch_deg,roll_deg\n0,1,2,3\n0.5,1,2,3\n0.4,1,2,3\n",
+        r":4: timestamp 0.4 s goes back from the previous row's 0.5 s",
+    ),
     ("timestamps repeat", "time_s,yaw_deg,pitch_deg,roll_deg\n0,1,2,3\n0,1,2,3\n", r":3: timestamp 0 s repeats"),
-    ("zero quaternion", "time_s,qx,qy,qz,qw\n0,0,0,0,1\n0.1,0,0,0,0\n",
-     r":3: quaternion \(0, 0, 0, 0\) is not a rotation"),
+    (
+        "zero quaternion",
+        "time_s,qx,qy,qz,qw\n0,0,0,0,1\n0.1,0,0,0,0\n",
+        r":3: quaternion \(0, 0, 0, 0\) is not a rotation",
+    ),
     ("only a header", "time_s,yaw_deg,pitch_deg,roll_deg\n", r": no samples \(only the header\)"),
     ("an empty file", "", r": not a headset CSV"),
 ]
@@ -149,8 +163,11 @@ def test_bad_headset_files(tmp_path, text, match):
 
 def test_recording_shorter_than_the_stimulus():
     samples = head(np.arange(0, 10, 1 / 72), 0.0)
-    with pytest.raises(DataError, match=r"^p01.csv: the headset recording \(0 to 9.98611 s\) is shorter than the "
-                                        r"stimulus \(300 steps of 0.04 s from 0 s, to 11.96 s\)"):
+    with pytest.raises(
+        DataError,
+        match=r"^p01.csv: the headset recording \(0 to 9.98611 s\) is shorter than the "
+        r"stimulus \(300 steps of 0.04 s from 0 s, to 11.96 s\)",
+    ):
         resample_headset(samples, 300, source="p01.csv")
     starts_late = r"^p01.csv: the headset recording starts at 1 s, after the stimulus onset at 0 s"
     with pytest.raises(DataError, match=starts_late):

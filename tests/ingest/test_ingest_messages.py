@@ -41,8 +41,14 @@ def _msg(lines: list[bytes]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def test_read_messages_takes_the_usual_forms():
-    lines = [b"MSG\t100 hello world", b"MSG 250.5 -5 !V VFRAME 1 0 0 a.mp4", b"MSG\t300 12", b"MSG\t500",
-             b"MSG\t700 +3 x", b"MSG\t800 12abc 3"]
+    lines = [
+        b"MSG\t100 hello world",
+        b"MSG 250.5 -5 !V VFRAME 1 0 0 a.mp4",
+        b"MSG\t300 12",
+        b"MSG\t500",
+        b"MSG\t700 +3 x",
+        b"MSG\t800 12abc 3",
+    ]
     parsed = read_messages(*_msg(lines), "utf-8")
     assert not parsed.regex.any()
     assert parsed.time_ms.tolist() == [100.0, 250.5, 300.0, 500.0, 700.0, 800.0]
@@ -56,10 +62,18 @@ def test_read_messages_takes_the_usual_forms():
     assert [data[k : k + 1] for k in after] == [b"\n"] * len(lines)
 
 
-@pytest.mark.parametrize("line", [
-    b"MSG\t400  two blanks", b"MSG\t600 trailing ", b"MSG\t700 -3  two after the offset", b"MSG\t12x text",
-    b"MSG\t1234567890123456789 long time", b"MSG\t900 caf\xc3\xa9 ", b"MSG\t900\x0btext",
-])
+@pytest.mark.parametrize(
+    "line",
+    [
+        b"MSG\t400  two blanks",
+        b"MSG\t600 trailing ",
+        b"MSG\t700 -3  two after the offset",
+        b"MSG\t12x text",
+        b"MSG\t1234567890123456789 long time",
+        b"MSG\t900 caf\xc3\xa9 ",
+        b"MSG\t900\x0btext",
+    ],
+)
 def test_read_messages_leaves_other_forms_to_the_regular_expression(line):
     parsed = read_messages(*_msg([b"MSG\t100 ok", line]), "utf-8")
     assert parsed.regex.tolist() == [False, True]
@@ -67,9 +81,15 @@ def test_read_messages_leaves_other_forms_to_the_regular_expression(line):
 
 
 def test_vframes_reads_data_viewers_messages():
-    lines = [b"MSG\t100 !V VFRAME 1 0 0 a.mp4", b"MSG\t142 -8 !V VFRAME 2 -12.5 +7 a.mp4 resize 1680 1050",
-             b"MSG\t184 !V VFRAME 3 0 0", b"MSG\t200 !V  VFRAME 4 0 0 a.mp4", b"MSG\t226 !V VFRAME 5 1e3 0 a.mp4",
-             b"MSG\t300 !V VFRAME 6 0 0 b.mp4", b"MSG\t310 !V TRIAL_VAR x 1"]
+    lines = [
+        b"MSG\t100 !V VFRAME 1 0 0 a.mp4",
+        b"MSG\t142 -8 !V VFRAME 2 -12.5 +7 a.mp4 resize 1680 1050",
+        b"MSG\t184 !V VFRAME 3 0 0",
+        b"MSG\t200 !V  VFRAME 4 0 0 a.mp4",
+        b"MSG\t226 !V VFRAME 5 1e3 0 a.mp4",
+        b"MSG\t300 !V VFRAME 6 0 0 b.mp4",
+        b"MSG\t310 !V TRIAL_VAR x 1",
+    ]
     parsed = read_messages(*_msg(lines), "utf-8")
     read, values = vframes(parsed, np.arange(len(lines)))
     assert read.tolist() == [0, 1, 5]

@@ -20,8 +20,19 @@ import numpy as np
 RATES = (250, 500, 1000, 2000)
 EYES = ("L", "R", "LR")
 _STATUS_FLAGS = ("...", "...", "...", "I..", ".C.", "..R", ".CR", "IC.")
-_WORDS = ("TRIALID", "SYNCTIME", "DISPLAY_COORDS 0 0 1919 1079", "!MODE RECORD CR 1000 2 1 L", "TRIAL_RESULT 0",
-          "!V TRIAL_VAR condition a", "ENCODING TEST ÄÖÜ", "!V IAREA FILE ia.ias", "12abc 3", "12", "")
+_WORDS = (
+    "TRIALID",
+    "SYNCTIME",
+    "DISPLAY_COORDS 0 0 1919 1079",
+    "!MODE RECORD CR 1000 2 1 L",
+    "TRIAL_RESULT 0",
+    "!V TRIAL_VAR condition a",
+    "ENCODING TEST ÄÖÜ",
+    "!V IAREA FILE ia.ias",
+    "12abc 3",
+    "12",
+    "",
+)
 
 
 @dataclass(frozen=True)
@@ -48,8 +59,16 @@ class BlockSpec:
 def every_layout(eyes: str, rate_hz: int) -> list[BlockSpec]:
     """One block per combination of status, velocity, resolution and input columns."""
     return [
-        BlockSpec(eyes=eyes, rate_hz=rate_hz, status=status, velocity=velocity, resolution=resolution, input=inputs,
-                  event_resolution=resolution, n_samples=40)
+        BlockSpec(
+            eyes=eyes,
+            rate_hz=rate_hz,
+            status=status,
+            velocity=velocity,
+            resolution=resolution,
+            input=inputs,
+            event_resolution=resolution,
+            n_samples=40,
+        )
         for status, velocity, resolution, inputs in itertools.product((True, False), repeat=4)
     ]
 
@@ -86,8 +105,9 @@ class _Writer:
     def time(self, t: float, rate_hz: int) -> str:
         return f"{t:.1f}" if rate_hz == 2000 else str(int(t))
 
-    def number(self, value: float, spec: BlockSpec, *, odd: bool = False, width: int | None = None,
-               decimals: int | None = None) -> str:
+    def number(
+        self, value: float, spec: BlockSpec, *, odd: bool = False, width: int | None = None, decimals: int | None = None
+    ) -> str:
         """A sample value as edf2asc pads it, or (``odd``) written some other way a number may be written."""
         width = spec.width if width is None else width
         decimals = spec.decimals if decimals is None else decimals
@@ -234,8 +254,14 @@ class _Writer:
         if kind == "FIX":
             values = [value(0, 1920), value(0, 1080), f"{int(rng.integers(300, 1500)):7d}"]
         elif kind == "SACC":
-            values = [value(0, 1920), value(0, 1080), value(0, 1920), value(0, 1080), value(0, 20, "7.2f"),
-                      f"{int(rng.integers(20, 800)):7d}"]
+            values = [
+                value(0, 1920),
+                value(0, 1080),
+                value(0, 1920),
+                value(0, 1080),
+                value(0, 20, "7.2f"),
+                f"{int(rng.integers(20, 800)):7d}",
+            ]
         if values and spec.event_resolution:
             values += [value(30, 50, "7.2f"), value(30, 50, "7.2f")]
         end = f"E{kind} {eye}{pad}{time0}\t{time1}\t{duration_text}" + "".join(f"\t{v}" for v in values)
@@ -250,12 +276,16 @@ class _Writer:
         step = 1000.0 / spec.rate_hz
         extras = "".join(["\tVEL" if spec.velocity else "", "\tRES" if spec.resolution else ""])
         lines = self.lines
-        lines += [f"START\t{int(t)} \t{eye_words}\tSAMPLES\tEVENTS", "PRESCALER\t1", "VPRESCALER\t1",
-                  f"PUPIL\t{rng.choice(['AREA', 'DIAMETER'])}",
-                  f"EVENTS\tGAZE\t{eye_words}\tRATE\t{spec.rate_hz:.2f}\tTRACKING\tCR\tFILTER\t2"
-                  + ("\tRES" if spec.event_resolution else ""),
-                  f"SAMPLES\t{spec.sample_type}\t{eye_words}{extras}\tRATE\t{spec.rate_hz:.2f}\tTRACKING\tCR"
-                  f"\tFILTER\t2" + ("\tINPUT" if spec.input else "")]
+        lines += [
+            f"START\t{int(t)} \t{eye_words}\tSAMPLES\tEVENTS",
+            "PRESCALER\t1",
+            "VPRESCALER\t1",
+            f"PUPIL\t{rng.choice(['AREA', 'DIAMETER'])}",
+            f"EVENTS\tGAZE\t{eye_words}\tRATE\t{spec.rate_hz:.2f}\tTRACKING\tCR\tFILTER\t2"
+            + ("\tRES" if spec.event_resolution else ""),
+            f"SAMPLES\t{spec.sample_type}\t{eye_words}{extras}\tRATE\t{spec.rate_hz:.2f}\tTRACKING\tCR"
+            f"\tFILTER\t2" + ("\tINPUT" if spec.input else ""),
+        ]
         t = float(int(t)) + (step if spec.rate_hz != 2000 else 0.5)
         blinking = {"L": False, "R": False}
         open_events: list[tuple[str, float, str]] = []  # eye, start, start line
@@ -295,14 +325,24 @@ def generate_asc(rng: np.random.Generator, blocks: list[BlockSpec]) -> bytes:
     """An ASC file of the given blocks with messages, calibrations and events around them."""
     writer = _Writer(rng)
     lines = writer.lines
-    lines += ["** CONVERTED FROM P01.EDF using edfapi 4.2.1 Linux", "** DATE: Mon Jan  1 09:00:00 2024",
-              "** TYPE: EDF_FILE BINARY EVENT SAMPLE TAGGED", "**", ""]
+    lines += [
+        "** CONVERTED FROM P01.EDF using edfapi 4.2.1 Linux",
+        "** DATE: Mon Jan  1 09:00:00 2024",
+        "** TYPE: EDF_FILE BINARY EVENT SAMPLE TAGGED",
+        "**",
+        "",
+    ]
     t = float(rng.integers(1_000, 9_000_000))
-    lines += [f"MSG\t{int(t)} DISPLAY_COORDS 0 0 1919 1079", f"MSG\t{int(t) + 5} !CAL ",
-              ">>>>>>> CALIBRATION (HV9,P-CR) FOR LEFT: <<<<<<<<<", f"MSG\t{int(t) + 5} !CAL eye check box: (L,R,T,B)",
-              "\t  -65     6   -72     7", f"MSG\t{int(t) + 6} !CAL CALIBRATION HV9 L LEFT    GOOD",
-              f"MSG\t{int(t) + 50} !CAL VALIDATION HV9 L LEFT  GOOD ERROR 0.27 avg. 0.83 max  OFFSET 0.11 deg.",
-              f"INPUT\t{int(t) + 60}\t0"]
+    lines += [
+        f"MSG\t{int(t)} DISPLAY_COORDS 0 0 1919 1079",
+        f"MSG\t{int(t) + 5} !CAL ",
+        ">>>>>>> CALIBRATION (HV9,P-CR) FOR LEFT: <<<<<<<<<",
+        f"MSG\t{int(t) + 5} !CAL eye check box: (L,R,T,B)",
+        "\t  -65     6   -72     7",
+        f"MSG\t{int(t) + 6} !CAL CALIBRATION HV9 L LEFT    GOOD",
+        f"MSG\t{int(t) + 50} !CAL VALIDATION HV9 L LEFT  GOOD ERROR 0.27 avg. 0.83 max  OFFSET 0.11 deg.",
+        f"INPUT\t{int(t) + 60}\t0",
+    ]
     t += 100
     for spec in blocks:
         t = writer.block(spec, t)
