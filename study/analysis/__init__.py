@@ -28,6 +28,7 @@ from study._lazy import lazy_exports
 # Public names and where they live; imported on first use so that loading a
 # protocol (which imports study.analysis.config) does not import pingouin.
 _EXPORTS = {
+    "PUBLISHES": "study.analysis.files",
     "ANOVA_COLUMNS": "study.analysis.anova",
     "AnalysisConfig": "study.analysis.config",
     "AnalysisPlan": "study.analysis.plan",

@@ -14,6 +14,7 @@ from study._lazy import lazy_exports
 
 # Public names and where they live, imported on first use (study/_lazy.py).
 _EXPORTS = {
+    "PUBLISHES": "study.report.files",
     "ComparedRun": "study.report.compare",
     "ReportConfig": "study.report.config",
     "ReportOptions": "study.report.config",

@@ -23,6 +23,7 @@ from study._lazy import lazy_exports
 # Public names and where they live, imported on first use (study/_lazy.py): reading a
 # protocol imports study.robot.config, and must not import MuJoCo, ffmpeg or the renderer.
 _EXPORTS = {
+    "PUBLISHES": "study.robot.files",
     "AHEAD": "study.robot.controller",
     "ControllerConfig": "study.robot.config",
     "FrameRenderer": "study.robot.render",

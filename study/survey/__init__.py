@@ -18,6 +18,7 @@ from study._lazy import lazy_exports
 # Public names and where they live, imported on first use (study/_lazy.py): reading a
 # protocol imports study.survey.config, and must not import sqlalchemy or starlette.
 _EXPORTS = {
+    "PUBLISHES": "study.survey.files",
     "AlreadySubmitted": "study.survey.storage",
     "Assignment": "study.survey.counterbalance",
     "FormError": "study.survey.validation",

@@ -13,6 +13,7 @@ from __future__ import annotations
 from study._lazy import lazy_exports
 
 _EXPORTS = {
+    "PUBLISHES": "study.train.files",
     "AdditiveAttention": "study.train.baselines",
     "Folds": "study.train.folds",
     "GazeLSTM": "study.train.networks",
