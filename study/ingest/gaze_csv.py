@@ -73,6 +73,41 @@ def read_gaze_csv(
     ([10.0, nan, 12.0], [[1.0, 0.0], [2.0, 2.0]])
     """
     path = Path(path)
+    table = _read_table(path)
+    column = _Columns(table, path)
+    time_ms = _increasing_times(column.numbers("time_ms", empty_ok=False), path)
+    samples = pd.DataFrame(
+        {
+            "time_ms": time_ms,
+            "block": np.zeros(len(table), np.int32),
+            "x_px": column.numbers("x_px"),
+            "y_px": column.numbers("y_px"),
+        }
+    )
+    if "pupil" in table:
+        samples["pupil"] = column.numbers("pupil")
+    events = _blink_events(column.numbers("blink", empty_ok=False) if "blink" in table else None, time_ms, path)
+    messages = _messages(table, time_ms)
+    frame_sync = frame_sync_from_messages(messages, frame_pattern, source=path)
+    if "frame" in table:
+        if len(frame_sync):
+            raise DataError(f"{path}:1: both a 'frame' column and frame-sync messages; keep one source of frame sync")
+        frame_sync = _frame_column_sync(column.numbers("frame"), time_ms, path)
+    if rate_hz is None:
+        rate_hz = float(round(1000.0 / float(np.median(np.diff(time_ms))))) if len(time_ms) > 1 else np.nan
+    return EyeLinkRecording(
+        path=path,
+        samples=samples,
+        messages=messages,
+        events=events,
+        blocks=_one_block(time_ms, rate_hz, has_events=len(events) > 0),
+        frame_sync=frame_sync,
+        header=MappingProxyType({}),
+    )
+
+
+def _read_table(path: Path) -> pd.DataFrame:
+    """The CSV as text columns with lower-case names, once it has the required columns and a sample."""
     table = read_text_table(path, "gaze CSV")
     table.columns = [str(c).strip().lower() for c in table.columns]
     missing = [c for c in REQUIRED if c not in table]
@@ -81,19 +116,31 @@ def read_gaze_csv(
         raise DataError(f"{path}:1: missing column(s) {', '.join(missing)}; columns: {found}")
     if len(table) == 0:
         raise DataError(f"{path}: no samples (only the header)")
+    return table
 
-    def numbers(column: str, empty_ok: bool) -> np.ndarray:
-        text = table[column].str.strip()
+
+class _Columns:
+    """Numeric columns of a gaze CSV, each value checked, with the line of the first bad one in the error."""
+
+    def __init__(self, table: pd.DataFrame, path: Path) -> None:
+        self.table = table
+        self.path = path
+
+    def numbers(self, column: str, empty_ok: bool = True) -> np.ndarray:
+        """``column`` as float64; empty cells (``""``, ``nan``, ``NA``, ``.``) are NaN where ``empty_ok``."""
+        text = self.table[column].str.strip()
         empty = text.isin(["", "nan", "NaN", "NA", "."]).to_numpy()
         number = pd.to_numeric(text.where(~empty), errors="coerce").to_numpy(np.float64, na_value=np.nan)
         bad = np.flatnonzero(np.isnan(number) & (~empty | (not empty_ok)))
         if len(bad):
             i = int(bad[0])
             what = "an empty value" if empty[i] else f"a non-numeric value {text.iloc[i]!r}"
-            raise DataError(f"{path}:{i + 2}: column {column!r} has {what}; expected a number")
+            raise DataError(f"{self.path}:{i + 2}: column {column!r} has {what}; expected a number")
         return number
 
-    time_ms = numbers("time_ms", empty_ok=False)
+
+def _increasing_times(time_ms: np.ndarray, path: Path) -> np.ndarray:
+    """``time_ms``, once every row's time is later than the row before."""
     bad = np.flatnonzero(~(np.diff(time_ms) > 0))
     if len(bad):
         i = int(bad[0]) + 1
@@ -102,87 +149,54 @@ def read_gaze_csv(
             f"{path}:{i + 2}: time {time_ms[i]:g} ms {what} the previous row's {time_ms[i - 1]:g} ms; "
             "times must increase"
         )
-    samples = pd.DataFrame(
-        {
-            "time_ms": time_ms,
-            "block": np.zeros(len(table), np.int32),
-            "x_px": numbers("x_px", True),
-            "y_px": numbers("y_px", True),
-        }
-    )
-    if "pupil" in table:
-        samples["pupil"] = numbers("pupil", True)
-    events = _blink_events(numbers("blink", False) if "blink" in table else None, time_ms, path)
+    return time_ms
 
-    messages = pd.DataFrame(
+
+def _messages(table: pd.DataFrame, time_ms: np.ndarray) -> pd.DataFrame:
+    """The ``message`` column's non-empty cells as the messages table of :class:`EyeLinkRecording`."""
+    text = table["message"].str.strip().to_numpy() if "message" in table else np.empty(0, dtype=object)
+    rows = np.flatnonzero(text != "") if len(text) else np.empty(0, np.int64)
+    return pd.DataFrame(
         {
-            "time_ms": np.empty(0),
-            "offset": np.empty(0, np.int64),
-            "onset_ms": np.empty(0),
-            "text": np.empty(0, dtype=object),
-            "block": np.empty(0, np.int32),
-            "line": np.empty(0, np.int64),
+            "time_ms": time_ms[rows] if len(rows) else np.empty(0),
+            "offset": np.zeros(len(rows), np.int64),
+            "onset_ms": time_ms[rows] if len(rows) else np.empty(0),
+            "text": text[rows].astype(object),
+            "block": np.zeros(len(rows), np.int32),
+            "line": rows.astype(np.int64) + 2,
         }
     )
-    if "message" in table:
-        has = (table["message"].str.strip() != "").to_numpy()
-        rows = np.flatnonzero(has)
-        messages = pd.DataFrame(
-            {
-                "time_ms": time_ms[rows],
-                "offset": np.zeros(len(rows), np.int64),
-                "onset_ms": time_ms[rows],
-                "text": table["message"].str.strip().to_numpy()[rows].astype(object),
-                "block": np.zeros(len(rows), np.int32),
-                "line": rows.astype(np.int64) + 2,
-            }
-        )
-    frame_sync = frame_sync_from_messages(messages, frame_pattern, source=path)
-    if "frame" in table:
-        if len(frame_sync):
-            raise DataError(f"{path}:1: both a 'frame' column and frame-sync messages; keep one source of frame sync")
-        frame_sync = _frame_column_sync(numbers("frame", True), time_ms, path)
-    if rate_hz is None:
-        rate_hz = float(round(1000.0 / float(np.median(np.diff(time_ms))))) if len(time_ms) > 1 else np.nan
-    blocks = pd.DataFrame(
-        [
-            {
-                "block": 0,
-                "start_ms": time_ms[0],
-                "end_ms": time_ms[-1],
-                "eyes": "",
-                "has_samples": True,
-                "has_events": len(events) > 0,
-                "sample_type": "GAZE",
-                "rate_hz": rate_hz,
-                "tracking": "",
-                "filter": "",
-                "pupil_type": "",
-                "prescaler": np.nan,
-                "vprescaler": np.nan,
-                "velocity": False,
-                "resolution": False,
-                "input": False,
-                "has_status": False,
-                "events_rate_hz": np.nan,
-                "end_x_resolution": np.nan,
-                "end_y_resolution": np.nan,
-                "n_samples": len(samples),
-                "complete": True,
-                "start_line": 2,
-                "end_line": len(samples) + 1,
-            }
-        ]
-    )
-    return EyeLinkRecording(
-        path=path,
-        samples=samples,
-        messages=messages,
-        events=events,
-        blocks=blocks,
-        frame_sync=frame_sync,
-        header=MappingProxyType({}),
-    )
+
+
+def _one_block(time_ms: np.ndarray, rate_hz: float, *, has_events: bool) -> pd.DataFrame:
+    """The blocks table of a gaze CSV: one block of gaze samples, no EyeLink settings."""
+    block = {
+        "block": 0,
+        "start_ms": time_ms[0],
+        "end_ms": time_ms[-1],
+        "eyes": "",
+        "has_samples": True,
+        "has_events": has_events,
+        "sample_type": "GAZE",
+        "rate_hz": rate_hz,
+        "tracking": "",
+        "filter": "",
+        "pupil_type": "",
+        "prescaler": np.nan,
+        "vprescaler": np.nan,
+        "velocity": False,
+        "resolution": False,
+        "input": False,
+        "has_status": False,
+        "events_rate_hz": np.nan,
+        "end_x_resolution": np.nan,
+        "end_y_resolution": np.nan,
+        "n_samples": len(time_ms),
+        "complete": True,
+        "start_line": 2,
+        "end_line": len(time_ms) + 1,
+    }
+    return pd.DataFrame([block])
 
 
 def _blink_events(blink: np.ndarray | None, time_ms: np.ndarray, path: Path) -> pd.DataFrame:
