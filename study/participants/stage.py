@@ -12,6 +12,7 @@ import pandas as pd
 
 from study.context import StageContext
 from study.errors import DataError
+from study.ingest.config import ScreenIngestConfig, VRIngestConfig
 from study.participants.asc import write_asc
 from study.participants.attention import simulate_looks
 from study.participants.config import (
@@ -96,41 +97,74 @@ def _recorded_files(config: ScreenParticipantsConfig | VRParticipantsConfig) -> 
 
 def _run_experiment(name: str, schedule: Schedule, section: ExperimentParticipants, ctx: StageContext) -> str:
     config = section.participants
-    ingest_config = section.ingest
-    screen = schedule.experiment == "screen"
     tracks = target_tracks(schedule)
     folder = ctx.output / name
-    raw = folder / "raw"
-    raw.mkdir(parents=True)
-    suffix = ".asc" if screen else ".csv"
-
+    (folder / "raw").mkdir(parents=True)
     if config.source == "simulate":
-        group = draw_group(config.count, config.group, make_rng(ctx.seed, name, "group"))
-        people = [
-            {"id": row.id, "sex": row.sex, "age_y": row.age_y, "onset_s": 0.0, "path": raw / f"{row.id}{suffix}"}
-            for row in group.itertuples(index=False)
-        ]
-        for index, person in enumerate(ctx.progress.track(people, f"{name}: simulating participants")):
-            simulate_participant(
-                schedule,
-                tracks,
-                config,
-                make_rng(ctx.seed, name, person["id"]),
-                person["path"],
-                person["id"],
-                date=_session_date(ctx.seed, name, index),
-            )
+        people = _simulate_people(name, schedule, tracks, config, folder / "raw", ctx)
     else:
-        people = []
-        for person in _recorded_files(config):
-            target = raw / f"{person['id']}{Path(person['path']).suffix or suffix}"
-            shutil.copyfile(person["path"], target)
-            people.append({**person, "path": target})
+        people = _copy_recordings(config, folder / "raw", ".asc" if schedule.experiment == "screen" else ".csv")
+    labels, rows = _ingest_people(name, people, schedule, tracks, section.ingest, ctx)
+    source = "simulated" if config.source == "simulate" else "recorded"
+    _write_tables(folder, people, labels, rows, source)
+    ceiling = oracle_ceiling(labels, len(schedule.target_names))
+    kept = float((labels >= 0).mean())
+    return f"{name}: {len(people)} {source} participants, {kept:.1%} of frames kept, oracle ceiling {ceiling:.1%}"
 
+
+def _simulate_people(
+    name: str,
+    schedule: Schedule,
+    tracks: TargetTracks,
+    config: ScreenParticipantsConfig | VRParticipantsConfig,
+    raw: Path,
+    ctx: StageContext,
+) -> list[dict[str, Any]]:
+    """Draw the group's metadata and write each simulated participant's device file into ``raw``."""
+    suffix = ".asc" if schedule.experiment == "screen" else ".csv"
+    group = draw_group(config.count, config.group, make_rng(ctx.seed, name, "group"))
+    people = [
+        {"id": row.id, "sex": row.sex, "age_y": row.age_y, "onset_s": 0.0, "path": raw / f"{row.id}{suffix}"}
+        for row in group.itertuples(index=False)
+    ]
+    for index, person in enumerate(ctx.progress.track(people, f"{name}: simulating participants")):
+        simulate_participant(
+            schedule,
+            tracks,
+            config,
+            make_rng(ctx.seed, name, person["id"]),
+            person["path"],
+            person["id"],
+            date=_session_date(ctx.seed, name, index),
+        )
+    return people
+
+
+def _copy_recordings(
+    config: ScreenParticipantsConfig | VRParticipantsConfig, raw: Path, suffix: str
+) -> list[dict[str, Any]]:
+    """Copy each recorded file into ``raw`` (named by its participant id) and list the participants."""
+    people = []
+    for person in _recorded_files(config):
+        target = raw / f"{person['id']}{Path(person['path']).suffix or suffix}"
+        shutil.copyfile(person["path"], target)
+        people.append({**person, "path": target})
+    return people
+
+
+def _ingest_people(
+    name: str,
+    people: list[dict[str, Any]],
+    schedule: Schedule,
+    tracks: TargetTracks,
+    ingest_config: ScreenIngestConfig | VRIngestConfig,
+    ctx: StageContext,
+) -> tuple[np.ndarray, list[dict[str, Any]]]:
+    """Read every participant's file back through study.ingest: labels (participants x frames) and QC rows."""
     labels = np.full((len(people), schedule.n_frames), -1, dtype=np.int8)
     rows = []
     for k, person in enumerate(ctx.progress.track(people, f"{name}: ingesting recordings")):
-        if screen:
+        if schedule.experiment == "screen":
             labels[k], row = ingest_screen(person["path"], person["id"], schedule, tracks, ingest_config)
         else:
             labels[k], row = ingest_vr(
@@ -142,7 +176,13 @@ def _run_experiment(name: str, schedule: Schedule, section: ExperimentParticipan
                 f"{row['frames_noise']} on nothing); check the recording and the ingest settings"
             )
         rows.append(row)
+    return labels, rows
 
+
+def _write_tables(
+    folder: Path, people: list[dict[str, Any]], labels: np.ndarray, rows: list[dict[str, Any]], source: str
+) -> None:
+    """Write the experiment's labels, QC table and participants table (study.participants.files)."""
     np.save(folder / LABELS, labels)
     qc_table(rows).to_csv(folder / QC, index=False, float_format="%.6g")
     table = pd.DataFrame(
@@ -151,16 +191,12 @@ def _run_experiment(name: str, schedule: Schedule, section: ExperimentParticipan
             "sex": [p["sex"] for p in people],
             "age_y": [p["age_y"] for p in people],
             "file": [str(Path(p["path"]).relative_to(folder)) for p in people],
-            "source": "simulated" if config.source == "simulate" else "recorded",
+            "source": source,
             "onset_s": [p["onset_s"] for p in people],
         },
         columns=list(PARTICIPANT_COLUMNS),
     )
     table.to_csv(folder / PARTICIPANTS, index=False)
-    ceiling = oracle_ceiling(labels, len(schedule.target_names))
-    kept = float((labels >= 0).mean())
-    source = "simulated" if config.source == "simulate" else "recorded"
-    return f"{name}: {len(people)} {source} participants, {kept:.1%} of frames kept, oracle ceiling {ceiling:.1%}"
 
 
 def run(config: ParticipantsConfig, ctx: StageContext) -> str:
