@@ -12,10 +12,12 @@ stage's file names.
 from __future__ import annotations
 
 import fnmatch
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+from study._manifest import MANIFEST
 from study.progress import Progress
 
 
@@ -73,36 +75,37 @@ class Published:
     description: str
     optional: bool = False
 
-    def glob(self) -> str:
-        """The pattern as a glob (placeholders become ``*``, a trailing ``/`` matches the files below it)."""
-        parts = []
-        inside = False
-        for char in self.pattern:
-            if char == "<":
-                inside = True
-                parts.append("*")
-            elif char == ">":
-                inside = False
-            elif not inside:
-                parts.append(char)
-        text = "".join(parts)
-        return text + "**" if text.endswith("/") else text
-
     def matches(self, relative: str) -> bool:
-        """Whether a file's path relative to the stage folder is one of these files."""
-        glob = self.glob()
-        if glob.endswith("/**"):
-            return relative.startswith(glob[:-2]) or fnmatch.fnmatchcase(relative, glob[:-2] + "*")
-        return fnmatch.fnmatchcase(relative, glob) and relative.count("/") == glob.count("/")
+        """Whether a file's path relative to the stage folder is one of these files.
+
+        Examples
+        --------
+        >>> Published("<e>/raw/", "").matches("vr/raw/P01.csv"), Published("<e>_w<m>.npz", "").matches("vr/x.npz")
+        (True, False)
+        """
+        # Compared component by component: a placeholder stands for one path component.
+        want = re.sub(r"<[^>]+>", "*", self.pattern).rstrip("/").split("/")
+        have = relative.split("/")
+        if self.pattern.endswith("/"):
+            if len(have) <= len(want):
+                return False
+            have = have[: len(want)]
+        elif len(have) != len(want):
+            return False
+        return all(fnmatch.fnmatchcase(h, w) for h, w in zip(have, want, strict=True))
+
+
+def _files(folder: Path) -> list[str]:
+    """Every file under ``folder`` but the manifest, as sorted paths relative to it."""
+    return sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file() and p.name != MANIFEST)
 
 
 def undeclared_files(folder: Path, published: tuple[Published, ...] | list[Published]) -> list[str]:
     """Files under a stage folder that none of its :class:`Published` entries describes (the manifest aside)."""
-    names = sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file())
-    return [n for n in names if n != "manifest.json" and not any(f.matches(n) for f in published)]
+    return [n for n in _files(folder) if not any(f.matches(n) for f in published)]
 
 
 def missing_files(folder: Path, published: tuple[Published, ...] | list[Published]) -> list[str]:
     """Patterns of non-optional :class:`Published` entries that no file under ``folder`` matches."""
-    names = [str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()]
+    names = _files(folder)
     return [f.pattern for f in published if not f.optional and not any(f.matches(n) for n in names)]
