@@ -8,9 +8,10 @@ cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-python3}
 VENV=${VENV:-.venv}
 
-# MuJoCo's offscreen renderer needs OSMesa; the browser tests need chromium.
+# MuJoCo's offscreen renderer needs OSMesa; the browser tests need chromium; the survey's
+# database tests start a real PostgreSQL server.
 missing=()
-for pkg in libosmesa6 chromium; do
+for pkg in libosmesa6 chromium postgresql; do
     dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")
 done
 if [ ${#missing[@]} -gt 0 ]; then
