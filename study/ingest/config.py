@@ -8,9 +8,66 @@ rotation angle of the VR glasses" in VR).
 
 from __future__ import annotations
 
+from typing import Annotated, Literal
+
 from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, field_validator
 
-from study._config import StrictModel
+from study._config import InputFile, StrictModel
+
+GRADES = ("GOOD", "FAIR", "POOR")
+"""SR Research's validation grades, best first.
+
+The EyeLink host grades each eye's validation from its average and worst point
+error (SR Research support FAQ "What determines whether a validation is GOOD,
+FAIR or POOR?", https://www.sr-research.com/support/thread-244.html): GOOD
+average < 1.0 deg and worst < 1.5 deg; FAIR average 1.0-1.5 deg or worst
+1.5-2.0 deg; POOR average > 1.5 deg or worst > 2.0 deg. SR Research suggest
+aiming for an average below 0.5 deg and a worst point below 1.0 deg with
+healthy adults.
+"""
+
+
+class VRExcludeConfig(StrictModel):
+    """Declared exclusion rules of the VR experiment (the headset has no calibration to judge).
+
+    A participant is excluded by the first rule that applies; unset rules
+    (null) exclude nobody. Excluded participants stay in ``qc.csv`` and
+    ``participants.csv`` with the rule in their ``excluded`` column; their
+    frames never reach the dataset.
+    """
+
+    min_kept_share: Annotated[float, Field(ge=0.0, le=1.0)] | None = Field(
+        None,
+        description="Exclude a participant whose share of kept (labelled) frames is below this "
+        "(data loss: blinks, tracking loss, off-screen or logging gaps, and looks at nothing).",
+    )
+
+
+class ScreenExcludeConfig(VRExcludeConfig):
+    """Declared exclusion rules of the screen experiment, on the calibration quality and the data loss.
+
+    The rules are tried in this order and the first that applies names the
+    exclusion: ``require_validation``, ``validation``, ``max_avg_error_deg``,
+    ``max_error_deg``, ``min_kept_share``. The validation rules judge each
+    recorded eye's *last* validation in the file; a participant is excluded
+    when any recorded eye fails.
+    """
+
+    require_validation: bool = Field(
+        False, description="Exclude a participant whose file holds no validation result for a recorded eye."
+    )
+    validation: Literal["FAIR", "POOR"] | None = Field(
+        None,
+        description="Exclude a participant whose last validation was graded this or worse "
+        "(POOR: only POOR; FAIR: FAIR or POOR), as the EyeLink host graded it (GOOD, FAIR, POOR).",
+    )
+    max_avg_error_deg: PositiveFloat | None = Field(
+        None, description="Exclude a participant whose last validation's average error exceeds this (degrees)."
+    )
+    max_error_deg: PositiveFloat | None = Field(
+        None,
+        description="Exclude a participant whose last validation's worst point error exceeds this (degrees).",
+    )
 
 
 class ScreenIngestConfig(StrictModel):
@@ -46,6 +103,15 @@ class ScreenIngestConfig(StrictModel):
         description="A frame needs at least this many valid samples (of its 42 or 41) to be kept; "
         "frames with fewer are dropped as missing and counted.",
     )
+    exclude: ScreenExcludeConfig = Field(
+        default_factory=ScreenExcludeConfig,
+        description="Declared exclusions: who is left out of the analysis, on calibration quality and data loss.",
+    )
+    aois: InputFile | None = Field(
+        None,
+        description="A CSV of per-frame target boxes (frame, target, x_min_px, y_min_px, x_max_px, y_max_px; "
+        "docs/formats.md) that replaces the schedule's boxes for labelling: for a video study did not render.",
+    )
 
     @field_validator("frame_pattern")
     @classmethod
@@ -80,4 +146,7 @@ class VRIngestConfig(StrictModel):
         0.25,
         description="Time steps inside a gap of dropped headset samples longer than this are "
         "excluded as missing rather than interpolated across.",
+    )
+    exclude: VRExcludeConfig = Field(
+        default_factory=VRExcludeConfig, description="Declared exclusions: who is left out of the analysis."
     )

@@ -17,8 +17,9 @@ from study.errors import DataError
 
 __all__ = ["PARTICIPANT_COLUMNS", "PUBLISHES", "load_labels", "load_participants", "load_qc"]
 
-PARTICIPANT_COLUMNS = ("id", "sex", "age_y", "file", "source", "onset_s")
-"""Columns of ``participants.csv``: ``file`` is relative to the experiment's folder; ``sex`` m, f or empty."""
+PARTICIPANT_COLUMNS = ("id", "sex", "age_y", "file", "source", "onset_s", "excluded")
+"""Columns of ``participants.csv``: ``file`` is relative to the experiment's folder; ``sex`` m, f or empty;
+``excluded`` the declared exclusion rule that left the participant out of the analysis (empty: analysed)."""
 
 LABELS = "labels.npy"
 PARTICIPANTS = "participants.csv"
@@ -32,14 +33,29 @@ PUBLISHES = (
 )
 
 
-def load_labels(folder: Path, experiment: str) -> tuple[np.ndarray, list[str]]:
-    """An experiment's labels (participants x frames) and the participant ids in their row order."""
+def load_labels(folder: Path, experiment: str, *, analysed: bool = True) -> tuple[np.ndarray, list[str]]:
+    """An experiment's labels (participants x frames) and the participant ids in their row order.
+
+    Parameters
+    ----------
+    analysed : bool
+        Only the participants the declared exclusions kept (``excluded`` empty in
+        ``participants.csv``): what every later stage reads, so that an excluded
+        participant's frames never reach the dataset. False: everyone recorded.
+        ``labels.npy`` itself keeps a row per recorded participant.
+    """
     labels_path = folder / experiment / LABELS
     table_path = folder / experiment / PARTICIPANTS
     if not labels_path.is_file() or not table_path.is_file():
         raise DataError(f"{folder / experiment}: no {LABELS} and {PARTICIPANTS}; rerun the participants stage")
     labels = np.load(labels_path, allow_pickle=False)
-    return labels, load_participants(folder, experiment)["id"].tolist()
+    people = load_participants(folder, experiment)
+    if len(people) != len(labels):
+        raise DataError(f"{labels_path}: {len(labels)} rows but {len(people)} participants in {PARTICIPANTS}")
+    if analysed and "excluded" in people:
+        keep = (people["excluded"].astype(str).str.strip() == "").to_numpy()
+        return labels[keep], people.loc[keep, "id"].tolist()
+    return labels, people["id"].tolist()
 
 
 def load_participants(folder: Path, experiment: str) -> pd.DataFrame:
@@ -47,7 +63,7 @@ def load_participants(folder: Path, experiment: str) -> pd.DataFrame:
     # Only the numeric columns may be empty: an id such as "NA" stays an id.
     return pd.read_csv(
         folder / experiment / PARTICIPANTS,
-        dtype={"id": str, "sex": str, "file": str},
+        dtype={"id": str, "sex": str, "file": str, "excluded": str},
         keep_default_na=False,
         na_values={"age_y": [""], "onset_s": [""]},
     )

@@ -2,6 +2,10 @@
 
 Simulated and recorded files take exactly this path: the device reader, the
 framing (24 fps frames, or 0.04 s steps), then the labelling.
+
+A screen recording is read as an EyeLink ASC file or as the plain gaze CSV
+(:func:`screen_reader`): by its suffix (``.asc``; ``.csv`` or ``.tsv``), and
+for any other suffix by its first line (a CSV header naming ``time_ms``).
 """
 
 from __future__ import annotations
@@ -14,23 +18,79 @@ from study import ingest
 from study.errors import DataError
 from study.ingest.config import ScreenIngestConfig, VRIngestConfig
 from study.participants.labelling import label_screen_frames, label_vr_steps
-from study.participants.qc import qc_row
+from study.participants.qc import calibration_quality, qc_row
 from study.participants.targets import TargetTracks
 from study.schedule.model import Schedule
 
 
+def screen_reader(path: Path) -> str:
+    """Which reader a screen recording needs: ``eyelink`` (ASC) or ``gaze_csv`` (the plain gaze CSV).
+
+    ``.asc`` is ASC and ``.csv`` or ``.tsv`` the gaze CSV, whatever the case of
+    the suffix; a file with another suffix is the gaze CSV when its first
+    non-empty line is a header naming ``time_ms``, and ASC otherwise (whose
+    reader then says what it is not).
+
+    Examples
+    --------
+    >>> screen_reader(Path("P01.ASC")), screen_reader(Path("P01.csv"))
+    ('eyelink', 'gaze_csv')
+    """
+    suffix = path.suffix.lower()
+    if suffix == ".asc":
+        return "eyelink"
+    if suffix in (".csv", ".tsv"):
+        return "gaze_csv"
+    try:
+        with open(path, "rb") as file:
+            head = file.read(4096)
+    except OSError:
+        return "eyelink"
+    first = next((line for line in head.splitlines() if line.strip()), b"")
+    words = first.lstrip(b"\xef\xbb\xbf").replace(b'"', b"").replace(b";", b",").replace(b"\t", b",").split(b",")
+    return "gaze_csv" if b"time_ms" in (w.strip() for w in words) else "eyelink"
+
+
+def _recorded_eyes(recording: ingest.EyeLinkRecording) -> str:
+    """The eyes the recording's sample blocks hold: ``L``, ``R`` or ``LR``."""
+    blocks = recording.blocks
+    if len(blocks) == 0 or "eyes" not in blocks:
+        return "L"
+    with_samples = blocks[blocks["n_samples"] > 0] if "n_samples" in blocks else blocks
+    letters = "".join(str(e) for e in with_samples["eyes"])
+    return "".join(e for e in "LR" if e in letters) or "L"
+
+
 def ingest_screen(
-    path: Path, participant: str, schedule: Schedule, tracks: TargetTracks, config: ScreenIngestConfig
+    path: Path,
+    participant: str,
+    schedule: Schedule,
+    tracks: TargetTracks,
+    config: ScreenIngestConfig,
+    *,
+    label_tracks: TargetTracks | None = None,
 ) -> tuple[np.ndarray, dict[str, object]]:
-    """Read an EyeLink ASC file, bin it into the schedule's frames and label every frame.
+    """Read an EyeLink ASC file (or the plain gaze CSV), bin it into the schedule's frames and label every frame.
+
+    Parameters
+    ----------
+    path : Path
+        The recording (:func:`screen_reader` picks the reader).
+    label_tracks : TargetTracks, optional
+        The boxes gaze is labelled against (imported AOIs); default ``tracks``.
 
     Returns
     -------
     labels : ndarray of int8, shape (n_frames,)
     qc : dict
-        The participant's QC row.
+        The participant's QC row, with the calibration columns
+        (:func:`~study.participants.qc.calibration_quality`) of an ASC file.
     """
-    recording = ingest.read_eyelink(path, frame_pattern=config.frame_pattern)
+    reader = screen_reader(path)
+    if reader == "eyelink":
+        recording = ingest.read_eyelink(path, frame_pattern=config.frame_pattern)
+    else:
+        recording = ingest.read_gaze_csv(path, frame_pattern=config.frame_pattern)
     frames = ingest.bin_to_frames(
         recording,
         recording.frame_sync,
@@ -46,10 +106,10 @@ def ingest_screen(
     enough = frames["n_valid"].to_numpy() >= config.min_valid_samples
     x = np.where(enough, frames["x_px"].to_numpy(np.float64), np.nan)
     y = np.where(enough, frames["y_px"].to_numpy(np.float64), np.nan)
-    labels = label_screen_frames(x, y, tracks, config.box_margin_px)
+    labels = label_screen_frames(x, y, label_tracks or tracks, config.box_margin_px)
     row = qc_row(
         participant,
-        "eyelink",
+        reader,
         labels,
         tracks.target_names,
         samples_read=len(recording.samples),
@@ -60,6 +120,8 @@ def ingest_screen(
         samples_offscreen=int(frames["n_offscreen"].sum()),
         no_gaze=~enough,
     )
+    if reader == "eyelink":
+        row.update(calibration_quality(recording, _recorded_eyes(recording)))
     return labels, row
 
 

@@ -25,10 +25,10 @@ from study.participants.files import LABELS, PARTICIPANT_COLUMNS, PARTICIPANTS, 
 from study.participants.ingestion import ingest_screen, ingest_vr
 from study.participants.labelling import oracle_ceiling
 from study.participants.metadata import draw_group
-from study.participants.qc import qc_table
+from study.participants.qc import exclusion, qc_table
 from study.participants.simulate_screen import simulate_eye_recording
 from study.participants.simulate_vr import simulate_head_recording, write_headset_csv
-from study.participants.targets import TargetTracks, target_tracks
+from study.participants.targets import TargetTracks, imported_tracks, target_tracks
 from study.schedule.model import Schedule, load_schedules
 from study.seeds import make_rng
 
@@ -107,9 +107,24 @@ def _run_experiment(name: str, schedule: Schedule, section: ExperimentParticipan
     labels, rows = _ingest_people(name, people, schedule, tracks, section.ingest, ctx)
     source = "simulated" if config.source == "simulate" else "recorded"
     _write_tables(folder, people, labels, rows, source)
-    ceiling = oracle_ceiling(labels, len(schedule.target_names))
-    kept = float((labels >= 0).mean())
-    return f"{name}: {len(people)} {source} participants, {kept:.1%} of frames kept, oracle ceiling {ceiling:.1%}"
+    analysed = np.array([not row["excluded"] for row in rows], dtype=bool)
+    ceiling = oracle_ceiling(labels[analysed], len(schedule.target_names))
+    kept = float((labels[analysed] >= 0).mean())
+    return (
+        f"{name}: {len(people)} {source} participants, {_excluded_words(rows, section.ingest)}"
+        f"{kept:.1%} of frames kept, oracle ceiling {ceiling:.1%}"
+    )
+
+
+def _excluded_words(rows: list[dict[str, Any]], ingest_config: ScreenIngestConfig | VRIngestConfig) -> str:
+    """``1 excluded (validation 1), 3 analysed, `` -- or nothing when no rule is declared and nobody excluded."""
+    rules = [r for r in rows if r["excluded"]]
+    declared = any(v not in (None, False) for v in ingest_config.exclude.model_dump().values())
+    if not rules and not declared:
+        return ""
+    counts = pd.Series([r["excluded"] for r in rules], dtype=object).value_counts(sort=False)
+    by_rule = f" ({', '.join(f'{rule} {n}' for rule, n in counts.items())})" if len(counts) else ""
+    return f"{len(rules)} excluded{by_rule}, {len(rows) - len(rules)} analysed, "
 
 
 def _simulate_people(
@@ -148,7 +163,8 @@ def _copy_recordings(
     for person in _recorded_files(config):
         target = raw / f"{person['id']}{Path(person['path']).suffix or suffix}"
         shutil.copyfile(person["path"], target)
-        people.append({**person, "path": target})
+        # Read the user's own file (same bytes as the copy), so that every error names it.
+        people.append({**person, "path": target, "source": Path(person["path"])})
     return people
 
 
@@ -160,22 +176,34 @@ def _ingest_people(
     ingest_config: ScreenIngestConfig | VRIngestConfig,
     ctx: StageContext,
 ) -> tuple[np.ndarray, list[dict[str, Any]]]:
-    """Read every participant's file back through study.ingest: labels (participants x frames) and QC rows."""
+    """Read every participant's file back through study.ingest: labels (participants x frames) and QC rows.
+
+    Each row carries the declared exclusion that applies (``excluded``, ``exclusion_reason``;
+    :func:`study.participants.qc.exclusion`); a participant nobody excluded must keep a frame.
+    """
     labels = np.full((len(people), schedule.n_frames), -1, dtype=np.int8)
+    label_tracks = None
+    if isinstance(ingest_config, ScreenIngestConfig) and ingest_config.aois is not None:
+        label_tracks = imported_tracks(ingest_config.aois, tracks)
     rows = []
     for k, person in enumerate(ctx.progress.track(people, f"{name}: ingesting recordings")):
+        path = person.get("source", person["path"])
         if schedule.experiment == "screen":
-            labels[k], row = ingest_screen(person["path"], person["id"], schedule, tracks, ingest_config)
-        else:
-            labels[k], row = ingest_vr(
-                person["path"], person["id"], schedule, tracks, ingest_config, onset_s=person["onset_s"]
+            labels[k], row = ingest_screen(
+                path, person["id"], schedule, tracks, ingest_config, label_tracks=label_tracks
             )
-        if row["frames_kept"] == 0:
+        else:
+            labels[k], row = ingest_vr(path, person["id"], schedule, tracks, ingest_config, onset_s=person["onset_s"])
+        row["excluded"], row["exclusion_reason"] = exclusion(row, ingest_config.exclude)
+        if row["frames_kept"] == 0 and not row["excluded"]:
             raise DataError(
-                f"{person['path']}: no frame looks at any target ({row['frames_no_gaze']} without gaze, "
+                f"{path}: no frame looks at any target ({row['frames_no_gaze']} without gaze, "
                 f"{row['frames_noise']} on nothing); check the recording and the ingest settings"
             )
         rows.append(row)
+    if rows and all(row["excluded"] for row in rows):
+        reasons = "; ".join(f"{row['participant']}: {row['exclusion_reason']}" for row in rows)
+        raise DataError(f"{name}: the declared exclusions (ingest.exclude) leave no participant to analyse ({reasons})")
     return labels, rows
 
 
@@ -193,6 +221,7 @@ def _write_tables(
             "file": [str(Path(p["path"]).relative_to(folder)) for p in people],
             "source": source,
             "onset_s": [p["onset_s"] for p in people],
+            "excluded": [row["excluded"] for row in rows],
         },
         columns=list(PARTICIPANT_COLUMNS),
     )
@@ -212,9 +241,10 @@ def run(config: ParticipantsConfig, ctx: StageContext) -> str:
     Returns
     -------
     str
-        One line per experiment joined by ``; ``: participants, share of frames
-        kept and the oracle ceiling (share of kept frames on which a participant
-        looks at the frame's majority target).
+        One line per experiment joined by ``; ``: participants, those the
+        declared exclusions left out (by rule) and those analysed, then over
+        the analysed: the share of frames kept and the oracle ceiling (share of
+        kept frames on which a participant looks at the frame's majority target).
 
     Notes
     -----

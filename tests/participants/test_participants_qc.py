@@ -68,7 +68,26 @@ def test_qc_counts_by_hand(box_schedule, tmp_path):
         "label_person_4": 0,
         "label_box": 0,
     }
-    assert row == expected
+    assert {k: row[k] for k in expected} == expected
+    # The simulated file's one calibration and validation (left eye, GOOD, no offset), no drift correction.
+    calibration = {k: v for k, v in row.items() if k not in expected}
+    assert calibration == pytest.approx(
+        {
+            "calibrations_left": 1,
+            "validations_left": 1,
+            "validation_left": "GOOD",
+            "error_avg_left_deg": 0.0,
+            "error_max_left_deg": 0.0,
+            "offset_left_deg": 0.0,
+            "offset_x_left_px": 0.0,
+            "offset_y_left_px": 0.0,
+            "drift_corrections_left": 0,
+            "drift_mean_left_deg": np.nan,
+            "drift_max_left_deg": np.nan,
+        },
+        nan_ok=True,
+    )
+    row.update(excluded="", exclusion_reason="")
     assert list(qc_table([row]).columns[: len(QC_COLUMNS)]) == list(QC_COLUMNS)
 
 
