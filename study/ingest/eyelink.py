@@ -53,17 +53,35 @@ import pandas as pd
 
 from study.errors import DataError
 from study.ingest import _fixed_width, _messages
-from study.ingest.recording import EyeLinkRecording, frame_sync_from_messages
+from study.ingest.recording import (
+    DRIFT_CORRECTION_COLUMNS,
+    VALIDATION_POINT_COLUMNS,
+    EyeLinkRecording,
+    frame_sync_from_messages,
+)
 
 # "MSG <time> [<offset>] <text>": the offset is a signed integer followed by more text.
 _MSG_LINE = re.compile(r"^MSG[ \t]+(\S*)(?:[ \t]+([-+]?\d+)(?=[ \t]+\S))?[ \t]*((?:.*\S)?)[ \t]*$", re.MULTILINE)
 # Missing values: "." right-aligned in its field, as edf2asc pads every column.
 _MISSING = tuple(" " * k + "." for k in range(9))
 _CALIBRATION = re.compile(r"CALIBRATION\s+\((?P<points>[^,)]+),(?P<model>[^)]+)\)\s+FOR\s+(?P<eye>\w+)")
+_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)"
 _VALIDATION = re.compile(
     r"^!CAL\s+VALIDATION\s+(?P<points>\S+)\s+\S+\s+(?P<eye>LEFT|RIGHT)\s+(?P<result>\w+)"
     r"(?:\s+ERROR\s+(?P<avg>[-+.\deE]+)\s+avg\.\s+(?P<max>[-+.\deE]+)\s+max)?"
+    rf"(?:\s+OFFSET\s+(?P<deg>{_NUMBER})\s+deg\.\s+(?P<ox>{_NUMBER})\s*,\s*(?P<oy>{_NUMBER})\s+pix\.)?"
 )
+# "VALIDATE LR POINT 0  LEFT  at 960,540  OFFSET 0.48 deg.  20.7,7.9 pix." (binocular files write the right
+# eye's as "4POINT"); "DRIFTCORRECT LR LEFT  at 960,540  OFFSET 0.06 deg.  2.4,1.1 pix.".
+_AT_OFFSET = (
+    rf"(?P<eye>LEFT|RIGHT)\s+at\s+(?P<tx>{_NUMBER})\s*,\s*(?P<ty>{_NUMBER})\s+"
+    rf"OFFSET\s+(?P<deg>{_NUMBER})\s+deg\.\s+(?P<ox>{_NUMBER})\s*,\s*(?P<oy>{_NUMBER})\s+pix\."
+)
+_VALIDATE_POINT = re.compile(rf"^VALIDATE\s+\S+\s+\w*POINT\s+(?P<point>\d+)\s+{_AT_OFFSET}")
+_DRIFT_CORRECT = re.compile(rf"^DRIFTCORRECT\s+\S+\s+{_AT_OFFSET}")
+# Mounts whose head is free (ELCLCFG; the others are head-stabilised): desktop and arm-mount remote.
+_REMOTE_MOUNTS = frozenset({"RTABLER", "RBTABLER", "ARTABLER", "ABRTABLE", "RBTABLE", "RTABLE"})
+_BOM = b"\xef\xbb\xbf"
 _CAL_RESULT = re.compile(r"^!CAL\s+CALIBRATION\s+(?P<points>\S+)\s+\S+\s+(?P<eye>LEFT|RIGHT)\s+(?P<result>\w+)")
 _PREAMBLE = re.compile(r"^\*\*\s*([A-Z][A-Z0-9 _]*?):\s+(.*)$")
 # Sample lines read word by word: the layouts of the commonest few lengths.
@@ -129,6 +147,9 @@ class _Block:
     has_status: bool = False
     n_samples: int = 0
     first_sample_line: int = -1
+    remote: bool = False  # HTARGET samples
+    mount: str = ""
+    recording_config: str = ""
 
 
 def read_eyelink(
@@ -253,6 +274,7 @@ class _AscParser:
         self.inputs: list[tuple[float, str, float, float, float]] = []
         self.calibrations: list[dict[str, object]] = []
         self.header: dict[str, str] = {}
+        self.preamble: list[str] = []  # the "**" lines, "** " taken off
 
     def fail(self, line_index: int | None, what: str) -> DataError:
         where = f"{self.path}:{line_index + 1}" if line_index is not None else f"{self.path}"
@@ -278,6 +300,7 @@ class _AscParser:
                 in_block = samples["time_ms"].to_numpy()[samples["block"].to_numpy() == block.index]
                 block.end_ms = float(in_block[-1]) if len(in_block) else block.start_ms
         messages, bulk = self._messages_table()
+        self._configurations(messages)
         continued = np.array([number for number, _ in self.continuations], dtype=np.int64)
         return EyeLinkRecording(
             path=self.path,
@@ -288,7 +311,9 @@ class _AscParser:
             frame_sync=_frame_sync(messages, bulk, continued, frame_pattern, self.path),
             inputs=pd.DataFrame(self.inputs, columns=["time_ms", "kind", "value", "button", "pressed"]),
             calibrations=self._calibrations_table(messages),
-            header=MappingProxyType(dict(self.header)),
+            header=MappingProxyType(self._header()),
+            validation_points=_at_offset_table(messages, "VALIDATE ", _VALIDATE_POINT, VALIDATION_POINT_COLUMNS),
+            drift_corrections=_at_offset_table(messages, "DRIFTCORRECT ", _DRIFT_CORRECT, DRIFT_CORRECTION_COLUMNS),
         )
 
     # -- the byte-level scan ------------------------------------------------------------------------------
@@ -408,6 +433,9 @@ class _AscParser:
                 }
             )
         elif text.startswith("**"):
+            line = text[2:].strip()
+            if line:
+                self.preamble.append(line)
             found = _PREAMBLE.match(text.strip())
             if found:
                 self.header[found[1].strip()] = found[2].strip()
@@ -415,6 +443,30 @@ class _AscParser:
             return
         else:
             raise self.fail(index, f"not an EyeLink ASC line: {text[:60]!r}")
+
+    def _header(self) -> dict[str, str]:
+        """The preamble's ``KEY: value`` pairs, all of its lines (``PREAMBLE``) and the tracker's name (``TRACKER``)."""
+        header = dict(self.header)
+        named = [line for line in self.preamble if line.upper().startswith("EYELINK") and ":" not in line]
+        header.setdefault("PREAMBLE", "\n".join(self.preamble))
+        header.setdefault("TRACKER", named[0] if named else header.get("VERSION", ""))
+        return header
+
+    def _configurations(self, messages: pd.DataFrame) -> None:
+        """Each block's last ``RECCFG`` and ``ELCLCFG`` messages before its ``START`` (the tracker's set-up)."""
+        if not len(messages):
+            return
+        texts = messages["text"]
+        for head, attribute in (("RECCFG", "recording_config"), ("ELCLCFG", "mount")):
+            chosen = texts.str.startswith(head + " ", na=False).to_numpy()
+            if not chosen.any():
+                continue
+            lines = messages["line"].to_numpy()[chosen] - 1
+            values = [text[len(head) :].strip() for text in texts[chosen].tolist()]
+            for block in self.blocks:
+                before = int(np.searchsorted(lines, block.start_line)) - 1
+                if before >= 0:
+                    setattr(block, attribute, values[before])
 
     def _number(self, index: int, token: str, what: str) -> float:
         if token == ".":
@@ -941,6 +993,9 @@ class _AscParser:
                     "complete": b.complete,
                     "start_line": b.start_line + 1,
                     "end_line": b.end_line + 1,
+                    "mode": "remote" if b.remote or b.mount in _REMOTE_MOUNTS else "head-stabilised",
+                    "mount": b.mount,
+                    "recording_config": b.recording_config,
                 }
             )
         return pd.DataFrame(rows)
@@ -953,8 +1008,27 @@ class _AscParser:
         ]
         # Results come in later messages: "!CAL CALIBRATION HV9 L LEFT GOOD",
         # "!CAL VALIDATION ... ERROR 0.27 avg. 0.83 max".
-        cal = messages[messages["text"].str.startswith("!CAL ", na=False)] if len(messages) else messages
+        # The Windows EDF2ASC writes the calibration headers as messages: "MSG 2135819 >>>>>>> CALIBRATION ...".
+        chosen = (
+            (messages["text"].str.startswith("!CAL ", na=False) | messages["text"].str.startswith(">>>>>>>", na=False))
+            if len(messages)
+            else []
+        )
+        cal = messages[chosen] if len(messages) else messages
         for time_ms, text, line in zip(cal.get("time_ms", []), cal.get("text", []), cal.get("line", []), strict=True):
+            if text.startswith(">"):
+                found = _CALIBRATION.search(text)
+                rows.append(
+                    {
+                        "time_ms": time_ms,
+                        "kind": "calibration",
+                        "eye": found["eye"] if found else "",
+                        "points": found["points"] if found else "",
+                        "model": found["model"] if found else "",
+                        "line": line,
+                    }
+                )
+                continue
             found = _VALIDATION.match(text)
             if found:
                 rows.append(
@@ -966,6 +1040,9 @@ class _AscParser:
                         "result": found["result"],
                         "error_avg_deg": float(found["avg"]) if found["avg"] else np.nan,
                         "error_max_deg": float(found["max"]) if found["max"] else np.nan,
+                        "offset_deg": float(found["deg"]) if found["deg"] else np.nan,
+                        "offset_x_px": float(found["ox"]) if found["ox"] else np.nan,
+                        "offset_y_px": float(found["oy"]) if found["oy"] else np.nan,
                         "line": line,
                     }
                 )
@@ -976,11 +1053,47 @@ class _AscParser:
                     if row["kind"] == "calibration" and row["eye"] == found["eye"] and "result" not in row:
                         row["result"] = found["result"]
                         break
-        columns = ["time_ms", "kind", "eye", "points", "model", "result", "error_avg_deg", "error_max_deg", "line"]
+        numbers = ["time_ms", "error_avg_deg", "error_max_deg", "offset_deg", "offset_x_px", "offset_y_px"]
+        columns = ["time_ms", "kind", "eye", "points", "model", "result", *numbers[1:], "line"]
         table = pd.DataFrame(rows, columns=columns)
-        numbers = ["time_ms", "error_avg_deg", "error_max_deg"]
         table[numbers] = table[numbers].astype(float)
         return table.sort_values("line", kind="stable").reset_index(drop=True)
+
+
+def _at_offset_table(
+    messages: pd.DataFrame, head: str, pattern: re.Pattern[str], columns: tuple[str, ...]
+) -> pd.DataFrame:
+    """The ``VALIDATE`` or ``DRIFTCORRECT`` messages (``head``) that ``pattern`` reads, as a table of ``columns``.
+
+    A message of that kind written otherwise (``DRIFTCORRECT ... ABORTED``, say) has no result to keep.
+    """
+    chosen = messages["text"].str.startswith(head, na=False).to_numpy() if len(messages) else np.zeros(0, bool)
+    rows = []
+    for time_ms, text, line in zip(
+        messages["time_ms"].to_numpy()[chosen], messages["text"][chosen].tolist(), messages["line"].to_numpy()[chosen]
+    ):
+        found = pattern.match(text)
+        if found is None:
+            continue
+        values = {
+            "time_ms": float(time_ms),
+            "eye": found["eye"],
+            "target_x_px": float(found["tx"]),
+            "target_y_px": float(found["ty"]),
+            "offset_x_px": float(found["ox"]),
+            "offset_y_px": float(found["oy"]),
+            "line": int(line),
+        }
+        if "point" in columns:
+            values.update(point=int(found["point"]), error_deg=float(found["deg"]))
+        else:
+            values["offset_deg"] = float(found["deg"])
+        rows.append(values)
+    table = pd.DataFrame(rows, columns=list(columns))
+    numbers = [c for c in columns if c not in ("eye", "point", "line")]
+    table[numbers] = table[numbers].astype(float)
+    table = table.astype({"line": np.int64, **({"point": np.int64} if "point" in columns else {})})
+    return table.astype({"eye": object})
 
 
 def _frame_sync(

@@ -30,6 +30,31 @@ after the video file name (e.g. Experiment Builder's ``resize W H``) is ignored.
 """
 
 
+VALIDATION_POINT_COLUMNS = (
+    "time_ms",
+    "eye",
+    "point",
+    "target_x_px",
+    "target_y_px",
+    "error_deg",
+    "offset_x_px",
+    "offset_y_px",
+    "line",
+)
+"""The columns of :attr:`EyeLinkRecording.validation_points`."""
+DRIFT_CORRECTION_COLUMNS = (
+    "time_ms",
+    "eye",
+    "target_x_px",
+    "target_y_px",
+    "offset_deg",
+    "offset_x_px",
+    "offset_y_px",
+    "line",
+)
+"""The columns of :attr:`EyeLinkRecording.drift_corrections`."""
+
+
 class GazeArrays(NamedTuple):
     """One gaze position per sample, as :meth:`EyeLinkRecording.gaze_arrays` gives it."""
 
@@ -62,6 +87,11 @@ class EyeLinkRecording:
         3- or 5-character flags field, e.g. ``...``, ``.C...``) when present.
         Positions are in pixels for ``SAMPLES GAZE``; for ``HREF`` or ``PUPIL``
         samples the columns carry no ``_px`` suffix (``x``, ``x_left``...).
+        Remote-mode blocks (``SAMPLES ... HTARGET``) add the head target:
+        ``target_x``, ``target_y`` (camera units), ``target_distance_mm`` and
+        ``target_flags`` (the 13-character warning string, ``.............``
+        when all is well); NaN and empty in the blocks without them. The
+        tracker's missing-target value (-32768) is NaN.
     messages : DataFrame
         ``time_ms`` (as logged), ``offset`` (the integer the sender put before
         the text, 0 if none), ``onset_ms`` (``time_ms - offset``: when the
@@ -87,7 +117,13 @@ class EyeLinkRecording:
         sample columns), ``has_status``, ``events_rate_hz``, ``end_x_resolution``,
         ``end_y_resolution`` (the ``RES`` values of the ``END`` line),
         ``n_samples``, ``complete`` (False for a block without ``END``, read
-        with ``allow_truncated``), ``start_line``, ``end_line``.
+        with ``allow_truncated``), ``start_line``, ``end_line``; and from the
+        configuration messages before its ``START``: ``mode`` (``remote`` for a
+        block with ``HTARGET`` samples or an ``ELCLCFG`` remote mount such as
+        RTABLER, otherwise ``head-stabilised``), ``mount`` (the ``ELCLCFG``
+        value, e.g. BTABLER; empty if none) and ``recording_config`` (the text
+        after ``RECCFG``, e.g. ``CR 1000 2 1 LR``, of 5 or 7 fields; empty if
+        none).
     frame_sync : DataFrame
         ``frame`` (int, as numbered in the messages), ``time_ms`` (the
         message's onset, offset applied), ``x``, ``y`` (video position, NaN
@@ -96,12 +132,29 @@ class EyeLinkRecording:
         ``INPUT`` and ``BUTTON`` lines: ``time_ms``, ``kind`` (input, button),
         ``value`` (the input port value), ``button``, ``pressed``.
     calibrations : DataFrame
-        ``>>>>>>> CALIBRATION`` headers and ``!CAL VALIDATION`` results:
-        ``time_ms``, ``kind`` (calibration, validation), ``eye``, ``points``
-        (e.g. HV9), ``model`` (e.g. P-CR), ``result`` (GOOD, FAIR, POOR),
-        ``error_avg_deg``, ``error_max_deg``, ``line``.
+        ``>>>>>>> CALIBRATION`` headers (also as the text of a ``MSG`` line, as
+        the Windows EDF2ASC writes them) and ``!CAL VALIDATION`` results:
+        ``time_ms``, ``kind`` (calibration, validation), ``eye`` (LEFT,
+        RIGHT), ``points`` (e.g. HV9), ``model`` (e.g. P-CR), ``result``
+        (GOOD, FAIR, POOR), ``error_avg_deg``, ``error_max_deg``,
+        ``offset_deg``, ``offset_x_px``, ``offset_y_px`` (the validation's
+        ``OFFSET 0.18 deg. -4.3,6.2 pix.``; NaN on calibration rows), ``line``.
+    validation_points : DataFrame
+        The per-point ``VALIDATE`` messages after a validation result:
+        ``time_ms``, ``eye`` (LEFT, RIGHT), ``point`` (int), ``target_x_px``,
+        ``target_y_px`` (where the target was), ``error_deg`` (the point's
+        offset in degrees), ``offset_x_px``, ``offset_y_px``, ``line``; no
+        rows (the same columns) without any.
+    drift_corrections : DataFrame
+        ``DRIFTCORRECT`` results: ``time_ms``, ``eye`` (LEFT, RIGHT),
+        ``target_x_px``, ``target_y_px``, ``offset_deg``, ``offset_x_px``,
+        ``offset_y_px``, ``line``; no rows (the same columns) without any.
     header : Mapping[str, str]
-        The ``** KEY: value`` lines of the preamble.
+        The ``** KEY: value`` lines of the preamble; ``PREAMBLE``: all the
+        ``**`` lines, their ``** `` taken off, joined by newlines; ``TRACKER``:
+        the preamble line naming the tracker without a key (e.g. ``EYELINK II
+        CL v6.12 Feb  1 2018 (EyeLink Portable Duo)``, ``EYELINK DUAL ...``),
+        or else the ``VERSION`` value (e.g. ``EYELINK II 1``); empty if none.
     """
 
     path: Path
@@ -113,6 +166,8 @@ class EyeLinkRecording:
     inputs: pd.DataFrame = field(default_factory=pd.DataFrame)
     calibrations: pd.DataFrame = field(default_factory=pd.DataFrame)
     header: Mapping[str, str] = field(default_factory=dict)
+    validation_points: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=VALIDATION_POINT_COLUMNS))
+    drift_corrections: pd.DataFrame = field(default_factory=lambda: pd.DataFrame(columns=DRIFT_CORRECTION_COLUMNS))
 
     @property
     def rate_hz(self) -> float:
