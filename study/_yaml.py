@@ -9,16 +9,31 @@ becomes one :class:`~study.errors.ProtocolError` line
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import types
+import typing
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
 import yaml
 from pydantic import BaseModel, ValidationError
 
+from study._textio import read_text
 from study.errors import ProtocolError
 
 Model = TypeVar("Model", bound=BaseModel)
+
+
+MAX_DEPTH = 64
+"""Deepest nesting of mappings and lists a file may have (a protocol needs 6)."""
+
+MAX_NODES = 200_000
+"""Most values a file may stand for once its aliases are expanded (the paper's protocol has about 300).
+
+A YAML alias repeats a whole subtree, so a few lines of aliases of aliases
+(a "billion laughs") stand for more values than memory holds; they are
+refused before anything walks the expansion.
+"""
 
 
 def load_yaml_model(path: str | Path, model: type[Model], *, context: Mapping[str, Any] | None = None) -> Model:
@@ -43,14 +58,29 @@ def load_yaml_model(path: str | Path, model: type[Model], *, context: Mapping[st
     ProtocolError
         One line naming the file, the line and the key path, for a missing
         file, malformed YAML, a file that is not a mapping, an unknown key, a
-        wrong type or an impossible value.
+        key given twice, a yes/no value where a number is meant, a wrong type
+        or an impossible value.
     """
+    return load_yaml_model_with_lines(path, model, context=context)[0]
+
+
+def load_yaml_model_with_lines(
+    path: str | Path, model: type[Model], *, context: Mapping[str, Any] | None = None
+) -> tuple[Model, dict[tuple, int]]:
+    """:func:`load_yaml_model`, and the line of each key path (for checks made after validation)."""
     path = Path(path)
     data, lines = read_yaml_mapping(path)
+    problem = find_bool_for_number(data, model)
+    if problem is not None:
+        loc, value = problem
+        line = _line_for(loc, lines)
+        where = f"{path}:{line}" if line else f"{path}"
+        raise ProtocolError(f"{where}: {format_loc(loc)}: must be a number, got the yes/no value {value}")
     try:
-        return model.model_validate(data, context=dict(context) if context is not None else None)
+        validated = model.model_validate(data, context=dict(context) if context is not None else None)
     except ValidationError as error:
         raise ProtocolError(format_validation_error(path, error, lines)) from None
+    return validated, lines
 
 
 def read_yaml_mapping(path: Path) -> tuple[dict[str, Any], dict[tuple, int]]:
@@ -62,50 +92,210 @@ def read_yaml_mapping(path: Path) -> tuple[dict[str, Any], dict[tuple, int]]:
     Raises
     ------
     ProtocolError
-        If the file is missing, is not valid YAML or is not a mapping.
+        If the file is missing, is not text, is not valid YAML, is empty or
+        is not a mapping, gives a key twice, nests deeper than
+        :data:`MAX_DEPTH` or expands to more than :data:`MAX_NODES` values.
     """
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ProtocolError(f"{path}: file not found") from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as error:
-        raise ProtocolError(f"{path}: cannot read: {error}") from None
+    path = Path(path)
+    text = read_text(path, error=ProtocolError)
     # One parse: compose the node tree (which has the lines), then construct the data from it.
     # PyYAML's own parser, not libyaml's: its messages are the ones users see and tests check.
     loader = yaml.SafeLoader(text)
     try:
         node = loader.get_single_node()
+        if node is not None:
+            _check_tree(node, path)
         data = loader.construct_document(node) if node is not None else None
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         where = f":{mark.line + 1}" if mark is not None else ""
         problem = getattr(error, "problem", None) or str(error).splitlines()[0]
         raise ProtocolError(f"{path}{where}: malformed YAML: {problem}") from None
+    except RecursionError:
+        # PyYAML's composer recurses once per level; this deep is never a protocol.
+        raise ProtocolError(f"{path}: nested more than {MAX_DEPTH} levels deep") from None
     finally:
         loader.dispose()
+    if data is None and (node is None or not text.strip("\n\t \ufeff")):
+        raise ProtocolError(f"{path}: the file is empty, expected a mapping of keys")
     if not isinstance(data, dict):
-        raise ProtocolError(f"{path}: expected a mapping of keys at the top level, got {type(data).__name__}")
+        what = "nothing (null)" if data is None else f"a {_KINDS.get(type(data), type(data).__name__)}"
+        raise ProtocolError(f"{path}: expected a mapping of keys at the top level, got {what}")
     lines: dict[tuple, int] = {}
-    _collect_lines(node, (), lines, yaml.constructor.SafeConstructor())
+    _collect_lines(node, (), lines, yaml.constructor.SafeConstructor(), set())
     return data, lines
 
 
+_KINDS = {list: "list", str: "text", int: "number", float: "number", bool: "yes/no value"}
+
+
+def _check_tree(root: yaml.Node, path: Path) -> None:
+    """Refuse keys given twice, nesting deeper than MAX_DEPTH and alias expansions beyond MAX_NODES.
+
+    The node tree shares the node of an anchor wherever an alias names it, so
+    each node is visited once and its expanded size is computed from its
+    children's (a billion laughs costs a few dozen steps here, not 10^9).
+    """
+    constructor = yaml.constructor.SafeConstructor()
+    sizes: dict[int, int] = {}
+    # Iterative post-order walk: a deep file must not hit Python's recursion limit here.
+    stack: list[tuple[yaml.Node, int, bool]] = [(root, 1, False)]
+    while stack:
+        node, depth, done = stack.pop()
+        if id(node) in sizes and not done:
+            continue
+        if depth > MAX_DEPTH:
+            raise ProtocolError(f"{path}:{node.start_mark.line + 1}: nested more than {MAX_DEPTH} levels deep")
+        children = _children(node)
+        if done:
+            total = 1 + sum(sizes[id(child)] for child in children)
+            if total > MAX_NODES:
+                raise ProtocolError(
+                    f"{path}:{node.start_mark.line + 1}: its aliases expand to more than {MAX_NODES:,} values; "
+                    "write the values out or use fewer nested aliases"
+                )
+            sizes[id(node)] = total
+            continue
+        if isinstance(node, yaml.MappingNode):
+            _refuse_duplicate_keys(node, path, constructor)
+        stack.append((node, depth, True))
+        stack.extend((child, depth + 1, False) for child in children if id(child) not in sizes)
+
+
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.MappingNode):
+        return [part for pair in node.value for part in pair]
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    return []
+
+
+def _refuse_duplicate_keys(node: yaml.MappingNode, path: Path, constructor: yaml.constructor.SafeConstructor) -> None:
+    seen: dict[Any, int] = {}
+    for key_node, _ in node.value:
+        if not isinstance(key_node, yaml.ScalarNode) or key_node.tag == "tag:yaml.org,2002:merge":
+            continue
+        try:
+            key = constructor.construct_object(key_node)
+            hash(key)
+        except (yaml.YAMLError, TypeError):
+            continue
+        line = key_node.start_mark.line + 1
+        if key in seen:
+            raise ProtocolError(
+                f"{path}:{line}: key {key_node.value!r} is given twice in one mapping (first on line {seen[key]}); "
+                "YAML would keep only the last one"
+            )
+        seen[key] = line
+
+
 def _collect_lines(
-    node: yaml.Node | None, key: tuple, lines: dict[tuple, int], constructor: yaml.constructor.SafeConstructor
+    node: yaml.Node | None,
+    key: tuple,
+    lines: dict[tuple, int],
+    constructor: yaml.constructor.SafeConstructor,
+    visited: set[int],
 ) -> None:
     if node is None:
         return
     lines[key] = node.start_mark.line + 1
+    if id(node) in visited:
+        # An alias of a subtree already walked: its keys have lines under the anchor's path.
+        return
+    visited.add(id(node))
     if isinstance(node, yaml.MappingNode):
         for key_node, value_node in node.value:
             # A key is a scalar whose tag the composer resolved (``2:`` is the int 2, as in the data).
             name = constructor.construct_object(key_node) if isinstance(key_node, yaml.ScalarNode) else key_node.value
             child = key + (name,)
-            _collect_lines(value_node, child, lines, constructor)
+            _collect_lines(value_node, child, lines, constructor, visited)
             lines[child] = key_node.start_mark.line + 1
     elif isinstance(node, yaml.SequenceNode):
         for index, item in enumerate(node.value):
-            _collect_lines(item, key + (index,), lines, constructor)
+            _collect_lines(item, key + (index,), lines, constructor, visited)
+
+
+def find_bool_for_number(data: Any, annotation: Any, loc: tuple = ()) -> tuple[tuple, bool] | None:
+    """The key path and value of the first yes/no value where ``annotation`` expects a number, if any.
+
+    YAML reads ``yes``, ``no``, ``on``, ``off``, ``true`` and ``false`` as
+    booleans, and pydantic would take True for the integer 1: ``window_sizes:
+    [yes]`` would silently be a one-frame window. A field that accepts a
+    boolean (``bool``, ``bool | int``) keeps it.
+
+    Examples
+    --------
+    >>> find_bool_for_number({"sizes": [12, True]}, dict[str, list[int]])
+    (('sizes', 1), True)
+    >>> find_bool_for_number({"flag": True}, dict[str, bool | int]) is None
+    True
+    """
+    annotation = _unwrap(annotation)
+    origin = typing.get_origin(annotation)
+    if isinstance(data, bool):
+        return (loc, data) if _expects_number(annotation) else None
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel) and isinstance(data, dict):
+        fields = annotation.model_fields
+        by_name = {(field.alias or name): field for name, field in fields.items()} | dict(fields)
+        for key, value in data.items():
+            field = by_name.get(key)
+            if field is not None:
+                found = find_bool_for_number(value, field.annotation, loc + (key,))
+                if found is not None:
+                    return found
+        return None
+    if origin in (typing.Union, types.UnionType):
+        for member in typing.get_args(annotation):
+            member = _unwrap(member)
+            if isinstance(data, dict) and isinstance(member, type) and issubclass(member, BaseModel):
+                return find_bool_for_number(data, member, loc)
+            if isinstance(data, list) and typing.get_origin(member) in (list, tuple, set, frozenset):
+                return find_bool_for_number(data, member, loc)
+            if isinstance(data, dict) and typing.get_origin(member) in (dict, Mapping):
+                return find_bool_for_number(data, member, loc)
+        return None
+    args = typing.get_args(annotation)
+    if origin in (list, set, frozenset, Sequence) and isinstance(data, list) and args:
+        for index, item in enumerate(data):
+            found = find_bool_for_number(item, args[0], loc + (index,))
+            if found is not None:
+                return found
+    elif origin is tuple and isinstance(data, list) and args:
+        for index, item in enumerate(data):
+            member = args[0] if len(args) == 2 and args[1] is Ellipsis else args[min(index, len(args) - 1)]
+            found = find_bool_for_number(item, member, loc + (index,))
+            if found is not None:
+                return found
+    elif origin in (dict, Mapping) and isinstance(data, dict) and len(args) == 2:
+        for key, value in data.items():
+            if isinstance(key, bool) and _expects_number(_unwrap(args[0])):
+                return loc + (key,), key
+            found = find_bool_for_number(value, args[1], loc + (key,))
+            if found is not None:
+                return found
+    return None
+
+
+def _unwrap(annotation: Any) -> Any:
+    while typing.get_origin(annotation) is typing.Annotated:
+        annotation = typing.get_args(annotation)[0]
+    return annotation
+
+
+def _expects_number(annotation: Any) -> bool:
+    """Whether a value of ``annotation`` is a number and a boolean is not one of its forms."""
+    if annotation in (int, float):
+        return True
+    origin = typing.get_origin(annotation)
+    if origin in (typing.Union, types.UnionType):
+        members = [_unwrap(m) for m in typing.get_args(annotation)]
+        if any(m is bool or m is Any for m in members):
+            return False
+        return any(_expects_number(m) for m in members)
+    if origin is typing.Literal:
+        values = typing.get_args(annotation)
+        return not any(isinstance(v, bool) for v in values) and any(isinstance(v, (int, float)) for v in values)
+    return False
 
 
 def format_validation_error(path: Path, error: ValidationError, lines: dict[tuple, int]) -> str:
@@ -207,7 +397,9 @@ def _describe(error: dict[str, Any]) -> str:
         message = error["msg"][:1].lower() + error["msg"][1:]
     if isinstance(got, (dict, list)) or got is None:
         return message
-    return f"{message}, got {_short(got)}"
+    got_text = f"got {_short(got)}"
+    # A validator's own message often says what it got already; say it once.
+    return message if got_text in message or f"got {got!r}" in message else f"{message}, {got_text}"
 
 
 def _short(value: Any) -> str:

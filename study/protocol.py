@@ -11,21 +11,26 @@ Relative paths inside a protocol resolve against the protocol file's folder.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated
 
 from pydantic import Field, PrivateAttr, model_validator
 
 from study._config import RelativePath, StrictModel
-from study._yaml import load_yaml_model
+from study._yaml import format_loc, load_yaml_model_with_lines, read_yaml_mapping
 from study.analysis.config import AnalysisConfig
+from study.analysis.plan import AnalysisPlan, Factor, load_plan
 from study.dataset.config import WindowSizes
+from study.errors import ProtocolError
 from study.ingest.config import ScreenIngestConfig, VRIngestConfig
 from study.participants.config import ScreenParticipantsConfig, VRParticipantsConfig
 from study.report.config import ReportOptions
 from study.robot.config import RobotConfig
 from study.schedule.config import ScreenScheduleConfig, VRScheduleConfig
 from study.survey.config import SurveyConfig
+from study.survey.instrument import Questionnaire
+from study.survey.plan import load_survey
 from study.train.config import TrainConfig
 
 # Sections default to an empty mapping, not to an instance: validating the
@@ -135,7 +140,11 @@ def load_protocol(path: str | Path) -> Protocol:
     ------
     ProtocolError
         With one line naming the file, line and key path, for a missing file,
-        malformed YAML, an unknown key, a wrong type or an impossible value.
+        malformed YAML, an unknown key, a wrong type or an impossible value;
+        and for what only the files together show (:func:`check_protocol`): a
+        missing or broken questionnaire, an analysis plan that does not fit
+        the questionnaire or the conditions, a window longer than its
+        stimulus, more folds than situations, a group without respondents.
 
     Examples
     --------
@@ -144,6 +153,160 @@ def load_protocol(path: str | Path) -> Protocol:
     [12, 24]
     """
     path = Path(path)
-    protocol = load_yaml_model(path, Protocol, context={"base_dir": path.resolve().parent})
+    protocol, lines = load_yaml_model_with_lines(path, Protocol, context={"base_dir": path.resolve().parent})
     protocol._source = path.resolve()
+    check_protocol(protocol, path, lines)
     return protocol
+
+
+# ---------------------------------------------------------------- checks across files
+
+# The columns of the survey stage's responses.csv besides the questionnaire's demographics
+# (study.survey.storage's long table), which an analysis plan may name.
+RESPONSE_COLUMNS = (
+    "respondent",
+    "source",
+    "knowledge",
+    "sequence",
+    "video_position",
+    "video",
+    "model",
+    "statement",
+    "subscale",
+    "statement_position",
+    "score",
+    "score_coded",
+)
+
+
+def check_protocol(protocol: Protocol, path: Path, lines: dict[tuple, int]) -> None:
+    """The checks that need more than one file or section, made when the protocol is loaded.
+
+    So that ``study validate`` finds what the survey, dataset, train or
+    analysis stage would otherwise find after an hour of training: the
+    questionnaire (missing or broken), the analysis plan against the
+    questionnaire's statements and groups and the protocol's conditions, each
+    window against its stimulus, the folds against the situations, and
+    respondents in every group the plan compares.
+
+    Raises
+    ------
+    ProtocolError
+        One line naming the file (the protocol, the questionnaire or the plan),
+        the line and the key.
+    """
+
+    def where(*loc: object) -> str:
+        line = _line(lines, loc)
+        return f"{path}:{line}: {format_loc(loc)}" if line else f"{path}: {format_loc(loc)}"
+
+    for name, experiment in protocol.experiments.items():
+        frames, situations, unit = _stimulus(name, experiment)
+        for index, window in enumerate(experiment.window_sizes):
+            if window >= frames:
+                raise ProtocolError(
+                    f"{where('experiments', name, 'window_sizes', index)}: a window of {window} {unit} is not "
+                    f"shorter than the {name} stimulus ({frames} {unit}); no {unit[:-1]} would be left to predict"
+                )
+        if protocol.models.folds > situations:
+            raise ProtocolError(
+                f"{where('models', 'folds')}: {protocol.models.folds} folds need at least as many social situations; "
+                f"the {name} stimulus has {situations}"
+            )
+    survey = protocol.survey
+    if survey.questionnaire.is_absolute() and not survey.questionnaire.is_file():
+        raise ProtocolError(f"{where('survey', 'questionnaire')}: file not found: {survey.questionnaire}")
+    # A broken questionnaire raises ProtocolError naming its own file and line.
+    questionnaire = load_survey(survey)
+    counts = survey.respondents.counts()
+    if sum(counts.values()) == 0:
+        raise ProtocolError(f"{where('survey', 'respondents')}: no respondents planned (experts and novices are 0)")
+    plan_path = protocol.analysis.plan
+    if plan_path.is_absolute():
+        _check_plan(protocol, questionnaire, load_plan(plan_path), plan_path, where)
+
+
+def _stimulus(name: str, experiment: ScreenExperiment | VRExperiment) -> tuple[int, int, str]:
+    """The stimulus' length (frames or steps), its number of social situations, and the unit."""
+    schedule = experiment.schedule
+    if name == "screen":
+        per_scenario = schedule.scenario_s * schedule.fps
+        frames = schedule.n_frames if schedule.n_frames is not None else schedule.full_frames
+        situations = min(schedule.n_scenarios, math.ceil(frames / per_scenario))
+        return frames, situations, "frames"
+    situations = schedule.situations_per_permutation * schedule.n_permutations
+    return round(situations * schedule.situation_s / schedule.step_s), situations, "steps"
+
+
+def _check_plan(
+    protocol: Protocol, questionnaire: Questionnaire, plan: AnalysisPlan, plan_path: Path, where: object
+) -> None:
+    """The analysis plan against the columns and values the survey stage's responses.csv will have."""
+    _, plan_lines = read_yaml_mapping(plan_path)
+
+    def at(*loc: object) -> str:
+        line = _line(plan_lines, loc)
+        return f"{plan_path}:{line}: {format_loc(loc)}" if line else f"{plan_path}: {format_loc(loc)}"
+
+    columns = (*RESPONSE_COLUMNS, *(d.id for d in questionnaire.demographics))
+    dv = plan.dependent_variables
+    named = {
+        ("subject",): plan.subject,
+        ("factors", "within", "name"): plan.factors.within.name,
+        ("factors", "between", "name"): plan.factors.between.name,
+        ("dependent_variables", "column"): dv.column,
+        ("dependent_variables", "by"): dv.by,
+    }
+    for loc, column in named.items():
+        if column not in columns:
+            raise ProtocolError(
+                f"{at(*loc)}: {column!r} is not a column of the survey's responses.csv (columns: {', '.join(columns)})"
+            )
+    # The values each column can take, where the protocol and the questionnaire decide them.
+    values = {
+        "model": (list(protocol.survey.conditions), "survey.conditions of the protocol"),
+        "knowledge": (questionnaire.groups, f"the groups of questionnaire {questionnaire.id}"),
+        "statement": (questionnaire.item_ids, f"the statements of questionnaire {questionnaire.id}"),
+        "subscale": (list(questionnaire.subscales), f"the subscales of questionnaire {questionnaire.id}"),
+    }
+    for side, factor in (("within", plan.factors.within), ("between", plan.factors.between)):
+        _check_levels(factor, values, at("factors", side, "levels"))
+    if dv.by in values:
+        known, what = values[dv.by]
+        checks = [(("dependent_variables", "include", i), item) for i, item in enumerate(dv.include)]
+        if dv.include == "all":
+            checks = []
+        if plan.tests.reliability is not None:
+            checks += [
+                (("tests", "reliability", "subscales", name, i), item)
+                for name, items in plan.tests.reliability.subscales.items()
+                for i, item in enumerate(items)
+            ]
+        for loc, item in checks:
+            if item not in known:
+                raise ProtocolError(f"{at(*loc)}: {item!r} is not one of {what} ({', '.join(known)})")
+    if plan.factors.between.name == "knowledge":
+        counts = protocol.survey.respondents.counts()
+        for level in plan.factors.between.levels:
+            if counts.get(level, 0) == 0:
+                key = {"expert": "experts", "novice": "novices"}.get(level, level)
+                raise ProtocolError(
+                    f"{where('survey', 'respondents', key)}: 0 respondents, but the analysis plan "
+                    f"{plan_path} compares {level} with the other group"
+                )
+
+
+def _check_levels(factor: Factor, values: dict[str, tuple[list[str], str]], at: str) -> None:
+    if factor.name not in values:
+        return
+    known, what = values[factor.name]
+    unknown = [level for level in factor.levels if level not in known]
+    if unknown:
+        raise ProtocolError(f"{at}: level {unknown[0]!r} of {factor.name} is not one of {what} ({', '.join(known)})")
+
+
+def _line(lines: dict[tuple, int], loc: tuple) -> int | None:
+    for end in range(len(loc), 0, -1):
+        if loc[:end] in lines:
+            return lines[loc[:end]]
+    return None

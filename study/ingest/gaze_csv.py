@@ -23,8 +23,9 @@ from types import MappingProxyType
 import numpy as np
 import pandas as pd
 
+from study._textio import excerpt, to_numbers
 from study.errors import DataError
-from study.ingest.headset import read_text_table
+from study.ingest.headset import columns_found, read_text_table
 from study.ingest.recording import (
     EyeLinkRecording,
     _empty_frame_sync,
@@ -112,7 +113,7 @@ def _read_table(path: Path) -> pd.DataFrame:
     table.columns = [str(c).strip().lower() for c in table.columns]
     missing = [c for c in REQUIRED if c not in table]
     if missing:
-        found = ", ".join(table.columns) or "none"
+        found = columns_found(table.columns)
         raise DataError(f"{path}:1: missing column(s) {', '.join(missing)}; columns: {found}")
     if len(table) == 0:
         raise DataError(f"{path}: no samples (only the header)")
@@ -130,17 +131,28 @@ class _Columns:
         """``column`` as float64; empty cells (``""``, ``nan``, ``NA``, ``.``) are NaN where ``empty_ok``."""
         text = self.table[column].str.strip()
         empty = text.isin(["", "nan", "NaN", "NA", "."]).to_numpy()
-        number = pd.to_numeric(text.where(~empty), errors="coerce").to_numpy(np.float64, na_value=np.nan)
-        bad = np.flatnonzero(np.isnan(number) & (~empty | (not empty_ok)))
+        number = to_numbers(text.where(~empty, ""), self.table.attrs.get("decimal", "."))
+        bad = np.flatnonzero(~np.isfinite(number) & (~empty | (not empty_ok)))
         if len(bad):
             i = int(bad[0])
-            what = "an empty value" if empty[i] else f"a non-numeric value {text.iloc[i]!r}"
+            what = "an empty value" if empty[i] else f"a non-numeric value {excerpt(text.iloc[i], 40)!r}"
             raise DataError(f"{self.path}:{i + 2}: column {column!r} has {what}; expected a number")
         return number
 
 
+MAX_ABS_TIME_MS = 1e13
+"""Plausible bound on a time (about 300 years in ms: tracker clocks and Unix time in ms are far inside)."""
+
+
 def _increasing_times(time_ms: np.ndarray, path: Path) -> np.ndarray:
-    """``time_ms``, once every row's time is later than the row before."""
+    """``time_ms``, once every time is plausible and every row's time is later than the row before."""
+    far = np.flatnonzero(np.abs(time_ms) > MAX_ABS_TIME_MS)
+    if len(far):
+        i = int(far[0])
+        raise DataError(
+            f"{path}:{i + 2}: column 'time_ms' has {time_ms[i]:g}, outside the plausible "
+            f"-{MAX_ABS_TIME_MS:g} to {MAX_ABS_TIME_MS:g}"
+        )
     bad = np.flatnonzero(~(np.diff(time_ms) > 0))
     if len(bad):
         i = int(bad[0]) + 1

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from study._textio import excerpt, read_csv_table, to_numbers
 from study.errors import DataError
 
 TIME_COLUMNS = ("time_s", "timestamp", "timestamp_s", "time")
@@ -40,15 +41,29 @@ QUATERNION_COLUMNS = ("qx", "qy", "qz", "qw")
 HEADSET_COLUMNS = ("time_s", "yaw_deg", "pitch_deg", "roll_deg")
 
 
+# Plausible bounds: Unity writes angles in [0, 360) and seconds since the app started (or, in
+# some loggers, Unix time); anything far outside is a logging fault, not a head movement.
+MAX_ABS_ANGLE_DEG = 3600.0
+MAX_ABS_QUATERNION = 10.0
+MAX_ABS_TIME_S = 1e10
+
+
 def read_text_table(path: Path, kind: str) -> pd.DataFrame:
-    """Every cell of a CSV file as a string, or a one-line DataError saying it is not a ``kind``."""
-    try:
-        return pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True, engine="c")
-    except FileNotFoundError:
-        raise DataError(f"{path}: file not found") from None
-    except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as error:
-        first_line = str(error).splitlines()[0] if str(error) else type(error).__name__
-        raise DataError(f"{path}: not a {kind} ({first_line})") from None
+    """Every cell of a CSV file as a string, or a one-line DataError saying it is not a ``kind``.
+
+    The encoding and the delimiter are detected (:func:`study._textio.read_csv_table`);
+    ``attrs["decimal"]`` says whether numbers use a decimal comma.
+    """
+    return read_csv_table(path, kind)
+
+
+def columns_found(columns: object, limit: int = 8) -> str:
+    """The header's column names for an error line, bounded (a file whose line breaks were lost has thousands)."""
+    names = [excerpt(str(c), 30) for c in columns]
+    if not names:
+        return "none"
+    shown = ", ".join(names[:limit])
+    return shown if len(names) <= limit else f"{shown} (and {len(names) - limit} more)"
 
 
 def wrap_deg(angle_deg: np.ndarray | float) -> np.ndarray:
@@ -99,7 +114,10 @@ def read_headset(path: str | Path) -> pd.DataFrame:
     a time column in seconds (``time_s``, ``timestamp``, ``timestamp_s`` or
     ``time``) and either ``yaw_deg``, ``pitch_deg``, ``roll_deg`` (or ``yaw``,
     ``pitch``, ``roll``) in degrees, or a Unity quaternion ``qx``, ``qy``,
-    ``qz``, ``qw``. Other columns are ignored.
+    ``qz``, ``qw``. Other columns are ignored. Cells may be separated by
+    ``,``, ``;`` (then numbers may have a decimal comma, as Excel writes them
+    in most European locales), a tab or ``|``; the file may be UTF-8 (with or
+    without a byte-order mark), UTF-16 or Windows-1252 (see :mod:`study._textio`).
 
     Parameters
     ----------
@@ -115,8 +133,9 @@ def read_headset(path: str | Path) -> pd.DataFrame:
     ------
     DataError
         Naming the file and line: a missing column, an empty or non-numeric
-        value, a zero quaternion, timestamps that go backwards or repeat, or
-        no samples.
+        value, a value outside plausible bounds (angles beyond 3600 degrees,
+        quaternion components beyond 10, times beyond 1e10 s), a zero
+        quaternion, timestamps that go backwards or repeat, or no samples.
 
     Examples
     --------
@@ -132,7 +151,7 @@ def read_headset(path: str | Path) -> pd.DataFrame:
     time_column = next((by_name[c] for c in TIME_COLUMNS if c in by_name), None)
     euler = {key: next((by_name[a] for a in aliases if a in by_name), None) for key, aliases in EULER_COLUMNS.items()}
     quaternion = {c: by_name.get(c) for c in QUATERNION_COLUMNS}
-    found = ", ".join(map(str, table.columns)) or "none"
+    found = columns_found(table.columns)
     if time_column is None:
         raise DataError(f"{path}:1: no time column (one of {', '.join(TIME_COLUMNS)}, in seconds); columns: {found}")
     if all(euler.values()):
@@ -147,15 +166,25 @@ def read_headset(path: str | Path) -> pd.DataFrame:
             f"or qx, qy, qz, qw (lacking {', '.join(missing_q)}); columns: {found}"
         )
     values = {}
+    decimal = table.attrs.get("decimal", ".")
+    bounds = {time_column: MAX_ABS_TIME_S}
+    bounds |= {c: MAX_ABS_QUATERNION if c in QUATERNION_COLUMNS else MAX_ABS_ANGLE_DEG for c in angle_columns}
     for column in [time_column, *angle_columns]:
         text = table[column].str.strip()
-        number = pd.to_numeric(text, errors="coerce")
-        bad = np.flatnonzero(number.isna().to_numpy() | ~np.isfinite(number.to_numpy(np.float64, na_value=np.nan)))
+        number = to_numbers(text, decimal)
+        bad = np.flatnonzero(~np.isfinite(number))
         if len(bad):
             i = int(bad[0])
-            what = "an empty value" if text.iloc[i] == "" else f"a non-numeric value {text.iloc[i]!r}"
+            what = "an empty value" if text.iloc[i] == "" else f"a non-numeric value {excerpt(text.iloc[i], 40)!r}"
             raise DataError(f"{path}:{i + 2}: column {column!r} has {what}; expected a number")
-        values[column] = number.to_numpy(np.float64)
+        far = np.flatnonzero(np.abs(number) > bounds[column])
+        if len(far):
+            i = int(far[0])
+            raise DataError(
+                f"{path}:{i + 2}: column {column!r} has {number[i]:g}, outside the plausible "
+                f"-{bounds[column]:g} to {bounds[column]:g}"
+            )
+        values[column] = number
     if len(table) == 0:
         raise DataError(f"{path}: no samples (only the header)")
     time_s = values[time_column]
