@@ -26,6 +26,7 @@ GROUND = {
     "study._files",
     "study._config",
     "study._yaml",
+    "study._textio",
     "study._manifest",
     "study.context",
     "study.progress",
