@@ -63,6 +63,13 @@ class SimulateConfig(StrictModel):
     age_mean: float = Field(24.34, description="Mean age of the simulated respondents (paper: 24.34).")
     age_sd: float = Field(3.83, ge=0, description="SD of their age (paper: 3.83).")
     male_share: float = Field(23 / 36, ge=0, le=1, description="Share of men among them (paper: 23 men, 13 women).")
+    careless_share: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="Share of careless simulated respondents (too fast, straightlining, failing the attention "
+        "checks), dealt out at random from the seed; 0 by default so that the paper's Table 2 is unchanged.",
+    )
 
 
 class ImportConfig(StrictModel):
@@ -100,6 +107,49 @@ class ImportConfig(StrictModel):
         return value
 
 
+PanelId = Annotated[str, Field(pattern=r"^[A-Za-z0-9_-]{1,64}$")]
+
+
+class PanelConfig(StrictModel):
+    """The recruitment panel that sends respondents to the survey, and where they go back when done.
+
+    ``completion_url`` may hold ``{code}`` (the completion code: ``completion_code``,
+    ``failed_check_code`` or ``full_code``), ``{pid}``, ``{study}`` and ``{session}``.
+    Prolific: ``https://app.prolific.com/submissions/complete?cc={code}``; SONA: the
+    study's credit URL with ``survey_code={pid}``.
+    """
+
+    kind: Literal["none", "prolific", "sona", "generic"] = Field(
+        "none",
+        description="none; prolific (PROLIFIC_PID, STUDY_ID, SESSION_ID in the link); sona (id); generic (pid).",
+    )
+    completion_url: str | None = Field(
+        None, description="Where a respondent is sent at the end (placeholders {code}, {pid}, {study}, {session})."
+    )
+    completion_code: PanelId | None = Field(None, description="The panel's completion code for a finished survey.")
+    failed_check_code: PanelId | None = Field(
+        None, description="The code for a respondent who failed an attention check (Prolific: a distinct code)."
+    )
+    full_code: PanelId | None = Field(None, description="The code for a respondent turned away by a full quota.")
+
+
+class QualityConfig(StrictModel):
+    """Thresholds of the careless-responding flags the survey stage writes to ``quality.csv``."""
+
+    min_seconds_per_statement: float = Field(
+        2.0,
+        ge=0,
+        description="A video page answered faster than this many seconds per statement is too fast "
+        "(2 s per item, Huang et al. 2012, J Bus Psychol 27:99).",
+    )
+    straightline_run: int = Field(
+        0,
+        ge=0,
+        description="Longest run of identical answers, in the order shown, that flags a page as straightlined; "
+        "0: every statement of the page given the same answer.",
+    )
+
+
 class WebConfig(StrictModel):
     """The survey web app (``study serve``) and its database."""
 
@@ -115,6 +165,25 @@ class WebConfig(StrictModel):
     admin_token_env: str = Field(
         "STUDY_SURVEY_ADMIN_TOKEN", description="Environment variable that holds the admin token."
     )
+    active_timeout_min: float = Field(
+        60.0,
+        gt=0,
+        description="A respondent who has not completed holds their video order (and a quota place) for this "
+        "many minutes after their last submission; then the order counts as free for balancing. One who comes "
+        "back later keeps their answers and their order.",
+    )
+    quotas: dict[str, Annotated[int, Field(ge=0)]] = Field(
+        default_factory=dict,
+        description="Most respondents per knowledge group (completed plus active); a full group is turned "
+        "away politely. Default: no limit.",
+    )
+    quota_total: Annotated[int, Field(ge=0)] | None = Field(
+        None, description="Most respondents overall (completed plus active); default: no limit."
+    )
+    watch_to_end: bool = Field(
+        True, description="Enable a video's rating form only once the video has played to its end."
+    )
+    panel: PanelConfig = Field(default_factory=PanelConfig)
 
     @field_validator("database")
     @classmethod
@@ -160,6 +229,7 @@ class SurveyConfig(StrictModel):
         "database, or the CSV file of `import`.",
     )
     forms: FormsConfig = Field(default_factory=FormsConfig)
+    quality: QualityConfig = Field(default_factory=QualityConfig)
     web: WebConfig = Field(default_factory=WebConfig)
     simulate: SimulateConfig = Field(default_factory=SimulateConfig)
     import_: ImportConfig = Field(default_factory=ImportConfig, alias="import")

@@ -99,7 +99,13 @@ class Assignment:
 
 
 def assign(
-    code: str, group: str, slot: int, conditions: Sequence[str], item_ids: Sequence[str], seed: int
+    code: str,
+    group: str,
+    slot: int,
+    conditions: Sequence[str],
+    item_ids: Sequence[str],
+    seed: int,
+    row: int | None = None,
 ) -> Assignment:
     """The counterbalanced assignment of the ``slot``-th respondent of ``group``.
 
@@ -117,6 +123,9 @@ def assign(
         The statements in canonical order.
     seed : int
         The survey stage seed.
+    row : int, optional
+        The design row to give (default ``slot % rows``, the planned deal);
+        web respondents get the least-filled row of their group instead.
 
     Examples
     --------
@@ -127,7 +136,7 @@ def assign(
     'BA'
     """
     design = williams_design(len(conditions))
-    order = design[slot % len(design)]
+    order = design[(slot if row is None else row) % len(design)]
     permutations = tuple(
         tuple(item_ids[i] for i in make_rng(seed, "statements", code, position).permutation(len(item_ids)))
         for position in range(1, len(conditions) + 1)
@@ -140,6 +149,28 @@ def assign(
         conditions=tuple(conditions[i] for i in order),
         permutations=permutations,
     )
+
+
+def sequence_labels(k: int) -> list[str]:
+    """The sequence labels of the design rows for ``k`` conditions, in row order (``["AB", "BA"]``)."""
+    return [sequence_label(order) for order in williams_design(k)]
+
+
+def least_filled(labels: Sequence[str], filled: Mapping[str, int], dealt: Mapping[str, int]) -> int:
+    """The design row to give next: the fewest ``filled``, then the fewest ever ``dealt``, then the first.
+
+    ``filled`` counts the respondents who hold a row now (completed, or active
+    within the timeout); ``dealt`` every assignment ever made, so that a tie
+    alternates the rows instead of always giving the first.
+
+    Examples
+    --------
+    >>> least_filled(["AB", "BA"], {"AB": 1, "BA": 1}, {"AB": 3, "BA": 1})
+    1
+    >>> least_filled(["AB", "BA"], {"AB": 2, "BA": 3}, {})
+    0
+    """
+    return min(range(len(labels)), key=lambda i: (filled.get(labels[i], 0), dealt.get(labels[i], 0), i))
 
 
 def planned_codes(counts: Mapping[str, int]) -> list[tuple[str, str, int]]:

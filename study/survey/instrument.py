@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Sequence
 from functools import cached_property
 from pathlib import Path
 from typing import Annotated, Literal
@@ -64,6 +65,21 @@ class Item(StrictModel):
     id: Identifier = Field(description="Stable item id, used in the response tables (e.g. s1).")
     text: Text = Field(description="The statement as respondents read it.")
     reverse: bool = Field(False, description="Reverse-coded: score_coded = min + max - score.")
+
+
+class AttentionCheck(StrictModel):
+    """An instructed-response item: a statement that tells the respondent which answer to give.
+
+    Shown among a video's statements on the same scale, at a fixed place (not
+    shuffled); its answer is kept in the respondent's quality record, not among
+    the answers, and a wrong one flags the respondent (``quality.csv``).
+    """
+
+    id: Identifier = Field(description="Field name of the check (distinct from every item id).")
+    text: Text = Field(description="The instruction, e.g. 'To show that you read this, choose disagree.'")
+    expect: int = Field(description="The score the instruction asks for.")
+    video: int = Field(1, ge=1, description="The video position whose page shows the check.")
+    after: int = Field(5, ge=0, description="Shown after this many statements of that page.")
 
 
 class Choice(StrictModel):
@@ -139,6 +155,20 @@ class Questionnaire(StrictModel):
     )
     demographics: list[Demographic] = Field(default_factory=list, description="Questions about the respondent.")
     group_by: str = Field(description="The choice demographic whose value is the between-subjects group (Knowledge).")
+    attention_checks: list[AttentionCheck] = Field(
+        default_factory=list, description="Instructed-response items (attention checks) on the video pages."
+    )
+
+    @model_validator(mode="after")
+    def _checks_fit(self) -> Questionnaire:
+        ids = {item.id for item in self.items}
+        for check in self.attention_checks:
+            if check.id in ids:
+                raise ValueError(f"attention check {check.id!r} has the id of an item")
+            if not self.scale.min <= check.expect <= self.scale.max:
+                raise ValueError(f"attention check {check.id}: expect {check.expect} is off the scale")
+            ids.add(check.id)
+        return self
 
     @field_validator("items")
     @classmethod
@@ -196,9 +226,20 @@ class Questionnaire(StrictModel):
         """Item ids in canonical order."""
         return [item.id for item in self.items]
 
-    def item(self, item_id: str) -> Item:
-        """The item with this id."""
-        return next(item for item in self.items if item.id == item_id)
+    def item(self, item_id: str) -> Item | AttentionCheck:
+        """The item (or attention check) with this id."""
+        return next(item for item in [*self.items, *self.attention_checks] if item.id == item_id)
+
+    def checks_of(self, position: int) -> list[AttentionCheck]:
+        """The attention checks of the video at ``position``."""
+        return [check for check in self.attention_checks if check.video == position]
+
+    def shown(self, order: Sequence[str], position: int) -> list[str]:
+        """The ids a video page shows: the statements in ``order`` with the page's checks in their places."""
+        shown = list(order)
+        for check in sorted(self.checks_of(position), key=lambda c: -c.after):
+            shown.insert(min(check.after, len(shown)), check.id)
+        return shown
 
     @property
     def group_field(self) -> Demographic:
@@ -221,7 +262,10 @@ class Questionnaire(StrictModel):
     @cached_property
     def digest(self) -> str:
         """SHA-256 of the validated content (stored in each database to detect a changed instrument)."""
-        return hashlib.sha256(json.dumps(self.model_dump(mode="json"), sort_keys=True).encode()).hexdigest()
+        content = self.model_dump(mode="json")
+        if not content["attention_checks"]:  # an instrument without checks keeps the digest it had before them
+            del content["attention_checks"]
+        return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()
 
 
 def load_questionnaire(path: str | Path) -> Questionnaire:

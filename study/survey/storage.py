@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import datetime as _dt
 import hashlib
-import itertools
 import json
 import secrets
 import sqlite3
 import threading
+from collections import Counter
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -43,6 +43,7 @@ from sqlalchemy import (
     Text,
     UniqueConstraint,
     create_engine,
+    delete,
     event,
     insert,
     select,
@@ -52,7 +53,7 @@ from sqlalchemy.engine import Connection, Engine, make_url
 from sqlalchemy.exc import ArgumentError, IntegrityError, OperationalError
 
 from study.errors import DataError, ProtocolError
-from study.survey.counterbalance import Assignment, assign
+from study.survey.counterbalance import Assignment, assign, least_filled, sequence_labels
 from study.survey.instrument import Questionnaire
 from study.survey.validation import parse_demographics, parse_ratings
 
@@ -79,6 +80,11 @@ respondents_table = Table(
     Column("step", Integer, nullable=False),  # parts done: 0 consent, 1 demographics, 1 + p video p
     Column("started_at", String(32), nullable=False),
     Column("submitted_at", String(32)),
+    # The last stored part: an incomplete respondent holds their video order for survey.web.active_timeout_min.
+    Column("last_seen_at", String(32)),
+    Column("language", String(16)),  # the language the pages were shown in
+    # Per-page seconds, seconds of each video watched, answers to the attention checks (see study.survey.quality).
+    Column("quality", JSON),
     UniqueConstraint("pool", "balance_group", "slot", name="one_respondent_per_slot"),
 )
 
@@ -92,6 +98,18 @@ answers_table = Table(
     Column("statement_position", Integer, nullable=False),
     Column("score", Integer, nullable=False),
     Column("answered_at", String(32), nullable=False),
+)
+
+# Apart from the answers: the panel's identifiers are a pseudonymisation link, deleted when the study
+# closes (SurveyStore.forget_panel_links), after which the answers are anonymous.
+panel_links_table = Table(
+    "panel_links",
+    metadata,
+    Column("respondent_id", Integer, ForeignKey("respondents.id"), primary_key=True),
+    Column("panel", String(16), nullable=False),  # prolific, sona, generic
+    Column("participant", String(64), nullable=False),
+    Column("study", String(64)),
+    Column("session", String(64)),
 )
 
 meta_table = Table(
@@ -114,6 +132,10 @@ class NotYet(DataError):
     """A part was submitted before the parts that come first."""
 
 
+class QuotaFull(DataError):
+    """The respondent's knowledge group (or the whole survey) has as many respondents as its quota."""
+
+
 @dataclass(frozen=True)
 class Respondent:
     """A respondent as stored: assignment, demographics and progress."""
@@ -130,6 +152,9 @@ class Respondent:
     step: int
     started_at: str
     submitted_at: str | None
+    last_seen_at: str | None = None
+    language: str | None = None
+    quality: Mapping[str, Any] | None = None
 
     @property
     def complete(self) -> bool:
@@ -203,6 +228,13 @@ class SurveyStore:
         Condition -> blinded video name, recorded with each assignment.
     clock : callable, optional
         Returns the current time (a timezone-aware datetime); the simulator passes its own.
+    active_timeout : datetime.timedelta, optional
+        How long an incomplete respondent holds their video order and quota place
+        after their last submission (default 60 minutes).
+    quotas : mapping of str to int, optional
+        Most respondents (completed plus active) per knowledge group.
+    quota_total : int, optional
+        Most respondents (completed plus active) overall.
 
     Raises
     ------
@@ -219,7 +251,13 @@ class SurveyStore:
         seed: int,
         videos: Mapping[str, str] | None = None,
         clock: Callable[[], _dt.datetime] | None = None,
+        active_timeout: _dt.timedelta = _dt.timedelta(minutes=60),
+        quotas: Mapping[str, int] | None = None,
+        quota_total: int | None = None,
     ) -> None:
+        self.active_timeout = active_timeout
+        self.quotas = dict(quotas or {})
+        self.quota_total = quota_total
         self.questionnaire = questionnaire
         self.conditions = tuple(conditions)
         self.seed = seed
@@ -335,7 +373,14 @@ class SurveyStore:
 
     # ------------------------------------------------------------ submissions
 
-    def start(self, source: str, assignment: Assignment | None = None, token: str | None = None) -> str:
+    def start(
+        self,
+        source: str,
+        assignment: Assignment | None = None,
+        token: str | None = None,
+        language: str | None = None,
+        panel: Mapping[str, str | None] | None = None,
+    ) -> str:
         """Register a respondent who has given consent; returns their secret token.
 
         Parameters
@@ -348,6 +393,11 @@ class SurveyStore:
             slot of their group once they state it on the demographics page.
         token : str, optional
             The token to use (default: 32 random URL-safe characters).
+        language : str, optional
+            The language the pages are shown in (``en``, ``fa``).
+        panel : mapping, optional
+            The recruitment panel's identifiers (``panel``, ``participant``,
+            ``study``, ``session``), stored in the panel link table, apart from the answers.
 
         Raises
         ------
@@ -360,7 +410,9 @@ class SurveyStore:
             "source": source,
             "step": 0,
             "started_at": self._now(),
+            "language": language,
         }
+        row["last_seen_at"] = row["started_at"]
         if assignment is not None:
             row |= {
                 "code": assignment.code,
@@ -381,6 +433,8 @@ class SurveyStore:
                 ):
                     raise AlreadySubmitted(f"respondent {assignment.code} has already been stored")
                 new_id = conn.execute(insert(respondents_table).values(**row)).inserted_primary_key[0]
+                if panel is not None:
+                    conn.execute(insert(panel_links_table).values(respondent_id=new_id, **panel))
                 if assignment is None:
                     conn.execute(
                         update(respondents_table).where(respondents_table.c.id == new_id).values(code=f"W{new_id:04d}")
@@ -446,8 +500,17 @@ class SurveyStore:
                     respondent = self._load(conn, token)
                     if respondent.step != 0:
                         raise AlreadySubmitted("the demographics have already been submitted")
-                    changes: dict[str, Any] = {"knowledge": group, "demographics": values, "step": 1}
+                    now = self._now()
+                    quality = self._page_time(respondent, "demographics", now)
+                    changes: dict[str, Any] = {
+                        "knowledge": group,
+                        "demographics": values,
+                        "step": 1,
+                        "last_seen_at": now,
+                        "quality": quality,
+                    }
                     if respondent.conditions is None:
+                        self._check_quota(conn, str(group))
                         assignment = self._next_assignment(conn, respondent.code, str(group))
                         changes |= {"balance_group": assignment.group, "slot": assignment.slot}
                         changes |= self._assignment_columns(assignment)
@@ -465,28 +528,74 @@ class SurveyStore:
                     raise
         raise RuntimeError("no free counterbalancing slot after 6 attempts")
 
+    def _holding(self, conn: Connection, group: str | None = None) -> list[Mapping[str, Any]]:
+        """The assigned web respondents (of ``group``) with whether each holds their order now."""
+        query = select(
+            respondents_table.c.slot,
+            respondents_table.c.balance_group,
+            respondents_table.c.sequence,
+            respondents_table.c.submitted_at,
+            respondents_table.c.last_seen_at,
+            respondents_table.c.started_at,
+        ).where(respondents_table.c.pool == "web", respondents_table.c.slot.is_not(None))
+        if group is not None:
+            query = query.where(respondents_table.c.balance_group == group)
+        cutoff = (self.clock() - self.active_timeout).astimezone(_dt.UTC).isoformat(timespec="seconds")
+        return [
+            {**row, "holds": row["submitted_at"] is not None or (row["last_seen_at"] or row["started_at"]) >= cutoff}
+            for row in conn.execute(query).mappings()
+        ]
+
+    def _check_quota(self, conn: Connection, group: str) -> None:
+        if group not in self.quotas and self.quota_total is None:
+            return
+        holding = [row for row in self._holding(conn) if row["holds"]]
+        if group in self.quotas and sum(row["balance_group"] == group for row in holding) >= self.quotas[group]:
+            raise QuotaFull(f"the {group} group is full")
+        if self.quota_total is not None and len(holding) >= self.quota_total:
+            raise QuotaFull("the survey is full")
+
     def _next_assignment(self, conn: Connection, code: str, group: str) -> Assignment:
-        taken = {
-            slot
-            for (slot,) in conn.execute(
-                select(respondents_table.c.slot).where(
-                    respondents_table.c.pool == "web",
-                    respondents_table.c.balance_group == group,
-                    respondents_table.c.slot.is_not(None),
-                )
-            )
-        }
-        # The lowest free slot: the design rows are dealt out in turn within the group.
-        slot = next(i for i in itertools.count() if i not in taken)
-        return assign(code, group, slot, self.conditions, self.questionnaire.item_ids, self.seed)
+        # Balance by completions: the least-filled design row of the group, counting the completed
+        # respondents and those active within the timeout (psiTurk's rule). A respondent who dropped
+        # out frees their row once the timeout has passed; one who returns keeps their order.
+        rows = self._holding(conn, group)
+        labels = sequence_labels(len(self.conditions))
+        filled = Counter(row["sequence"] for row in rows if row["holds"])
+        dealt = Counter(row["sequence"] for row in rows)
+        # Slots count assignments; a new one is always above every slot taken, so two concurrent
+        # assignments that read the same rows collide on the unique slot and the later one retries
+        # (and then sees the earlier one's row): race-safe on SQLite and on PostgreSQL alike.
+        slot = max((row["slot"] for row in rows), default=-1) + 1
+        row = least_filled(labels, filled, dealt)
+        return assign(code, group, slot, self.conditions, self.questionnaire.item_ids, self.seed, row=row)
+
+    def _page_time(self, respondent: Respondent, page: str, now: str, **extra: Any) -> dict[str, Any]:
+        """The respondent's quality record with the seconds spent on ``page`` (since the last submission)."""
+        quality = {key: dict(value) for key, value in (respondent.quality or {}).items()}
+        since = respondent.last_seen_at or respondent.started_at
+        seconds = (_dt.datetime.fromisoformat(now) - _dt.datetime.fromisoformat(since)).total_seconds()
+        quality.setdefault("seconds", {})[page] = seconds
+        for key, value in extra.items():
+            if value:
+                quality.setdefault(key, {}).update(value)
+        return quality
 
     def submit_ratings(
-        self, token: str, position: int, form: Mapping[str, str], allowed: Iterable[str] = ()
+        self,
+        token: str,
+        position: int,
+        form: Mapping[str, str],
+        allowed: Iterable[str] = (),
+        watched: float | None = None,
     ) -> Respondent:
         """Validate and store the ratings of the video at ``position`` (1-based).
 
         The last video's ratings complete the survey: ``submitted_at`` is set in
-        the same transaction.
+        the same transaction. The answers to the questionnaire's attention checks
+        of this video are fields of ``form`` too; they are validated like the
+        statements and kept in the respondent's quality record, not among the answers.
+        ``watched`` is the seconds of the video the browser played.
 
         Raises
         ------
@@ -503,13 +612,21 @@ class SurveyStore:
             if respondent.step < position:
                 raise NotYet(f"please answer the questions about video {respondent.step} first")
             order = respondent.permutations[position - 1]
-            scores = parse_ratings(self.questionnaire, order, form, allowed=allowed)
+            checks = [c.id for c in self.questionnaire.checks_of(position)]
+            scores = parse_ratings(self.questionnaire, [*order, *checks], form, allowed=allowed)
             now = self._now()
             last = position == len(respondent.conditions)
+            quality = self._page_time(
+                respondent,
+                f"video{position}",
+                now,
+                checks={c: scores.pop(c) for c in checks},
+                watched={str(position): watched} if watched is not None else None,
+            )
             done = conn.execute(
                 update(respondents_table)
                 .where(respondents_table.c.id == respondent.id, respondents_table.c.step == position)
-                .values(step=position + 1, submitted_at=now if last else None)
+                .values(step=position + 1, submitted_at=now if last else None, last_seen_at=now, quality=quality)
             )
             if done.rowcount != 1:
                 raise AlreadySubmitted(f"the answers about video {position} have already been submitted")
@@ -533,6 +650,7 @@ class SurveyStore:
 
     def copy_from(self, other: SurveyStore) -> int:
         """Copy every respondent and answer of ``other`` (a snapshot, in one transaction); returns respondents."""
+        # The panel link table stays behind: the stage's copy holds no panel identifiers.
         with other._begin() as source:
             people = [dict(row) for row in source.execute(select(respondents_table)).mappings()]
             answers = [dict(row) for row in source.execute(select(answers_table)).mappings()]
@@ -618,18 +736,81 @@ class SurveyStore:
         return pd.DataFrame.from_records(records, columns=columns)
 
     def summary(self) -> pd.DataFrame:
-        """Respondents per knowledge group and video sequence: complete and in progress."""
-        records = [
-            {
-                "knowledge": r.knowledge or "(not yet stated)",
-                "sequence": r.sequence or "-",
-                "complete": int(r.complete),
-                "in_progress": int(not r.complete),
-            }
-            for r in self.respondents()
-        ]
-        frame = pd.DataFrame.from_records(records, columns=["knowledge", "sequence", "complete", "in_progress"])
+        """Respondents per knowledge group and video sequence: complete, in progress, active and lapsed.
+
+        ``active`` are the incomplete respondents who hold their video order now
+        (last submission within the timeout), ``lapsed`` those who do not: their
+        order counts as free for balancing, though they keep it (and their
+        answers) if they come back. ``in_progress`` is ``active + lapsed``.
+        """
+        cutoff = (self.clock() - self.active_timeout).astimezone(_dt.UTC).isoformat(timespec="seconds")
+        records = []
+        for r in self.respondents():
+            active = not r.complete and (r.last_seen_at or r.started_at) >= cutoff
+            records.append(
+                {
+                    "knowledge": r.knowledge or "(not yet stated)",
+                    "sequence": r.sequence or "-",
+                    "complete": int(r.complete),
+                    "in_progress": int(not r.complete),
+                    "active": int(active),
+                    "lapsed": int(not r.complete and not active),
+                }
+            )
+        columns = ["knowledge", "sequence", "complete", "in_progress", "active", "lapsed"]
+        frame = pd.DataFrame.from_records(records, columns=columns)
         return frame.groupby(["knowledge", "sequence"], as_index=False).sum()
+
+    # ------------------------------------------------------------ panels and withdrawal
+
+    def panel_link(self, token: str) -> dict[str, Any] | None:
+        """The panel identifiers of the respondent holding ``token`` (None without a panel, or once forgotten)."""
+        with self._begin() as conn:
+            respondent = self._load(conn, token)
+            row = (
+                conn.execute(select(panel_links_table).where(panel_links_table.c.respondent_id == respondent.id))
+                .mappings()
+                .first()
+            )
+        return dict(row) if row is not None else None
+
+    def forget_panel_links(self) -> int:
+        """Delete every panel identifier (when the study closes): the answers are anonymous from then on."""
+        with self._begin() as conn:
+            return conn.execute(delete(panel_links_table)).rowcount
+
+    def withdraw(self, code: str) -> Respondent | None:
+        """Delete a respondent everywhere in the database: answers, panel link, the respondent.
+
+        Parameters
+        ----------
+        code : str
+            The respondent code, or the panel's participant id (Prolific's PROLIFIC_PID, SONA's id, ``pid``).
+
+        Returns
+        -------
+        Respondent or None
+            The respondent as they were stored, or None if nobody has that code.
+        """
+        with self._begin() as conn:
+            row = conn.execute(select(respondents_table).where(respondents_table.c.code == code)).mappings().first()
+            if row is None:
+                linked = conn.execute(
+                    select(panel_links_table.c.respondent_id).where(panel_links_table.c.participant == code)
+                ).first()
+                if linked is not None:
+                    row = (
+                        conn.execute(select(respondents_table).where(respondents_table.c.id == linked[0]))
+                        .mappings()
+                        .first()
+                    )
+            if row is None:
+                return None
+            respondent = _respondent(row)
+            for table in (answers_table, panel_links_table):
+                conn.execute(delete(table).where(table.c.respondent_id == respondent.id))
+            conn.execute(delete(respondents_table).where(respondents_table.c.id == respondent.id))
+        return respondent
 
 
 def _respondent(row: Mapping[str, Any]) -> Respondent:
@@ -646,6 +827,9 @@ def _respondent(row: Mapping[str, Any]) -> Respondent:
         step=row["step"],
         started_at=row["started_at"],
         submitted_at=row["submitted_at"],
+        last_seen_at=row.get("last_seen_at"),
+        language=row.get("language"),
+        quality=row.get("quality"),
     )
 
 
