@@ -3,14 +3,19 @@
 Each sub-command calls one function of :mod:`study.runner` or
 :mod:`study.commands` and prints what it returns.
 
-Errors a user can cause (:class:`~study.errors.StudyError`) print one line on
-stderr and exit with status 2; anything else is a bug and shows its traceback.
+Errors a user can cause print one line on stderr and exit with status 2: the
+project's own (:class:`~study.errors.StudyError`), misuse of the command line,
+and what the operating system refuses (a folder that is not writable, a full
+disk, a name too long: the path and the reason). Ctrl-C at any moment prints
+one line and exits with 130. Anything else is a bug and shows its traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -80,7 +85,7 @@ def cmd_forms(args: argparse.Namespace) -> int:
     from study.commands.survey import write_forms
     from study.protocol import load_protocol
 
-    folder = write_forms(load_protocol(args.protocol), output=args.output)
+    folder = write_forms(load_protocol(args.protocol), output=args.output, force=args.force)
     console.print(f"forms written to {_relative(folder)}/")
     return 0
 
@@ -97,7 +102,7 @@ def cmd_responses_export(args: argparse.Namespace) -> int:
     from study.commands.survey import export_responses
     from study.protocol import load_protocol
 
-    path = export_responses(load_protocol(args.protocol), args.output)
+    path = export_responses(load_protocol(args.protocol), args.output, force=args.force)
     console.print(f"responses exported to {_relative(path)}")
     return 0
 
@@ -130,10 +135,31 @@ def cmd_init(args: argparse.Namespace) -> int:
     return 0
 
 
+class UsageError(Exception):
+    """Misuse of the command line (an unknown option, stage or command), printed as one line."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but misuse is one error line (``study run: argument --until: invalid choice ...``), not usage."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        raise UsageError(f"{self.prog}: {message} (see `{self.prog} --help`)")
+
+
+def _port(text: str) -> int:
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a port number: {text!r}") from None
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"port must be 1 to 65535, got {port}")
+    return port
+
+
 def build_parser() -> argparse.ArgumentParser:
     from study.runner import STAGE_ORDER
 
-    parser = argparse.ArgumentParser(prog="study", description="Run a gaze study from one YAML protocol.")
+    parser = _Parser(prog="study", description="Run a gaze study from one YAML protocol.")
     parser.add_argument("--version", action="version", version=f"study {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -155,9 +181,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--force",
         metavar="STAGE",
         action="append",
+        nargs="?",
+        const="all",
         default=[],
-        choices=STAGE_ORDER,
-        help="rerun this stage even if it is up to date (repeatable)",
+        choices=(*STAGE_ORDER, "all"),
+        help="rerun this stage even if it is up to date (repeatable; alone or `all`: every stage the run "
+        "covers); also lets this protocol take over a run folder another protocol file of the same name made",
     )
     run.add_argument("--quiet", action="store_true", help="log lines instead of progress bars")
     run.set_defaults(handler=cmd_run)
@@ -173,12 +202,15 @@ def build_parser() -> argparse.ArgumentParser:
     forms = commands.add_parser("forms", help="write one printable questionnaire form per respondent code")
     forms.add_argument("protocol", type=Path)
     forms.add_argument("-o", "--output", type=Path, help="folder for the forms (default: in the run folder)")
+    forms.add_argument(
+        "--force", action="store_true", help="replace the output folder even if `study forms` did not write it"
+    )
     forms.set_defaults(handler=cmd_forms)
 
     serve = commands.add_parser("serve", help="serve the survey web app")
     serve.add_argument("protocol", type=Path)
     serve.add_argument("--host", default="127.0.0.1")
-    serve.add_argument("--port", type=int, default=8000)
+    serve.add_argument("--port", type=_port, default=8000, help="TCP port, 1-65535 (default 8000)")
     serve.set_defaults(handler=cmd_serve)
 
     responses = commands.add_parser("responses", help="export or import questionnaire responses")
@@ -186,6 +218,9 @@ def build_parser() -> argparse.ArgumentParser:
     export = actions.add_parser("export", help="write all stored responses as a long-format CSV")
     export.add_argument("protocol", type=Path)
     export.add_argument("-o", "--output", type=Path, help="CSV file (default: in the run folder)")
+    export.add_argument(
+        "--force", action="store_true", help="replace the output file even if it is not an earlier export"
+    )
     export.set_defaults(handler=cmd_responses_export)
     imported = actions.add_parser("import", help="store responses from another tool's CSV export")
     imported.add_argument("protocol", type=Path)
@@ -199,24 +234,81 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def describe_os_error(error: OSError) -> str:
+    """One line for what the operating system refused: the path(s) and the reason.
+
+    Examples
+    --------
+    >>> describe_os_error(PermissionError(13, "Permission denied", "runs/demo"))
+    'runs/demo: permission denied'
+    >>> describe_os_error(OSError(28, "No space left on device"))
+    'no space left on device'
+    """
+    reason = error.strerror or (os.strerror(error.errno) if error.errno else None) or str(error) or type(error).__name__
+    reason = reason[:1].lower() + reason[1:]
+    if error.errno == errno.ENAMETOOLONG:
+        reason += " (a file or folder name may have at most 255 bytes)"
+    elif error.errno in (errno.ENOSPC, errno.EDQUOT):
+        reason += " (free some space and run again: nothing half-written was kept)"
+    paths = [str(p) for p in (error.filename, error.filename2) if p is not None]
+    return f"{' -> '.join(paths)}: {reason}" if paths else reason
+
+
+def _error(message: str) -> None:
+    # One line, whatever the message holds.
+    line = " ".join(part.strip() for part in str(message).splitlines() if part.strip())
+    err_console.print(f"study: error: {line}", markup=False, highlight=False, soft_wrap=True)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``study`` console script."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=logging.INFO if getattr(args, "quiet", False) else logging.WARNING,
-        format="%(asctime)s %(levelname)s %(message)s",
-        datefmt="%H:%M:%S",
-    )
+    """Entry point of the ``study`` console script.
+
+    Returns
+    -------
+    int
+        0 on success, 2 for an error the user can act on (one line on stderr),
+        130 when interrupted (Ctrl-C).
+    """
     try:
+        # Inside the guard: building the parser imports the stages' configs (a second or more).
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        logging.basicConfig(
+            level=logging.INFO if getattr(args, "quiet", False) else logging.WARNING,
+            format="%(asctime)s %(levelname)s %(message)s",
+            datefmt="%H:%M:%S",
+        )
         return args.handler(args) or 0
-    except StudyError as error:
-        err_console.print(f"study: error: {error}", markup=False, highlight=False, soft_wrap=True)
+    except (StudyError, UsageError) as error:
+        _error(str(error))
         return 2
     except KeyboardInterrupt:
-        err_console.print("study: interrupted", markup=False)
+        _interrupted()
         return 130
+    except OSError as error:
+        _error(describe_os_error(error))
+        return 2
+    except MemoryError:
+        _error("out of memory; lower the protocol's sizes (participants, scenarios, windows) or free memory")
+        return 2
+
+
+def _interrupted() -> None:
+    try:
+        err_console.print("study: interrupted", markup=False)
+    except (KeyboardInterrupt, OSError):
+        pass
+
+
+def console_main() -> None:
+    """The console script: :func:`main`'s status as the exit status, a second Ctrl-C included."""
+    try:
+        status = main()
+    except KeyboardInterrupt:
+        _interrupted()
+        status = 130
+    sys.exit(status)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    console_main()

@@ -105,11 +105,27 @@ class Protocol(StrictModel):
 
     # Not part of the schema (and so never hashed): where the protocol was read from.
     _source: Path | None = PrivateAttr(default=None)
+    # The line of each key path in that file, for checks made after loading (the runner's).
+    _lines: dict[tuple, int] = PrivateAttr(default_factory=dict)
 
     @property
     def source(self) -> Path | None:
         """The protocol file this protocol was read from, if any."""
         return self._source
+
+    def where(self, *loc: object) -> str:
+        """``file:line: key.path`` of a key of this protocol, for an error line (the key alone without a file).
+
+        Examples
+        --------
+        >>> protocol = load_protocol("protocols/demo.yaml")  # doctest: +SKIP
+        >>> protocol.where("paths", "runs")  # doctest: +SKIP
+        'protocols/demo.yaml: paths.runs'
+        """
+        if self._source is None:
+            return format_loc(loc)
+        line = _line(self._lines, loc)
+        return f"{self._source}:{line}: {format_loc(loc)}" if line else f"{self._source}: {format_loc(loc)}"
 
     @property
     def run_dir(self) -> Path:
@@ -155,6 +171,7 @@ def load_protocol(path: str | Path) -> Protocol:
     path = Path(path)
     protocol, lines = load_yaml_model_with_lines(path, Protocol, context={"base_dir": path.resolve().parent})
     protocol._source = path.resolve()
+    protocol._lines = lines
     check_protocol(protocol, path, lines)
     return protocol
 

@@ -54,6 +54,7 @@ __all__ = [
     "Stage",
     "StageReport",
     "hash_config",
+    "claim_run_dir",
     "published_files",
     "read_manifest",
     "run_protocol",
@@ -249,9 +250,12 @@ def run_protocol(
     only : str, optional
         Run this stage alone; its upstream stages must have completed before.
     force : iterable of str
-        Run these stages even if their manifest matches. Downstream stages
-        rerun only if the forced stage's outputs changed (outputs are
-        compared by content, as DVC does).
+        Run these stages even if their manifest matches (``"all"``: every
+        stage the run covers). Downstream stages rerun only if the forced
+        stage's outputs changed (outputs are compared by content, as DVC
+        does). A forced stage must be among those the run covers, and any
+        ``force`` lets this protocol take over a run folder that another
+        protocol file with the same name made.
     progress : Progress, optional
         Where bars go (default: a quiet progress that only logs).
     stages : sequence of Stage
@@ -261,19 +265,41 @@ def run_protocol(
     -------
     list of StageReport
         One per stage run or skipped, in order.
+
+    Raises
+    ------
+    StudyError
+        For a stage name that does not exist, a forced stage the run does not
+        cover, ``paths.runs`` naming a file, a run folder made by another
+        protocol file of the same name (without ``force``), or a needed
+        upstream stage that has not completed.
     """
     force = set(force)
     names = {s.name for s in stages}
-    for name in force:
+    for name in force - {"all"}:
         if name not in names:
             raise StudyError(f"--force {name}: no such stage (stages: {', '.join(s.name for s in stages)})")
     selected = select_stages(until, only, stages)
+    covered = [s.name for s in selected]
+    outside = sorted(force - {"all"} - set(covered), key=[s.name for s in stages].index)
+    if outside:
+        limit = f"--only {only}" if only is not None else f"--until {until}"
+        raise StudyError(
+            f"--force {outside[0]}: this run covers {', '.join(covered)} ({limit}), not {outside[0]}; "
+            f"widen {limit.split()[0]} or drop --force {outside[0]}"
+        )
+    if "all" in force:
+        force = set(covered)
     by_name = {s.name: s for s in stages}
     progress = progress or Progress(quiet=True)
     run_dir = protocol.run_dir
+    runs = protocol.paths.runs
+    if runs.exists() and not runs.is_dir():
+        raise StudyError(f"{protocol.where('paths', 'runs')}: {runs} is a file, not a folder for the runs")
     run_dir.mkdir(parents=True, exist_ok=True)
     reports: list[StageReport] = []
     with _lock(run_dir), progress:
+        claim_run_dir(protocol, take_over=bool(force))
         for stage in selected:
             inputs = {}
             for need in stage.needs:
@@ -342,6 +368,56 @@ def _run_stage(
     (partial / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
     replace_dir(partial, output)
     return StageReport(stage.name, "ran", seconds, output, len(outputs), summary)
+
+
+RUN_RECORD = "run.json"
+"""The file in a run folder that names the protocol file and seed that made it."""
+
+
+def claim_run_dir(protocol: Protocol, *, take_over: bool = False, write: bool = True) -> None:
+    """Check that the run folder is this protocol file's, and record that it is.
+
+    Two protocol files with the same ``name`` share ``<runs>/<name>``; without
+    this check the second would silently replace some of the first one's stage
+    outputs and keep others. The folder's ``run.json`` names the protocol file
+    and seed that made it.
+
+    Parameters
+    ----------
+    protocol : Protocol
+        The loaded protocol (one built in memory, without a file, is not checked).
+    take_over : bool
+        Let this protocol take over a folder another protocol file made (``--force``).
+    write : bool
+        Record this protocol as the folder's (the runner does; read-only commands do not).
+
+    Raises
+    ------
+    StudyError
+        Naming both protocol files, when another one made the folder.
+    """
+    if protocol.source is None:
+        return
+    record = protocol.run_dir / RUN_RECORD
+    try:
+        previous = json.loads(record.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        previous = None
+    except (OSError, ValueError):
+        previous = {}
+    owner = previous.get("protocol") if isinstance(previous, dict) else None
+    if owner is not None and owner != str(protocol.source) and not take_over:
+        raise StudyError(
+            f"{protocol.source}: its run folder {protocol.run_dir} was made by another protocol file with the "
+            f"same name {protocol.name!r}, {owner} (seed {previous.get('seed')}); give this protocol another "
+            "name, or pass --force to replace that run"
+        )
+    mine = {"name": protocol.name, "protocol": str(protocol.source), "seed": protocol.seed}
+    if write and previous != mine:
+        protocol.run_dir.mkdir(parents=True, exist_ok=True)
+        partial = record.with_name(f".{RUN_RECORD}.partial")
+        partial.write_text(json.dumps(mine, indent=2) + "\n", encoding="utf-8")
+        partial.replace(record)
 
 
 class _lock:
