@@ -20,7 +20,7 @@ import secrets
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from study._files import atomic_dir
+from study._files import atomic_dir, check_output_dir, check_output_file
 from study.errors import DataError
 from study.protocol import Protocol
 from study.robot.files import BLINDING, Video, read_blinding
@@ -87,7 +87,7 @@ def open_web_store(protocol: Protocol, videos: dict[str, Video] | None = None, m
     return SurveyStore(url, load_survey(config), config.conditions, stage_seed(protocol, "survey"), videos=names)
 
 
-def write_forms(protocol: Protocol, output: Path | None = None) -> Path:
+def write_forms(protocol: Protocol, output: Path | None = None, *, force: bool = False) -> Path:
     """``study forms PROTOCOL``: one printable HTML form per planned respondent and ``manifest.csv``.
 
     Parameters
@@ -95,19 +95,30 @@ def write_forms(protocol: Protocol, output: Path | None = None) -> Path:
     protocol : Protocol
         The loaded protocol (its ``survey`` section and seed decide the forms).
     output : Path, optional
-        The folder to write (default ``<runs>/<name>/forms``); an existing one is replaced.
+        The folder to write (default ``<runs>/<name>/forms``). An existing one
+        is replaced only if it is empty or an earlier ``study forms`` wrote it
+        (its ``.study-output`` marker), else only with ``force``.
+    force : bool
+        Replace an output folder with other content (``--force``).
 
     Returns
     -------
     Path
         The folder, holding ``<code>.html`` per respondent and ``manifest.csv``.
         The forms link to the robot stage's videos when it has rendered them.
+
+    Raises
+    ------
+    StudyError
+        If ``output`` is a file, the current folder, or a folder ``study
+        forms`` did not write (without ``force``); nothing is changed then.
     """
+    # Checked before anything is written: a folder the user named keeps its content unless it is ours.
+    output = check_output_dir(output, "study forms", force=force) if output is not None else protocol.run_dir / "forms"
     config = protocol.survey
     questionnaire = load_survey(config)
     plan = planned(config, questionnaire, stage_seed(protocol, "survey"))
-    output = Path(output) if output is not None else protocol.run_dir / "forms"
-    with atomic_dir(output) as temporary:
+    with atomic_dir(output, marker="study forms") as temporary:
         write_form_files(temporary, questionnaire, plan, _videos(protocol), config.forms.embed_videos)
     return output
 
@@ -182,7 +193,7 @@ def serve(protocol: Protocol, host: str = "127.0.0.1", port: int = 8000) -> None
     uvicorn.run(app, host=host, port=port, log_level="info", access_log=False)
 
 
-def export_responses(protocol: Protocol, output: Path | None = None) -> Path:
+def export_responses(protocol: Protocol, output: Path | None = None, *, force: bool = False) -> Path:
     """``study responses export PROTOCOL [-o FILE]``: the web database as the long CSV.
 
     Parameters
@@ -190,7 +201,11 @@ def export_responses(protocol: Protocol, output: Path | None = None) -> Path:
     protocol : Protocol
         The loaded protocol.
     output : Path, optional
-        Default ``<runs>/<name>/web_responses.csv``.
+        Default ``<runs>/<name>/web_responses.csv``. An existing file is
+        replaced only if it is an earlier export (its header), else only with
+        ``force``; a folder never.
+    force : bool
+        Replace an output file that is not an earlier export (``--force``).
 
     Returns
     -------
@@ -203,7 +218,11 @@ def export_responses(protocol: Protocol, output: Path | None = None) -> Path:
     ------
     DataError
         If there is no web database yet.
+    StudyError
+        If ``output`` is a folder, or a file that is not an earlier export (without ``force``).
     """
+    if output is not None:
+        output = check_output_file(output, "study responses export", "respondent,source,", force=force)
     output = Path(output) if output is not None else protocol.run_dir / "web_responses.csv"
     with open_web_store(protocol, must_exist=True) as store:
         return write_csv_atomically(store.long_table(), output)
