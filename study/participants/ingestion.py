@@ -107,11 +107,16 @@ def ingest_screen(
     x = np.where(enough, frames["x_px"].to_numpy(np.float64), np.nan)
     y = np.where(enough, frames["y_px"].to_numpy(np.float64), np.nan)
     labels = label_screen_frames(x, y, label_tracks or tracks, config.box_margin_px)
+    try:
+        rate_hz = recording.rate_hz
+    except DataError:  # blocks at several rates: the framing copes, the table says "unknown"
+        rate_hz = float("nan")
     row = qc_row(
         participant,
         reader,
         labels,
         tracks.target_names,
+        rate_hz=rate_hz,
         samples_read=len(recording.samples),
         samples_framed=int(frames["n_samples"].sum()),
         samples_valid=int(frames["n_valid"].sum()),
@@ -166,11 +171,13 @@ def ingest_vr(
     labels = label_vr_steps(np.where(no_gaze, np.nan, yaw), tracks, config.tolerance_deg)
     time_s = samples["time_s"].to_numpy(np.float64) - onset_s
     during = (time_s >= 0) & (time_s < schedule.n_frames / schedule.rate_hz)
+    interval = np.diff(time_s[during])
     row = qc_row(
         participant,
         "quest",
         labels,
         tracks.target_names,
+        rate_hz=1.0 / float(np.median(interval)) if len(interval) and np.median(interval) > 0 else float("nan"),
         samples_read=len(samples),
         samples_framed=int(during.sum()),
         samples_valid=int(during.sum()),

@@ -19,6 +19,7 @@ from study.participants.labelling import EXCLUDED
 QC_COLUMNS = (
     "participant",
     "device",
+    "rate_hz",
     "samples_read",
     "samples_framed",
     "samples_blink",
@@ -36,9 +37,10 @@ QC_COLUMNS = (
 """Leading columns of ``qc.csv``; then the calibration columns (:data:`CALIBRATION_COLUMNS`, screen
 only, per recorded eye) and ``label_<target>`` (kept frames per target).
 
-``samples_read`` counts the file's samples, ``samples_framed`` those that fall
-on stimulus frames; of these, ``samples_blink``, ``samples_missing`` (no
-position outside a blink: the corneal reflection was lost) and
+``rate_hz`` is the sampling rate (the tracker's declared rate; for the
+headset the median sample interval's, to 0.1 Hz). ``samples_read`` counts
+the file's samples, ``samples_framed`` those that fall on stimulus frames;
+of these, ``samples_blink``, ``samples_missing`` (no position outside a blink: the corneal reflection was lost) and
 ``samples_offscreen`` were excluded and ``samples_valid`` were averaged into
 frames. For the headset, ``samples_missing`` estimates the samples it dropped
 (from intervals longer than its median one) and blinks and off-screen do not
@@ -49,6 +51,15 @@ without enough valid samples (eye tracker) or inside a logging gap (headset);
 of the analysis (``require_validation``, ``validation``, ``max_avg_error_deg``,
 ``max_error_deg``, ``min_kept_share``; empty: analysed) and
 ``exclusion_reason`` says why in words (e.g. ``left eye's last validation POOR``).
+"""
+
+TRACKER_COLUMNS = ("tracker", "tracking_mode", "calibration_type")
+"""Set-up columns of a screen ``qc.csv`` read from an ASC file (the first calibration columns).
+
+``tracker`` is the tracker named in the preamble (e.g. ``EYELINK II CL v5.50 ... (EyeLink 1000 Plus)``),
+``tracking_mode`` ``head-stabilised`` or ``remote`` (the blocks' mode, joined by ``+`` when they differ),
+``calibration_type`` the last calibration's points and model (e.g. ``HV9 P-CR``); empty where the file
+does not say.
 """
 
 CALIBRATION_COLUMNS = (
@@ -88,6 +99,7 @@ def qc_row(
     labels: np.ndarray,
     target_names: tuple[str, ...],
     *,
+    rate_hz: float,
     samples_read: int,
     samples_framed: int,
     samples_valid: int,
@@ -104,6 +116,8 @@ def qc_row(
     labels : ndarray of int8, shape (n_frames,)
         The participant's labels (:data:`~study.participants.labelling.EXCLUDED` when excluded).
     target_names : tuple of str
+    rate_hz : float
+        The sampling rate (NaN when unknown).
     samples_read, samples_framed, samples_valid, samples_blink, samples_missing, samples_offscreen : int
         Device sample counts.
     no_gaze : ndarray of bool, shape (n_frames,)
@@ -114,6 +128,7 @@ def qc_row(
     row: dict[str, object] = {
         "participant": participant,
         "device": device,
+        "rate_hz": round(float(rate_hz), 1),
         "samples_read": int(samples_read),
         "samples_framed": int(samples_framed),
         "samples_blink": int(samples_blink),
@@ -173,7 +188,16 @@ def calibration_quality(recording: Any, eyes: str) -> dict[str, object]:
     """
     calibrations = getattr(recording, "calibrations", None)
     drifts = getattr(recording, "drift_corrections", None)
-    row: dict[str, object] = {}
+    row: dict[str, object] = dict.fromkeys(TRACKER_COLUMNS, "")
+    row["tracker"] = str(getattr(recording, "header", {}).get("TRACKER", "") or "")
+    blocks = getattr(recording, "blocks", None)
+    if blocks is not None and "mode" in blocks and len(blocks):
+        row["tracking_mode"] = "+".join(dict.fromkeys(str(m) for m in blocks["mode"] if str(m)))
+    if calibrations is not None and len(calibrations):
+        done = calibrations[calibrations["kind"].astype(str) == "calibration"]
+        if len(done):
+            last = done.iloc[-1]
+            row["calibration_type"] = " ".join(str(last.get(c, "") or "") for c in ("points", "model")).strip()
     for letter in [e for e in "LR" if e in (eyes or "L")]:
         eye = _EYES[letter]
         names = {c: c.format(eye=eye) for c in CALIBRATION_COLUMNS}
@@ -270,7 +294,7 @@ def qc_table(rows: list[dict[str, object]]) -> pd.DataFrame:
     for name in ("excluded", "exclusion_reason"):
         if name not in table:
             table[name] = ""
-    calibration = [
+    calibration = [c for c in TRACKER_COLUMNS if c in table] + [
         c.format(eye=eye) for eye in _EYES.values() for c in CALIBRATION_COLUMNS if c.format(eye=eye) in table
     ]
     rest = [c for c in table.columns if c not in QC_COLUMNS and c not in calibration]

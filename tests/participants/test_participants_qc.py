@@ -51,6 +51,7 @@ def test_qc_counts_by_hand(box_schedule, tmp_path):
     expected = {
         "participant": "P01",
         "device": "eyelink",
+        "rate_hz": 1000.0,
         "samples_read": 270,
         "samples_framed": 250,
         "samples_blink": 10,
@@ -73,6 +74,9 @@ def test_qc_counts_by_hand(box_schedule, tmp_path):
     calibration = {k: v for k, v in row.items() if k not in expected}
     assert calibration == pytest.approx(
         {
+            "tracker": "EYELINK II CL v5.50 Jun 16 2022 (EyeLink 1000 Plus)",
+            "tracking_mode": "head-stabilised",
+            "calibration_type": "HV9 P-CR",
             "calibrations_left": 1,
             "validations_left": 1,
             "validation_left": "GOOD",
