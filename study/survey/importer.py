@@ -11,11 +11,14 @@ from __future__ import annotations
 
 import csv
 import datetime as _dt
+import io
+import re
 from collections.abc import Mapping
 from pathlib import Path
 
 import pandas as pd
 
+from study._textio import excerpt, read_text, sniff_delimiter
 from study.errors import DataError
 from study.survey.config import ImportConfig
 from study.survey.counterbalance import Assignment
@@ -42,7 +45,9 @@ def import_csv(store: SurveyStore, path: Path, config: ImportConfig, assignments
     store : SurveyStore
         Where the rows go.
     path : Path
-        The CSV file (UTF-8, a byte-order mark is fine).
+        The CSV file: UTF-8 (a byte-order mark is fine), UTF-16 or
+        Windows-1252 (Excel's plain "CSV (Comma delimited)"), separated by
+        ``,``, ``;`` (Excel in most European locales), a tab or ``|``.
     config : ImportConfig
         The column mapping.
     assignments : mapping of str to Assignment
@@ -52,7 +57,8 @@ def import_csv(store: SurveyStore, path: Path, config: ImportConfig, assignments
     Raises
     ------
     DataError
-        ``file:line: ...`` for a missing column, an unknown or repeated
+        ``file:line: ...`` for a missing column, an answer column for a
+        statement or video the questionnaire does not have, an unknown or repeated
         respondent code, a missing or invalid answer or demographic, or an
         unreadable timestamp. Nothing is stored then.
     """
@@ -71,17 +77,14 @@ def import_csv(store: SurveyStore, path: Path, config: ImportConfig, assignments
         for number, item in enumerate(questionnaire.items, start=1)
     }
     scores = _score_words(store, config)
-    try:
-        handle = open(path, newline="", encoding="utf-8-sig")
-    except OSError as error:
-        raise DataError(f"{path}: cannot read: {error.strerror}") from None
+    text = read_text(path)
     stored = 0
-    with handle:
-        reader = csv.DictReader(handle)
+    with io.StringIO(text, newline="") as handle:
+        reader = csv.DictReader(handle, delimiter=sniff_delimiter(text.split("\n", 1)[0]))
         try:
             header = reader.fieldnames
-        except (UnicodeDecodeError, csv.Error) as error:
-            raise DataError(f"{path}:1: not a readable CSV file: {error}") from None
+        except csv.Error as error:
+            raise DataError(f"{path}:1: not a readable CSV file: {excerpt(str(error), 120)}") from None
         if not header:
             raise DataError(f"{path}: empty file, expected a header row")
         needed = [config.respondent, *demographic_columns.values(), *answer_columns.values()]
@@ -90,10 +93,11 @@ def import_csv(store: SurveyStore, path: Path, config: ImportConfig, assignments
         missing = [c for c in needed if c not in header]
         if missing:
             raise DataError(
-                f"{path}:1: missing column {missing[0]!r} (and {len(missing) - 1} more)"
+                f"{path}:1: missing column {excerpt(missing[0])!r} (and {len(missing) - 1} more)"
                 if len(missing) > 1
-                else f"{path}:1: missing column {missing[0]!r}"
+                else f"{path}:1: missing column {excerpt(missing[0])!r}"
             )
+        _refuse_unknown_answers(path, header, config, set(answer_columns.values()), questionnaire.id, n_videos)
         seen: dict[str, int] = {}
         clock = store.clock
         try:
@@ -117,6 +121,27 @@ def import_csv(store: SurveyStore, path: Path, config: ImportConfig, assignments
     if stored == 0:
         raise DataError(f"{path}: no responses after the header row")
     return stored
+
+
+def _refuse_unknown_answers(
+    path: Path, header: list[str], config: ImportConfig, known: set[str], questionnaire: str, n_videos: int
+) -> None:
+    """Refuse a column shaped like an answer column that answers no statement or video of the questionnaire.
+
+    Dropping it silently would lose answers (a statement added to the form tool
+    but not to the questionnaire, a third video).
+    """
+    pattern = re.escape(config.answers)
+    for field, group in (("video", r"\d+"), ("statement", r"[A-Za-z0-9_.-]+"), ("number", r"\d+")):
+        pattern = pattern.replace(re.escape("{" + field + "}"), group)
+    shaped = re.compile(pattern + "$")
+    unknown = next((c for c in header if c not in known and shaped.match(c or "")), None)
+    if unknown is not None:
+        raise DataError(
+            f"{path}:1: column {excerpt(unknown, 60)!r} answers no statement of questionnaire {questionnaire} "
+            f"for the {n_videos} videos (survey.import.answers is {config.answers!r}); remove the column or add "
+            "the statement to the questionnaire"
+        )
 
 
 def _import_row(
