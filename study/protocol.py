@@ -196,6 +196,10 @@ RESPONSE_COLUMNS = (
 )
 
 
+MAX_STIMULUS = 1_000_000
+"""Most frames (screen) or time steps (VR) a stimulus may have: 11.6 h at 24 fps, 65 times the paper's."""
+
+
 def check_protocol(protocol: Protocol, path: Path, lines: dict[tuple, int]) -> None:
     """The checks that need more than one file or section, made when the protocol is loaded.
 
@@ -219,6 +223,11 @@ def check_protocol(protocol: Protocol, path: Path, lines: dict[tuple, int]) -> N
 
     for name, experiment in protocol.experiments.items():
         frames, situations, unit = _stimulus(name, experiment)
+        if frames > MAX_STIMULUS:
+            raise ProtocolError(
+                f"{where('experiments', name, 'schedule')}: a stimulus of {frames:,} {unit} is longer than the "
+                f"{MAX_STIMULUS:,} the tool handles (the paper's has 15,342 frames); use fewer or shorter scenarios"
+            )
         for index, window in enumerate(experiment.window_sizes):
             if window >= frames:
                 raise ProtocolError(

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from pydantic import Field, PositiveInt
+from pydantic import Field
 
 from study._config import PerExperiment
 
-WindowSizes = Annotated[list[PositiveInt], Field(min_length=1)]
+WindowSizes = Annotated[list[Annotated[int, Field(gt=0, le=10_000)]], Field(min_length=1, max_length=16)]
 """Window lengths, in frames (screen) or time steps (VR)."""
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
+from pydantic import Field, NonNegativeFloat, PositiveFloat, model_validator
 
 from study._config import InputDir, InputFile, PerExperiment, StrictModel
 from study.ingest.config import ScreenIngestConfig, VRIngestConfig
@@ -183,7 +183,7 @@ class VRSimulationConfig(StrictModel):
     """
 
     attention: VRAttentionConfig = Field(default_factory=VRAttentionConfig)
-    rate_hz: PositiveFloat = Field(72.0, description="Quest 1 native rate.")
+    rate_hz: Annotated[float, Field(gt=0, le=2000)] = Field(72.0, description="Quest 1 native rate.")
     jitter_ms: NonNegativeFloat = Field(1.5, description="Sd of the sample-interval jitter.")
     drop_share: Share = Field(0.01, description="Share of single samples dropped.")
     gaps_per_min: NonNegativeFloat = Field(0.5, description="Longer logging gaps per minute.")
@@ -210,7 +210,9 @@ class _ParticipantsSection(StrictModel):
     """
 
     source: Literal["simulate", "recorded"] = Field("simulate", description="simulate or recorded.")
-    count: PositiveInt = Field(15, description="Number of simulated participants (the paper had 15 per experiment).")
+    count: Annotated[int, Field(gt=0, le=1000)] = Field(
+        15, description="Number of simulated participants (the paper had 15 per experiment)."
+    )
     files: list[RecordedFile] = Field(default_factory=list, description="Recorded files with ids and metadata.")
     folder: InputDir | None = Field(None, description="A folder of recordings (instead of files).")
     pattern: str = Field("*", description="Glob of recordings in folder; each file's stem is its participant id.")

@@ -16,7 +16,7 @@ from functools import cache
 from importlib.resources import as_file, files
 from typing import Annotated, Literal
 
-from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, field_validator, model_validator
+from pydantic import Field, NonNegativeFloat, PositiveFloat, field_validator, model_validator
 
 from study._config import StrictModel
 from study._yaml import load_yaml_model
@@ -338,10 +338,12 @@ class VideoConfig(StrictModel):
 class RobotConfig(StrictModel):
     """The evaluation scenario, the perception, the gaze controller and the rendering."""
 
-    duration_s: PositiveFloat = Field(
-        default=120.0, description="Length of each video: the paper's two comparable 2-minute videos."
+    duration_s: Annotated[float, Field(gt=0, le=3600)] = Field(
+        default=120.0, description="Length of each video: the paper's two comparable 2-minute videos (at most 1 h)."
     )
-    fps: PositiveInt = Field(default=24, description="Video frame rate (one NAOqi trajectory key per frame).")
+    fps: Annotated[int, Field(gt=0, le=120)] = Field(
+        default=24, description="Video frame rate (one NAOqi trajectory key per frame)."
+    )
     width_px: Annotated[int, Field(ge=16, le=1920)] = Field(default=640, description="Video width (even).")
     height_px: Annotated[int, Field(ge=16, le=1080)] = Field(default=480, description="Video height (even).")
     conditions: list[Experiment] | None = Field(

@@ -41,13 +41,17 @@ class ScreenScheduleConfig(StrictModel):
     ``eye_height_m`` above the floor, so near people are larger and lower.
     """
 
-    fps: PositiveFloat = Field(24.0, description="Frames per second of the clip (the paper: 24).")
-    scenario_s: PositiveFloat = Field(5.0, description="Length of one scenario in seconds (the paper: about 5).")
-    scenarios_by_people: dict[Annotated[int, Field(ge=1, le=4)], Annotated[int, Field(ge=0)]] = Field(
+    fps: Annotated[float, Field(gt=0, le=240)] = Field(
+        24.0, description="Frames per second of the clip (the paper: 24)."
+    )
+    scenario_s: Annotated[float, Field(gt=0, le=600)] = Field(
+        5.0, description="Length of one scenario in seconds (the paper: about 5)."
+    )
+    scenarios_by_people: dict[Annotated[int, Field(ge=1, le=4)], Annotated[int, Field(ge=0, le=10_000)]] = Field(
         default_factory=lambda: {2: 32, 3: 64, 4: 32},
         description="How many scenarios show each number of people (the paper: 32 with 2, 64 with 3, 32 with 4).",
     )
-    n_frames: PositiveInt | None = Field(
+    n_frames: Annotated[int, Field(gt=0, le=1_000_000)] | None = Field(
         default=None,
         description="Trim the clip to this many frames (the paper's clip has 15342 "
         "frames, 18 fewer than 128 x 5 s x 24 fps); default: the full length.",
@@ -161,9 +165,13 @@ class VRScheduleConfig(StrictModel):
     ``walk_s`` seconds of its first situation.
     """
 
-    step_s: PositiveFloat = Field(0.04, description="Time step of the features (the paper: 0.04 s).")
-    situation_s: PositiveFloat = Field(5.0, description="Length of one situation in seconds (the paper: 5).")
-    situations_per_permutation: PositiveInt = Field(
+    step_s: Annotated[float, Field(ge=0.001, le=10)] = Field(
+        0.04, description="Time step of the features (the paper: 0.04 s)."
+    )
+    situation_s: Annotated[float, Field(gt=0, le=600)] = Field(
+        5.0, description="Length of one situation in seconds (the paper: 5)."
+    )
+    situations_per_permutation: Annotated[int, Field(gt=0, le=1000)] = Field(
         6, description="Situations shown for each standing permutation (the paper: 6)."
     )
     permutations: PositiveInt | None = Field(

@@ -24,8 +24,8 @@ Condition = Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_-]*$")]
 class RespondentsConfig(StrictModel):
     """How many respondents of each knowledge group (the paper: 12 experts, 24 novices)."""
 
-    experts: Annotated[int, Field(ge=0)] = Field(12, description="Respondents with robotics experience.")
-    novices: Annotated[int, Field(ge=0)] = Field(24, description="Respondents with none or little.")
+    experts: Annotated[int, Field(ge=0, le=10_000)] = Field(12, description="Respondents with robotics experience.")
+    novices: Annotated[int, Field(ge=0, le=10_000)] = Field(24, description="Respondents with none or little.")
 
     def counts(self) -> dict[str, int]:
         """Planned respondents per knowledge group, keyed by the questionnaire's group values."""

@@ -45,16 +45,16 @@ class TrainConfig(StrictModel):
         description="Networks to train: lstm (two LSTM layers of 64 tanh units, paper 3.2.1) and/or "
         "transformer (two encoder blocks, paper 3.2.2).",
     )
-    folds: Annotated[int, Field(ge=2)] = Field(
+    folds: Annotated[int, Field(ge=2, le=100)] = Field(
         10,
         description="Folds of the cross-validation, partitioned by social situation: every situation "
         "is in exactly one test fold (paper 3.2: 10-fold).",
     )
-    max_epochs: PositiveInt = Field(
+    max_epochs: Annotated[int, Field(gt=0, le=100_000)] = Field(
         100,
         description="Upper bound on epochs; early stopping ends training first (the paper gives no bound).",
     )
-    batch_size: PositiveInt = Field(
+    batch_size: Annotated[int, Field(gt=0, le=1_000_000)] = Field(
         20,
         description="Samples per batch (training: per_sample) or unique windows per batch "
         "(training: unique; see the notes of TrainConfig). Paper: 20.",
@@ -90,10 +90,10 @@ class TrainConfig(StrictModel):
         "paper eq. 1), aliasghari (additive attention equation, eq. 2), majority (the most frequent "
         "training label), nearest (the closest present person).",
     )
-    baseline_generations: PositiveInt = Field(
+    baseline_generations: Annotated[int, Field(gt=0, le=100_000)] = Field(
         100, description="Generations of scipy's differential_evolution when fitting an attention equation."
     )
-    baseline_population: Annotated[int, Field(ge=5)] = Field(
+    baseline_population: Annotated[int, Field(ge=5, le=10_000)] = Field(
         15, description="differential_evolution's popsize (population = popsize x parameters)."
     )
     predictor: Literal["retrain", "best_fold"] = Field(
