@@ -150,6 +150,21 @@ class QualityConfig(StrictModel):
     )
 
 
+class WebLimitsConfig(StrictModel):
+    """The limits of the public server (``study serve``): request size and time, connections, throttles."""
+
+    max_body_kb: int = Field(64, ge=1, description="Largest request body in kB (a survey form is under 10 kB).")
+    body_timeout_s: float = Field(10.0, gt=0, description="Seconds from a request's start to the end of its body.")
+    header_timeout_s: float = Field(10.0, gt=0, description="Seconds a connection may take to send its headers.")
+    max_connections: int = Field(200, ge=1, description="Concurrent connections before the server answers 503.")
+    starts_per_minute: int = Field(
+        20, ge=1, description="New respondents (POST /start) per client address and minute; more get 429."
+    )
+    admin_failures_per_minute: int = Field(
+        5, ge=1, description="Wrong admin tokens per client address and minute before its admin requests wait."
+    )
+
+
 class WebConfig(StrictModel):
     """The survey web app (``study serve``) and its database."""
 
@@ -160,7 +175,9 @@ class WebConfig(StrictModel):
         "that rerunning a stage never replaces collected answers.",
     )
     admin_token: str | None = Field(
-        None, min_length=8, description="Token for the researcher pages (better: the environment variable)."
+        None,
+        min_length=20,
+        description="Token for the researcher pages, at least 20 characters (better: the environment variable).",
     )
     admin_token_env: str = Field(
         "STUDY_SURVEY_ADMIN_TOKEN", description="Environment variable that holds the admin token."
@@ -184,6 +201,7 @@ class WebConfig(StrictModel):
         True, description="Enable a video's rating form only once the video has played to its end."
     )
     panel: PanelConfig = Field(default_factory=PanelConfig)
+    limits: WebLimitsConfig = Field(default_factory=WebLimitsConfig)
 
     @field_validator("database")
     @classmethod
@@ -195,6 +213,22 @@ class WebConfig(StrictModel):
         if not path.is_absolute() and base is not None:
             path = Path(base) / path
         return f"sqlite:///{path.resolve()}"
+
+
+class ExportConfig(StrictModel):
+    """What the exported answer tables reveal (responses.csv, web_responses.csv, /admin/responses.csv).
+
+    Among few respondents (12 experts) an exact age with a gender and a
+    timestamp to the second can single one out; the exports carry age bands
+    and rounded times unless the analysis needs the exact values.
+    """
+
+    exact_age: bool = Field(False, description="Export the age as given instead of its band.")
+    age_band_years: int = Field(5, ge=1, description="Width of an age band (bands start at multiples of it).")
+    age_field: str = Field("age", description="The integer demographic that is the age.")
+    timestamp_resolution: Literal["second", "minute", "hour", "day"] = Field(
+        "day", description="Timestamps are rounded down to this; day writes the date only."
+    )
 
 
 class FormsConfig(StrictModel):
@@ -231,6 +265,7 @@ class SurveyConfig(StrictModel):
     forms: FormsConfig = Field(default_factory=FormsConfig)
     quality: QualityConfig = Field(default_factory=QualityConfig)
     web: WebConfig = Field(default_factory=WebConfig)
+    export: ExportConfig = Field(default_factory=ExportConfig)
     simulate: SimulateConfig = Field(default_factory=SimulateConfig)
     import_: ImportConfig = Field(default_factory=ImportConfig, alias="import")
 

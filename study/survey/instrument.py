@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from collections.abc import Sequence
 from functools import cached_property
 from pathlib import Path
@@ -129,7 +130,13 @@ class Demographic(StrictModel):
         return self
 
 
-_NOT_ANONYMOUS = {"name", "first_name", "last_name", "surname", "email", "e_mail", "mail", "phone", "address"}
+# A demographic id that asks for who someone is, by pattern: full_name, student_id, phone_number,
+# email_address, matriculation_no, ... (an anonymous instrument refuses them).
+_NOT_ANONYMOUS = re.compile(
+    r"name|surname|e_?mail|phone|mobile|telephone|address|street|postcode|zip_?code|student_?(id|no|num)|matric"
+    r"|passport|national_id|social_security|ssn|birth_?date|date_of_birth|ip_addr|signature",
+    re.IGNORECASE,
+)
 
 
 class Questionnaire(StrictModel):
@@ -202,7 +209,7 @@ class Questionnaire(StrictModel):
         if duplicate is not None:
             raise ValueError(f"demographic id {duplicate!r} appears twice")
         if info.data.get("anonymous", True):
-            named = next((i for i in ids if i.lower() in _NOT_ANONYMOUS), None)
+            named = next((i for i in ids if _NOT_ANONYMOUS.search(i)), None)
             if named is not None:
                 raise ValueError(f"{named!r} identifies a respondent, but the questionnaire is anonymous")
         return demographics

@@ -7,6 +7,7 @@ from study.errors import DataError
 from study.robot.files import read_blinding
 from study.survey.config import SurveyConfig
 from study.survey.counterbalance import Assignment
+from study.survey.export import ExportSettings, public_table
 from study.survey.files import FORMS, MANIFEST, RESPONSES, RESPONSES_DB
 from study.survey.forms import write_forms
 from study.survey.importer import import_csv
@@ -67,7 +68,9 @@ def run(config: SurveyConfig, ctx: StageContext) -> str:
         store.close()
     # The finished database must be one file: a WAL journal beside it would be an undeclared output.
     settle_sqlite(database)
-    write_csv_atomically(table, ctx.output / RESPONSES)
+    # Ages in bands and timestamps rounded unless survey.export asks otherwise; formulas neutralised.
+    public = public_table(table, questionnaire, ExportSettings(**config.export.model_dump()))
+    write_csv_atomically(public, ctx.output / RESPONSES)
     return f"{_who(people, config)}, {len(table)} answers, source {config.source}"
 
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 import datetime as _dt
 import hashlib
 import json
+import os
 import secrets
 import sqlite3
 import threading
@@ -54,6 +55,7 @@ from sqlalchemy.exc import ArgumentError, IntegrityError, OperationalError
 
 from study.errors import DataError, ProtocolError
 from study.survey.counterbalance import Assignment, assign, least_filled, sequence_labels
+from study.survey.export import neutralise_formulas
 from study.survey.instrument import Questionnaire
 from study.survey.validation import parse_demographics, parse_ratings
 
@@ -203,6 +205,39 @@ def database_exists(url: str) -> bool:
     return parsed.get_backend_name() != "sqlite" or Path(parsed.database or "").is_file()
 
 
+_CODE_ALPHABET = "ABCDEFGHJKMNPQRSTUVWXYZ23456789"  # no 0/O, 1/I/L: read aloud or typed without mistakes
+
+
+def web_code() -> str:
+    """A random respondent code for a web respondent, ``W`` and 8 characters (40 bits).
+
+    Random, not sequential: a code on the thanks page tells nothing about
+    how many took part or which code another respondent holds.
+    """
+    return "W" + "".join(secrets.choice(_CODE_ALPHABET) for _ in range(8))
+
+
+def _create_private(path: Path) -> None:
+    """Create an SQLite database file readable and writable by its owner only (SQLite gives its journals the same).
+
+    An existing file keeps its mode: the researcher may have chosen another.
+    """
+    try:
+        os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+    except FileExistsError:
+        pass
+
+
+def _missing_driver(url: Any, error: ImportError) -> str:
+    """One line for a database URL whose driver is not installed."""
+    backend = url.get_backend_name()
+    hint = "pip install 'study[postgres]' (psycopg)" if backend == "postgresql" else "install its driver"
+    return (
+        f"survey.web.database: {url.render_as_string(hide_password=True)} needs the {backend} driver "
+        f"{(error.name or url.get_driver_name())!r}, which is not installed; {hint}"
+    )
+
+
 def _utc_now() -> _dt.datetime:
     return _dt.datetime.now(_dt.UTC)
 
@@ -289,9 +324,13 @@ class SurveyStore:
         except ArgumentError:
             raise ProtocolError(f"survey.web.database: not a database URL: {url!r}") from None
         if parsed.get_backend_name() != "sqlite":
-            return create_engine(url, pool_pre_ping=True)
+            try:
+                return create_engine(url, pool_pre_ping=True)
+            except ImportError as error:
+                raise ProtocolError(_missing_driver(parsed, error)) from None
         if parsed.database and parsed.database != ":memory:":
             Path(parsed.database).parent.mkdir(parents=True, exist_ok=True)
+            _create_private(Path(parsed.database))
         engine = create_engine(url, connect_args={"timeout": 30})
 
         @event.listens_for(engine, "connect")
@@ -422,7 +461,7 @@ class SurveyStore:
                 **self._assignment_columns(assignment),
             }
         else:
-            row |= {"code": f"pending-{row['token_sha256'][:16]}", "pool": "web"}
+            row |= {"code": web_code(), "pool": "web"}
         try:
             with self._begin() as conn:
                 if (
@@ -435,10 +474,6 @@ class SurveyStore:
                 new_id = conn.execute(insert(respondents_table).values(**row)).inserted_primary_key[0]
                 if panel is not None:
                     conn.execute(insert(panel_links_table).values(respondent_id=new_id, **panel))
-                if assignment is None:
-                    conn.execute(
-                        update(respondents_table).where(respondents_table.c.id == new_id).values(code=f"W{new_id:04d}")
-                    )
         except IntegrityError:
             raise AlreadySubmitted("this respondent has already been stored") from None
         return token
@@ -847,12 +882,16 @@ def settle_sqlite(path: Path) -> None:
 
 
 def write_csv_atomically(frame: pd.DataFrame, path: Path) -> Path:
-    """Write ``frame`` as CSV to ``path`` through a temporary file, so no half-written file remains."""
+    """Write ``frame`` as CSV to ``path`` through a temporary file, so no half-written file remains.
+
+    Text cells that a spreadsheet would run as formulas get a leading quote
+    (:func:`~study.survey.export.neutralise_formulas`): the file is opened by people.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     temporary = path.with_name(f".{path.name}.partial")
     try:
-        frame.to_csv(temporary, index=False)
+        neutralise_formulas(frame).to_csv(temporary, index=False)
         temporary.replace(path)
     except BaseException:
         temporary.unlink(missing_ok=True)

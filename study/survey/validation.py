@@ -4,10 +4,19 @@ A form arrives as a mapping of field names to strings (what a browser posts);
 each parser returns typed values or raises :class:`FormError` listing every
 problem by field, so that a web page can mark each one and an import can name
 the row.
+
+Numbers are ASCII digits only: Python's ``int()`` also takes Arabic-Indic,
+full-width and mathematical digits and ``1_6``, which no one types as an age
+on purpose. Free text refuses control characters (NUL, line breaks) and the
+bidirectional embeddings, overrides and isolates (U+202A-U+202E, U+2066-U+2069)
+that make a cell read differently from what it holds; the zero-width
+non-joiner of Persian and the left-to-right and right-to-left marks are text.
 """
 
 from __future__ import annotations
 
+import re
+import unicodedata
 from collections.abc import Iterable, Mapping, Sequence
 
 from study.errors import DataError
@@ -26,6 +35,67 @@ class FormError(DataError):
     def __init__(self, problems: Mapping[str, str]) -> None:
         self.problems = dict(problems)
         super().__init__("; ".join(f"{field}: {message}" for field, message in self.problems.items()))
+
+
+_INTEGER = re.compile(r"-?[0-9]{1,9}")
+_SCORE = re.compile(r"[0-9]{1,3}")
+_BIDI_CONTROLS = set("\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069")
+_EXCERPT = 40
+OTHER_FIELDS = "(form)"
+
+
+def ascii_integer(text: str, pattern: re.Pattern[str] = _INTEGER) -> int | None:
+    """The integer ``text`` spells in ASCII digits 0-9 (an optional leading minus), else None.
+
+    Examples
+    --------
+    >>> ascii_integer("27"), ascii_integer("\u0662\u0667"), ascii_integer("2_7"), ascii_integer("+27")
+    (27, None, None, None)
+    """
+    return int(text) if pattern.fullmatch(text) else None
+
+
+def control_character(text: str) -> str | None:
+    """The first control or bidirectional-override character of ``text`` as ``U+XXXX``, or None."""
+    for char in text:
+        if char in _BIDI_CONTROLS or unicodedata.category(char) in ("Cc", "Zl", "Zp") or char == "\ufeff":
+            return f"U+{ord(char):04X}"
+    return None
+
+
+def echoed(
+    questionnaire: Questionnaire, form: Mapping[str, str], problems: Mapping[str, str]
+) -> tuple[dict[str, str], dict[str, str]]:
+    """What an error page may show of a refused demographics form: the questions' own fields, bounded.
+
+    Parameters
+    ----------
+    questionnaire : Questionnaire
+    form : mapping of str to str
+        The submitted fields.
+    problems : mapping of str to str
+        :attr:`FormError.problems`.
+
+    Returns
+    -------
+    values : dict of str to str
+        Each question's submitted text, cut to its ``max_length`` (40 characters
+        for a number or a choice); nothing for fields the page does not ask for.
+    problems : dict of str to str
+        The problems of the questions, and at most one more, under
+        :data:`OTHER_FIELDS`, that counts the other fields without naming them.
+    """
+    questions = {q.id: q for q in questionnaire.demographics}
+    values = {
+        name: text[: questions[name].max_length if questions[name].type == "text" else _EXCERPT]
+        for name, text in form.items()
+        if name in questions
+    }
+    shown = {name: message for name, message in problems.items() if name in questions}
+    others = sum(1 for name in problems if name not in questions)
+    if others:
+        shown[OTHER_FIELDS] = f"{others} field{'s' if others > 1 else ''} that this page does not ask for"
+    return values, shown
 
 
 def _unexpected(form: Mapping[str, str], expected: Iterable[str], allowed: Iterable[str]) -> dict[str, str]:
@@ -83,10 +153,9 @@ def parse_demographics(
                 values[question.id] = None
             continue
         if question.type == "integer":
-            try:
-                number = int(text)
-            except ValueError:
-                problems[question.id] = f"must be a whole number, got {text[:40]!r}"
+            number = ascii_integer(text)
+            if number is None:
+                problems[question.id] = f"must be a whole number (digits 0-9), got {text[:_EXCERPT]!r}"
                 continue
             if question.min is not None and number < question.min:
                 problems[question.id] = f"must be at least {question.min}, got {number}"
@@ -101,8 +170,11 @@ def parse_demographics(
             else:
                 values[question.id] = text
         else:
+            bad = control_character(text)
             if len(text) > question.max_length:
                 problems[question.id] = f"must be at most {question.max_length} characters, got {len(text)}"
+            elif bad is not None:
+                problems[question.id] = f"must not contain the control character {bad}"
             else:
                 values[question.id] = text
     problems.update(_unexpected(form, (d.id for d in questionnaire.demographics), allowed))
@@ -152,10 +224,7 @@ def parse_ratings(
         if not text:
             problems[name] = "please choose an answer"
             continue
-        try:
-            score = int(text)
-        except ValueError:
-            score = None
+        score = ascii_integer(text, _SCORE)
         if score is None or not scale.min <= score <= scale.max:
             problems[name] = f"must be a score from {scale.min} to {scale.max}, got {text[:40]!r}"
         else:

@@ -1,0 +1,366 @@
+"""What a public survey server needs around the app: security headers, request limits, throttles, the admin gate.
+
+:class:`SecurityMiddleware` wraps the Starlette app (inside Starlette's own
+error handling, so its 400, 404 and 405 responses pass through it too) and
+
+- gives every response the security headers and a strict Content-Security-Policy
+  (``default-src 'none'``; the page's inline style and scripts run only with the
+  per-response nonce, :func:`csp_nonce`, that the templates carry);
+- refuses a POST from another site (``Origin`` or ``Sec-Fetch-Site``) with 403;
+- throttles ``POST /start`` per client (429 with ``Retry-After``): one visitor
+  cannot register respondents, and so take counterbalancing slots, in bulk;
+- refuses a body larger than :attr:`Limits.max_body_bytes` (413) or one that
+  does not arrive within :attr:`Limits.body_timeout_s` (408);
+- logs a client that leaves in the middle of its request as one line.
+
+:class:`AdminGate` checks the researcher's token, given only in an
+``Authorization: Bearer`` header or the HttpOnly cookie that the login form
+sets (never in a URL, where it would end in logs and browser histories), and
+throttles wrong tokens per client.
+
+The client is the address uvicorn reports: behind a reverse proxy on the same
+machine, uvicorn takes it from ``X-Forwarded-For`` (docs/deployment.md).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import logging
+import math
+import re
+import secrets
+import time
+from collections.abc import Awaitable, Callable, MutableMapping
+from contextvars import ContextVar
+from dataclasses import dataclass
+from typing import Any
+from urllib.parse import urlsplit
+
+import anyio
+from starlette.datastructures import MutableHeaders
+from starlette.exceptions import HTTPException
+from starlette.requests import ClientDisconnect, Request
+from starlette.responses import PlainTextResponse, Response
+
+Scope = MutableMapping[str, Any]
+Message = MutableMapping[str, Any]
+Receive = Callable[[], Awaitable[Message]]
+Send = Callable[[Message], Awaitable[None]]
+
+logger = logging.getLogger("study.survey")
+
+ADMIN_COOKIE = "study_admin"
+MIN_ADMIN_TOKEN = 20
+_NONCE: ContextVar[str | None] = ContextVar("study_survey_csp_nonce", default=None)
+_SAFE_METHODS = {"GET", "HEAD", "OPTIONS"}
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The limits of one server (``survey.web.limits`` in the protocol).
+
+    Attributes
+    ----------
+    max_body_bytes : int
+        Largest request body; a form of the survey is well under 10 kB.
+    body_timeout_s : float
+        Time from the start of a request to the end of its body.
+    header_timeout_s : float
+        Time a connection may take to send a request's headers.
+    max_connections : int
+        Concurrent connections and tasks before uvicorn answers 503.
+    starts_per_minute : int
+        ``POST /start`` per client and minute (a bucket of that many, refilled evenly).
+    admin_failures_per_minute : int
+        Wrong admin tokens per client and minute before every admin request of that client waits.
+    """
+
+    max_body_bytes: int = 65_536
+    body_timeout_s: float = 10.0
+    header_timeout_s: float = 10.0
+    max_connections: int = 200
+    starts_per_minute: int = 20
+    admin_failures_per_minute: int = 5
+
+
+def csp_nonce() -> str | None:
+    """The nonce of the response being made (None outside a request): the value of a template's ``nonce``."""
+    return _NONCE.get()
+
+
+def security_headers(nonce: str, https: bool) -> dict[str, str]:
+    """The headers every response carries (with ``nonce`` in its Content-Security-Policy)."""
+    policy = "; ".join(
+        [
+            "default-src 'none'",
+            f"style-src 'nonce-{nonce}'",
+            f"script-src 'nonce-{nonce}'",
+            "img-src 'self' data:",
+            "media-src 'self'",
+            "connect-src 'self'",
+            # https: too, because a panel's completion link is reached by a redirect after the last form.
+            "form-action 'self' https:",
+            "frame-ancestors 'none'",
+            "base-uri 'none'",
+        ]
+    )
+    headers = {
+        "Content-Security-Policy": policy,
+        "X-Content-Type-Options": "nosniff",
+        "X-Frame-Options": "DENY",
+        "Referrer-Policy": "no-referrer",
+        "Cross-Origin-Opener-Policy": "same-origin",
+        "Cross-Origin-Resource-Policy": "same-origin",
+        "Permissions-Policy": "camera=(), microphone=(), geolocation=(), payment=(), usb=()",
+    }
+    if https:
+        headers["Strict-Transport-Security"] = "max-age=31536000"
+    return headers
+
+
+def client_of(scope: Scope) -> str:
+    """The client's address as uvicorn reports it (``"unknown"`` without one)."""
+    client = scope.get("client")
+    return str(client[0]) if client else "unknown"
+
+
+def redacted(path: str) -> str:
+    """A path fit for a log: a respondent's token (``/s/<token>/...``) left out."""
+    return re.sub(r"^/s/[^/]+", "/s/<token>", path)
+
+
+class Throttle:
+    """A token bucket per client: ``per_minute`` events at once, refilled evenly over a minute.
+
+    Parameters
+    ----------
+    per_minute : int
+        The bucket's size and its refill per minute.
+    clock : callable
+        Seconds (monotonic); tests pass their own.
+    max_clients : int
+        Buckets kept; beyond that the full ones are dropped (a full bucket is the default).
+    """
+
+    def __init__(self, per_minute: int, clock: Callable[[], float] = time.monotonic, max_clients: int = 10_000):
+        self.size = float(max(per_minute, 1))
+        self.rate = self.size / 60.0
+        self.clock = clock
+        self.max_clients = max_clients
+        self._buckets: dict[str, tuple[float, float]] = {}
+
+    def _level(self, client: str) -> float:
+        level, since = self._buckets.get(client, (self.size, self.clock()))
+        return min(self.size, level + (self.clock() - since) * self.rate)
+
+    def wait(self, client: str) -> float:
+        """Seconds until ``client`` may act again (0 if they may now)."""
+        level = self._level(client)
+        return 0.0 if level >= 1 else (1 - level) / self.rate
+
+    def take(self, client: str) -> float:
+        """Spend one event of ``client``: 0 if allowed, else the seconds to wait (nothing is spent)."""
+        wait = self.wait(client)
+        if wait:
+            return wait
+        if len(self._buckets) >= self.max_clients:
+            now = self.clock()
+            self._buckets = {
+                c: (lvl, t) for c, (lvl, t) in self._buckets.items() if lvl + (now - t) * self.rate < self.size
+            }
+        self._buckets[client] = (self._level(client) - 1, self.clock())
+        return 0.0
+
+
+def too_many(wait: float, what: str) -> PlainTextResponse:
+    """429 with ``Retry-After`` in whole seconds."""
+    seconds = max(1, math.ceil(wait))
+    return PlainTextResponse(
+        f"too many {what}; please wait {seconds} s", status_code=429, headers={"Retry-After": str(seconds)}
+    )
+
+
+class SecurityMiddleware:
+    """Headers, origin check, throttle, body limits and one-line disconnects around an ASGI app (see the module).
+
+    Parameters
+    ----------
+    app : ASGI app
+    limits : Limits, optional
+    clock : callable, optional
+        Seconds (monotonic), for the throttle and the body deadline.
+    """
+
+    def __init__(self, app: Any, limits: Limits | None = None, clock: Callable[[], float] = time.monotonic) -> None:
+        self.app = app
+        self.limits = limits or Limits()
+        self.clock = clock
+        self.starts = Throttle(self.limits.starts_per_minute, clock)
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        nonce = secrets.token_urlsafe(18)
+        headers = security_headers(nonce, https=scope.get("scheme") == "https")
+        started = False
+
+        async def send_with_headers(message: Message) -> None:
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+                response_headers = MutableHeaders(scope=message)
+                for name, value in headers.items():
+                    response_headers[name] = value
+                if "cache-control" not in response_headers:
+                    response_headers["Cache-Control"] = "no-store"
+            await send(message)
+
+        reset = _NONCE.set(nonce)
+        try:
+            refusal = self.refusal(scope)
+            if refusal is not None:
+                await refusal(scope, receive, send_with_headers)
+                return
+            await self.app(scope, self.bounded(receive), send_with_headers)
+        except ClientDisconnect:
+            # Not an error of the server: one line, no traceback (the token in the path left out).
+            logger.info(
+                "survey: client %s disconnected during %s %s",
+                client_of(scope),
+                scope["method"],
+                redacted(scope["path"]),
+            )
+        except Exception:
+            if not started:
+                await PlainTextResponse("internal server error", status_code=500)(scope, receive, send_with_headers)
+            raise
+        finally:
+            _NONCE.reset(reset)
+
+    def refusal(self, scope: Scope) -> Response | None:
+        """The response to a request refused before the app sees it, or None."""
+        request_headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope["headers"]}
+        length = request_headers.get("content-length", "")
+        if length.isascii() and length.isdigit() and int(length) > self.limits.max_body_bytes:
+            return PlainTextResponse("request too large", status_code=413, headers={"Connection": "close"})
+        if scope["method"] not in _SAFE_METHODS and not same_origin(request_headers):
+            return PlainTextResponse("cross-site request refused", status_code=403)
+        if scope["method"] == "POST" and scope["path"] == "/start":
+            wait = self.starts.take(client_of(scope))
+            if wait:
+                return too_many(wait, "new starts from your address")
+        return None
+
+    def bounded(self, receive: Receive) -> Receive:
+        """``receive`` with the body limit and the body deadline (neither applies once the body is in)."""
+        deadline = self.clock() + self.limits.body_timeout_s
+        size = 0
+        done = False
+
+        async def bounded_receive() -> Message:
+            nonlocal size, done
+            if done:
+                return await receive()
+            with anyio.move_on_after(max(deadline - self.clock(), 0.0)) as timer:
+                message = await receive()
+            if timer.cancelled_caught:
+                raise HTTPException(408, "the request body did not arrive in time", headers={"Connection": "close"})
+            if message["type"] == "http.request":
+                size += len(message.get("body", b""))
+                if size > self.limits.max_body_bytes:
+                    raise HTTPException(413, "request too large", headers={"Connection": "close"})
+                done = not message.get("more_body", False)
+            return message
+
+        return bounded_receive
+
+
+def same_origin(headers: dict[str, str]) -> bool:
+    """Whether a state-changing request comes from the app's own pages (or from no browser at all).
+
+    Browsers send ``Origin`` with every cross-site POST and ``Sec-Fetch-Site``
+    with every request; a client that sends neither (curl, the test client) is
+    no cross-site forgery.
+    """
+    site = headers.get("sec-fetch-site")
+    if site is not None and site not in ("same-origin", "none"):
+        return False
+    origin = headers.get("origin")
+    if origin is None:
+        return True
+    host = headers.get("host", "")
+    return origin != "null" and urlsplit(origin).netloc.lower() == host.lower()
+
+
+class AdminGate:
+    """The researcher pages' token: in a Bearer header or the login cookie, compared in constant time, throttled.
+
+    Parameters
+    ----------
+    token : str
+        The admin token.
+    failures_per_minute : int
+        Wrong tokens per client and minute; beyond them every admin request of
+        that client is answered 429, the right token too, so that a guess
+        cannot be told from a hit.
+    clock : callable, optional
+        Seconds (monotonic).
+    """
+
+    def __init__(self, token: str, failures_per_minute: int = 5, clock: Callable[[], float] = time.monotonic):
+        self.token = token
+        self.failures = Throttle(failures_per_minute, clock)
+
+    @staticmethod
+    def given(request: Request) -> tuple[str, str] | None:
+        """What the request carries: ``("header", token)`` or ``("cookie", value)`` (never the query string)."""
+        header = request.headers.get("authorization", "")
+        if header.lower().startswith("bearer ") and header[7:].strip():
+            return "header", header[7:].strip()
+        cookie = request.cookies.get(ADMIN_COOKIE)
+        return ("cookie", cookie) if cookie else None
+
+    @property
+    def cookie_value(self) -> str:
+        """What the login cookie holds: a keyed digest of the token, so the cookie jar never holds the token."""
+        return hmac.new(self.token.encode(), b"study survey admin cookie", hashlib.sha256).hexdigest()
+
+    def check(self, request: Request, token: str | None = None) -> tuple[int, float]:
+        """``(status, wait)``: 200 right token, 401 none, 403 wrong, 429 throttled (``wait`` seconds).
+
+        ``token`` is one typed into the login form; without it, the request's header or cookie.
+        """
+        given = ("header", token) if token is not None else self.given(request)
+        if not given or not given[1]:
+            return 401, 0.0
+        client = request.client.host if request.client else "unknown"
+        wait = self.failures.wait(client)
+        if wait:
+            return 429, wait
+        kind, value = given
+        expected = self.token if kind == "header" else self.cookie_value
+        # Compared in constant time: the response time tells nothing about how much of a guess was right.
+        if secrets.compare_digest(value.encode(), expected.encode()):
+            return 200, 0.0
+        self.failures.take(client)
+        return 403, 0.0
+
+    def log_in(self, response: Response, request: Request) -> Response:
+        """Give ``response`` the login cookie: HttpOnly, SameSite=Strict, for /admin only, Secure behind TLS."""
+        response.set_cookie(
+            ADMIN_COOKIE,
+            self.cookie_value,
+            max_age=8 * 3600,
+            path="/admin",
+            secure=request.url.scheme == "https",
+            httponly=True,
+            samesite="strict",
+        )
+        return response
+
+
+def new_admin_token() -> str:
+    """A random admin token of 32 URL-safe characters (192 bits)."""
+    return secrets.token_urlsafe(24)
