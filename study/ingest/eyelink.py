@@ -82,6 +82,9 @@ _DRIFT_CORRECT = re.compile(rf"^DRIFTCORRECT\s+\S+\s+{_AT_OFFSET}")
 # Mounts whose head is free (ELCLCFG; the others are head-stabilised): desktop and arm-mount remote.
 _REMOTE_MOUNTS = frozenset({"RTABLER", "RBTABLER", "ARTABLER", "ABRTABLE", "RBTABLE", "RTABLE"})
 _BOM = b"\xef\xbb\xbf"
+# Remote mode: the head target's warning characters, and the tracker's value for a missing target.
+_TARGET_FLAGS = 13
+_MISSING_TARGET = -32768.0
 _CAL_RESULT = re.compile(r"^!CAL\s+CALIBRATION\s+(?P<points>\S+)\s+\S+\s+(?P<eye>LEFT|RIGHT)\s+(?P<result>\w+)")
 _PREAMBLE = re.compile(r"^\*\*\s*([A-Z][A-Z0-9 _]*?):\s+(.*)$")
 # Sample lines read word by word: the layouts of the commonest few lengths.
@@ -321,7 +324,9 @@ class _AscParser:
         """Refuse an empty file, a binary one (an EDF) and text that is not ASC."""
         raw = self.raw
         head = raw[:65536]
-        if not head.strip() and not raw[:].strip():
+        if head.startswith(_BOM):  # (a UTF-8 byte-order mark, as Windows editors write: skipped)
+            head = head[len(_BOM) :]
+        if not head.strip() and not raw[len(_BOM) if raw[:3] == _BOM else 0 :].strip():
             raise self.fail(None, "empty file, expected EyeLink ASC text")
         if b"\x00" in head:
             raise self.fail(None, "binary file, not EyeLink ASC text (convert an EDF with SR Research's edf2asc)")
@@ -342,6 +347,8 @@ class _AscParser:
             ends = newlines
         else:
             ends = np.append(newlines, len(buf))
+        if self.raw[:3] == _BOM:
+            starts[0] = min(len(_BOM), int(ends[0]))
         if self.raw.find(b"\r") >= 0:  # (a fast byte search; most files have none)
             ends -= (ends > starts) & (buf[np.maximum(ends - 1, 0)] == 13)
         if self.raw[-1:] != b"\n" and self.allow_truncated:
@@ -529,8 +536,7 @@ class _AscParser:
         if head == "EVENTS":
             block.events_rate_hz = rate
             return
-        if "HTARGET" in rest:
-            raise self.fail(index, "SAMPLES with HTARGET (remote-mode target columns) are not supported")
+        block.remote = "HTARGET" in rest
         block.samples_line = index
         block.sample_type = rest[0] if rest and rest[0] in ("GAZE", "HREF", "PUPIL") else "GAZE"
         named = "".join(letter for word, letter in (("LEFT", "L"), ("RIGHT", "R")) if word in rest)
@@ -596,6 +602,8 @@ class _AscParser:
         if not frames:
             return pd.DataFrame({"time_ms": np.empty(0), "block": np.empty(0, np.int32)})
         samples = frames[0] if len(frames) == 1 else pd.concat(frames, ignore_index=True)
+        if "target_flags" in samples and len(frames) > 1:  # (blocks without a head target: no flags)
+            samples["target_flags"] = samples["target_flags"].fillna("")
 
         time_ms = samples["time_ms"].to_numpy()
         if not (time_ms[1:] > time_ms[:-1]).all():
@@ -616,6 +624,8 @@ class _AscParser:
         names = _sample_columns(block)
         n_numeric = len(names)
         block.first_sample_line = int(lines[0])
+        if block.remote:
+            return self._remote_block_samples(block, names, lines)
         first_fields = self.raw[self.starts[lines[0]] : self.ends[lines[0]]].count(b"\t") + 1
         block.has_status = first_fields == n_numeric + 1
         if first_fields not in (n_numeric, n_numeric + 1):
@@ -623,11 +633,14 @@ class _AscParser:
         status_width = (5 if len(block.sample_eyes) == 2 else 3) if block.has_status else 0
 
         if self.fast:
-            columns, status, rest = self._fixed_width_samples(lines, n_numeric, status_width)
+            columns, status, rest = self._fixed_width_samples(
+                self.starts[lines], self.ends[lines], n_numeric, status_width
+            )
         else:
             columns, status, rest = np.empty((n_numeric, len(lines))), None, np.arange(len(lines))
         if len(rest):
             columns[:, rest] = self._csv_samples(block, names, lines[rest]).to_numpy(np.float64).T
+        self._split_times(block, columns[0], lines)
         # One block of floats, as pandas keeps them (a row per column), then the block and status columns.
         table = pd.DataFrame(columns.T, columns=names, copy=False)
         table.insert(1, "block", np.full(len(lines), block.index, dtype=np.int32))
@@ -642,15 +655,122 @@ class _AscParser:
             )
         return table
 
+    def _split_times(self, block: _Block, time_ms: np.ndarray, lines: np.ndarray) -> None:
+        """A 2000 Hz block's whole-millisecond times split into pairs (:func:`_split_repeated_times`)."""
+        if block.rate_hz < 2000:
+            return
+        third = _split_repeated_times(time_ms)
+        if third >= 0:
+            what = (
+                f"sample time {time_ms[third]:g} ms appears a third time (a {block.rate_hz:g} Hz block "
+                "written in whole milliseconds has each time twice); sample timestamps must increase"
+            )
+            raise self.fail(int(lines[third]), what)
+
+    def _remote_block_samples(self, block: _Block, names: list[str], lines: np.ndarray) -> pd.DataFrame:
+        """A remote-mode block (``SAMPLES ... HTARGET``): the eye's columns, the status, then the head target.
+
+        The EyeLink 1000 Plus manual (4.9.3.2, "Samples recorded with the EyeLink Remote") puts after the
+        status field the target's x and y (camera units), its distance (mm) and 13 warning characters;
+        edf2asc writes ``<time>\t<x>\t<y>\t<pupil>\t<status> \t<tx>\t<ty>\t<distance> <flags>``. Each line
+        is cut at its tabs into the eye's part, the status, the target's three numbers and the flags; the
+        numbers are read word by word like any sample line (:mod:`study.ingest._fixed_width`), the lines
+        that do not fit by pandas' C reader split at blanks.
+        """
+        buf, starts, ends = self.buf, self.starts[lines], self.ends[lines]
+        n_numeric = len(names)
+        eyes = "binocular" if len(block.sample_eyes) == 2 else "monocular"
+        status_width = 5 if len(block.sample_eyes) == 2 else 3
+        expected = (
+            f"{eyes} remote-mode sample: {n_numeric} numbers, a {status_width}-character status, the target's x, y"
+            f" and distance and its {_TARGET_FLAGS}-character flags, as the SAMPLES line at line"
+            f" {block.samples_line + 1} declares"
+        )
+        # Where each line's tabs are: after the eye's numbers (status_at) and after the status (target_at).
+        lo, hi = int(starts[0]), int(ends[-1])
+        tabs = np.flatnonzero(buf[lo:hi] == 9) + lo
+        first = np.searchsorted(tabs, starts)
+        n_tabs = np.searchsorted(tabs, ends) - first
+        bad = (n_tabs != n_numeric + 3) & (n_tabs != n_numeric + 4)
+        if bad.any():
+            i = int(np.argmax(bad))
+            what = f"sample line has {int(n_tabs[i]) + 1} tab-separated columns, expected {n_numeric + 4} ({expected})"
+            raise self.fail(int(lines[i]), what)
+        tabs = np.append(tabs, hi)  # (a guard for the index below)
+        status_at = tabs[first + n_numeric - 1] + 1
+        target_at = tabs[first + n_numeric] + 1
+        status_end = target_at - 1
+        status_end -= buf[status_end - 1] == 32  # edf2asc's blank after the status
+        flags_at = ends - _TARGET_FLAGS
+        blank = buf[np.maximum(flags_at - 1, 0)]
+        bad = (status_end - status_at != status_width) | ((blank != 32) & (blank != 9)) | (flags_at <= target_at)
+        if bad.any():
+            i = int(np.argmax(bad))
+            text = self.raw[starts[i] : ends[i]].decode(self.encoding, "replace")
+            raise self.fail(int(lines[i]), f"sample line is not a {expected}: {text[:80]!r}")
+
+        if self.fast:
+            columns, _, rest = self._fixed_width_samples(starts, status_at - 1, n_numeric, 0)
+            target, _, target_rest = self._fixed_width_samples(target_at, flags_at - 1, 3, 0)
+            rest = np.union1d(rest, target_rest)
+        else:
+            columns, target, rest = np.empty((n_numeric, len(lines))), np.empty((3, len(lines))), np.arange(len(lines))
+        if len(rest):
+            table = self._remote_csv_samples(block, names, lines[rest], expected)
+            columns[:, rest] = table[names].to_numpy(np.float64).T
+            target[:, rest] = table[["target_x", "target_y", "target_distance_mm"]].to_numpy(np.float64).T
+        self._split_times(block, columns[0], lines)
+        target[target == _MISSING_TARGET] = np.nan
+        table = pd.DataFrame(columns.T, columns=names, copy=False)
+        table.insert(1, "block", np.full(len(lines), block.index, dtype=np.int32))
+        words = _fixed_width.words(self.raw)
+        table["status"] = _status_categorical(_fixed_width.status_codes(words, status_end, status_width), status_width)
+        table["target_x"], table["target_y"], table["target_distance_mm"] = target
+        flags = _fixed_width.records(buf, _TARGET_FLAGS)[flags_at].view(f"S{_TARGET_FLAGS}")
+        uniques, codes = np.unique(flags, return_inverse=True)
+        labels = pd.Categorical.from_codes(codes.astype(np.int32), [u.decode("ascii", "replace") for u in uniques])
+        table["target_flags"] = np.asarray(labels, dtype=object)
+        return table
+
+    def _remote_csv_samples(self, block: _Block, names: list[str], lines: np.ndarray, expected: str) -> pd.DataFrame:
+        """Remote-mode sample lines by pandas' C reader split at blanks (the lines the word decoder left)."""
+        raw, starts, ends = self.raw, self.starts[lines].tolist(), self.ends[lines].tolist()
+        data = b"\n".join([raw[a:b] for a, b in zip(starts, ends, strict=True)]) + b"\n"
+        target = ["target_x", "target_y", "target_distance_mm"]
+        try:
+            table = pd.read_csv(
+                io.BytesIO(data),
+                sep=r"\s+",
+                header=None,
+                names=[*names, "status", *target, "flags"],
+                usecols=[*names, *target],
+                dtype=dict.fromkeys([*names, *target], np.float64),
+                na_values=["."],
+                keep_default_na=False,
+                engine="c",
+            )
+        except (ValueError, pd.errors.ParserError):
+            table = None
+        if table is None or len(table) != len(lines):
+            for line in lines.tolist():
+                tokens = self.raw[self.starts[line] : self.ends[line]].decode(self.encoding, "replace").split()
+                numbers = [*tokens[:n], *tokens[n + 1 : n + 4]] if len(tokens) >= (n := len(names)) + 5 else []
+                if len(tokens) != len(names) + 5 or not all(t == "." or _is_number(t) for t in numbers):
+                    text = self.raw[self.starts[line] : self.ends[line]].decode(self.encoding, "replace")
+                    raise self.fail(line, f"sample line is not a {expected}: {text[:80]!r}")
+            raise self.fail(int(lines[0]), f"sample lines could not be read as numbers ({expected})")
+        return table
+
     def _fixed_width_samples(
-        self, lines: np.ndarray, n_numeric: int, status_width: int
+        self, starts: np.ndarray, ends: np.ndarray, n_numeric: int, status_width: int
     ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
-        """The numeric columns and status codes of the lines that fit the layout of their length.
+        """The numeric columns and status codes of the lines (from ``starts`` to ``ends``) that fit the layout of
+        their length.
 
         Returns the columns (a row each), the status codes (None without status) and the positions of
         the lines left to read.
         """
-        buf, starts, ends = self.buf, self.starts[lines], self.ends[lines]
+        buf = self.buf
         length = ends - starts
 
         def layout_of(position: int) -> _fixed_width.Layout | None:
@@ -661,9 +781,9 @@ class _AscParser:
         _, first = _commonest_length(length)
         layout = layout_of(first)
         if layout is None:
-            columns = np.full((n_numeric, len(lines)), np.nan)
-            status = np.zeros(len(lines), dtype=np.uint64) if status_width else None
-            unread = np.ones(len(lines), dtype=bool)
+            columns = np.full((n_numeric, len(starts)), np.nan)
+            status = np.zeros(len(starts), dtype=np.uint64) if status_width else None
+            unread = np.ones(len(starts), dtype=bool)
         else:
             columns, status, ok = _fixed_width.read_layout(buf, starts, length, layout)
             unread = ~ok
@@ -1178,6 +1298,27 @@ def _events_frame(parts: list[dict[str, np.ndarray]]) -> pd.DataFrame:
             for name, values in joined.items()
         }
     )
+
+
+def _split_repeated_times(time_ms: np.ndarray) -> int:
+    """A 2000 Hz block written with whole-millisecond times: the second sample of each pair at t + 0.5 ms.
+
+    edf2asc without fractional times prints every millisecond twice (``8258957``, ``8258957``,
+    ``8258958``...); MNE-Python, pymovements and EEGLAB's EYE-EEG read the second of each pair as half a
+    millisecond later, and so does this. Only a block whose times are all whole is changed, and only at
+    a repeat. Returns the position of the first sample whose time is the third of its kind (-1: none),
+    which is refused.
+    """
+    if len(time_ms) < 2 or not (time_ms == np.floor(time_ms)).all():
+        return -1
+    repeat = np.flatnonzero(time_ms[1:] == time_ms[:-1]) + 1
+    if len(repeat) == 0:
+        return -1
+    third = np.flatnonzero(repeat[1:] == repeat[:-1] + 1)
+    if len(third):
+        return int(repeat[third[0] + 1])
+    time_ms[repeat] += 0.5
+    return -1
 
 
 def _commonest_length(length: np.ndarray) -> tuple[int, int]:

@@ -1,0 +1,127 @@
+"""read_eyelink against MNE-Python's read_raw_eyelink: the same samples on every file both read.
+
+With several blocks MNE lays them on one regular time axis from the first sample, padding the gaps
+between blocks (and a missing eye's channels) with NaN; each of our samples is found on that axis by
+its time and every column MNE has is compared there, and MNE's samples off our times must all be
+padding. With one block MNE keeps the sample lines as they are, and they are compared line by line.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from study.ingest import read_eyelink
+
+from _ingest_asc import FIXTURES
+
+mne = pytest.importorskip("mne", reason="MNE-Python is not installed (pip install mne): no reference to compare with")
+
+FORMS = FIXTURES / "forms"
+# Every fixture MNE reads (the real pymovements files and the forms of issue 12).
+BOTH_READ = [
+    FIXTURES / "eyelink_binocular_example.asc",
+    FIXTURES / "eyelink_monocular_example.asc",
+    FIXTURES / "eyelink_monocular_2khz_example.asc",
+    *(FORMS / name for name in sorted(p.name for p in FORMS.glob("*.asc"))),
+]
+# MNE refuses this excerpt (no END line: "Couldn't find any samples"); ours reads it with allow_truncated.
+MNE_REFUSES = [FIXTURES / "eyelink_monocular_no_dummy_example.asc"]
+
+
+def _mne_channels(rec, block_eyes: str, sample_type: str) -> dict[str, str]:
+    """Our column for each of MNE's channel names, for one block."""
+    sides = {"L": ["left"], "R": ["right"], "LR": ["left", "right"]}[block_eyes]
+    unit = "_px" if sample_type == "GAZE" else ""
+    vel = "_deg_s" if sample_type == "GAZE" else ""
+    pairs = {}
+    for side in sides:
+        infix = f"_{side}" if len(sides) == 2 else ""
+        pairs |= {
+            f"xpos_{side}": f"x{infix}{unit}",
+            f"ypos_{side}": f"y{infix}{unit}",
+            f"pupil_{side}": f"pupil{infix}",
+            f"xvel_{side}": f"x_velocity{infix}{vel}",
+            f"yvel_{side}": f"y_velocity{infix}{vel}",
+        }
+    pairs |= {
+        "xres": "x_resolution_px_deg",
+        "yres": "y_resolution_px_deg",
+        "DIN": "input",
+        "x_head": "target_x",
+        "y_head": "target_y",
+        "distance": "target_distance_mm",
+    }
+    return {name: column for name, column in pairs.items() if column in rec.samples}
+
+
+def compare_with_mne(path: Path) -> tuple[int, int]:
+    """Assert that MNE's samples are ours; returns (our samples, MNE's non-padded samples)."""
+    rec = read_eyelink(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # (MNE warns about eye switches, raw pupil data, ...)
+        raw = mne.io.read_raw_eyelink(path, verbose="error")
+    data = raw.get_data()
+    names = raw.ch_names
+    sfreq = raw.info["sfreq"]
+    assert sfreq == rec.rate_hz
+    time_ms = rec.samples["time_ms"].to_numpy()
+    if len(rec.blocks) == 1:
+        # One block: MNE keeps the sample lines as they come (an excerpt's uneven times included).
+        assert data.shape[1] == len(time_ms)
+        index = np.arange(len(time_ms))
+    else:
+        index = np.round((time_ms - time_ms[0]) * sfreq / 1000.0).astype(np.int64)
+        assert np.allclose(index * 1000.0 / sfreq + time_ms[0], time_ms)  # every sample lies on MNE's axis
+    assert len(np.unique(index)) == len(index) and index[-1] < data.shape[1]
+    off_ours = np.ones(data.shape[1], dtype=bool)
+    off_ours[index] = False
+    eye_channels = [k for k, name in enumerate(names) if name.startswith(("xpos", "ypos"))]
+    # MNE's samples between our blocks are its padding: no eye position anywhere.
+    assert np.isnan(data[np.ix_(eye_channels, np.flatnonzero(off_ours))]).all()
+    compared = 0
+    block = rec.samples["block"].to_numpy()
+    for b, eyes, sample_type in rec.blocks[["block", "eyes", "sample_type"]].itertuples(index=False):
+        rows = np.flatnonzero(block == b)
+        for name, column in _mne_channels(rec, eyes, sample_type).items():
+            ours = rec.samples[column].to_numpy(np.float64)[rows]
+            theirs = data[names.index(name), index[rows]]
+            if sample_type == "HREF" and name.startswith(("xpos", "ypos")):
+                ours = np.arcsin(ours / 15_000)  # MNE turns HREF units into radians (manual 4.4.2.2)
+            if column.startswith("target_"):
+                theirs = np.where(theirs == -32768, np.nan, theirs)  # the tracker's missing target: NaN here
+            if column == "input":
+                ours = np.nan_to_num(ours)  # MNE fills a missing input with 0
+            np.testing.assert_allclose(ours, theirs, rtol=1e-12, equal_nan=True, err_msg=f"{path.name} {name}")
+            compared += 1
+    assert compared >= 3
+    return len(rec.samples), int((~off_ours).sum())
+
+
+@pytest.mark.parametrize("path", BOTH_READ, ids=[p.name for p in BOTH_READ])
+def test_samples_equal_mne(path):
+    ours, theirs = compare_with_mne(path)
+    assert ours == theirs
+
+
+def test_remote_and_2000_hz_files_have_their_true_sample_counts():
+    # Counted from the fixtures' sample lines.
+    counts = {
+        "remote_mono_500hz.asc": 5,
+        "remote_bino_250hz.asc": 3,
+        "remote_mixed_blocks.asc": 4,
+        "bino_2000hz_integer_times.asc": 8,
+    }
+    for name, count in counts.items():
+        assert compare_with_mne(FORMS / name) == (count, count), name
+
+
+@pytest.mark.parametrize("path", MNE_REFUSES, ids=[p.name for p in MNE_REFUSES])
+def test_files_mne_refuses_are_read_here(path):
+    with pytest.raises(ValueError), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        mne.io.read_raw_eyelink(path, verbose="error")
+    assert len(read_eyelink(path, allow_truncated=True).samples) > 0
