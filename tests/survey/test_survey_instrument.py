@@ -122,7 +122,11 @@ def test_good_example_loads(tmp_path):
     assert Path(QUESTIONNAIRE).is_file()
 
 
-@pytest.mark.parametrize("path", sorted((Path(QUESTIONNAIRE).parent).glob("*.yaml")), ids=lambda p: p.name)
+# Translations (<questionnaire>.<language>.yaml) are checked in test_survey_i18n.py.
+SHIPPED = sorted(p for p in Path(QUESTIONNAIRE).parent.glob("*.yaml") if p.name.count(".") == 1)
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.name)
 def test_every_shipped_questionnaire_loads(path):
     questionnaire = load_questionnaire(path)
     assert questionnaire.items and questionnaire.groups
