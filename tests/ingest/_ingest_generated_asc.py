@@ -2,7 +2,8 @@
 
 Each file is a random mixture of what :func:`study.ingest.read_eyelink` supports: recording blocks of
 every sample layout (left, right or both eyes; 250, 500, 1000 or 2000 Hz; GAZE, HREF or PUPIL samples;
-optional velocity, resolution and input columns; a 3- or 5-character status field or none), missing
+optional velocity, resolution and input columns; a 3- or 5-character status field or none; remote mode's
+head-target columns; 2000 Hz in whole milliseconds, each time twice), missing
 values, MSG lines with and without an offset, Data Viewer's VFRAME messages written every way the
 reader reads them, continuation lines, calibration reports, inputs, buttons, comments, empty lines
 and the three kinds of event line, with LF or CRLF line ends. Most lines are written as edf2asc
@@ -54,6 +55,8 @@ class BlockSpec:
     odd_share: float = 0.0  # share of sample lines written otherwise than edf2asc would
     message_share: float = 0.1  # messages per sample line
     event_share: float = 0.05
+    remote: bool = False  # HTARGET: the head target's x, y, distance and flags after the status
+    whole_ms: bool = False  # 2000 Hz times printed in whole milliseconds (each twice)
 
 
 def every_layout(eyes: str, rate_hz: int) -> list[BlockSpec]:
@@ -91,6 +94,8 @@ def random_block(rng: np.random.Generator) -> BlockSpec:
         odd_share=float(rng.choice([0.0, 0.02, 0.2])),
         message_share=float(rng.choice([0.0, 0.05, 0.3, 1.0])),
         event_share=float(rng.choice([0.0, 0.05, 0.2])),
+        remote=bool(rng.random() < 0.15),
+        whole_ms=bool(rng.random() < 0.3),
     )
 
 
@@ -102,8 +107,8 @@ class _Writer:
         self.video = str(rng.choice(["clip.mp4", "animation_2d.mp4", "Participant 3 - scene.mp4"]))
 
     # -- values ----------------------------------------------------------------------------------------
-    def time(self, t: float, rate_hz: int) -> str:
-        return f"{t:.1f}" if rate_hz == 2000 else str(int(t))
+    def time(self, t: float, rate_hz: int, whole_ms: bool = False) -> str:
+        return f"{t:.1f}" if rate_hz == 2000 and not whole_ms else str(int(t))
 
     def number(
         self, value: float, spec: BlockSpec, *, odd: bool = False, width: int | None = None, decimals: int | None = None
@@ -141,7 +146,7 @@ class _Writer:
     def sample(self, t: float, spec: BlockSpec, blinking: dict[str, bool]) -> str:
         rng = self.rng
         odd = rng.random() < spec.odd_share
-        fields = [self.time(t, spec.rate_hz)]
+        fields = [self.time(t, spec.rate_hz, spec.whole_ms)]
         low, high = {"GAZE": (-150.0, 2100.0), "HREF": (-9000.0, 9000.0), "PUPIL": (-500.0, 3000.0)}[spec.sample_type]
 
         def value(lo: float, hi: float, **kwargs: object) -> str:
@@ -162,11 +167,19 @@ class _Writer:
             fields += [value(30.0, 50.0, decimals=2), value(30.0, 50.0, decimals=2)]
         if spec.input:
             fields.append(self.number(float(rng.choice([0.0, 127.0, 255.0])), spec))
-        if spec.status:
+        if spec.status or spec.remote:
             width = 5 if len(spec.eyes) == 2 else 3
             flags = str(rng.choice(_STATUS_FLAGS))
             fields.append((flags + "..")[:width] if width == 5 and rng.random() < 0.5 else (flags * 2)[:width])
-        return "\t".join(fields)
+        line = "\t".join(fields)
+        if spec.remote:  # "<status> \t<tx>\t<ty>\t<distance> <flags>"; a missing target is -32768
+            target = [value(-9000.0, 9000.0), value(-9000.0, 9000.0), value(400.0, 800.0)]
+            if rng.random() < 0.05:
+                target = [self.number(-32768.0, spec)] * 3
+            flags = "".join(rng.choice(list(".............MANCFTBLRTBLR"), size=13))
+            line += (" \t" if rng.random() < 0.9 else "\t") + "\t".join(target) + (" " if rng.random() < 0.9 else "\t")
+            line += flags
+        return line
 
     def message(self, t: float, rate_hz: int, odd_share: float) -> list[str]:
         """A MSG line (with ``odd_share``, one written otherwise than edf2asc would), maybe continued."""
@@ -284,7 +297,7 @@ class _Writer:
             f"EVENTS\tGAZE\t{eye_words}\tRATE\t{spec.rate_hz:.2f}\tTRACKING\tCR\tFILTER\t2"
             + ("\tRES" if spec.event_resolution else ""),
             f"SAMPLES\t{spec.sample_type}\t{eye_words}{extras}\tRATE\t{spec.rate_hz:.2f}\tTRACKING\tCR"
-            f"\tFILTER\t2" + ("\tINPUT" if spec.input else ""),
+            f"\tFILTER\t2" + ("\tINPUT" if spec.input else "") + ("\tHTARGET" if spec.remote else ""),
         ]
         t = float(int(t)) + (step if spec.rate_hz != 2000 else 0.5)
         blinking = {"L": False, "R": False}

@@ -9,6 +9,7 @@ every table is compared value by value, floats bit for bit (so -0.0 is not 0.0).
 from __future__ import annotations
 
 import re
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -21,7 +22,17 @@ from study.ingest.eyelink import _read_eyelink
 from _ingest_asc import FIXTURES
 from _ingest_generated_asc import EYES, RATES, BlockSpec, every_layout, generate_asc, random_asc
 
-TABLES = ("samples", "messages", "events", "blocks", "frame_sync", "inputs", "calibrations")
+TABLES = (
+    "samples",
+    "messages",
+    "events",
+    "blocks",
+    "frame_sync",
+    "inputs",
+    "calibrations",
+    "validation_points",
+    "drift_corrections",
+)
 
 
 def _assert_same_column(name: str, column: str, fast: pd.Series, general: pd.Series) -> None:
@@ -139,6 +150,24 @@ def test_every_sample_type_and_number_format_reads_the_same_both_ways(tmp_path):
     assert "x_left" in recording.samples and "x_px" in recording.samples  # HREF columns carry no unit
 
 
+@pytest.mark.parametrize("rate_hz", RATES)
+@pytest.mark.parametrize("eyes", EYES)
+def test_remote_mode_layouts_read_the_same_both_ways(tmp_path, monkeypatch, eyes, rate_hz):
+    # Remote-mode blocks (HTARGET) of every layout, and at 2000 Hz also in whole milliseconds.
+    specs = [replace(spec, remote=True) for spec in every_layout(eyes, rate_hz)[::2]]
+    if rate_hz == 2000:
+        specs += [replace(spec, whole_ms=True) for spec in specs[:4]]
+    path = _write(tmp_path, generate_asc(np.random.default_rng(7 * rate_hz + len(eyes)), specs))
+    general = _read_eyelink(path, fast=False)
+    spy = _Spy(monkeypatch)
+    fast = _read_eyelink(path)
+    assert_same_recording(fast, general)
+    assert set(fast.blocks["mode"]) == {"remote"} and fast.samples["target_flags"].str.len().eq(13).all()
+    # The word decoder took most lines (a line is read in two parts, and either may have an odd layout).
+    assert spy.sample_lines < 0.2 * len(fast.samples)
+    assert len(fast.samples) == len(specs) * 40
+
+
 @pytest.mark.parametrize("seed", range(30))
 def test_random_files_read_the_same_both_ways(tmp_path, seed):
     path = _write(tmp_path, random_asc(seed))
@@ -213,6 +242,8 @@ def test_a_corrupted_line_gives_the_same_error_or_result_both_ways(tmp_path, see
             event_share=0.2,
             width=int(rng.choice([7, 8, 9])),
             decimals=int(rng.choice([1, 2])),
+            remote=bool(rng.random() < 0.2),
+            whole_ms=bool(rng.random() < 0.5),
         )
         for _ in range(int(rng.integers(1, 3)))
     ]
