@@ -124,6 +124,14 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export_bids(args: argparse.Namespace) -> int:
+    from study.commands.export import export_bids
+    from study.protocol import load_protocol
+
+    console.print(export_bids(load_protocol(args.protocol), args.output, force=args.force).summary)
+    return 0
+
+
 def cmd_init(args: argparse.Namespace) -> int:
     from study.commands.init import init_study
 
@@ -230,6 +238,14 @@ def build_parser() -> argparse.ArgumentParser:
     report = commands.add_parser("report", help="build a protocol's HTML report, or a comparison of several")
     report.add_argument("protocols", type=Path, nargs="+")
     report.set_defaults(handler=cmd_report)
+
+    exports = commands.add_parser("export", help="export a run's recordings in a standard layout")
+    formats = exports.add_subparsers(dest="format", required=True, metavar="FORMAT")
+    bids = formats.add_parser("bids", help="the recordings as a BIDS 1.11 dataset (eye-tracking and motion)")
+    bids.add_argument("protocol", type=Path)
+    bids.add_argument("output", type=Path, help="a new or empty folder (or an earlier export, replaced)")
+    bids.add_argument("--force", action="store_true", help="replace a folder this command did not write")
+    bids.set_defaults(handler=cmd_export_bids)
 
     return parser
 

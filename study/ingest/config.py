@@ -79,6 +79,16 @@ class ScreenIngestConfig(StrictModel):
         "is shown full screen, so gaze pixels are video pixels. Samples outside count as off-screen.",
     )
     screen_height_px: PositiveInt = Field(1080, description="Display height in gaze coordinates.")
+    screen_size_m: tuple[PositiveFloat, PositiveFloat] = Field(
+        (0.531, 0.299),
+        description="Display width and height in metres (the BIDS export's StimulusPresentation.ScreenSize). "
+        "The paper does not give them; the default is a 24-inch 16:9 display.",
+    )
+    screen_distance_m: PositiveFloat = Field(
+        0.6,
+        description="Eye-to-screen distance in metres (the BIDS export's StimulusPresentation.ScreenDistance). "
+        "The paper does not give it; 0.6 m is the distance the box margin's degrees assume.",
+    )
     frame_pattern: str | None = Field(
         None,
         description="Regular expression with a named group `frame` for labs that send their own "

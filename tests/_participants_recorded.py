@@ -1,5 +1,8 @@
 """A small study of RECORDED participants, for the tests that need real-looking device files.
 
+It lives in tests/ itself (on the path of every test folder: tests/conftest.py is there), as both
+the participants tests and the export command tests use it.
+
 :func:`write_recorded_study` simulates two participants per experiment through a
 throw-away protocol (the participants stage writes their ASC and headset files),
 copies the files into ``recordings/`` under lab-style names, and writes a
