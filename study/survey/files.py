@@ -15,12 +15,24 @@ import pandas as pd
 from study.context import Published
 from study.errors import DataError
 
-__all__ = ["FORMS", "MANIFEST", "PUBLISHES", "RESPONSES", "RESPONSES_DB", "load_responses", "responses_file"]
+__all__ = [
+    "FORMS",
+    "MANIFEST",
+    "PUBLISHES",
+    "QUALITY",
+    "RESPONSES",
+    "RESPONSES_DB",
+    "load_quality",
+    "load_responses",
+    "quality_file",
+    "responses_file",
+]
 
 FORMS = "forms"
 MANIFEST = "manifest.csv"
 RESPONSES_DB = "responses.sqlite"
 RESPONSES = "responses.csv"
+QUALITY = "quality.csv"
 
 PUBLISHES = (
     Published(f"{FORMS}/<code>.html", "one printable form per planned respondent (videos by position only)"),
@@ -33,6 +45,11 @@ PUBLISHES = (
         RESPONSES,
         "one row per answer: respondent, knowledge, sequence, model, video_position, "
         "statement, statement_position, score, timestamps",
+    ),
+    Published(
+        QUALITY,
+        "one row per complete respondent: seconds per video page and watched, longest run of equal answers, "
+        "failed attention checks, and the flags attention_failed, too_fast, straightlined",
     ),
 )
 
@@ -64,3 +81,20 @@ def load_responses(folder: Path) -> pd.DataFrame:
     if not path.is_file():
         raise DataError(f"{path}: not found; rerun the survey stage")
     return pd.read_csv(path, dtype=str, keep_default_na=False)
+
+
+def quality_file(folder: Path) -> Path:
+    """The quality table (``quality.csv``) in the survey stage's folder, whether or not it exists."""
+    return Path(folder) / QUALITY
+
+
+def load_quality(folder: Path) -> pd.DataFrame | None:
+    """The survey stage's quality table (flags as booleans), or None from a stage run before it existed."""
+    path = quality_file(folder)
+    if not path.is_file():
+        return None
+    table = pd.read_csv(path, dtype={"respondent": str, "checks_failed": str}, keep_default_na=False)
+    for flag in ("attention_failed", "too_fast", "straightlined"):
+        if flag in table:
+            table[flag] = table[flag].astype(str).str.lower() == "true"
+    return table

@@ -131,6 +131,7 @@ def simulate_respondents(
     scale = questionnaire.scale
     check_cells(config.cells, questionnaire, store.conditions, sorted({a.group for a in assignments}))
     genders = _genders(assignments, questionnaire, config, seed)
+    careless = careless_codes(assignments, config.careless_share, seed)
     now = [SIMULATED_START]
     store.clock = lambda: now[0]
     share = config.respondent_share
@@ -142,15 +143,46 @@ def simulate_respondents(
         level = rng.standard_normal()
         shown = zip(assignment.conditions, assignment.permutations, strict=True)
         for position, (model, order) in enumerate(shown, start=1):
-            now[0] += _dt.timedelta(minutes=3)
             form = {}
             for item_id in order:
                 cell = config.cells[item_id][model][assignment.group]
                 mu, sigma = calibrate_cell(cell.mean, cell.sd, scale.min, scale.max)
                 latent = mu + sigma * (np.sqrt(share) * level + np.sqrt(1 - share) * rng.standard_normal())
                 form[item_id] = str(int(np.clip(np.floor(latent + 0.5), scale.min, scale.max)))
-            store.submit_ratings(token, position, form)
+            checks = questionnaire.checks_of(position)
+            if assignment.code in careless:
+                # Careless: the video skipped after a few seconds, one answer for everything, checks missed.
+                page, watched = _dt.timedelta(seconds=15), 6.0
+                same = form[order[0]]
+                form = dict.fromkeys(order, same) | {c.id: str(_wrong(c.expect, scale.min, scale.max)) for c in checks}
+            else:
+                page, watched = _dt.timedelta(minutes=3), 120.0
+                form |= {c.id: str(c.expect) for c in checks}
+            now[0] += page
+            store.submit_ratings(token, position, form, watched=watched)
     return len(assignments)
+
+
+def careless_codes(assignments: Sequence[Assignment], share: float, seed: int) -> set[str]:
+    """The codes of the careless simulated respondents: ``round(share * n)`` of them, drawn from the seed.
+
+    Examples
+    --------
+    >>> from study.survey.counterbalance import plan_assignments
+    >>> plan = plan_assignments({"expert": 4, "novice": 6}, ["a", "b"], ["s1"], seed=1)
+    >>> len(careless_codes(plan, 0.2, seed=1)), careless_codes(plan, 0.0, seed=1)
+    (2, set())
+    """
+    count = int(round(share * len(assignments)))
+    if count == 0:
+        return set()
+    chosen = make_rng(seed, "simulate", "careless").choice(len(assignments), size=count, replace=False)
+    return {assignments[int(i)].code for i in chosen}
+
+
+def _wrong(expect: int, low: int, high: int) -> int:
+    # The answer farthest from the instructed one: what a respondent who did not read would give at random.
+    return high if expect - low < high - expect else low
 
 
 def _genders(

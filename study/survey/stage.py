@@ -8,10 +8,11 @@ from study.robot.files import read_blinding
 from study.survey.config import SurveyConfig
 from study.survey.counterbalance import Assignment
 from study.survey.export import ExportSettings, public_table
-from study.survey.files import FORMS, MANIFEST, RESPONSES, RESPONSES_DB
+from study.survey.files import FORMS, MANIFEST, QUALITY, RESPONSES, RESPONSES_DB
 from study.survey.forms import write_forms
 from study.survey.importer import import_csv
 from study.survey.plan import load_survey, planned
+from study.survey.quality import quality_table
 from study.survey.simulate import simulate_respondents
 from study.survey.storage import (
     Respondent,
@@ -64,6 +65,7 @@ def run(config: SurveyConfig, ctx: StageContext) -> str:
             _collect(store, config, plan, ctx)
         table = store.long_table()
         people = store.respondents(complete_only=True)
+        quality = quality_table(people, table, questionnaire, config.quality)
     finally:
         store.close()
     # The finished database must be one file: a WAL journal beside it would be an undeclared output.
@@ -71,6 +73,7 @@ def run(config: SurveyConfig, ctx: StageContext) -> str:
     # Ages in bands and timestamps rounded unless survey.export asks otherwise; formulas neutralised.
     public = public_table(table, questionnaire, ExportSettings(**config.export.model_dump()))
     write_csv_atomically(public, ctx.output / RESPONSES)
+    write_csv_atomically(quality, ctx.output / QUALITY)
     return f"{_who(people, config)}, {len(table)} answers, source {config.source}"
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 from scipy.stats import norm
 
@@ -101,3 +102,31 @@ def test_simulation_is_reproducible_and_demographics_follow_the_paper(tmp_path, 
 def test_incomplete_cell_tables_are_refused(tmp_path, questionnaire, cells, match):
     with pytest.raises(ProtocolError, match=match):
         _simulate(tmp_path, questionnaire, {"expert": 1, "novice": 1}, seed=1, cells=cells)
+
+
+def test_careless_simulated_respondents_are_flagged_and_the_others_unchanged(tmp_path, questionnaire):
+    from study.survey.config import QualityConfig, SimulateConfig
+    from study.survey.counterbalance import plan_assignments
+    from study.survey.quality import quality_table
+    from study.survey.simulate import careless_codes, simulate_respondents
+    from study.survey.storage import SurveyStore
+
+    plan = plan_assignments({"expert": 4, "novice": 6}, ["screen", "vr"], questionnaire.item_ids, seed=9)
+    tables = {}
+    for share in (0.0, 0.3):
+        with SurveyStore(f"sqlite:///{tmp_path / f'{share}.sqlite'}", questionnaire, ["screen", "vr"], 9) as store:
+            simulate_respondents(store, plan, SimulateConfig(careless_share=share), seed=9)
+            people = store.respondents(complete_only=True)
+            answers = store.long_table()
+            tables[share] = (answers, quality_table(people, answers, questionnaire, QualityConfig()))
+    careless = careless_codes(plan, 0.3, seed=9)
+    assert len(careless) == 3
+    answers, quality = tables[0.3]
+    flagged = quality.set_index("respondent")
+    # 15 s for a page of 10 statements is under 2 s each; one answer for all ten is straightlining.
+    assert set(flagged.index[flagged.too_fast]) == careless == set(flagged.index[flagged.straightlined])
+    assert (flagged.loc[sorted(careless), "watched_video1"] == 6.0).all()
+    # The careful respondents' answers are those of a run without careless ones, score for score.
+    before = tables[0.0][0].query("respondent not in @careless").reset_index(drop=True)
+    after = answers.query("respondent not in @careless").reset_index(drop=True)
+    pd.testing.assert_frame_equal(before, after)

@@ -75,9 +75,15 @@ def test_demo_protocol_writes_forms_stores_simulated_responses_and_exports_them(
         "forms",
         "manifest.csv",
         "manifest.json",
+        "quality.csv",
         "responses.csv",
         "responses.sqlite",
     ]
+    # Careful simulated respondents (survey.simulate.careless_share is 0): 3 minutes per video page,
+    # the whole video watched, no flag raised.
+    quality = pd.read_csv(stage / "quality.csv")
+    assert len(quality) == n and set(quality.seconds_video1) == {180.0} and set(quality.watched_video2) == {120.0}
+    assert not quality[["attention_failed", "too_fast"]].any().any()
     assert undeclared_files(stage, PUBLISHES) == [] and missing_files(stage, PUBLISHES) == []
     # `study forms` plans with the runner's survey seed and robot folder, so its forms are the stage's.
     forms = write_forms(protocol, tmp_path / "printed")
