@@ -1,8 +1,9 @@
 # The analysis plan of Tabatabaei & Taheri (paper section 4.4, Table 2): for each of the ten
 # statements a two-way mixed ANOVA with Model within subjects (each respondent rated both robot
 # videos) and Robotics Knowledge between subjects (12 experts, 24 novices), alpha 0.05.
-# Everything under `nonparametric`, `reliability`, `power` and `corrections` goes beyond the paper;
-# the report labels it so.
+# Everything under `nonparametric`, `reliability`, `power`, `effect_sizes`, `pairwise`, `art`,
+# `crossover`, `bayes`, `assumptions`, `corrections` and `outputs` goes beyond the paper; the report
+# labels it so. Table 2 (the ANOVA's p-values) is the paper's whatever these say.
 name: paper
 description: >-
   Two-way mixed ANOVA per statement: Model (screen-trained vs VR-trained, within) x Robotics
@@ -59,6 +60,37 @@ tests:
     simulations: 200
     simulator: survey       # the survey stage's respondent model; `bootstrap` resamples respondents
     sizes: [18, 36, 54, 72, 108, 144, 216, 288]
+  # Beyond the paper: partial eta squared with its 90% CI (noncentral F, as R's effectsize) and
+  # generalized eta squared (afex's ges) for every effect.
+  effect_sizes:
+    ci: 0.90
+  # Beyond the paper: the within levels compared pairwise, Holm-adjusted (emmeans' pairs); with
+  # two levels this is the Model effect's own t test.
+  pairwise:
+    adjust: holm
+  # Beyond the paper: the aligned rank transform ANOVA (ARTool's method), robust to the ratings
+  # being ordinal.
+  art: {}
+  # Beyond the paper: the AB/BA order of the two videos (Jones & Kenward's 2 x 2 crossover):
+  # carryover (sequence), period and treatment effects per statement.
+  crossover:
+    sequence: sequence
+    period: video_position
+  # Beyond the paper: JZS Bayes factors, each effect as a t test (BayesFactor's ttestBF, r = sqrt(2)/2).
+  bayes:
+    r: 0.7071067811865476
+  # Beyond the paper: normality of the residuals (Shapiro-Wilk, Q-Q plot) and Levene across the
+  # groups; reported, not used to choose a test.
+  assumptions:
+    levene_center: mean
 
 # Beyond the paper: Holm's correction across the ten statements, each effect its own family.
 corrections: [holm]
+
+# Beyond the paper: APA-style text and table (apa.txt, apa.csv), an R script reproducing the ANOVA
+# with afex (analysis.R) and the responses as SPSS files with labels (responses_long/_wide.sav).
+outputs:
+  apa: {}
+  exports:
+    r_script: true
+    spss: true

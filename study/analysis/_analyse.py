@@ -4,8 +4,16 @@ from __future__ import annotations
 
 import pandas as pd
 
+from study.analysis.apa import apa_table
+from study.analysis.art import art_anova
+from study.analysis.assumptions import assumption_checks, residuals
+from study.analysis.bayes import bayes_factors
+from study.analysis.crossover import crossover_effects
+from study.analysis.effect_sizes import effect_sizes
 from study.analysis.extras import correct_pvalues, nonparametric_tests, reliability, subscale_scores
+from study.analysis.pairwise import pairwise_by
 from study.analysis.plan import AnalysisPlan
+from study.analysis.sphericity import corrected_anova, sphericity_by
 from study.analysis.tables import anova_by, describe_cells, table2
 
 
@@ -24,14 +32,22 @@ def analyse(data: pd.DataFrame, plan: AnalysisPlan) -> dict[str, pd.DataFrame]:
         ``anova``, ``cells``, ``table2``, one table per correction method (by
         the method's name), and where the plan asks for them
         ``nonparametric``, ``subscale_scores``, ``subscale_cells``,
-        ``subscale_anova`` and ``reliability``.
+        ``subscale_anova`` and ``reliability``; ``sphericity`` with more than
+        two within levels; and beyond the paper, where the plan asks for
+        them, ``effect_sizes``, ``pairwise``, ``art``, ``crossover``,
+        ``bayes``, ``assumptions`` and ``residuals``, and ``apa``.
     """
     tables: dict[str, pd.DataFrame] = {}
     tables["anova"] = anova_by(data, plan)
     tables["cells"] = describe_cells(data, plan)
-    tables["table2"] = table2(tables["cells"], tables["anova"], plan)
+    tested = tables["anova"]
+    if len(plan.factors.within.levels) > 2:
+        # Table 2 and the corrections take the within effects' p with the plan's sphericity correction.
+        tables["sphericity"] = sphericity_by(data, plan)
+        tested = corrected_anova(tables["anova"], tables["sphericity"], plan)
+    tables["table2"] = table2(tables["cells"], tested, plan)
     for method in plan.corrections:
-        tables[method] = correct_pvalues(tables["anova"], plan, method)
+        tables[method] = correct_pvalues(tested, plan, method)
     if plan.tests.nonparametric is not None:
         tables["nonparametric"] = nonparametric_tests(data, plan)
     if plan.tests.reliability is not None:
@@ -44,7 +60,32 @@ def analyse(data: pd.DataFrame, plan: AnalysisPlan) -> dict[str, pd.DataFrame]:
         tables["subscale_cells"] = describe_cells(scores, sub_plan).rename(columns={by: "subscale"})
         tables["subscale_anova"] = anova_by(scores, sub_plan).rename(columns={by: "subscale"})
         tables["reliability"] = reliability(data, plan)
+    tables.update(_beyond(data, plan, tables))
     return tables
+
+
+def _beyond(data: pd.DataFrame, plan: AnalysisPlan, tables: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
+    """The tables of the analyses beyond the paper that the plan asks for (effect sizes to APA)."""
+    by = plan.dependent_variables.by
+    tests = plan.tests
+    out: dict[str, pd.DataFrame] = {}
+    if tests.effect_sizes is not None or plan.outputs.apa is not None:
+        level = tests.effect_sizes.ci if tests.effect_sizes is not None else 0.9
+        out["effect_sizes"] = effect_sizes(tables["anova"], by, level)
+    if tests.pairwise is not None:
+        out["pairwise"] = pairwise_by(data, plan)
+    if tests.art is not None:
+        out["art"] = art_anova(data, plan)
+    if tests.crossover is not None:
+        out["crossover"] = crossover_effects(data, plan)
+    if tests.bayes is not None:
+        out["bayes"] = bayes_factors(data, plan)
+    if tests.assumptions is not None:
+        out["assumptions"] = assumption_checks(data, plan)
+        out["residuals"] = residuals(data, plan)
+    if plan.outputs.apa is not None:
+        out["apa"] = apa_table(tables["anova"], out["effect_sizes"], plan, tables.get("sphericity"))
+    return out
 
 
 def _subscale_plan(plan: AnalysisPlan) -> AnalysisPlan:

@@ -126,7 +126,7 @@ def mixed_anova(
     within_levels: Sequence[str] | None = None,
     between_levels: Sequence[str] | None = None,
 ) -> pd.DataFrame:
-    """Two-way mixed ANOVA: a two-level within factor and a two-level between factor.
+    """Two-way mixed ANOVA: a within factor (2 or more levels) and a two-level between factor.
 
     Parameters
     ----------
@@ -135,7 +135,8 @@ def mixed_anova(
     dv : str
         Column of the dependent variable.
     within : str
-        Column of the within-subjects factor (two levels).
+        Column of the within-subjects factor (two levels; more levels go to
+        :func:`study.analysis.sphericity.repeated_anova`, uncorrected p here).
     between : str
         Column of the between-subjects factor (two levels).
     subject : str
@@ -156,7 +157,7 @@ def mixed_anova(
     Raises
     ------
     ValueError
-        If a factor does not have exactly two levels, a subject is in both
+        If the between factor does not have two levels, a subject is in both
         between levels, or a subject lacks a score for a within level.
 
     Notes
@@ -184,8 +185,35 @@ def mixed_anova(
         return _pingouin(data, dv, within, between, subject, n)
     if ss_type != 3:
         raise ValueError(f"ss_type must be 2 or 3, got {ss_type}")
+    if scores.shape[1] > 2:
+        from study.analysis.sphericity import repeated_anova
+
+        return _k_table(repeated_anova(scores, in_second.astype(int)), within, between, n)
     out = anova_arrays(scores, in_second, ss_type=3)
     return _table(out, within, between, ss_type, n)
+
+
+def _k_table(out: dict[str, dict[str, float]], within: str, between: str, n: int) -> pd.DataFrame:
+    """:func:`study.analysis.sphericity.repeated_anova`'s effects as an ANOVA table (uncorrected p)."""
+    rows = []
+    for effect, source in (("within", within), ("between", between), ("interaction", f"{within} * {between}")):
+        e = out[effect]
+        rows.append(
+            {
+                "source": source,
+                "effect": effect,
+                "ss": e["ss"],
+                "df1": e["df1"],
+                "df2": e["df2"],
+                "ms": e["ss"] / e["df1"],
+                "f": e["f"],
+                "p_unc": e["p"],
+                "np2": e["np2"],
+                "ss_type": 3,
+                "n": n,
+            }
+        )
+    return pd.DataFrame(rows, columns=list(ANOVA_COLUMNS))
 
 
 def _wide(
@@ -199,9 +227,10 @@ def _wide(
 ) -> tuple[np.ndarray, np.ndarray, int]:
     w_levels = list(within_levels) if within_levels is not None else sorted(data[within].unique())
     b_levels = list(between_levels) if between_levels is not None else sorted(data[between].unique())
-    for name, levels in ((within, w_levels), (between, b_levels)):
-        if len(levels) != 2:
-            raise ValueError(f"{name} must have exactly 2 levels, got {len(levels)}: {levels}")
+    if len(w_levels) < 2:
+        raise ValueError(f"{within} must have at least 2 levels, got {len(w_levels)}: {w_levels}")
+    if len(b_levels) != 2:
+        raise ValueError(f"{between} must have exactly 2 levels, got {len(b_levels)}: {b_levels}")
     groups = data.groupby(subject)[between].nunique()
     if (groups > 1).any():
         raise ValueError(f"subject {groups.index[groups > 1][0]!r} is in both levels of {between}")

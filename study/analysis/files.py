@@ -20,10 +20,28 @@ from study.analysis.plan import CORRECTION_METHODS
 from study.context import Published
 from study.errors import DataError
 
-__all__ = ["ANALYSIS_JSON", "PUBLISHES", "TABLE2_HTML", "TABLES", "load_meta", "load_table", "table_file"]
+__all__ = [
+    "ANALYSIS_JSON",
+    "APA_TXT",
+    "PUBLISHES",
+    "QQ_SVG",
+    "R_SCRIPT",
+    "SAV_LONG",
+    "SAV_WIDE",
+    "TABLE2_HTML",
+    "TABLES",
+    "load_meta",
+    "load_table",
+    "table_file",
+]
 
 ANALYSIS_JSON = "analysis.json"
 TABLE2_HTML = "table2.html"
+APA_TXT = "apa.txt"
+QQ_SVG = "qq.svg"
+R_SCRIPT = "analysis.R"
+SAV_LONG = "responses_long.sav"
+SAV_WIDE = "responses_wide.sav"
 
 TABLES: dict[str, str] = {
     "anova": "the two-way mixed ANOVA per dependent variable (study.analysis.ANOVA_COLUMNS)",
@@ -40,6 +58,15 @@ TABLES: dict[str, str] = {
     "reliability": "Cronbach's alpha of each subscale per within level, with its CI",
     "power": "simulated power per sample size, dependent variable and effect",
     "power_summary": "the smallest sample size reaching the target power",
+    "sphericity": "Mauchly's test, Greenhouse-Geisser and Huynh-Feldt epsilons and corrected p (k > 2 within levels)",
+    "effect_sizes": "partial eta squared with its noncentral-F interval and generalized eta squared per effect",
+    "pairwise": "pairwise comparisons of the within levels with Holm's correction (emmeans pairs)",
+    "art": "the aligned rank transform ANOVA per dependent variable, with ARTool's alignment checks",
+    "crossover": "the AB/BA crossover's sequence (carryover), period and treatment effects (Jones & Kenward)",
+    "bayes": "JZS Bayes factors BF10 of each effect as a t test (BayesFactor's ttestBF)",
+    "assumptions": "Shapiro-Wilk on the ANOVA residuals and Levene across the groups per within level",
+    "residuals": "each score's residual from its cell mean (the Q-Q plot's data)",
+    "apa": "the APA table of the ANOVA: formatted F, df, p, partial eta squared with its CI, generalized eta squared",
 }
 """Every table the stage can write, by name (its file is :func:`table_file`)."""
 
@@ -63,6 +90,13 @@ def table_file(name: str) -> str:
 PUBLISHES = (
     *(Published(table_file(name), description, optional=name not in ALWAYS) for name, description in TABLES.items()),
     Published(TABLE2_HTML, "Table 2 as an HTML table (p < alpha in bold)"),
+    Published(APA_TXT, "the APA table as plain text and a sentence per dependent variable", optional=True),
+    Published(QQ_SVG, "normal Q-Q plots of the ANOVA residuals, one panel per dependent variable", optional=True),
+    Published(
+        R_SCRIPT, "an R script reproducing the ANOVA (afex) and the CLMM (ordinal) from responses.csv", optional=True
+    ),
+    Published(SAV_LONG, "the responses as SPSS .sav with variable and value labels, one row per rating", optional=True),
+    Published(SAV_WIDE, "the responses as SPSS .sav, one row per respondent", optional=True),
     Published(
         ANALYSIS_JSON,
         "what was run: the plan, the sums-of-squares type, subjects per group, the response "

@@ -8,6 +8,7 @@ one. :func:`load_plan` validates it and refuses a malformed plan with one
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -23,7 +24,7 @@ CORRECTION_METHODS = ("holm", "bonferroni", "sidak", "holm-sidak", "fdr_bh", "fd
 
 
 class Factor(StrictModel):
-    """One two-level factor of the design.
+    """One factor of the design (the within factor may have more than two levels).
 
     ``levels`` maps each value as it appears in the response table to the
     label the tables and plots use; its order is the order of the table
@@ -44,9 +45,9 @@ class Factor(StrictModel):
 
     @field_validator("levels")
     @classmethod
-    def _two_levels(cls, value: dict[str, str]) -> dict[str, str]:
-        if len(value) != 2:
-            raise ValueError(f"the mixed ANOVA here takes a factor with exactly 2 levels, got {len(value)}")
+    def _two_or_more_levels(cls, value: dict[str, str]) -> dict[str, str]:
+        if len(value) < 2:
+            raise ValueError(f"a factor needs at least 2 levels, got {len(value)}")
         return value
 
     @property
@@ -58,13 +59,18 @@ class Factor(StrictModel):
 class Factors(StrictModel):
     """The within-subjects and the between-subjects factor."""
 
-    within: Factor = Field(description="Within-subjects factor: every subject rates under both levels.")
-    between: Factor = Field(description="Between-subjects factor: each subject belongs to one level.")
+    within: Factor = Field(
+        description="Within-subjects factor: every subject rates under every level (2 or more levels; with "
+        "more than 2 the ANOVA adds Mauchly's test and the Greenhouse-Geisser and Huynh-Feldt corrections)."
+    )
+    between: Factor = Field(description="Between-subjects factor: each subject belongs to one of its 2 levels.")
 
     @model_validator(mode="after")
     def _distinct(self) -> Factors:
         if self.within.name == self.between.name:
             raise ValueError("the within and the between factor must be different columns")
+        if len(self.between.levels) != 2:
+            raise ValueError(f"between: the mixed ANOVA here takes exactly 2 levels, got {len(self.between.levels)}")
         return self
 
 
@@ -148,6 +154,74 @@ class PowerTest(StrictModel):
         return value
 
 
+class EffectSizesTest(StrictModel):
+    """Partial eta squared with its confidence interval and generalized eta squared (beyond the paper)."""
+
+    ci: Probability = Field(
+        0.9,
+        description="Confidence level of partial eta squared's interval, by inverting the noncentral F "
+        "(as R's effectsize and MBESS); 0.90 is the convention matching a test at alpha 0.05.",
+    )
+
+
+class SphericityTest(StrictModel):
+    """What the ANOVA of a within factor with more than two levels reports (beyond the paper)."""
+
+    correction: Literal["GG", "HF", "none"] = Field(
+        "GG",
+        description="The correction applied to the within effects' p in the ANOVA tables and APA text: "
+        "Greenhouse-Geisser (afex's default), Huynh-Feldt or none; all three are in sphericity.csv.",
+    )
+
+
+class PairwiseTest(StrictModel):
+    """Pairwise comparisons of the within levels, averaged over the between groups (beyond the paper)."""
+
+    adjust: Literal[CORRECTION_METHODS] = Field(  # type: ignore[valid-type]
+        "holm", description="Correction across the pairs, as emmeans' pairs(..., adjust = 'holm')."
+    )
+
+
+class ArtTest(StrictModel):
+    """The aligned rank transform ANOVA (Wobbrock et al., CHI 2011; ARTool's method; beyond the paper)."""
+
+
+class CrossoverTest(StrictModel):
+    """The 2 x 2 (AB/BA) crossover's sequence, period and treatment effects (Jones & Kenward; beyond the paper)."""
+
+    sequence: str = Field("sequence", description="Column of the response table naming each subject's sequence.")
+    period: str = Field("video_position", description="Column of the response table giving the period (1, 2).")
+
+
+class BayesTest(StrictModel):
+    """JZS Bayes factors of the ANOVA's effects, each as a t test (beyond the paper)."""
+
+    r: Annotated[float, Field(gt=0)] = Field(
+        math.sqrt(2) / 2,
+        description="Scale of the Cauchy prior on the effect size: sqrt(2)/2 = 0.7071, BayesFactor's 'medium' "
+        "(pingouin's 0.707 rounds it, which moves BF10 by about 1e-4).",
+    )
+
+
+class AssumptionsTest(StrictModel):
+    """Normality of the ANOVA's residuals and homogeneity across the groups, reported, no gatekeeping."""
+
+    levene_center: Literal["mean", "median"] = Field(
+        "mean", description="Levene's test centred on the group means (afex::test_levene) or medians (Brown-Forsythe)."
+    )
+
+
+class ApaOutput(StrictModel):
+    """APA-style sentences and table of the ANOVA (beyond the paper)."""
+
+
+class ExportsOutput(StrictModel):
+    """Files for co-authors who work in R or SPSS (beyond the paper)."""
+
+    r_script: bool = Field(True, description="Write analysis.R: the ANOVA with afex (and the CLMM with ordinal).")
+    spss: bool = Field(True, description="Write the responses as SPSS .sav with labels, long and wide.")
+
+
 class Tests(StrictModel):
     """The tests to run; leave one out (or set it to null) to skip it."""
 
@@ -155,6 +229,20 @@ class Tests(StrictModel):
     nonparametric: NonparametricTest | None = None
     reliability: ReliabilityTest | None = None
     power: PowerTest | None = None
+    effect_sizes: EffectSizesTest | None = None
+    sphericity: SphericityTest = Field(default_factory=SphericityTest)
+    pairwise: PairwiseTest | None = None
+    art: ArtTest | None = None
+    crossover: CrossoverTest | None = None
+    bayes: BayesTest | None = None
+    assumptions: AssumptionsTest | None = None
+
+
+class Outputs(StrictModel):
+    """Extra files the stage writes (beyond the paper)."""
+
+    apa: ApaOutput | None = None
+    exports: ExportsOutput | None = None
 
 
 class AnalysisPlan(StrictModel):
@@ -172,6 +260,12 @@ class AnalysisPlan(StrictModel):
         description="Multiple-comparison corrections of the ANOVA p-values across the dependent "
         "variables, each effect a family of its own (beyond the paper).",
     )
+    outputs: Outputs = Field(default_factory=Outputs, description="APA text and table, R and SPSS exports.")
+    exclusions: list[Literal["attention_failed", "too_fast", "straightlined"]] = Field(
+        default_factory=list,
+        description="Flags of the survey stage's quality.csv whose respondents are left out before the "
+        "analysis (study.analysis.exclusions); the report's respondent flow counts them. The paper excluded none.",
+    )
 
     @model_validator(mode="after")
     def _columns_distinct(self) -> AnalysisPlan:
@@ -184,6 +278,13 @@ class AnalysisPlan(StrictModel):
         ]
         if len(set(columns)) != len(columns):
             raise ValueError("subject, the factors, dependent_variables.column and .by must name different columns")
+        if len(self.factors.within.levels) > 2:
+            two_level = [name for name in ("nonparametric", "power", "crossover") if getattr(self.tests, name)]
+            if two_level:
+                raise ValueError(
+                    f"tests.{two_level[0]} needs a within factor with 2 levels, "
+                    f"{self.factors.within.name} has {len(self.factors.within.levels)}"
+                )
         if self.tests.reliability is not None and self.dependent_variables.include != "all":
             known = set(self.dependent_variables.include)
             for name, items in self.tests.reliability.subscales.items():

@@ -162,7 +162,7 @@ def dependent_variable_order(data: pd.DataFrame, plan: AnalysisPlan) -> list[str
 
 
 def complete_cases(data: pd.DataFrame, plan: AnalysisPlan) -> pd.DataFrame:
-    """The rows of subjects who scored a dependent variable under both within levels.
+    """The rows of subjects who scored a dependent variable under every within level.
 
     Listwise deletion per dependent variable, as SPSS's repeated-measures
     ANOVA does: a respondent who skipped a statement for one video drops out
@@ -171,4 +171,4 @@ def complete_cases(data: pd.DataFrame, plan: AnalysisPlan) -> pd.DataFrame:
     dv = plan.dependent_variables
     rated = data[data[dv.column].notna()]
     counts = rated.groupby([dv.by, plan.subject])[plan.factors.within.name].transform("nunique")
-    return rated[counts == 2]
+    return rated[counts == len(plan.factors.within.levels)]

@@ -9,8 +9,21 @@ from typing import Any
 import pandas as pd
 
 from study.analysis._analyse import analyse
+from study.analysis.apa import apa_text
+from study.analysis.assumptions import qq_plot
 from study.analysis.config import AnalysisConfig
-from study.analysis.files import ANALYSIS_JSON, TABLE2_HTML, table_file
+from study.analysis.exclusions import apply_exclusions
+from study.analysis.exports import write_r_script, write_sav
+from study.analysis.files import (
+    ANALYSIS_JSON,
+    APA_TXT,
+    QQ_SVG,
+    R_SCRIPT,
+    SAV_LONG,
+    SAV_WIDE,
+    TABLE2_HTML,
+    table_file,
+)
 from study.analysis.plan import AnalysisPlan, load_plan
 from study.analysis.power import required_sizes, simulate_power, split_sizes
 from study.analysis.responses import dependent_variable_order, read_responses
@@ -61,15 +74,18 @@ def run(config: AnalysisConfig, ctx: StageContext) -> str:
         raise ProtocolError(f"analysis.plan: {plan_path} is relative; load the protocol with load_protocol")
     plan = load_plan(plan_path)
     responses = responses_file(ctx.inputs["survey"])
-    data = read_responses(responses, plan)
+    data, flow = apply_exclusions(read_responses(responses, plan), plan, ctx.inputs["survey"])
 
     with ctx.progress.task("analysis: ANOVA and tables") as task:
         tables = analyse(data, plan)
         task.advance()
     _write_tables(tables, plan, ctx.output)
+    extras = _write_extras(tables, plan, data, responses, ctx.output)
     counts = _subjects(data, plan)
     power = _power(data, plan, counts, ctx) if plan.tests.power is not None else None
     meta = _meta(plan, plan_path, responses, data, tables, counts, power)
+    meta["beyond"] = _beyond_meta(plan, extras)
+    meta["respondent_flow"] = flow
     (ctx.output / ANALYSIS_JSON).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
     return _summary_line(plan, meta)
 
@@ -78,6 +94,53 @@ def _write_tables(tables: dict[str, pd.DataFrame], plan: AnalysisPlan, out: Path
     for name, table in tables.items():
         table.to_csv(out / table_file(name), index=False, float_format=FLOAT_FORMAT)
     (out / TABLE2_HTML).write_text(table2_html(tables["table2"], plan) + "\n", encoding="utf-8")
+
+
+def _write_extras(
+    tables: dict[str, pd.DataFrame], plan: AnalysisPlan, data: pd.DataFrame, responses: Path, out: Path
+) -> list[str]:
+    """The files beyond the tables: APA text, the Q-Q plot, the R script and the SPSS files; their names."""
+    written = []
+    by = plan.dependent_variables.by
+    if "apa" in tables:
+        apa = tables["apa"]
+        apa.attrs["ci"] = float(tables["effect_sizes"]["ci"].iloc[0])
+        correction = plan.tests.sphericity.correction
+        note = (
+            f"Note. Within effects with {correction} correction of the degrees of freedom."
+            if "sphericity" in tables and correction != "none"
+            else ""
+        )
+        (out / APA_TXT).write_text(apa_text(apa, plan, note), encoding="utf-8")
+        written.append(APA_TXT)
+    if "residuals" in tables:
+        items = dependent_variable_order(data, plan)
+        titles = {item: f"{plan.dependent_variables.label} {i}" for i, item in enumerate(items, start=1)}
+        qq_plot(tables["residuals"], by, items, titles, out / QQ_SVG)
+        written.append(QQ_SVG)
+    exports = plan.outputs.exports
+    if exports is not None and exports.r_script:
+        write_r_script(plan, data, responses, out, clmm=getattr(plan.tests, "clmm", None) is not None)
+        written.append(R_SCRIPT)
+    if exports is not None and exports.spss:
+        write_sav(data, plan, out)
+        written += [SAV_LONG, SAV_WIDE]
+    return written
+
+
+def _beyond_meta(plan: AnalysisPlan, files: list[str]) -> dict[str, Any]:
+    """What ``analysis.json`` records of the analyses beyond the paper: their settings and extra files."""
+    tests = plan.tests
+    return {
+        "effect_sizes_ci": tests.effect_sizes.ci if tests.effect_sizes is not None else None,
+        "sphericity_correction": tests.sphericity.correction if len(plan.factors.within.levels) > 2 else None,
+        "pairwise_adjust": tests.pairwise.adjust if tests.pairwise is not None else None,
+        "art": tests.art is not None,
+        "crossover": tests.crossover.model_dump() if tests.crossover is not None else None,
+        "bayes_r": tests.bayes.r if tests.bayes is not None else None,
+        "assumptions": tests.assumptions.model_dump() if tests.assumptions is not None else None,
+        "files": files,
+    }
 
 
 def _subjects(data: pd.DataFrame, plan: AnalysisPlan) -> dict[str, int]:

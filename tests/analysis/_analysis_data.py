@@ -21,8 +21,11 @@ def make_responses(
         for k in range(count):
             subject = f"{group[0].upper()}{k:02d}"
             level = rng.normal(0, 0.6)
+            # Counterbalanced as the survey does it: every other subject sees the VR video first.
+            sequence = "AB" if k % 2 == 0 else "BA"
             for s in range(1, statements + 1):
-                for position, model in enumerate(("screen", "vr"), start=1):
+                for model in ("screen", "vr"):
+                    position = 1 if (model == "screen") == (sequence == "AB") else 2
                     mean = 3 + level + (vr_shift if model == "vr" else 0) + (expert_shift if group == "expert" else 0)
                     score = mean + rng.normal(0, 0.8)
                     if likert:
@@ -31,7 +34,7 @@ def make_responses(
                         {
                             "respondent": subject,
                             "knowledge": group,
-                            "sequence": "AB",
+                            "sequence": sequence,
                             "model": model,
                             "video_position": position,
                             "statement": f"s{s}",

@@ -172,7 +172,7 @@ def test_constant_scores_give_nan_not_a_warning():
         ),
         (lambda d: pd.concat([d, d.iloc[:1]]), "every subject needs exactly one score per level of model"),
         (lambda d: d.assign(knowledge="novice"), "knowledge must have exactly 2 levels, got 1"),
-        (lambda d: d.assign(model=np.where(d.index % 3 == 0, "x", d.model)), "model must have exactly 2 levels"),
+        (lambda d: d.assign(model="screen"), "model must have at least 2 levels, got 1"),
         (lambda d: d.assign(knowledge=np.where(d.index == 0, "novice", d.knowledge)), "is in both levels of knowledge"),
     ],
 )

@@ -49,9 +49,26 @@ BAD = [
     ("name: t\nfactors: {}\n", r"t\.yaml:2: factors\.within: required key is missing"),
     (GOOD + "colour: red\n", r"t\.yaml:9: colour: unknown key"),
     (
-        GOOD.replace("{screen: 2D, vr: VR}", "{screen: 2D, vr: VR, x: X}"),
-        r"t\.yaml:5: factors\.within\.levels: the mixed ANOVA here takes a factor with exactly 2 levels, got 3",
+        GOOD.replace("{screen: 2D, vr: VR}", "{screen: 2D}"),
+        r"t\.yaml:5: factors\.within\.levels: a factor needs at least 2 levels, got 1",
     ),
+    (
+        GOOD.replace("{novice: Novices, expert: Experts}", "{novice: N, expert: E, x: X}"),
+        r"t\.yaml:2: factors: between: the mixed ANOVA here takes exactly 2 levels, got 3",
+    ),
+    (
+        GOOD.replace("{screen: 2D, vr: VR}", "{screen: 2D, vr: VR, robot: R}") + "tests:\n  crossover: {}\n",
+        r"t\.yaml:1: tests\.crossover needs a within factor with 2 levels, model has 3",
+    ),
+    (
+        GOOD + "tests:\n  sphericity:\n    correction: lower\n",
+        r"t\.yaml:11: tests\.sphericity\.correction: must be one of 'GG', 'HF' or 'none', got 'lower'",
+    ),
+    (
+        GOOD + "tests:\n  bayes:\n    r: 0\n",
+        r"t\.yaml:11: tests\.bayes\.r: must be a positive number, got 0",
+    ),
+    (GOOD + "outputs:\n  exports:\n    spss: maybe\n", r"t\.yaml:11: outputs\.exports\.spss: must be true or false, got 'maybe'"),
     (GOOD + "alpha: 1.5\n", r"t\.yaml:9: alpha: must be < 1.0, got 1.5"),
     (
         GOOD + "tests:\n  mixed_anova:\n    ss_type: 1\n",

@@ -1,0 +1,133 @@
+"""Effect sizes of the mixed ANOVA: partial eta squared with its interval, generalized eta squared.
+
+Partial eta squared's interval inverts the noncentral F distribution (Steiger,
+2004): the noncentrality parameters ``lambda`` at which the observed F is the
+upper and the lower ``(1 - level) / 2`` quantile bound the interval of
+``lambda``, and ``lambda / (lambda + df1 + df2 + 1)`` turns it into eta
+squared, as R's effectsize (``F_to_eta2``) and MBESS (``conf.limits.ncf``)
+compute it. A 90 % interval goes with a test at alpha .05: it excludes 0
+exactly when p < .05 (Steiger's argument: eta squared cannot be negative, so
+the 95 % one-sided interval is the 90 % two-sided one's lower bound).
+
+Generalized eta squared (Olejnik & Algina, 2003; Bakeman, 2005) divides the
+effect's sum of squares by itself plus every error term of the design (the
+subjects within groups and the within-subject residual), as afex's ``ges``
+does when no factor is declared observed; unlike partial eta squared it is
+comparable between within and between effects and across designs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from scipy import optimize, stats
+
+EFFECT_SIZE_COLUMNS = ("source", "effect", "df1", "df2", "f", "np2", "np2_low", "np2_high", "ci", "ges")
+"""Columns of :func:`effect_sizes` after the dependent-variable column: the
+ANOVA's degrees of freedom and F, partial eta squared with its interval at
+confidence ``ci``, and generalized eta squared."""
+
+
+def _f_cdf(f: float, df1: float, df2: float, ncp: float) -> float:
+    return float(stats.f.cdf(f, df1, df2) if ncp == 0 else stats.ncf.cdf(f, df1, df2, ncp))
+
+
+def _ncp_at(f: float, df1: float, df2: float, prob: float) -> float:
+    """The noncentrality at which F's cdf at ``f`` is ``prob`` (0 where even the central F is below it)."""
+    if _f_cdf(f, df1, df2, 0.0) <= prob:
+        return 0.0
+    high = max(10.0, 10.0 * f * df1)
+    while _f_cdf(f, df1, df2, high) > prob:
+        high *= 2
+    return float(optimize.brentq(lambda ncp: _f_cdf(f, df1, df2, ncp) - prob, 0.0, high, xtol=1e-12, rtol=1e-12))
+
+
+def partial_eta_squared_ci(f: float, df1: float, df2: float, level: float = 0.9) -> tuple[float, float]:
+    """The confidence interval of partial eta squared from an F test (noncentral F inversion).
+
+    Parameters
+    ----------
+    f : float
+        The observed F.
+    df1, df2 : float
+        Its numerator and denominator degrees of freedom.
+    level : float
+        Two-sided confidence level (0.90 by convention with alpha .05).
+
+    Returns
+    -------
+    (float, float)
+        Lower and upper bound; NaN for a NaN F.
+
+    Examples
+    --------
+    >>> low, high = partial_eta_squared_ci(4.57, 1, 34)
+    >>> round(low, 3), round(high, 3)
+    (0.006, 0.297)
+    """
+    if not np.isfinite(f):
+        return float("nan"), float("nan")
+    tail = (1 - level) / 2
+    low = _ncp_at(f, df1, df2, 1 - tail)
+    high = _ncp_at(f, df1, df2, tail)
+    return low / (low + df1 + df2 + 1), high / (high + df1 + df2 + 1)
+
+
+def _error_ss(row: pd.Series) -> float:
+    """An effect's error sum of squares from its F: ``ss * df2 / (F * df1)`` (NaN where F is 0 or NaN)."""
+    f = float(row["f"])
+    return float(row["ss"]) * float(row["df2"]) / (f * float(row["df1"])) if np.isfinite(f) and f > 0 else np.nan
+
+
+def _error_between(effects: pd.DataFrame) -> float:
+    return _error_ss(effects.loc["between"])
+
+
+def _error_within(effects: pd.DataFrame) -> float:
+    # The within effect and the interaction share the within-subject error; either F recovers it.
+    error = _error_ss(effects.loc["within"])
+    return error if np.isfinite(error) else _error_ss(effects.loc["interaction"])
+
+
+def effect_sizes(anova: pd.DataFrame, by: str, level: float = 0.9) -> pd.DataFrame:
+    """Partial eta squared with its interval and generalized eta squared for every ANOVA row.
+
+    Parameters
+    ----------
+    anova : DataFrame
+        :func:`study.analysis.anova_by`'s table (Type III or II).
+    by : str
+        Its dependent-variable column.
+    level : float
+        Confidence level of the interval.
+
+    Returns
+    -------
+    DataFrame
+        ``by`` then :data:`EFFECT_SIZE_COLUMNS`, a row per ANOVA row. The
+        error sums of squares come from the F ratios, so generalized eta
+        squared is NaN in the rare data set whose between effect (or both
+        within effects) have F = 0 exactly.
+    """
+    rows = []
+    for item, table in anova.groupby(by, sort=False):
+        effects = table.set_index("effect")
+        error_total = _error_between(effects) + _error_within(effects)
+        for effect, row in effects.iterrows():
+            low, high = partial_eta_squared_ci(float(row["f"]), float(row["df1"]), float(row["df2"]), level)
+            rows.append(
+                {
+                    by: item,
+                    "source": row["source"],
+                    "effect": effect,
+                    "df1": row["df1"],
+                    "df2": row["df2"],
+                    "f": row["f"],
+                    "np2": row["np2"],
+                    "np2_low": low,
+                    "np2_high": high,
+                    "ci": level,
+                    "ges": row["ss"] / (row["ss"] + error_total),
+                }
+            )
+    return pd.DataFrame(rows, columns=[by, *EFFECT_SIZE_COLUMNS])

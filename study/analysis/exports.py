@@ -1,0 +1,219 @@
+"""Exports for co-authors who work elsewhere: an R script that reproduces the analysis, SPSS files.
+
+``analysis.R`` (:func:`r_script`) reads ``responses.csv`` and runs the paper's
+ANOVA per dependent variable with afex (Type III, the same complete cases),
+writing ``anova_r.csv`` into the working directory (or the folder given as its second
+argument), and, where the plan runs the ordinal
+model, the cumulative link mixed models with ordinal's ``clmm`` into
+``clmm_r.csv``. ``responses_long.sav`` and ``responses_wide.sav``
+(:func:`write_sav`) hold the responses with variable and value labels, long
+(one row per rating) and wide (one row per subject, a column per dependent
+variable and within level, as SPSS's repeated-measures GLM wants them).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pandas as pd
+
+from study.analysis.files import R_SCRIPT, SAV_LONG, SAV_WIDE
+from study.analysis.plan import AnalysisPlan
+from study.analysis.responses import complete_cases, dependent_variable_order
+
+
+def _r_string(text: str) -> str:
+    return '"' + str(text).replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _r_vector(values: list[str]) -> str:
+    return "c(" + ", ".join(_r_string(v) for v in values) + ")"
+
+
+def r_script(plan: AnalysisPlan, responses: str, items: list[str], clmm: bool = False) -> str:
+    """The text of ``analysis.R``: the plan's ANOVA with afex (and the CLMM with ordinal) from ``responses``.
+
+    Parameters
+    ----------
+    plan : AnalysisPlan
+    responses : str
+        The responses' path as the script should find it, relative to the
+        script's own folder (or absolute); ``Rscript analysis.R FILE`` overrides it.
+    items : list of str
+        The dependent variables, in table order.
+    clmm : bool
+        Whether to add the cumulative link mixed models (ordinal's ``clmm``).
+    """
+    within, between, dv = plan.factors.within, plan.factors.between, plan.dependent_variables
+    ss_type = plan.tests.mixed_anova.ss_type
+    lines = [
+        f"# Reproduces the analysis stage's results for the plan {plan.name!r} from the survey's responses.",
+        "# Written by `study` next to its tables; needs R with afex" + (" and ordinal" if clmm else "") + ".",
+        "# Usage: Rscript analysis.R [responses.csv] [output folder]",
+        "# (defaults: the run's responses.csv, found from this script's folder; the working directory)",
+        "suppressPackageStartupMessages(library(afex))",
+        *(["suppressPackageStartupMessages(library(ordinal))"] if clmm else []),
+        "args <- commandArgs(trailingOnly = TRUE)",
+        'script <- sub("^--file=", "", grep("^--file=", commandArgs(FALSE), value = TRUE))',
+        'here <- if (length(script)) dirname(normalizePath(script[1])) else "."',
+        f"default_responses <- {_r_string(responses)}",
+        "if (!grepl('^(/|[A-Za-z]:)', default_responses)) default_responses <- file.path(here, default_responses)",
+        "responses <- if (length(args) >= 1) args[1] else default_responses",
+        'out <- if (length(args) >= 2) args[2] else "."',
+        'data <- read.csv(responses, colClasses = "character")',
+        f"data$score_ <- suppressWarnings(as.numeric(data[[{_r_string(dv.column)}]]))",
+        "data <- data[!is.na(data$score_), ]",
+        f"items <- {_r_vector(items)}",
+        f"data <- data[data[[{_r_string(dv.by)}]] %in% items, ]",
+        f"data$within_ <- factor(data[[{_r_string(within.name)}]], levels = {_r_vector(list(within.levels))})",
+        f"data$between_ <- factor(data[[{_r_string(between.name)}]], levels = {_r_vector(list(between.levels))})",
+        f"data$subject_ <- data[[{_r_string(plan.subject)}]]",
+        "# Complete cases per dependent variable: subjects with a score under every within level.",
+        "complete <- function(part) {",
+        "  levels_seen <- tapply(as.character(part$within_), part$subject_, function(x) length(unique(x)))",
+        "  part[part$subject_ %in% names(levels_seen)[levels_seen == nlevels(part$within_)], ]",
+        "}",
+        "effects <- c(between_ = 'between', within_ = 'within', 'between_:within_' = 'interaction')",
+        "rows <- list()",
+        "for (item in items) {",
+        f"  part <- complete(data[data[[{_r_string(dv.by)}]] == item, ])",
+        '  fit <- suppressMessages(aov_ez("subject_", "score_", part, within = "within_", between = "between_",',
+        f'    type = {ss_type}, anova_table = list(es = c("ges", "pes"), correction = "none")))',
+        "  tab <- fit$anova_table",
+        "  for (term in rownames(tab)) rows[[length(rows) + 1]] <- data.frame(item = item, effect = effects[[term]],",
+        '    df1 = tab[term, "num Df"], df2 = tab[term, "den Df"], mse = tab[term, "MSE"], f = tab[term, "F"],',
+        '    p = tab[term, "Pr(>F)"], ges = tab[term, "ges"], pes = tab[term, "pes"])',
+        "}",
+        "anova <- do.call(rbind, rows)",
+        f"names(anova)[1] <- {_r_string(dv.by)}",
+        'write.csv(anova, file.path(out, "anova_r.csv"), row.names = FALSE)',
+        "print(anova, digits = 6)",
+    ]
+    if clmm:
+        lines += [
+            "# Cumulative link mixed models (logit): per item with 10-node adaptive Gauss-Hermite quadrature,",
+            "# and across all items with a random intercept per item too (Laplace). Sum-to-zero coding.",
+            'options(contrasts = c("contr.sum", "contr.poly"))',
+            "data$rating_ <- factor(data$score_, ordered = TRUE)",
+            "coefs <- list()",
+            "tidy <- function(fit, item) {",
+            "  s <- coef(summary(fit))",
+            "  data.frame(item = item, term = rownames(s), estimate = s[, 1], se = s[, 2], row.names = NULL)",
+            "}",
+            "for (item in items) {",
+            f"  part <- complete(data[data[[{_r_string(dv.by)}]] == item, ])",
+            "  part$rating_ <- factor(part$score_, ordered = TRUE)",
+            "  fit <- clmm(rating_ ~ within_ * between_ + (1 | subject_), data = part, link = 'logit', nAGQ = 10)",
+            "  coefs[[length(coefs) + 1]] <- tidy(fit, item)",
+            "}",
+            f"data$item_ <- data[[{_r_string(dv.by)}]]",
+            "fit <- clmm(rating_ ~ within_ * between_ + (1 | subject_) + (1 | item_), data = data, link = 'logit')",
+            'coefs[[length(coefs) + 1]] <- tidy(fit, "all")',
+            "clmm_table <- do.call(rbind, coefs)",
+            f"names(clmm_table)[1] <- {_r_string(dv.by)}",
+            'write.csv(clmm_table, file.path(out, "clmm_r.csv"), row.names = FALSE)',
+            "print(clmm_table, digits = 6)",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def write_r_script(plan: AnalysisPlan, data: pd.DataFrame, responses: Path, out: Path, clmm: bool = False) -> Path:
+    """Write ``analysis.R`` into ``out``, pointing to ``responses`` by a path relative to ``out``."""
+    try:
+        relative = os.path.relpath(responses, out)
+    except ValueError:  # another drive on Windows
+        relative = str(responses)
+    path = out / R_SCRIPT
+    path.write_text(r_script(plan, relative, dependent_variable_order(data, plan), clmm), encoding="utf-8")
+    return path
+
+
+# ReadStat stamps the creation date and time into the SAV header (offsets 92 and 101, "dd mmm yy" and
+# "hh:mm:ss"); a fixed stamp makes a rerun write the same bytes, as the runner's content hashes expect.
+_SAV_STAMP = (92, b"01 Jan 00", 101, b"00:00:00")
+
+
+def _fix_stamp(path: Path) -> None:
+    data = bytearray(path.read_bytes())
+    date_at, date, time_at, time = _SAV_STAMP
+    if data[:4] == b"$FL2" and len(data) > time_at + len(time):
+        data[date_at : date_at + len(date)] = date
+        data[time_at : time_at + len(time)] = time
+        path.write_bytes(bytes(data))
+
+
+def _codes(values: list[str]) -> dict[str, int]:
+    return {value: i for i, value in enumerate(values, start=1)}
+
+
+def write_sav(data: pd.DataFrame, plan: AnalysisPlan, out: Path) -> tuple[Path, Path]:
+    """The responses as SPSS files with variable and value labels: long (one row per rating) and wide.
+
+    The factors are stored as numbers 1, 2, ... with the plan's labels as
+    value labels (SPSS's convention for categorical variables); the wide file
+    has one row per subject and a column ``<item>_<within level>`` per
+    dependent variable and within level, the complete cases only.
+
+    Returns
+    -------
+    (Path, Path)
+        ``responses_long.sav`` and ``responses_wide.sav``.
+    """
+    import pyreadstat
+
+    within, between, dv = plan.factors.within, plan.factors.between, plan.dependent_variables
+    items = dependent_variable_order(data, plan)
+    w_codes, b_codes = _codes(list(within.levels)), _codes(list(between.levels))
+    long = pd.DataFrame(
+        {
+            plan.subject: data[plan.subject].astype(str),
+            between.name: data[between.name].map(b_codes).astype(float),
+            within.name: data[within.name].map(w_codes).astype(float),
+            dv.by: data[dv.by].astype(str),
+            dv.column: data[dv.column].astype(float),
+        }
+    )
+    labels = {
+        plan.subject: plan.subject.capitalize(),
+        between.name: between.title,
+        within.name: within.title,
+        dv.by: dv.label,
+        dv.column: "Score",
+    }
+    for extra in ("sequence", "video_position"):
+        if extra in data.columns and extra not in long.columns:
+            long[extra] = data[extra].astype(str)
+            labels[extra] = extra.replace("_", " ").capitalize()
+    value_labels = {
+        between.name: {float(code): between.levels[v] for v, code in b_codes.items()},
+        within.name: {float(code): within.levels[v] for v, code in w_codes.items()},
+    }
+    long_path = out / SAV_LONG
+    pyreadstat.write_sav(long, str(long_path), column_labels=labels, variable_value_labels=value_labels)
+    _fix_stamp(long_path)
+
+    complete = complete_cases(data, plan)
+    wide = complete.pivot_table(index=plan.subject, columns=[dv.by, within.name], values=dv.column, aggfunc="first")
+    columns, wide_labels = [], {}
+    for position, item in enumerate(items, start=1):
+        for level in within.levels:
+            name = f"{item}_{level}"
+            columns.append(name)
+            wide_labels[name] = f"{dv.label} {position} ({item}), {within.levels[level]}"
+    wide.columns = [f"{item}_{level}" for item, level in wide.columns]
+    wide = wide.reindex(columns=columns)
+    groups = data.drop_duplicates(plan.subject).set_index(plan.subject)[between.name]
+    wide.insert(0, between.name, groups.reindex(wide.index).map(b_codes).astype(float))
+    wide = wide.reset_index()
+    wide[plan.subject] = wide[plan.subject].astype(str)
+    wide_labels = {plan.subject: labels[plan.subject], between.name: between.title, **wide_labels}
+    wide_path = out / SAV_WIDE
+    pyreadstat.write_sav(
+        wide,
+        str(wide_path),
+        column_labels=wide_labels,
+        variable_value_labels={between.name: value_labels[between.name]},
+    )
+    _fix_stamp(wide_path)
+    return long_path, wide_path
