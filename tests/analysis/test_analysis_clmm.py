@@ -1,0 +1,329 @@
+"""The cumulative link mixed model against hand computations and R's ordinal (clmm, clm, nominal_test).
+
+The R reference values are committed beside their script (fixtures/r/clmm.R, fed by
+fixtures/r/clmm_responses.csv: 36 simulated respondents x 2 videos x 10 statements at the paper's
+group sizes); a slow test reruns the script where Rscript is installed.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import integrate, optimize
+from statsmodels.tools.numdiff import approx_hess3
+
+from study.analysis.clmm import (
+    LR_COLUMNS,
+    NOMINAL_COLUMNS,
+    clmm_analysis,
+    fit_clm,
+    fit_clmm,
+    interval_logprob,
+    lr_comparisons,
+    marginal_loglik,
+    nominal_test,
+)
+
+FIXTURES = Path(__file__).parent / "fixtures" / "r"
+FIXED = ["model", "knowledge"]
+TOL = 1e-3  # the issue's tolerance on coefficients and p values
+
+
+def logistic(x: float) -> float:
+    if x == math.inf:
+        return 1.0
+    if x == -math.inf:
+        return 0.0
+    return 1.0 / (1.0 + math.exp(-x))
+
+
+def category_probability(score: int, eta: float, thresholds: dict[int, float]) -> float:
+    """P(Y = score) under logit P(Y <= j) = theta_j - eta, by hand from the logistic CDF."""
+    upper = thresholds.get(score, math.inf)
+    lower = thresholds.get(score - 1, -math.inf)
+    return logistic(upper - eta) - logistic(lower - eta)
+
+
+TINY = pd.DataFrame(
+    {
+        "subject": ["a", "a", "b", "b", "c", "c", "d", "d"],
+        "item": ["i", "j", "i", "j", "i", "j", "i", "j"],
+        "model": ["screen", "vr"] * 4,
+        "score": [1, 2, 2, 3, 3, 3, 1, 3],
+    }
+)
+# categories 1, 2, 3: thresholds 1|2 and 2|3; modelvr the one coefficient
+THETA = {1: -0.4, 2: 1.1}
+BETA = 0.7
+SD = 0.9
+
+
+def tiny_eta(row: pd.Series) -> float:
+    return BETA * (row.model == "vr")
+
+
+def test_interval_logprob_matches_the_logistic_cdf_and_takes_infinite_bounds():
+    upper = np.array([0.3, np.inf, -2.0])
+    lower = np.array([-1.2, 0.5, -np.inf])
+    expected = [math.log(logistic(u) - logistic(v)) for u, v in zip(upper, lower, strict=True)]
+    np.testing.assert_allclose(interval_logprob(upper, lower), expected, rtol=1e-12)
+    # far out in the tails a difference of CDFs cancels to 0 in doubles; the log form keeps it
+    assert logistic(40.0) - logistic(39.0) == 0.0
+    upper_tail = math.log(1 / (1 + math.exp(39.0)) - 1 / (1 + math.exp(40.0)))  # S(39) - S(40)
+    lower_tail = math.log(logistic(-40.0) - logistic(-41.0))
+    got = interval_logprob(np.array([40.0, -40.0]), np.array([39.0, -41.0]))
+    np.testing.assert_allclose(got, [upper_tail, lower_tail], rtol=1e-10)
+
+
+def test_fixed_effects_likelihood_is_the_sum_of_hand_computed_category_probabilities():
+    by_hand = sum(math.log(category_probability(r.score, tiny_eta(r), THETA)) for r in TINY.itertuples())
+    got = marginal_loglik(TINY, response="score", fixed=["model"], thresholds=[-0.4, 1.1], coefficients=[BETA])
+    assert got == pytest.approx(by_hand, abs=1e-12)
+
+
+def test_adaptive_quadrature_matches_the_integral_over_each_subjects_random_intercept():
+    # by hand: per subject, the integral over b ~ N(0, SD^2) of the product of its category probabilities
+    by_hand = 0.0
+    for _, rows in TINY.groupby("subject"):
+
+        def integrand(b: float, rows: pd.DataFrame = rows) -> float:
+            product = math.exp(-(b**2) / (2 * SD**2)) / (SD * math.sqrt(2 * math.pi))
+            for r in rows.itertuples():
+                product *= category_probability(r.score, tiny_eta(r) + b, THETA)
+            return product
+
+        value, _ = integrate.quad(integrand, -12 * SD, 12 * SD, epsabs=1e-14, epsrel=1e-12)
+        by_hand += math.log(value)
+    kwargs = dict(response="score", fixed=["model"], thresholds=[-0.4, 1.1], coefficients=[BETA], subject="subject")
+    # ten nodes (clmm's nAGQ = 10) are good to ~1e-7 on so few, so steep ratings; more nodes converge
+    assert marginal_loglik(TINY, sds=[SD], nagq=10, **kwargs) == pytest.approx(by_hand, abs=1e-6)
+    assert marginal_loglik(TINY, sds=[SD], nagq=30, **kwargs) == pytest.approx(by_hand, abs=1e-11)
+    # the Laplace approximation (one node) is close but measurably off: the quadrature is not a no-op
+    laplace = marginal_loglik(TINY, sds=[SD], nagq=1, **kwargs)
+    assert 1e-5 < abs(laplace - by_hand) < 0.1
+
+
+def test_crossed_laplace_matches_a_hand_computed_mode_and_curvature():
+    # by hand: h(u) = sum log p(theta - eta - SD_s u_subject - SD_i u_item) - |u|^2 / 2, its maximum
+    # found by scipy, the curvature by numerical differences, then h(u) - log det(-h''(u)) / 2
+    sd_subject, sd_item = 0.9, 0.6
+    subjects = sorted(TINY.subject.unique())
+    items = sorted(TINY["item"].unique())
+
+    def h(u: np.ndarray) -> float:
+        total = -float(u @ u) / 2
+        for r in TINY.itertuples():
+            shift = sd_subject * u[subjects.index(r.subject)] + sd_item * u[len(subjects) + items.index(r.item)]
+            total += math.log(category_probability(r.score, tiny_eta(r) + shift, THETA))
+        return total
+
+    mode = optimize.minimize(lambda u: -h(u), np.zeros(len(subjects) + len(items)), method="BFGS", tol=1e-12).x
+    curvature = -approx_hess3(mode, h)
+    by_hand = h(mode) - np.linalg.slogdet(curvature)[1] / 2
+    got = marginal_loglik(
+        TINY,
+        response="score",
+        fixed=["model"],
+        thresholds=[-0.4, 1.1],
+        coefficients=[BETA],
+        subject="subject",
+        item="item",
+        sds=[sd_subject, sd_item],
+    )
+    assert got == pytest.approx(by_hand, abs=1e-6)
+
+
+def test_a_fit_maximises_the_likelihood_it_reports():
+    rng = np.random.default_rng(3)
+    n = 40
+    level = rng.normal(0, 1.0, n)
+    rows = []
+    for s in range(n):
+        for model, shift in (("screen", 0.0), ("vr", 1.2)):
+            latent = shift + level[s] + rng.logistic()
+            rows.append({"subject": f"p{s}", "model": model, "score": int(np.digitize(latent, [-1.0, 0.5, 2.0])) + 1})
+    data = pd.DataFrame(rows)
+    fit = fit_clmm(data, response="score", fixed=["model"], subject="subject")
+    theta = fit.coefficients.query("kind == 'threshold'").estimate.to_numpy()
+    beta = fit.coef("modelvr")
+    kwargs = dict(response="score", fixed=["model"], subject="subject")
+    at = marginal_loglik(data, thresholds=theta, coefficients=[beta], sds=[fit.sd("subject")], **kwargs)
+    assert at == pytest.approx(fit.loglik, abs=1e-9)
+    for nudge in ([0.05, 0, 0], [0, 0.05, 0], [0, 0, 0.05]):
+        moved = marginal_loglik(
+            data,
+            thresholds=theta + np.r_[nudge[2], 0.0, 0.0],
+            coefficients=[beta + nudge[0]],
+            sds=[fit.sd("subject") * math.exp(nudge[1])],
+            **kwargs,
+        )
+        assert moved < fit.loglik
+    # the vr ratings are higher (a positive shift of the latent rating): a positive coefficient
+    assert beta > 0.5
+    assert fit.converged and fit.method == "agq" and fit.nagq == 10
+
+
+def test_reference_level_and_categories_follow_the_data_or_the_given_levels():
+    data = pd.read_csv(FIXTURES / "clmm_responses.csv")
+    s1 = data[data.statement == "s1"]
+    assert sorted(s1.score.unique()) == [2, 3, 4, 5]  # nobody rated s1 with a 1
+    default = fit_clmm(s1, response="score", fixed=FIXED, subject="respondent", terms=["model", "knowledge"])
+    assert list(default.coefficients.term) == ["2|3", "3|4", "4|5", "modelvr", "knowledgenovice"]
+    flipped = fit_clmm(
+        s1,
+        response="score",
+        fixed=FIXED,
+        subject="respondent",
+        terms=["model", "knowledge"],
+        levels={"model": ["vr", "screen"]},
+    )
+    assert flipped.coef("modelscreen") == pytest.approx(-default.coef("modelvr"), abs=1e-5)
+    assert flipped.loglik == pytest.approx(default.loglik, abs=1e-8)
+
+
+def test_wrong_arguments_are_refused():
+    data = pd.read_csv(FIXTURES / "clmm_responses.csv")
+    with pytest.raises(ValueError, match="single random intercept"):
+        fit_clmm(data, response="score", fixed=FIXED, subject="respondent", item="statement", nagq=10)
+    with pytest.raises(ValueError, match="link"):
+        fit_clmm(data, response="score", fixed=FIXED, subject="respondent", link="probit")
+    with pytest.raises(ValueError, match="not one of the fixed factors"):
+        fit_clmm(data, response="score", fixed=FIXED, subject="respondent", terms=["sequence"])
+    with pytest.raises(ValueError, match="no column"):
+        fit_clmm(data, response="rating", fixed=FIXED, subject="respondent")
+
+
+def test_lr_comparisons_are_the_documented_nested_pairs():
+    pairs = [(e, [":".join(t) for t in s], [":".join(t) for t in b]) for e, s, b in lr_comparisons(FIXED)]
+    assert pairs == [
+        ("model", ["knowledge"], ["model", "knowledge"]),
+        ("knowledge", ["model"], ["model", "knowledge"]),
+        ("model:knowledge", ["model", "knowledge"], ["model", "knowledge", "model:knowledge"]),
+    ]
+
+
+def test_a_nominal_interaction_reaches_the_saturated_likelihood_of_the_cells():
+    # thresholds of their own in each model x knowledge cell: the cells' multinomial likelihood, by hand
+    data = pd.read_csv(FIXTURES / "clmm_responses.csv")
+    s10 = data[data.statement == "s10"]
+    by_hand = 0.0
+    for _, cell in s10.groupby(FIXED):
+        counts = cell.score.value_counts().to_numpy(dtype=float)
+        by_hand += float((counts * np.log(counts / counts.sum())).sum())
+    fit = fit_clm(s10, response="score", fixed=FIXED, nominal="model:knowledge")
+    # a cell lacks categories: the supremum is approached, not reached
+    assert fit.boundary
+    assert fit.loglik == pytest.approx(by_hand, abs=1e-4)
+    assert fit.loglik <= by_hand + 1e-9
+
+
+# ---- against R --------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def analysis():
+    data = pd.read_csv(FIXTURES / "clmm_responses.csv")
+    return clmm_analysis(data, response="score", fixed=FIXED, subject="respondent", by="statement")
+
+
+def compare_to_r(analysis, folder: Path) -> dict[str, float]:
+    """Assert agreement with the R tables in ``folder``; return the largest differences."""
+    worst = {}
+    ref = pd.read_csv(folder / "clmm_coefficients.csv", dtype={"statement": str})
+    full = ref[ref.fit == "full"].rename(columns={"statement": "by"})
+    ours = analysis.coefficients.merge(full, on=["by", "term"], suffixes=("", "_r"), validate="one_to_one")
+    assert len(ours) == len(full) == len(analysis.coefficients)
+    worst["coefficient"] = float(np.max(np.abs(ours.estimate - ours.estimate_r)))
+    assert worst["coefficient"] < TOL
+    per_statement = ours[ours.by != "all"]
+    worst["se"] = float(np.max(np.abs(per_statement.se - per_statement.se_r)))
+    assert worst["se"] < TOL
+    # crossed: clmm's default SEs carry its loose inner tolerance (see clmm.R); the tight fit is the exact one
+    tight = ref[ref.fit == "full_tight"].rename(columns={"statement": "by"})
+    crossed = analysis.coefficients[analysis.coefficients.by == "all"].merge(
+        tight, on=["by", "term"], suffixes=("", "_r")
+    )
+    assert len(crossed) == 7
+    worst["se_crossed"] = float(np.max(np.abs(crossed.se - crossed.se_r)))
+    worst["coefficient_crossed_tight"] = float(np.max(np.abs(crossed.estimate - crossed.estimate_r)))
+    assert worst["se_crossed"] < 1e-4
+    assert worst["coefficient_crossed_tight"] < TOL
+    loose = ours[ours.by == "all"]
+    assert np.max(np.abs(loose.se - loose.se_r)) < 5e-3
+
+    fits_r = pd.read_csv(folder / "clmm_fits.csv", dtype={"statement": str}).rename(columns={"statement": "by"})
+    fits = analysis.fits.merge(fits_r, on=["by", "fit"], validate="one_to_one")
+    assert len(fits) == len(analysis.fits) == 44
+    worst["loglik"] = float(np.max(np.abs(fits.loglik_x - fits.loglik_y)))
+    assert worst["loglik"] < 1e-4
+    worst["sd"] = float(np.max(np.abs(fits.sd_subject - fits.sd_respondent)))
+    assert worst["sd"] < TOL
+    crossed_fits = fits[fits.by == "all"]
+    assert np.max(np.abs(crossed_fits.sd_item - crossed_fits.sd_statement)) < TOL
+    assert (fits.n_obs_x == fits.n_obs_y).all()
+    assert set(fits.method[fits.by == "all"]) == {"laplace"} and set(fits.method[fits.by != "all"]) == {"agq"}
+
+    lrt_r = pd.read_csv(folder / "clmm_lrt.csv", dtype={"statement": str}).rename(columns={"statement": "by"})
+    lrt = analysis.lr_tests.merge(lrt_r, on=["by", "effect"], suffixes=("", "_r"), validate="one_to_one")
+    assert len(lrt) == 33
+    worst["lr_p"] = float(np.max(np.abs(lrt.p - lrt.p_r)))
+    assert worst["lr_p"] < TOL
+    assert (lrt.df == lrt.df_r).all()
+
+    nominal_r = pd.read_csv(folder / "clmm_nominal.csv", dtype={"statement": str}).rename(columns={"statement": "by"})
+    nominal = analysis.nominal.merge(nominal_r, on=["by", "term"], suffixes=("", "_r"), validate="one_to_one")
+    assert len(nominal) == 40
+    worst["nominal_loglik"] = float(np.nanmax(np.abs(nominal.loglik - nominal.loglik_r)))
+    assert worst["nominal_loglik"] < 1e-3
+    tested = nominal[nominal.term != "<none>"]
+    in_r = tested.p_r.notna()
+    worst["nominal_p"] = float(np.max(np.abs(tested.p[in_r] - tested.p_r[in_r])))
+    assert worst["nominal_p"] < TOL
+    assert (tested.df[in_r] == tested.df_r[in_r]).all()
+    # where R's clm gives up (a cell without a category), the supremum is reported and flagged
+    assert tested[~in_r].boundary.all() and tested[~in_r].p.notna().all()
+    return worst
+
+
+def test_clmm_agrees_with_r_ordinal(analysis):
+    compare_to_r(analysis, FIXTURES)
+
+
+def test_analysis_tables_have_the_documented_columns(analysis):
+    assert list(analysis.lr_tests.columns) == ["by", *LR_COLUMNS]
+    assert list(analysis.nominal.columns) == ["by", *NOMINAL_COLUMNS]
+    assert set(analysis.coefficients.by) == {f"s{i}" for i in range(1, 11)} | {"all"}
+    fixed = analysis.coefficients[analysis.coefficients.kind == "fixed"]
+    assert (
+        fixed.p.between(0, 1).all() and analysis.coefficients[analysis.coefficients.kind == "threshold"].p.isna().all()
+    )
+    assert (analysis.fits.seconds > 0).all()
+
+
+def test_nominal_test_alone_matches_its_analysis_rows(analysis):
+    data = pd.read_csv(FIXTURES / "clmm_responses.csv")
+    table = nominal_test(data[data.statement == "s2"], response="score", fixed=FIXED)
+    rows = analysis.nominal[analysis.nominal.by == "s2"].drop(columns="by").reset_index(drop=True)
+    pd.testing.assert_frame_equal(table, rows, atol=1e-8)
+
+
+@pytest.mark.slow
+def test_r_script_reproduces_the_committed_fixtures(tmp_path, analysis):
+    rscript = shutil.which("Rscript")
+    if rscript is None:
+        pytest.skip("Rscript is not installed (apt-get install r-base-core r-cran-ordinal)")
+    probe = subprocess.run([rscript, "-e", "library(ordinal)"], capture_output=True, text=True)
+    if probe.returncode != 0:
+        pytest.skip("R's ordinal package is not installed (apt-get install r-cran-ordinal)")
+    subprocess.run([rscript, str(FIXTURES / "clmm.R"), str(tmp_path)], check=True, capture_output=True, timeout=600)
+    for name in ("clmm_coefficients.csv", "clmm_fits.csv", "clmm_lrt.csv", "clmm_nominal.csv"):
+        fresh = pd.read_csv(tmp_path / name, dtype={"statement": str})
+        committed = pd.read_csv(FIXTURES / name, dtype={"statement": str})
+        pd.testing.assert_frame_equal(fresh, committed, rtol=1e-6, atol=1e-9)
+    compare_to_r(analysis, tmp_path)
