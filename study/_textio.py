@@ -33,6 +33,7 @@ from study.errors import DataError, StudyError
 
 __all__ = [
     "DELIMITERS",
+    "MAX_COLUMNS",
     "MAX_TEXT_BYTES",
     "decode",
     "excerpt",
@@ -45,6 +46,9 @@ __all__ = [
 
 MAX_TEXT_BYTES = 4 * 1024**3
 """Largest text file read (4 GiB): a paper-sized ASC file is a few hundred MB."""
+
+MAX_COLUMNS = 1000
+"""Most columns a CSV may have (a file whose line breaks were lost is one row of thousands)."""
 
 DELIMITERS = (",", ";", "\t", "|")
 """CSV delimiters recognised, in order of preference when the header row is ambiguous."""
@@ -205,6 +209,12 @@ def read_csv_table(path: str | Path, kind: str, *, error: type[StudyError] = Dat
     if not text.strip():
         raise error(f"{path}: not a {kind} (the file is empty)")
     delimiter = sniff_delimiter(header)
+    cells = header.count(delimiter) + 1
+    if cells > MAX_COLUMNS:
+        raise error(
+            f"{path}:1: the header row has {cells:,} cells, more than the {MAX_COLUMNS:,} a {kind} may have "
+            "(were its line breaks lost?)"
+        )
     try:
         table = pd.read_csv(
             io.StringIO(text),

@@ -9,6 +9,7 @@ becomes one :class:`~study.errors.ProtocolError` line
 
 from __future__ import annotations
 
+import re
 import types
 import typing
 from collections.abc import Mapping, Sequence
@@ -100,7 +101,12 @@ def read_yaml_mapping(path: Path) -> tuple[dict[str, Any], dict[tuple, int]]:
     text = read_text(path, error=ProtocolError)
     # One parse: compose the node tree (which has the lines), then construct the data from it.
     # PyYAML's own parser, not libyaml's: its messages are the ones users see and tests check.
-    loader = yaml.SafeLoader(text)
+    deep = _DEEP_FLOW.search(text)
+    if deep is not None:
+        # Before PyYAML's scanner, whose look-ahead over open brackets takes quadratic time.
+        line = text.count("\n", 0, deep.start()) + 1
+        raise ProtocolError(f"{path}:{line}: nested more than {MAX_DEPTH} levels deep")
+    loader = _Loader(text, path)
     try:
         node = loader.get_single_node()
         if node is not None:
@@ -124,6 +130,28 @@ def read_yaml_mapping(path: Path) -> tuple[dict[str, Any], dict[tuple, int]]:
     lines: dict[tuple, int] = {}
     _collect_lines(node, (), lines, yaml.constructor.SafeConstructor(), set())
     return data, lines
+
+
+_DEEP_FLOW = re.compile(r"[\[{](?:\s*[\[{]){" + str(MAX_DEPTH) + "}")
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing nesting deeper than MAX_DEPTH while it composes (its composer recurses)."""
+
+    def __init__(self, text: str, path: Path) -> None:
+        super().__init__(text)
+        self.path = path
+        self.depth = 0
+
+    def compose_node(self, parent: yaml.Node | None, index: object) -> yaml.Node | None:
+        self.depth += 1
+        try:
+            if self.depth > MAX_DEPTH:
+                line = self.peek_event().start_mark.line + 1
+                raise ProtocolError(f"{self.path}:{line}: nested more than {MAX_DEPTH} levels deep")
+            return super().compose_node(parent, index)
+        finally:
+            self.depth -= 1
 
 
 _KINDS = {list: "list", str: "text", int: "number", float: "number", bool: "yes/no value"}
@@ -382,7 +410,9 @@ def _describe(error: dict[str, Any]) -> str:
         if kind == "greater_than" and bound == 0:
             message = "must be a positive integer" if isinstance(bound, int) else "must be a positive number"
         else:
-            message = f"must be {op} {bound}"
+            # 240.0 reads as 240: the user wrote the limit's field, not its type.
+            shown = f"{bound:,g}" if isinstance(bound, float) and bound.is_integer() and abs(bound) < 1e15 else bound
+            message = f"must be {op} {shown}"
     elif kind == "literal_error":
         message = f"must be one of {ctx.get('expected')}"
     elif kind == "string_pattern_mismatch":

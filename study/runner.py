@@ -342,30 +342,31 @@ def _run_stage(
     function = stage.load()
     output.parent.mkdir(parents=True, exist_ok=True)
     partial = output.parent / f".{output.name}.partial"
-    shutil.rmtree(partial, ignore_errors=True)
-    partial.mkdir()
-    started = _dt.datetime.now(_dt.UTC)
-    clock = time.perf_counter()
-    ctx = StageContext(stage.name, seed, dict(inputs), partial, progress, protocol.name, protocol.run_dir)
-    log.info("%s: running", stage.name)
+    # Everything from the first write to the manifest is inside the try: a Ctrl-C at any moment
+    # (even right after the log line) leaves nothing that looks complete, and no debris.
     try:
+        shutil.rmtree(partial, ignore_errors=True)
+        partial.mkdir()
+        started = _dt.datetime.now(_dt.UTC)
+        clock = time.perf_counter()
+        ctx = StageContext(stage.name, seed, dict(inputs), partial, progress, protocol.name, protocol.run_dir)
+        log.info("%s: running", stage.name)
         summary = function(config, ctx) or ""
+        seconds = time.perf_counter() - clock
+        outputs = hash_outputs(partial)
+        manifest = {
+            **expected,
+            "started": started.isoformat(timespec="seconds"),
+            "ended": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+            "seconds": round(seconds, 3),
+            "summary": summary,
+            "outputs": outputs,
+            "output_hash": digest(outputs),
+        }
+        (partial / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
     except BaseException:
-        # A failed stage leaves nothing that looks complete, and no debris.
         shutil.rmtree(partial, ignore_errors=True)
         raise
-    seconds = time.perf_counter() - clock
-    outputs = hash_outputs(partial)
-    manifest = {
-        **expected,
-        "started": started.isoformat(timespec="seconds"),
-        "ended": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-        "seconds": round(seconds, 3),
-        "summary": summary,
-        "outputs": outputs,
-        "output_hash": digest(outputs),
-    }
-    (partial / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
     replace_dir(partial, output)
     return StageReport(stage.name, "ran", seconds, output, len(outputs), summary)
 

@@ -186,7 +186,13 @@ def read_headset(path: str | Path) -> pd.DataFrame:
             )
         values[column] = number
     if len(table) == 0:
-        raise DataError(f"{path}: no samples (only the header)")
+        cells = len(table.columns)
+        lost = (
+            f"; its one line has {cells:,} cells: were its line breaks lost?"
+            if cells > 3 * len(HEADSET_COLUMNS)
+            else ""
+        )
+        raise DataError(f"{path}: no samples (only the header{lost})")
     time_s = values[time_column]
     _check_increasing(time_s, path)
     if angle_columns == list(quaternion.values()):
