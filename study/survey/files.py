@@ -48,8 +48,8 @@ PUBLISHES = (
     ),
     Published(
         QUALITY,
-        "one row per complete respondent: seconds per video page and watched, longest run of equal answers, "
-        "failed attention checks, and the flags attention_failed, too_fast, straightlined",
+        "one row per respondent (complete or not): seconds per video page and watched, longest run of equal "
+        "answers, failed attention checks, and the flags attention_failed, too_fast, straightlined",
     ),
 )
 
@@ -94,7 +94,7 @@ def load_quality(folder: Path) -> pd.DataFrame | None:
     if not path.is_file():
         return None
     table = pd.read_csv(path, dtype={"respondent": str, "checks_failed": str}, keep_default_na=False)
-    for flag in ("attention_failed", "too_fast", "straightlined"):
+    for flag in ("complete", "attention_failed", "too_fast", "straightlined"):
         if flag in table:
             table[flag] = table[flag].astype(str).str.lower() == "true"
     return table

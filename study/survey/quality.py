@@ -3,7 +3,7 @@
 The store keeps, per respondent, the seconds spent on each page (from the
 previous submission to this one), the seconds of each video the browser
 played, and the answers to the questionnaire's attention checks. The survey
-stage turns them into one row per complete respondent with three flags:
+stage turns them into one row per respondent with three flags:
 
 - ``attention_failed``: an attention check answered otherwise than instructed;
 - ``too_fast``: a video page submitted in less than
@@ -64,12 +64,16 @@ def longest_run(scores: Sequence[int]) -> int:
 def quality_table(
     respondents: Sequence[Any], answers: pd.DataFrame, questionnaire: Questionnaire, config: QualityConfig
 ) -> pd.DataFrame:
-    """One row per complete respondent: page seconds, seconds watched, checks failed and the flags.
+    """One row per respondent: page seconds, seconds watched, checks failed and the flags.
+
+    Respondents who did not complete are rows too (``complete`` False), so
+    that the report's respondent flow can count who started; their flags
+    concern the pages they submitted.
 
     Parameters
     ----------
     respondents : sequence of Respondent
-        The complete respondents (with their quality records).
+        The respondents (with their quality records).
     answers : pandas.DataFrame
         The long table (:meth:`~study.survey.storage.SurveyStore.long_table`), for straightlining.
     questionnaire : Questionnaire
@@ -80,7 +84,7 @@ def quality_table(
     Returns
     -------
     pandas.DataFrame
-        Columns ``respondent, knowledge, source, seconds_total``, per video
+        Columns ``respondent, knowledge, source, complete, seconds_total``, per video
         position ``p`` ``seconds_video<p>, watched_video<p>, longest_run_video<p>``,
         then ``checks_failed`` (ids, space-separated) and the flags of :data:`FLAGS`.
     """
@@ -93,8 +97,6 @@ def quality_table(
             counts[(code, int(position))] = len(page)
     records = []
     for r in respondents:
-        if not r.complete:
-            continue
         quality = r.quality or {}
         seconds = quality.get("seconds", {})
         watched = quality.get("watched", {})
@@ -103,6 +105,7 @@ def quality_table(
             "respondent": r.code,
             "knowledge": r.knowledge,
             "source": r.source,
+            "complete": r.complete,
             "seconds_total": round(sum(seconds.values()), 1) if seconds else None,
         }
         too_fast = straight = False
@@ -124,7 +127,7 @@ def quality_table(
             "straightlined": straight,
         }
         records.append(record)
-    columns = ["respondent", "knowledge", "source", "seconds_total"]
+    columns = ["respondent", "knowledge", "source", "complete", "seconds_total"]
     width = max((len(r.conditions or ()) for r in respondents), default=0)
     for p in range(1, width + 1):
         columns += [f"seconds_video{p}", f"watched_video{p}", f"longest_run_video{p}"]

@@ -64,8 +64,9 @@ def run(config: SurveyConfig, ctx: StageContext) -> str:
         with ctx.progress.task(f"survey: responses ({config.source})", total=None), store.batch():
             _collect(store, config, plan, ctx)
         table = store.long_table()
-        people = store.respondents(complete_only=True)
-        quality = quality_table(people, table, questionnaire, config.quality)
+        everyone = store.respondents()
+        people = [r for r in everyone if r.complete]
+        quality = quality_table(everyone, table, questionnaire, config.quality)
     finally:
         store.close()
     # The finished database must be one file: a WAL journal beside it would be an undeclared output.

@@ -1,0 +1,102 @@
+"""Exclusion rules declared in the analysis plan, applied before the analysis (the respondent flow).
+
+A plan's ``exclusions`` names flags of the survey stage's ``quality.csv``
+(``attention_failed``, ``too_fast``, ``straightlined``; see
+:mod:`study.survey.quality`). A respondent with any named flag is left out of
+every analysis. The flow, recorded in ``analysis.json`` and shown by the
+report, counts who started, who completed, who each rule excludes (a
+respondent can be caught by several) and who is analysed, per group.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import pandas as pd
+
+from study.errors import DataError
+from study.survey.files import load_quality, quality_file
+
+if TYPE_CHECKING:
+    from study.analysis.plan import AnalysisPlan
+
+__all__ = ["EXCLUSION_FLAGS", "apply_exclusions"]
+
+EXCLUSION_FLAGS = ("attention_failed", "too_fast", "straightlined")
+"""The flags of ``quality.csv`` an analysis plan may exclude by."""
+
+
+def _per_group(frame: pd.DataFrame, column: str, levels: list[str]) -> dict[str, int]:
+    counts = frame[column].astype(str).value_counts() if len(frame) else pd.Series(dtype=int)
+    return {level: int(counts.get(level, 0)) for level in levels}
+
+
+def apply_exclusions(data: pd.DataFrame, plan: AnalysisPlan, survey_dir: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
+    """The responses without the respondents the plan's exclusion rules catch, and the respondent flow.
+
+    Parameters
+    ----------
+    data : pandas.DataFrame
+        The long responses (:func:`study.analysis.read_responses`).
+    plan : AnalysisPlan
+        Its ``exclusions`` name the flags; its subject and between factor name the columns.
+    survey_dir : Path
+        The survey stage's folder, holding ``quality.csv``.
+
+    Returns
+    -------
+    (pandas.DataFrame, dict)
+        The responses to analyse, and the flow: ``rules``, ``started``,
+        ``completed``, ``excluded`` (per rule), ``excluded_total``,
+        ``analysed``, each count per between level under ``by_group``.
+        ``started`` is None where the survey stage wrote no quality table.
+
+    Raises
+    ------
+    DataError
+        If the plan has rules but the survey stage wrote no ``quality.csv``,
+        or the table lacks a flag the plan names.
+    """
+    rules = list(getattr(plan, "exclusions", []) or [])
+    subject, between = plan.subject, plan.factors.between.name
+    levels = list(plan.factors.between.levels)
+    people = data.drop_duplicates(subject)[[subject, between]]
+    quality = load_quality(survey_dir)
+    if quality is None and rules:
+        raise DataError(
+            f"{quality_file(survey_dir)}: not found, but the analysis plan excludes by {', '.join(rules)}; "
+            "rerun the survey stage"
+        )
+    flagged: dict[str, set[str]] = {}
+    for rule in rules:
+        if rule not in quality.columns:
+            raise DataError(f"{quality_file(survey_dir)}: no column {rule!r} (the analysis plan excludes by it)")
+        flagged[rule] = set(quality.loc[quality[rule], "respondent"].astype(str))
+    caught = set().union(*flagged.values()) if flagged else set()
+    codes = people[subject].astype(str)
+    kept = data[~data[subject].astype(str).isin(caught)]
+    started: dict[str, Any] | None = None
+    if quality is not None:
+        started = {"total": len(quality), "by_group": _per_group(quality, "knowledge", levels)}
+    flow = {
+        "rules": rules,
+        "started": started,
+        "completed": {"total": len(people), "by_group": _per_group(people, between, levels)},
+        "excluded": {
+            rule: {
+                "total": int(codes.isin(flagged[rule]).sum()),
+                "by_group": _per_group(people[codes.isin(flagged[rule])], between, levels),
+            }
+            for rule in rules
+        },
+        "excluded_total": {
+            "total": int(codes.isin(caught).sum()),
+            "by_group": _per_group(people[codes.isin(caught)], between, levels),
+        },
+        "analysed": {
+            "total": int((~codes.isin(caught)).sum()),
+            "by_group": _per_group(people[~codes.isin(caught)], between, levels),
+        },
+    }
+    return kept.reset_index(drop=True), flow
