@@ -282,7 +282,9 @@ def same_origin(headers: dict[str, str]) -> bool:
 
     Browsers send ``Origin`` with every cross-site POST and ``Sec-Fetch-Site``
     with every request; a client that sends neither (curl, the test client) is
-    no cross-site forgery.
+    no cross-site forgery. Under ``Referrer-Policy: no-referrer`` a browser
+    sends ``Origin: null`` even from the app's own pages, so a null origin
+    counts only with ``Sec-Fetch-Site: same-origin``.
     """
     site = headers.get("sec-fetch-site")
     if site is not None and site not in ("same-origin", "none"):
@@ -290,8 +292,9 @@ def same_origin(headers: dict[str, str]) -> bool:
     origin = headers.get("origin")
     if origin is None:
         return True
-    host = headers.get("host", "")
-    return origin != "null" and urlsplit(origin).netloc.lower() == host.lower()
+    if origin == "null":
+        return site == "same-origin"
+    return urlsplit(origin).netloc.lower() == headers.get("host", "").lower()
 
 
 class AdminGate:

@@ -155,7 +155,7 @@ def parse_demographics(
         if question.type == "integer":
             number = ascii_integer(text)
             if number is None:
-                problems[question.id] = f"must be a whole number (digits 0-9), got {text[:_EXCERPT]!r}"
+                problems[question.id] = f"must be a whole number, got {text[:_EXCERPT]!r}"
                 continue
             if question.min is not None and number < question.min:
                 problems[question.id] = f"must be at least {question.min}, got {number}"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import shutil
 import socket
 import sqlite3
@@ -105,7 +106,7 @@ def test_a_respondent_completes_the_survey(server, page, protocol, videos_dir):
         answers = db.execute(
             "select video_position, model, score from answers where respondent_id = ?", (rid,)
         ).fetchall()
-    assert code == "W0001" and knowledge == "expert" and '"age": 29' in age_json
+    assert re.fullmatch("W[A-Z2-9]{8}", code) and knowledge == "expert" and '"age": 29' in age_json
     assert len(answers) == 20
     by_position = {position: model for position, model, _ in answers}
     assert {position: {s for p, _, s in answers if p == position} for position in (1, 2)} == {1: {4}, 2: {2}}

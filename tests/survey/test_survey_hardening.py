@@ -150,7 +150,10 @@ def test_every_export_path_neutralises_formulas(tmp_path, videos_dir):
 def test_start_refuses_another_sites_origin(client):
     assert client.post("/start", data={"consent": "yes"}, headers={"Origin": "https://evil.example"}).status_code == 403
     assert client.post("/start", data={"consent": "yes"}, headers={"Sec-Fetch-Site": "cross-site"}).status_code == 403
+    assert client.post("/start", data={"consent": "yes"}, headers={"Origin": "null"}).status_code == 403
     begin(client, Origin="http://testserver")  # the app's own pages post from its own origin
+    # What a browser sends from the app's own page under Referrer-Policy: no-referrer.
+    begin(client, Origin="null", **{"Sec-Fetch-Site": "same-origin"})
 
 
 def test_start_is_throttled_per_client(client):
@@ -294,10 +297,16 @@ def raw(port, data, wait=5.0, close=False):
         return b"".join(chunks)
 
 
+STALLED = (
+    b"POST /start HTTP/1.1\r\nHost: x\r\nContent-Type: application/x-www-form-urlencoded\r\n"
+    b"Content-Length: 1000\r\n\r\nconsent=y"
+)
+
+
 def test_a_stalled_body_or_header_is_cut_off(live):
     port, config = live
     started = time.monotonic()
-    reply = raw(port, b"POST /start HTTP/1.1\r\nHost: x\r\nContent-Length: 1000\r\n\r\nconsent=y", wait=6)
+    reply = raw(port, STALLED, wait=6)
     assert reply.startswith(b"HTTP/1.1 408") and time.monotonic() - started < 4
     started = time.monotonic()
     assert raw(port, b"GET / HTTP/1.1\r\nHost: x\r\n", wait=6) in (b"", b"HTTP/1.1 408")  # headers never end
@@ -308,7 +317,7 @@ def test_a_stalled_body_or_header_is_cut_off(live):
 def test_a_client_leaving_mid_body_is_one_log_line(live, caplog):
     port, _ = live
     caplog.set_level(logging.INFO)
-    raw(port, b"POST /start HTTP/1.1\r\nHost: x\r\nContent-Length: 1000\r\n\r\nconsent=y", close=True)
+    raw(port, STALLED, close=True)
     deadline = time.monotonic() + 5
     while not any("disconnected" in r.getMessage() for r in caplog.records) and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -362,7 +371,7 @@ def test_exports_band_ages_and_round_timestamps(protocol, client):
     table = pd.read_csv(io.StringIO(export.text), dtype=str)
     assert table.age.unique().tolist() == ["25-29"]
     for column in ("started_at", "answered_at", "submitted_at"):
-        assert table[column].str.fullmatch(r"\d{4}-\d\d-\d\dT\d\d:00:00\+00:00").all(), column
+        assert table[column].str.fullmatch(r"\d{4}-\d\d-\d\d").all(), column  # the day only
     written = pd.read_csv(export_responses(protocol), dtype=str)
     assert written.age.unique().tolist() == ["25-29"]
 

@@ -109,7 +109,7 @@ def test_web_source_snapshots_the_web_database(tmp_path, videos_dir):
         store.start("web")  # consented, then left
     run_protocol(protocol, only="survey")
     table = pd.read_csv(protocol.run_dir / "survey" / "responses.csv")
-    assert table.respondent.unique().tolist() == ["W0001"] and len(table) == 20
+    assert table.respondent.unique().tolist() == [r.code] and len(table) == 20
     assert (protocol.run_dir / "survey.sqlite").is_file()  # the web database stays outside the stage folder
     # The loader the report uses: every column as text, an empty cell (no video recorded) as "".
     loaded = load_responses(protocol.run_dir / "survey")
@@ -198,7 +198,7 @@ def test_import_source_and_the_researcher_commands(tmp_path, videos_dir, questio
             "simulate: {cells: {s1: {screen: {novice: {mean: 6, sd: 1}}}}}\n",
             r"survey\.simulate\.cells\.s1\.screen\.novice\.mean: must be <= 5",
         ),
-        ("web: {admin_token: short}\n", r"survey\.web\.admin_token: string should have at least 8 characters"),
+        ("web: {admin_token: short}\n", r"survey\.web\.admin_token: string should have at least 20 characters"),
         ("colour: blue\n", r"survey\.colour: unknown key"),
     ],
 )

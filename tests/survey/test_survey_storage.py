@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import socket
 import sqlite3
@@ -52,7 +53,7 @@ def complete(store, group="expert", score=4):
 
 def test_a_web_respondent_is_stored_with_its_mapping(store, tmp_path):
     token, r = complete(store)
-    assert r.complete and r.code == "W0001" and r.knowledge == "expert" and r.sequence == "AB"
+    assert r.complete and re.fullmatch("W[A-Z2-9]{8}", r.code) and r.knowledge == "expert" and r.sequence == "AB"
     assert r.conditions == ("screen", "vr") and r.videos == ("q7b2.mp4", "k3f9.mp4")
     # Read back with sqlite3, not through the store.
     with closing(sqlite3.connect(tmp_path / "r.sqlite")) as db:
@@ -212,7 +213,8 @@ def test_answers_survive_a_killed_server(protocol):
             server.wait(10)
     database = Path(protocol.run_dir) / "survey.sqlite"
     with closing(sqlite3.connect(database)) as db:
-        assert db.execute("select code, submitted_at is not null from respondents").fetchall() == [("W0001", 1)]
+        [(code, submitted)] = db.execute("select code, submitted_at is not null from respondents").fetchall()
+        assert re.fullmatch("W[A-Z2-9]{8}", code) and submitted == 1
         assert db.execute("select count(*), min(score), max(score) from answers").fetchone() == (20, 5, 5)
 
 

@@ -97,9 +97,9 @@ def test_incomplete_and_replayed_ratings_are_refused(client):
     [
         ({}, {}, 401),
         ({"Authorization": "Bearer wrong-token"}, {}, 403),
-        ({}, {"token": "nope"}, 403),
+        ({}, {"token": "nope"}, 401),  # a token in the URL is not looked at
         ({"Authorization": f"Bearer {ADMIN}"}, {}, 200),
-        ({}, {"token": ADMIN}, 200),
+        ({}, {"token": ADMIN}, 401),
     ],
 )
 @pytest.mark.parametrize("path", ["/admin", "/admin/responses.csv"])
