@@ -24,7 +24,9 @@ from study._manifest import hash_config, hash_file
 from study.analysis.plan import AnalysisPlan, load_plan
 from study.participants.config import ExperimentParticipants
 from study.report.config import ReportConfig
+from study.report.eyetracking import add_eyetracking
 from study.report.files import INDEX
+from study.report.respondents import add_respondent_flow
 from study.report.results import analysis_section
 from study.report.sections import (
     Section,
@@ -171,9 +173,11 @@ def _sections(
     sections = [schedule_section(inputs["schedule"], config, tables)]
     participants = participants_section(inputs["participants"], config, tables)
     sections.append(participants)
+    add_eyetracking(participants, inputs["participants"], config, tables, assets)
     sections.append(models_section(inputs["train"], config, tables, assets, participants.origin))
     sections.append(robot_section(inputs["robot"], config, assets, summaries.get("robot", "")))
     survey = survey_section(inputs["survey"], config, tables)
+    add_respondent_flow(survey, inputs["survey"], inputs["analysis"], tables)
     sections.append(survey)
     sections.append(
         analysis_section(inputs["analysis"], plan, tables, assets, config.options.error_bars, survey.origin)
