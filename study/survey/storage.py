@@ -48,6 +48,7 @@ from sqlalchemy import (
     event,
     insert,
     select,
+    text,
     update,
 )
 from sqlalchemy.engine import Connection, Engine, make_url
@@ -205,6 +206,7 @@ def database_exists(url: str) -> bool:
     return parsed.get_backend_name() != "sqlite" or Path(parsed.database or "").is_file()
 
 
+_ASSIGNMENT_LOCK = 0x5375_7276  # the PostgreSQL advisory lock key of assignments ("Surv")
 _CODE_ALPHABET = "ABCDEFGHJKMNPQRSTUVWXYZ23456789"  # no 0/O, 1/I/L: read aloud or typed without mistakes
 
 
@@ -545,6 +547,7 @@ class SurveyStore:
                         "quality": quality,
                     }
                     if respondent.conditions is None:
+                        self._serialise_assignments(conn)
                         self._check_quota(conn, str(group))
                         assignment = self._next_assignment(conn, respondent.code, str(group))
                         changes |= {"balance_group": assignment.group, "slot": assignment.slot}
@@ -562,6 +565,18 @@ class SurveyStore:
                 if self._batch is not None or attempt == 5:
                     raise
         raise RuntimeError("no free counterbalancing slot after 6 attempts")
+
+    @staticmethod
+    def _serialise_assignments(conn: Connection) -> None:
+        """One assignment at a time across server processes, until this transaction ends.
+
+        SQLite's ``BEGIN IMMEDIATE`` serialises already. On PostgreSQL, under
+        READ COMMITTED, concurrent respondents would all count the same filled
+        cells and quota places: 8 at once took the same slot and one of them
+        ran out of retries. A transaction-level advisory lock makes them take turns.
+        """
+        if conn.dialect.name == "postgresql":
+            conn.execute(text("SELECT pg_advisory_xact_lock(:key)"), {"key": _ASSIGNMENT_LOCK})
 
     def _holding(self, conn: Connection, group: str | None = None) -> list[Mapping[str, Any]]:
         """The assigned web respondents (of ``group``) with whether each holds their order now."""

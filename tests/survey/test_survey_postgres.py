@@ -1,0 +1,148 @@
+"""The survey app and store on a real PostgreSQL server (Debian's, started in a temporary folder for the session)."""
+
+from __future__ import annotations
+
+import json
+import re
+import threading
+import warnings
+
+import pandas as pd
+import pytest
+from sqlalchemy import create_engine, text
+
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")  # Starlette would rather have httpx2
+    from starlette.testclient import TestClient
+
+from study.commands.survey import build_app, export_responses, open_web_store
+from study.errors import ProtocolError
+from study.protocol import load_protocol
+from study.runner import run_protocol
+from study.survey import AlreadySubmitted, SurveyStore
+from study.survey.instrument import Questionnaire
+
+from _survey_data import write_protocol
+from _survey_postgres import postgres_server
+
+ADMIN = "postgres-admin-token-0123456789"
+ABOUT = {"age": "31", "gender": "female", "familiarity": "expert"}
+
+
+@pytest.fixture(scope="session")
+def postgres():
+    """One PostgreSQL server for the session (start and stop take seconds); each test makes its own database."""
+    with postgres_server() as server:
+        yield server
+
+
+@pytest.fixture
+def pg_protocol(tmp_path, videos_dir, postgres):
+    url = postgres.create_database()
+    return load_protocol(write_protocol(tmp_path, survey=f"web: {{database: '{url}'}}\n", robot_dir=videos_dir))
+
+
+def rows(url, query):
+    engine = create_engine(url)
+    try:
+        with engine.connect() as conn:
+            return conn.execute(text(query)).all()
+    finally:
+        engine.dispose()
+
+
+def complete_one(client):
+    start = client.post("/start", data={"consent": "yes"})
+    assert start.status_code == 303
+    token = start.headers["location"].split("/")[2]
+    assert client.post(f"/s/{token}/demographics", data=ABOUT).status_code == 303
+    for position in (1, 2):
+        page = client.get(f"/s/{token}/video/{position}").text
+        names = list(dict.fromkeys(re.findall(r'type="radio" name="([^"]+)"', page)))
+        assert client.post(f"/s/{token}/video/{position}", data={n: "4" for n in names}).status_code == 303
+    return token
+
+
+def test_a_respondent_completes_the_survey_on_postgresql(pg_protocol):
+    url = pg_protocol.survey.web.database
+    with TestClient(build_app(pg_protocol, ADMIN), follow_redirects=False) as client:
+        token = complete_one(client)
+        assert "Your answers have been saved" in client.get(f"/s/{token}/thanks").text
+        export = client.get("/admin/responses.csv", headers={"Authorization": f"Bearer {ADMIN}"})
+        overview = client.get("/admin", headers={"Authorization": f"Bearer {ADMIN}"})
+    assert export.status_code == 200 and len(export.text.strip().splitlines()) == 21
+    assert overview.status_code == 200 and "postgresql+psycopg://survey@127.0.0.1" in overview.text
+    assert rows(url, "select count(*), min(score), max(score) from answers") == [(20, 4, 4)]
+    assert rows(url, "select count(*) from respondents where submitted_at is not null") == [(1,)]
+    table = pd.read_csv(export_responses(pg_protocol))
+    assert len(table) == 20 and set(table.score) == {4}
+
+
+def test_replays_and_concurrent_identical_posts_store_once_on_postgresql(pg_protocol, questionnaire):
+    url = pg_protocol.survey.web.database
+    with TestClient(build_app(pg_protocol, ADMIN), follow_redirects=False) as client:
+        token = client.post("/start", data={"consent": "yes"}).headers["location"].split("/")[2]
+        client.post(f"/s/{token}/demographics", data=ABOUT)
+    with open_web_store(pg_protocol) as store:
+        order = store.get(token).permutations[0]
+        outcomes: list[str] = []
+
+        def submit(score):
+            # A store per thread, as separate server processes: only PostgreSQL serialises them.
+            with SurveyStore(url, questionnaire, ["screen", "vr"], store.seed) as own:
+                try:
+                    own.submit_ratings(token, 1, {i: str(score) for i in order})
+                    outcomes.append("stored")
+                except AlreadySubmitted:
+                    outcomes.append("refused")
+
+        threads = [threading.Thread(target=submit, args=(1 + i % 5,)) for i in range(10)]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+    assert sorted(outcomes) == ["refused"] * 9 + ["stored"]
+    assert rows(url, "select count(*), count(distinct score) from answers") == [(10, 1)]
+
+
+def test_concurrent_respondents_take_distinct_orders_on_postgresql(pg_protocol, questionnaire):
+    url = pg_protocol.survey.web.database
+    with open_web_store(pg_protocol) as store:
+        tokens = [store.start("web") for _ in range(8)]
+        seed = store.seed
+    results = {}
+
+    def demographics(token):
+        with SurveyStore(url, questionnaire, ["screen", "vr"], seed) as own:
+            results[token] = own.submit_demographics(token, ABOUT)
+
+    threads = [threading.Thread(target=demographics, args=(t,)) for t in tokens]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    assert len(results) == 8
+    assert sorted(r.sequence for r in results.values()) == ["AB"] * 4 + ["BA"] * 4
+    assert rows(url, "select count(distinct slot) from respondents") == [(8,)]
+
+
+def test_the_survey_stage_snapshots_a_postgresql_database(pg_protocol, tmp_path):
+    path = pg_protocol.source
+    path.write_text(path.read_text().replace("survey:\n", "survey:\n  source: web\n", 1))
+    protocol = load_protocol(path)
+    # The robot stage as completed (its videos are in place): a manifest the runner accepts.
+    (protocol.run_dir / "robot" / "manifest.json").write_text(json.dumps({"output_hash": "robot-test", "outputs": {}}))
+    with TestClient(build_app(protocol, ADMIN), follow_redirects=False) as client:
+        complete_one(client)
+        complete_one(client)
+    run_protocol(protocol, only="survey")
+    table = pd.read_csv(protocol.run_dir / "survey" / "responses.csv")
+    assert len(table) == 40 and table.respondent.nunique() == 2
+
+
+def test_a_postgresql_database_of_another_questionnaire_is_refused(postgres, questionnaire):
+    url = postgres.create_database()
+    SurveyStore(url, questionnaire, ["screen", "vr"], seed=1).close()
+    changed = Questionnaire.model_validate(questionnaire.model_dump() | {"title": "Other"})
+    with pytest.raises(ProtocolError, match=r"survey@127\.0\.0\.1.*questionnaire_sha256"):
+        SurveyStore(url, changed, ["screen", "vr"], seed=1)
