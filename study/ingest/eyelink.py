@@ -303,7 +303,8 @@ class _AscParser:
                 in_block = samples["time_ms"].to_numpy()[samples["block"].to_numpy() == block.index]
                 block.end_ms = float(in_block[-1]) if len(in_block) else block.start_ms
         messages, bulk = self._messages_table()
-        self._configurations(messages)
+        set_up = _set_up_messages(messages, bulk)
+        self._configurations(set_up)
         continued = np.array([number for number, _ in self.continuations], dtype=np.int64)
         return EyeLinkRecording(
             path=self.path,
@@ -313,10 +314,10 @@ class _AscParser:
             blocks=self._blocks_table(),
             frame_sync=_frame_sync(messages, bulk, continued, frame_pattern, self.path),
             inputs=pd.DataFrame(self.inputs, columns=["time_ms", "kind", "value", "button", "pressed"]),
-            calibrations=self._calibrations_table(messages),
+            calibrations=self._calibrations_table(messages, set_up),
             header=MappingProxyType(self._header()),
-            validation_points=_at_offset_table(messages, "VALIDATE ", _VALIDATE_POINT, VALIDATION_POINT_COLUMNS),
-            drift_corrections=_at_offset_table(messages, "DRIFTCORRECT ", _DRIFT_CORRECT, DRIFT_CORRECTION_COLUMNS),
+            validation_points=_at_offset_table(set_up, "VALIDATE ", _VALIDATE_POINT, VALIDATION_POINT_COLUMNS),
+            drift_corrections=_at_offset_table(set_up, "DRIFTCORRECT ", _DRIFT_CORRECT, DRIFT_CORRECTION_COLUMNS),
         )
 
     # -- the byte-level scan ------------------------------------------------------------------------------
@@ -463,15 +464,16 @@ class _AscParser:
         """Each block's last ``RECCFG`` and ``ELCLCFG`` messages before its ``START`` (the tracker's set-up)."""
         if not len(messages):
             return
-        texts = messages["text"]
+        chosen = messages["text"].str.startswith(("RECCFG ", "ELCLCFG "), na=False).to_numpy()
+        if not chosen.any():
+            return
+        texts = messages["text"][chosen].tolist()
+        lines = messages["line"].to_numpy()[chosen] - 1
         for head, attribute in (("RECCFG", "recording_config"), ("ELCLCFG", "mount")):
-            chosen = texts.str.startswith(head + " ", na=False).to_numpy()
-            if not chosen.any():
-                continue
-            lines = messages["line"].to_numpy()[chosen] - 1
-            values = [text[len(head) :].strip() for text in texts[chosen].tolist()]
+            mine = np.array([text.startswith(head) for text in texts], dtype=bool)
+            values = [text[len(head) :].strip() for text, keep in zip(texts, mine, strict=True) if keep]
             for block in self.blocks:
-                before = int(np.searchsorted(lines, block.start_line)) - 1
+                before = int(np.searchsorted(lines[mine], block.start_line)) - 1
                 if before >= 0:
                     setattr(block, attribute, values[before])
 
@@ -1120,7 +1122,7 @@ class _AscParser:
             )
         return pd.DataFrame(rows)
 
-    def _calibrations_table(self, messages: pd.DataFrame) -> pd.DataFrame:
+    def _calibrations_table(self, messages: pd.DataFrame, set_up: pd.DataFrame) -> pd.DataFrame:
         times = messages["time_ms"].to_numpy()
         rows = [
             {**row, "time_ms": times[row.pop("message")] if row["message"] >= 0 else np.nan}
@@ -1128,13 +1130,11 @@ class _AscParser:
         ]
         # Results come in later messages: "!CAL CALIBRATION HV9 L LEFT GOOD",
         # "!CAL VALIDATION ... ERROR 0.27 avg. 0.83 max".
+        cal = messages[messages["text"].str.startswith("!CAL ", na=False)] if len(messages) else messages
         # The Windows EDF2ASC writes the calibration headers as messages: "MSG 2135819 >>>>>>> CALIBRATION ...".
-        chosen = (
-            (messages["text"].str.startswith("!CAL ", na=False) | messages["text"].str.startswith(">>>>>>>", na=False))
-            if len(messages)
-            else []
-        )
-        cal = messages[chosen] if len(messages) else messages
+        headers = set_up[set_up["text"].str.startswith(">>>>>>>", na=False)] if len(set_up) else set_up
+        if len(headers):
+            cal = pd.concat([cal, headers]).sort_values("line", kind="stable")
         for time_ms, text, line in zip(cal.get("time_ms", []), cal.get("text", []), cal.get("line", []), strict=True):
             if text.startswith(">"):
                 found = _CALIBRATION.search(text)
@@ -1180,6 +1180,23 @@ class _AscParser:
         return table.sort_values("line", kind="stable").reset_index(drop=True)
 
 
+def _set_up_messages(messages: pd.DataFrame, bulk: _messages.Messages | None) -> pd.DataFrame:
+    """The few messages that may be set-up or quality lines: texts that begin with V, D, R, E or ``>``.
+
+    (``VALIDATE``, ``DRIFTCORRECT``, ``RECCFG``, ``ELCLCFG``, a calibration header.) Chosen on the first
+    byte of the bulk-read texts, so that the many others (frame messages) are not looked at again.
+    """
+    if bulk is None or not len(messages):
+        return messages
+    data = bulk.text_bytes
+    if len(data) == 0:
+        return messages.iloc[np.flatnonzero(bulk.regex)]
+    first = data[np.clip(bulk.text_starts, 0, len(data) - 1)]
+    keep = np.isin(first, np.frombuffer(b"VDRE>", dtype=np.uint8)) & (bulk.text_lengths > 0)
+    keep |= bulk.regex  # (texts read by the regular expression: no first byte here)
+    return messages.iloc[np.flatnonzero(keep)]
+
+
 def _at_offset_table(
     messages: pd.DataFrame, head: str, pattern: re.Pattern[str], columns: tuple[str, ...]
 ) -> pd.DataFrame:
@@ -1187,33 +1204,38 @@ def _at_offset_table(
 
     A message of that kind written otherwise (``DRIFTCORRECT ... ABORTED``, say) has no result to keep.
     """
-    chosen = messages["text"].str.startswith(head, na=False).to_numpy() if len(messages) else np.zeros(0, bool)
-    rows = []
-    for time_ms, text, line in zip(
-        messages["time_ms"].to_numpy()[chosen], messages["text"][chosen].tolist(), messages["line"].to_numpy()[chosen]
-    ):
-        found = pattern.match(text)
-        if found is None:
-            continue
-        values = {
-            "time_ms": float(time_ms),
-            "eye": found["eye"],
-            "target_x_px": float(found["tx"]),
-            "target_y_px": float(found["ty"]),
-            "offset_x_px": float(found["ox"]),
-            "offset_y_px": float(found["oy"]),
-            "line": int(line),
-        }
-        if "point" in columns:
-            values.update(point=int(found["point"]), error_deg=float(found["deg"]))
-        else:
-            values["offset_deg"] = float(found["deg"])
-        rows.append(values)
-    table = pd.DataFrame(rows, columns=list(columns))
-    numbers = [c for c in columns if c not in ("eye", "point", "line")]
-    table[numbers] = table[numbers].astype(float)
-    table = table.astype({"line": np.int64, **({"point": np.int64} if "point" in columns else {})})
-    return table.astype({"eye": object})
+    found, times, lines = [], [], []
+    if len(messages):
+        chosen = messages["text"].str.startswith(head, na=False).to_numpy()
+        if chosen.any():
+            for time_ms, text, line in zip(
+                messages["time_ms"].to_numpy()[chosen].tolist(),
+                messages["text"][chosen].tolist(),
+                messages["line"].to_numpy()[chosen].tolist(),
+                strict=True,
+            ):
+                match = pattern.match(text)
+                if match is not None:
+                    found.append(match)
+                    times.append(time_ms)
+                    lines.append(line)
+
+    def numbers(group: str) -> np.ndarray:
+        return np.array([float(match[group]) for match in found], dtype=np.float64)
+
+    values = {
+        "time_ms": np.array(times, dtype=np.float64),
+        "eye": np.array([match["eye"] for match in found], dtype=object),
+        "point": np.array([int(match["point"]) for match in found] if "point" in columns else [], dtype=np.int64),
+        "target_x_px": numbers("tx"),
+        "target_y_px": numbers("ty"),
+        "error_deg": numbers("deg"),
+        "offset_deg": numbers("deg"),
+        "offset_x_px": numbers("ox"),
+        "offset_y_px": numbers("oy"),
+        "line": np.array(lines, dtype=np.int64),
+    }
+    return pd.DataFrame({name: values[name] for name in columns})
 
 
 def _frame_sync(
