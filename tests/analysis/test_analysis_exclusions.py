@@ -98,3 +98,37 @@ def test_rules_without_a_quality_table_are_refused(tmp_path):
 def test_an_unknown_rule_is_refused_when_the_plan_loads(tmp_path):
     with pytest.raises(ProtocolError, match=r"plan\.yaml:\d+: exclusions\[0\]: must be one of .*got .slow."):
         load_plan(plan_with(tmp_path, ["slow"]))
+
+
+def test_the_report_shows_the_respondent_flow(tmp_path):
+    from study.report.respondents import add_respondent_flow
+    from study.report.sections import Section
+    from study.report.tables import TableWriter
+
+    responses = make_responses({"expert": 4, "novice": 8}, statements=2, seed=3)
+    survey = tmp_path / "survey"
+    survey.mkdir()
+    responses.to_csv(responses_file(survey), index=False)
+    flags = {"too_fast": {"N04"}, "straightlined": {"N04", "E01"}}
+    quality_for(responses, flags, incomplete=2).to_csv(survey / QUALITY, index=False)
+    out = tmp_path / "out"
+    out.mkdir()
+    config = AnalysisConfig.model_validate(
+        {"plan": plan_with(tmp_path, ["too_fast"]).name}, context={"base_dir": tmp_path}
+    )
+    run(config, StageContext("analysis", 11, {"survey": survey, "train": tmp_path}, out, Progress(quiet=True), "t"))
+    section = Section("survey", "Questionnaire respondents", "recorded")
+    add_respondent_flow(section, survey, out, TableWriter(tmp_path / "report"))
+    flow = pd.read_csv(tmp_path / "report" / "tables" / "respondent_flow.csv")
+    assert flow.to_dict("list") == {
+        "step": ["started", "completed", "excluded: answered a video page too fast", "excluded in all", "analysed"],
+        "novice": [10, 8, 1, 1, 7],
+        "expert": [4, 4, 0, 0, 4],
+        "total": [14, 12, 1, 1, 11],
+    }
+    assert "respondent_flow.csv" in section.tables[0].csv
+    # Every flag is counted, the ones the plan does not exclude by too.
+    assert section.paragraphs == [
+        "Of 12 complete respondents, 0 failed an attention check, 1 answered a video page too fast, "
+        "2 gave one answer to a whole page (straightlining)."
+    ]

@@ -1,0 +1,88 @@
+"""The respondent flow of the report: who started, completed, was excluded by each rule, and was analysed.
+
+Read from the analysis stage's ``analysis.json`` (``respondent_flow``, written
+by :mod:`study.analysis.exclusions`) and the survey stage's ``quality.csv``
+(how many each careless-responding flag caught, excluded or not). An analysis
+folder from before the flow existed adds nothing.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from study.analysis.files import load_meta
+from study.report.tables import TableWriter
+from study.survey.files import load_quality
+
+__all__ = ["add_respondent_flow", "flow_table"]
+
+_RULES = {
+    "attention_failed": "failed an attention check",
+    "too_fast": "answered a video page too fast",
+    "straightlined": "gave one answer to a whole page (straightlining)",
+}
+
+
+def flow_table(flow: dict[str, Any], levels: list[str]) -> pd.DataFrame:
+    """The flow as a table: one row per step, a column per between level and the total.
+
+    Examples
+    --------
+    >>> flow = {"rules": ["too_fast"], "started": None,
+    ...         "completed": {"total": 3, "by_group": {"novice": 2, "expert": 1}},
+    ...         "excluded": {"too_fast": {"total": 1, "by_group": {"novice": 1, "expert": 0}}},
+    ...         "excluded_total": {"total": 1, "by_group": {"novice": 1, "expert": 0}},
+    ...         "analysed": {"total": 2, "by_group": {"novice": 1, "expert": 1}}}
+    >>> flow_table(flow, ["novice", "expert"])["step"].tolist()
+    ['completed', 'excluded: answered a video page too fast', 'excluded in all', 'analysed']
+    """
+
+    def row(step: str, counts: dict[str, Any]) -> dict[str, Any]:
+        return {"step": step, **{level: counts["by_group"].get(level, 0) for level in levels}, "total": counts["total"]}
+
+    rows = []
+    if flow.get("started") is not None:
+        rows.append(row("started", flow["started"]))
+    rows.append(row("completed", flow["completed"]))
+    for rule in flow.get("rules", []):
+        rows.append(row(f"excluded: {_RULES.get(rule, rule)}", flow["excluded"][rule]))
+    if flow.get("rules"):
+        rows.append(row("excluded in all", flow["excluded_total"]))
+    rows.append(row("analysed", flow["analysed"]))
+    return pd.DataFrame(rows, columns=["step", *levels, "total"])
+
+
+def add_respondent_flow(section: Any, survey: Path, analysis: Path, tables: TableWriter) -> None:
+    """Add the respondent flow (and the quality flags' counts) to the report's questionnaire section.
+
+    Parameters
+    ----------
+    section : Section
+        The questionnaire respondents' section (:func:`study.report.sections.survey_section`).
+    survey, analysis : Path
+        The survey and analysis stages' folders.
+    tables : TableWriter
+        Where the table's CSV goes.
+    """
+    flow = load_meta(analysis).get("respondent_flow")
+    if not flow:
+        return
+    levels = list(flow["completed"]["by_group"])
+    frame = flow_table(flow, levels)
+    rules = flow.get("rules") or []
+    note = (
+        "Exclusion rules of the analysis plan: " + ", ".join(_RULES.get(r, r) for r in rules) + "."
+        if rules
+        else "The analysis plan declares no exclusion rules: every complete respondent is analysed."
+    )
+    section.tables.append(
+        tables.add("respondent_flow", frame, "Respondent flow: started, completed, excluded, analysed.", note=note)
+    )
+    quality = load_quality(survey)
+    if quality is not None and "complete" in quality:
+        complete = quality[quality["complete"]]
+        counts = ", ".join(f"{int(complete[flag].sum())} {text}" for flag, text in _RULES.items() if flag in complete)
+        section.paragraphs.append(f"Of {len(complete)} complete respondents, {counts}.")
