@@ -6,7 +6,10 @@ preamble, then lines of these kinds, in time order within each recording block:
 * sample lines, which start with the timestamp (a digit): ``<time> <x> <y>
   <pupil>`` per recorded eye, optional velocity, resolution and input columns,
   and a status field of 3 (monocular) or 5 (binocular) characters; fields are
-  separated by tabs, missing values are ``.``;
+  separated by tabs, missing values are ``.``; in remote mode (``SAMPLES ...
+  HTARGET``) the head target's x, y, distance and 13 flags after the status;
+  at 2000 Hz converted without fractional times each millisecond twice (the
+  second read as t + 0.5 ms);
 * ``MSG <time> [<offset>] <text>``, ``INPUT <time> <value>``, ``BUTTON <time>
   <button> <state>``;
 * ``START <time> <eyes> SAMPLES EVENTS`` ... ``END <time> SAMPLES EVENTS RES
@@ -14,9 +17,11 @@ preamble, then lines of these kinds, in time order within each recording block:
   ``PRESCALER``, ``VPRESCALER``, ``PUPIL``, ``EVENTS`` and ``SAMPLES`` after
   ``START``;
 * event lines ``SFIX``/``EFIX``, ``SSACC``/``ESACC``, ``SBLINK``/``EBLINK``;
-* calibration reports: ``>>>>>>> CALIBRATION ...`` headers and indented
-  continuation lines of the preceding message; empty lines; ``;`` or ``#``
-  comments.
+* calibration reports: ``>>>>>>> CALIBRATION ...`` headers (alone or as a
+  message's text) and indented continuation lines of the preceding message;
+  the ``!CAL VALIDATION``, ``VALIDATE`` and ``DRIFTCORRECT`` results and the
+  ``RECCFG``/``ELCLCFG`` set-up are messages, read into their tables after;
+  empty lines; ``;`` or ``#`` comments; a UTF-8 byte-order mark.
 
 Speed (24 to 32 times MNE-Python's reader on a 10-minute 1000 Hz file, read and framed, see
 benchmarks/ingest_eyelink.py): the file is mapped, not copied, and scanned as
@@ -190,7 +195,8 @@ def read_eyelink(
         With ``<file>:<line>:`` and what was expected, for a file that is not
         ASC text, a truncated file (``START`` without ``END``, a cut last
         line), a malformed line, sample timestamps that go backwards or
-        repeat, or a file with no recording block.
+        repeat (at 2000 Hz in whole milliseconds: a time a third time), or a
+        file with no recording block.
 
     Examples
     --------
