@@ -125,7 +125,7 @@ def read_yaml_mapping(path: Path) -> tuple[dict[str, Any], dict[tuple, int]]:
     if data is None and (node is None or not text.strip("\n\t \ufeff")):
         raise ProtocolError(f"{path}: the file is empty, expected a mapping of keys")
     if not isinstance(data, dict):
-        what = "nothing (null)" if data is None else f"a {_KINDS.get(type(data), type(data).__name__)}"
+        what = "nothing (null)" if data is None else type(data).__name__
         raise ProtocolError(f"{path}: expected a mapping of keys at the top level, got {what}")
     lines: dict[tuple, int] = {}
     _collect_lines(node, (), lines, yaml.constructor.SafeConstructor(), set())
@@ -152,9 +152,6 @@ class _Loader(yaml.SafeLoader):
             return super().compose_node(parent, index)
         finally:
             self.depth -= 1
-
-
-_KINDS = {list: "list", str: "text", int: "number", float: "number", bool: "yes/no value"}
 
 
 def _check_tree(root: yaml.Node, path: Path) -> None:
@@ -410,9 +407,7 @@ def _describe(error: dict[str, Any]) -> str:
         if kind == "greater_than" and bound == 0:
             message = "must be a positive integer" if isinstance(bound, int) else "must be a positive number"
         else:
-            # 240.0 reads as 240: the user wrote the limit's field, not its type.
-            shown = f"{bound:,g}" if isinstance(bound, float) and bound.is_integer() and abs(bound) < 1e15 else bound
-            message = f"must be {op} {shown}"
+            message = f"must be {op} {bound}"
     elif kind == "literal_error":
         message = f"must be one of {ctx.get('expected')}"
     elif kind == "string_pattern_mismatch":

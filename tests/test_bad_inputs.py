@@ -295,13 +295,13 @@ def a_billion_participants(tmp, monkeypatch, capsys):
 @case(8)
 def a_million_fps(tmp, monkeypatch, capsys):
     write(tmp / "p.yaml", BOTH.replace("{scenarios_by_people", "{fps: 1000000, scenarios_by_people"))
-    return ["validate", "p.yaml"], "p.yaml:6: experiments.screen.schedule.fps: must be <= 240, got 1000000"
+    return ["validate", "p.yaml"], "p.yaml:6: experiments.screen.schedule.fps: must be <= 240.0, got 1000000"
 
 
 @case(8)
 def a_robot_video_of_a_trillion_seconds(tmp, monkeypatch, capsys):
     write(tmp / "p.yaml", BOTH + "robot: {duration_s: 1000000000000}\n")
-    return ["validate", "p.yaml"], "p.yaml:12: robot.duration_s: must be <= 3,600, got 1000000000000"
+    return ["validate", "p.yaml"], "p.yaml:12: robot.duration_s: must be <= 3600.0, got 1000000000000"
 
 
 @case(8)

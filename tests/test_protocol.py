@@ -117,9 +117,7 @@ BROKEN = [
     ),
     pytest.param("name: x\nseed: 1\nexperiments: [\n", r":4: malformed YAML: .*", id="malformed-yaml"),
     pytest.param("name: x\n\tseed: 1\n", r":2: malformed YAML: .*", id="tab-indent"),
-    pytest.param(
-        "- just\n- a list\n", r": expected a mapping of keys at the top level, got a list$", id="not-a-mapping"
-    ),
+    pytest.param("- just\n- a list\n", r": expected a mapping of keys at the top level, got list$", id="not-a-mapping"),
     pytest.param(
         GOOD + "survey: {respondents: {experts: -1}}\n",
         r":10: survey\.respondents\.experts: must be >= 0, got -1$",
