@@ -19,6 +19,7 @@ it has. :func:`add_eyetracking` puts both into the report's participants section
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -91,9 +92,10 @@ def _mean_sd(values: pd.Series, digits: int = 2, unit: str = "") -> str:
     if values.empty:
         return ""
     text = f"M = {values.mean():.{digits}f}{unit}"
-    if len(values) > 1:
-        text += f", SD = {values.std(ddof=1):.{digits}f}{unit}"
-    return text + f", range {values.min():.{digits}f}-{values.max():.{digits}f}{unit}"
+    if len(values) == 1:
+        return text + " (one participant)"
+    low, high = f"{values.min():.{digits}f}", f"{values.max():.{digits}f}"
+    return text + f", SD = {values.std(ddof=1):.{digits}f}{unit}, range {low}-{high}{unit}"
 
 
 def _joined(values: pd.Series) -> str:
@@ -162,8 +164,8 @@ def methods_paragraph(experiment: str, qc: pd.DataFrame, section: Any) -> str:
                 )
                 if drifts.notna().any() and drifts.sum() > 0:
                     sentences.append(
-                        f"Drift checks ({eye} eye): {int(drifts.sum())}, offset "
-                        f"{_mean_sd(analysed[f'drift_mean_{eye}_deg'], 2, ' deg')} (participant means)."
+                        f"Drift checks ({eye} eye): {int(drifts.sum())}; each participant's mean offset "
+                        f"{_mean_sd(analysed[f'drift_mean_{eye}_deg'], 2, ' deg')}."
                     )
         framed = float(analysed["samples_framed"].sum()) if "samples_framed" in analysed else 0.0
         if framed:
@@ -221,7 +223,10 @@ def _flow_figure(flows: dict[str, dict[str, Any]], path: Path) -> Path:
             flow = flows[experiment]
             y = len(rows) - 1 - r
             boxes = [("recorded", flow["recorded"], "#dfe9f5")]
-            boxes += [(f"excluded:\n{RULE_WORDS.get(k, k)}", n, "#f6dfd3") for k, n in flow["excluded"].items()]
+            boxes += [
+                ("excluded:\n" + textwrap.fill(RULE_WORDS.get(k, k), 14), n, "#f6dfd3")
+                for k, n in flow["excluded"].items()
+            ]
             boxes.append(("analysed", flow["analysed"], "#dcefdc"))
             for k, (label, n, colour) in enumerate(boxes):
                 x = k * 1.9

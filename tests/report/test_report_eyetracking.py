@@ -59,9 +59,9 @@ def test_the_methods_paragraph_gives_the_guidelines_items(page):
     assert "at 1000 Hz, head-stabilised, left eye recorded." in text
     assert "Calibration: HV9 P-CR, 4 calibration(s) and 4 validation(s) over 3 participants." in text
     # Accuracy of the analysed participant (P01 alone) and the grades of everyone recorded.
-    assert "average error M = 0.40 deg, range 0.40-0.40 deg; worst point M = 0.80 deg" in text
+    assert "average error M = 0.40 deg (one participant); worst point M = 0.80 deg (one participant)" in text
     assert "grades of all recorded participants: 2 GOOD, 1 POOR" in text
-    assert "Drift checks (left eye): 2, offset M = 0.30 deg" in text
+    assert "Drift checks (left eye): 2; each participant's mean offset M = 0.30 deg (one participant)." in text
     # P01's samples: 300 blinks, 10 missing, 100 off-screen of 30000 framed.
     assert "1.0% in blinks, 0.0% without a position, 0.3% off the screen." in text
     assert "Declared exclusion rules: a POOR last validation; fewer than 60% of frames kept." in text
