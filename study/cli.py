@@ -116,6 +116,24 @@ def cmd_responses_import(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_responses_withdraw(args: argparse.Namespace) -> int:
+    from study.commands.survey import withdraw_respondent
+    from study.protocol import load_protocol
+
+    for line in withdraw_respondent(load_protocol(args.protocol), args.code):
+        console.print(f"withdrawn: {line}")
+    return 0
+
+
+def cmd_responses_forget_panel(args: argparse.Namespace) -> int:
+    from study.commands.survey import forget_panel_links
+    from study.protocol import load_protocol
+
+    count = forget_panel_links(load_protocol(args.protocol))
+    console.print(f"{count} panel links deleted; the answers are no longer linked to panel ids")
+    return 0
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from study.commands.report import build_reports
 
@@ -234,6 +252,15 @@ def build_parser() -> argparse.ArgumentParser:
     imported.add_argument("protocol", type=Path)
     imported.add_argument("file", type=Path)
     imported.set_defaults(handler=cmd_responses_import)
+    withdraw = actions.add_parser(
+        "withdraw", help="delete a respondent everywhere at their request and rerun the survey and analysis"
+    )
+    withdraw.add_argument("protocol", type=Path)
+    withdraw.add_argument("code", help="the respondent code, or the panel's participant id")
+    withdraw.set_defaults(handler=cmd_responses_withdraw)
+    forget = actions.add_parser("forget-panel", help="delete the panel ids linked to respondents (study closed)")
+    forget.add_argument("protocol", type=Path)
+    forget.set_defaults(handler=cmd_responses_forget_panel)
 
     report = commands.add_parser("report", help="build a protocol's HTML report, or a comparison of several")
     report.add_argument("protocols", type=Path, nargs="+")

@@ -1,0 +1,103 @@
+"""Withdrawal: ``study responses withdraw PROTOCOL CODE`` deletes a respondent everywhere and reruns the stages."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from contextlib import closing
+
+import pandas as pd
+
+from study.analysis import PAPER_PLAN
+from study.cli import main
+from study.commands.survey import export_responses, open_web_store, web_database
+from study.protocol import load_protocol
+from study.runner import run_protocol
+
+from _survey_data import write_protocol
+
+
+def fake_stage(protocol, name, videos_dir=None):
+    """An upstream stage as completed (a manifest the runner accepts), with the robot's videos where given."""
+    import shutil
+
+    folder = protocol.run_dir / name
+    if videos_dir is not None:
+        shutil.copytree(videos_dir, folder, dirs_exist_ok=True)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "manifest.json").write_text(json.dumps({"output_hash": f"{name}-test", "outputs": {}}))
+
+
+def small_protocol(tmp_path, videos_dir):
+    plan = PAPER_PLAN.read_text()
+    (tmp_path / "small.yaml").write_text(plan[: plan.index("  # Beyond the paper: rank-based")] + "corrections: []\n")
+    path = write_protocol(tmp_path, "source: web\n", robot_dir=videos_dir)
+    path.write_text(path.read_text() + "analysis:\n  plan: small.yaml\n")
+    protocol = load_protocol(path)
+    fake_stage(protocol, "robot", videos_dir)
+    fake_stage(protocol, "train")
+    return path, protocol
+
+
+def rows(database, query):
+    with closing(sqlite3.connect(database)) as db:
+        return db.execute(query).fetchall()
+
+
+def test_a_withdrawn_respondent_is_deleted_everywhere_and_the_stages_rerun(tmp_path, videos_dir, capsys):
+    path, protocol = small_protocol(tmp_path, videos_dir)
+    codes = []
+    with open_web_store(protocol) as store:
+        for index in range(8):
+            group = "expert" if index % 2 else "novice"
+            panel = {"panel": "prolific", "participant": f"pid{index}", "study": "st", "session": None}
+            token = store.start("web", panel=panel)
+            r = store.submit_demographics(token, {"age": str(20 + index), "gender": "female", "familiarity": group})
+            for position in (1, 2):
+                r = store.submit_ratings(
+                    token, position, {i: str(1 + (index + position) % 5) for i in r.permutations[position - 1]}
+                )
+            codes.append(r.code)
+    export_responses(protocol)
+    reports = run_protocol(protocol, only="survey") + run_protocol(protocol, only="analysis")
+    assert [r.status for r in reports] == ["ran", "ran"]
+    analysis = protocol.run_dir / "analysis" / "analysis.json"
+    assert json.loads(analysis.read_text())["n_subjects"] == 8
+
+    # By the panel's participant id (what a Prolific participant writes in a message).
+    assert main(["responses", "withdraw", str(path), "pid3"]) == 0
+    gone = codes[3]
+    printed = capsys.readouterr().out
+    assert "stage survey rerun" in printed and "stage analysis rerun" in printed
+
+    database = web_database(protocol).removeprefix("sqlite:///")
+    assert rows(database, "select count(*) from respondents") == [(7,)]
+    assert rows(database, f"select count(*) from respondents where code = '{gone}'") == [(0,)]
+    assert rows(database, "select count(*) from answers") == [(7 * 20,)]
+    assert rows(database, "select participant from panel_links where participant = 'pid3'") == []
+    assert len(rows(database, "select * from panel_links")) == 7
+    for table in (
+        protocol.run_dir / "web_responses.csv",
+        protocol.run_dir / "survey" / "responses.csv",
+        protocol.run_dir / "survey" / "quality.csv",
+    ):
+        frame = pd.read_csv(table, dtype=str)
+        assert gone not in set(frame.respondent) and frame.respondent.nunique() == 7, table
+    stage_db = protocol.run_dir / "survey" / "responses.sqlite"
+    assert rows(stage_db, f"select count(*) from respondents where code = '{gone}'") == [(0,)]
+    assert json.loads(analysis.read_text())["n_subjects"] == 7
+    # Logged without the code, the panel id or anything else about the respondent.
+    (line,) = (protocol.run_dir / "withdrawals.log").read_text().splitlines()
+    assert "one respondent withdrawn" in line and gone not in line and "pid3" not in line
+    assert "expert" not in line and "novice" not in line
+
+    # Nobody by that code any more: one line, exit 2, nothing else changed.
+    assert main(["responses", "withdraw", str(path), gone]) == 2
+    assert f"no respondent with code or panel id {gone!r}" in capsys.readouterr().err
+    assert len((protocol.run_dir / "withdrawals.log").read_text().splitlines()) == 1
+
+    # When the study closes, the panel links go: the answers stay.
+    assert main(["responses", "forget-panel", str(path)]) == 0
+    assert "7 panel links deleted" in capsys.readouterr().out
+    assert rows(database, "select count(*) from panel_links") == [(0,)]
+    assert rows(database, "select count(*) from answers") == [(7 * 20,)]
