@@ -247,6 +247,19 @@ def test_every_response_carries_the_security_headers(client):
         assert "unsafe-inline" not in policy and "unsafe-eval" not in policy, name
 
 
+def test_a_server_error_carries_the_security_headers_too(protocol, monkeypatch):
+    from study.survey.storage import SurveyStore as Store
+
+    def broken(self):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(Store, "summary", broken)
+    with TestClient(build_app(protocol, ADMIN), raise_server_exceptions=False) as c:
+        response = c.get("/admin", headers={"Authorization": f"Bearer {ADMIN}"})
+    assert response.status_code == 500 and "a bug" not in response.text
+    assert all(h in response.headers for h in SECURITY_HEADERS)
+
+
 def test_the_inline_style_carries_the_policys_nonce(client):
     page = client.get("/")
     nonce = page.headers["content-security-policy"].split("'nonce-")[1].split("'")[0]
