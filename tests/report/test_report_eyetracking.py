@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import html
 import re
 
 import pandas as pd
@@ -48,13 +49,13 @@ def page(tmp_path_factory):
     return index, index.read_text(encoding="utf-8")
 
 
-def _text(html):
-    return re.sub(r"\s+", " ", re.sub(r"<[^>]+>", " ", html))
+def _text(page_html):
+    return re.sub(r"\s+", " ", html.unescape(re.sub(r"<[^>]+>", " ", page_html)))
 
 
 def test_the_methods_paragraph_gives_the_guidelines_items(page):
-    _, html = page
-    text = _text(html)
+    _, page_html = page
+    text = _text(page_html)
     assert "Gaze was recorded with an SR Research EyeLink (EYELINK II CL v5.50 Jun 16 2022 (EyeLink 1000 Plus))" in text
     assert "at 1000 Hz, head-stabilised, left eye recorded." in text
     assert "Calibration: HV9 P-CR, 4 calibration(s) and 4 validation(s) over 3 participants." in text
@@ -73,10 +74,10 @@ def test_the_methods_paragraph_gives_the_guidelines_items(page):
 
 
 def test_the_participant_flow_is_a_figure_and_a_table(page):
-    index, html = page
-    assert 'src="assets/figures/participant_flow.svg"' in html
+    index, page_html = page
+    assert 'src="assets/figures/participant_flow.svg"' in page_html
     svg = (index.parent / "assets" / "figures" / "participant_flow.svg").read_text()
-    for label in ("recorded", "validation grade", "too few frames kept", "analysed"):
+    for label in ("recorded", "excluded:", "validation", "grade", "too few frames", "kept", "analysed"):
         assert label in svg
     assert svg.count("n = 1") == 3 and "n = 3" in svg  # screen: 3 -> 1, 1 -> 1; VR: 3 -> 3
     flow = pd.read_csv(index.parent / "tables" / "participant_flow.csv")
