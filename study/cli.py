@@ -18,12 +18,16 @@ import logging
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rich.console import Console
 from rich.table import Table
 
 from study import __version__
 from study.errors import StudyError
+
+if TYPE_CHECKING:
+    from study.protocol import Protocol
 
 console = Console()
 err_console = Console(stderr=True)
@@ -81,37 +85,47 @@ def cmd_models(args: argparse.Namespace) -> int:
     return 0
 
 
+def _owned(path: Path, *, write: bool) -> Protocol:
+    """The protocol at ``path``, once its run folder is its own (not another protocol file's of the same name).
+
+    ``write``: the command writes into the run folder (the web database, the
+    default forms), which then records this protocol as its own.
+    """
+    from study.protocol import load_protocol
+    from study.runner import claim_run_dir
+
+    protocol = load_protocol(path)
+    claim_run_dir(protocol, write=write)
+    return protocol
+
+
 def cmd_forms(args: argparse.Namespace) -> int:
     from study.commands.survey import write_forms
-    from study.protocol import load_protocol
 
-    folder = write_forms(load_protocol(args.protocol), output=args.output, force=args.force)
+    folder = write_forms(_owned(args.protocol, write=args.output is None), output=args.output, force=args.force)
     console.print(f"forms written to {_relative(folder)}/")
     return 0
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
     from study.commands.survey import serve
-    from study.protocol import load_protocol
 
-    serve(load_protocol(args.protocol), host=args.host, port=args.port)
+    serve(_owned(args.protocol, write=True), host=args.host, port=args.port)
     return 0
 
 
 def cmd_responses_export(args: argparse.Namespace) -> int:
     from study.commands.survey import export_responses
-    from study.protocol import load_protocol
 
-    path = export_responses(load_protocol(args.protocol), args.output, force=args.force)
+    path = export_responses(_owned(args.protocol, write=False), args.output, force=args.force)
     console.print(f"responses exported to {_relative(path)}")
     return 0
 
 
 def cmd_responses_import(args: argparse.Namespace) -> int:
     from study.commands.survey import import_responses
-    from study.protocol import load_protocol
 
-    count = import_responses(load_protocol(args.protocol), args.file)
+    count = import_responses(_owned(args.protocol, write=True), args.file)
     console.print(f"{count} responses imported from {args.file}")
     return 0
 

@@ -411,7 +411,7 @@ def claim_run_dir(protocol: Protocol, *, take_over: bool = False, write: bool = 
         raise StudyError(
             f"{protocol.source}: its run folder {protocol.run_dir} was made by another protocol file with the "
             f"same name {protocol.name!r}, {owner} (seed {previous.get('seed')}); give this protocol another "
-            "name, or pass --force to replace that run"
+            f"name, or take the folder over with `study run {protocol.source} --force`"
         )
     mine = {"name": protocol.name, "protocol": str(protocol.source), "seed": protocol.seed}
     if write and previous != mine:

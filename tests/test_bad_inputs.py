@@ -368,6 +368,15 @@ def two_protocols_with_one_name(tmp, monkeypatch, capsys):
     return ["run", "copy.yaml", "--until", "schedule", "--quiet"], f"{tmp / 'p.yaml'} (seed 3)"
 
 
+@case(10)
+def import_into_another_protocols_run_folder(tmp, monkeypatch, capsys):
+    write(tmp / "p.yaml", TINY)
+    assert cli(capsys, "run", "p.yaml", "--until", "schedule", "--quiet")[0] == 0
+    write(tmp / "copy.yaml", TINY)
+    import_csv(tmp / "export.csv")
+    return ["responses", "import", "copy.yaml", "export.csv"], "made by another protocol file with the same name"
+
+
 # 11. Bad values accepted silently before.
 @case(11)
 def import_answers_an_unknown_statement(tmp, monkeypatch, capsys):

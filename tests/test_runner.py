@@ -112,6 +112,45 @@ def test_until_only_and_force(protocol):
     assert CALLS == ["first"]
 
 
+def test_force_all_and_force_outside_the_selection(protocol):
+    run_protocol(protocol, stages=stages())
+    CALLS.clear()
+    reports = run_protocol(protocol, force=["all"], until="first", stages=stages())
+    assert [(r.stage, r.status) for r in reports] == [("first", "ran")] and CALLS == ["first"]
+    with pytest.raises(StudyError, match=r"--force second: this run covers first \(--until first\), not second"):
+        run_protocol(protocol, until="first", force=["second"], stages=stages())
+    with pytest.raises(StudyError, match=r"--force first: this run covers second \(--only second\)"):
+        run_protocol(protocol, only="second", force=["first"], stages=stages())
+
+
+def test_a_run_folder_belongs_to_one_protocol_file(protocol, tmp_path):
+    run_protocol(protocol, until="first", stages=stages())
+    record = json.loads((protocol.run_dir / "run.json").read_text())
+    assert record == {"name": "tiny", "protocol": str(tmp_path / "tiny.yaml"), "seed": 11}
+    copy = tmp_path / "copy.yaml"
+    copy.write_text(PROTOCOL.replace("seed: 11", "seed: 12"))
+    other = load_protocol(copy)
+    before = (protocol.run_dir / "first" / "numbers.txt").read_bytes()
+    with pytest.raises(StudyError) as info:
+        run_protocol(other, until="first", stages=stages())
+    message = str(info.value)
+    assert message.startswith(f"{copy}: its run folder") and f"{tmp_path / 'tiny.yaml'} (seed 11)" in message
+    assert (protocol.run_dir / "first" / "numbers.txt").read_bytes() == before
+    # --force takes the folder over: the record names the copy, and the first protocol is refused.
+    run_protocol(other, until="first", force=["all"], stages=stages())
+    assert json.loads((protocol.run_dir / "run.json").read_text())["seed"] == 12
+    with pytest.raises(StudyError, match="copy.yaml"):
+        run_protocol(protocol, until="first", stages=stages())
+
+
+def test_runs_path_naming_a_file_is_refused(tmp_path):
+    (tmp_path / "runs").write_text("a file")
+    path = tmp_path / "tiny.yaml"
+    path.write_text(PROTOCOL)
+    with pytest.raises(StudyError, match=r"tiny\.yaml:3: paths\.runs: .*runs is a file, not a folder"):
+        run_protocol(load_protocol(path), stages=stages())
+
+
 def test_only_needs_completed_upstream(protocol):
     with pytest.raises(StudyError, match=r"stage second needs the output of stage first, which has not completed"):
         run_protocol(protocol, only="second", stages=stages())

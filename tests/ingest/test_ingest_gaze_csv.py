@@ -71,7 +71,25 @@ BAD = [
         r":1: both a 'frame' column and frame-sync messages",
     ),
     ("only a header", "time_ms,x_px,y_px\n", r": no samples \(only the header\)"),
+    (
+        "time of 1e300",
+        "time_ms,x_px,y_px\n0,1,2\n1e300,1,2\n",
+        r":3: column 'time_ms' has 1e\+300, outside the plausible",
+    ),
+    (
+        "a wide header is cut short",
+        "time_ms,x_px," + ",".join(f"c{i}" for i in range(200)) + "\n0,1" + ",0" * 200 + "\n",
+        r":1: missing column\(s\) y_px; columns: time_ms, x_px, c0, c1, c2, c3, c4, c5 \(and 194 more\)$",
+    ),
 ]
+
+
+def test_gaze_csv_from_european_excel(tmp_path):
+    path = tmp_path / "p01.csv"
+    path.write_bytes("time_ms;x_px;y_px;pupil\r\n0;960,5;540,25;812\r\n1;;;0\r\n".encode("utf-8-sig"))
+    samples = read_gaze_csv(path).samples
+    assert samples["x_px"].tolist()[0] == 960.5 and samples["y_px"].tolist()[0] == 540.25
+    assert np.isnan(samples["x_px"].iloc[1]) and samples["pupil"].tolist() == [812.0, 0.0]
 
 
 @pytest.mark.parametrize("text, match", [c[1:] for c in BAD], ids=[c[0] for c in BAD])

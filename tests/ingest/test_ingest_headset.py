@@ -150,6 +150,37 @@ BAD_CSV = [
     ),
     ("only a header", "time_s,yaw_deg,pitch_deg,roll_deg\n", r": no samples \(only the header\)"),
     ("an empty file", "", r": not a headset CSV"),
+    (
+        "yaw of 1e308",
+        "time_s,yaw_deg,pitch_deg,roll_deg\n0,1,2,3\n0.014,1e308,2,3\n",
+        r":3: column 'yaw_deg' has 1e\+308, outside the plausible -3600 to 3600$",
+    ),
+    (
+        "timestamp of 1e300",
+        "time_s,yaw_deg,pitch_deg,roll_deg\n0,1,2,3\n1e300,1,2,3\n",
+        r":3: column 'time_s' has 1e\+300, outside the plausible -1e\+10 to 1e\+10$",
+    ),
+    ("infinite angle", "time_s,yaw_deg,pitch_deg,roll_deg\n0,inf,2,3\n", r":2: column 'yaw_deg' has a non-numeric"),
+    ("huge quaternion", "time_s,qx,qy,qz,qw\n0,0,0,0,1e200\n", r":2: column 'qw' has 1e\+200, outside the plausible"),
+    (
+        "line breaks lost",
+        "time_s,yaw_deg,pitch_deg,roll_deg," + ",".join(f"{i / 72:.4f},10,2,0" for i in range(400)) + "\n",
+        r":1: the header row has 1,604 cells, more than the 1,000 a headset CSV may have "
+        r"\(were its line breaks lost\?\)$",
+    ),
+    (
+        "a binary file",
+        "time_s,yaw_deg,pitch_deg,roll_deg\n0,1,2,3\n\x00\x01\n",
+        r":3: a NUL byte: a binary file, not text$",
+    ),
+]
+
+# The same recording as Excel and Windows tools write it: (bytes, what wrote it).
+TWINS = [
+    (b"time_s;yaw_deg;pitch_deg;roll_deg\r\n0;350,5;2;0\r\n0,014;10,25;-2,5;0\r\n", "European Excel"),
+    ("time_s,yaw_deg,pitch_deg,roll_deg\r\n0,350.5,2,0\r\n0.014,10.25,-2.5,0\r\n".encode("utf-8-sig"), "BOM"),
+    ("time_s\tyaw_deg\tpitch_deg\troll_deg\n0\t350.5\t2\t0\n0.014\t10.25\t-2.5\t0\n".encode("utf-16"), "UTF-16"),
+    ("Time_s|Yaw|Pitch|Roll\n0|350.5|2|0\n0.014|10.25|-2.5|0\n".encode("cp1252"), "pipes"),
 ]
 
 
@@ -159,6 +190,16 @@ def test_bad_headset_files(tmp_path, text, match):
     path.write_text(text)
     with pytest.raises(DataError, match="^" + re.escape(str(path)) + match):
         read_headset(path)
+
+
+@pytest.mark.parametrize("data", [t[0] for t in TWINS], ids=[t[1] for t in TWINS])
+def test_headset_files_as_excel_and_windows_write_them(tmp_path, data):
+    path = tmp_path / "p01.csv"
+    path.write_bytes(data)
+    table = read_headset(path)
+    assert table["time_s"].tolist() == [0.0, 0.014]
+    assert table["yaw_deg"].tolist() == [-9.5, 10.25]
+    assert table["pitch_deg"].tolist() == [2.0, -2.5]
 
 
 def test_recording_shorter_than_the_stimulus():
