@@ -56,15 +56,21 @@ The public API (stable; H15S's stage and report call it):
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 from scipy import linalg, optimize, stats
 from statsmodels.tools.numdiff import approx_hess3
+
+try:  # installed with scikit-learn (pingouin's dependency)
+    from threadpoolctl import threadpool_limits
+except ImportError:  # pragma: no cover - then BLAS threads as it likes
+    threadpool_limits = None
 
 COEFFICIENT_COLUMNS = ("term", "kind", "estimate", "se", "z", "p")
 """Columns of :attr:`ClmmResult.coefficients`.
@@ -149,10 +155,14 @@ class _Design:
     x: np.ndarray  # fixed-effects design without intercept
     columns: list[str]
     cells: np.ndarray  # which threshold set each observation uses (nominal effects); all 0 otherwise
-    n_cells: int
+    cell_names: list[str]  # the nominal term's cells ("vr:novice"), or [""]
     groups: list[np.ndarray]  # codes per grouping factor
     group_names: list[str]
     n_groups: list[int]
+
+    @property
+    def n_cells(self) -> int:
+        return len(self.cell_names)
 
     @property
     def n_thresholds(self) -> int:
@@ -185,6 +195,7 @@ class _Likelihood:
             self.total = int(offsets[-1])
             self.index = np.stack([offsets[k] + g for k, g in enumerate(design.groups)])  # (q, n)
             self.pairs = np.stack([a * self.total + b for a in self.index for b in self.index])  # (q*q, n)
+            self.blocks = [np.arange(offsets[k], offsets[k + 1]) for k in range(self.q)]
         if nagq > 1:
             nodes, weights = np.polynomial.hermite.hermgauss(nagq)
             self.nodes = nodes
@@ -229,15 +240,18 @@ class _Likelihood:
     def gradient(self, params: np.ndarray) -> np.ndarray | None:
         """The analytic gradient of the negative log-likelihood, where there is one.
 
-        Exact without random effects; with adaptive quadrature, the gradient with the nodes held
-        where they are (they move with the parameters only through the quadrature's own tiny
-        error), good for the quasi-Newton phase; ``None`` for the Laplace approximation.
+        Exact without random effects and for crossed random effects (Laplace); with adaptive
+        quadrature, the gradient with the nodes held where they are (they move with the parameters
+        only through the quadrature's own tiny error), good for the quasi-Newton phase; ``None``
+        for the Laplace approximation of a single random intercept (``nagq=1``).
         """
         upper, lower = self.bounds(params)
         if self.q == 0:
             ra, rb = self._ratios(upper, lower)
             return -self._chain(params, ra, rb)
-        if self.q > 1 or self.nagq <= 1:
+        if self.q > 1:
+            return self._crossed_gradient(params, upper, lower)
+        if self.nagq <= 1:
             return None
         sd = float(np.exp(params[-1]))
         if not np.isfinite(self(params)):
@@ -250,6 +264,57 @@ class _Likelihood:
         grad = self._chain(params, (w * ra).sum(axis=1), (w * rb).sum(axis=1))
         g_sd = np.sum(w * (rb - ra) * e)
         return -np.r_[grad, g_sd]
+
+    def _crossed_gradient(self, params: np.ndarray, upper: np.ndarray, lower: np.ndarray) -> np.ndarray | None:
+        """The exact gradient of the Laplace approximation, the mode's own movement included.
+
+        With ``h(u)`` the penalised log-likelihood, ``D = I - Lambda Z' diag(s2) Z Lambda`` its
+        curvature at the mode and ``l = h - log det D / 2``: ``dl = dh/dpar - (d log det D / dpar
+        + (d log det D / du)' du/dpar) / 2``, where ``dh/du = 0`` at the mode, ``du/dpar = D^-1
+        dg/dpar`` (``g = dh/du``) and ``d log det D = tr(D^-1 dD)`` needs the third derivative of
+        log p in the linear predictor.
+        """
+        sds = np.exp(params[-self.q :])
+        if not np.isfinite(self._crossed(upper, lower, sds)):
+            return None
+        u, index, total, factor = self.u[0], self.index, self.total, self._factor
+        scale = sds[:, None]
+        e = (u[index] * scale).sum(axis=0)
+        up, lo = upper - e, lower - e
+        sp_u, sp_l = _softplus(up), _softplus(lo)
+        logp = up - sp_u - sp_l + np.log(-np.expm1(lo - up))
+        ra, rb = np.exp(up - 2 * sp_u - logp), np.exp(lo - 2 * sp_l - logp)  # f(U) / p, f(L) / p
+        fu, fl = np.exp(up - sp_u), np.exp(lo - sp_l)  # F(U), F(L)
+        d1u, d1l = ra * (1 - 2 * fu), rb * (1 - 2 * fl)  # f'(U) / p, f'(L) / p
+        d2u, d2l = ra * (1 - 6 * fu + 6 * fu**2), rb * (1 - 6 * fl + 6 * fl**2)  # f'' / p
+        s1 = rb - ra
+        p2 = d1u - d1l  # (d^2 p / de^2) / p
+        s2 = p2 - s1**2
+        # partial derivatives in the upper (U) and lower (L) bound of s1 = d log p / de and s2
+        s1_u, s1_l = -d1u - s1 * ra, d1l + s1 * rb
+        s2_u = d2u - p2 * ra - 2 * s1 * s1_u
+        s2_l = -d2l + p2 * rb - 2 * s1 * s1_l
+        s3 = -(s2_u + s2_l)
+        inverse = linalg.cho_solve(factor, np.eye(total), check_finite=False)
+        lev = sum(sds[k] * sds[m] * inverse[index[k], index[m]] for k in range(self.q) for m in range(self.q))
+        own = u[index] * scale  # d e / d log sd_k, per factor k: (q, n)
+        # dh/dpar at the mode
+        g_h = np.r_[self._chain(params, ra, rb), (s1 * own).sum(axis=1)]
+        # d log det D / dpar with u held
+        g_det = -self._chain(params, lev * s2_u, -lev * s2_l)
+        diag = np.diag(inverse)
+        g_det_sd = [
+            -2 * (diag[self.blocks[k]].sum() - len(self.blocks[k])) - np.sum(lev * s3 * own[k]) for k in range(self.q)
+        ]
+        # d log det D / du, and w = D^-1 of it: the mode's movement, dg/dpar taken against w
+        v = -np.bincount(index.ravel(), (scale * (lev * s3)).ravel(), total)
+        w = linalg.cho_solve(factor, v, check_finite=False)
+        c = (w[index] * scale).sum(axis=0)
+        g_move = self._chain(params, c * s1_u, -c * s1_l)
+        per_effect = np.bincount(index.ravel(), (scale * s1).ravel(), total)
+        g_move_sd = [w[self.blocks[k]] @ per_effect[self.blocks[k]] + np.sum(c * s2 * own[k]) for k in range(self.q)]
+        grad = g_h - 0.5 * np.r_[g_det, g_det_sd] - 0.5 * np.r_[g_move, g_move_sd]
+        return -grad
 
     def __call__(self, params: np.ndarray) -> float:
         upper, lower = self.bounds(params)
@@ -317,6 +382,7 @@ class _Likelihood:
                 break
             u = u + np.clip(step, -5, 5)
         self.u[0] = u
+        self._factor = factor
         # u is the mode to within the last, sub-1e-11 step: logp and the factor are those at it
         log_det = 2 * np.log(np.diag(factor[0])).sum()
         return float(logp.sum() - u @ u / 2 - log_det / 2)
@@ -387,7 +453,6 @@ class ClmmResult:
     max_grad: float
     seconds: float
     boundary: bool = False
-    thresholds_by_cell: pd.DataFrame | None = field(default=None, repr=False)
 
     @property
     def aic(self) -> float:
@@ -472,11 +537,11 @@ def _design(
     if x.shape[1] and np.linalg.matrix_rank(np.column_stack([np.ones(len(x)), x])) < x.shape[1] + 1:
         raise ValueError(f"the fixed effects {', '.join(columns)} are not estimable: a cell has no observations")
     if nominal:
-        keys = data[list(nominal)].astype(str).agg("\x1f".join, axis=1)
+        keys = data[list(nominal)].astype(str).agg(":".join, axis=1)
         cell_codes, cell_names = pd.factorize(keys, sort=True)
-        n_cells = len(cell_names)
+        cells = [str(c) for c in cell_names]
     else:
-        cell_codes, n_cells = np.zeros(len(data), dtype=int), 1
+        cell_codes, cells = np.zeros(len(data), dtype=int), [""]
     group_codes, n_groups = [], []
     for g in groups:
         codes, names = pd.factorize(data[g].astype(str), sort=True)
@@ -488,7 +553,7 @@ def _design(
         x=x,
         columns=columns,
         cells=np.asarray(cell_codes),
-        n_cells=n_cells,
+        cell_names=cells,
         groups=group_codes,
         group_names=list(groups),
         n_groups=n_groups,
@@ -516,30 +581,34 @@ def _forward_gradient(f, x: np.ndarray) -> np.ndarray:
 
 
 def _optimise(nll: _Likelihood, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """BFGS to near the optimum, then Newton steps on the numerical Hessian (returned, for the SEs)."""
+    """BFGS to near the optimum, then Newton steps; returns the optimum and the Hessian there (for the SEs).
+
+    The gradient is exact without random effects and for the crossed Laplace fit: Newton then
+    uses it and the Hessian is its numerical Jacobian. With adaptive quadrature the analytic
+    gradient holds the nodes still; BFGS uses it, Newton central differences of the objective,
+    and the Hessian is statsmodels' ``approx_hess3`` of the objective.
+    """
     analytic = nll.gradient(start) is not None
+    exact = analytic and nll.q != 1
 
     def jac(x: np.ndarray) -> np.ndarray:
         g = nll.gradient(x) if analytic else None
         return g if g is not None else _forward_gradient(nll, x)
 
-    result = optimize.minimize(nll, start, jac=jac, method="BFGS", options={"gtol": 1e-5, "maxiter": 1000})
-    x = result.x
-    if analytic:
-        # the (exact, or frozen-node) gradient differenced once more: cheap, and close enough to steer Newton
-        def approximate_hessian(x: np.ndarray) -> np.ndarray:
-            hess = optimize.approx_fprime(x, nll.gradient, 1e-6 * np.maximum(1.0, np.abs(x)))
-            return (hess + hess.T) / 2
-    else:
-
-        def approximate_hessian(x: np.ndarray) -> np.ndarray:
-            return approx_hess3(x, nll)
-
     def exact_gradient(x: np.ndarray) -> np.ndarray:
-        return nll.gradient(x) if nll.q == 0 else _gradient(nll, x)
+        g = nll.gradient(x) if exact else None
+        return g if g is not None else _gradient(nll, x)
 
-    start_x = x
-    hess = approximate_hessian(x)
+    def hessian(x: np.ndarray, final: bool) -> np.ndarray:
+        if exact or (analytic and not final):
+            # the gradient differenced once more: exact, or (frozen nodes) close enough to steer Newton
+            hess = optimize.approx_fprime(x, jac, 1e-6 * np.maximum(1.0, np.abs(x)))
+            return (hess + hess.T) / 2
+        return approx_hess3(x, nll)
+
+    result = optimize.minimize(nll, start, jac=jac, method="BFGS", options={"gtol": 1e-5, "maxiter": 1000})
+    x = start_x = result.x
+    hess = hessian(x, final=False)
     fx = nll(x)
     for _ in range(10):
         try:
@@ -555,13 +624,10 @@ def _optimise(nll: _Likelihood, start: np.ndarray) -> tuple[np.ndarray, np.ndarr
         x, fx = trial, f_trial
         if np.max(np.abs(step)) < 1e-9:
             break
-    # the SEs from the Hessian of the marginal log-likelihood itself, at the optimum; the Laplace
-    # fit's one Hessian (its dearest part) is kept where Newton moved less than 1e-5 (SEs to ~1e-5)
-    if nll.q == 0:
-        return x, hess if np.max(np.abs(x - start_x)) < 1e-8 else approximate_hessian(x)
-    if not analytic and np.max(np.abs(x - start_x)) < 1e-5:
+    # the SEs from the Hessian of the marginal log-likelihood itself, at the optimum
+    if exact and np.max(np.abs(x - start_x)) < 1e-8:
         return x, hess
-    return x, approx_hess3(x, nll)
+    return x, hessian(x, final=True)
 
 
 def _fit(
@@ -578,8 +644,12 @@ def _fit(
     began = time.perf_counter()
     design = _design(data, response, fixed, terms, groups, nominal, levels)
     nll = _Likelihood(design, nagq)
-    x, hess = _optimise(nll, _start(design))
-    grad = _gradient(nll, x)
+    # the crossed fit factors a 46 x 46 matrix thousands of times: BLAS threads only cost there
+    # (three times the CPU time on a busy two-core machine)
+    single = threadpool_limits(limits=1, user_api="blas") if threadpool_limits else contextlib.nullcontext()
+    with single:
+        x, hess = _optimise(nll, _start(design))
+        grad = _gradient(nll, x)
     k, n_alpha, p = nll.k, nll.n_alpha, nll.p
     # the Jacobian of (thresholds, beta, log sd) in the optimiser's (theta_1, log increments, beta, log sd)
     jac = np.eye(nll.n_params)
@@ -601,7 +671,7 @@ def _fit(
     if design.n_cells == 1:
         threshold_terms = names
     else:
-        threshold_terms = [f"{name} [{c}]" for c in range(design.n_cells) for name in names]
+        threshold_terms = [f"{name} [{cell}]" for cell in design.cell_names for name in names]
     term_names = [*threshold_terms, *design.columns]
     z = estimate / se[: n_alpha + p]
     table = pd.DataFrame(
@@ -736,7 +806,8 @@ def fit_clm(
     nominal : str, optional
         A term (``"model"``, ``"model:knowledge"``) whose cells get thresholds of their own (a
         threshold-specific effect); its marginal terms leave the location part, as clm drops them
-        as aliased. The threshold rows are then named ``"j|k [c]"``, ``c`` the cell's index.
+        as aliased. The threshold rows are then named ``"j|k [cell]"``, the cell's levels joined
+        by ``:`` (``"2|3 [vr:novice]"``).
 
     Returns
     -------

@@ -169,6 +169,28 @@ def test_a_fit_maximises_the_likelihood_it_reports():
     assert fit.converged and fit.method == "agq" and fit.nagq == 10
 
 
+def test_without_respondent_variance_the_mixed_model_reduces_to_the_fixed_one():
+    # ratings drawn independently of the respondent: the SD goes to its boundary, 0
+    rng = np.random.default_rng(5)
+    rows = [
+        {
+            "subject": f"p{s}",
+            "model": m,
+            "knowledge": "expert" if s < 12 else "novice",
+            "score": int(rng.integers(1, 6)),
+        }
+        for s in range(36)
+        for m in ("screen", "vr")
+    ]
+    data = pd.DataFrame(rows)
+    mixed = fit_clmm(data, response="score", fixed=FIXED, subject="subject")
+    fixed = fit_clm(data, response="score", fixed=FIXED)
+    assert mixed.sd("subject") < 1e-3
+    assert mixed.loglik == pytest.approx(fixed.loglik, abs=1e-6)
+    np.testing.assert_allclose(mixed.coefficients.estimate, fixed.coefficients.estimate, atol=1e-4)
+    assert fixed.method == "fixed" and fixed.random.empty
+
+
 def test_reference_level_and_categories_follow_the_data_or_the_given_levels():
     data = pd.read_csv(FIXTURES / "clmm_responses.csv")
     s1 = data[data.statement == "s1"]
