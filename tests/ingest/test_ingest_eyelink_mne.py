@@ -125,3 +125,53 @@ def test_files_mne_refuses_are_read_here(path):
         warnings.simplefilter("ignore")
         mne.io.read_raw_eyelink(path, verbose="error")
     assert len(read_eyelink(path, allow_truncated=True).samples) > 0
+
+
+def _on_one_grid(path: Path) -> bool:
+    """Whether every sample time lies on the regular axis from the first sample (MNE's, with several blocks)."""
+    rec = read_eyelink(path)
+    time_ms = rec.samples["time_ms"].to_numpy()
+    steps = (time_ms - time_ms[0]) * rec.rate_hz / 1000.0
+    return len(rec.blocks) == 1 or bool(np.allclose(steps, np.round(steps)))
+
+
+def test_generated_files_of_every_layout_equal_mne(tmp_path):
+    # Seeded files of one to three blocks (one rate and sample type a file, as MNE requires) of random eyes,
+    # columns and remote mode, 2000 Hz also in whole milliseconds. A later block that starts off the first
+    # block's sampling grid cannot be laid on MNE's one regular axis (it would take each such sample for two
+    # grid points); those files are left out, and most are not; so are the several-block whole-millisecond
+    # 2000 Hz files (see below).
+    from _ingest_generated_asc import BlockSpec, generate_asc
+
+    compared = samples = 0
+    for seed in range(16):
+        rng = np.random.default_rng(seed)
+        rate = int(rng.choice([250, 500, 1000, 2000]))
+        remote = bool(rng.random() < 0.5)
+        specs = [
+            BlockSpec(
+                eyes=str(rng.choice(["L", "R", "LR"])),
+                rate_hz=rate,
+                remote=remote,
+                velocity=bool(rng.random() < 0.3),
+                resolution=bool(rng.random() < 0.3),
+                input=bool(rng.random() < 0.3),
+                whole_ms=rate == 2000 and seed % 2 == 0,
+                n_samples=int(rng.integers(50, 300)),
+                message_share=0.05,
+                event_share=0.05,
+            )
+            for _ in range(int(rng.integers(1, 4)))
+        ]
+        path = tmp_path / f"g{seed}.asc"
+        path.write_bytes(generate_asc(rng, specs))
+        if not _on_one_grid(path) or (specs[0].whole_ms and len(specs) > 1):
+            # (With several blocks MNE matches each point of its axis to the nearest sample by time: of a
+            # whole-millisecond 2000 Hz pair it keeps one and pads the half-millisecond point; with one block
+            # it keeps the lines as they come, and both are compared above.)
+            continue
+        ours, theirs = compare_with_mne(path)
+        assert ours == theirs == sum(spec.n_samples for spec in specs)
+        compared += 1
+        samples += ours
+    assert compared >= 10 and samples > 2000
