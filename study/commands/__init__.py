@@ -3,7 +3,8 @@
 * :mod:`study.commands.init` -- ``study init``: a study folder to edit,
 * :mod:`study.commands.models` -- ``study models``: the configured networks,
 * :mod:`study.commands.survey` -- ``study forms``, ``serve``, ``responses export|import``,
-* :mod:`study.commands.report` -- ``study report``: one run's report, or a comparison of several.
+* :mod:`study.commands.report` -- ``study report``: one run's report, or a comparison of several,
+* :mod:`study.commands.export` -- ``study export bids``: a run's recordings as a BIDS dataset.
 
 Each takes a loaded protocol (or protocol paths) and asks :mod:`study.runner`
 where a stage writes and with which seed; :mod:`study.cli` only parses
