@@ -30,7 +30,6 @@ from study.commands.survey import build_app, export_responses
 from study.errors import ProtocolError
 from study.protocol import load_protocol
 from study.survey import load_questionnaire
-from study.survey.export import neutralise
 from study.survey.storage import SurveyStore, write_csv_atomically
 from study.survey.validation import FormError, parse_demographics, parse_ratings
 
@@ -128,6 +127,8 @@ def test_write_csv_atomically_neutralises_formulas(tmp_path):
     back = pd.read_csv(path, dtype=str, keep_default_na=False)
     assert back.text.tolist() == [f"'{v}" for v in FORMULAS] + ["plain", "'-"]
     assert back.score.tolist() == ["1", "-2", "3", "4", "5", "6", "7"]  # numbers stay numbers
+    from study.survey.export import neutralise
+
     assert neutralise("\r=1") == "'\r=1"
 
 
