@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import socket
@@ -51,12 +52,29 @@ def page():
         browser = p.chromium.launch(
             executable_path=executable,
             headless=True,
-            args=["--no-sandbox", "--disable-gpu", "--disable-background-networking"],
+            # Autoplay without a gesture: the tests play each video to its end before rating it.
+            args=[
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-background-networking",
+                "--autoplay-policy=no-user-gesture-required",
+            ],
         )
         try:
             yield browser.new_page()
         finally:
             browser.close()
+
+
+def watch(page):
+    """Play the page's video to its end: the statements are enabled then (survey.web.watch_to_end)."""
+    # Playwright counts the controls inside a disabled fieldset as disabled, not the fieldset itself.
+    first = page.locator("#answers input[type=radio]").first
+    assert first.is_disabled() and page.locator("#watch-first").is_visible()
+    page.evaluate("document.querySelector('video').play()")
+    # Polled through the locator: a predicate string would be an eval, which the page's CSP forbids.
+    playwright_sync.expect(first).to_be_enabled(timeout=20_000)
+    assert page.locator("#watch-first").is_hidden()
 
 
 def answer_all(page, score, skip=0):
@@ -84,6 +102,7 @@ def test_a_respondent_completes_the_survey(server, page, protocol, videos_dir):
     # The video plays from the robot stage's file: its metadata loads in the browser.
     page.wait_for_function("document.querySelector('video').readyState >= 1", timeout=10_000)
     assert page.evaluate("document.querySelector('video').duration") > 0.5
+    watch(page)
     answer_all(page, 4, skip=2)  # an incomplete form
     page.get_by_role("button", name="Continue").click()
     expect(page.locator("#errors")).to_be_visible()
@@ -93,6 +112,7 @@ def test_a_respondent_completes_the_survey(server, page, protocol, videos_dir):
     page.get_by_role("button", name="Continue").click()
 
     expect(page.get_by_role("heading", name="Video 2")).to_be_visible()
+    watch(page)
     answer_all(page, 2)
     page.get_by_role("button", name="Finish").click()
     expect(page.locator("#thanks")).to_contain_text("Your answers have been saved")
@@ -132,3 +152,66 @@ def test_a_respondent_completes_the_survey(server, page, protocol, videos_dir):
     assert page.request.get(f"{server}/admin/responses.csv", headers={"Authorization": "Bearer x"}).status == 403
     export = page.request.get(f"{server}/admin/responses.csv", headers={"Authorization": f"Bearer {ADMIN}"})
     assert export.status == 200 and len(export.text().strip().splitlines()) == 21
+
+
+def test_a_respondent_completes_the_persian_survey_right_to_left(server, page, protocol):
+    from study.survey import load_questionnaire
+    from study.survey.i18n import load_translations
+
+    from _survey_data import QUESTIONNAIRE
+
+    persian = load_translations(QUESTIONNAIRE, load_questionnaire(QUESTIONNAIRE))["fa"]
+    expect = playwright_sync.expect
+    page.goto(server + "/?lang=fa")
+    assert page.evaluate("[document.documentElement.lang, document.documentElement.dir]") == ["fa", "rtl"]
+    assert page.evaluate("getComputedStyle(document.body).direction") == "rtl"
+    page.get_by_label(persian.ui["agree"]).check()
+    page.get_by_role("button", name=persian.ui["start"]).click()
+
+    expect(page.get_by_role("heading", name=persian.ui["about_you"])).to_be_visible()
+    assert page.evaluate("document.documentElement.dir") == "rtl"
+    page.get_by_label(persian.demographics["age"].label).fill("31")
+    page.get_by_label(persian.demographics["gender"].options["female"]).check()
+    page.get_by_label(persian.demographics["familiarity"].options["novice"]).check()
+    page.get_by_role("button", name=persian.ui["continue"]).click()
+
+    shown = {}
+    for position, score in ((1, 5), (2, 3)):
+        expect(page.get_by_role("heading", name=persian.ui["video"].format(n=position))).to_be_visible()
+        assert page.evaluate("document.documentElement.dir") == "rtl"
+        watch(page)
+        rows = page.locator("table.ratings tbody tr")
+        # Each row is the Persian text of the statement whose id the answer is stored under.
+        names = [rows.nth(i).locator("input[type=radio]").first.get_attribute("name") for i in range(rows.count())]
+        texts = [rows.nth(i).locator("td.statement").inner_text().strip() for i in range(rows.count())]
+        assert texts == [persian.items[name] for name in names]
+        # Right to left: the statement column lies right of the answers.
+        statement = rows.first.locator("td.statement").bounding_box()
+        answer = rows.first.locator("td.point").first.bounding_box()
+        assert statement["x"] > answer["x"]
+        shown[position] = names
+        answer_all(page, score)
+        button = persian.ui["finish"] if position == 2 else persian.ui["continue"]
+        page.get_by_role("button", name=button).click()
+    expect(page.locator("#thanks")).to_contain_text(persian.thanks.split("!")[0])
+
+    database = Path(protocol.run_dir) / "survey.sqlite"
+    with closing(sqlite3.connect(database)) as db:
+        ((rid, language, quality),) = db.execute(
+            "select id, language, quality from respondents where submitted_at is not null"
+        ).fetchall()
+        answers = db.execute(
+            "select video_position, statement, statement_position, score from answers where respondent_id = ?"
+            " order by video_position, statement_position",
+            (rid,),
+        ).fetchall()
+    # The same statements (ids), in the order shown, as an English respondent's.
+    assert language == "fa"
+    ids = [f"s{i}" for i in range(1, 11)]
+    for position, score in ((1, 5), (2, 3)):
+        stored = [(s, k) for p, s, _, k in answers if p == position]
+        assert [s for s, _ in stored] == shown[position] and sorted(shown[position]) == sorted(ids)
+        assert {k for _, k in stored} == {score}
+    # The seconds of each video the browser played (the test videos last one second).
+    watched = json.loads(quality)["watched"]
+    assert set(watched) == {"1", "2"} and all(0.5 <= float(v) <= 2.0 for v in watched.values())
