@@ -233,7 +233,11 @@ def _create_private(path: Path) -> None:
 def _missing_driver(url: Any, error: ImportError) -> str:
     """One line for a database URL whose driver is not installed."""
     backend = url.get_backend_name()
-    hint = "pip install 'study[postgres]' (psycopg)" if backend == "postgresql" else "install its driver"
+    hint = (
+        "pip install 'study[postgres]' (psycopg) and write postgresql://..."
+        if backend == "postgresql"
+        else "install its driver"
+    )
     return (
         f"survey.web.database: {url.render_as_string(hide_password=True)} needs the {backend} driver "
         f"{(error.name or url.get_driver_name())!r}, which is not installed; {hint}"
