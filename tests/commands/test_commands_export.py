@@ -151,3 +151,18 @@ def test_a_run_without_participants_output_is_a_one_line_error(runs, tmp_path, c
     assert not (tmp_path / "bids").exists()
     with pytest.raises(StudyError, match="has not completed"):
         export_bids(load_protocol(path), tmp_path / "bids")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not VALIDATOR.is_file(), reason="bids-validator-deno (the test extra) is not installed")
+def test_the_demo_protocols_export_passes_the_validator(repo_root, tmp_path):
+    # The demo protocol itself (4 + 4 simulated participants), run up to its participants stage.
+    from study.runner import run_protocol
+
+    (tmp_path / "p").mkdir()
+    shutil.copyfile(repo_root / "protocols" / "demo.yaml", tmp_path / "p" / "demo.yaml")
+    protocol = load_protocol(tmp_path / "p" / "demo.yaml")
+    run_protocol(protocol, until="participants")
+    report = _validate(export_bids(protocol, tmp_path / "bids").folder, tmp_path)
+    assert [i for i in report["issues"]["issues"] if i["severity"] == "error"] == []
+    assert len(report["summary"]["subjects"]) == 8
