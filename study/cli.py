@@ -225,8 +225,8 @@ def build_parser() -> argparse.ArgumentParser:
         const="all",
         default=[],
         choices=(*STAGE_ORDER, "all"),
-        help="rerun this stage even if it is up to date (repeatable; alone or `all`: every stage the run "
-        "covers); also lets this protocol take over a run folder another protocol file of the same name made",
+        help="rerun this stage even if it is up to date (repeatable); alone or `all`: every stage the run "
+        "covers, which also takes over a run folder another protocol file of the same name made",
     )
     run.add_argument("--quiet", action="store_true", help="log lines instead of progress bars")
     run.set_defaults(handler=cmd_run)

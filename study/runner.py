@@ -253,9 +253,9 @@ def run_protocol(
         Run these stages even if their manifest matches (``"all"``: every
         stage the run covers). Downstream stages rerun only if the forced
         stage's outputs changed (outputs are compared by content, as DVC
-        does). A forced stage must be among those the run covers, and any
-        ``force`` lets this protocol take over a run folder that another
-        protocol file with the same name made.
+        does). A forced stage must be among those the run covers; ``"all"``
+        also lets this protocol take over a run folder that another protocol
+        file with the same name made.
     progress : Progress, optional
         Where bars go (default: a quiet progress that only logs).
     stages : sequence of Stage
@@ -271,7 +271,7 @@ def run_protocol(
     StudyError
         For a stage name that does not exist, a forced stage the run does not
         cover, ``paths.runs`` naming a file, a run folder made by another
-        protocol file of the same name (without ``force``), or a needed
+        protocol file of the same name (without ``force=["all"]``), or a needed
         upstream stage that has not completed.
     """
     force = set(force)
@@ -288,7 +288,10 @@ def run_protocol(
             f"--force {outside[0]}: this run covers {', '.join(covered)} ({limit}), not {outside[0]}; "
             f"widen {limit.split()[0]} or drop --force {outside[0]}"
         )
-    if "all" in force:
+    # Only a plain --force (every stage) takes over another protocol file's run folder: it reruns
+    # everything, so no stage keeps the other protocol's results.
+    take_over = "all" in force
+    if take_over:
         force = set(covered)
     by_name = {s.name: s for s in stages}
     progress = progress or Progress(quiet=True)
@@ -299,7 +302,7 @@ def run_protocol(
     run_dir.mkdir(parents=True, exist_ok=True)
     reports: list[StageReport] = []
     with _lock(run_dir), progress:
-        claim_run_dir(protocol, take_over=bool(force))
+        claim_run_dir(protocol, take_over=take_over)
         for stage in selected:
             inputs = {}
             for need in stage.needs:
