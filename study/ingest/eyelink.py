@@ -88,7 +88,8 @@ _DRIFT_CORRECT = re.compile(rf"^DRIFTCORRECT\s+\S+\s+{_AT_OFFSET}")
 _REMOTE_MOUNTS = frozenset({"RTABLER", "RBTABLER", "ARTABLER", "ABRTABLE", "RBTABLE", "RTABLE"})
 _BOM = b"\xef\xbb\xbf"
 # Remote mode: the head target's warning characters, and the tracker's value for a missing target.
-_TARGET_FLAGS = 13
+# 13 characters (manual 4.9.3.2); binocular files may add the second eye's four image-edge flags.
+_TARGET_FLAGS = (13, 17)
 _MISSING_TARGET = -32768.0
 _CAL_RESULT = re.compile(r"^!CAL\s+CALIBRATION\s+(?P<points>\S+)\s+\S+\s+(?P<eye>LEFT|RIGHT)\s+(?P<result>\w+)")
 _PREAMBLE = re.compile(r"^\*\*\s*([A-Z][A-Z0-9 _]*?):\s+(.*)$")
@@ -689,9 +690,13 @@ class _AscParser:
         n_numeric = len(names)
         eyes = "binocular" if len(block.sample_eyes) == 2 else "monocular"
         status_width = 5 if len(block.sample_eyes) == 2 else 3
+        first_line = self.raw[starts[0] : ends[0]]
+        flags_width = len(first_line) - max(first_line.rfind(b" "), first_line.rfind(b"\t")) - 1
+        if flags_width not in _TARGET_FLAGS:
+            flags_width = _TARGET_FLAGS[0]  # (the line is refused below, with what was expected)
         expected = (
             f"{eyes} remote-mode sample: {n_numeric} numbers, a {status_width}-character status, the target's x, y"
-            f" and distance and its {_TARGET_FLAGS}-character flags, as the SAMPLES line at line"
+            f" and distance and its {flags_width}-character flags, as the SAMPLES line at line"
             f" {block.samples_line + 1} declares"
         )
         # Where each line's tabs are: after the eye's numbers (status_at) and after the status (target_at).
@@ -709,7 +714,7 @@ class _AscParser:
         target_at = tabs[first + n_numeric] + 1
         status_end = target_at - 1
         status_end -= buf[status_end - 1] == 32  # edf2asc's blank after the status
-        flags_at = ends - _TARGET_FLAGS
+        flags_at = ends - flags_width
         blank = buf[np.maximum(flags_at - 1, 0)]
         bad = (status_end - status_at != status_width) | ((blank != 32) & (blank != 9)) | (flags_at <= target_at)
         if bad.any():
@@ -734,7 +739,7 @@ class _AscParser:
         words = _fixed_width.words(self.raw)
         table["status"] = _status_categorical(_fixed_width.status_codes(words, status_end, status_width), status_width)
         table["target_x"], table["target_y"], table["target_distance_mm"] = target
-        flags = _fixed_width.records(buf, _TARGET_FLAGS)[flags_at].view(f"S{_TARGET_FLAGS}")
+        flags = _fixed_width.records(buf, flags_width)[flags_at].view(f"S{flags_width}")
         uniques, codes = np.unique(flags, return_inverse=True)
         labels = pd.Categorical.from_codes(codes.astype(np.int32), [u.decode("ascii", "replace") for u in uniques])
         table["target_flags"] = np.asarray(labels, dtype=object)

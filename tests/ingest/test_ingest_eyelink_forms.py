@@ -244,3 +244,14 @@ def test_a_utf8_byte_order_mark():
     rec = read_eyelink(path)
     assert rec.header["DATE"] == "Tue Mar 12 10:00:00 2024" and rec.samples["x_px"].tolist() == [5.0, 5.5]
     assert rec.messages["text"].tolist() == ["café"]
+
+
+def test_remote_binocular_flags_of_17_characters(tmp_path):
+    # MNE-Python's reader also meets 17 flags (a second eye's four image-edge flags after the 13).
+    lines = (FORMS / "remote_bino_250hz.asc").read_text().splitlines()
+    lines = [line + "...." if line[:1].isdigit() else line for line in lines]
+    path = tmp_path / "p.asc"
+    path.write_text("\n".join(lines) + "\n")
+    rec = read_eyelink(path)
+    assert rec.samples["target_flags"].tolist() == [".................", "....F............", "................."]
+    assert rec.samples["target_distance_mm"].tolist() == [601.2, 601.0, 600.9]
