@@ -123,6 +123,9 @@ meta_table = Table(
 )
 
 
+_ASSIGN_LOCK_KEY = 0x5375727679  # the PostgreSQL advisory lock that serialises assignments ("Survy")
+
+
 class UnknownRespondent(DataError):
     """No respondent holds this token."""
 
@@ -538,6 +541,10 @@ class SurveyStore:
         for attempt in range(6):
             try:
                 with self._assign_lock, self._begin() as conn:
+                    if conn.dialect.name == "postgresql":
+                        # One assignment at a time across server processes, as SQLite's BEGIN IMMEDIATE
+                        # gives: the counts read are those the row is chosen by (released at commit).
+                        conn.execute(text("SELECT pg_advisory_xact_lock(:key)"), {"key": _ASSIGN_LOCK_KEY})
                     respondent = self._load(conn, token)
                     if respondent.step != 0:
                         raise AlreadySubmitted("the demographics have already been submitted")

@@ -210,3 +210,57 @@ def test_random_dropout_keeps_every_simulated_group_within_one(tmp_path, questio
     # The same arrivals under the deal-in-turn rule drift: 2 or more apart in over a third of the groups.
     assert sum(gap >= 2 for gap in old_gaps) > len(old_gaps) / 3, Counter(old_gaps)
     print(f"gaps by completions {sorted(Counter(new_gaps).items())}, dealt in turn {sorted(Counter(old_gaps).items())}")
+
+
+@pytest.fixture(scope="module")
+def postgres():
+    from _survey_postgres import postgres_server
+
+    with postgres_server() as server:
+        yield server
+
+
+@pytest.mark.parametrize("backend", ["sqlite", "postgresql"])
+def test_concurrent_assignments_stay_balanced(tmp_path, questionnaire, backend, request):
+    # Twelve respondents of one group submit their demographics at the same moment, each through a store
+    # of its own (as separate server processes would): the assignment reads the group's rows and writes
+    # a slot in one transaction, and the unique slot makes a concurrent twin retry.
+    import threading
+
+    url = (
+        f"sqlite:///{tmp_path / 'race.sqlite'}"
+        if backend == "sqlite"
+        else request.getfixturevalue("postgres").create_database("balance")
+    )
+    with SurveyStore(url, questionnaire, ["screen", "vr"], seed=5) as store:
+        # One complete AB respondent and one active BA first: the least-filled rule counts both.
+        for _ in range(2):
+            token = store.start("web")
+            respondent = store.submit_demographics(token, DEMOGRAPHICS | {"familiarity": "novice"})
+            if respondent.sequence == "AB":
+                finish(store, token, respondent)
+        tokens = [store.start("web") for _ in range(12)]
+        barrier = threading.Barrier(len(tokens))
+        errors = []
+
+        def submit(token):
+            try:
+                with SurveyStore(url, questionnaire, ["screen", "vr"], seed=5) as own:
+                    barrier.wait()
+                    own.submit_demographics(token, DEMOGRAPHICS | {"familiarity": "novice"})
+            except Exception as error:  # reported below, with the backend
+                errors.append(error)
+
+        threads = [threading.Thread(target=submit, args=(t,)) for t in tokens]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join(60)
+        assert not errors, errors
+        people = [store.get(t) for t in tokens]
+        everyone = store.respondents()
+        slots = [r for r in everyone if r.sequence is not None]
+        held = Counter(r.sequence for r in slots)
+    # 14 assigned in all: 7 AB and 7 BA, whichever order the twelve came in.
+    assert len(slots) == 14 and held == {"AB": 7, "BA": 7}
+    assert len({p.code for p in people}) == 12
