@@ -99,6 +99,24 @@ def _owned(path: Path, *, write: bool) -> Protocol:
     return protocol
 
 
+def _check_port(host: str, port: int) -> None:
+    """Refuse a port another program holds, as one line (uvicorn would log it and exit 1)."""
+    import socket
+
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except socket.gaierror as error:
+        raise StudyError(f"--host {host}: {error.strerror or error}") from None
+    family, kind, proto, _, address = infos[0]
+    with socket.socket(family, kind, proto) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind(address)
+        except OSError as error:
+            reason = (error.strerror or str(error)).lower()
+            raise StudyError(f"{host}:{port}: {reason}; choose another --port") from None
+
+
 def cmd_forms(args: argparse.Namespace) -> int:
     from study.commands.survey import write_forms
 
@@ -110,7 +128,9 @@ def cmd_forms(args: argparse.Namespace) -> int:
 def cmd_serve(args: argparse.Namespace) -> int:
     from study.commands.survey import serve
 
-    serve(_owned(args.protocol, write=True), host=args.host, port=args.port)
+    protocol = _owned(args.protocol, write=True)
+    _check_port(args.host, args.port)
+    serve(protocol, host=args.host, port=args.port)
     return 0
 
 

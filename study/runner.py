@@ -367,8 +367,11 @@ def _run_stage(
             "output_hash": digest(outputs),
         }
         (partial / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
-    except BaseException:
+    except BaseException as error:
         shutil.rmtree(partial, ignore_errors=True)
+        if isinstance(error, OSError) and error.filename is None:
+            # A write that failed without naming its file (a full disk): say which stage's folder it was.
+            error.filename = str(output)
         raise
     replace_dir(partial, output)
     return StageReport(stage.name, "ran", seconds, output, len(outputs), summary)

@@ -16,6 +16,7 @@ import errno
 import os
 import pathlib
 import signal
+import socket
 import sqlite3
 import subprocess
 import sys
@@ -123,6 +124,8 @@ def snapshot(folder: Path) -> dict[str, bytes]:
 # text the one error line must contain (the user's own file, line or key).
 Setup = Callable[[Path, pytest.MonkeyPatch, object], tuple[list[object], str]]
 CASES: list = []
+HELD: list[socket.socket] = []
+"""Sockets a case holds open while its command runs; closed after it."""
 
 
 def case(cause: int, *marks: pytest.MarkDecorator) -> Callable[[Setup], Setup]:
@@ -249,7 +252,7 @@ def disk_full_during_a_stage(tmp, monkeypatch, capsys):
         raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr("study.schedule.stage.run", full)
-    return ["run", "p.yaml", "--until", "schedule", "--quiet"], "no space left on device"
+    return ["run", "p.yaml", "--until", "schedule", "--quiet"], f"{tmp / 'runs' / 'tiny' / 'schedule'}: no space left"
 
 
 @case(6)
@@ -283,6 +286,17 @@ def export_onto_a_file_it_did_not_write(tmp, monkeypatch, capsys):
 def serve_on_port_99999(tmp, monkeypatch, capsys):
     write(tmp / "p.yaml", TINY)
     return ["serve", "p.yaml", "--port", "99999"], "--port: port must be 1 to 65535, got 99999"
+
+
+@case(6)
+def serve_on_a_port_in_use(tmp, monkeypatch, capsys):
+    write(tmp / "p.yaml", TINY)
+    holder = socket.socket()
+    holder.bind(("127.0.0.1", 0))
+    holder.listen()
+    HELD.append(holder)
+    port = holder.getsockname()[1]
+    return ["serve", "p.yaml", "--port", port], f"127.0.0.1:{port}: address already in use"
 
 
 # 8. Upper bounds, with the limit in the message.
@@ -479,7 +493,11 @@ def test_refused_with_one_line_and_nothing_changed(setup, tmp_path, monkeypatch,
     capsys.readouterr()
     before = snapshot(tmp_path)
     started = time.perf_counter()
-    status, out, err = cli(capsys, *args)
+    try:
+        status, out, err = cli(capsys, *args)
+    finally:
+        while HELD:
+            HELD.pop().close()
     assert time.perf_counter() - started < 20
     assert status == 2, (status, out, err)
     assert "Traceback" not in err and "Traceback" not in out
