@@ -66,7 +66,7 @@ def _json(path: Path, data: dict[str, Any]) -> None:
 
 def _tsv_text(table: pd.DataFrame, *, header: bool) -> str:
     buffer = io.StringIO()
-    table.to_csv(buffer, sep="\t", index=False, header=header, na_rep="n/a", lineterminator="\n", float_format="%.10g")
+    table.to_csv(buffer, sep="\t", index=False, header=header, na_rep="n/a", lineterminator="\n")
     return buffer.getvalue()
 
 
@@ -552,9 +552,10 @@ def _vr_subject(folder: Path, subject: str, raw: Path, schedule: Any, onset_s: f
     table = pd.DataFrame(
         {
             "latency": np.round(time_s - start, 6),
-            "head_yaw": samples["yaw_deg"].to_numpy(np.float64),
-            "head_pitch": samples["pitch_deg"].to_numpy(np.float64),
-            "head_roll": samples["roll_deg"].to_numpy(np.float64),
+            # (Rounded to the microdegree: the wrapping leaves binary noise in the last digits.)
+            "head_yaw": np.round(samples["yaw_deg"].to_numpy(np.float64), 6),
+            "head_pitch": np.round(samples["pitch_deg"].to_numpy(np.float64), 6),
+            "head_roll": np.round(samples["roll_deg"].to_numpy(np.float64), 6),
         }
     )
     (motion / f"{stem}_motion.tsv").write_text(_tsv_text(table, header=False), encoding="utf-8")
