@@ -765,11 +765,12 @@ class _AscParser:
         except (ValueError, pd.errors.ParserError):
             table = None
         if table is None or len(table) != len(lines):
+            n = len(names)
             for line in lines.tolist():
-                tokens = self.raw[self.starts[line] : self.ends[line]].decode(self.encoding, "replace").split()
-                numbers = [*tokens[:n], *tokens[n + 1 : n + 4]] if len(tokens) >= (n := len(names)) + 5 else []
-                if len(tokens) != len(names) + 5 or not all(t == "." or _is_number(t) for t in numbers):
-                    text = self.raw[self.starts[line] : self.ends[line]].decode(self.encoding, "replace")
+                text = self.raw[self.starts[line] : self.ends[line]].decode(self.encoding, "replace")
+                tokens = text.split()
+                numbers = [*tokens[:n], *tokens[n + 1 : n + 4]]
+                if len(tokens) != n + 5 or not all(t == "." or _is_number(t) for t in numbers):
                     raise self.fail(line, f"sample line is not a {expected}: {text[:80]!r}")
             raise self.fail(int(lines[0]), f"sample lines could not be read as numbers ({expected})")
         return table
