@@ -166,3 +166,31 @@ def test_the_demo_protocols_export_passes_the_validator(repo_root, tmp_path):
     report = _validate(export_bids(protocol, tmp_path / "bids").folder, tmp_path)
     assert [i for i in report["issues"]["issues"] if i["severity"] == "error"] == []
     assert len(report["summary"]["subjects"]) == 8
+
+
+def test_a_binocular_recording_gives_one_physio_file_per_eye(tmp_path):
+    from study.commands.export import _screen_subject
+    from study.ingest.config import ScreenIngestConfig
+    from study.schedule import ScreenScheduleConfig, build_schedule
+
+    source = Path(__file__).parents[1] / "ingest" / "fixtures" / "eyelink" / "eyelink_binocular_example.asc"
+    schedule = build_schedule("screen", ScreenScheduleConfig(scenarios_by_people={2: 2}), 1)
+    _screen_subject(tmp_path, "b1", source, schedule, ScreenIngestConfig(), np.full(schedule.n_frames, -1))
+    recording = read_eyelink(source)
+    beh = tmp_path / "sub-b1" / "beh"
+    for number, eye, error in ((1, "left", 0.41), (2, "right", 0.31)):
+        stem = beh / f"sub-b1_task-screen_recording-eye{number}"
+        sidecar = json.loads(stem.with_name(stem.name + "_physio.json").read_text())
+        assert (sidecar["RecordedEye"], sidecar["AverageCalibrationError"]) == (eye, error)
+        assert "EyeLink Portable Duo" in sidecar["ManufacturersModelName"]
+        physio = _physio(stem.with_name(stem.name + "_physio.tsv.gz"))
+        assert len(physio) == len(recording.samples) == 368
+        np.testing.assert_array_equal(physio[1], recording.samples[f"x_{eye}_px"])
+        np.testing.assert_array_equal(physio[3], recording.samples[f"pupil_{eye}"])
+        events = _physio(stem.with_name(stem.name + "_physioevents.tsv.gz"))
+        mine = recording.events[recording.events["eye"] == eye[0].upper()]
+        assert (events[2] == "fixation").sum() == (mine["kind"] == "fixation").sum()
+    # The file has no frame messages: no frame has an onset, so the events table is empty but for its header.
+    assert (beh / "sub-b1_task-screen_events.tsv").read_text().splitlines() == [
+        "onset\tduration\ttrial_type\tframe\tsituation\tgaze_target"
+    ]
