@@ -146,6 +146,38 @@ def _derivatives(upper: np.ndarray, lower: np.ndarray) -> tuple[np.ndarray, np.n
     return logp, s1, s2
 
 
+def _bound_derivatives(up: np.ndarray, lo: np.ndarray) -> dict[str, np.ndarray]:
+    """Derivatives of log p (p = F(up - e) - F(lo - e)) for the exact gradients of the approximations.
+
+    ``ra``, ``rb``: f(up) / p and f(lo) / p (d log p / d up and -d log p / d lo); ``s1``, ``s2``,
+    ``s3``: the first three derivatives in the shift ``e``; ``s1_u``, ``s1_l``, ``s2_u``, ``s2_l``:
+    the partial derivatives of ``s1`` and ``s2`` in the upper and the lower bound.
+    """
+    sp_u, sp_l = _softplus(up), _softplus(lo)
+    logp = up - sp_u - sp_l + np.log(-np.expm1(lo - up))
+    ra, rb = np.exp(up - 2 * sp_u - logp), np.exp(lo - 2 * sp_l - logp)
+    fu, fl = np.exp(up - sp_u), np.exp(lo - sp_l)  # F(up), F(lo)
+    d1u, d1l = ra * (1 - 2 * fu), rb * (1 - 2 * fl)  # f' / p; the logistic f' = f (1 - 2F)
+    d2u, d2l = ra * (1 - 6 * fu + 6 * fu**2), rb * (1 - 6 * fl + 6 * fl**2)  # f'' / p
+    s1 = rb - ra
+    p2 = d1u - d1l  # (d^2 p / de^2) / p
+    s2 = p2 - s1**2
+    s1_u, s1_l = -d1u - s1 * ra, d1l + s1 * rb
+    s2_u = d2u - p2 * ra - 2 * s1 * s1_u
+    s2_l = -d2l + p2 * rb - 2 * s1 * s1_l
+    return {
+        "ra": ra,
+        "rb": rb,
+        "s1": s1,
+        "s2": s2,
+        "s3": -(s2_u + s2_l),
+        "s1_u": s1_u,
+        "s1_l": s1_l,
+        "s2_u": s2_u,
+        "s2_l": s2_l,
+    }
+
+
 @dataclass
 class _Design:
     """The numbers a fit needs: response codes, design, threshold cells and grouping codes."""
@@ -240,10 +272,9 @@ class _Likelihood:
     def gradient(self, params: np.ndarray) -> np.ndarray | None:
         """The analytic gradient of the negative log-likelihood, where there is one.
 
-        Exact without random effects and for crossed random effects (Laplace); with adaptive
-        quadrature, the gradient with the nodes held where they are (they move with the parameters
-        only through the quadrature's own tiny error), good for the quasi-Newton phase; ``None``
-        for the Laplace approximation of a single random intercept (``nagq=1``).
+        Without random effects, with adaptive quadrature and with crossed random effects
+        (Laplace); ``None`` for the Laplace approximation of a single random intercept
+        (``nagq=1``), which is fitted on finite differences.
         """
         upper, lower = self.bounds(params)
         if self.q == 0:
@@ -253,16 +284,46 @@ class _Likelihood:
             return self._crossed_gradient(params, upper, lower)
         if self.nagq <= 1:
             return None
+        return self._agq_gradient(params, upper, lower)
+
+    def _agq_gradient(self, params: np.ndarray, upper: np.ndarray, lower: np.ndarray) -> np.ndarray | None:
+        """The exact gradient of the adaptive quadrature, the nodes' movement included.
+
+        Per group, ``l = log sum_q exp(c_q + log s + h(u + s x_q))`` with the mode ``u`` (``h'(u) =
+        0``) and ``s = sqrt(2 / D)``, ``D = -h''(u)``: ``dl = sum_q pi_q dh/dpar(u_q) + B du/dpar
+        + C ds/dpar``, ``B = sum_q pi_q h'(u_q)``, ``C = 1 / s + sum_q pi_q h'(u_q) x_q``;
+        ``du/dpar = (dg/dpar) / D`` (``g = h'``) and ``ds/dpar = -s / (2 D) dD/dpar``.
+        """
         sd = float(np.exp(params[-1]))
         if not np.isfinite(self(params)):
             return None
-        at, post = self._nodes, self._posterior  # set by the call above: (groups, nodes)
-        codes = self.d.groups[0]
-        e = sd * at[codes]
+        at, post, mode, curv = self._nodes, self._posterior, self.u[0], self._curv  # set by the call above
+        codes, n_groups = self.d.groups[0], self.d.n_groups[0]
+        e = sd * at[codes]  # (n, nodes)
         ra, rb = self._ratios(upper[:, None] - e, lower[:, None] - e)
         w = post[codes]
-        grad = self._chain(params, (w * ra).sum(axis=1), (w * rb).sum(axis=1))
-        g_sd = np.sum(w * (rb - ra) * e)
+        s1_nodes = rb - ra
+        # h'(u_q) per group and node, its posterior means
+        slope = sd * np.stack([np.bincount(codes, s1_nodes[:, q], n_groups) for q in range(at.shape[1])], 1) - at
+        big_b = (post * slope).sum(axis=1)
+        scale = np.sqrt(2 / curv)
+        big_c = 1 / scale + (post * slope * self.nodes[None, :]).sum(axis=1)
+        # derivatives at the mode
+        b = _bound_derivatives(upper - sd * mode[codes], lower - sd * mode[codes])
+        sum_s1, sum_s2, sum_s3 = (np.bincount(codes, b[k], n_groups) for k in ("s1", "s2", "s3"))
+        # du/dpar picks up the curvature's change through the mode too: one coefficient per group
+        k_s = big_c * scale / (2 * curv)  # C ds/dpar = k_s (sd^2 sum ds2/dpar + sd^3 S3 du/dpar)
+        k_u = (big_b + k_s * sd**3 * sum_s3) / curv  # times dg/dpar
+        ku, ks = k_u[codes], k_s[codes]
+        # per observation: d/d upper and d/d lower of everything the thresholds and beta reach
+        q_upper = (w * ra).sum(axis=1) + ku * sd * b["s1_u"] + ks * sd**2 * b["s2_u"]
+        q_lower = -(w * rb).sum(axis=1) + ku * sd * b["s1_l"] + ks * sd**2 * b["s2_l"]
+        grad = self._chain(params, q_upper, -q_lower)
+        g_sd = (
+            np.sum(w * s1_nodes * e)
+            + np.sum(k_u * (sd * sum_s1 + sd**2 * mode * sum_s2))
+            + np.sum(k_s * (2 * sd**2 * sum_s2 + sd**3 * mode * sum_s3))
+        )
         return -np.r_[grad, g_sd]
 
     def _crossed_gradient(self, params: np.ndarray, upper: np.ndarray, lower: np.ndarray) -> np.ndarray | None:
@@ -280,21 +341,9 @@ class _Likelihood:
         u, index, total, factor = self.u[0], self.index, self.total, self._factor
         scale = sds[:, None]
         e = (u[index] * scale).sum(axis=0)
-        up, lo = upper - e, lower - e
-        sp_u, sp_l = _softplus(up), _softplus(lo)
-        logp = up - sp_u - sp_l + np.log(-np.expm1(lo - up))
-        ra, rb = np.exp(up - 2 * sp_u - logp), np.exp(lo - 2 * sp_l - logp)  # f(U) / p, f(L) / p
-        fu, fl = np.exp(up - sp_u), np.exp(lo - sp_l)  # F(U), F(L)
-        d1u, d1l = ra * (1 - 2 * fu), rb * (1 - 2 * fl)  # f'(U) / p, f'(L) / p
-        d2u, d2l = ra * (1 - 6 * fu + 6 * fu**2), rb * (1 - 6 * fl + 6 * fl**2)  # f'' / p
-        s1 = rb - ra
-        p2 = d1u - d1l  # (d^2 p / de^2) / p
-        s2 = p2 - s1**2
-        # partial derivatives in the upper (U) and lower (L) bound of s1 = d log p / de and s2
-        s1_u, s1_l = -d1u - s1 * ra, d1l + s1 * rb
-        s2_u = d2u - p2 * ra - 2 * s1 * s1_u
-        s2_l = -d2l + p2 * rb - 2 * s1 * s1_l
-        s3 = -(s2_u + s2_l)
+        b = _bound_derivatives(upper - e, lower - e)
+        ra, rb, s1, s2, s3 = b["ra"], b["rb"], b["s1"], b["s2"], b["s3"]
+        s1_u, s1_l, s2_u, s2_l = b["s1_u"], b["s1_l"], b["s2_u"], b["s2_l"]
         inverse = linalg.cho_solve(factor, np.eye(total), check_finite=False)
         lev = sum(sds[k] * sds[m] * inverse[index[k], index[m]] for k in range(self.q) for m in range(self.q))
         own = u[index] * scale  # d e / d log sd_k, per factor k: (q, n)
@@ -357,6 +406,7 @@ class _Likelihood:
         total = _logsumexp_rows(terms)
         self._nodes = at
         self._posterior = np.exp(terms - total[:, None])
+        self._curv = curv
         return float(np.sum(total))
 
     def _crossed(self, upper: np.ndarray, lower: np.ndarray, sds: np.ndarray) -> float:
@@ -561,11 +611,38 @@ def _design(
 
 
 def _start(design: _Design) -> np.ndarray:
-    counts = np.bincount(design.y, minlength=len(design.categories))
-    cumulative = np.cumsum(counts)[:-1] / counts.sum()
-    theta = np.log(cumulative / (1 - cumulative))
-    alpha = np.r_[theta[0], np.log(np.maximum(np.diff(theta), 1e-3))]
-    return np.r_[np.tile(alpha, design.n_cells), np.zeros(design.x.shape[1]), np.zeros(len(design.groups))]
+    """Starting values: each threshold cell's empirical logits, its missing categories at their limits.
+
+    A cell without the bottom categories has its first thresholds at -infinity, without the top
+    ones its last at +infinity, without a middle one two thresholds equal: those are the maximum,
+    so they start (and, held by the optimiser's bounds, stay) at the limits, and the rest has a
+    finite optimum that L-BFGS-B reaches in tens of steps instead of crawling off to infinity.
+    """
+    k = design.n_thresholds
+    alphas = []
+    for c in range(design.n_cells):
+        counts = np.bincount(design.y[design.cells == c], minlength=k + 1)
+        seen = np.flatnonzero(counts)
+        cumulative = np.cumsum(counts)[:-1] / counts.sum()
+        alpha = np.empty(k)
+        theta_prev = None
+        for j in range(k):
+            if j < seen[0] or j >= seen[-1]:
+                # -inf below the lowest category seen, +inf from the highest on
+                if j == 0:
+                    alpha[j] = _LIMIT_FIRST[0] if j < seen[0] else _LIMIT_FIRST[1]
+                elif j == seen[-1]:
+                    alpha[j] = _LIMIT_LOG_STEP[1]
+                else:
+                    alpha[j] = _LIMIT_LOG_STEP[0]
+            elif j > 0 and counts[j] == 0:
+                alpha[j] = _LIMIT_LOG_STEP[0]  # an empty middle category: equal to the threshold below
+            else:
+                theta = float(np.log(cumulative[j] / (1 - cumulative[j])))
+                alpha[j] = theta if j == 0 else np.log(max(theta - theta_prev, 1e-3))
+            theta_prev = alpha[0] if j == 0 else theta_prev + np.exp(alpha[j])
+        alphas.append(alpha)
+    return np.r_[np.concatenate(alphas), np.zeros(design.x.shape[1]), np.zeros(len(design.groups))]
 
 
 def _forward_gradient(f, x: np.ndarray) -> np.ndarray:
@@ -583,41 +660,57 @@ def _forward_gradient(f, x: np.ndarray) -> np.ndarray:
 def _optimise(nll: _Likelihood, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """BFGS to near the optimum, then Newton steps; returns the optimum and the Hessian there (for the SEs).
 
-    The gradient is exact without random effects and for the crossed Laplace fit: Newton then
-    uses it and the Hessian is its numerical Jacobian. With adaptive quadrature the analytic
-    gradient holds the nodes still; BFGS uses it, Newton central differences of the objective,
-    and the Hessian is statsmodels' ``approx_hess3`` of the objective.
+    Where the objective has an analytic gradient (no random effects, adaptive quadrature, crossed
+    Laplace) BFGS and Newton use it and the Hessian is its numerical Jacobian; otherwise (a single
+    random intercept by Laplace) finite differences, and statsmodels' ``approx_hess3``.
     """
-    analytic = nll.gradient(start) is not None
-    exact = analytic and nll.q != 1
+    exact = nll.gradient(start) is not None
 
     def jac(x: np.ndarray) -> np.ndarray:
-        g = nll.gradient(x) if analytic else None
+        g = nll.gradient(x) if exact else None
         return g if g is not None else _forward_gradient(nll, x)
 
     def exact_gradient(x: np.ndarray) -> np.ndarray:
         g = nll.gradient(x) if exact else None
         return g if g is not None else _gradient(nll, x)
 
-    def hessian(x: np.ndarray, final: bool) -> np.ndarray:
-        if exact or (analytic and not final):
-            # the gradient differenced once more: exact, or (frozen nodes) close enough to steer Newton
-            hess = optimize.approx_fprime(x, jac, 1e-6 * np.maximum(1.0, np.abs(x)))
-            return (hess + hess.T) / 2
-        return approx_hess3(x, nll)
+    def hessian(x: np.ndarray) -> np.ndarray:
+        if not exact:
+            return approx_hess3(x, nll)
+        # central differences of the exact gradient: good to ~1e-9
+        steps = 1e-5 * np.maximum(1.0, np.abs(x))
+        columns = []
+        for i, h in enumerate(steps):
+            up, down = x.copy(), x.copy()
+            up[i] += h
+            down[i] -= h
+            columns.append((exact_gradient(up) - exact_gradient(down)) / (2 * h))
+        hess = np.column_stack(columns)
+        return (hess + hess.T) / 2
 
-    result = optimize.minimize(nll, start, jac=jac, method="BFGS", options={"gtol": 1e-5, "maxiter": 1000})
+    lower, upper = _limits(nll)
+    result = optimize.minimize(
+        nll,
+        np.clip(start, lower, upper),
+        jac=jac,
+        method="L-BFGS-B",
+        bounds=optimize.Bounds(lower, upper),
+        options={"gtol": 1e-6, "ftol": 1e-14, "maxiter": 1000},
+    )
     x = start_x = result.x
-    hess = hessian(x, final=False)
+    # a parameter held at its limit (an estimate running off to infinity) stays there; Newton moves the rest
+    free = (x > lower + 1e-7) & (x < upper - 1e-7)
+    hess = hessian(x)
     fx = nll(x)
-    for _ in range(10):
+    for _ in range(10 if free.any() else 0):
         try:
-            step = np.linalg.solve(hess, exact_gradient(x))
+            step = np.zeros_like(x)
+            step[free] = np.linalg.solve(hess[np.ix_(free, free)], exact_gradient(x)[free])
         except np.linalg.LinAlgError:
             break
         if not np.all(np.isfinite(step)):
             break
-        trial = x - step
+        trial = np.clip(x - step, lower, upper)
         f_trial = nll(trial)
         if not f_trial <= fx + 1e-12 * max(1.0, abs(fx)):
             break
@@ -627,7 +720,25 @@ def _optimise(nll: _Likelihood, start: np.ndarray) -> tuple[np.ndarray, np.ndarr
     # the SEs from the Hessian of the marginal log-likelihood itself, at the optimum
     if exact and np.max(np.abs(x - start_x)) < 1e-8:
         return x, hess
-    return x, hessian(x, final=True)
+    return x, hessian(x)
+
+
+# Where the optimiser stops an estimate that runs off to infinity (a cell without a category): a
+# category probability of e^-30 (1e-13) or a shift of 40 on the logit scale, the likelihood then
+# within ~1e-11 of its supremum. SDs stop at e^-20 (no variance) and e^5.
+_LIMIT_FIRST, _LIMIT_LOG_STEP, _LIMIT_BETA, _LIMIT_LOG_SD = (-40.0, 40.0), (-30.0, 4.0), (-40.0, 40.0), (-20.0, 5.0)
+
+
+def _limits(nll: _Likelihood) -> tuple[np.ndarray, np.ndarray]:
+    per_cell = [_LIMIT_FIRST] + [_LIMIT_LOG_STEP] * (nll.k - 1)
+    pairs = per_cell * nll.d.n_cells + [_LIMIT_BETA] * nll.p + [_LIMIT_LOG_SD] * nll.q
+    lower, upper = np.array(pairs, dtype=float).T
+    return lower, upper
+
+
+def _at_limit(nll: _Likelihood, x: np.ndarray) -> np.ndarray:
+    lower, upper = _limits(nll)
+    return (x <= lower + 1e-6) | (x >= upper - 1e-6)
 
 
 def _fit(
@@ -693,8 +804,7 @@ def _fit(
     labels = [*term_names, *(f"sd_{g}" for g in design.group_names)]
     loglik = -nll(x)
     max_grad = float(np.max(np.abs(grad))) if len(grad) else 0.0
-    # an estimate running off to infinity (an empty category in a cell) shows as a flat, huge parameter
-    boundary = bool(np.any(np.abs(x[:n_alpha]) > 15) or np.any(np.abs(beta) > 15))
+    boundary = bool(np.any(_at_limit(nll, x)[: n_alpha + p]))
     return ClmmResult(
         coefficients=table,
         random=random,
