@@ -28,8 +28,16 @@ QC = "qc.csv"
 PUBLISHES = (
     Published("<e>/raw/", "the device files: simulated ASC or headset CSV, or copies of the recorded ones"),
     Published(f"<e>/{PARTICIPANTS}", "one row per participant: " + ", ".join(PARTICIPANT_COLUMNS)),
-    Published(f"<e>/{LABELS}", "participants x frames, int8 target index, -1 excluded"),
-    Published(f"<e>/{QC}", "one row per participant: study.participants.QC_COLUMNS plus label_<target>"),
+    Published(
+        f"<e>/{LABELS}",
+        "participants x frames, int8 target index, -1 excluded; a row for every participant, load_labels "
+        "gives the analysed ones",
+    ),
+    Published(
+        f"<e>/{QC}",
+        "one row per participant: study.participants.QC_COLUMNS, the calibration columns per recorded eye "
+        "(screen), label_<target>",
+    ),
 )
 
 
