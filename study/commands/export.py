@@ -444,7 +444,11 @@ def _screen_subject(
 
 
 def _frame_onsets_s(recording: Any, schedule: Any, ingest_config: Any, zero_ms: float) -> np.ndarray:
-    """Each stimulus frame's onset in seconds after the recording's first sample (NaN if no message shows it)."""
+    """Each stimulus frame's onset in seconds after the recording's first sample.
+
+    From the frame-sync messages; a frame without one between two that have one is interpolated,
+    one before the first or after the last message is NaN (and left out of the events file).
+    """
     sync = recording.frame_sync
     if ingest_config.video is not None and len(sync):
         sync = sync[sync["video"] == ingest_config.video]
@@ -455,6 +459,11 @@ def _frame_onsets_s(recording: Any, schedule: Any, ingest_config: Any, zero_ms: 
         # A frame shown twice (a repeated message) starts at its first message.
         first = pd.Series(sync["time_ms"].to_numpy(np.float64)[ok]).groupby(frame[ok]).min()
         onsets[first.index.to_numpy()] = (first.to_numpy() - zero_ms) / 1000.0
+        # A frame without its own message lies between its neighbours' (as the framing places it).
+        known = np.flatnonzero(np.isfinite(onsets))
+        if len(known) > 1:
+            inside = np.arange(known[0], known[-1] + 1)
+            onsets[inside] = np.interp(inside, known, onsets[known])
     return onsets
 
 

@@ -194,3 +194,15 @@ def test_a_binocular_recording_gives_one_physio_file_per_eye(tmp_path):
     assert (beh / "sub-b1_task-screen_events.tsv").read_text().splitlines() == [
         "onset\tduration\ttrial_type\tframe\tsituation\tgaze_target"
     ]
+
+
+def test_frame_onsets_come_from_the_sync_messages_and_fill_the_frames_between():
+    from types import SimpleNamespace
+
+    from study.commands.export import _frame_onsets_s
+    from study.ingest.config import ScreenIngestConfig
+
+    # Frames 1, 2, 4, 5 (numbered from 1) have messages; frame 3 lies halfway; the sixth has none after it.
+    sync = pd.DataFrame({"frame": [1, 2, 4, 5], "time_ms": [1000.0, 1042.0, 1126.0, 1167.0], "video": "a.mp4"})
+    onsets = _frame_onsets_s(SimpleNamespace(frame_sync=sync), SimpleNamespace(n_frames=6), ScreenIngestConfig(), 990)
+    np.testing.assert_allclose(onsets, [0.010, 0.052, 0.094, 0.136, 0.177, np.nan])
