@@ -28,7 +28,10 @@ class RecordedFile(StrictModel):
     """One participant's recording, copied into the stage's ``raw/`` folder and ingested."""
 
     id: ParticipantId = Field(description="Participant id, used in participants.csv, qc.csv and the dataset.")
-    path: InputFile = Field(description="The recording: an EyeLink ASC file (screen) or a headset CSV (VR).")
+    path: InputFile = Field(
+        description="The recording: an EyeLink ASC file or the plain gaze CSV (screen; told apart by the suffix, "
+        "docs/formats.md), or a headset CSV (VR)."
+    )
     sex: Literal["m", "f"] | None = Field(None, description="Optional metadata: m or f.")
     age_y: Annotated[float, Field(gt=0, lt=130)] | None = Field(None, description="Optional metadata: age in years.")
     onset_s: float = Field(
@@ -235,7 +238,10 @@ class _ParticipantsSection(StrictModel):
 class ScreenParticipantsConfig(_ParticipantsSection):
     """Participants of the screen experiment (EyeLink ASC recordings)."""
 
-    pattern: str = Field("*.asc", description="Glob of recordings in folder; each file's stem is its participant id.")
+    pattern: str = Field(
+        "*.asc",
+        description="Glob of recordings in folder; each file's stem is its participant id (*.csv for plain gaze CSVs).",
+    )
     group: GroupConfig = Field(default_factory=_screen_group, description="Metadata of simulated participants.")
     simulation: ScreenSimulationConfig = Field(default_factory=ScreenSimulationConfig)
 
