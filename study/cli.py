@@ -318,8 +318,8 @@ def describe_os_error(error: OSError) -> str:
     --------
     >>> describe_os_error(PermissionError(13, "Permission denied", "runs/demo"))
     'runs/demo: permission denied'
-    >>> describe_os_error(OSError(28, "No space left on device"))
-    'no space left on device'
+    >>> describe_os_error(OSError(36, "File name too long", "x" * 300)).split(": ", 1)[1]
+    'file name too long (a file or folder name may have at most 255 bytes)'
     """
     reason = error.strerror or (os.strerror(error.errno) if error.errno else None) or str(error) or type(error).__name__
     reason = reason[:1].lower() + reason[1:]
