@@ -94,6 +94,6 @@ def postgres_server() -> Iterator[PostgresServer]:
         started = True
         yield PostgresServer(folder, port)
     finally:
-        if started:
-            run(str(binaries / "pg_ctl"), "-D", str(data), "-m", "fast", "-w", "-t", "60", "stop")
+        if started:  # immediate: no shutdown checkpoint, the folder is removed anyway
+            run(str(binaries / "pg_ctl"), "-D", str(data), "-m", "immediate", "-w", "-t", "60", "stop")
         shutil.rmtree(folder, ignore_errors=True)
