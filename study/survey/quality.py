@@ -35,16 +35,16 @@ FLAGS = ("attention_failed", "too_fast", "straightlined")
 
 
 def failed_checks(questionnaire: Questionnaire, quality: Mapping[str, Any] | None) -> list[str]:
-    """The attention checks a respondent answered otherwise than instructed (an unanswered one counts as failed).
+    """The attention checks a respondent answered otherwise than instructed.
 
-    Only the checks of pages the respondent has submitted count.
+    Only the checks answered count: a respondent imported from a form tool
+    that did not show them has none, and fails none.
     """
     answers = (quality or {}).get("checks", {})
-    seconds = (quality or {}).get("seconds", {})
     return [
         check.id
         for check in questionnaire.attention_checks
-        if f"video{check.video}" in seconds and answers.get(check.id) != check.expect
+        if check.id in answers and answers[check.id] != check.expect
     ]
 
 

@@ -673,7 +673,10 @@ class SurveyStore:
             if respondent.step < position:
                 raise NotYet(f"please answer the questions about video {respondent.step} first")
             order = respondent.permutations[position - 1]
-            checks = [c.id for c in self.questionnaire.checks_of(position)]
+            # A form tool's export has no columns for the checks (the printed forms do not show them).
+            checks = [
+                c.id for c in self.questionnaire.checks_of(position) if respondent.source != "import" or c.id in form
+            ]
             scores = parse_ratings(self.questionnaire, [*order, *checks], form, allowed=allowed)
             now = self._now()
             last = position == len(respondent.conditions)

@@ -32,8 +32,13 @@ def make_mp4(path: Path, colour: tuple[int, int, int], frames: int = 8) -> Path:
     return path
 
 
-def write_protocol(folder: Path, survey: str = "", robot_dir: Path | None = None, name: str = "t") -> Path:
-    """A small protocol in ``folder`` whose runs go to ``folder/runs``; copies the robot folder in."""
+def write_protocol(
+    folder: Path, survey: str = "", robot_dir: Path | None = None, name: str = "t", questionnaire: Path | None = None
+) -> Path:
+    """A small protocol in ``folder`` whose runs go to ``folder/runs``; copies the robot folder in.
+
+    ``survey`` is YAML added to the survey section; ``questionnaire`` replaces the paper's.
+    """
     import shutil
 
     text = textwrap.dedent(
@@ -44,7 +49,7 @@ def write_protocol(folder: Path, survey: str = "", robot_dir: Path | None = None
         experiments:
           screen: {{}}
         survey:
-          questionnaire: {QUESTIONNAIRE}
+          questionnaire: {questionnaire or QUESTIONNAIRE}
           respondents: {{experts: 2, novices: 4}}
         """
     ) + textwrap.indent(textwrap.dedent(survey), "  ")

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import re
 import sqlite3
-import textwrap
 import warnings
 from contextlib import closing
 from pathlib import Path
@@ -40,10 +39,7 @@ def recruit_protocol(tmp_path: Path, videos_dir: Path, web: str = "", checks: bo
         ]
         questionnaire = tmp_path / "checked.yaml"
         questionnaire.write_text(yaml.safe_dump(data, allow_unicode=True))
-    path = write_protocol(tmp_path, robot_dir=videos_dir)
-    text = path.read_text().replace(f"questionnaire: {QUESTIONNAIRE}", f"questionnaire: {questionnaire}")
-    path.write_text(text + textwrap.indent(textwrap.dedent(web), "  "))
-    return path
+    return write_protocol(tmp_path, web, robot_dir=videos_dir, questionnaire=questionnaire)
 
 
 @pytest.fixture
@@ -219,3 +215,28 @@ def test_the_language_comes_from_the_link_or_the_browser(make_client):
     assert bad.status_code == 400 and 'dir="rtl"' in bad.text and "لطفاً به این پرسش پاسخ دهید" in bad.text
     refused = client.post("/start", data={"lang": "fa"})
     assert refused.status_code == 400 and "کادر را علامت بزنید" in refused.text
+
+
+def test_checks_are_required_on_the_web_but_not_of_a_form_tools_export(tmp_path, questionnaire):
+    from study.survey import SurveyStore, assign
+    from study.survey.instrument import Questionnaire
+    from study.survey.quality import failed_checks
+    from study.survey.validation import FormError
+
+    check = {"id": "ac1", "text": "Choose disagree.", "expect": 2, "video": 1, "after": 3}
+    checked = Questionnaire.model_validate(questionnaire.model_dump() | {"attention_checks": [check]})
+    assert checked.shown(["s1", "s2", "s3", "s4"], 1) == ["s1", "s2", "s3", "ac1", "s4"]
+    assert checked.shown(["s1", "s2"], 2) == ["s1", "s2"]
+    with SurveyStore(f"sqlite:///{tmp_path / 'c.sqlite'}", checked, ["screen", "vr"], seed=1) as store:
+        web = store.start("web")
+        r = store.submit_demographics(web, ABOUT)
+        with pytest.raises(FormError) as error:
+            store.submit_ratings(web, 1, dict.fromkeys(r.permutations[0], "3"))
+        assert error.value.problems == {"ac1": "please choose an answer"}
+        r = store.submit_ratings(web, 1, dict.fromkeys(r.permutations[0], "3") | {"ac1": "4"})
+        assert r.quality["checks"] == {"ac1": 4} and failed_checks(checked, r.quality) == ["ac1"]
+        planned = assign("N01", "novice", 0, ["screen", "vr"], checked.item_ids, seed=1)
+        imported = store.start("import", planned)
+        r = store.submit_demographics(imported, ABOUT)
+        r = store.submit_ratings(imported, 1, dict.fromkeys(r.permutations[0], "3"))
+        assert failed_checks(checked, r.quality) == []

@@ -7,7 +7,6 @@ import json
 import shutil
 import sqlite3
 from contextlib import closing
-from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -217,10 +216,10 @@ def test_web_database_key_accepts_a_path_or_a_url(tmp_path):
 def test_questionnaire_that_lacks_a_group_is_refused(tmp_path):
     q = QUESTIONNAIRE.read_text().replace("      - {value: novice", "      - {value: beginner")
     (tmp_path / "q.yaml").write_text(q)
-    protocol = load_protocol(write_protocol(tmp_path, f"questionnaire: {tmp_path / 'q.yaml'}\n"))
+    # Refused when the protocol loads (the questionnaire is checked with it), before anything runs.
     with pytest.raises(ProtocolError, match=r"q\.yaml: group_by: question 'familiarity' needs an option 'novice'"):
-        run_protocol(protocol, only="survey", stages=_survey_only())
-    assert Path(protocol.run_dir).is_dir()
+        run_protocol(load_protocol(write_protocol(tmp_path, questionnaire=tmp_path / "q.yaml")), stages=_survey_only())
+    assert not (tmp_path / "runs").exists()
 
 
 def _survey_only():
