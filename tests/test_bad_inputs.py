@@ -526,38 +526,45 @@ NEW_OK = {"runs", "runs/tiny", "runs/tiny/.lock", "runs/tiny/run.json", "runs/ti
 
 def test_the_table_covers_every_root_cause():
     causes = {param.id.split("-")[0] for param in CASES}
-    # 7 (Ctrl-C) needs a real process: test_ctrl_c_while_the_parser_is_built, test_ctrl_c_during_a_stage.
+    # 7 (Ctrl-C) needs a real process: test_ctrl_c_while_the_parser_is_built and
+    # test_ctrl_c_during_a_stage (in-process), test_ctrl_c_in_a_real_process_exits_130 (slow).
     assert causes | {"c7"} == {f"c{i}" for i in range(1, 14)}
 
 
 # ---------------------------------------------------------------- Ctrl-C (root cause 7)
 
 CTRL_C = """\
-import os, signal, sys, threading, time
+import os, signal, sys
 import study.cli
-def interrupt():
-    time.sleep(float(sys.argv[1]))
-    os.kill(os.getpid(), signal.SIGINT)
-threading.Thread(target=interrupt, daemon=True).start()
+
+class InterruptOnImport:
+    # Ctrl-C (a real SIGINT) at the moment the command imports this module.
+    def find_spec(self, name, path=None, target=None):
+        if name == sys.argv[1]:
+            os.kill(os.getpid(), signal.SIGINT)
+        return None
+
+sys.meta_path.insert(0, InterruptOnImport())
 sys.exit(study.cli.main(sys.argv[2:]))
 """
 
 
-@pytest.mark.parametrize("delay", [0.0, 0.05])
-def test_ctrl_c_while_the_parser_is_built(tmp_path, delay):
-    # The stage configs are imported while the parser is built: Ctrl-C there is one line and 130 too.
+@pytest.mark.parametrize(
+    "module",
+    # Both are imported while the parser is built (it lists the stages), the first second of every command.
+    ["study.runner", "study.analysis.plan"],
+)
+def test_ctrl_c_while_the_parser_is_built(tmp_path, module):
     write(tmp_path / "p.yaml", TINY)
     result = subprocess.run(
-        [sys.executable, "-c", CTRL_C, str(delay), "validate", "p.yaml"],
+        [sys.executable, "-c", CTRL_C, module, "validate", "p.yaml"],
         capture_output=True,
         text=True,
         cwd=tmp_path,
         timeout=120,
     )
-    if result.returncode == 0:
-        pytest.fail("the command finished before the interrupt")
-    assert result.returncode == 130, result.stderr
-    assert result.stderr == "study: interrupted\n"
+    assert (result.returncode, result.stderr) == (130, "study: interrupted\n")
+    assert result.stdout == ""
 
 
 def test_ctrl_c_during_a_stage(tmp_path, monkeypatch, capsys):
