@@ -27,6 +27,7 @@ import fcntl
 import importlib
 import json
 import logging
+import os
 import shutil
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -412,14 +413,23 @@ def claim_run_dir(protocol: Protocol, *, take_over: bool = False, write: bool = 
         previous = None
     except (OSError, ValueError):
         previous = {}
-    owner = previous.get("protocol") if isinstance(previous, dict) else None
-    if owner is not None and owner != str(protocol.source) and not take_over:
+    previous = previous if isinstance(previous, dict) else {}
+    owner = previous.get("protocol")
+    # Relative to the run folder too: a project folder moved or cloned elsewhere is still the same study.
+    relative = os.path.relpath(protocol.source, protocol.run_dir)
+    same = owner is None or owner == str(protocol.source) or previous.get("protocol_relative") == relative
+    if not same and not take_over:
         raise StudyError(
             f"{protocol.source}: its run folder {protocol.run_dir} was made by another protocol file with the "
             f"same name {protocol.name!r}, {owner} (seed {previous.get('seed')}); give this protocol another "
             f"name, or take the folder over with `study run {protocol.source} --force`"
         )
-    mine = {"name": protocol.name, "protocol": str(protocol.source), "seed": protocol.seed}
+    mine = {
+        "name": protocol.name,
+        "protocol": str(protocol.source),
+        "protocol_relative": relative,
+        "seed": protocol.seed,
+    }
     if write and previous != mine:
         protocol.run_dir.mkdir(parents=True, exist_ok=True)
         partial = record.with_name(f".{RUN_RECORD}.partial")

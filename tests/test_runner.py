@@ -126,7 +126,12 @@ def test_force_all_and_force_outside_the_selection(protocol):
 def test_a_run_folder_belongs_to_one_protocol_file(protocol, tmp_path):
     run_protocol(protocol, until="first", stages=stages())
     record = json.loads((protocol.run_dir / "run.json").read_text())
-    assert record == {"name": "tiny", "protocol": str(tmp_path / "tiny.yaml"), "seed": 11}
+    assert record == {
+        "name": "tiny",
+        "protocol": str(tmp_path / "tiny.yaml"),
+        "protocol_relative": "../../tiny.yaml",
+        "seed": 11,
+    }
     copy = tmp_path / "copy.yaml"
     copy.write_text(PROTOCOL.replace("seed: 11", "seed: 12"))
     other = load_protocol(copy)
@@ -141,6 +146,17 @@ def test_a_run_folder_belongs_to_one_protocol_file(protocol, tmp_path):
     assert json.loads((protocol.run_dir / "run.json").read_text())["seed"] == 12
     with pytest.raises(StudyError, match="copy.yaml"):
         run_protocol(protocol, until="first", stages=stages())
+
+
+def test_a_moved_study_folder_keeps_its_run_folder(protocol, tmp_path):
+    run_protocol(protocol, stages=stages())
+    moved = tmp_path / "elsewhere"
+    moved.mkdir()
+    for name in ("tiny.yaml", "runs"):
+        (tmp_path / name).rename(moved / name)
+    reports = run_protocol(load_protocol(moved / "tiny.yaml"), stages=stages())
+    assert [r.status for r in reports] == ["skipped", "skipped"]
+    assert json.loads((moved / "runs" / "tiny" / "run.json").read_text())["protocol"] == str(moved / "tiny.yaml")
 
 
 def test_runs_path_naming_a_file_is_refused(tmp_path):
