@@ -15,16 +15,17 @@ so a rerun of the survey stage cannot replace collected answers.
 
 from __future__ import annotations
 
+import datetime
 import os
-import secrets
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from study._files import atomic_dir, check_output_dir, check_output_file
-from study.errors import DataError
+from study.errors import DataError, ProtocolError
 from study.protocol import Protocol
 from study.robot.files import BLINDING, Video, read_blinding
 from study.runner import stage_dir, stage_seed
+from study.survey.export import ExportSettings, public_table
 from study.survey.forms import write_forms as write_form_files
 from study.survey.importer import import_csv
 from study.survey.plan import load_survey, planned
@@ -33,14 +34,20 @@ from study.survey.storage import SurveyStore, database_exists, database_url, dis
 if TYPE_CHECKING:  # starlette is imported only by the commands that build the app
     from starlette.applications import Starlette
 
+    from study.survey.instrument import Questionnaire
+    from study.survey.panels import SurveyOptions
+    from study.survey.security import Limits
+
 __all__ = [
     "admin_token",
     "build_app",
     "export_responses",
+    "forget_panel_links",
     "import_responses",
     "open_web_store",
     "serve",
     "web_database",
+    "withdraw_respondent",
     "write_forms",
 ]
 
@@ -84,7 +91,16 @@ def open_web_store(protocol: Protocol, videos: dict[str, Video] | None = None, m
             f"{display_url(url)}: no survey database yet; `study serve` or `study responses import` creates it"
         )
     names = {c: v.name for c, v in videos.items()} if videos else None
-    return SurveyStore(url, load_survey(config), config.conditions, stage_seed(protocol, "survey"), videos=names)
+    return SurveyStore(
+        url,
+        load_survey(config),
+        config.conditions,
+        stage_seed(protocol, "survey"),
+        videos=names,
+        active_timeout=datetime.timedelta(minutes=config.web.active_timeout_min),
+        quotas=config.web.quotas,
+        quota_total=config.web.quota_total,
+    )
 
 
 def write_forms(protocol: Protocol, output: Path | None = None, *, force: bool = False) -> Path:
@@ -126,13 +142,47 @@ def write_forms(protocol: Protocol, output: Path | None = None, *, force: bool =
 def admin_token(protocol: Protocol) -> tuple[str, bool]:
     """The admin token (environment, then protocol) and whether it was configured.
 
-    Without either, a random token is made for this server's lifetime.
+    Without either, a random token of 32 characters is made for this server's lifetime.
+
+    Raises
+    ------
+    ProtocolError
+        If the environment variable holds fewer than 20 characters (the
+        protocol's own ``survey.web.admin_token`` is checked when it is loaded).
     """
+    from study.survey.security import MIN_ADMIN_TOKEN, new_admin_token
+
     web = protocol.survey.web
-    token = os.environ.get(web.admin_token_env) or web.admin_token
+    from_env = os.environ.get(web.admin_token_env)
+    if from_env is not None and len(from_env.strip()) < MIN_ADMIN_TOKEN:
+        raise ProtocolError(
+            f"{web.admin_token_env}: the admin token must have at least {MIN_ADMIN_TOKEN} characters, "
+            f"got {len(from_env.strip())}; e.g. python -c 'import secrets; print(secrets.token_urlsafe(24))'"
+        )
+    token = (from_env or "").strip() or web.admin_token
     if token:
         return token, True
-    return secrets.token_urlsafe(18), False
+    return new_admin_token(), False
+
+
+def server_limits(protocol: Protocol) -> Limits:
+    """The server's limits from ``survey.web.limits``."""
+    from study.survey.security import Limits
+
+    limits = protocol.survey.web.limits
+    return Limits(
+        max_body_bytes=limits.max_body_kb * 1024,
+        body_timeout_s=limits.body_timeout_s,
+        header_timeout_s=limits.header_timeout_s,
+        max_connections=limits.max_connections,
+        starts_per_minute=limits.starts_per_minute,
+        admin_failures_per_minute=limits.admin_failures_per_minute,
+    )
+
+
+def export_settings(protocol: Protocol) -> ExportSettings:
+    """What the exports reveal, from ``survey.export``."""
+    return ExportSettings(**protocol.survey.export.model_dump())
 
 
 def build_app(protocol: Protocol, token: str | None = None) -> Starlette:
@@ -165,7 +215,28 @@ def build_app(protocol: Protocol, token: str | None = None) -> Starlette:
             f"render them first with `study run {source} --until robot`"
         )
     store = open_web_store(protocol, videos)
-    return create_app(store, videos, token or admin_token(protocol)[0])
+    return create_app(
+        store,
+        videos,
+        token or admin_token(protocol)[0],
+        server_limits(protocol),
+        export_settings(protocol),
+        survey_options(protocol, store.questionnaire),
+    )
+
+
+def survey_options(protocol: Protocol, questionnaire: Questionnaire) -> SurveyOptions:
+    """What the web app takes of ``survey.web``: the panel, watch-to-end, and the instrument's translations."""
+    from study.survey.i18n import load_translations
+    from study.survey.panels import SurveyOptions
+
+    web = protocol.survey.web
+    return SurveyOptions(
+        panel=web.panel,
+        watch_to_end=web.watch_to_end,
+        translations=load_translations(protocol.survey.questionnaire, questionnaire),
+        timeout_min=web.active_timeout_min,
+    )
 
 
 def serve(protocol: Protocol, host: str = "127.0.0.1", port: int = 8000) -> None:
@@ -174,23 +245,25 @@ def serve(protocol: Protocol, host: str = "127.0.0.1", port: int = 8000) -> None
     Respondents start at ``http://HOST:PORT/``; the researcher's overview is
     ``/admin`` and the long export ``/admin/responses.csv`` (admin token
     needed: ``survey.web.admin_token`` or the variable named by
-    ``survey.web.admin_token_env``; without either a random one is printed).
+    ``survey.web.admin_token_env``; without either a random one is printed,
+    on its own line, never in a URL). The server's limits are
+    ``survey.web.limits``; docs/deployment.md shows it behind a TLS proxy.
     """
-    import uvicorn
+    from study.survey.server import run
 
     token, configured = admin_token(protocol)
     app = build_app(protocol, token)
     variable = protocol.survey.web.admin_token_env
     print(f"survey: http://{host}:{port}/  (answers go to {display_url(web_database(protocol))})", flush=True)
     if configured:
-        print(f"admin:  http://{host}:{port}/admin  (token from {variable} or the protocol)", flush=True)
-    else:
         print(
-            f"admin:  http://{host}:{port}/admin?token={token}  (random token for this run; set "
-            f"{variable} to choose one)",
-            flush=True,
+            f"admin:  http://{host}:{port}/admin  (log in with the token from {variable} or the protocol)", flush=True
         )
-    uvicorn.run(app, host=host, port=port, log_level="info", access_log=False)
+    else:
+        print(f"admin:  http://{host}:{port}/admin  (log in with this run's random token below; set", flush=True)
+        print(f"        {variable} to choose one)", flush=True)
+        print(f"admin token: {token}", flush=True)
+    run(app, host, port, server_limits(protocol))
 
 
 def export_responses(protocol: Protocol, output: Path | None = None, *, force: bool = False) -> Path:
@@ -225,7 +298,8 @@ def export_responses(protocol: Protocol, output: Path | None = None, *, force: b
         output = check_output_file(output, "study responses export", "respondent,source,", force=force)
     output = Path(output) if output is not None else protocol.run_dir / "web_responses.csv"
     with open_web_store(protocol, must_exist=True) as store:
-        return write_csv_atomically(store.long_table(), output)
+        table = public_table(store.long_table(), store.questionnaire, export_settings(protocol))
+    return write_csv_atomically(table, output)
 
 
 def import_responses(protocol: Protocol, file: Path) -> int:
@@ -255,3 +329,70 @@ def import_responses(protocol: Protocol, file: Path) -> int:
     with open_web_store(protocol, _videos(protocol)) as store:
         assignments = {a.code: a for a in planned(config, store.questionnaire, stage_seed(protocol, "survey"))}
         return import_csv(store, Path(file), config.import_, assignments)
+
+
+WITHDRAWALS_LOG = "withdrawals.log"
+"""The run folder's record of withdrawals: when, and what was redone; never who."""
+
+
+def withdraw_respondent(protocol: Protocol, code: str) -> list[str]:
+    """``study responses withdraw PROTOCOL CODE``: delete a respondent everywhere, at their request.
+
+    The respondent (by respondent code, or by the panel's participant id) is
+    deleted from the web database with their answers and panel link; the
+    default export ``<runs>/<name>/web_responses.csv``, if there is one, is
+    written again without them; the survey and analysis stages are rerun if
+    they have run, so that their copies (``responses.sqlite``,
+    ``responses.csv``, ``quality.csv``, the tables) no longer hold them. The
+    act is logged in ``<runs>/<name>/withdrawals.log`` with its time and what
+    was redone, without the code or anything else about the respondent.
+
+    Parameters
+    ----------
+    protocol : Protocol
+        The loaded protocol.
+    code : str
+        The respondent code (as on the thanks page) or the panel's participant id.
+
+    Returns
+    -------
+    list of str
+        What was done, one line each (for the command to print).
+
+    Raises
+    ------
+    DataError
+        If there is no web database, or nobody in it has that code.
+    """
+    from study.runner import run_protocol
+
+    with open_web_store(protocol, must_exist=True) as store:
+        withdrawn = store.withdraw(code.strip())
+        if withdrawn is None:
+            raise DataError(f"{display_url(store.url)}: no respondent with code or panel id {code.strip()!r}")
+    done = ["deleted from the web database (answers, panel link, respondent)"]
+    export = protocol.run_dir / "web_responses.csv"
+    if export.is_file():
+        export_responses(protocol, export)
+        done.append(f"{export.name} written again without them")
+    for stage in ("survey", "analysis"):
+        if (stage_dir(protocol, stage) / "manifest.json").is_file():
+            run_protocol(protocol, only=stage, force=[stage])
+            done.append(f"stage {stage} rerun")
+    stamp = datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+    protocol.run_dir.mkdir(parents=True, exist_ok=True)
+    with (protocol.run_dir / WITHDRAWALS_LOG).open("a", encoding="utf-8") as log:
+        log.write(f"{stamp} one respondent withdrawn: {'; '.join(done)}\n")
+    return done
+
+
+def forget_panel_links(protocol: Protocol) -> int:
+    """``study responses forget-panel PROTOCOL``: delete every panel identifier when the study closes.
+
+    Returns
+    -------
+    int
+        How many links were deleted; the answers are anonymous from then on.
+    """
+    with open_web_store(protocol, must_exist=True) as store:
+        return store.forget_panel_links()

@@ -12,28 +12,49 @@ A new respondent gets the next counterbalanced video order of their knowledge
 group when they submit the demographics page (the group is known only then),
 so AB and BA alternate within each group.
 
-Researcher pages under ``/admin`` need the admin token (``Authorization:
-Bearer <token>`` or ``?token=``): 401 without one, 403 with a wrong one.
+Researcher pages under ``/admin`` need the admin token, in an ``Authorization:
+Bearer <token>`` header or the cookie that the login form at ``/admin`` sets
+(never in a URL): 401 and the login form without one, 403 with a wrong one,
+429 after too many wrong ones (:class:`~study.survey.security.AdminGate`).
+
+Every response passes :class:`~study.survey.security.SecurityMiddleware`
+(security headers, a strict Content-Security-Policy, the origin check and
+throttle of ``POST /start``, body limits). Pages are rendered in a worker
+thread, not on the event loop, and an error page echoes only the questions'
+own fields, each cut to its length.
 """
 
 from __future__ import annotations
 
-import secrets
+import re
 from collections.abc import AsyncIterator, Mapping
 from contextlib import asynccontextmanager
 from typing import Any
 
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
+from starlette.middleware import Middleware
 from starlette.requests import Request
 from starlette.responses import FileResponse, HTMLResponse, PlainTextResponse, RedirectResponse, Response
 from starlette.routing import Route
 
 from study.robot.files import Video
+from study.survey.export import ExportSettings, csv_text, public_table
 from study.survey.forms import render
 from study.survey.instrument import Questionnaire
-from study.survey.storage import AlreadySubmitted, NotYet, Respondent, SurveyStore, UnknownRespondent, display_url
-from study.survey.validation import FormError
+from study.survey.panels import SurveyOptions, completion_url, panel_fields, panel_link
+from study.survey.quality import failed_checks
+from study.survey.security import AdminGate, Limits, SecurityMiddleware, csp_nonce, too_many
+from study.survey.storage import (
+    AlreadySubmitted,
+    NotYet,
+    QuotaFull,
+    Respondent,
+    SurveyStore,
+    UnknownRespondent,
+    display_url,
+)
+from study.survey.validation import FormError, echoed
 
 _NO_STORE = {
     # Back/forward must fetch again (and be sent on to the current part) rather than
@@ -44,10 +65,18 @@ _NO_STORE = {
     "X-Frame-Options": "DENY",
 }
 _MISSING = "please choose an answer"
+_SECONDS = re.compile(r"\d{1,6}(\.\d{1,3})?")
 _MAX_FIELDS = 200
 
 
-def create_app(store: SurveyStore, videos: Mapping[str, Video], admin_token: str) -> Starlette:
+def create_app(
+    store: SurveyStore,
+    videos: Mapping[str, Video],
+    admin_token: str,
+    limits: Limits | None = None,
+    export: ExportSettings | None = None,
+    options: SurveyOptions | None = None,
+) -> Starlette:
     """The survey app over ``store``.
 
     Parameters
@@ -58,6 +87,13 @@ def create_app(store: SurveyStore, videos: Mapping[str, Video], admin_token: str
         The video of each condition (from the robot stage's ``blinding.json``).
     admin_token : str
         What the researcher pages require.
+    limits : Limits, optional
+        Body size and time, throttles (default :class:`~study.survey.security.Limits`).
+    export : ExportSettings, optional
+        What ``/admin/responses.csv`` reveals (default: ages in bands, timestamps by day).
+    options : SurveyOptions, optional
+        The recruitment panel, watch-to-end and the instrument's translations
+        (default: none of them).
 
     Returns
     -------
@@ -71,8 +107,9 @@ def create_app(store: SurveyStore, videos: Mapping[str, Video], admin_token: str
     missing = [c for c in store.conditions if c not in videos]
     if missing:
         raise ValueError(f"no video for condition {missing[0]!r}")
-    respondent = RespondentPages(store, videos)
-    researcher = ResearcherPages(store, admin_token)
+    respondent = RespondentPages(store, videos, options)
+    limits = limits or Limits()
+    researcher = ResearcherPages(store, AdminGate(admin_token, limits.admin_failures_per_minute), export)
 
     @asynccontextmanager
     async def lifespan(app: Starlette) -> AsyncIterator[None]:
@@ -90,19 +127,41 @@ def create_app(store: SurveyStore, videos: Mapping[str, Video], admin_token: str
         Route("/s/{token}/video/{position:int}/media", respondent.media, methods=["GET"]),
         Route("/s/{token}/thanks", respondent.thanks, methods=["GET"]),
         Route("/admin", researcher.overview, methods=["GET"]),
+        Route("/admin/login", researcher.login, methods=["GET", "POST"]),
         Route("/admin/responses.csv", researcher.export, methods=["GET"]),
         Route("/healthz", health, methods=["GET"]),
     ]
-    return Starlette(routes=routes, lifespan=lifespan)
+    return Starlette(routes=routes, lifespan=lifespan, middleware=[Middleware(SecurityMiddleware, limits=limits)])
 
 
 # ---------------------------------------------------------------- what every page shares
 
 
+class Page(HTMLResponse):
+    """A template rendered when the response is sent, in a worker thread.
+
+    Rendering on the event loop would hold every other respondent's request
+    while one page is made; the response's headers exist from the start (a
+    handler may add a cookie), its body and length once rendered.
+    """
+
+    def __init__(self, template: str, context: dict[str, Any], status: int, headers: Mapping[str, str]) -> None:
+        super().__init__(None, status_code=status, headers=dict(headers))
+        self.template = template
+        self.context = context
+
+    async def __call__(self, scope: Any, receive: Any, send: Any) -> None:
+        self.body = (await run_in_threadpool(render, self.template, **self.context)).encode(self.charset)
+        self.raw_headers = [(k, v) for k, v in self.raw_headers if k != b"content-length"]
+        self.raw_headers.append((b"content-length", str(len(self.body)).encode("latin-1")))
+        await super().__call__(scope, receive, send)
+
+
 def page(questionnaire: Questionnaire, template: str, status: int = 200, **context: Any) -> HTMLResponse:
-    """One of the survey's templates as a response that no cache or referrer keeps."""
-    html = render(template, questionnaire=questionnaire, **context)
-    return HTMLResponse(html, status_code=status, headers=_NO_STORE)
+    """One of the survey's templates as a response that no cache or referrer keeps (rendered off the event loop)."""
+    # The nonce of this response's Content-Security-Policy: the template's inline style and scripts carry it.
+    context = {"questionnaire": questionnaire, "csp_nonce": csp_nonce(), **context}
+    return Page(template, context, status, _NO_STORE)
 
 
 def redirect(url: str) -> RedirectResponse:
@@ -141,17 +200,25 @@ class RespondentPages:
     to the part they are due when they ask for another one.
     """
 
-    def __init__(self, store: SurveyStore, videos: Mapping[str, Video]) -> None:
+    def __init__(self, store: SurveyStore, videos: Mapping[str, Video], options: SurveyOptions | None = None) -> None:
         self.store = store
         self.videos = videos
+        self.options = options or SurveyOptions()
 
-    def page(self, template: str, status: int = 200, **context: Any) -> HTMLResponse:
-        """A template of the store's questionnaire."""
-        return page(self.store.questionnaire, template, status, **context)
+    def page(self, template: str, status: int = 200, lang: str | None = None, **context: Any) -> HTMLResponse:
+        """A template of the store's questionnaire, in the respondent's language ``lang``."""
+        questionnaire = self.options.questionnaire(self.store.questionnaire, lang)
+        return page(questionnaire, template, status, **(self.options.context(lang) | context))
 
-    def message(self, heading: str, text: str, status: int, link: str | None = None) -> HTMLResponse:
+    def message(
+        self, heading: str, text: str, status: int, link: str | None = None, lang: str | None = None, **extra: Any
+    ) -> HTMLResponse:
         """A page with one message and, where there is one, a link back into the survey."""
-        return self.page("message.html.j2", status=status, heading=heading, message=text, link=link)
+        return self.page("message.html.j2", status=status, lang=lang, heading=heading, message=text, link=link, **extra)
+
+    def ui(self, lang: str | None) -> dict[str, str]:
+        """The page texts in ``lang``."""
+        return self.options.context(lang)["ui"]
 
     async def load(self, token: str) -> Respondent | HTMLResponse:
         """The respondent the token names, or the 404 page when none does."""
@@ -162,17 +229,20 @@ class RespondentPages:
 
     async def consent(self, request: Request) -> Response:
         """``GET /``: the consent page; ``POST /start``: a new respondent once they agree."""
+        kind = self.options.panel.kind
         if request.method == "GET":
-            return self.page("consent.html.j2", action="/start", problems=[])
+            # The language (?lang=, else the browser's) and the panel's identifiers ride along as hidden fields.
+            lang = self.options.choose(request.query_params.get("lang"), request.headers.get("accept-language"))
+            hidden = {"lang": lang, **panel_fields(kind, request.query_params)}
+            return self.page("consent.html.j2", lang=lang, action="/start", problems=[], hidden=hidden)
         fields = await form_fields(request)
+        lang = fields.get("lang") if fields.get("lang") in self.options.languages else self.options.language
+        link = panel_link(kind, fields)
         if fields.get("consent") != "yes":
-            return self.page(
-                "consent.html.j2",
-                400,
-                action="/start",
-                problems=["Please tick the box to confirm that you agree to take part."],
-            )
-        token = await run_in_threadpool(self.store.start, "web")
+            hidden = {"lang": lang, **{k: v for k, v in (link or {}).items() if k != "panel" and v}}
+            problems = [self.ui(lang)["confirm_problem"]]
+            return self.page("consent.html.j2", 400, lang=lang, action="/start", problems=problems, hidden=hidden)
+        token = await run_in_threadpool(self.store.start, "web", None, None, lang, link)
         return redirect(f"/s/{token}/demographics")
 
     async def resume(self, request: Request) -> Response:
@@ -190,23 +260,32 @@ class RespondentPages:
         if isinstance(respondent, Response):
             return respondent
         action = f"/s/{token}/demographics"
+        lang = respondent.language
         if request.method == "GET":
             if respondent.step != 0:
                 return redirect(next_page(respondent, token))
-            return self.page("demographics.html.j2", action=action, values={}, problems={})
+            return self.page("demographics.html.j2", lang=lang, action=action, values={}, problems={})
         fields = await form_fields(request)
         try:
             stored = await run_in_threadpool(self.store.submit_demographics, token, fields)
         except FormError as error:
-            return self.page("demographics.html.j2", 400, action=action, values=fields, problems=error.problems)
+            # Only the questions' own fields, each cut to its length, go back to the page: never what else was posted.
+            values, problems = echoed(self.store.questionnaire, fields, error.problems)
+            problems = self.options.problems(problems, lang)
+            return self.page("demographics.html.j2", 400, lang=lang, action=action, values=values, problems=problems)
         except AlreadySubmitted:
             current = await run_in_threadpool(self.store.get, token)
+            ui = self.ui(lang)
             return self.message(
-                "Already submitted",
-                "Your answers about yourself have already been saved.",
-                409,
-                next_page(current, token),
+                ui["already_heading"], ui["already_demographics"], 409, next_page(current, token), lang=lang
             )
+        except QuotaFull:
+            # A polite page, and the panel's way back with its code for a full study where it has one.
+            ui = self.ui(lang)
+            link = await run_in_threadpool(self.store.panel_link, token)
+            back = completion_url(self.options.panel, link, "full")
+            text = ui["back_to_panel"]
+            return self.message(ui["full_heading"], ui["full_text"], 200, back, lang=lang, link_text=text)
         return redirect(next_page(stored, token))
 
     async def video(self, request: Request) -> Response:
@@ -225,7 +304,12 @@ class RespondentPages:
             "position": position,
             "last": position == len(respondent.conditions),
             "media": f"/s/{token}/video/{position}/media",
-            "order": respondent.permutations[position - 1] if respondent.permutations else (),
+            # The statements in the respondent's order, with the page's attention checks in their places.
+            "order": self.store.questionnaire.shown(respondent.permutations[position - 1], position)
+            if respondent.permutations
+            else (),
+            "watch_to_end": self.options.watch_to_end,
+            "lang": respondent.language,
         }
         if request.method == "GET":
             if respondent.step != position:
@@ -238,8 +322,14 @@ class RespondentPages:
     ) -> Response:
         """Store one video's ratings, or show the page again with what is wrong, or refuse a replay."""
         fields = await form_fields(request)
+        lang = context["lang"]
+        # The seconds the browser played the video (the page's script); anything else is not a time.
+        watched_text = fields.pop("_watched", "")
+        watched = float(watched_text) if _SECONDS.fullmatch(watched_text) else None
         try:
-            stored = await run_in_threadpool(self.store.submit_ratings, token, position, fields)
+            stored = await run_in_threadpool(
+                lambda: self.store.submit_ratings(token, position, fields, watched=watched)
+            )
         except FormError as error:
             # Only unanswered statements: the page says how many, beside each one.
             missing = sum(1 for text in error.problems.values() if text == _MISSING)
@@ -248,17 +338,20 @@ class RespondentPages:
                 "video.html.j2",
                 400,
                 values=fields,
-                problems=error.problems,
+                problems=self.options.problems(error.problems, lang),
                 missing=missing if only_missing else 0,
+                watched=watched_text if watched is not None else "",
                 **context,
             )
         except AlreadySubmitted:
             current = await run_in_threadpool(self.store.get, token)
+            ui = self.ui(lang)
             return self.message(
-                "Already submitted",
-                f"Your answers about Video {position} have already been saved; they are not stored twice.",
+                ui["already_heading"],
+                ui["already_video"].format(n=position),
                 409,
                 next_page(current, token),
+                lang=lang,
             )
         except NotYet as error:
             text = str(error)[:1].upper() + str(error)[1:] + "."
@@ -290,7 +383,14 @@ class RespondentPages:
             return respondent
         if not respondent.complete:
             return redirect(next_page(respondent, token))
-        return self.page("thanks.html.j2", code=respondent.code)
+        link = await run_in_threadpool(self.store.panel_link, token)
+        outcome = "failed_check" if failed_checks(self.store.questionnaire, respondent.quality) else "complete"
+        return self.page(
+            "thanks.html.j2",
+            lang=respondent.language,
+            code=respondent.code,
+            panel_url=completion_url(self.options.panel, link, outcome),
+        )
 
 
 # ---------------------------------------------------------------- researcher pages
@@ -299,24 +399,40 @@ class RespondentPages:
 class ResearcherPages:
     """The pages under ``/admin``: the overview of respondents and the long export, behind the admin token."""
 
-    def __init__(self, store: SurveyStore, admin_token: str) -> None:
+    def __init__(self, store: SurveyStore, gate: AdminGate, export: ExportSettings | None = None) -> None:
         self.store = store
-        self.admin_token = admin_token
+        self.gate = gate
+        self.export_settings = export or ExportSettings()
+
+    def login_page(self, status: int, problem: str | None = None) -> Response:
+        """The login form (a password field posted to ``/admin/login``)."""
+        response = page(self.store.questionnaire, "login.html.j2", status, problems=[problem] if problem else [])
+        if status == 401:
+            response.headers["WWW-Authenticate"] = 'Bearer realm="study survey"'
+        return response
 
     def refused(self, request: Request) -> Response | None:
-        """401 without a token (header ``Authorization: Bearer`` or ``?token=``), 403 with a wrong one, else None."""
-        header = request.headers.get("authorization", "")
-        given = header[7:].strip() if header.lower().startswith("bearer ") else request.query_params.get("token")
-        if not given:
-            return PlainTextResponse(
-                "admin token required",
-                status_code=401,
-                headers={"WWW-Authenticate": 'Bearer realm="study survey"', **_NO_STORE},
-            )
-        # Compared in constant time: the response time tells nothing about how much of a guess was right.
-        if not secrets.compare_digest(given.encode(), self.admin_token.encode()):
-            return PlainTextResponse("wrong admin token", status_code=403, headers=_NO_STORE)
-        return None
+        """The login form (401) without a token, 403 with a wrong one, 429 after too many, else None."""
+        status, wait = self.gate.check(request)
+        if status == 200:
+            return None
+        if status == 401:
+            return self.login_page(401)
+        if status == 429:
+            return too_many(wait, "wrong admin tokens")
+        return PlainTextResponse("wrong admin token", status_code=403, headers=_NO_STORE)
+
+    async def login(self, request: Request) -> Response:
+        """``/admin/login``: the form (GET), or the cookie and the way to ``/admin`` for the right token (POST)."""
+        if request.method == "GET":
+            return self.login_page(200)
+        fields = await form_fields(request)
+        status, wait = self.gate.check(request, fields.get("token", "").strip())
+        if status == 429:
+            return too_many(wait, "wrong admin tokens")
+        if status != 200:
+            return self.login_page(403 if status == 403 else 400, "That is not the admin token.")
+        return self.gate.log_in(redirect("/admin"), request)
 
     async def overview(self, request: Request) -> Response:
         """``/admin``: respondents per group, sequence and progress, and where the database is."""
@@ -324,25 +440,30 @@ class ResearcherPages:
         if refused is not None:
             return refused
         summary = await run_in_threadpool(self.store.summary)
-        token = request.query_params.get("token")
-        export = "/admin/responses.csv" + (f"?token={token}" if token else "")
         return page(
             self.store.questionnaire,
             "admin.html.j2",
             summary=summary.to_dict("records"),
             conditions=self.store.conditions,
             database=display_url(self.store.url),
-            export=export,
+            quotas=self.store.quotas,
+            timeout_min=self.store.active_timeout.total_seconds() / 60,
+            export="/admin/responses.csv",
         )
 
     async def export(self, request: Request) -> Response:
-        """``/admin/responses.csv``: the long table of every complete respondent's answers, as a download."""
+        """``/admin/responses.csv``: the long table of every complete respondent's answers, as a download.
+
+        Ages in bands and timestamps rounded (``survey.export``), formula-leading
+        texts neutralised, as in every export.
+        """
         refused = self.refused(request)
         if refused is not None:
             return refused
-        frame = await run_in_threadpool(self.store.long_table)
+        questionnaire, settings = self.store.questionnaire, self.export_settings
+        text = await run_in_threadpool(lambda: csv_text(public_table(self.store.long_table(), questionnaire, settings)))
         return Response(
-            frame.to_csv(index=False),
+            text,
             media_type="text/csv",
             headers={"Content-Disposition": 'attachment; filename="responses.csv"', **_NO_STORE},
         )
