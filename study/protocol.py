@@ -274,7 +274,9 @@ def _check_plan(
         line = _line(plan_lines, loc)
         return f"{plan_path}:{line}: {format_loc(loc)}" if line else f"{plan_path}: {format_loc(loc)}"
 
-    columns = (*RESPONSE_COLUMNS, *(d.id for d in questionnaire.demographics))
+    # The grouping question's answers are the knowledge column, not a column of their own.
+    demographics = [d for d in questionnaire.demographics if d.id != questionnaire.group_by]
+    columns = (*RESPONSE_COLUMNS, *(d.id for d in demographics))
     dv = plan.dependent_variables
     named = {
         ("subject",): plan.subject,
@@ -295,6 +297,9 @@ def _check_plan(
         "statement": (questionnaire.item_ids, f"the statements of questionnaire {questionnaire.id}"),
         "subscale": (list(questionnaire.subscales), f"the subscales of questionnaire {questionnaire.id}"),
     }
+    for question in demographics:
+        if question.type == "choice" and question.options:
+            values[question.id] = ([o.value for o in question.options], f"the options of question {question.id}")
     for side, factor in (("within", plan.factors.within), ("between", plan.factors.between)):
         _check_levels(factor, values, at("factors", side, "levels"))
     if dv.by in values:

@@ -373,6 +373,15 @@ def plan_column_not_in_the_responses(tmp, monkeypatch, capsys):
     return ["validate", "p.yaml"], "plan.yaml:23: factors.between.name: 'expertise' is not a column"
 
 
+@case(9)
+def plan_level_not_an_option_of_the_question(tmp, monkeypatch, capsys):
+    write(tmp / "p.yaml", TINY + "analysis: {plan: plan.yaml}\n")
+    text = (ROOT / "analysis" / "paper.yaml").read_text(encoding="utf-8")
+    text = text.replace("name: knowledge", "name: gender").replace("novice: Novices", "female: Women")
+    write(tmp / "plan.yaml", text.replace("expert: Experts", "men: Men"))
+    return ["validate", "p.yaml"], "plan.yaml:25: factors.between.levels: level 'men' of gender is not one of"
+
+
 # 10. Two protocols with one name.
 @case(10)
 def two_protocols_with_one_name(tmp, monkeypatch, capsys):
