@@ -22,10 +22,16 @@ The random effects are integrated out of the likelihood as ``clmm`` does:
 Each probability is ``F(a) - F(b)`` computed in logs (``log(F(a) - F(b)) = -softplus(-a) -
 softplus(b) + log(-expm1(b - a))``), so no rating underflows; the thresholds are optimised as the
 first one and the logs of the increments, so they stay ordered. The marginal log-likelihood is
-maximised with scipy's BFGS on central-difference gradients and polished by Newton steps; the
-standard errors come from the inverse of its Hessian (``statsmodels.tools.numdiff.approx_hess3``)
-over all parameters (thresholds, coefficients, log random-effect SDs), as ``vcov(clmm)``; the
-threshold block is mapped back from the increments to the thresholds themselves.
+maximised by scipy's L-BFGS-B on its exact analytic gradient (for the quadrature and the Laplace
+approximation: the conditional modes' and the curvature's movement with the parameters included,
+through the third derivative of log p) and polished by Newton steps to a gradient near 1e-8; the
+standard errors come from the inverse of its Hessian (central differences of that gradient) over
+all parameters (thresholds, coefficients, log random-effect SDs), as ``vcov(clmm)``; the threshold
+block is mapped back from the increments to the thresholds themselves. A fit of one statement
+(72 ratings) takes about 0.15 s of CPU, the crossed model (720 ratings, 46 random effects) about
+0.3 to 0.6 s; clmm's own Laplace Hessian is differenced with steps of 1e-4 around modes settled only
+to a gradient of 1e-4, which leaves its crossed SEs ~3e-3 off (``clmm.control(gradTol = 1e-8)``
+agrees with these to 1e-5).
 
 Likelihood-ratio tests (:func:`clmm_lr_tests`), ``anova(m0, m1)`` of nested fits: each term
 against the model holding every term of its order or lower, without it. For Model x Knowledge:
@@ -36,10 +42,11 @@ Proportional odds (:func:`nominal_test`) is checked as ``ordinal::nominal_test``
 fixed-effects model ``clm(ordered(score) ~ model * knowledge)``: for each term, the model in which
 the thresholds differ between the term's cells (the term's effect varies by threshold, its own and
 its marginal terms leave the location part) against the proportional-odds model. Where a cell
-lacks a category that model has no finite maximum; its log-likelihood is the supremum (the limit
-the optimiser approaches; R reports it, or nothing where ``clm`` gives up).
+lacks a category that model has no finite maximum; its thresholds then sit at limits (a category
+probability of 1e-13, see ``_LIMIT_*``), the log-likelihood is the supremum to ~1e-10 and the row
+says ``boundary`` (R reports about the same value, or nothing where ``clm`` gives up).
 
-The public API (stable; H15S's stage and report call it):
+The public API (stable; the analysis stage and report call it):
 
 - :func:`fit_clmm` ``(data, *, response, fixed, subject, item=None, terms=None, link="logit",
   nagq=None, levels=None) -> ClmmResult``
