@@ -12,6 +12,13 @@ compare-and-set update in the same transaction that stores the answers, so a
 double click, a replayed request or a second tab is refused rather than stored
 twice.
 
+A web respondent's video order is balanced by completions: the least-filled
+design row of their group, counting the completed respondents and those
+whose last submission lies within ``active_timeout`` (psiTurk's rule), so a
+respondent who drops out frees their order once the timeout has passed,
+while one who comes back keeps theirs. Quotas per group and overall count the
+same respondents. The panel's identifiers live in a table of their own.
+
 The web app, the simulator and the importer all store through
 :class:`SurveyStore`: one code path, one validation.
 """
@@ -437,8 +444,8 @@ class SurveyStore:
             ``"web"``, ``"import"`` or ``"simulate"``.
         assignment : Assignment, optional
             A planned assignment (its code names the respondent). Without one
-            the respondent gets a ``W`` code and the next free counterbalanced
-            slot of their group once they state it on the demographics page.
+            the respondent gets a ``W`` code and the least-filled counterbalanced
+            order of their group once they state it on the demographics page.
         token : str, optional
             The token to use (default: 32 random URL-safe characters).
         language : str, optional

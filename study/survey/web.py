@@ -8,9 +8,13 @@ refused with 409 (double click, back button, replay). Answers are committed
 before the next page is sent, so whatever was acknowledged survives a killed
 server.
 
-A new respondent gets the next counterbalanced video order of their knowledge
-group when they submit the demographics page (the group is known only then),
-so AB and BA alternate within each group.
+A new respondent gets the least-filled counterbalanced video order of their
+knowledge group (completed and active respondents counted) when they submit
+the demographics page (the group is known only then); a full group gets a
+polite page and the panel's way back. The pages are in the respondent's
+language (``?lang=`` or ``Accept-Language``, right to left where it is), and
+the panel's parameters and completion redirect come from
+:class:`~study.survey.panels.SurveyOptions`.
 
 Researcher pages under ``/admin`` need the admin token, in an ``Authorization:
 Bearer <token>`` header or the cookie that the login form at ``/admin`` sets

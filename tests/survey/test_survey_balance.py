@@ -264,3 +264,19 @@ def test_concurrent_assignments_stay_balanced(tmp_path, questionnaire, backend, 
     # 14 assigned in all: 7 AB and 7 BA, whichever order the twelve came in.
     assert len(slots) == 14 and held == {"AB": 7, "BA": 7}
     assert len({p.code for p in people}) == 12
+
+
+def test_the_overall_quota_counts_completed_and_active(tmp_path, questionnaire):
+    clock = Clock()
+    store = make_store(tmp_path, questionnaire, "total", clock, quota_total=2)
+    first = store.start("web")
+    finish(store, first, store.submit_demographics(first, DEMOGRAPHICS | {"familiarity": "expert"}))
+    store.submit_demographics(store.start("web"), DEMOGRAPHICS | {"familiarity": "novice"})
+    late = store.start("web")
+    with pytest.raises(QuotaFull, match="the survey is full"):
+        store.submit_demographics(late, DEMOGRAPHICS | {"familiarity": "expert"})
+    assert store.get(late).step == 0 and store.get(late).sequence is None
+    # Once the active one has lapsed, their place is free again.
+    clock.now += _dt.timedelta(minutes=61)
+    assert store.submit_demographics(late, DEMOGRAPHICS | {"familiarity": "expert"}).sequence is not None
+    store.close()
