@@ -53,9 +53,6 @@ MAX_COLUMNS = 1000
 DELIMITERS = (",", ";", "\t", "|")
 """CSV delimiters recognised, in order of preference when the header row is ambiguous."""
 
-# Windows-1252 leaves five bytes undefined; a file holding one is neither UTF-8 nor Windows-1252 text.
-_CP1252_UNDEFINED = frozenset(b"\x81\x8d\x8f\x90\x9d")
-
 
 def excerpt(text: str, limit: int = 60) -> str:
     """``text`` cut to ``limit`` characters with an ellipsis, for quoting user data in one error line.
@@ -131,10 +128,11 @@ def decode(data: bytes, path: str | Path, *, error: type[StudyError] = DataError
         return data.decode(encoding), encoding
     except UnicodeDecodeError as problem:
         first_bad = problem.start
-    undefined = next((i for i in range(first_bad, len(data)) if data[i] in _CP1252_UNDEFINED), None)
-    if undefined is None:
-        # Not UTF-8 from this byte on, and every byte is Windows-1252: Excel's or Notepad's "ANSI".
+    try:
+        # Not UTF-8 from this byte on: Excel's or Notepad's "ANSI", if every byte is Windows-1252.
         return data.decode("cp1252"), "cp1252"
+    except UnicodeDecodeError:
+        pass
     line = data.count(b"\n", 0, first_bad) + 1
     raise error(
         f"{path}:{line}: byte 0x{data[first_bad]:02x} is not UTF-8 text (and the file is not Windows-1252 either); "
