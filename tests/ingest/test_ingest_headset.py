@@ -184,6 +184,13 @@ TWINS = [
 ]
 
 
+def test_a_file_mixing_encodings_is_refused_at_its_first_odd_byte(tmp_path):
+    path = tmp_path / "p01.csv"
+    path.write_bytes("time_s,yaw_deg,pitch_deg,roll_deg,note\n0,1,2,3,Á\n".encode() + b"0.1,1,2,3,caf\xe9\n")
+    with pytest.raises(DataError, match="^" + re.escape(str(path)) + r":3: byte 0xe9 is not UTF-8 text"):
+        read_headset(path)
+
+
 @pytest.mark.parametrize("text, match", [c[1:] for c in BAD_CSV], ids=[c[0] for c in BAD_CSV])
 def test_bad_headset_files(tmp_path, text, match):
     path = tmp_path / "p01.csv"
