@@ -75,7 +75,11 @@ def run(config: SurveyConfig, ctx: StageContext) -> str:
     public = public_table(table, questionnaire, ExportSettings(**config.export.model_dump()))
     write_csv_atomically(public, ctx.output / RESPONSES)
     write_csv_atomically(quality, ctx.output / QUALITY)
-    return f"{_who(people, config)}, {len(table)} answers, source {config.source}"
+    # Those who did not finish keep their answers and order in the database (and come back to them);
+    # they are not in the export, and the balance counts them only while they are active.
+    unfinished = len(everyone) - len(people)
+    rest = f", {unfinished} unfinished (kept, not exported)" if unfinished else ""
+    return f"{_who(people, config)}, {len(table)} answers, source {config.source}{rest}"
 
 
 def _collect(store: SurveyStore, config: SurveyConfig, plan: list[Assignment], ctx: StageContext) -> None:

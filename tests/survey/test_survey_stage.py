@@ -106,7 +106,8 @@ def test_web_source_snapshots_the_web_database(tmp_path, videos_dir):
         for position in (1, 2):
             store.submit_ratings(token, position, {i: "3" for i in r.permutations[position - 1]})
         store.start("web")  # consented, then left
-    run_protocol(protocol, only="survey")
+    (report,) = run_protocol(protocol, only="survey")
+    assert report.summary.endswith("20 answers, source web, 1 unfinished (kept, not exported)")
     table = pd.read_csv(protocol.run_dir / "survey" / "responses.csv")
     assert table.respondent.unique().tolist() == [r.code] and len(table) == 20
     assert (protocol.run_dir / "survey.sqlite").is_file()  # the web database stays outside the stage folder
