@@ -100,6 +100,9 @@ def test_prolific_parameters_go_to_their_own_table_and_back_with_the_completion_
     token = start(client, "?PROLIFIC_PID=5f3a9b&STUDY_ID=st01&SESSION_ID=se-9&other=<b>")
     thanks = finish(client, token)
     assert 'href="https://app.prolific.com/submissions/complete?cc=C0MPL3TE"' in thanks.text
+    assert '<meta http-equiv="refresh" content="5; url=https://app.prolific.com/submissions/complete?cc=C0MPL3TE">' in (
+        thanks.text
+    )
     database = web_database(protocol).removeprefix("sqlite:///")
     with closing(sqlite3.connect(database)) as db:
         assert db.execute("select panel, participant, study, session from panel_links").fetchall() == [
@@ -122,8 +125,10 @@ def test_a_failed_attention_check_gets_its_own_code_and_a_flag(make_client):
     names = radio_names(page)
     # The check is shown after the fifth statement, not shuffled; the second video has none.
     assert len(names) == 11 and names[5] == "ac1" and "choose &#39;disagree&#39; here" in page
-    assert finish(client, start(client, "?PROLIFIC_PID=bad1"), {1: {"ac1": "5"}}).text.count("cc=FA1LED") == 1
-    assert finish(client, start(client, "?PROLIFIC_PID=ok2"), {1: {"ac1": "2"}}).text.count("cc=C0MPL3TE") == 1
+    # The code twice: in the link and in the page's timed redirect; never the completion code.
+    failed = finish(client, start(client, "?PROLIFIC_PID=bad1"), {1: {"ac1": "5"}}).text
+    assert failed.count("cc=FA1LED") == 2 and "C0MPL3TE" not in failed
+    assert finish(client, start(client, "?PROLIFIC_PID=ok2"), {1: {"ac1": "2"}}).text.count("cc=C0MPL3TE") == 2
     from study.commands.survey import open_web_store
     from study.survey.quality import quality_table
 
