@@ -286,12 +286,20 @@ class _Likelihood:
         upper, lower = self.bounds(params)
         if self.q == 0:
             ra, rb = self._ratios(upper, lower)
+            self._value = -float(_logp(upper, lower).sum())
             return -self._chain(params, ra, rb)
         if self.q > 1:
             return self._crossed_gradient(params, upper, lower)
         if self.nagq <= 1:
             return None
         return self._agq_gradient(params, upper, lower)
+
+    def value_and_gradient(self, params: np.ndarray) -> tuple[float, np.ndarray]:
+        """The objective and its analytic gradient from one pass (the gradient computes both)."""
+        grad = self.gradient(params)
+        if grad is None or not np.isfinite(self._value):
+            return np.inf, np.zeros_like(params)
+        return self._value, grad
 
     def _agq_gradient(self, params: np.ndarray, upper: np.ndarray, lower: np.ndarray) -> np.ndarray | None:
         """The exact gradient of the adaptive quadrature, the nodes' movement included.
@@ -302,7 +310,8 @@ class _Likelihood:
         ``du/dpar = (dg/dpar) / D`` (``g = h'``) and ``ds/dpar = -s / (2 D) dD/dpar``.
         """
         sd = float(np.exp(params[-1]))
-        if not np.isfinite(self(params)):
+        self._value = self(params)
+        if not np.isfinite(self._value):
             return None
         at, post, mode, curv = self._nodes, self._posterior, self.u[0], self._curv  # set by the call above
         codes, n_groups = self.d.groups[0], self.d.n_groups[0]
@@ -343,7 +352,8 @@ class _Likelihood:
         log p in the linear predictor.
         """
         sds = np.exp(params[-self.q :])
-        if not np.isfinite(self._crossed(upper, lower, sds)):
+        self._value = -self._crossed(upper, lower, sds)
+        if not np.isfinite(self._value):
             return None
         u, index, total, factor = self.u[0], self.index, self.total, self._factor
         scale = sds[:, None]
@@ -697,9 +707,9 @@ def _optimise(nll: _Likelihood, start: np.ndarray) -> tuple[np.ndarray, np.ndarr
 
     lower, upper = _limits(nll)
     result = optimize.minimize(
-        nll,
+        nll.value_and_gradient if exact else nll,
         np.clip(start, lower, upper),
-        jac=jac,
+        jac=True if exact else jac,
         method="L-BFGS-B",
         bounds=optimize.Bounds(lower, upper),
         options={"gtol": 1e-6, "ftol": 1e-14, "maxiter": 1000},
@@ -725,8 +735,8 @@ def _optimise(nll: _Likelihood, start: np.ndarray) -> tuple[np.ndarray, np.ndarr
         if np.max(np.abs(step)) < 1e-9:
             break
     # the SEs from the Hessian of the marginal log-likelihood itself, at the optimum
-    if exact and np.max(np.abs(x - start_x)) < 1e-8:
-        return x, hess
+    if exact and np.max(np.abs(x - start_x)) < 1e-6:
+        return x, hess  # moved too little to change the SEs beyond ~1e-6
     return x, hessian(x)
 
 
@@ -767,7 +777,9 @@ def _fit(
     single = threadpool_limits(limits=1, user_api="blas") if threadpool_limits else contextlib.nullcontext()
     with single:
         x, hess = _optimise(nll, _start(design))
-        grad = _gradient(nll, x)
+        grad = nll.gradient(x)
+        if grad is None:
+            grad = _gradient(nll, x)
     k, n_alpha, p = nll.k, nll.n_alpha, nll.p
     # the Jacobian of (thresholds, beta, log sd) in the optimiser's (theta_1, log increments, beta, log sd)
     jac = np.eye(nll.n_params)
