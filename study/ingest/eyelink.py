@@ -612,7 +612,8 @@ class _AscParser:
             return pd.DataFrame({"time_ms": np.empty(0), "block": np.empty(0, np.int32)})
         samples = frames[0] if len(frames) == 1 else pd.concat(frames, ignore_index=True)
         if "target_flags" in samples and len(frames) > 1:  # (blocks without a head target: no flags)
-            samples["target_flags"] = samples["target_flags"].fillna("")
+            flags = samples["target_flags"]
+            samples["target_flags"] = pd.Categorical(flags.astype(object).where(flags.notna(), ""))
 
         time_ms = samples["time_ms"].to_numpy()
         if not (time_ms[1:] > time_ms[:-1]).all():
@@ -739,10 +740,7 @@ class _AscParser:
         words = _fixed_width.words(self.raw)
         table["status"] = _status_categorical(_fixed_width.status_codes(words, status_end, status_width), status_width)
         table["target_x"], table["target_y"], table["target_distance_mm"] = target
-        flags = _fixed_width.records(buf, flags_width)[flags_at].view(f"S{flags_width}")
-        uniques, codes = np.unique(flags, return_inverse=True)
-        labels = pd.Categorical.from_codes(codes.astype(np.int32), [u.decode("ascii", "replace") for u in uniques])
-        table["target_flags"] = np.asarray(labels, dtype=object)
+        table["target_flags"] = _flags_categorical(buf, flags_at, flags_width)
         return table
 
     def _remote_csv_samples(self, block: _Block, names: list[str], lines: np.ndarray, expected: str) -> pd.DataFrame:
@@ -1360,6 +1358,20 @@ def _commonest_length(length: np.ndarray) -> tuple[int, int]:
     # One count per length (sample lines are short; an odd long one joins the longest bin and fits nothing).
     value = int(np.argmax(np.bincount(np.minimum(length, 4096))))
     return value, int(np.argmax(length == value))
+
+
+def _flags_categorical(buf: np.ndarray, starts: np.ndarray, width: int) -> pd.Categorical:
+    """The ``width`` bytes from each of ``starts`` (remote mode's flags) as a categorical of their few values."""
+    # Runs of equal flags are long: compare each line's two (overlapping) words with the line before's,
+    # and factorize only the runs' first flags.
+    words = _fixed_width.words(buf)
+    first, last = words[starts], words[starts + width - 8]
+    change = np.flatnonzero((first[1:] != first[:-1]) | (last[1:] != last[:-1])) + 1
+    run_starts = np.concatenate(([0], change))
+    texts = _fixed_width.records(buf, width)[starts[run_starts]].view(f"S{width}")
+    uniques, run_codes = np.unique(texts, return_inverse=True)
+    codes = np.repeat(run_codes.astype(np.int32), np.diff(np.append(run_starts, len(starts))))
+    return pd.Categorical.from_codes(codes, [u.decode("ascii", "replace") for u in uniques])
 
 
 def _status_categorical(code: np.ndarray, width: int) -> pd.Categorical:
