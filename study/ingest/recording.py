@@ -89,8 +89,8 @@ class EyeLinkRecording:
         samples the columns carry no ``_px`` suffix (``x``, ``x_left``...).
         Remote-mode blocks (``SAMPLES ... HTARGET``) add the head target:
         ``target_x``, ``target_y`` (camera units), ``target_distance_mm`` and
-        ``target_flags`` (the 13-character warning string, 17 in some binocular
-        files; ``.............`` when all is well); NaN and empty in the blocks without them. The
+        ``target_flags`` (categorical: the 13-character warning string, 17 in
+        some binocular files; ``.............`` when all is well); NaN and empty in the blocks without them. The
         tracker's missing-target value (-32768) is NaN.
     messages : DataFrame
         ``time_ms`` (as logged), ``offset`` (the integer the sender put before
