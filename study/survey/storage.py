@@ -54,6 +54,7 @@ from sqlalchemy import (
     delete,
     event,
     insert,
+    inspect,
     select,
     text,
     update,
@@ -323,6 +324,7 @@ class SurveyStore:
         try:
             with self._begin() as conn:
                 metadata.create_all(conn)
+                _add_missing_columns(conn)
                 self._check_meta(conn)
         except OperationalError as error:
             self.engine.dispose()
@@ -882,6 +884,23 @@ class SurveyStore:
                 conn.execute(delete(table).where(table.c.respondent_id == respondent.id))
             conn.execute(delete(respondents_table).where(respondents_table.c.id == respondent.id))
         return respondent
+
+
+_ADDED_COLUMNS = ("last_seen_at", "language", "quality")
+"""Respondent columns newer than the first databases: added (empty) to a database that lacks them."""
+
+
+def _add_missing_columns(conn: Connection) -> None:
+    """Bring a database made by an earlier version up to the table's columns, keeping its answers.
+
+    The added columns are nullable: an earlier respondent has no recorded activity (the
+    start time stands in), language (the questionnaire's own) or quality record.
+    """
+    present = {column["name"] for column in inspect(conn).get_columns("respondents")}
+    for name in _ADDED_COLUMNS:
+        if name not in present:
+            kind = respondents_table.c[name].type.compile(dialect=conn.dialect)
+            conn.exec_driver_sql(f"ALTER TABLE respondents ADD COLUMN {name} {kind}")
 
 
 def _respondent(row: Mapping[str, Any]) -> Respondent:

@@ -222,3 +222,19 @@ def _radio_names(html: str) -> list[str]:
     import re
 
     return re.findall(r'type="radio" name="([^"]+)"', html)
+
+
+def test_a_database_of_an_earlier_version_gains_the_new_columns_and_keeps_its_answers(tmp_path, questionnaire):
+    url = f"sqlite:///{tmp_path / 'old.sqlite'}"
+    with SurveyStore(url, questionnaire, ["screen", "vr"], seed=3) as store:
+        token, first = complete(store)
+    # As the first version wrote it: no activity, language or quality columns.
+    with closing(sqlite3.connect(tmp_path / "old.sqlite")) as db:
+        for column in ("last_seen_at", "language", "quality"):
+            db.execute(f"alter table respondents drop column {column}")
+        db.commit()
+    with SurveyStore(url, questionnaire, ["screen", "vr"], seed=3) as store:
+        assert store.get(token).complete and store.get(token).quality is None
+        _, second = complete(store)
+        assert second.quality["seconds"].keys() == {"demographics", "video1", "video2"}
+        assert len(store.long_table()) == 40 and store.summary()["complete"].sum() == 2
