@@ -58,6 +58,10 @@ UI: dict[str, str] = {
     "already_demographics": "Your answers about yourself have already been saved.",
     "already_video": "Your answers about Video {n} have already been saved; they are not stored twice.",
     "continue_survey": "Continue the survey",
+    "not_found": "Not found",
+    "no_video": "There is no video {n}.",
+    "not_yet": "Not yet",
+    "not_yet_text": "Please answer the earlier parts of the survey first.",
 }
 """The page texts in English, by key: what a translation's ``ui`` gives in its language."""
 

@@ -302,7 +302,9 @@ class RespondentPages:
         if respondent.conditions is None:  # not assigned yet: the demographics come first
             return redirect(next_page(respondent, token))
         if not 1 <= position <= len(respondent.conditions):
-            return self.message("Not found", f"There is no video {position}.", 404, next_page(respondent, token))
+            ui = self.ui(respondent.language)
+            text = ui["no_video"].format(n=position)
+            return self.message(ui["not_found"], text, 404, next_page(respondent, token), lang=respondent.language)
         context = {
             "action": f"/s/{token}/video/{position}",
             "position": position,
@@ -359,7 +361,9 @@ class RespondentPages:
             )
         except NotYet as error:
             text = str(error)[:1].upper() + str(error)[1:] + "."
-            return self.message("Not yet", text, 409, next_page(respondent, token))
+            if lang in self.options.translations:  # the store's reason is in English: say it plainly instead
+                text = self.ui(lang)["not_yet_text"]
+            return self.message(self.ui(lang)["not_yet"], text, 409, next_page(respondent, token), lang=lang)
         return redirect(next_page(stored, token))
 
     async def media(self, request: Request) -> Response:

@@ -245,3 +245,19 @@ def test_checks_are_required_on_the_web_but_not_of_a_form_tools_export(tmp_path,
         r = store.submit_demographics(imported, ABOUT)
         r = store.submit_ratings(imported, 1, dict.fromkeys(r.permutations[0], "3"))
         assert failed_checks(checked, r.quality) == []
+
+
+def test_the_persian_pages_say_their_errors_in_persian(make_client):
+    client, _ = make_client()
+    token = start(client, "?lang=fa")
+    assert client.post(f"/s/{token}/demographics", data=ABOUT).status_code == 303
+    missing = client.get(f"/s/{token}/video/9")
+    assert missing.status_code == 404 and 'dir="rtl"' in missing.text and "ویدیوی 9 وجود ندارد." in missing.text
+    early = client.post(f"/s/{token}/video/2", data={})
+    assert early.status_code == 409 and "هنوز زود است" in early.text and "please answer" not in early.text
+    names = radio_names(client.get(f"/s/{token}/video/1").text)
+    partial = client.post(f"/s/{token}/video/1", data={n: "3" for n in names[:7]})
+    assert partial.status_code == 400 and "3 جمله از 10 جمله بی\u200cپاسخ مانده است" in partial.text
+    assert client.post(f"/s/{token}/video/1", data={n: "3" for n in names}).status_code == 303
+    replay = client.post(f"/s/{token}/video/1", data={n: "3" for n in names})
+    assert replay.status_code == 409 and "ویدیوی 1 پیش\u200cتر ذخیره شده است" in replay.text
