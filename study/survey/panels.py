@@ -87,6 +87,9 @@ def completion_url(panel: PanelConfig, link: Mapping[str, Any] | None, outcome: 
     'https://app.prolific.com/submissions/complete?cc=F9'
     >>> completion_url(config, None, "complete") is None
     True
+    >>> sona = PanelConfig(kind="sona", completion_url="https://x.sona-systems.com/webstudy_credit.aspx?survey_code={pid}")
+    >>> completion_url(sona, {"participant": "4711"}, "complete"), completion_url(sona, {"participant": "4711"}, "full")
+    ('https://x.sona-systems.com/webstudy_credit.aspx?survey_code=4711', None)
     """
     if panel.kind == "none" or not panel.completion_url or link is None:
         return None
@@ -95,7 +98,8 @@ def completion_url(panel: PanelConfig, link: Mapping[str, Any] | None, outcome: 
         "failed_check": panel.failed_check_code or panel.completion_code,
         "full": panel.full_code,
     }[outcome]
-    if code is None and "{code}" in panel.completion_url:
+    # No code for the outcome: no way back with a code, and no credit for one turned away by a quota.
+    if code is None and ("{code}" in panel.completion_url or outcome == "full"):
         return None
     values = {
         "code": code or "",
