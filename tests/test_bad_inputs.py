@@ -558,12 +558,9 @@ sys.exit(study.cli.main(sys.argv[2:]))
 """
 
 
-@pytest.mark.parametrize(
-    "module",
-    # Both are imported while the parser is built (it lists the stages), the first second of every command.
-    ["study.runner", "study.analysis.plan"],
-)
-def test_ctrl_c_while_the_parser_is_built(tmp_path, module):
+def test_ctrl_c_while_the_parser_is_built(tmp_path):
+    # study.runner is imported while the parser is built (it lists the stages), the first second of every command.
+    module = "study.runner"
     write(tmp_path / "p.yaml", TINY)
     result = subprocess.run(
         [sys.executable, "-c", CTRL_C, module, "validate", "p.yaml"],
@@ -690,6 +687,62 @@ def test_responses_csv_from_excel_is_its_clean_twin(tmp_path, monkeypatch, capsy
         exports.append(table.drop(columns=[c for c in table.columns if c.endswith("_at")]))
     assert len(exports[0]) == 40 and set(exports[0]["score"]) == {"2", "3", "4", "5"}
     pd.testing.assert_frame_equal(exports[1], exports[0])
+
+
+SCREEN = """\
+name: {name}
+seed: 3
+paths: {{runs: runs}}
+experiments:
+  screen:
+    schedule: {{scenarios_by_people: {{2: 2, 3: 2}}}}
+    participants: {participants}
+    window_sizes: [12]
+models: {{folds: 2}}
+"""
+
+
+def gaze_csv_of(asc: Path, path: Path, *, sep: str = ",", decimal: str = ".", encoding: str = "utf-8") -> Path:
+    """The documented plain gaze CSV of an ASC recording: its samples, blinks and the frame on screen."""
+    recording = read_eyelink(asc)
+    samples, sync = recording.samples, recording.frame_sync
+    time_ms = samples["time_ms"].to_numpy()
+    onset = np.searchsorted(sync["time_ms"].to_numpy(), time_ms, side="right") - 1
+    frame = np.where(onset >= 0, sync["frame"].to_numpy()[np.clip(onset, 0, None)], -1)
+    blink = np.zeros(len(time_ms), np.int8)
+    for event in recording.events[recording.events["kind"] == "blink"].itertuples():
+        blink[(time_ms >= event.start_ms) & (time_ms <= event.end_ms)] = 1
+    table = pd.DataFrame(
+        {"time_ms": time_ms, "x_px": samples["x_px"], "y_px": samples["y_px"], "pupil": samples["pupil"]}
+    )
+    # No frame before the first onset: an empty cell.
+    table["blink"], table["frame"] = blink, np.where(frame >= 0, frame.astype(str), "")
+    path.write_bytes(table.to_csv(index=False, sep=sep, decimal=decimal, lineterminator="\r\n").encode(encoding))
+    return path
+
+
+def test_screen_gaze_csv_gives_the_labels_of_its_asc_twin(tmp_path, monkeypatch, capsys):
+    # Root cause 3: the documented plain gaze CSV is accepted for a screen recording, and gives the stage
+    # the same labels as the ASC file it was written from (also as European Excel saves it).
+    monkeypatch.chdir(tmp_path)
+    write(tmp_path / "sim.yaml", SCREEN.format(name="sim", participants="{count: 1}"))
+    assert cli(capsys, "run", "sim.yaml", "--until", "participants", "--quiet")[0] == 0
+    asc = tmp_path / "lab.asc"
+    asc.write_bytes((tmp_path / "runs" / "sim" / "participants" / "screen" / "raw" / "P01.asc").read_bytes())
+    gaze_csv_of(asc, tmp_path / "lab.csv")
+    gaze_csv_of(asc, tmp_path / "lab_excel.csv", sep=";", decimal=",", encoding="utf-8-sig")
+    files = "{source: recorded, files: [{id: A, path: lab.asc}, {id: C, path: lab.csv}, {id: E, path: lab_excel.csv}]}"
+    write(tmp_path / "rec.yaml", SCREEN.format(name="rec", participants=files))
+    assert cli(capsys, "run", "rec.yaml", "--until", "participants", "--quiet")[0] == 0
+    folder = tmp_path / "runs" / "rec" / "participants" / "screen"
+    labels = np.load(folder / "labels.npy")
+    assert labels.shape == (3, 480) and (labels[0] >= 0).sum() > 300
+    assert np.array_equal(labels[1], labels[0]) and np.array_equal(labels[2], labels[0])
+    qc = pd.read_csv(folder / "qc.csv", dtype=str).set_index("participant")
+    assert list(qc["device"]) == ["eyelink", "gaze_csv", "gaze_csv"]
+    shared = [c for c in qc.columns if c.startswith(("samples_", "frames", "label_"))]
+    assert len(shared) > 10
+    assert qc.loc["C", shared].equals(qc.loc["A", shared]) and qc.loc["E", shared].equals(qc.loc["A", shared])
 
 
 def test_gaze_csv_with_semicolons_is_its_clean_twin(tmp_path):
