@@ -18,6 +18,7 @@ experiments:
     schedule: {{permutations: 2}}
     participants: {{count: 2}}
     window_sizes: [30]
+models: {{folds: 3}}
 """
 
 

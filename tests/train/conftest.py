@@ -34,6 +34,7 @@ experiments:
     schedule: {{permutations: 2}}
     participants: {{count: 2}}
     window_sizes: [8]
+models: {{folds: 3}}
 """
 
 DATASETS = (("screen", 6), ("screen", 10), ("vr", 8))
