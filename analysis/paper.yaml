@@ -76,6 +76,11 @@ tests:
   crossover:
     sequence: sequence
     period: video_position
+  # Beyond the paper: the ratings as ordinal, a cumulative link mixed model per statement (logit,
+  # Model x Knowledge, a random intercept per respondent; 10-node adaptive quadrature) and one across
+  # all statements (a random intercept per statement too; Laplace), as R's ordinal::clmm fits them.
+  clmm:
+    crossed: true
   # Beyond the paper: JZS Bayes factors, each effect as a t test (BayesFactor's ttestBF, r = sqrt(2)/2).
   bayes:
     r: 0.7071067811865476

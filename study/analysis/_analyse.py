@@ -13,6 +13,7 @@ from study.analysis.effect_sizes import effect_sizes
 from study.analysis.extras import correct_pvalues, nonparametric_tests, reliability, subscale_scores
 from study.analysis.pairwise import pairwise_by
 from study.analysis.plan import AnalysisPlan
+from study.analysis.responses import complete_cases, dependent_variable_order
 from study.analysis.sphericity import corrected_anova, sphericity_by
 from study.analysis.tables import anova_by, describe_cells, table2
 
@@ -35,7 +36,9 @@ def analyse(data: pd.DataFrame, plan: AnalysisPlan) -> dict[str, pd.DataFrame]:
         ``subscale_anova`` and ``reliability``; ``sphericity`` with more than
         two within levels; and beyond the paper, where the plan asks for
         them, ``effect_sizes``, ``pairwise``, ``art``, ``crossover``,
-        ``bayes``, ``assumptions`` and ``residuals``, and ``apa``.
+        ``clmm_coefficients``, ``clmm_lr_tests``, ``clmm_nominal``,
+        ``clmm_fits`` and ``clmm_anova``, ``bayes``, ``assumptions`` and
+        ``residuals``, and ``apa``.
     """
     tables: dict[str, pd.DataFrame] = {}
     tables["anova"] = anova_by(data, plan)
@@ -64,6 +67,53 @@ def analyse(data: pd.DataFrame, plan: AnalysisPlan) -> dict[str, pd.DataFrame]:
     return tables
 
 
+CLMM_EFFECTS = {"within": 0, "between": 1, "interaction": 2}
+
+
+def _clmm(data: pd.DataFrame, plan: AnalysisPlan, anova: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """The cumulative link mixed models (:mod:`study.analysis.clmm`) and their LR p beside the ANOVA's.
+
+    The models take the ANOVA's complete cases, so that both analyse the same ratings; the factors'
+    reference levels are the plan's first levels.
+    """
+    from study.analysis.clmm import clmm_analysis
+
+    by = plan.dependent_variables.by
+    within, between = plan.factors.within, plan.factors.between
+    result = clmm_analysis(
+        complete_cases(data, plan),
+        response=plan.dependent_variables.column,
+        fixed=[within.name, between.name],
+        subject=plan.subject,
+        by=by,
+        levels={within.name: list(within.levels), between.name: list(between.levels)},
+        crossed=plan.tests.clmm.crossed,
+    )
+    order = {item: i for i, item in enumerate([*dependent_variable_order(data, plan), "all"])}
+    effects = {within.name: "within", between.name: "between", f"{within.name}:{between.name}": "interaction"}
+
+    def tidy(table: pd.DataFrame) -> pd.DataFrame:
+        table = table.rename(columns={"by": by})
+        table[by] = table[by].astype(str)
+        return table.sort_values(by, key=lambda s: s.map(order), kind="stable").reset_index(drop=True)
+
+    tables = {
+        "clmm_coefficients": tidy(result.coefficients),
+        "clmm_lr_tests": tidy(result.lr_tests),
+        "clmm_nominal": tidy(result.nominal),
+        "clmm_fits": tidy(result.fits),
+    }
+    lr = tables["clmm_lr_tests"].assign(effect=lambda t: t["effect"].map(effects))
+    beside = anova[[by, "source", "effect", "f", "p_unc"]].rename(columns={"f": "anova_f", "p_unc": "anova_p"})
+    beside = beside.merge(
+        lr[[by, "effect", "chisq", "df", "p"]].rename(columns={"chisq": "clmm_chisq", "df": "clmm_df", "p": "clmm_p"}),
+        on=[by, "effect"],
+        how="left",
+    )
+    tables["clmm_anova"] = beside
+    return tables
+
+
 def _beyond(data: pd.DataFrame, plan: AnalysisPlan, tables: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
     """The tables of the analyses beyond the paper that the plan asks for (effect sizes to APA)."""
     by = plan.dependent_variables.by
@@ -78,6 +128,8 @@ def _beyond(data: pd.DataFrame, plan: AnalysisPlan, tables: dict[str, pd.DataFra
         out["art"] = art_anova(data, plan)
     if tests.crossover is not None:
         out["crossover"] = crossover_effects(data, plan)
+    if tests.clmm is not None:
+        out.update(_clmm(data, plan, tables["anova"]))
     if tests.bayes is not None:
         out["bayes"] = bayes_factors(data, plan)
     if tests.assumptions is not None:

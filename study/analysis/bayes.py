@@ -81,19 +81,24 @@ def bayes_factors(data: pd.DataFrame, plan: AnalysisPlan) -> pd.DataFrame:
     for item, scores, group in item_scores(data, plan):
         first, second = group == 0, group == 1
         mean = scores.mean(1)
-        bf, t = jzs_bf10(mean[first], mean[second], r)
-        rows.append(_row(by, item, between.name, "between", "", "two_sample", t, first.sum(), second.sum(), r, bf))
+        within_rows, interaction_rows = [], []
         for a in range(len(levels)):
             for b in range(a + 1, len(levels)):
                 diff = scores[:, b] - scores[:, a]
                 contrast = f"{levels[b]} - {levels[a]}" if len(levels) > 2 else ""
                 bf, t = jzs_bf10(diff, None, r)
-                rows.append(_row(by, item, within.name, "within", contrast, "one_sample", t, len(diff), 0, r, bf))
+                within_rows.append(
+                    _row(by, item, within.name, "within", contrast, "one_sample", t, len(diff), 0, r, bf)
+                )
                 bf, t = jzs_bf10(diff[first], diff[second], r)
                 source = f"{within.name} * {between.name}"
-                rows.append(
+                interaction_rows.append(
                     _row(by, item, source, "interaction", contrast, "two_sample", t, first.sum(), second.sum(), r, bf)
                 )
+        bf, t = jzs_bf10(mean[first], mean[second], r)
+        between_row = _row(by, item, between.name, "between", "", "two_sample", t, first.sum(), second.sum(), r, bf)
+        # The ANOVA's order: within, between, interaction.
+        rows += [*within_rows, between_row, *interaction_rows]
     return pd.DataFrame(rows, columns=[by, *BAYES_COLUMNS])
 
 

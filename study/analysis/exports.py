@@ -2,10 +2,11 @@
 
 ``analysis.R`` (:func:`r_script`) reads ``responses.csv`` and runs the paper's
 ANOVA per dependent variable with afex (Type III, the same complete cases),
-writing ``anova_r.csv`` into the working directory (or the folder given as its second
-argument), and, where the plan runs the ordinal
-model, the cumulative link mixed models with ordinal's ``clmm`` into
-``clmm_r.csv``. ``responses_long.sav`` and ``responses_wide.sav``
+writing ``anova_r.csv`` into the working directory (or the folder given as its
+second argument), and, where the plan runs the ordinal model, the cumulative
+link mixed models with ordinal's ``clmm`` (the models and likelihood-ratio
+tests of :mod:`study.analysis.clmm`) into ``clmm_coefficients_r.csv`` and
+``clmm_lr_tests_r.csv``. ``responses_long.sav`` and ``responses_wide.sav``
 (:func:`write_sav`) hold the responses with variable and value labels, long
 (one row per rating) and wide (one row per subject, a column per dependent
 variable and within level, as SPSS's repeated-measures GLM wants them).
@@ -31,7 +32,7 @@ def _r_vector(values: list[str]) -> str:
     return "c(" + ", ".join(_r_string(v) for v in values) + ")"
 
 
-def r_script(plan: AnalysisPlan, responses: str, items: list[str], clmm: bool = False) -> str:
+def r_script(plan: AnalysisPlan, responses: str, items: list[str], excluded: list[str] = (), clmm: bool = False) -> str:
     """The text of ``analysis.R``: the plan's ANOVA with afex (and the CLMM with ordinal) from ``responses``.
 
     Parameters
@@ -42,6 +43,8 @@ def r_script(plan: AnalysisPlan, responses: str, items: list[str], clmm: bool = 
         script's own folder (or absolute); ``Rscript analysis.R FILE`` overrides it.
     items : list of str
         The dependent variables, in table order.
+    excluded : list of str
+        Subjects the plan's exclusions removed before the analysis; the script drops them too.
     clmm : bool
         Whether to add the cumulative link mixed models (ordinal's ``clmm``).
     """
@@ -64,6 +67,9 @@ def r_script(plan: AnalysisPlan, responses: str, items: list[str], clmm: bool = 
         'data <- read.csv(responses, colClasses = "character")',
         f"data$score_ <- suppressWarnings(as.numeric(data[[{_r_string(dv.column)}]]))",
         "data <- data[!is.na(data$score_), ]",
+        "# Respondents the analysis plan's exclusions removed (attention checks, speed, straightlining).",
+        f"excluded <- {_r_vector(list(excluded))}",
+        f"data <- data[!(data[[{_r_string(plan.subject)}]] %in% excluded), ]",
         f"items <- {_r_vector(items)}",
         f"data <- data[data[[{_r_string(dv.by)}]] %in% items, ]",
         f"data$within_ <- factor(data[[{_r_string(within.name)}]], levels = {_r_vector(list(within.levels))})",
@@ -92,40 +98,66 @@ def r_script(plan: AnalysisPlan, responses: str, items: list[str], clmm: bool = 
     ]
     if clmm:
         lines += [
-            "# Cumulative link mixed models (logit): per item with 10-node adaptive Gauss-Hermite quadrature,",
-            "# and across all items with a random intercept per item too (Laplace). Sum-to-zero coding.",
-            'options(contrasts = c("contr.sum", "contr.poly"))',
+            "# Cumulative link mixed models (logit), R's default treatment coding with the plan's first levels",
+            "# as references: per item a random intercept per subject (10-node adaptive Gauss-Hermite",
+            "# quadrature); across all items a random intercept per item too (Laplace). Likelihood-ratio tests",
+            "# of nested fits: the interaction against the main-effects model, each main effect by dropping it.",
             "data$rating_ <- factor(data$score_, ordered = TRUE)",
-            "coefs <- list()",
-            "tidy <- function(fit, item) {",
-            "  s <- coef(summary(fit))",
-            "  data.frame(item = item, term = rownames(s), estimate = s[, 1], se = s[, 2], row.names = NULL)",
+            "ordinal_fits <- function(part, random, nagq, item) {",
+            "  part$rating_ <- factor(part$score_, ordered = TRUE)",
+            "  fit <- function(rhs) clmm(as.formula(paste('rating_ ~', rhs, '+', random)), data = part,",
+            "    link = 'logit', nAGQ = nagq)",
+            "  full <- fit('within_ * between_'); main <- fit('within_ + between_')",
+            "  no_within <- fit('between_'); no_between <- fit('within_')",
+            "  # anova(m0, m1) by hand: it cannot re-evaluate models fitted inside a function.",
+            "  lr <- function(m0, m1, effect) {",
+            "    chisq <- 2 * (as.numeric(logLik(m1)) - as.numeric(logLik(m0)))",
+            "    df <- attr(logLik(m1), 'df') - attr(logLik(m0), 'df')",
+            "    p <- pchisq(chisq, df, lower.tail = FALSE)",
+            "    data.frame(item = item, effect = effect, chisq = chisq, df = df, p = p)",
+            "  }",
+            "  s <- coef(summary(full))",
+            "  coef <- data.frame(item = item, term = rownames(s), estimate = s[, 1], se = s[, 2], row.names = NULL)",
+            "  list(coef = coef,",
+            "       lr = rbind(lr(no_within, main, 'within'), lr(no_between, main, 'between'),",
+            "                  lr(main, full, 'interaction')))",
             "}",
+            "coefs <- list(); tests <- list()",
             "for (item in items) {",
             f"  part <- complete(data[data[[{_r_string(dv.by)}]] == item, ])",
-            "  part$rating_ <- factor(part$score_, ordered = TRUE)",
-            "  fit <- clmm(rating_ ~ within_ * between_ + (1 | subject_), data = part, link = 'logit', nAGQ = 10)",
-            "  coefs[[length(coefs) + 1]] <- tidy(fit, item)",
+            "  fitted <- ordinal_fits(part, '(1 | subject_)', 10, item)",
+            "  coefs[[length(coefs) + 1]] <- fitted$coef; tests[[length(tests) + 1]] <- fitted$lr",
             "}",
-            f"data$item_ <- data[[{_r_string(dv.by)}]]",
-            "fit <- clmm(rating_ ~ within_ * between_ + (1 | subject_) + (1 | item_), data = data, link = 'logit')",
-            'coefs[[length(coefs) + 1]] <- tidy(fit, "all")',
-            "clmm_table <- do.call(rbind, coefs)",
-            f"names(clmm_table)[1] <- {_r_string(dv.by)}",
-            'write.csv(clmm_table, file.path(out, "clmm_r.csv"), row.names = FALSE)',
-            "print(clmm_table, digits = 6)",
+            *(
+                [
+                    f"data$item_ <- data[[{_r_string(dv.by)}]]",
+                    "all_items <- do.call(rbind, lapply(items, function(item) complete(data[data$item_ == item, ])))",
+                    "fitted <- ordinal_fits(all_items, '(1 | subject_) + (1 | item_)', 1, 'all')",
+                    "coefs[[length(coefs) + 1]] <- fitted$coef; tests[[length(tests) + 1]] <- fitted$lr",
+                ]
+                if plan.tests.clmm is None or plan.tests.clmm.crossed
+                else []
+            ),
+            "clmm_coefficients <- do.call(rbind, coefs); clmm_tests <- do.call(rbind, tests)",
+            f"names(clmm_coefficients)[1] <- {_r_string(dv.by)}; names(clmm_tests)[1] <- {_r_string(dv.by)}",
+            'write.csv(clmm_coefficients, file.path(out, "clmm_coefficients_r.csv"), row.names = FALSE)',
+            'write.csv(clmm_tests, file.path(out, "clmm_lr_tests_r.csv"), row.names = FALSE)',
+            "print(clmm_tests, digits = 6)",
         ]
     return "\n".join(lines) + "\n"
 
 
-def write_r_script(plan: AnalysisPlan, data: pd.DataFrame, responses: Path, out: Path, clmm: bool = False) -> Path:
+def write_r_script(
+    plan: AnalysisPlan, data: pd.DataFrame, responses: Path, out: Path, excluded: list[str] = (), clmm: bool = False
+) -> Path:
     """Write ``analysis.R`` into ``out``, pointing to ``responses`` by a path relative to ``out``."""
     try:
         relative = os.path.relpath(responses, out)
     except ValueError:  # another drive on Windows
         relative = str(responses)
     path = out / R_SCRIPT
-    path.write_text(r_script(plan, relative, dependent_variable_order(data, plan), clmm), encoding="utf-8")
+    items = dependent_variable_order(data, plan)
+    path.write_text(r_script(plan, relative, items, list(excluded), clmm), encoding="utf-8")
     return path
 
 

@@ -193,6 +193,16 @@ class CrossoverTest(StrictModel):
     period: str = Field("video_position", description="Column of the response table giving the period (1, 2).")
 
 
+class ClmmTest(StrictModel):
+    """The cumulative link mixed model of the ratings as ordinal (R's ordinal::clmm; beyond the paper)."""
+
+    crossed: bool = Field(
+        True,
+        description="Also fit one model across all dependent variables, with a random intercept per subject and "
+        "per dependent variable (Laplace); the per-variable models use 10-node adaptive Gauss-Hermite quadrature.",
+    )
+
+
 class BayesTest(StrictModel):
     """JZS Bayes factors of the ANOVA's effects, each as a t test (beyond the paper)."""
 
@@ -234,6 +244,7 @@ class Tests(StrictModel):
     pairwise: PairwiseTest | None = None
     art: ArtTest | None = None
     crossover: CrossoverTest | None = None
+    clmm: ClmmTest | None = None
     bayes: BayesTest | None = None
     assumptions: AssumptionsTest | None = None
 

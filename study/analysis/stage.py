@@ -74,13 +74,15 @@ def run(config: AnalysisConfig, ctx: StageContext) -> str:
         raise ProtocolError(f"analysis.plan: {plan_path} is relative; load the protocol with load_protocol")
     plan = load_plan(plan_path)
     responses = responses_file(ctx.inputs["survey"])
-    data, flow = apply_exclusions(read_responses(responses, plan), plan, ctx.inputs["survey"])
+    everyone = read_responses(responses, plan)
+    data, flow = apply_exclusions(everyone, plan, ctx.inputs["survey"])
 
     with ctx.progress.task("analysis: ANOVA and tables") as task:
         tables = analyse(data, plan)
         task.advance()
     _write_tables(tables, plan, ctx.output)
-    extras = _write_extras(tables, plan, data, responses, ctx.output)
+    excluded = sorted(set(everyone[plan.subject]) - set(data[plan.subject]))
+    extras = _write_extras(tables, plan, data, responses, ctx.output, excluded)
     counts = _subjects(data, plan)
     power = _power(data, plan, counts, ctx) if plan.tests.power is not None else None
     meta = _meta(plan, plan_path, responses, data, tables, counts, power)
@@ -97,7 +99,12 @@ def _write_tables(tables: dict[str, pd.DataFrame], plan: AnalysisPlan, out: Path
 
 
 def _write_extras(
-    tables: dict[str, pd.DataFrame], plan: AnalysisPlan, data: pd.DataFrame, responses: Path, out: Path
+    tables: dict[str, pd.DataFrame],
+    plan: AnalysisPlan,
+    data: pd.DataFrame,
+    responses: Path,
+    out: Path,
+    excluded: list[str],
 ) -> list[str]:
     """The files beyond the tables: APA text, the Q-Q plot, the R script and the SPSS files; their names."""
     written = []
@@ -120,7 +127,7 @@ def _write_extras(
         written.append(QQ_SVG)
     exports = plan.outputs.exports
     if exports is not None and exports.r_script:
-        write_r_script(plan, data, responses, out, clmm=getattr(plan.tests, "clmm", None) is not None)
+        write_r_script(plan, data, responses, out, excluded, clmm=getattr(plan.tests, "clmm", None) is not None)
         written.append(R_SCRIPT)
     if exports is not None and exports.spss:
         write_sav(data, plan, out)

@@ -6,6 +6,8 @@ Everything is read from the analysis stage's folder through
 
 from __future__ import annotations
 
+import html
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -13,13 +15,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from study.analysis.apa import APA_COLUMNS
 from study.analysis.files import load_meta, load_table
 from study.analysis.plan import AnalysisPlan
 from study.analysis.tables import table2_html
 from study.paper import table2
 from study.report.plots import ERROR_BARS, point_plots
 from study.report.sections import ORIGIN_TEXT, Section
-from study.report.tables import Table, TableWriter, number, p_value, percent
+from study.report.tables import Table, TableWriter, html_table, number, p_value, percent
 
 
 @dataclass(frozen=True)
@@ -107,7 +110,354 @@ def analysis_section(
         section.beyond_paper += extras
     if results.meta.get("power"):
         section.beyond_paper.append(_power(results, anova))
+    figures, extras = _beyond_anova(results, t2)
+    section.beyond_figures += figures
+    section.beyond_paper += extras
     return section
+
+
+def _has(results: _Results, name: str) -> bool:
+    return f"{name}.csv" in results.meta.get("tables", [])
+
+
+def _beyond_anova(results: _Results, t2: pd.DataFrame) -> tuple[list[dict[str, str]], list[Table]]:
+    """The tables and figures of the analyses beyond the paper's ANOVA that the plan ran."""
+    plan, alpha = results.plan, results.plan.alpha
+    by, within, between = results.by, plan.factors.within, plan.factors.between
+    p_format = p_value(alpha)
+    tables: list[Table] = []
+    figures: list[dict[str, str]] = []
+    if _has(results, "effect_sizes"):
+        sizes = results.load("effect_sizes")
+        ci = f"{float(sizes['ci'].iloc[0]):.0%}"
+        tables.append(
+            results.tables.add(
+                "effect_sizes",
+                sizes,
+                f"Effect sizes per {by}: partial η² with its {ci} confidence interval (noncentral F inverted, as R's "
+                "effectsize and MBESS) and generalized η² (afex's ges, comparable between the within and the "
+                "between effect and across designs).",
+                shown=sizes[[by, "source", "f", "np2", "np2_low", "np2_high", "ges"]],
+                formats={c: number(3) for c in ("np2", "np2_low", "np2_high", "ges")} | {"f": number(2)},
+                headers={
+                    "f": "F",
+                    "np2": "partial η²",
+                    "np2_low": f"{ci} CI low",
+                    "np2_high": f"{ci} CI high",
+                    "ges": "generalized η²",
+                },
+            )
+        )
+    if _has(results, "sphericity"):
+        sph = results.load("sphericity")
+        correction = results.meta.get("beyond", {}).get("sphericity_correction") or "GG"
+        tables.append(
+            results.tables.add(
+                "sphericity",
+                sph,
+                f"Sphericity of the {within.title.lower()} effects ({len(within.levels)} levels): Mauchly's test, "
+                "Greenhouse-Geisser and Huynh-Feldt epsilons and the corrected p (afex's; Table 2 and the APA text "
+                f"use {correction}).",
+                shown=sph[
+                    [
+                        by,
+                        "source",
+                        "df1",
+                        "df2",
+                        "f",
+                        "p_unc",
+                        "mauchly_w",
+                        "mauchly_p",
+                        "gg_eps",
+                        "p_gg",
+                        "hf_eps",
+                        "p_hf",
+                    ]
+                ],
+                formats={
+                    "p_unc": p_format,
+                    "mauchly_p": p_format,
+                    "p_gg": p_format,
+                    "p_hf": p_format,
+                    "f": number(3),
+                    "mauchly_w": number(3),
+                    "gg_eps": number(3),
+                    "hf_eps": number(3),
+                },
+                raw=frozenset({"p_unc", "mauchly_p", "p_gg", "p_hf"}),
+                headers={
+                    "p_unc": "p",
+                    "mauchly_w": "Mauchly W",
+                    "mauchly_p": "Mauchly p",
+                    "gg_eps": "GG ε",
+                    "p_gg": "p (GG)",
+                    "hf_eps": "HF ε",
+                    "p_hf": "p (HF)",
+                    "f": "F",
+                },
+            )
+        )
+    if _has(results, "pairwise"):
+        pairs = results.load("pairwise")
+        adjust = str(pairs["adjust"].iloc[0]) if len(pairs) else "holm"
+        tables.append(
+            results.tables.add(
+                "pairwise",
+                pairs,
+                f"Pairwise comparisons of the {within.title.lower()} levels averaged over the "
+                f"{between.title.lower()} groups, {adjust.capitalize()}-adjusted per {by} (as emmeans' pairs on "
+                "afex's model).",
+                shown=pairs[[by, "contrast", "estimate", "se", "df", "t", "p_unc", "p_adj"]],
+                formats={"p_unc": p_format, "p_adj": p_format, "estimate": number(3), "se": number(3), "t": number(3)},
+                raw=frozenset({"p_unc", "p_adj"}),
+                headers={"p_unc": "p", "p_adj": f"p ({adjust})", "se": "SE"},
+            )
+        )
+    if _has(results, "art"):
+        art = results.load("art")
+        tables.append(
+            results.tables.add(
+                "art",
+                art,
+                f"Aligned rank transform ANOVA per {by} (Wobbrock et al., CHI 2011; ARTool's method): the ranks "
+                f"aligned for each effect, in the mixed ANOVA ({results.ss_name}). Robust to the ratings being "
+                "ordinal.",
+                shown=art[[by, "source", "df1", "df2", "f", "p_unc", "aligned_sum", "other_f_max"]],
+                formats={"p_unc": p_format, "f": number(3), "aligned_sum": _sci, "other_f_max": number(3)},
+                raw=frozenset({"p_unc"}),
+                headers={"p_unc": "p", "f": "F", "aligned_sum": "Σ aligned", "other_f_max": "max F, other effects"},
+                note="ARTool's checks: the aligned responses sum to 0 (Σ aligned), and an ANOVA of them gives the "
+                "effects not aligned for F ≈ 0 (exactly 0 with equal groups; unequal groups leave a little).",
+            )
+        )
+    if _has(results, "crossover"):
+        tables.append(_crossover(results))
+    if _has(results, "clmm_anova"):
+        tables += _clmm(results)
+    if _has(results, "bayes"):
+        bayes = results.load("bayes")
+        r = float(bayes["r"].iloc[0]) if len(bayes) else 0.707
+        pairs_note = (
+            f" With {len(within.levels)} {within.title.lower()} levels there is no one t test of the "
+            f"{within.title.lower()} effect or the interaction: each pair of levels gets its own (the pair's "
+            "difference scores, and those compared between the groups), uncorrected."
+            if len(within.levels) > 2
+            else ""
+        )
+        tables.append(
+            results.tables.add(
+                "bayes",
+                bayes,
+                f"Bayes factors BF10 (JZS, Cauchy prior r = {r:.3f}; R's BayesFactor::ttestBF), each effect as a t "
+                f"test: {within.title} on the respondents' difference scores, {between.title} on their mean scores, "
+                "the interaction on the difference scores between the groups. BF10 > 3: evidence for an effect; "
+                "< 1/3: evidence for none." + pairs_note,
+                shown=bayes[[by, "source", "contrast", "t", "n1", "n2", "bf10"]],
+                formats={"t": number(3), "bf10": number(3)},
+                headers={"bf10": "BF10"},
+            )
+        )
+    if _has(results, "assumptions"):
+        checks = results.load("assumptions")
+        tables.append(
+            results.tables.add(
+                "assumptions",
+                checks,
+                f"Assumption checks per {by}, reported and not used to choose a test: Shapiro-Wilk on the ANOVA's "
+                f"residuals (normality) and Levene's test across the {between.title.lower()} groups under each "
+                f"{within.title.lower()} level (homogeneity).",
+                shown=checks[[by, "test", "within", "statistic", "df1", "df2", "p_unc"]],
+                formats={"p_unc": p_format, "statistic": number(3)},
+                raw=frozenset({"p_unc"}),
+                headers={"p_unc": "p"},
+            )
+        )
+        qq = results.folder / "qq.svg"
+        if qq.is_file():
+            target = results.assets / "plots" / "qq.svg"
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(qq, target)
+            figures.append(
+                {
+                    "src": "assets/plots/qq.svg",
+                    "caption": f"Normal Q-Q plots of the ANOVA's residuals per {by} (score minus its cell mean); "
+                    "the line through the quartiles. Five-point ratings make the steps.",
+                }
+            )
+    if _has(results, "apa"):
+        tables.append(_apa(results))
+    exports = _exports(results)
+    if exports is not None:
+        tables.append(exports)
+    return figures, tables
+
+
+def _sci(value: object) -> str:
+    """A number that should be 0 up to rounding, in scientific notation (``1.8e-15``)."""
+    try:
+        return f"{float(value):.1e}"
+    except (TypeError, ValueError):
+        return "n/a"
+
+
+def _clmm(results: _Results) -> list[Table]:
+    """The cumulative link mixed models: their LR p beside the ANOVA's, the coefficients, proportional odds."""
+    plan, by = results.plan, results.by
+    within, between = plan.factors.within, plan.factors.between
+    p_format = p_value(plan.alpha)
+    beside = results.load("clmm_anova")
+    coefficients = results.load("clmm_coefficients")
+    nominal = results.load("clmm_nominal")
+    lr = results.load("clmm_lr_tests")
+    crossed = lr[lr[by] == "all"]
+    crossed_text = (
+        "; across all statements (random intercepts per respondent and per statement, Laplace): "
+        + ", ".join(f"{row['effect']} p = {float(row['p']):.3f}" for _, row in crossed.iterrows())
+        if len(crossed)
+        else ""
+    )
+    agree = beside.dropna(subset=["clmm_p"])
+    same = int(((agree["anova_p"] < plan.alpha) == (agree["clmm_p"] < plan.alpha)).sum())
+    tables = [
+        results.tables.add(
+            "clmm_anova",
+            beside,
+            f"The ratings as ordinal: a cumulative link mixed model per {by} (logit link, {within.title} x "
+            f"{between.title}, a random intercept per respondent, 10-node adaptive quadrature; R's ordinal::clmm), "
+            "its likelihood-ratio p beside the ANOVA's" + crossed_text + ".",
+            shown=beside[[by, "source", "anova_f", "anova_p", "clmm_chisq", "clmm_df", "clmm_p"]],
+            formats={"anova_p": p_format, "clmm_p": p_format, "anova_f": number(3), "clmm_chisq": number(3)},
+            raw=frozenset({"anova_p", "clmm_p"}),
+            headers={
+                "anova_f": "ANOVA F",
+                "anova_p": "ANOVA p",
+                "clmm_chisq": "CLMM LR χ²",
+                "clmm_df": "df",
+                "clmm_p": "CLMM p",
+            },
+            note=f"The two agree on p < {plan.alpha:g} for {same} of {len(agree)} effects. The likelihood-ratio "
+            "tests compare nested models: the interaction against the main-effects model, each main effect by "
+            "dropping it from the main-effects model.",
+        ),
+        results.tables.add(
+            "clmm_coefficients",
+            coefficients,
+            f"The cumulative link mixed models' thresholds and coefficients (logit scale; treatment coding, the "
+            f"plan's first levels as references; 'all': the model across all {by}s).",
+            shown=coefficients[[by, "term", "kind", "estimate", "se", "z", "p"]],
+            formats={"p": p_format, "estimate": number(3), "se": number(3), "z": number(3)},
+            raw=frozenset({"p"}),
+            headers={"se": "SE"},
+        ),
+    ]
+    if len(nominal):
+        tested = nominal[nominal["term"] != "<none>"]
+        tables.append(
+            results.tables.add(
+                "clmm_nominal",
+                nominal,
+                f"Proportional odds, per {by}: each term's nominal-effects model (thresholds varying with the "
+                "term) against the proportional-odds one, as ordinal::nominal_test; p < alpha says the term's "
+                "effect differs between the thresholds.",
+                shown=tested[[by, "term", "df", "lrt", "p", "boundary"]],
+                formats={"p": p_format, "lrt": number(3)},
+                raw=frozenset({"p"}),
+                headers={"lrt": "LR", "boundary": "at a boundary"},
+            )
+        )
+    return tables
+
+
+def _crossover(results: _Results) -> Table:
+    """The AB/BA crossover's effects, with what a significant sequence effect would mean for Table 2."""
+    plan, by = results.plan, results.by
+    within = plan.factors.within
+    crossover = results.load("crossover")
+    sequence = crossover[crossover["effect"] == "sequence"]
+    significant = sequence.loc[sequence["p_unc"] < plan.alpha, by].tolist()
+    found = (
+        f"Here the sequence effect has p < {plan.alpha:g} for {len(significant)} of {len(sequence)} {by}s"
+        + (f" ({', '.join(significant)})" if significant else "")
+        + "."
+    )
+    return results.tables.add(
+        "crossover",
+        crossover,
+        f"The AB/BA crossover per {by} (Jones & Kenward's analysis of the 2 x 2 crossover): the sequence "
+        "(carryover) effect from the respondents' totals over the two videos, the period and the treatment "
+        f"({within.title}) effects from their period differences, each a two-sample t test between the sequences.",
+        shown=crossover[[by, "effect", "contrast", "estimate", "se", "df", "t", "p_unc"]],
+        formats={"p_unc": p_value(plan.alpha), "estimate": number(3), "se": number(3), "t": number(3)},
+        raw=frozenset({"p_unc"}),
+        headers={"p_unc": "p", "se": "SE"},
+        note="A significant sequence effect would mean that the order of the two videos changed the ratings (a "
+        "carryover from the first video to the second, or respondents of the two orders differing): Table 2's "
+        f"{within.title} effect would then mix the {within.title.lower()} with the order, and only the first "
+        "video's ratings (a between-respondents comparison) would estimate it without that bias. The test "
+        "compares respondents, not videos, so it has little power: a non-significant sequence effect is weak "
+        "evidence of no carryover. " + found,
+    )
+
+
+def _apa(results: _Results) -> Table:
+    """The APA table with a sentence per dependent variable under it."""
+    # Every APA cell is text as written (".12", "< .001"); read as numbers they would lose that.
+    apa = load_table(results.folder, "apa", text_columns=[results.by, *APA_COLUMNS])
+    ci = results.meta.get("beyond", {}).get("effect_sizes_ci") or 0.9
+    shown = apa[["label", "source", "df", "f", "p", "np2", "np2_ci", "ges"]].rename(
+        columns={
+            "label": results.plan.dependent_variables.label,
+            "source": "Effect",
+            "f": "F",
+            "np2": "partial η²",
+            "np2_ci": f"{ci:.0%} CI",
+            "ges": "generalized η²",
+        }
+    )
+    body = html_table(shown.astype(str), headers={})
+    sentences = "".join(
+        f"<li>{html.escape(part['label'].iloc[0])}: "
+        + "; ".join(f"{html.escape(str(row['source']))}, {html.escape(str(row['text']))}" for _, row in part.iterrows())
+        + ".</li>"
+        for _, part in apa.groupby(results.by, sort=False)
+    )
+    return results.tables.add(
+        "apa",
+        apa,
+        f"The ANOVA in APA style (also apa.txt and apa.csv in the analysis folder): F, degrees of freedom, p, "
+        f"partial η² with its {ci:.0%} CI and generalized η², and a sentence per {results.by}.",
+        html_text=body + f'\n<ol class="apa">{sentences}</ol>',
+    )
+
+
+_EXPORTS = {
+    "analysis.R": "R script: the paper's ANOVA with afex (and the CLMM with ordinal) from responses.csv",
+    "responses_long.sav": "SPSS: the responses, one row per rating, with variable and value labels",
+    "responses_wide.sav": "SPSS: one row per respondent, a column per statement and video",
+}
+
+
+def _exports(results: _Results) -> Table | None:
+    """Links to the R script and the SPSS files, copied into the page's assets."""
+    present = [name for name in _EXPORTS if (results.folder / name).is_file()]
+    if not present:
+        return None
+    target = results.assets / "exports"
+    target.mkdir(parents=True, exist_ok=True)
+    for name in present:
+        shutil.copyfile(results.folder / name, target / name)
+    frame = pd.DataFrame({"file": present, "what": [_EXPORTS[name] for name in present]})
+    rows = "".join(
+        f'<tr><td><a href="assets/exports/{html.escape(name)}"><code>{html.escape(name)}</code></a></td>'
+        f"<td>{html.escape(_EXPORTS[name])}</td></tr>"
+        for name in present
+    )
+    return results.tables.add(
+        "exports",
+        frame,
+        "Exports for co-authors who work in R or SPSS (Rscript analysis.R RESPONSES.csv writes anova_r.csv).",
+        html_text=f"<table><thead><tr><th>file</th><th>what</th></tr></thead><tbody>{rows}</tbody></table>",
+    )
 
 
 def _design_sentence(results: _Results) -> str:

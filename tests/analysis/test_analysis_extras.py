@@ -86,6 +86,8 @@ def test_subscale_scores_and_alpha_by_hand(paper_plan):
 
 def test_analyse_writes_every_requested_table(paper_plan):
     data = make_responses({"expert": 6, "novice": 9}, statements=10, seed=2)
+    # The ordinal models (a minute here) are tested in test_analysis_beyond.
+    paper_plan = paper_plan.model_copy(update={"tests": paper_plan.tests.model_copy(update={"clmm": None})})
     tables = analyse(data, paper_plan)
     assert set(tables) == {
         "anova",
@@ -97,6 +99,15 @@ def test_analyse_writes_every_requested_table(paper_plan):
         "subscale_cells",
         "subscale_anova",
         "reliability",
+        # beyond the paper (the plan's effect_sizes to assumptions, and its outputs.apa)
+        "effect_sizes",
+        "pairwise",
+        "art",
+        "crossover",
+        "bayes",
+        "assumptions",
+        "residuals",
+        "apa",
     }
     assert len(tables["anova"]) == 30 and len(tables["table2"]) == 10 and len(tables["cells"]) == 40
     assert tables["subscale_anova"]["subscale"].unique().tolist() == [

@@ -23,6 +23,8 @@ def _small_plan(tmp_path: Path, extras: bool = True) -> Path:
     text = PAPER_PLAN.read_text()
     text = text.replace("simulations: 200", "simulations: 20")
     text = text.replace("[18, 36, 54, 72, 108, 144, 216, 288]", "[12, 24]")
+    # The ordinal models take a minute; test_analysis_beyond runs them through analyse().
+    text = text.replace("  clmm:\n    crossed: true\n", "")
     if not extras:
         # the paper's own analysis only: no rank tests, subscales, power or corrections
         text = text[: text.index("  # Beyond the paper: rank-based")] + "corrections: []\n"
@@ -77,8 +79,19 @@ def test_stage_writes_what_it_declares_and_loads_it_back(tmp_path):
     meta = load_meta(out)
     # analysis.json lists every table file the folder holds, and only those
     assert meta["tables"] == sorted(p.name for p in out.glob("*.csv"))
+    # every table but the other corrections and the sphericity table (a within factor with 2 levels)
     assert set(meta["tables"]) == {
-        f"{name}.csv" for name in TABLES if name not in ("bonferroni", "sidak", "holm-sidak", "fdr_bh", "fdr_by")
+        f"{name}.csv"
+        for name in TABLES
+        if name not in ("bonferroni", "sidak", "holm-sidak", "fdr_bh", "fdr_by", "sphericity")
+        and not name.startswith("clmm")
+    }
+    assert set(meta["beyond"]["files"]) == {
+        "apa.txt",
+        "qq.svg",
+        "analysis.R",
+        "responses_long.sav",
+        "responses_wide.sav",
     }
     cells = load_table(out, "cells", text_columns=["statement"])
     assert cells.equals(pd.read_csv(out / "cells.csv", dtype={"statement": str}))
