@@ -31,7 +31,7 @@ import pandas as pd
 from study import __version__
 from study._files import atomic_dir, check_output_dir
 from study._manifest import read_manifest
-from study.errors import StudyError
+from study.errors import DataError, StudyError
 from study.protocol import Protocol
 from study.runner import stage_dir
 
@@ -414,12 +414,19 @@ def _screen_subject(
         recording = ingest.read_eyelink(raw, frame_pattern=ingest_config.frame_pattern)
     else:
         recording = ingest.read_gaze_csv(raw, frame_pattern=ingest_config.frame_pattern)
+    blocks = recording.blocks
+    if "sample_type" in blocks:
+        other = sorted({str(t) for t in blocks["sample_type"] if str(t) not in ("GAZE", "", "nan")})
+        if other:
+            raise DataError(
+                f"{raw}: samples are {', '.join(other)}, not GAZE; the BIDS export writes gaze-on-screen "
+                "coordinates only (convert the EDF with gaze samples)"
+            )
     beh = folder / f"sub-{subject}" / "beh"
     beh.mkdir(parents=True)
     stem = f"sub-{subject}_task-{TASKS['screen']}"
     time_ms = recording.samples["time_ms"].to_numpy(np.float64)
     rate_hz = float(recording.rate_hz)
-    blocks = recording.blocks
     pupil_type = str(blocks["pupil_type"].iloc[0]).lower() if "pupil_type" in blocks and len(blocks) else "area"
     pupil_type = pupil_type if pupil_type in ("area", "diameter") else "area"
     eyes = [e for e in "LR" if any(e in str(b) for b in blocks["eyes"])] or ["L"]

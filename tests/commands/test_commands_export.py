@@ -206,3 +206,16 @@ def test_frame_onsets_come_from_the_sync_messages_and_fill_the_frames_between():
     sync = pd.DataFrame({"frame": [1, 2, 4, 5], "time_ms": [1000.0, 1042.0, 1126.0, 1167.0], "video": "a.mp4"})
     onsets = _frame_onsets_s(SimpleNamespace(frame_sync=sync), SimpleNamespace(n_frames=6), ScreenIngestConfig(), 990)
     np.testing.assert_allclose(onsets, [0.010, 0.052, 0.094, 0.136, 0.177, np.nan])
+
+
+def test_a_recording_of_href_samples_is_refused_naming_the_file(tmp_path):
+    from study.commands.export import _screen_subject
+    from study.errors import DataError
+    from study.ingest.config import ScreenIngestConfig
+    from study.schedule import ScreenScheduleConfig, build_schedule
+
+    source = Path(__file__).parents[1] / "ingest" / "fixtures" / "eyelink" / "forms" / "href_samples.asc"
+    schedule = build_schedule("screen", ScreenScheduleConfig(scenarios_by_people={2: 2}), 1)
+    with pytest.raises(DataError, match=r"href_samples\.asc: samples are HREF, not GAZE"):
+        _screen_subject(tmp_path, "h", source, schedule, ScreenIngestConfig(), np.full(schedule.n_frames, -1))
+    assert not (tmp_path / "sub-h").exists()
