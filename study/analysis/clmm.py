@@ -1055,7 +1055,7 @@ def clmm_lr_tests(
     tests : DataFrame
         One row per term (:data:`LR_COLUMNS`), main effects first.
     fits : dict of str to ClmmResult
-        Every model fitted, keyed ``full``, ``main``, ``no_<factor>`` (one factor: ``full`` and ``1``).
+        Every model fitted, keyed ``full``, ``main`` (the main effects) and ``no_<factor>``.
     """
     fits: dict[str, ClmmResult] = {}
     rows = []

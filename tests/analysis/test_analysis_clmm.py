@@ -266,16 +266,18 @@ def compare_to_r(analysis, folder: Path) -> dict[str, float]:
     per_statement = ours[ours.by != "all"]
     worst["se"] = float(np.max(np.abs(per_statement.se - per_statement.se_r)))
     assert worst["se"] < TOL
-    # crossed: clmm's default SEs carry its loose inner tolerance (see clmm.R); the tight fit is the exact one
+    # clmm's default SEs carry its loose inner tolerance (see clmm.R), the crossed ones most; its fits
+    # with the modes settled ("full_tight") are the exact objective's
     tight = ref[ref.fit == "full_tight"].rename(columns={"statement": "by"})
-    crossed = analysis.coefficients[analysis.coefficients.by == "all"].merge(
-        tight, on=["by", "term"], suffixes=("", "_r")
-    )
-    assert len(crossed) == 7
-    worst["se_crossed"] = float(np.max(np.abs(crossed.se - crossed.se_r)))
-    worst["coefficient_crossed_tight"] = float(np.max(np.abs(crossed.estimate - crossed.estimate_r)))
-    assert worst["se_crossed"] < 1e-4
-    assert worst["coefficient_crossed_tight"] < TOL
+    settled = analysis.coefficients.merge(tight, on=["by", "term"], suffixes=("", "_r"), validate="one_to_one")
+    assert len(settled) == len(analysis.coefficients)
+    worst["se_tight"] = float(np.max(np.abs(settled.se - settled.se_r)))
+    worst["coefficient_tight"] = float(np.max(np.abs(settled.estimate - settled.estimate_r)))
+    assert worst["se_tight"] < 2e-4
+    assert worst["coefficient_tight"] < TOL
+    crossed = settled[settled.by == "all"]
+    worst["se_crossed_tight"] = float(np.max(np.abs(crossed.se - crossed.se_r)))
+    assert len(crossed) == 7 and worst["se_crossed_tight"] < 1e-4
     loose = ours[ours.by == "all"]
     assert np.max(np.abs(loose.se - loose.se_r)) < 5e-3
 
