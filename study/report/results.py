@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from study.analysis.apa import APA_COLUMNS
-from study.analysis.files import load_meta, load_table
+from study.analysis.files import APA_TXT, QQ_SVG, R_SCRIPT, SAV_LONG, SAV_WIDE, load_meta, load_table, table_file
 from study.analysis.plan import AnalysisPlan
 from study.analysis.tables import table2_html
 from study.paper import table2
@@ -117,7 +117,7 @@ def analysis_section(
 
 
 def _has(results: _Results, name: str) -> bool:
-    return f"{name}.csv" in results.meta.get("tables", [])
+    return table_file(name) in results.meta.get("tables", [])
 
 
 def _beyond_anova(results: _Results, t2: pd.DataFrame) -> tuple[list[dict[str, str]], list[Table]]:
@@ -272,14 +272,14 @@ def _beyond_anova(results: _Results, t2: pd.DataFrame) -> tuple[list[dict[str, s
                 headers={"p_unc": "p"},
             )
         )
-        qq = results.folder / "qq.svg"
+        qq = results.folder / QQ_SVG
         if qq.is_file():
-            target = results.assets / "plots" / "qq.svg"
+            target = results.assets / "plots" / QQ_SVG
             target.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(qq, target)
             figures.append(
                 {
-                    "src": "assets/plots/qq.svg",
+                    "src": f"assets/plots/{QQ_SVG}",
                     "caption": f"Normal Q-Q plots of the ANOVA's residuals per {by} (score minus its cell mean); "
                     "the line through the quartiles. Five-point ratings make the steps.",
                 }
@@ -317,6 +317,13 @@ def _clmm(results: _Results) -> list[Table]:
         else ""
     )
     agree = beside.dropna(subset=["clmm_p"])
+    short = sorted(set(beside.loc[beside["clmm_chisq"] < 0, by]), key=list(beside[by]).index)
+    warning = (
+        f" A negative χ² ({', '.join(short)}) means the larger model's fit stopped short of its maximum (its "
+        f"log-likelihood below the smaller model's; see {table_file('clmm_fits')}): that p is not to be trusted."
+        if short
+        else ""
+    )
     same = int(((agree["anova_p"] < plan.alpha) == (agree["clmm_p"] < plan.alpha)).sum())
     tables = [
         results.tables.add(
@@ -337,7 +344,7 @@ def _clmm(results: _Results) -> list[Table]:
             },
             note=f"The two agree on p < {plan.alpha:g} for {same} of {len(agree)} effects. The likelihood-ratio "
             "tests compare nested models: the interaction against the main-effects model, each main effect by "
-            "dropping it from the main-effects model.",
+            "dropping it from the main-effects model." + warning,
         ),
         results.tables.add(
             "clmm_coefficients",
@@ -424,16 +431,17 @@ def _apa(results: _Results) -> Table:
     return results.tables.add(
         "apa",
         apa,
-        f"The ANOVA in APA style (also apa.txt and apa.csv in the analysis folder): F, degrees of freedom, p, "
+        f"The ANOVA in APA style (also {APA_TXT} and {table_file('apa')} in the analysis folder): F, degrees of "
+        "freedom, p, "
         f"partial η² with its {ci:.0%} CI and generalized η², and a sentence per {results.by}.",
         html_text=body + f'\n<ol class="apa">{sentences}</ol>',
     )
 
 
 _EXPORTS = {
-    "analysis.R": "R script: the paper's ANOVA with afex (and the CLMM with ordinal) from responses.csv",
-    "responses_long.sav": "SPSS: the responses, one row per rating, with variable and value labels",
-    "responses_wide.sav": "SPSS: one row per respondent, a column per statement and video",
+    R_SCRIPT: "R script: the paper's ANOVA with afex (and the CLMM with ordinal) from the survey's responses",
+    SAV_LONG: "SPSS: the responses, one row per rating, with variable and value labels",
+    SAV_WIDE: "SPSS: one row per respondent, a column per statement and video",
 }
 
 
@@ -455,7 +463,8 @@ def _exports(results: _Results) -> Table | None:
     return results.tables.add(
         "exports",
         frame,
-        "Exports for co-authors who work in R or SPSS (Rscript analysis.R RESPONSES.csv writes anova_r.csv).",
+        f"Exports for co-authors who work in R or SPSS (Rscript {R_SCRIPT} writes anova_r.csv into the working "
+        "directory; a responses file as its argument replaces the run's).",
         html_text=f"<table><thead><tr><th>file</th><th>what</th></tr></thead><tbody>{rows}</tbody></table>",
     )
 
