@@ -146,7 +146,15 @@ def simulate_study(tmp_path, questionnaire, index, rng, target=12, dropout=0.4, 
     sequence, and those the deal-in-turn rule gives the same arrivals.
     """
     clock = Clock()
-    store = make_store(tmp_path, questionnaire, f"study{index}", clock, quotas={"expert": target, "novice": target})
+    # In memory: the store's code path is the same, without a disk flush per submission (hundreds per study).
+    store = SurveyStore(
+        "sqlite:///:memory:",
+        questionnaire,
+        ["screen", "vr"],
+        seed=5,
+        clock=clock,
+        quotas={"expert": target, "novice": target},
+    )
     events: list[tuple[_dt.datetime, int, str, str, object]] = []
     serial = 0
     for group in ("expert", "novice"):
