@@ -21,6 +21,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from study.analysis.repeated import repeated_anova
+
 ANOVA_COLUMNS = ("source", "effect", "ss", "df1", "df2", "ms", "f", "p_unc", "np2", "ss_type", "n")
 """Columns of :func:`mixed_anova`'s table.
 
@@ -136,7 +138,7 @@ def mixed_anova(
         Column of the dependent variable.
     within : str
         Column of the within-subjects factor (two levels; more levels go to
-        :func:`study.analysis.sphericity.repeated_anova`, uncorrected p here).
+        :func:`study.analysis.repeated.repeated_anova`, uncorrected p here).
     between : str
         Column of the between-subjects factor (two levels).
     subject : str
@@ -186,15 +188,13 @@ def mixed_anova(
     if ss_type != 3:
         raise ValueError(f"ss_type must be 2 or 3, got {ss_type}")
     if scores.shape[1] > 2:
-        from study.analysis.sphericity import repeated_anova
-
         return _k_table(repeated_anova(scores, in_second.astype(int)), within, between, n)
     out = anova_arrays(scores, in_second, ss_type=3)
     return _table(out, within, between, ss_type, n)
 
 
 def _k_table(out: dict[str, dict[str, float]], within: str, between: str, n: int) -> pd.DataFrame:
-    """:func:`study.analysis.sphericity.repeated_anova`'s effects as an ANOVA table (uncorrected p)."""
+    """:func:`study.analysis.repeated.repeated_anova`'s effects as an ANOVA table (uncorrected p)."""
     rows = []
     for effect, source in (("within", within), ("between", between), ("interaction", f"{within} * {between}")):
         e = out[effect]

@@ -31,7 +31,8 @@ from scipy import stats
 
 from study.analysis.anova import anova_arrays
 from study.analysis.plan import AnalysisPlan
-from study.analysis.sphericity import item_scores, repeated_anova
+from study.analysis.repeated import repeated_anova
+from study.analysis.sphericity import item_scores
 
 ART_COLUMNS = ("source", "effect", "df1", "df2", "f", "p_unc", "aligned_sum", "other_f_max")
 """Columns of :func:`art_anova` after the dependent-variable column: the
