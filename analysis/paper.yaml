@@ -2,8 +2,8 @@
 # statements a two-way mixed ANOVA with Model within subjects (each respondent rated both robot
 # videos) and Robotics Knowledge between subjects (12 experts, 24 novices), alpha 0.05.
 # Everything under `nonparametric`, `reliability`, `power`, `effect_sizes`, `pairwise`, `art`,
-# `crossover`, `bayes`, `assumptions`, `corrections` and `outputs` goes beyond the paper; the report
-# labels it so. Table 2 (the ANOVA's p-values) is the paper's whatever these say.
+# `crossover`, `clmm`, `bayes`, `assumptions`, `corrections` and `outputs` goes beyond the paper;
+# the report labels it so. Table 2 (the ANOVA's p-values) is the paper's whatever these say.
 name: paper
 description: >-
   Two-way mixed ANOVA per statement: Model (screen-trained vs VR-trained, within) x Robotics
