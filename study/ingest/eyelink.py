@@ -1185,9 +1185,20 @@ class _AscParser:
                         break
         numbers = ["time_ms", "error_avg_deg", "error_max_deg", "offset_deg", "offset_x_px", "offset_y_px"]
         columns = ["time_ms", "kind", "eye", "points", "model", "result", *numbers[1:], "line"]
-        table = pd.DataFrame(rows, columns=columns)
-        table[numbers] = table[numbers].astype(float)
-        return table.sort_values("line", kind="stable").reset_index(drop=True)
+        if not rows:
+            table = pd.DataFrame(rows, columns=columns)
+            table[numbers] = table[numbers].astype(float)
+            return table
+        # (Built column by column: a table of a few rows, whose pandas overhead is what it costs.)
+        rows.sort(key=lambda row: row["line"])
+        return pd.DataFrame(
+            {
+                name: np.array([row.get(name, np.nan) for row in rows], dtype=np.float64)
+                if name in numbers
+                else [row.get(name, np.nan) for row in rows]
+                for name in columns
+            }
+        )
 
 
 def _set_up_messages(messages: pd.DataFrame, bulk: _messages.Messages | None) -> pd.DataFrame:
