@@ -12,6 +12,7 @@ from __future__ import annotations
 from study.errors import ProtocolError
 from study.survey.config import SurveyConfig
 from study.survey.counterbalance import Assignment, plan_assignments
+from study.survey.i18n import load_translations
 from study.survey.instrument import Questionnaire, load_questionnaire
 
 __all__ = ["load_survey", "planned"]
@@ -33,10 +34,13 @@ def load_survey(config: SurveyConfig) -> Questionnaire:
     Raises
     ------
     ProtocolError
-        If the questionnaire is malformed or its grouping question lacks a
-        group the protocol counts respondents of (expert, novice).
+        If the questionnaire or one of its translations is malformed, or its
+        grouping question lacks a group the protocol counts respondents of
+        (expert, novice).
     """
     questionnaire = load_questionnaire(config.questionnaire)
+    # The translations beside it are checked with it (study validate, the stage), not first by `study serve`.
+    load_translations(config.questionnaire, questionnaire)
     missing = [g for g in config.respondents.counts() if g not in questionnaire.groups]
     if missing:
         raise ProtocolError(

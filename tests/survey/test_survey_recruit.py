@@ -261,3 +261,12 @@ def test_the_persian_pages_say_their_errors_in_persian(make_client):
     assert client.post(f"/s/{token}/video/1", data={n: "3" for n in names}).status_code == 303
     replay = client.post(f"/s/{token}/video/1", data={n: "3" for n in names})
     assert replay.status_code == 409 and "ویدیوی 1 پیش\u200cتر ذخیره شده است" in replay.text
+
+
+def test_a_broken_translation_is_refused_when_the_protocol_loads(tmp_path):
+    (tmp_path / "q.yaml").write_text(QUESTIONNAIRE.read_text())
+    data = yaml.safe_load(QUESTIONNAIRE.with_name("nao_gaze_evaluation.fa.yaml").read_text(encoding="utf-8"))
+    data["anchors"][6] = "بیش از اندازه"
+    (tmp_path / "q.fa.yaml").write_text(yaml.safe_dump(data, allow_unicode=True), encoding="utf-8")
+    with pytest.raises(ProtocolError, match=r"q\.fa\.yaml: anchors: '6' is not in questionnaire nao_gaze_evaluation"):
+        load_protocol(write_protocol(tmp_path / "p", questionnaire=tmp_path / "q.yaml"))
