@@ -5,9 +5,14 @@ each parser returns typed values or raises :class:`FormError` listing every
 problem by field, so that a web page can mark each one and an import can name
 the row.
 
-Numbers are ASCII digits only: Python's ``int()`` also takes Arabic-Indic,
-full-width and mathematical digits and ``1_6``, which no one types as an age
-on purpose. Free text refuses control characters (NUL, line breaks) and the
+Numbers are ASCII digits 0-9, or for a typed number (an age) the digits of
+one Arabic-script keyboard throughout: Persian (U+06F0-U+06F9, what a Persian
+keyboard types on the Persian form) or Arabic-Indic (U+0660-U+0669), read as
+0-9. Python's ``int()`` also takes full-width and mathematical digits, mixed
+scripts and ``1_6``, which no one types as an age on purpose: those are refused.
+Scores come from the form's own radio buttons and must be ASCII.
+
+Free text refuses control characters (NUL, line breaks) and the
 bidirectional embeddings, overrides and isolates (U+202A-U+202E, U+2066-U+2069)
 that make a cell read differently from what it holds; the zero-width
 non-joiner of Persian and the left-to-right and right-to-left marks are text.
@@ -53,6 +58,30 @@ def ascii_integer(text: str, pattern: re.Pattern[str] = _INTEGER) -> int | None:
     (27, None, None, None)
     """
     return int(text) if pattern.fullmatch(text) else None
+
+
+_KEYBOARD_DIGITS = (
+    str.maketrans("\u06f0\u06f1\u06f2\u06f3\u06f4\u06f5\u06f6\u06f7\u06f8\u06f9", "0123456789"),
+    str.maketrans("\u0660\u0661\u0662\u0663\u0664\u0665\u0666\u0667\u0668\u0669", "0123456789"),
+)
+
+
+def typed_integer(text: str) -> int | None:
+    """The integer a respondent typed: ASCII digits, or Persian or Arabic-Indic digits throughout, else None.
+
+    Examples
+    --------
+    >>> typed_integer("27"), typed_integer("\u06f2\u06f7"), typed_integer("\u0662\u0667")
+    (27, 27, 27)
+    >>> typed_integer("\u06f2\u0667"), typed_integer("\uff12\uff17"), typed_integer("2_7")
+    (None, None, None)
+    """
+    for table in _KEYBOARD_DIGITS:
+        converted = text.translate(table)
+        # One script throughout: a mixture of Persian and ASCII (or Arabic-Indic) digits is a typing accident.
+        if converted != text and converted.isascii() and not any(c in "0123456789" for c in text):
+            return ascii_integer(converted)
+    return ascii_integer(text)
 
 
 def control_character(text: str) -> str | None:
@@ -153,7 +182,7 @@ def parse_demographics(
                 values[question.id] = None
             continue
         if question.type == "integer":
-            number = ascii_integer(text)
+            number = typed_integer(text)
             if number is None:
                 problems[question.id] = f"must be a whole number, got {text[:_EXCERPT]!r}"
                 continue

@@ -343,11 +343,17 @@ def test_a_client_leaving_mid_body_is_one_log_line(live, caplog):
 # ---------------------------------------------------------------- digits and free text
 
 
-@pytest.mark.parametrize("typed", ["٢٧", "２７", "𝟐𝟕", "2_7", "۲۷", "+27", " 2 7 "])
-def test_only_ascii_digits_are_ages(questionnaire, typed):
+@pytest.mark.parametrize("typed", ["２７", "𝟐𝟕", "2_7", "۲7", "۲٧", "+27", " 2 7 "])
+def test_ages_are_ascii_digits_or_one_keyboards_digits(questionnaire, typed):
     with pytest.raises(FormError, match="whole number"):
         parse_demographics(questionnaire, {**ABOUT, "age": typed})
     assert parse_demographics(questionnaire, {**ABOUT, "age": " 27 "})["age"] == 27
+
+
+@pytest.mark.parametrize("typed", ["۲۷", "٢٧"])
+def test_an_age_typed_on_a_persian_or_arabic_keyboard_is_read(questionnaire, typed):
+    # The Persian form's respondents type Persian digits; they are the same number, not an odd numeral.
+    assert parse_demographics(questionnaire, {**ABOUT, "age": typed})["age"] == 27
 
 
 @pytest.mark.parametrize("typed", ["٣", "３", "𝟑", "۳", "+3", "3_0"])
