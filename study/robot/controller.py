@@ -125,38 +125,58 @@ def select_targets(
     straight ahead. With nobody tracked the robot looks straight ahead.
     """
     probabilities = np.asarray(probabilities, dtype=float)
-    n_steps, n_targets = probabilities.shape
-    is_box = np.array([name == "box" for name in target_names])
-    # Candidates: each person at the probability of their slot; "ahead" for the box if asked.
-    looked = np.full(n_steps, AHEAD, dtype=int)
-    current: int | None = None  # person index or AHEAD
-    held_s = np.inf
-    for step in range(n_steps):
-        p = probabilities[step]
+    selector = TargetSelector(slot_person, target_names, config)
+    looked = np.full(probabilities.shape[0], AHEAD, dtype=int)
+    for step in range(probabilities.shape[0]):
+        looked[step] = selector.update(probabilities[step], present[step], step_s)
+    return looked
+
+
+class TargetSelector:
+    """:func:`select_targets` one predictor step at a time (the live loop's form of it).
+
+    Parameters
+    ----------
+    slot_person : ndarray of int, shape (n_targets,)
+        The person in each target slot, -1 for an empty slot or the box; may change
+        between steps (:attr:`slot_person` is read at each update).
+    target_names : tuple of str
+    config : ControllerConfig
+    """
+
+    def __init__(self, slot_person: np.ndarray, target_names: tuple[str, ...], config: ControllerConfig) -> None:
+        self.slot_person = np.asarray(slot_person, dtype=int)
+        self.config = config
+        self.is_box = np.array([name == "box" for name in target_names])
+        self.current: int | None = None  # person index or AHEAD
+        self.held_s = np.inf
+
+    def update(self, p: np.ndarray, present: np.ndarray, step_s: float) -> int:
+        """The looked-at person (or :data:`AHEAD`) after one step's probabilities ``p``."""
+        config, is_box = self.config, self.is_box
+        # Candidates: each person at the probability of their slot; "ahead" for the box if asked.
         scores: dict[int, float] = {}
-        for slot in range(n_targets):
-            person = int(slot_person[slot])
-            if person >= 0 and present[step, person]:
+        for slot in range(p.shape[0]):
+            person = int(self.slot_person[slot])
+            if person >= 0 and present[person]:
                 scores[person] = scores.get(person, 0.0) + p[slot]
         box_p = float(p[is_box].sum()) if is_box.any() else 0.0
         if config.box_target == "ahead" and is_box.any():
             scores[AHEAD] = box_p
-        held_s += step_s
+        self.held_s += step_s
         if not scores:
-            current, held_s = None, np.inf
-            looked[step] = AHEAD
-            continue
+            self.current, self.held_s = None, np.inf
+            return AHEAD
         best = max(scores, key=lambda k: (scores[k], -k))
-        if current is None or current not in scores:
-            current, held_s = best, 0.0
-        elif best != current:
+        if self.current is None or self.current not in scores:
+            self.current, self.held_s = best, 0.0
+        elif best != self.current:
             box_on_top = is_box.any() and box_p > max(scores.values())
             keep_for_box = config.box_target == "keep" and box_on_top
-            lead = scores[best] - scores[current]
-            if not keep_for_box and lead >= config.hysteresis and held_s >= config.min_hold_s:
-                current, held_s = best, 0.0
-        looked[step] = current
-    return looked
+            lead = scores[best] - scores[self.current]
+            if not keep_for_box and lead >= config.hysteresis and self.held_s >= config.min_hold_s:
+                self.current, self.held_s = best, 0.0
+        return self.current
 
 
 def track_head(
@@ -195,14 +215,38 @@ def track_head(
     ``speed_fraction`` times the Nao's limits, accelerations never exceed
     ``acceleration_rad_s2``, and the head lands on a still target without overshoot.
     """
-    desired = np.clip(np.asarray(desired_rad, dtype=float), limits.lower_rad, limits.upper_rad)
-    v_max = config.speed_fraction * limits.max_velocity_rad_s
-    dv = config.acceleration_rad_s2 * dt_s
-    q = np.zeros(2) if start_rad is None else np.clip(np.asarray(start_rad, float), limits.lower_rad, limits.upper_rad)
-    v = np.zeros(2)
+    desired = np.asarray(desired_rad, dtype=float)
+    head = HeadTracker(dt_s, limits, config, start_rad)
     out = np.empty_like(desired)
     for step in range(desired.shape[0]):
-        error = desired[step] - q
+        out[step] = head.step(desired[step])
+    return out
+
+
+class HeadTracker:
+    """:func:`track_head` one control step at a time (the live loop's form of it).
+
+    Attributes
+    ----------
+    angle_rad, velocity_rad_s : ndarray, shape (2,)
+        The head's (yaw, pitch) and their speeds after the latest step.
+    """
+
+    def __init__(
+        self, dt_s: float, limits: HeadLimits, config: ControllerConfig, start_rad: np.ndarray | None = None
+    ) -> None:
+        self.dt_s, self.limits = dt_s, limits
+        self.v_max = config.speed_fraction * limits.max_velocity_rad_s
+        self.dv = config.acceleration_rad_s2 * dt_s
+        start = np.zeros(2) if start_rad is None else np.asarray(start_rad, float)
+        self.angle_rad = np.clip(start, limits.lower_rad, limits.upper_rad)
+        self.velocity_rad_s = np.zeros(2)
+
+    def step(self, desired_rad: np.ndarray) -> np.ndarray:
+        """Advance one control period toward ``desired_rad`` (clipped to the joint limits); the new angles."""
+        limits, v_max, dv, dt_s = self.limits, self.v_max, self.dv, self.dt_s
+        q, v = self.angle_rad, self.velocity_rad_s
+        error = np.clip(np.asarray(desired_rad, dtype=float), limits.lower_rad, limits.upper_rad) - q
         v_goal = np.sign(error) * np.minimum(v_max, _stopping_speed(np.abs(error), dv, dt_s))
         v = v + np.clip(v_goal - v, -dv, dv)
         # Never faster than the head can stop before a joint limit (always reachable within dv).
@@ -211,9 +255,9 @@ def track_head(
             -np.minimum(v_max, _stopping_speed(q - limits.lower_rad, dv, dt_s)),
             np.minimum(v_max, _stopping_speed(limits.upper_rad - q, dv, dt_s)),
         )
-        q = np.clip(q + v * dt_s, limits.lower_rad, limits.upper_rad)
-        out[step] = q
-    return out
+        self.angle_rad = np.clip(q + v * dt_s, limits.lower_rad, limits.upper_rad)
+        self.velocity_rad_s = v
+        return self.angle_rad.copy()
 
 
 def _stopping_speed(distance: np.ndarray, dv: float, dt: float) -> np.ndarray:
@@ -240,4 +284,4 @@ def _stopping_speed(distance: np.ndarray, dv: float, dt: float) -> np.ndarray:
     return np.where((v <= (n - 1) * dv) & (n > 1), v_fewer, v)
 
 
-__all__ = ["AHEAD", "HeadGeometry", "aim_head", "select_targets", "track_head"]
+__all__ = ["AHEAD", "HeadGeometry", "HeadTracker", "TargetSelector", "aim_head", "select_targets", "track_head"]
