@@ -122,7 +122,6 @@ def perceive(
     names = LAYOUT_FEATURES[experiment]
     slot_angles = np.asarray(getattr(config.slot_angles_deg, experiment), dtype=np.float32)
     slot_of_person = assign_slots(track.home_angle_deg, slot_angles)
-    n_t = track.time_s.size
     seen = tracked(track, config)
     angle = track.angle_deg.astype(np.float32)
     distance = track.distance_m.astype(np.float32)
@@ -154,13 +153,42 @@ def perceive(
             counts += pointer[:, [k]] & (track.partner[:, [k]] == np.arange(track.n_people)[None, :])
         columns["pointed_at_by"] = counts
 
-    features = np.zeros((n_t, slot_angles.size, len(names)), dtype=np.float32)
+    return fill_slots(columns, seen, slot_of_person, slot_angles, experiment), slot_of_person
+
+
+def fill_slots(
+    columns: dict[str, np.ndarray],
+    seen: np.ndarray,
+    slot_of_person: np.ndarray,
+    slot_angles_deg: np.ndarray,
+    experiment: str,
+) -> np.ndarray:
+    """Place each person's features in their slot of the layout: the feature matrices.
+
+    Parameters
+    ----------
+    columns : dict of str to ndarray, shape (T, P)
+        Each feature of :data:`LAYOUT_FEATURES` ``[experiment]`` per time and person.
+    seen : ndarray of bool, shape (T, P)
+        Whether each person is tracked; an unseen person leaves their slot absent.
+    slot_of_person : ndarray of int, shape (P,)
+    slot_angles_deg : ndarray, shape (S,)
+    experiment : {"screen", "vr"}
+
+    Returns
+    -------
+    ndarray of float32, shape (T, S, n_features)
+        Absent slots are all 0 except the slot's angle, as in the schedules.
+    """
+    names = LAYOUT_FEATURES[experiment]
+    slot_angles = np.asarray(slot_angles_deg, dtype=np.float32)
+    features = np.zeros((seen.shape[0], slot_angles.size, len(names)), dtype=np.float32)
     features[:, :, names.index("angle_deg")] = slot_angles
     for person, slot in enumerate(slot_of_person):
         rows = seen[:, person]
         for column, name in enumerate(names):
             features[rows, slot, column] = columns[name][rows, person]
-    return features, slot_of_person
+    return features
 
 
 def _noisy(noise: NoiseConfig) -> bool:
@@ -174,4 +202,12 @@ def _flip(flag: np.ndarray, rate: float, rng: np.random.Generator) -> np.ndarray
     return np.where(flips, 1.0 - flag, flag).astype(np.float32)
 
 
-__all__ = ["LAYOUT_FEATURES", "assign_slots", "perceive", "screen_movement", "tracked", "vr_characteristic"]
+__all__ = [
+    "LAYOUT_FEATURES",
+    "assign_slots",
+    "fill_slots",
+    "perceive",
+    "screen_movement",
+    "tracked",
+    "vr_characteristic",
+]
