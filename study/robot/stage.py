@@ -39,7 +39,7 @@ from study._mujoco import backend_in_use
 from study.context import StageContext
 from study.errors import DataError
 from study.progress import Progress
-from study.robot.config import RobotConfig
+from study.robot.config import PerceptionConfig, RobotConfig
 from study.robot.controller import AHEAD, HeadGeometry, aim_head, select_targets, track_head
 from study.robot.files import (
     FOLDERS,
@@ -260,8 +260,24 @@ def _conditions(config: RobotConfig, train: Path) -> list[str]:
 
 
 def _check_predictor(predictor: Predictor, path: Path, condition: str, config: RobotConfig) -> None:
-    expected = LAYOUT_FEATURES[condition]
+    check_predictor_layout(predictor, path, condition, config.perception)
     slots = len(getattr(config.perception.slot_angles_deg, condition))
+    if len(config.scenario.people) > slots:
+        raise DataError(
+            f"{path}: the scenario has {len(config.scenario.people)} people, the {condition} layout only {slots} slots"
+        )
+
+
+def check_predictor_layout(predictor: Predictor, path: Path, condition: str, perception: PerceptionConfig) -> None:
+    """Refuse a predictor (read from ``path``) whose inputs are not the robot's perception of ``condition``.
+
+    Raises
+    ------
+    DataError
+        One line naming ``path``: trained on another experiment, other features, or another number of persons.
+    """
+    expected = LAYOUT_FEATURES[condition]
+    slots = len(getattr(perception.slot_angles_deg, condition))
     if predictor.experiment != condition:
         raise DataError(f"{path}: the predictor was trained on {predictor.experiment!r}, expected {condition!r}")
     if tuple(predictor.feature_names) != tuple(expected):
@@ -273,10 +289,6 @@ def _check_predictor(predictor: Predictor, path: Path, condition: str, config: R
         raise DataError(
             f"{path}: the predictor expects {predictor.n_persons} persons, "
             f"robot.perception.slot_angles_deg.{condition} has {slots}"
-        )
-    if len(config.scenario.people) > slots:
-        raise DataError(
-            f"{path}: the scenario has {len(config.scenario.people)} people, the {condition} layout only {slots} slots"
         )
 
 
