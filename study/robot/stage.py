@@ -445,12 +445,15 @@ def render_video(
     config: RobotConfig,
     progress: Progress | None = None,
     description: str = "robot: rendering",
+    labels: list[str] | None = None,
 ) -> float:
     """Render and encode one video; returns the seconds it took.
 
-    ``looked`` (person index or AHEAD per frame) only feeds the caption.
+    ``looked`` (person index or AHEAD per frame) only feeds the caption, which names the
+    person by ``labels`` (default: the scenario's names and shirt colours).
     """
-    labels = [person_label(config, k) for k in range(len(scene.people))]
+    if labels is None:
+        labels = [person_label(config, k) for k in range(len(scene.people))]
     start = time.perf_counter()
     with FrameRenderer(scene, config.width_px, config.height_px, config.video) as renderer:
         log.info("robot: rendering %s with MUJOCO_GL=%s", path.name, renderer.backend)
