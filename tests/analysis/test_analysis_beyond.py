@@ -12,14 +12,15 @@ import pytest
 import yaml
 from scipy import stats
 
-from study.analysis import PAPER_PLAN, AnalysisConfig, analyse, load_plan, read_responses, run
+from study.analysis import PAPER_PLAN, AnalysisConfig, analyse, load_meta, load_plan, read_responses, run
 from study.analysis.apa import apa_bounded, apa_clause, apa_p
 from study.analysis.art import align, art_anova
 from study.analysis.assumptions import assumption_checks, residuals
 from study.analysis.crossover import crossover_effects
 from study.analysis.exports import write_sav
+from study.analysis.files import PUBLISHES
 from study.analysis.plan import AnalysisPlan, CrossoverTest
-from study.context import StageContext
+from study.context import StageContext, missing_files, undeclared_files
 from study.errors import DataError
 from study.progress import Progress
 
@@ -113,15 +114,37 @@ def test_apa_table_with_a_sphericity_correction_has_fractional_df():
 
 
 def _three_level_plan() -> AnalysisPlan:
+    plan = AnalysisPlan.model_validate(yaml.safe_load(_three_level_text()))
+    assert len(plan.factors.within.levels) == 3 and plan.tests.crossover is None
+    return plan
+
+
+def _three_level_text() -> str:
     text = PAPER_PLAN.read_text()
     text = text.replace("      vr: Virtual Reality\n", "      vr: Virtual Reality\n      robot: Robot\n")
     for section in ("nonparametric", "reliability", "power", "crossover", "clmm"):
         start = text.index(f"  {section}:")
         end = text.index("\n  # Beyond", start) if "\n  # Beyond" in text[start:] else text.index("\n\n", start)
         text = text[:start] + text[end + 1 :]
-    plan = AnalysisPlan.model_validate(yaml.safe_load(text))
-    assert len(plan.factors.within.levels) == 3 and plan.tests.crossover is None
-    return plan
+    return text
+
+
+def test_the_stage_runs_a_three_level_plan(tmp_path):
+    survey = tmp_path / "survey"
+    survey.mkdir()
+    shutil.copy(FIXTURES / "three_levels.csv", survey / "responses.csv")
+    (tmp_path / "plan.yaml").write_text(_three_level_text())
+    out = tmp_path / "analysis"
+    out.mkdir()
+    config = AnalysisConfig.model_validate({"plan": "plan.yaml"}, context={"base_dir": tmp_path})
+    summary = run(config, StageContext("analysis", 1, {"survey": survey}, out, Progress(quiet=True), "t"))
+    assert summary.startswith("18 respondents (11 novice, 7 expert), 2 statements")
+    assert undeclared_files(out, PUBLISHES) == [] and missing_files(out, PUBLISHES) == []
+    sphericity = pd.read_csv(out / "sphericity.csv")
+    assert len(sphericity) == 4 and load_meta(out)["beyond"]["sphericity_correction"] == "GG"
+    assert "Note. Within effects with GG correction of the degrees of freedom." in (out / "apa.txt").read_text()
+    table2 = pd.read_csv(out / "table2.csv")
+    assert {"robot_novice_mean", "robot_expert_n"} <= set(table2.columns)
 
 
 def test_a_three_level_plan_runs_every_analysis_it_declares():
