@@ -22,6 +22,8 @@ from study._config import StrictModel
 from study._yaml import load_yaml_model
 
 Experiment = Literal["screen", "vr"]
+Condition = Literal["screen", "vr", "awareness"]
+"""A video's condition: a trained predictor (screen, vr) or the robot's own awareness (the baseline)."""
 Action = Literal["enter", "leave", "move", "stand", "wave", "point", "cross_arms", "converse"]
 StageAngle = Annotated[float, Field(ge=-85.0, le=85.0)]
 StageDistance = Annotated[float, Field(ge=0.8, le=4.0)]
@@ -316,6 +318,37 @@ class ControllerConfig(StrictModel):
     )
 
 
+class AwarenessConfig(StrictModel):
+    """The awareness baseline: a stimulus-driven tracker modelled on NAOqi's ALBasicAwareness.
+
+    See :mod:`study.robot.awareness` for what it copies of ALBasicAwareness and what it cannot.
+    """
+
+    engagement_mode: Literal["Unengaged", "SemiEngaged", "FullyEngaged"] = Field(
+        default="SemiEngaged",
+        description="NAOqi's engagement modes: Unengaged (any stimulus engages its person), SemiEngaged (a "
+        "stimulus draws a glance, then the head returns to the engaged person), FullyEngaged (stimuli are "
+        "ignored until the engaged person is lost).",
+    )
+    stimuli: Annotated[list[Literal["people", "sound", "movement"]], Field(min_length=1)] = Field(
+        default_factory=lambda: ["people", "sound", "movement"],
+        description="The stimulus types detected: people (someone becomes tracked), sound (someone starts "
+        "talking), movement (someone starts walking or gesturing).",
+    )
+    look_stimulus_s: PositiveFloat = Field(
+        default=2.0,
+        description="SemiEngaged: how long the head stays on a stimulus before it returns to the engaged person.",
+    )
+    camera_half_angle_deg: Annotated[float, Field(gt=0, le=90)] = Field(
+        default=30.5,
+        description="Half the horizontal field of view of the Nao's camera (60.9 deg): with nobody engaged, a "
+        "tracked person this close to the gaze direction is engaged (ALPeoplePerception sees them).",
+    )
+    rate_hz: Annotated[float, Field(ge=1, le=100)] = Field(
+        default=25.0, description="How often the tracker decides (NAOqi's perception runs at about this rate)."
+    )
+
+
 class VideoConfig(StrictModel):
     """What the videos show and how they are rendered and encoded."""
 
@@ -324,7 +357,15 @@ class VideoConfig(StrictModel):
         description="A strip with the time and who is looked at; off by default because respondents must "
         "judge the robot from its behaviour, as with the paper's videos.",
     )
-    inset: bool = Field(default=False, description="An inset of the robot's-eye view (bottom right).")
+    inset: bool = Field(
+        default=True,
+        description="An inset of the robot's-eye view (bottom right): shows the respondent whom the robot looks at.",
+    )
+    camera: Literal["front", "overview"] = Field(
+        default="front",
+        description="The third-person camera: front (a three-quarter front view from the robot's right that shows "
+        "its face, where its head points and the people around it) or overview (from behind the robot).",
+    )
     shadows: bool = Field(default=False, description="Render shadows (MuJoCo's default; about 7x slower with OSMesa).")
     multisamples: Annotated[int, Field(ge=0, le=16)] = Field(
         default=0, description="Multisample anti-aliasing (MuJoCo's default is 4; about 2.5x slower with OSMesa)."
@@ -346,16 +387,17 @@ class RobotConfig(StrictModel):
     )
     width_px: Annotated[int, Field(ge=16, le=1920)] = Field(default=640, description="Video width (even).")
     height_px: Annotated[int, Field(ge=16, le=1080)] = Field(default=480, description="Video height (even).")
-    conditions: list[Experiment] | None = Field(
+    conditions: list[Condition] | None = Field(
         default=None,
-        description="Which trained predictors drive a video (screen-trained, VR-trained); default: every "
-        "predictor the train stage exported.",
+        description="Which conditions to film: the trained predictors (screen, vr) and the robot's own awareness "
+        "(awareness, the baseline, which needs no predictor); default: every predictor the train stage exported.",
     )
     scenario: ScenarioConfig = Field(
         default_factory=default_scenario, description="The people and their actions (default: a 2-minute scenario)."
     )
     perception: PerceptionConfig = Field(default_factory=PerceptionConfig)
     controller: ControllerConfig = Field(default_factory=ControllerConfig)
+    awareness: AwarenessConfig = Field(default_factory=AwarenessConfig)
     video: VideoConfig = Field(default_factory=VideoConfig)
 
     @field_validator("width_px", "height_px")

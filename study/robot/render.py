@@ -38,8 +38,9 @@ class FrameRenderer:
     width_px, height_px : int
     video : VideoConfig
         Shadows, multisampling, the inset and the caption.
-    camera : str
-        The third-person camera (``overview`` in scene.xml) or ``eyes`` for the robot's view.
+    camera : str, optional
+        A camera of scene.xml: ``front`` (three-quarter front view), ``overview`` (behind the
+        robot) or ``eyes`` (the robot's view); default: ``video.camera``.
 
     Examples
     --------
@@ -48,7 +49,7 @@ class FrameRenderer:
     """
 
     def __init__(
-        self, scene: Scene, width_px: int, height_px: int, video: VideoConfig, camera: str = "overview"
+        self, scene: Scene, width_px: int, height_px: int, video: VideoConfig, camera: str | None = None
     ) -> None:
         self.scene = scene
         self.width_px, self.height_px = width_px, height_px
@@ -59,7 +60,7 @@ class FrameRenderer:
         # An offscreen buffer larger than the frame costs time on every frame (OSMesa).
         model.vis.global_.offwidth = width_px
         model.vis.global_.offheight = height_px
-        self.camera = model.camera(camera).id
+        self.camera = model.camera(camera if camera is not None else video.camera).id
         self._renderers: list = []  # mujoco.Renderer objects, closed by close()
         self._main = self._open(height_px, width_px)
         self._inset = None

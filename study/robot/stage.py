@@ -3,8 +3,9 @@
 For each condition (the screen-trained and the VR-trained predictor) the same scenario is
 perceived in that predictor's layout, the predictor picks a target every frame, the gaze
 controller turns the head, and the scene is rendered to an MP4 whose name does not tell
-the condition. Outputs (under the stage folder; the names and paths are those of
-:mod:`study.robot.files`):
+the condition. The ``awareness`` condition (the baseline, :mod:`study.robot.awareness`) picks
+its targets from the people's stimuli instead, and the same controller turns the head.
+Outputs (under the stage folder; the names and paths are those of :mod:`study.robot.files`):
 
 ``videos/video_<token>.mp4``
     One video per condition; the token comes from the stage seed.
@@ -17,7 +18,8 @@ the condition. Outputs (under the stage folder; the names and paths are those of
     ``person_1``, and the scene person standing in that slot), its probabilities, the
     person looked at after hysteresis, and the head angles.
 ``perception/<condition>.npy``
-    The feature matrices fed to the predictor (steps x slots x features, float32).
+    The feature matrices fed to the predictor (steps x slots x features, float32); for
+    ``awareness``, the stimuli per step and person (people, sound, movement; 0 or 1).
 ``scene.csv``
     Ground truth per video frame and person: in scene, tracked, angle, distance, action,
     talking, partner.
@@ -39,6 +41,7 @@ from study._mujoco import backend_in_use
 from study.context import StageContext
 from study.errors import DataError
 from study.progress import Progress
+from study.robot.awareness import awareness_targets, stimuli
 from study.robot.config import PerceptionConfig, RobotConfig
 from study.robot.controller import AHEAD, HeadGeometry, aim_head, select_targets, track_head
 from study.robot.files import (
@@ -62,6 +65,10 @@ from study.train.files import load_predictor, predictor_file
 log = logging.getLogger("study")
 
 CONDITION_ORDER = ("screen", "vr")
+"""The trained predictors' conditions, in the order the stage films them by default."""
+
+AWARENESS = "awareness"
+"""The baseline condition: the robot's own awareness, which needs no predictor."""
 
 
 class Predictor(Protocol):
@@ -180,6 +187,39 @@ def drive_gaze(
     )
 
 
+def drive_awareness(config: RobotConfig, geometry: HeadGeometry) -> GazeRun:
+    """Run the awareness baseline and the controller over the scenario.
+
+    The baseline's targets (:func:`study.robot.awareness.awareness_targets`) take the place of
+    a predictor's: one target slot per scene person plus ``ahead``; its "probabilities" are 1 for
+    the person looked at; its "features" are the stimuli per step and person.
+
+    Returns
+    -------
+    GazeRun
+    """
+    scenario = config.scenario
+    rate = config.awareness.rate_hz
+    step_times = time_grid(config.duration_s, rate)
+    step_track = simulate_people(scenario, step_times)
+    looked, _ = awareness_targets(step_track, 1.0 / rate, config.perception, config.awareness)
+    n_people = len(scenario.people)
+    slots = np.where(looked == AHEAD, n_people, looked)
+    probabilities = np.zeros((step_times.size, n_people + 1))
+    probabilities[np.arange(step_times.size), slots] = 1.0
+    features = stimuli(step_track, config.perception).astype(np.float32)
+    control_times = time_grid(config.duration_s, config.controller.control_hz)
+    control_poses = pose_people(simulate_people(scenario, control_times))
+    step_of_control = np.clip(
+        np.searchsorted(step_times, control_times + 1e-9, side="right") - 1, 0, step_times.size - 1
+    )
+    desired = desired_head(control_poses, looked[step_of_control], geometry)
+    head = track_head(desired, 1.0 / config.controller.control_hz, geometry.limits, config.controller)
+    names = (*(person.name for person in scenario.people), "ahead")
+    slot_person = np.append(np.arange(n_people), -1)
+    return GazeRun(step_times, features, probabilities, slots, looked, control_times, head, names, slot_person)
+
+
 def predict_steps(predictor: Predictor, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Feed the predictor one frame's features per step, from a reset state.
 
@@ -244,9 +284,11 @@ def person_label(config: RobotConfig, person: int) -> str:
 
 
 def _conditions(config: RobotConfig, train: Path) -> list[str]:
-    """The conditions to render: those configured (each must have a predictor), else every exported one."""
+    """The conditions to render: those configured (each predictor's must be exported), else every exported one."""
     if config.conditions is not None:
         for condition in config.conditions:
+            if condition == AWARENESS:
+                continue
             path = predictor_file(train, condition)
             if not path.is_file():
                 raise DataError(f"{path}: no exported predictor for condition {condition}")
@@ -355,10 +397,13 @@ def run(config: RobotConfig, ctx: StageContext) -> str:
     geometry = HeadGeometry.from_scene(scene)
     seconds, switches = 0.0, {}
     for number, condition in enumerate(conditions, start=1):
-        predictor = _checked_predictor(train, condition, config)
         with ctx.progress.task(f"robot: {condition} gaze", total=None):
-            gaze = drive_gaze(predictor, condition, config, geometry, make_rng(ctx.seed, "perception", condition))
-        _log_out_of_range(predictor, condition, gaze.features)
+            if condition == AWARENESS:
+                gaze = drive_awareness(config, geometry)
+            else:
+                predictor = _checked_predictor(train, condition, config)
+                gaze = drive_gaze(predictor, condition, config, geometry, make_rng(ctx.seed, "perception", condition))
+                _log_out_of_range(predictor, condition, gaze.features)
         head, looked = _write_condition_files(out, condition, gaze, frames.time_s, geometry, people)
         switches[condition] = _count_switches(condition, looked)
         seconds += render_video(

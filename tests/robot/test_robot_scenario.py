@@ -67,7 +67,7 @@ def test_bad_scenarios_are_refused(people, match):
     [
         ({"width_px": 641}, "must be even"),
         ({"conditions": ["screen", "screen"]}, "each condition once"),
-        ({"conditions": ["kinect"]}, "'screen' or 'vr'"),
+        ({"conditions": ["kinect"]}, "'screen', 'vr' or 'awareness'"),
         ({"controller": {"hysteresis": 1.5}}, "less than or equal to 1"),
         ({"video": {"crf": 60}}, "less than or equal to 51"),
         ({"duration_s": 0.05}, "less than 2 video frames"),
