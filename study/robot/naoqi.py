@@ -1,23 +1,33 @@
-"""Head trajectories in the shape NAOqi's ALMotion.angleInterpolation takes, to replay on a real Nao.
+"""A real Nao's head over NAOqi, and head trajectories in the shape ALMotion.angleInterpolation takes.
 
-A lab replays a trajectory with::
-
-    import json, qi
-    trajectory = json.load(open("trajectories/vr.json"))
-    motion = qi.Session(...).service("ALMotion")
-    motion.setAngles(["HeadYaw", "HeadPitch"], [0.0, 0.0], 0.2)   # the trajectories start there
-    motion.angleInterpolation(**trajectory)
+:class:`NaoqiHead` connects to a robot with LibQi (the ``qi`` package, the ``robot`` extra),
+runs the pre-flight before any motion and undoes it on exit, whatever the exit (see its
+notes); ``study robot live`` and ``study robot play`` drive the head through it.
+:func:`angle_interpolation` and :func:`write_trajectory` write the robot stage's
+trajectories; :func:`read_trajectory` reads one back, checked, for ``study robot play``.
 """
 
 from __future__ import annotations
 
 import json
+import logging
+import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from study.errors import DataError, StudyError
 from study.robot.scene import HEAD_JOINTS, HeadLimits
+
+log = logging.getLogger("study")
+
+SERVICES = ("ALMotion", "ALAutonomousLife", "ALBasicAwareness")
+"""The NAOqi services the pre-flight and the head commands need."""
+
+START_SPEED = 0.1
+"""Fraction of the head's maximum speed for the slow move to the start pose."""
 
 DECIMALS = 5
 """Angles are written to 1e-5 rad (0.0006 deg), times to 0.1 ms."""
@@ -71,3 +81,276 @@ def angle_interpolation(times_s: np.ndarray, angles_rad: np.ndarray, limits: Hea
 def write_trajectory(path: Path, trajectory: dict[str, Any]) -> None:
     """Write a trajectory from :func:`angle_interpolation` as JSON."""
     Path(path).write_text(json.dumps(trajectory, separators=(",", ":")) + "\n", encoding="utf-8")
+
+
+def read_trajectory(path: Path, limits: HeadLimits) -> dict[str, Any]:
+    """A trajectory file of the robot stage, checked and clipped into the joint limits.
+
+    Raises
+    ------
+    DataError
+        One line naming ``path``: not JSON, other joints, lists of unequal length, key times
+        not positive and increasing.
+    """
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DataError(f"{path}: no such trajectory file") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as error:
+        raise DataError(f"{path}: not a trajectory (not JSON: {error})") from None
+    if not isinstance(data, dict) or set(data) != {"names", "angleLists", "timeLists", "isAbsolute"}:
+        raise DataError(f"{path}: not a trajectory (expected names, angleLists, timeLists, isAbsolute)")
+    if data["names"] != list(HEAD_JOINTS) or data["isAbsolute"] is not True:
+        raise DataError(f"{path}: expected absolute angles of {list(HEAD_JOINTS)}, got {data['names']}")
+    try:
+        angles = np.array(data["angleLists"], dtype=float).T
+        times = np.array(data["timeLists"], dtype=float)
+    except (TypeError, ValueError):
+        raise DataError(f"{path}: angleLists and timeLists must be equal-length lists of numbers per joint") from None
+    if times.ndim != 2 or times.shape[0] != len(HEAD_JOINTS) or angles.shape != (times.shape[1], len(HEAD_JOINTS)):
+        raise DataError(f"{path}: angleLists and timeLists must be equal-length lists of numbers per joint")
+    if not np.all(times == times[0]):
+        raise DataError(f"{path}: both joints must have the same key times")
+    if not np.isfinite(angles).all():
+        raise DataError(f"{path}: angles must be finite numbers")
+    try:
+        return angle_interpolation(times[0], angles, limits)
+    except ValueError as error:
+        raise DataError(f"{path}: {error}") from None
+
+
+class RobotError(StudyError):
+    """The robot is unreachable, lacks a service, or the connection was lost (one line)."""
+
+
+def _qi():
+    try:
+        import qi
+    except ImportError:
+        raise StudyError("the robot commands need LibQi: pip install 'study[robot]' (the qi package)") from None
+    # LibQi logs every connection on stderr; the command prints its own lines.
+    qi.logging.setLevel(qi.logging.ERROR)
+    return qi
+
+
+class NaoqiHead:
+    """A Nao's head over NAOqi, with the pre-flight and its undo.
+
+    Parameters
+    ----------
+    url : str
+        ``tcp://HOST:9559`` (a bare host gets ``tcp://`` and port 9559).
+    limits : HeadLimits
+        Commands are clipped into the joint ranges; speed fractions into (0, 1].
+    start_rad : sequence of float
+        The head's start pose, reached slowly at the end of the pre-flight.
+    reconnect_s : float
+        After a lost connection, how long :meth:`restore` tries to reconnect to undo the pre-flight.
+
+    Notes
+    -----
+    The pre-flight (:meth:`preflight`), in this order: ``ALAutonomousLife`` disabled,
+    ``ALBasicAwareness`` stopped (``setEnabled(False)``, NAOqi 2.5 and later), breathing off for
+    the head, head stiffness 1, the head moved at :data:`START_SPEED` to the start pose. Each
+    step records how to undo it; :meth:`restore` undoes them in reverse order (stiffness,
+    breathing, awareness, life state as they were), over a new connection if the old one was
+    lost. Used as a context manager it restores on any exit: the end, Ctrl-C, an error.
+    """
+
+    def __init__(
+        self, url: str, limits: HeadLimits, start_rad=(0.0, 0.0), reconnect_s: float = 5.0, connect_s: float = 5.0
+    ) -> None:
+        if "://" not in url:
+            url = f"tcp://{url}" if ":" in url else f"tcp://{url}:9559"
+        self.url = url
+        self.limits = limits
+        self.start_rad = np.clip(np.asarray(start_rad, dtype=float), limits.lower_rad, limits.upper_rad)
+        self.reconnect_s = reconnect_s
+        self.connect_s = connect_s
+        self.undo: list[tuple[str, str, str, tuple]] = []
+        self.reconnected = False
+        self._session = None
+        self._services: dict[str, Any] = {}
+
+    # -- connection -------------------------------------------------------------------------
+
+    def connect(self) -> None:
+        """Connect and find the services; :class:`RobotError` (one line) if unreachable or one is missing."""
+        self._session, self._services = self._open(self.connect_s)
+
+    def _open(self, timeout_s: float):
+        qi = _qi()
+        session = qi.Session()
+        future = session.connect(self.url, _async=True)
+        if not future.wait(int(timeout_s * 1000)) == qi.FutureState.FinishedWithValue:
+            reason = future.error() if future.isFinished() and future.hasError() else f"no answer in {timeout_s:g} s"
+            session.close()
+            raise RobotError(f"{self.url}: the robot is not reachable ({_reason(reason)})")
+        services = {}
+        for name in SERVICES:
+            try:
+                services[name] = session.service(name)
+            except RuntimeError:
+                session.close()
+                raise RobotError(
+                    f"{self.url}: the robot has no NAOqi service {name} (is NAOqi fully started?)"
+                ) from None
+        return session, services
+
+    def close(self) -> None:
+        """Close the connection (without undoing anything)."""
+        if self._session is not None:
+            self._session.close()
+            self._session = None
+
+    def _call(self, service: str, method: str, *args):
+        try:
+            return getattr(self._services[service], method)(*args)
+        except RuntimeError as error:
+            if self._lost(error):
+                raise RobotError(f"{self.url}: the connection to the robot was lost ({_reason(error)})") from None
+            raise RobotError(f"{self.url}: {service}.{method} failed: {_reason(error)}") from None
+
+    def _lost(self, error: object) -> bool:
+        """Whether a failed call means the connection is gone (NAOqi stopping removes its services first)."""
+        if self._session is None or not self._session.isConnected():
+            return True
+        text = str(error).lower()
+        return any(sign in text for sign in ("not connected", "service removed", "disconnected", "session closed"))
+
+    # -- pre-flight and undo ----------------------------------------------------------------
+
+    def preflight(self) -> None:
+        """Prepare the robot for head motion, recording how to undo each step (see the class notes)."""
+        state = self._call("ALAutonomousLife", "getState")
+        if state != "disabled":
+            self._call("ALAutonomousLife", "setState", "disabled")
+            self.undo.append((f"autonomous life back to {state!r}", "ALAutonomousLife", "setState", (state,)))
+        if self._call("ALBasicAwareness", "isEnabled"):
+            self._call("ALBasicAwareness", "setEnabled", False)
+            self.undo.append(("basic awareness restarted", "ALBasicAwareness", "setEnabled", (True,)))
+        breathing = bool(self._call("ALMotion", "getBreathEnabled", "Head"))
+        self._call("ALMotion", "setBreathEnabled", "Head", False)
+        self.undo.append(("head breathing restored", "ALMotion", "setBreathEnabled", ("Head", breathing)))
+        stiffness = [float(x) for x in self._call("ALMotion", "getStiffnesses", "Head")]
+        self._call("ALMotion", "setStiffnesses", "Head", 1.0)
+        self.undo.append(("head stiffness restored", "ALMotion", "setStiffnesses", ("Head", stiffness)))
+        self._call(
+            "ALMotion",
+            "angleInterpolationWithSpeed",
+            list(HEAD_JOINTS),
+            [float(a) for a in self.start_rad],
+            START_SPEED,
+        )
+
+    def restore(self) -> list[str]:
+        """Undo the pre-flight, last step first; reconnects if the connection was lost.
+
+        Returns
+        -------
+        list of str
+            What could not be undone (empty when everything was).
+        """
+        if not self.undo:
+            return []
+        if self._session is None or not self._session.isConnected():
+            self._reconnect()
+        failed: list[str] = []
+        while self.undo:
+            what, service, method, args = self.undo.pop()
+            if not self._services:
+                failed.append(what)
+                continue
+            try:
+                getattr(self._services[service], method)(*args)
+                log.info("robot: %s", what)
+            except RuntimeError as error:
+                failed.append(f"{what} ({_reason(error)})")
+        return failed
+
+    def _reconnect(self) -> None:
+        self.close()
+        self._services = {}
+        deadline = time.monotonic() + self.reconnect_s
+        while True:
+            try:
+                self._session, self._services = self._open(min(1.0, max(self.reconnect_s, 0.1)))
+                self.reconnected = True
+                log.info("robot: reconnected to %s to undo the pre-flight", self.url)
+                return
+            except RobotError:
+                if time.monotonic() >= deadline:
+                    return
+                time.sleep(0.2)
+
+    def __enter__(self) -> NaoqiHead:
+        self.connect()
+        try:
+            self.preflight()
+        except BaseException as error:
+            self._finish(error)
+            raise
+        return self
+
+    def __exit__(self, kind, value, traceback) -> None:
+        self._finish(value)
+
+    def _finish(self, error: BaseException | None) -> None:
+        """Undo the pre-flight and close; say in the error's one line what happened to the robot."""
+        failed = self.restore()
+        self.close()
+        note = f"could not undo the pre-flight: {'; '.join(failed)}" if failed else None
+        if note is None and self.reconnected:
+            note = "reconnected and undid the pre-flight"
+        if note is None:
+            return
+        if error is None:
+            raise RobotError(f"{self.url}: {note}")
+        if isinstance(error, StudyError):
+            raise type(error)(f"{error}; {note}") from None
+        log.error("robot: %s: %s", self.url, note)
+
+    # -- head commands ----------------------------------------------------------------------
+
+    def set_head(self, angles_rad: np.ndarray, speed_fraction: float) -> None:
+        """``ALMotion.setAngles`` for HeadYaw and HeadPitch, within the joint limits, non-blocking."""
+        angles = np.clip(np.asarray(angles_rad, dtype=float), self.limits.lower_rad, self.limits.upper_rad)
+        fraction = float(min(max(speed_fraction, 0.01), 1.0))
+        self._call("ALMotion", "setAngles", list(HEAD_JOINTS), [float(a) for a in angles], fraction)
+
+    def head_angles(self) -> np.ndarray:
+        """The measured HeadYaw and HeadPitch (``ALMotion.getAngles`` with the sensors)."""
+        return np.asarray(self._call("ALMotion", "getAngles", list(HEAD_JOINTS), True), dtype=float)
+
+    def play(self, trajectory: dict[str, Any], poll: Callable[[], None] | None = None) -> None:
+        """Play a trajectory with ``ALMotion.angleInterpolation`` on the robot's clock; returns when it ends.
+
+        The call runs asynchronously so that Ctrl-C can stop it: the head's motion tasks are
+        then killed (``killTasksUsingResources``) before the pre-flight is undone.
+        """
+        args = (trajectory["names"], trajectory["angleLists"], trajectory["timeLists"], trajectory["isAbsolute"])
+        try:
+            future = self._services["ALMotion"].angleInterpolation(*args, _async=True)
+            while not future.isFinished():
+                future.wait(50)
+                if poll is not None:
+                    poll()
+        except KeyboardInterrupt:
+            try:
+                self._services["ALMotion"].killTasksUsingResources(list(HEAD_JOINTS))
+            except RuntimeError:
+                pass
+            raise
+        if future.hasError():
+            if self._lost(future.error()):
+                raise RobotError(f"{self.url}: the connection to the robot was lost ({_reason(future.error())})")
+            raise RobotError(f"{self.url}: ALMotion.angleInterpolation failed: {_reason(future.error())}")
+
+
+def _reason(error: object) -> str:
+    text = " ".join(str(error).split())
+    return text[:1].lower() + text[1:] if text else type(error).__name__
+
+
+__all__ = ["NaoqiHead", "RobotError", "angle_interpolation", "read_trajectory", "write_trajectory"]

@@ -1,0 +1,119 @@
+"""``study robot live`` and ``study robot play``: a trained predictor, or a rendered trajectory, on a Nao.
+
+``live`` runs the gaze loop of :mod:`study.robot.live` on a Nao over NAOqi (or, with
+``--robot sim``, on the simulated Nao, writing a video), from a person-track stream
+(:mod:`study.robot.tracks`), with the exported predictor of the protocol's train stage.
+``play`` replays a trajectory the robot stage wrote (``trajectories/<condition>.json``)
+with ``ALMotion.angleInterpolation``. Both run the pre-flight of
+:class:`study.robot.naoqi.NaoqiHead` first and undo it on exit.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+from typing import TextIO
+
+from study.errors import DataError
+from study.protocol import load_protocol
+from study.robot.controller import HeadGeometry
+from study.robot.live import GazeLoop, SimHead, render_session, run_loop
+from study.robot.naoqi import NaoqiHead, read_trajectory
+from study.robot.scene import Scene, head_limits, load_nao
+from study.robot.stage import CONDITION_ORDER, check_predictor_layout
+from study.robot.tracks import TrackSource
+from study.runner import stage_config, stage_dir
+from study.train.files import load_predictor, predictor_file
+
+log = logging.getLogger("study")
+
+DECISIONS_CSV = "decisions.csv"
+"""The decision log of a live session (columns: :data:`study.robot.live.LOG_COLUMNS`)."""
+
+SIM_VIDEO = "live.mp4"
+"""The simulated Nao's video of a ``--robot sim`` session."""
+
+
+def _condition(train: Path, condition: str | None) -> str:
+    """The predictor to run: the one asked for, else the first exported (screen, then vr)."""
+    if condition is not None:
+        if not predictor_file(train, condition).is_file():
+            raise DataError(f"{predictor_file(train, condition)}: no exported predictor (run `study run` first)")
+        return condition
+    for name in CONDITION_ORDER:
+        if predictor_file(train, name).is_file():
+            return name
+    raise DataError(
+        f"{predictor_file(train, CONDITION_ORDER[0]).parent}: no exported predictor (run `study run` first)"
+    )
+
+
+def live(
+    protocol_path: Path,
+    robot: str,
+    tracks: str,
+    out: Path | None = None,
+    condition: str | None = None,
+    stdin: TextIO | None = None,
+    realtime: bool = True,
+) -> str:
+    """Run the live gaze loop until the track stream ends; one summary line.
+
+    Parameters
+    ----------
+    protocol_path : Path
+        The protocol whose train stage exported the predictor and whose ``robot`` section
+        gives the perception layout, the controller and (for ``sim``) the video settings.
+    robot : str
+        ``tcp://HOST:9559`` (a Nao), or ``sim`` (the simulated Nao; writes ``live.mp4``).
+    tracks : str
+        The person-track source: a file, ``-`` or ``udp://HOST:PORT``.
+    out : Path, optional
+        The session folder (default ``<run folder>/live/<UTC time>-<condition>``).
+    condition : {"screen", "vr"}, optional
+        Which exported predictor (default: the first there is, screen before vr).
+    stdin : text stream, optional
+        Standard input for ``--tracks -``.
+    realtime : bool
+        Keep the predictor's frame rate (False: as fast as possible, for ``sim`` checks).
+    """
+    protocol = load_protocol(protocol_path)
+    config = stage_config(protocol, "robot")
+    train = stage_dir(protocol, "train")
+    condition = _condition(train, condition)
+    predictor = load_predictor(train, condition)
+    check_predictor_layout(predictor, predictor_file(train, condition), condition, config.perception)
+    if out is None:
+        out = protocol.run_dir / "live" / f"{time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())}-{condition}"
+    out = Path(out)
+    geometry = HeadGeometry.from_scene(Scene([]))
+    # The stream is opened before the robot is touched: a bad --tracks moves nothing.
+    with TrackSource(tracks, stdin=stdin) as source:
+        loop = GazeLoop(predictor, condition, config.perception, config.controller, geometry)
+        out.mkdir(parents=True, exist_ok=True)
+        if robot == "sim":
+            summary = run_loop(loop, source, SimHead(geometry.limits, loop.dt_s), out / DECISIONS_CSV, realtime, True)
+            summary.video_path = out / SIM_VIDEO
+            render_session(summary.video_path, summary, loop, config)
+        else:
+            with NaoqiHead(robot, geometry.limits) as head:
+                summary = run_loop(loop, source, head, out / DECISIONS_CSV, realtime)
+    if loop.slots.left_out:
+        log.warning("robot: %d person-frames left out: more people than the layout's slots", loop.slots.left_out)
+    return f"{condition} predictor on {robot}: {summary.line()}"
+
+
+def play(trajectory: Path, robot: str) -> str:
+    """Replay a trajectory of the robot stage on a Nao, after the pre-flight; one summary line."""
+    limits = head_limits(load_nao())
+    keys = read_trajectory(trajectory, limits)
+    duration = keys["timeLists"][0][-1] if keys["timeLists"][0] else 0.0
+    start = time.perf_counter()
+    with NaoqiHead(robot, limits) as head:
+        head.play(keys)
+    seconds = time.perf_counter() - start
+    return f"{trajectory}: {len(keys['timeLists'][0])} keys over {duration:.1f} s played on {robot} in {seconds:.1f} s"
+
+
+__all__ = ["DECISIONS_CSV", "SIM_VIDEO", "live", "play"]

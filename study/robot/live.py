@@ -1,0 +1,349 @@
+"""The live gaze loop: person tracks -> features -> predictor -> controller -> head, every frame.
+
+Every frame (at the predictor's rate, ``robot.perception.rate_hz``), the people in the
+person-track stream (:mod:`study.robot.tracks`) become the feature matrix in the
+predictor's layout (:class:`~study.robot.tracks.SlotTracker`, the simulated Kinect's slot
+code); the exported predictor chooses the target; the robot stage's controller
+(:class:`~study.robot.controller.TargetSelector` with its hysteresis, then
+:class:`~study.robot.controller.HeadTracker` with its speed and acceleration limits, run
+at ``controller.control_hz`` within the frame) turns it into head angles; the head gets
+them (``ALMotion.setAngles`` on a Nao, :class:`SimHead` on the simulated one). One row per
+frame goes to the decision log (:data:`LOG_COLUMNS`).
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+from study.robot.config import ControllerConfig, PerceptionConfig, RobotConfig
+from study.robot.controller import AHEAD, HeadGeometry, HeadTracker, TargetSelector, aim_head
+from study.robot.pose import HEAD_CENTER_M, NECK_HEIGHT_M, pose_people
+from study.robot.scenario import ENTER, LEAVE, POINT, STAND, WAVE, PeopleTrack, spot
+from study.robot.scene import HeadLimits, Scene
+from study.robot.stage import Predictor, people_in_slots, render_video
+from study.robot.tracks import SlotTracker, TrackedPerson, TrackFrame, TrackSource
+
+log = logging.getLogger("study")
+
+LOG_COLUMNS = (
+    "frame",
+    "time_s",
+    "track_t",
+    "<slot>_<feature>",
+    "p_<target>",
+    "predicted",
+    "looked_at",
+    "looked_slot",
+    "commanded_yaw_deg",
+    "commanded_pitch_deg",
+    "speed_fraction",
+    "measured_yaw_deg",
+    "measured_pitch_deg",
+    "latency_ms",
+)
+"""The decision log's columns: the loop's clock, the tracker's time stamp, each slot's features
+(``person_1_presence``, ...), the predictor's probabilities and top target, the person looked at
+after hysteresis (the tracker's id, or ``ahead``) and their slot, the head angles sent and the
+``setAngles`` speed fraction, the head angles measured after the command, and the latency from
+the frame's arrival to the command sent."""
+
+HEAD_HEIGHT_M = NECK_HEIGHT_M + HEAD_CENTER_M
+"""A tracked person's head is assumed at a standing adult's height (the simulated people's)."""
+
+
+class Head(Protocol):
+    """What the loop needs of a head: :class:`study.robot.naoqi.NaoqiHead` or :class:`SimHead`."""
+
+    def set_head(self, angles_rad: np.ndarray, speed_fraction: float) -> None: ...
+
+    def head_angles(self) -> np.ndarray: ...
+
+
+class SimHead:
+    """The simulated Nao's head: ``setAngles`` moves it toward the command at the fraction of its top speed.
+
+    Parameters
+    ----------
+    limits : HeadLimits
+    dt_s : float
+        The time one command has (the frame period).
+    """
+
+    def __init__(self, limits: HeadLimits, dt_s: float, start_rad=(0.0, 0.0)) -> None:
+        self.limits, self.dt_s = limits, dt_s
+        self.angle_rad = np.asarray(start_rad, dtype=float).copy()
+
+    def set_head(self, angles_rad: np.ndarray, speed_fraction: float) -> None:
+        goal = np.clip(np.asarray(angles_rad, dtype=float), self.limits.lower_rad, self.limits.upper_rad)
+        reach = min(max(speed_fraction, 0.01), 1.0) * self.limits.max_velocity_rad_s * self.dt_s
+        self.angle_rad = self.angle_rad + np.clip(goal - self.angle_rad, -reach, reach)
+
+    def head_angles(self) -> np.ndarray:
+        return self.angle_rad.copy()
+
+
+@dataclass
+class Decision:
+    """One frame of the loop: what it saw, chose and sent."""
+
+    features: np.ndarray
+    probabilities: np.ndarray
+    predicted: int
+    looked_slot: int
+    looked_id: str
+    commanded_rad: np.ndarray
+    speed_fraction: float
+    slots: list[TrackedPerson | None] = field(repr=False)
+
+
+class GazeLoop:
+    """The per-frame decision: features, predictor, target selection, head control.
+
+    Parameters
+    ----------
+    predictor : Predictor
+        Checked against the layout beforehand (:func:`study.robot.stage.check_predictor_layout`).
+    experiment : {"screen", "vr"}
+    perception : PerceptionConfig
+        The layout's slot angles and the frame rate.
+    controller : ControllerConfig
+    geometry : HeadGeometry
+        Where the head turns and its eye camera (from the Nao model).
+    start_rad : sequence of float
+        The head's pose when the loop starts.
+    """
+
+    def __init__(
+        self,
+        predictor: Predictor,
+        experiment: str,
+        perception: PerceptionConfig,
+        controller: ControllerConfig,
+        geometry: HeadGeometry,
+        start_rad=(0.0, 0.0),
+    ) -> None:
+        self.predictor = predictor
+        self.experiment = experiment
+        self.rate_hz = float(getattr(perception.rate_hz, experiment))
+        self.dt_s = 1.0 / self.rate_hz
+        self.slots = SlotTracker(experiment, getattr(perception.slot_angles_deg, experiment))
+        n_slots = self.slots.slot_angles.size
+        self.target_names = tuple(predictor.target_names)
+        # Each slot is one "person" of the selector; the box has none.
+        self.selector = TargetSelector(
+            people_in_slots(np.arange(n_slots), self.target_names), self.target_names, controller
+        )
+        self.substeps = max(1, math.ceil(controller.control_hz / self.rate_hz))
+        self.head = HeadTracker(self.dt_s / self.substeps, geometry.limits, controller, np.asarray(start_rad, float))
+        self.geometry = geometry
+        self.limits = geometry.limits
+        predictor.reset()
+
+    def step(self, frame: TrackFrame) -> Decision:
+        """Decide one frame: the target and the head angles to send."""
+        features, slots = self.slots.features(frame)
+        predicted, probabilities = self.predictor.step(features)
+        probabilities = np.asarray(probabilities, dtype=float).reshape(len(self.target_names))
+        present = np.array([person is not None for person in slots])
+        looked = self.selector.update(probabilities, present, self.dt_s)
+        if looked == AHEAD:
+            desired = np.zeros(2)
+        else:
+            person = slots[looked]
+            x, y = spot(person.angle_deg, person.distance_m)
+            desired = aim_head(self.geometry, np.array([x, y, HEAD_HEIGHT_M]))
+        before = self.head.angle_rad.copy()
+        for _ in range(self.substeps):
+            commanded = self.head.step(desired)
+        # setAngles' speed: enough to arrive within the frame, which the controller keeps under its own limit.
+        needed = np.abs(commanded - before) / self.dt_s / self.limits.max_velocity_rad_s
+        return Decision(
+            features=features,
+            probabilities=probabilities,
+            predicted=int(predicted),
+            looked_slot=int(looked),
+            looked_id="ahead" if looked == AHEAD else slots[looked].id,
+            commanded_rad=commanded,
+            speed_fraction=float(min(max(needed.max(), 0.01), 1.0)),
+            slots=slots,
+        )
+
+
+@dataclass
+class LiveSummary:
+    """What one live session did."""
+
+    frames: int
+    seconds: float
+    latency_ms: np.ndarray
+    late_frames: int
+    switches: int
+    log_path: Path
+    video_path: Path | None = None
+    recorded: list[tuple[float, list[TrackedPerson | None], np.ndarray, int]] = field(default_factory=list, repr=False)
+
+    def line(self) -> str:
+        """One line: frames, rate, latency, switches, files."""
+        p50, p99 = np.percentile(self.latency_ms, [50, 99]) if self.latency_ms.size else (math.nan, math.nan)
+        rate = self.frames / self.seconds if self.seconds > 0 else 0.0
+        where = f"log {self.log_path}" + (f", video {self.video_path}" if self.video_path else "")
+        return (
+            f"{self.frames} frames in {self.seconds:.1f} s ({rate:.1f} fps, {self.late_frames} late), "
+            f"latency p50 {p50:.2f} ms p99 {p99:.2f} ms, {self.switches} target switches; {where}"
+        )
+
+
+def run_loop(
+    loop: GazeLoop,
+    tracks: TrackSource,
+    head: Head,
+    log_path: Path,
+    realtime: bool = True,
+    record: bool = False,
+) -> LiveSummary:
+    """Run the loop until the track stream ends, one frame per period, logging each decision.
+
+    Parameters
+    ----------
+    loop : GazeLoop
+    tracks : TrackSource
+    head : Head
+    log_path : Path
+        The decision log (CSV, written row by row: an interrupted session keeps its rows).
+    realtime : bool
+        Keep the frame rate (sleep to each frame's slot); False runs as fast as it can.
+    record : bool
+        Keep each frame's people and measured head (for the simulated Nao's video).
+
+    Returns
+    -------
+    LiveSummary
+    """
+    names = loop.predictor.feature_names
+    slot_names = [f"person_{k + 1}" for k in range(loop.slots.slot_angles.size)]
+    header = ["frame", "time_s", "track_t"]
+    header += [f"{slot}_{name}" for slot in slot_names for name in names]
+    header += [f"p_{target}" for target in loop.target_names]
+    header += ["predicted", "looked_at", "looked_slot", "commanded_yaw_deg", "commanded_pitch_deg"]
+    header += ["speed_fraction", "measured_yaw_deg", "measured_pitch_deg", "latency_ms"]
+    latencies: list[float] = []
+    recorded = []
+    late = switches = frame_number = 0
+    previous = None
+    start = time.perf_counter()
+    next_tick = start
+    log_path.parent.mkdir(parents=True, exist_ok=True)
+    with log_path.open("w", newline="", encoding="utf-8") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(header)
+        while True:
+            frame = tracks.next_frame()
+            if frame is None:
+                break
+            arrived = time.perf_counter()
+            decision = loop.step(frame)
+            head.set_head(decision.commanded_rad, decision.speed_fraction)
+            latency = (time.perf_counter() - arrived) * 1000
+            measured = head.head_angles()
+            latencies.append(latency)
+            if previous is not None and decision.looked_id != previous:
+                switches += 1
+            previous = decision.looked_id
+            row = [frame_number, f"{arrived - start:.4f}", "" if frame.t is None else f"{frame.t:.4f}"]
+            row += [f"{v:.6g}" for v in decision.features.reshape(-1)]
+            row += [f"{v:.6g}" for v in decision.probabilities]
+            looked_slot = "" if decision.looked_slot == AHEAD else slot_names[decision.looked_slot]
+            row += [loop.target_names[decision.predicted], decision.looked_id, looked_slot]
+            row += [f"{v:.4f}" for v in np.degrees(decision.commanded_rad)]
+            row += [f"{decision.speed_fraction:.4f}"]
+            row += [f"{v:.4f}" for v in np.degrees(measured)]
+            row += [f"{latency:.3f}"]
+            writer.writerow(row)
+            if record:
+                recorded.append((arrived - start, decision.slots, measured, decision.looked_slot))
+            frame_number += 1
+            if realtime:
+                next_tick += loop.dt_s
+                wait = next_tick - time.perf_counter()
+                if wait > 0:
+                    time.sleep(wait)
+                elif wait < -loop.dt_s:
+                    # More than a frame behind: start the schedule again rather than rush to catch up.
+                    late += 1
+                    next_tick = time.perf_counter()
+    seconds = time.perf_counter() - start
+    return LiveSummary(frame_number, seconds, np.array(latencies), late, switches, log_path, recorded=recorded)
+
+
+def people_track(recorded, slot_angles_deg: np.ndarray, rate_hz: float, wings_m: float = 6.0) -> PeopleTrack:
+    """The recorded frames' people as a :class:`PeopleTrack` (one column per slot), to pose and render.
+
+    Absent slots stand in the wings (off the sides); waving and pointing are shown fully built
+    up, entering and leaving as standing (the stream gives no walking path).
+    """
+    n_t, n_p = len(recorded), len(slot_angles_deg)
+    position = np.zeros((n_t, n_p, 2))
+    position[:, :, 1] = np.where(np.asarray(slot_angles_deg) >= 0, wings_m, -wings_m)
+    in_scene = np.zeros((n_t, n_p), dtype=bool)
+    action = np.full((n_t, n_p), STAND, dtype=np.int8)
+    talking = np.zeros((n_t, n_p), dtype=bool)
+    gesture = np.zeros((n_t, n_p))
+    fast = np.zeros((n_t, n_p), dtype=bool)
+    for i, (_, slots, _, _) in enumerate(recorded):
+        for k, person in enumerate(slots):
+            if person is None:
+                continue
+            position[i, k] = spot(person.angle_deg, person.distance_m)
+            in_scene[i, k] = True
+            talking[i, k] = person.talking
+            if person.waving or person.pointing:
+                action[i, k] = WAVE if person.waving else POINT
+                gesture[i, k] = 1.0
+            elif person.movement:
+                action[i, k] = ENTER if person.movement <= 2 else LEAVE
+                fast[i, k] = person.movement in (2, 4)
+    zeros = np.zeros((n_t, n_p))
+    return PeopleTrack(
+        time_s=np.arange(n_t) / rate_hz,
+        names=tuple(f"person_{k + 1}" for k in range(n_p)),
+        home_angle_deg=np.asarray(slot_angles_deg, dtype=float),
+        position_m=position,
+        heading_rad=np.arctan2(-position[..., 1], -position[..., 0]),
+        in_scene=in_scene,
+        action=action,
+        fast=fast,
+        sideways=np.zeros((n_t, n_p), dtype=bool),
+        talking=talking,
+        partner=np.full((n_t, n_p), -1, dtype=int),
+        gesture=gesture,
+        turn=zeros.copy(),
+        walk_speed_m_s=zeros.copy(),
+        walked_m=zeros.copy(),
+    )
+
+
+def render_session(path: Path, summary: LiveSummary, loop: GazeLoop, config: RobotConfig) -> float:
+    """The simulated Nao's video of a session: the tracked people and the measured head, per frame."""
+    recorded = summary.recorded
+    track = people_track(recorded, loop.slots.slot_angles, loop.rate_hz)
+    names = list(track.names)
+    scene = Scene(names)
+    head = np.array([measured for _, _, measured, _ in recorded]).reshape(-1, 2)
+    looked = np.array([slot for _, _, _, slot in recorded], dtype=int)
+    labels = []
+    for k in range(len(names)):
+        ids = sorted({slots[k].id for _, slots, _, _ in recorded if slots[k] is not None})
+        labels.append(f"{names[k]} (id {', '.join(ids)})" if ids else names[k])
+    video_config = config.model_copy(update={"fps": max(1, round(loop.rate_hz))})
+    return render_video(path, scene, pose_people(track), head, looked, track.time_s, video_config, labels=labels)
+
+
+__all__ = ["LOG_COLUMNS", "Decision", "GazeLoop", "LiveSummary", "SimHead", "render_session", "run_loop"]

@@ -1,0 +1,298 @@
+"""The person-track stream of the live loop: what the robot's tracker sees, one JSON line per frame.
+
+A line (the schema is documented in ``docs/formats.md``, "Person tracks")::
+
+    {"t": 1.25, "people": [{"id": "7", "angle_deg": 30.0, "distance_m": 1.8, "waving": true}]}
+
+Sources: a file, ``-`` (standard input) or ``udp://HOST:PORT`` (one line per datagram,
+listened for on that address). Each line is checked as it arrives; a bad one is one
+:class:`~study.errors.DataError` naming the source and the line number.
+
+:class:`SlotTracker` keeps each tracked id in one slot of the predictor's layout for as
+long as it is seen (as the Kinect keeps a body id), and turns a frame into the layout's
+feature matrix with the simulated Kinect's code (:func:`study.robot.perception.fill_slots`).
+"""
+
+from __future__ import annotations
+
+import json
+import socket
+import sys
+import time
+from pathlib import Path
+from typing import Annotated, Any, TextIO
+
+import numpy as np
+from pydantic import Field, ValidationError, field_validator, model_validator
+
+from study._config import StrictModel
+from study.errors import DataError
+from study.robot.perception import LAYOUT_FEATURES, assign_slots, fill_slots
+
+MOVEMENT_CODES = range(5)
+"""The screen layout's movement: 0 standing, 1/2 entering slowly/fast, 3/4 leaving slowly/fast."""
+
+CHARACTERISTIC_CODES = range(1, 9)
+"""The VR layout's characteristic: 1 standing ... 8 pointing (section 3.1.3.2)."""
+
+
+class TrackedPerson(StrictModel):
+    """One person the robot's tracker sees in one frame."""
+
+    id: str = Field(description="The tracker's id for the person, kept while they are tracked (a string or integer).")
+    angle_deg: Annotated[float, Field(ge=-180, le=180)] = Field(
+        description="Angle from the robot's torso, degrees, positive to the robot's left."
+    )
+    distance_m: Annotated[float, Field(ge=0, le=20)] = Field(description="Floor distance from the robot, metres.")
+    talking: bool = Field(default=False, description="Whether the person is speaking.")
+    waving: bool = Field(default=False, description="Whether the person waves.")
+    pointing: bool = Field(default=False, description="Whether the person points (at someone).")
+    movement: Annotated[int, Field(ge=0, le=4)] = Field(
+        default=0, description="Screen layout: 0 standing, 1/2 entering slowly/fast, 3/4 leaving slowly/fast."
+    )
+    characteristic: Annotated[int, Field(ge=1, le=8)] | None = Field(
+        default=None,
+        description="VR layout: 1 standing, 2 moving sideways, 3 moving forward or back, 4 waving, 5 arms "
+        "crossed, 6 conversing, 7 entering or leaving, 8 pointing; by default from the other fields "
+        "(pointing 8, waving 4, entering or leaving 7, else 1).",
+    )
+    pointed_at_by: Annotated[int, Field(ge=0, le=10)] = Field(
+        default=0, description="VR layout: how many people point at this person."
+    )
+
+    @field_validator("id", mode="before")
+    @classmethod
+    def _id_text(cls, value: Any) -> Any:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return str(value)
+        return value
+
+    def vr_characteristic(self) -> int:
+        """The VR characteristic, given or derived."""
+        if self.characteristic is not None:
+            return self.characteristic
+        if self.pointing:
+            return 8
+        if self.waving:
+            return 4
+        return 7 if self.movement else 1
+
+
+class TrackFrame(StrictModel):
+    """One frame of the person-track stream."""
+
+    t: Annotated[float, Field(ge=0)] | None = Field(default=None, description="The tracker's time stamp, seconds.")
+    people: list[TrackedPerson] = Field(default_factory=list, description="Everyone tracked in this frame.")
+    end: bool = Field(default=False, description="True: the stream ends here (for UDP).")
+
+    @model_validator(mode="after")
+    def _distinct(self) -> TrackFrame:
+        ids = [person.id for person in self.people]
+        repeated = sorted({i for i in ids if ids.count(i) > 1})
+        if repeated:
+            raise ValueError(f"person id {repeated[0]!r} appears twice")
+        return self
+
+
+def parse_line(text: str, source: str, number: int) -> TrackFrame | None:
+    """One line of the stream as a frame (None for a blank line).
+
+    Raises
+    ------
+    DataError
+        ``<source>, line <number>: <what is wrong>``.
+
+    Examples
+    --------
+    >>> frame = parse_line('{"t": 0.5, "people": [{"id": 3, "angle_deg": 20, "distance_m": 2}]}', "x", 1)
+    >>> frame.people[0].id, frame.people[0].vr_characteristic()
+    ('3', 1)
+    >>> parse_line('{"people": [{"id": 1, "angle_deg": 200, "distance_m": 2}]}', "tracks.jsonl", 4)
+    Traceback (most recent call last):
+    ...
+    study.errors.DataError: tracks.jsonl, line 4: people.0.angle_deg: Input should be less than or equal to 180
+    """
+    text = text.strip()
+    if not text:
+        return None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise DataError(f"{source}, line {number}: not JSON ({error.msg} at column {error.colno})") from None
+    if not isinstance(data, dict):
+        raise DataError(f"{source}, line {number}: expected a JSON object with 'people', got {type(data).__name__}")
+    try:
+        return TrackFrame.model_validate(data)
+    except ValidationError as error:
+        first = error.errors()[0]
+        where = ".".join(str(part) for part in first["loc"])
+        message = first["msg"].removeprefix("Value error, ")
+        raise DataError(f"{source}, line {number}: {where + ': ' if where else ''}{message}") from None
+
+
+class TrackSource:
+    """Frames from a file, standard input or UDP, one per call of :meth:`next_frame`.
+
+    Parameters
+    ----------
+    source : str
+        A file path, ``-`` for standard input, or ``udp://HOST:PORT``.
+    idle_s : float
+        UDP only: the stream ends after this long without a datagram.
+    stdin : text stream, optional
+        Standard input (a test may pass another stream).
+    """
+
+    def __init__(self, source: str, idle_s: float = 5.0, stdin: TextIO | None = None) -> None:
+        self.source = source
+        self.line = 0
+        self.idle_s = idle_s
+        self._file: TextIO | None = None
+        self._socket: socket.socket | None = None
+        self._latest: TrackFrame | None = None
+        self._last_heard = time.monotonic()
+        if source.startswith("udp://"):
+            host, _, port = source.removeprefix("udp://").rpartition(":")
+            if not host or not port.isdigit():
+                raise DataError(f"--tracks {source}: expected udp://HOST:PORT")
+            self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            try:
+                self._socket.bind((host, int(port)))
+            except OSError as error:
+                self._socket.close()
+                raise DataError(f"--tracks {source}: {(error.strerror or str(error)).lower()}") from None
+            self._socket.setblocking(False)
+        elif source == "-":
+            self._file = stdin if stdin is not None else sys.stdin
+            self.source = "<stdin>"
+        else:
+            path = Path(source)
+            if not path.is_file():
+                raise DataError(f"{source}: no such track file")
+            self._file = path.open(encoding="utf-8")
+
+    @property
+    def address(self) -> tuple[str, int] | None:
+        """The UDP address listened on (its port when ``:0`` was asked), else None."""
+        return self._socket.getsockname() if self._socket is not None else None
+
+    def next_frame(self) -> TrackFrame | None:
+        """The next frame, or None when the stream has ended.
+
+        A file or standard input gives its next line (blocking). UDP gives the latest
+        datagram received since the previous call, or the previous frame again when none came.
+        """
+        if self._file is not None:
+            while True:
+                text = self._file.readline()
+                if not text:
+                    return None
+                self.line += 1
+                frame = parse_line(text, self.source, self.line)
+                if frame is not None:
+                    return None if frame.end else frame
+        return self._next_datagram()
+
+    def _next_datagram(self) -> TrackFrame | None:
+        assert self._socket is not None
+        heard = False
+        while True:
+            try:
+                data = self._socket.recv(65536)
+            except BlockingIOError:
+                break
+            self.line += 1
+            heard = True
+            text = data.decode("utf-8", errors="replace")
+            frame = parse_line(text, self.source, self.line)
+            if frame is not None:
+                if frame.end:
+                    return None
+                self._latest = frame
+        now = time.monotonic()
+        if heard:
+            self._last_heard = now
+        elif now - self._last_heard > self.idle_s:
+            return None
+        return self._latest if self._latest is not None else TrackFrame()
+
+    def close(self) -> None:
+        """Close the file or socket (not standard input)."""
+        if self._socket is not None:
+            self._socket.close()
+        if self._file is not None and self._file is not sys.stdin and self.source != "<stdin>":
+            self._file.close()
+
+    def __enter__(self) -> TrackSource:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class SlotTracker:
+    """Each tracked id in one slot of a layout while it is seen; frames into feature matrices.
+
+    Parameters
+    ----------
+    experiment : {"screen", "vr"}
+    slot_angles_deg : sequence of float
+        The layout's slot angles (``robot.perception.slot_angles_deg``).
+
+    Notes
+    -----
+    A new id takes a free slot: with several new ids, the assignment to the free slots with
+    the smallest total angle difference (:func:`~study.robot.perception.assign_slots`). An id
+    no longer in the frame frees its slot. With every slot taken, further people are left out
+    (counted in :attr:`left_out`).
+    """
+
+    def __init__(self, experiment: str, slot_angles_deg) -> None:
+        self.experiment = experiment
+        self.names = LAYOUT_FEATURES[experiment]
+        self.slot_angles = np.asarray(slot_angles_deg, dtype=np.float32)
+        self.slot_id: list[str | None] = [None] * self.slot_angles.size
+        self.left_out = 0
+
+    def update(self, frame: TrackFrame) -> list[TrackedPerson | None]:
+        """Assign this frame's people to slots; the person in each slot (None: empty)."""
+        people = {person.id: person for person in frame.people}
+        self.slot_id = [i if i in people else None for i in self.slot_id]
+        new = [person for person in frame.people if person.id not in self.slot_id]
+        free = [slot for slot, i in enumerate(self.slot_id) if i is None]
+        if len(new) > len(free):
+            self.left_out += len(new) - len(free)
+            new = sorted(new, key=lambda p: p.distance_m)[: len(free)]
+        if new:
+            chosen = assign_slots(np.array([p.angle_deg for p in new]), self.slot_angles[free])
+            for person, k in zip(new, chosen, strict=True):
+                self.slot_id[free[k]] = person.id
+        return [people[i] if i is not None else None for i in self.slot_id]
+
+    def features(self, frame: TrackFrame) -> tuple[np.ndarray, list[TrackedPerson | None]]:
+        """The layout's feature matrix of one frame, shape (n_slots, n_features), and the person in each slot."""
+        slots = self.update(frame)
+        n = len(slots)
+        seen = np.array([[person is not None for person in slots]])
+        columns = {name: np.zeros((1, n), dtype=np.float32) for name in self.names}
+        for k, person in enumerate(slots):
+            if person is None:
+                continue
+            values = {
+                "presence": 1.0,
+                "distance_m": person.distance_m,
+                "angle_deg": person.angle_deg,
+                "talking": float(person.talking),
+                "waving": float(person.waving),
+                "pointing": float(person.pointing),
+                "movement": float(person.movement),
+                "characteristic": float(person.vr_characteristic()),
+                "pointed_at_by": float(person.pointed_at_by),
+            }
+            for name in self.names:
+                columns[name][0, k] = values[name]
+        matrix = fill_slots(columns, seen, np.arange(n), self.slot_angles, self.experiment)[0]
+        return matrix, slots
+
+
+__all__ = ["SlotTracker", "TrackFrame", "TrackSource", "TrackedPerson", "parse_line"]

@@ -1,0 +1,151 @@
+"""A stand-in Nao over LibQi: NAOqi's service names on a standalone qi.Session on 127.0.0.1.
+
+The services record every call, in order, in one shared list (``(service, method, args)``),
+and keep the robot's state (autonomous life, awareness, breathing, stiffness, head angles),
+so a test reads back what the client did and what it left behind. The state lives in
+:class:`FakeNao`, not in the session: :meth:`FakeNao.drop` closes the serving session (the
+client sees a lost connection) and :meth:`FakeNao.serve` opens a new one on the same
+address, as a robot that comes back.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import qi
+
+qi.logging.setLevel(qi.logging.ERROR)
+
+
+class _Service:
+    def __init__(self, nao: FakeNao, name: str) -> None:
+        self._nao, self._name = nao, name
+
+    def _record(self, method: str, *args) -> None:
+        with self._nao.lock:
+            self._nao.calls.append((self._name, method, args))
+
+
+class FakeMotion(_Service):
+    def setAngles(self, names, angles, fraction):
+        self._record("setAngles", list(names), [float(a) for a in angles], float(fraction))
+        self._nao.commands.append((time.perf_counter(), [float(a) for a in angles], float(fraction)))
+        self._nao.head = [float(a) for a in angles]
+        if self._nao.drop_after is not None and len(self._nao.commands) >= self._nao.drop_after:
+            self._nao.drop_after = None
+            # From another thread: the session cannot close inside its own call.
+            threading.Thread(target=self._nao.drop).start()
+
+    @qi.bind(qi.List(qi.Float), [qi.List(qi.String), qi.Bool])
+    def getAngles(self, names, use_sensors):
+        self._record("getAngles", list(names), bool(use_sensors))
+        return list(self._nao.head)
+
+    def angleInterpolationWithSpeed(self, names, angles, fraction):
+        self._record("angleInterpolationWithSpeed", list(names), [float(a) for a in angles], float(fraction))
+        self._nao.head = [float(a) for a in angles]
+
+    def angleInterpolation(self, names, angles, times, absolute):
+        self._record("angleInterpolation", list(names), [list(a) for a in angles], [list(t) for t in times], absolute)
+        time.sleep(self._nao.play_s)
+        self._nao.head = [float(a[-1]) for a in angles]
+
+    def killTasksUsingResources(self, names):
+        self._record("killTasksUsingResources", list(names))
+
+    def getBreathEnabled(self, chain):
+        self._record("getBreathEnabled", chain)
+        return self._nao.breathing
+
+    def setBreathEnabled(self, chain, enabled):
+        self._record("setBreathEnabled", chain, bool(enabled))
+        self._nao.breathing = bool(enabled)
+
+    @qi.bind(qi.List(qi.Float), [qi.String])
+    def getStiffnesses(self, chain):
+        self._record("getStiffnesses", chain)
+        return list(self._nao.stiffness)
+
+    def setStiffnesses(self, chain, stiffness):
+        self._record("setStiffnesses", chain, stiffness)
+        values = list(stiffness) if isinstance(stiffness, list | tuple) else [float(stiffness)] * 2
+        self._nao.stiffness = [float(v) for v in values]
+
+
+class FakeLife(_Service):
+    def getState(self):
+        self._record("getState")
+        return self._nao.life
+
+    def setState(self, state):
+        self._record("setState", state)
+        self._nao.life = state
+
+
+class FakeAwareness(_Service):
+    def isEnabled(self):
+        self._record("isEnabled")
+        return self._nao.awareness
+
+    def setEnabled(self, enabled):
+        self._record("setEnabled", bool(enabled))
+        self._nao.awareness = bool(enabled)
+
+
+class FakePosture(_Service):
+    def getPosture(self):
+        self._record("getPosture")
+        return "Stand"
+
+
+class FakeNao:
+    """A robot's NAOqi services on 127.0.0.1 (a free port); :attr:`url` is where to connect.
+
+    Parameters
+    ----------
+    services : sequence of str
+        Which stand-ins to register (leave one out to test the refusal).
+    """
+
+    ALL = ("ALMotion", "ALAutonomousLife", "ALBasicAwareness", "ALRobotPosture")
+
+    def __init__(self, services=ALL) -> None:
+        self.lock = threading.Lock()
+        self.calls: list[tuple[str, str, tuple]] = []
+        self.commands: list[tuple[float, list[float], float]] = []
+        self.life, self.awareness, self.breathing = "solitary", True, True
+        self.stiffness, self.head = [0.0, 0.0], [0.3, -0.1]
+        self.play_s = 0.0
+        self.drop_after: int | None = None
+        self.dropped = threading.Event()
+        self.services = tuple(services)
+        self.url = "tcp://127.0.0.1:0"
+        self.session = None
+        self.serve()
+
+    def serve(self) -> None:
+        """Open the serving session (again, on the same address after :meth:`drop`)."""
+        self.session = qi.Session()
+        self.session.listenStandalone(self.url)
+        self.url = next(e for e in self.session.endpoints() if e.startswith("tcp://127.0.0.1"))
+        kinds = {"ALMotion": FakeMotion, "ALAutonomousLife": FakeLife, "ALBasicAwareness": FakeAwareness}
+        kinds["ALRobotPosture"] = FakePosture
+        self._objects = [kinds[name](self, name) for name in self.services]
+        for name, obj in zip(self.services, self._objects, strict=True):
+            self.session.registerService(name, obj)
+
+    def drop(self) -> None:
+        """Close the serving session: the client's connection is lost."""
+        if self.session is not None:
+            self.session.close()
+            self.session = None
+        self.dropped.set()
+
+    def close(self) -> None:
+        self.drop()
+
+    def methods(self) -> list[str]:
+        """``Service.method`` of every call, in order."""
+        with self.lock:
+            return [f"{service}.{method}" for service, method, _ in self.calls]

@@ -1,0 +1,326 @@
+"""`study robot live` against stand-in NAOqi services served over LibQi on 127.0.0.1."""
+
+from __future__ import annotations
+
+import io
+import json
+import shutil
+import socket
+import threading
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from study.cli import main
+from study.errors import DataError
+from study.robot.scene import head_limits, load_nao
+from study.robot.tracks import SlotTracker, TrackSource, parse_line
+from study.schedule import SCREEN_FEATURES, SCREEN_TARGETS
+from study.train.files import predictor_file
+from study.train.predictor import GazePredictor
+
+from _robot_qi import FakeNao
+
+PROTOCOL = """name: live
+seed: 3
+experiments:
+  screen: {}
+robot:
+  duration_s: 2
+  width_px: 160
+  height_px: 120
+"""
+
+WINDOW = 3
+RATE_HZ = 24.0
+PREFLIGHT = [
+    "ALAutonomousLife.getState",
+    "ALAutonomousLife.setState",
+    "ALBasicAwareness.isEnabled",
+    "ALBasicAwareness.setEnabled",
+    "ALMotion.getBreathEnabled",
+    "ALMotion.setBreathEnabled",
+    "ALMotion.getStiffnesses",
+    "ALMotion.setStiffnesses",
+    "ALMotion.angleInterpolationWithSpeed",
+]
+UNDO = [
+    "ALMotion.setStiffnesses",
+    "ALMotion.setBreathEnabled",
+    "ALBasicAwareness.setEnabled",
+    "ALAutonomousLife.setState",
+]
+
+
+@pytest.fixture(scope="module")
+def screen_predictor(tmp_path_factory):
+    """A real exported predictor with hand-set weights: the latest frame's presence, talking and waving.
+
+    Each slot's logit is 2 presence + 3 talking + 4 waving (box: 0.5), so a person who
+    waves takes the robot's attention from one who merely stands.
+    """
+    import torch
+
+    from study.train import export_predictor
+
+    n_features = len(SCREEN_FEATURES)
+    linear = torch.nn.Linear(WINDOW * 4 * n_features, len(SCREEN_TARGETS))
+    with torch.no_grad():
+        linear.weight.zero_()
+        linear.bias.zero_()
+        last = (WINDOW - 1) * 4 * n_features
+        for slot in range(4):
+            for name, weight in (("presence", 2.0), ("talking", 3.0), ("waving", 4.0)):
+                linear.weight[slot, last + slot * n_features + SCREEN_FEATURES.index(name)] = weight
+        linear.bias[4] = 0.5
+    path = tmp_path_factory.mktemp("predictor") / "screen.pt"
+    export_predictor(
+        path,
+        torch.nn.Sequential(torch.nn.Flatten(), linear),
+        experiment="screen",
+        architecture="linear",
+        window=WINDOW,
+        mean=np.zeros(4 * n_features),
+        std=np.ones(4 * n_features),
+        feature_names=SCREEN_FEATURES,
+        target_names=SCREEN_TARGETS,
+        n_persons=4,
+    )
+    return path
+
+
+@pytest.fixture
+def protocol(tmp_path, screen_predictor):
+    """A protocol file whose train stage holds the screen predictor."""
+    folder = tmp_path / "protocols"
+    folder.mkdir()
+    path = folder / "live.yaml"
+    path.write_text(PROTOCOL)
+    target = predictor_file(tmp_path / "runs" / "live" / "train", "screen")
+    target.parent.mkdir(parents=True)
+    shutil.copy(screen_predictor, target)
+    return path
+
+
+@pytest.fixture
+def nao():
+    robot = FakeNao()
+    yield robot
+    robot.close()
+
+
+def scene_frames(n: int = 60) -> list[dict]:
+    """Person 7 stands at -30 deg throughout; person 9 enters at frame 10, waves 25-44, leaves 50-59, is gone after."""
+    frames = []
+    for i in range(n):
+        people = [{"id": 7, "angle_deg": -30.0, "distance_m": 2.0, "talking": 5 <= i < 15}]
+        if 10 <= i < 60 - 5:
+            nine = {"id": 9, "angle_deg": 30.0, "distance_m": 1.8}
+            if i < 16:
+                nine["movement"] = 1
+            elif 25 <= i < 45:
+                nine["waving"] = True
+            elif i >= 50:
+                nine["movement"] = 3
+            people.append(nine)
+        frames.append({"t": round(i / RATE_HZ, 4), "people": people})
+    return frames
+
+
+def write_tracks(path, frames, bad_line: int | None = None):
+    lines = [json.dumps(f) for f in frames]
+    if bad_line is not None:
+        lines[bad_line - 1] = '{"people": [{"id": 1, "angle_deg": 30, "distance_m": -1}]}'
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def expected_features(frames) -> np.ndarray:
+    """The frames' screen matrices by hand: person 7 in slot 2 (-30 deg), person 9 in slot 3 (30 deg)."""
+    slots = np.array([-60.0, -30.0, 30.0, 60.0])
+    out = np.zeros((len(frames), 4, len(SCREEN_FEATURES)), dtype=np.float32)
+    out[:, :, SCREEN_FEATURES.index("angle_deg")] = slots
+    column = {name: k for k, name in enumerate(SCREEN_FEATURES)}
+    for i, frame in enumerate(frames):
+        for person in frame["people"]:
+            slot = 1 if person["id"] == 7 else 2
+            out[i, slot, column["presence"]] = 1
+            out[i, slot, column["distance_m"]] = person["distance_m"]
+            out[i, slot, column["angle_deg"]] = person["angle_deg"]
+            out[i, slot, column["talking"]] = float(person.get("talking", False))
+            out[i, slot, column["waving"]] = float(person.get("waving", False))
+            out[i, slot, column["movement"]] = person.get("movement", 0)
+    return out
+
+
+def run_live(protocol, robot, tracks, out, capsys):
+    status = main(["robot", "live", str(protocol), "--robot", robot, "--tracks", str(tracks), "--out", str(out)])
+    return status, capsys.readouterr()
+
+
+def test_live_loop_preflight_targets_rate_and_limits(tmp_path, protocol, nao, screen_predictor, capsys):
+    frames = scene_frames()
+    tracks = write_tracks(tmp_path / "tracks.jsonl", frames)
+    status, output = run_live(protocol, nao.url, tracks, tmp_path / "session", capsys)
+    assert status == 0, output.err
+    assert "60 frames" in output.out
+
+    # The pre-flight first, in order, before any motion; its undo last, in reverse order.
+    methods = nao.methods()
+    assert methods[: len(PREFLIGHT)] == PREFLIGHT
+    assert methods[-len(UNDO) :] == UNDO
+    middle = methods[len(PREFLIGHT) : -len(UNDO)]
+    assert middle == ["ALMotion.setAngles", "ALMotion.getAngles"] * 60
+    start = nao.calls[len(PREFLIGHT) - 1][2]
+    assert start == (["HeadYaw", "HeadPitch"], [0.0, 0.0], pytest.approx(0.1))
+    assert nao.calls[1][2] == ("disabled",) and nao.calls[3][2] == (False,) and nao.calls[5][2] == ("Head", False)
+    assert nao.calls[7][2] == ("Head", 1.0)
+    # Everything as it was.
+    assert (nao.life, nao.awareness, nao.breathing, nao.stiffness) == ("solitary", True, True, [0.0, 0.0])
+
+    # The decision log: one row per frame, the predictor's offline targets for the same features.
+    log = pd.read_csv(tmp_path / "session" / "decisions.csv")
+    assert len(log) == 60
+    features = expected_features(frames)
+    logged = log[[f"person_{s + 1}_{n}" for s in range(4) for n in SCREEN_FEATURES]].to_numpy()
+    np.testing.assert_allclose(logged.reshape(60, 4, -1), features, rtol=1e-5)
+    offline = GazePredictor.load(screen_predictor)
+    offline.reset()
+    steps = [offline.step(frame) for frame in features]
+    assert log["predicted"].tolist() == [SCREEN_TARGETS[k] for k, _ in steps]
+    np.testing.assert_allclose(log[[f"p_{t}" for t in SCREEN_TARGETS]].to_numpy(), [p for _, p in steps], atol=1e-5)
+    # Person 7 talks first; 9 takes the gaze while waving and loses it once gone.
+    looked = log["looked_at"].astype(str).tolist()
+    assert looked[12] == "7" and set(looked[30:45]) == {"9"} and set(looked[56:]) == {"7"}
+    assert log["measured_yaw_deg"].to_numpy() == pytest.approx(log["commanded_yaw_deg"].to_numpy(), abs=1e-3)
+
+    # Commands keep the frame rate and stay within the joint and speed limits.
+    times = np.array([t for t, _, _ in nao.commands])
+    intervals = np.diff(times)
+    assert np.median(intervals) == pytest.approx(1 / RATE_HZ, rel=0.1)
+    assert times[-1] - times[0] == pytest.approx(59 / RATE_HZ, rel=0.25)  # late frames (a busy machine) shift it
+    angles = np.array([a for _, a, _ in nao.commands])
+    limits = head_limits(load_nao())
+    assert (angles >= limits.lower_rad).all() and (angles <= limits.upper_rad).all()
+    speeds = np.abs(np.diff(angles, axis=0)) * RATE_HZ
+    assert (speeds <= 0.5 * limits.max_velocity_rad_s + 1e-6).all()  # the controller's speed_fraction
+    assert speeds[:, 0].max() > 0.5  # it did turn (rad/s)
+    fractions = np.array([f for _, _, f in nao.commands])
+    assert (fractions > 0).all() and (fractions <= 0.5 + 1e-6).all()
+    assert log["latency_ms"].quantile(0.99) < 41.7
+
+
+def test_bad_track_line_stops_and_restores(tmp_path, protocol, nao, capsys):
+    tracks = write_tracks(tmp_path / "tracks.jsonl", scene_frames(40), bad_line=30)
+    status, output = run_live(protocol, nao.url, tracks, tmp_path / "session", capsys)
+    assert status == 2
+    assert output.err.strip() == (
+        f"study: error: {tracks}, line 30: people.0.distance_m: Input should be greater than or equal to 0"
+    )
+    assert nao.methods().count("ALMotion.setAngles") == 29
+    assert nao.methods()[-len(UNDO) :] == UNDO
+    assert (nao.life, nao.awareness, nao.breathing, nao.stiffness) == ("solitary", True, True, [0.0, 0.0])
+    assert len(pd.read_csv(tmp_path / "session" / "decisions.csv")) == 29
+
+
+def test_dropped_connection_restores_after_reconnecting(tmp_path, protocol, nao, capsys):
+    """The serving session closes mid-run; the robot comes back at the same address and is restored."""
+    nao.drop_after = 20
+
+    def come_back():
+        nao.dropped.wait(10)
+        time.sleep(0.3)
+        nao.serve()
+
+    thread = threading.Thread(target=come_back)
+    thread.start()
+    tracks = write_tracks(tmp_path / "tracks.jsonl", scene_frames(60))
+    status, output = run_live(protocol, nao.url, tracks, tmp_path / "session", capsys)
+    thread.join()
+    assert status == 2
+    line = output.err.strip()
+    assert line.startswith(f"study: error: {nao.url}: the connection to the robot was lost (")
+    assert line.endswith("); reconnected and undid the pre-flight") and "\n" not in line
+    assert nao.methods().count("ALMotion.setAngles") == 20
+    assert nao.methods()[-len(UNDO) :] == UNDO
+    assert (nao.life, nao.awareness, nao.breathing, nao.stiffness) == ("solitary", True, True, [0.0, 0.0])
+
+
+def test_unreachable_robot_or_missing_service_is_refused(tmp_path, protocol, capsys):
+    tracks = write_tracks(tmp_path / "tracks.jsonl", scene_frames(5))
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    status, output = run_live(protocol, f"tcp://127.0.0.1:{port}", tracks, tmp_path / "a", capsys)
+    assert status == 2
+    assert output.err.startswith(f"study: error: tcp://127.0.0.1:{port}: the robot is not reachable (")
+    partial = FakeNao(services=("ALMotion", "ALAutonomousLife", "ALRobotPosture"))
+    try:
+        status, output = run_live(protocol, partial.url, tracks, tmp_path / "b", capsys)
+        assert status == 2
+        assert output.err.strip() == (
+            f"study: error: {partial.url}: the robot has no NAOqi service ALBasicAwareness (is NAOqi fully started?)"
+        )
+        assert partial.calls == []  # nothing touched
+    finally:
+        partial.close()
+
+
+def test_sim_writes_a_video(tmp_path, protocol, capsys):
+    from study.robot.render import read_video_info
+
+    tracks = write_tracks(tmp_path / "tracks.jsonl", scene_frames(30))
+    status, output = run_live(protocol, "sim", tracks, tmp_path / "sim", capsys)
+    assert status == 0, output.err
+    assert read_video_info(tmp_path / "sim" / "live.mp4") == (30, 160, 120)
+    log = pd.read_csv(tmp_path / "sim" / "decisions.csv")
+    assert len(log) == 30 and log["measured_yaw_deg"].abs().max() > 5
+
+
+def test_track_lines_are_checked():
+    with pytest.raises(DataError, match=r"^s, line 3: not JSON"):
+        parse_line("{nope", "s", 3)
+    with pytest.raises(DataError, match=r"^s, line 2: person id '4' appears twice$"):
+        parse_line(json.dumps({"people": [{"id": 4, "angle_deg": 0, "distance_m": 1}] * 2}), "s", 2)
+    with pytest.raises(DataError, match=r"^s, line 1: people.0.wave: Extra inputs are not permitted$"):
+        parse_line(json.dumps({"people": [{"id": 4, "angle_deg": 0, "distance_m": 1, "wave": 1}]}), "s", 1)
+    assert parse_line("  \n", "s", 1) is None
+
+
+def test_stdin_and_udp_sources():
+    lines = "\n".join(json.dumps(f) for f in scene_frames(3)) + "\n"
+    with TrackSource("-", stdin=io.StringIO(lines)) as source:
+        got = [source.next_frame() for _ in range(4)]
+    assert [len(f.people) for f in got[:3]] == [1, 1, 1] and got[3] is None
+
+    with TrackSource("udp://127.0.0.1:0", idle_s=0.3) as source:
+        sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        for frame in scene_frames(12)[10:12]:
+            sender.sendto(json.dumps(frame).encode(), source.address)
+        time.sleep(0.05)
+        latest = source.next_frame()  # the latest of the two datagrams
+        assert [p.id for p in latest.people] == ["7", "9"] and latest.t == round(11 / RATE_HZ, 4)
+        assert source.next_frame() is latest  # nothing new: the same people
+        sender.sendto(b'{"people": [], "t": -1}', source.address)
+        time.sleep(0.05)
+        with pytest.raises(DataError, match=r"^udp://127.0.0.1:0, line 3: t: Input should be greater"):
+            source.next_frame()
+        time.sleep(0.35)
+        assert source.next_frame() is None  # idle: the stream ended
+        sender.close()
+
+
+def test_slots_follow_ids():
+    """A new id takes the free slot nearest its angle, keeps it while seen, and frees it when gone."""
+    tracker = SlotTracker("vr", [-45.0, 0.0, 45.0])
+    frame = parse_line(json.dumps({"people": [{"id": 1, "angle_deg": 40, "distance_m": 2}]}), "s", 1)
+    assert [p.id if p else None for p in tracker.update(frame)] == [None, None, "1"]
+    two = {"people": [{"id": 1, "angle_deg": -40, "distance_m": 2}, {"id": 2, "angle_deg": 35, "distance_m": 2}]}
+    slots = tracker.update(parse_line(json.dumps(two), "s", 2))
+    assert [p.id if p else None for p in slots] == [None, "2", "1"]  # 1 keeps its slot though it moved
+    features, _ = tracker.features(parse_line(json.dumps({"people": [two["people"][1]]}), "s", 3))
+    assert features[:, 0].tolist() == [0.0, 1.0, 0.0]  # presence: only 2
+    assert features[:, -1].tolist() == [-45.0, 35.0, 45.0]  # angle: the slot's where nobody is
+    assert features[1, 2] == 1.0  # characteristic: standing
