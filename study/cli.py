@@ -195,6 +195,20 @@ def cmd_init(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_robot_live(args: argparse.Namespace) -> int:
+    from study.commands.robot import live
+
+    console.print(live(args.protocol, args.robot, args.tracks, out=args.out, condition=args.condition))
+    return 0
+
+
+def cmd_robot_play(args: argparse.Namespace) -> int:
+    from study.commands.robot import play
+
+    console.print(play(args.trajectory, args.robot))
+    return 0
+
+
 class UsageError(Exception):
     """Misuse of the command line (an unknown option, stage or command), printed as one line."""
 
@@ -307,6 +321,22 @@ def build_parser() -> argparse.ArgumentParser:
     bids.add_argument("output", type=Path, help="a new or empty folder (or an earlier export, replaced)")
     bids.add_argument("--force", action="store_true", help="replace a folder this command did not write")
     bids.set_defaults(handler=cmd_export_bids)
+
+    robot = commands.add_parser("robot", help="a trained predictor or a rendered trajectory on a Nao over NAOqi")
+    robot_actions = robot.add_subparsers(dest="action", required=True, metavar="ACTION")
+    live = robot_actions.add_parser("live", help="the live gaze loop: person tracks -> predictor -> head, per frame")
+    live.add_argument("protocol", type=Path)
+    live.add_argument("--robot", required=True, metavar="URL", help="tcp://HOST:9559, or sim for the simulated Nao")
+    live.add_argument(
+        "--tracks", required=True, metavar="SOURCE", help="person tracks: a JSON-lines file, - or udp://HOST:PORT"
+    )
+    live.add_argument("--out", type=Path, metavar="DIR", help="session folder (default: <run>/live/<time>-<e>)")
+    live.add_argument("--condition", choices=("screen", "vr"), help="which exported predictor (default: the first)")
+    live.set_defaults(handler=cmd_robot_live)
+    play = robot_actions.add_parser("play", help="replay a trajectory of the robot stage on a Nao")
+    play.add_argument("trajectory", type=Path, metavar="TRAJECTORY.json")
+    play.add_argument("--robot", required=True, metavar="URL", help="tcp://HOST:9559")
+    play.set_defaults(handler=cmd_robot_play)
 
     return parser
 
