@@ -1,7 +1,8 @@
 """The respondent flow of the report: who started, completed, was excluded by each rule, and was analysed.
 
-Read from the analysis stage's ``analysis.json`` (``respondent_flow``, written
-by :mod:`study.analysis.exclusions`) and the survey stage's ``quality.csv``
+Read through the stages' loaders: the analysis stage's meta (``respondent_flow``, written
+by :mod:`study.analysis.exclusions`, :func:`study.analysis.files.load_meta`) and the survey
+stage's quality table (:func:`study.survey.files.load_quality`)
 (how many each careless-responding flag caught, excluded or not). An analysis
 folder from before the flow existed adds nothing.
 """
