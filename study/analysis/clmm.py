@@ -396,15 +396,32 @@ class _Likelihood:
         upper, lower = upper[self.order], lower[self.order]
         codes, starts = self.sorted_codes, self.starts
         u = self.u[0]
-        for _ in range(100):
-            e = sd * u[codes]
-            logp, s1, s2 = _derivatives(upper - e, lower - e)
+        if not np.all(np.isfinite(u)):
+            u = np.zeros_like(u)
+        # Newton on each group's concave h(u) = sum log p - u^2 / 2, safeguarded: where a full step
+        # lowers h it is halved. Undamped, Newton overshoots where h is nearly linear (a large SD puts
+        # the ratings in the logistic's tails) and can cycle between two points for ever; the value and
+        # the gradient (which assumes h'(u) = 0) are then wrong, and the outer fit stops short.
+        e = sd * u[codes]
+        logp, s1, s2 = _derivatives(upper - e, lower - e)
+        h = np.add.reduceat(logp, starts) - u**2 / 2
+        for _ in range(200):
             grad = sd * np.add.reduceat(s1, starts) - u
             curv = 1 - sd**2 * np.add.reduceat(s2, starts)  # D = -h''(u) >= 1
             step = np.clip(grad / curv, -5, 5)
-            u = u + step
-            if np.max(np.abs(step)) < 1e-11:
+            if not np.max(np.abs(step)) >= 1e-11:
                 break
+            length = np.ones_like(u)
+            for _ in range(50):
+                trial = u + length * step
+                e = sd * trial[codes]
+                logp, s1, s2 = _derivatives(upper - e, lower - e)
+                h_trial = np.add.reduceat(logp, starts) - trial**2 / 2
+                worse = ~(h_trial >= h - 1e-12 * (1 + np.abs(h)))
+                if not worse.any():
+                    break
+                length = np.where(worse, length / 2, length)
+            u, h = trial, h_trial
         if not np.all(np.isfinite(u)):
             self.u[0] = np.zeros_like(u)
             return -np.inf
@@ -432,9 +449,19 @@ class _Likelihood:
         pair_scale = (sds[:, None] * sds[None, :]).reshape(-1, 1)
         identity = np.eye(total).ravel()
         u = self.u[0]
-        for iteration in range(100):
+        if not np.all(np.isfinite(u)):
+            u = np.zeros_like(u)
+        h, length, step = -np.inf, 1.0, np.zeros_like(u)
+        for iteration in range(200):
             e = (u[index] * scale).sum(axis=0)
             logp, s1, s2 = _derivatives(upper - e, lower - e)
+            h_new = logp.sum() - u @ u / 2
+            if iteration > 0 and not h_new >= h - 1e-12 * (1 + abs(h)) and length > 1e-12:
+                # the Newton step overshot (h is concave, so a shorter one gains): halve it, as in _single
+                length /= 2
+                u = u - length * step
+                continue
+            h, length = h_new, 1.0
             grad = np.bincount(index.ravel(), (scale * s1).ravel(), total) - u
             # D = I - Lambda Z' diag(s2) Z Lambda, the curvature of the penalised log-likelihood in u
             curv = identity - np.bincount(pairs.ravel(), (pair_scale * s2).ravel(), total * total)
@@ -447,7 +474,8 @@ class _Likelihood:
                 return -np.inf
             if iteration > 0 and np.max(np.abs(step)) < 1e-11:
                 break
-            u = u + np.clip(step, -5, 5)
+            step = np.clip(step, -5, 5)
+            u = u + step
         self.u[0] = u
         self._factor = factor
         # u is the mode to within the last, sub-1e-11 step: logp and the factor are those at it
