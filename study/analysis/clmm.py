@@ -104,10 +104,25 @@ NOMINAL_COLUMNS = ("term", "df", "loglik", "aic", "lrt", "p", "boundary")
 ``aic``; ``lrt``: 2 (l_nominal - l_none); ``p``: its chi-squared p-value; ``boundary``: whether
 the nominal model's maximum lies at infinity (a cell lacks a category; loglik is the supremum)."""
 
-FIT_COLUMNS = ("by", "fit", "method", "nagq", "loglik", "n_params", "n_obs", "sd_subject", "sd_item", "seconds")
+FIT_COLUMNS = (
+    "by",
+    "fit",
+    "method",
+    "nagq",
+    "loglik",
+    "n_params",
+    "n_obs",
+    "sd_subject",
+    "sd_item",
+    "converged",
+    "max_grad",
+    "seconds",
+)
 """Columns of :attr:`ClmmAnalysis.fits`: ``by``: the statement (or ``all`` for the crossed
 model); ``fit``: ``full`` or the smaller models of the LR tests (``main``, ``no_<factor>``);
-``method``: ``agq`` or ``laplace``; ``seconds``: the fit's wall time."""
+``method``: ``agq`` or ``laplace``; ``converged``: :attr:`ClmmResult.converged` (a small gradient
+and a positive definite Hessian; a fit that is not is reported, not dropped); ``max_grad``: the
+largest absolute gradient there; ``seconds``: the fit's wall time."""
 
 
 def _softplus(x: np.ndarray) -> np.ndarray:
@@ -526,7 +541,8 @@ class ClmmResult:
     cov : DataFrame
         Covariance of thresholds, fixed effects and log SDs (named ``sd_<group>``, on the log scale).
     converged : bool
-        Whether the largest absolute gradient at the optimum is below 1e-4 (clmm's ``gradTol``).
+        Whether the largest absolute gradient at the optimum is below 1e-4 (clmm's ``gradTol``) and the
+        Hessian positive definite, both over the parameters not held at a limit (see ``boundary``).
     max_grad : float
     seconds : float
         Wall time of the fit.
@@ -690,6 +706,21 @@ def _start(design: _Design) -> np.ndarray:
     return np.r_[np.concatenate(alphas), np.zeros(design.x.shape[1]), np.zeros(len(design.groups))]
 
 
+def _nested_start(design: _Design, fit: ClmmResult) -> np.ndarray | None:
+    """A nested model's optimum as a start: its thresholds and SDs, its coefficients by name, 0 for the rest."""
+    theta = fit.coefficients.query("kind == 'threshold'").estimate.to_numpy()
+    if design.n_cells != 1 or len(theta) != design.n_thresholds or list(fit.random.group) != design.group_names:
+        return None
+    steps = np.diff(theta)
+    if np.any(steps <= 0):
+        return None
+    known = dict(zip(fit.coefficients.term, fit.coefficients.estimate, strict=True))
+    beta = [known.get(c, 0.0) for c in design.columns]
+    with np.errstate(divide="ignore"):
+        log_sd = np.log(fit.random.sd.to_numpy(dtype=float))
+    return np.r_[theta[0], np.log(steps), beta, log_sd]
+
+
 def _forward_gradient(f, x: np.ndarray) -> np.ndarray:
     """Forward differences: half the evaluations of central ones, enough to steer BFGS near the optimum."""
     steps = 1e-7 * np.maximum(1.0, np.abs(x))
@@ -796,15 +827,22 @@ def _fit(
     nagq: int,
     nominal: tuple[str, ...] | None,
     levels: Mapping[str, Sequence[object]] | None,
+    nested: Sequence[ClmmResult] = (),
 ) -> ClmmResult:
     began = time.perf_counter()
     design = _design(data, response, fixed, terms, groups, nominal, levels)
     nll = _Likelihood(design, nagq)
+    lower, upper = _limits(nll)
+    candidates = [_start(design), *(_nested_start(design, fit) for fit in nested)]
+    candidates = [np.clip(c, lower, upper) for c in candidates if c is not None]
     # the crossed fit factors a 46 x 46 matrix thousands of times: BLAS threads only cost there
     # (three times the CPU time on a busy two-core machine)
     single = threadpool_limits(limits=1, user_api="blas") if threadpool_limits else contextlib.nullcontext()
     with single:
-        x, hess = _optimise(nll, _start(design))
+        # the best of the empirical start and the optima of the nested models given (their missing
+        # coefficients 0): started at a nested model's optimum, a descent method cannot end below it
+        start = min(candidates, key=nll)
+        x, hess = _optimise(nll, start)
         grad = nll.gradient(x)
         if grad is None:
             grad = _gradient(nll, x)
@@ -815,11 +853,16 @@ def _fit(
     for c in range(design.n_cells):
         block = np.tril(np.ones((k, k))) * np.r_[1.0, np.exp(a[c, 1:])][None, :]
         jac[c * k : (c + 1) * k, c * k : (c + 1) * k] = block
-    with np.errstate(invalid="ignore"):
-        try:
-            cov_internal = np.linalg.inv(hess)
-        except np.linalg.LinAlgError:
-            cov_internal = np.full_like(hess, np.nan)
+    # a parameter at its limit (an SD collapsed to 0, a threshold of an empty category) is not
+    # estimated: the covariance is that of the others given it, its own SE NaN (clm's SEs where the
+    # SD is 0), and convergence asks a small gradient and a positive definite Hessian of the others
+    free = ~_at_limit(nll, x)
+    cov_internal = np.full_like(hess, np.nan)
+    hess_free = hess[np.ix_(free, free)]
+    eigen = np.linalg.eigvalsh(hess_free) if free.any() and np.all(np.isfinite(hess_free)) else np.array([np.nan])
+    positive = bool(np.all(eigen > 0))
+    if positive:
+        cov_internal[np.ix_(free, free)] = np.linalg.inv(hess_free)
     cov = jac @ cov_internal @ jac.T
     se = np.sqrt(np.where(np.diag(cov) >= 0, np.diag(cov), np.nan))
     theta = nll.thresholds(x)
@@ -850,7 +893,7 @@ def _fit(
     )
     labels = [*term_names, *(f"sd_{g}" for g in design.group_names)]
     loglik = -nll(x)
-    max_grad = float(np.max(np.abs(grad))) if len(grad) else 0.0
+    max_grad = float(np.max(np.abs(grad[free]))) if free.any() else 0.0
     boundary = bool(np.any(_at_limit(nll, x)[: n_alpha + p]))
     return ClmmResult(
         coefficients=table,
@@ -863,7 +906,7 @@ def _fit(
         terms=[":".join(t) for t in terms],
         categories=design.categories,
         cov=pd.DataFrame(cov, index=labels, columns=labels),
-        converged=max_grad < 1e-4,
+        converged=bool(max_grad < 1e-4 and positive),
         max_grad=max_grad,
         seconds=time.perf_counter() - began,
         boundary=boundary,
@@ -926,12 +969,6 @@ def fit_clmm(
     ('agq', 10, ['1|2', '2|3', '3|4', '4|5', 'modelb'])
     """
     _check_link(link)
-    if nagq is None:
-        nagq = 10 if item is None else 1
-    if nagq < 1:
-        raise ValueError(f"nagq must be at least 1 (1: the Laplace approximation), got {nagq}")
-    if item is not None and nagq > 1:
-        raise ValueError("adaptive quadrature (nagq > 1) needs a single random intercept; crossed ones use nagq=1")
     groups = [subject] if item is None else [subject, item]
     return _fit(
         data,
@@ -939,10 +976,20 @@ def fit_clmm(
         fixed=fixed,
         groups=groups,
         terms=_parse_terms(terms, fixed),
-        nagq=nagq,
+        nagq=_mixed_nagq(nagq, item),
         nominal=None,
         levels=levels,
     )
+
+
+def _mixed_nagq(nagq: int | None, item: str | None) -> int:
+    if nagq is None:
+        nagq = 10 if item is None else 1
+    if nagq < 1:
+        raise ValueError(f"nagq must be at least 1 (1: the Laplace approximation), got {nagq}")
+    if item is not None and nagq > 1:
+        raise ValueError("adaptive quadrature (nagq > 1) needs a single random intercept; crossed ones use nagq=1")
+    return nagq
 
 
 def fit_clm(
@@ -1085,25 +1132,31 @@ def clmm_lr_tests(
     fits : dict of str to ClmmResult
         Every model fitted, keyed ``full``, ``main`` (the main effects) and ``no_<factor>``.
     """
-    fits: dict[str, ClmmResult] = {}
-    rows = []
-    for effect, smaller, larger in lr_comparisons(fixed):
-        pair = []
+    nagq = _mixed_nagq(nagq, item)
+    comparisons = lr_comparisons(fixed)
+    models: dict[str, list[tuple[str, ...]]] = {}
+    for _, smaller, larger in comparisons:
         for terms in (smaller, larger):
-            name = _model_name(terms, fixed)
-            if name not in fits:
-                fits[name] = fit_clmm(
-                    data,
-                    response=response,
-                    fixed=fixed,
-                    subject=subject,
-                    item=item,
-                    terms=[":".join(t) for t in terms],
-                    nagq=nagq,
-                    levels=levels,
-                )
-            pair.append(fits[name])
-        m0, m1 = pair
+            models.setdefault(_model_name(terms, fixed), terms)
+    # smallest first, each started from the best of its nested models' optima too: the larger model's
+    # log-likelihood is then at least theirs, as it must be (a poor start gave negative LR statistics)
+    fits: dict[str, ClmmResult] = {}
+    for name in sorted(models, key=lambda n: len(models[n])):
+        terms = models[name]
+        fits[name] = _fit(
+            data,
+            response=response,
+            fixed=fixed,
+            groups=[subject] if item is None else [subject, item],
+            terms=terms,
+            nagq=nagq,
+            nominal=None,
+            levels=levels,
+            nested=[fits[m] for m in fits if set(models[m]) < set(terms)],
+        )
+    rows = []
+    for effect, smaller, larger in comparisons:
+        m0, m1 = fits[_model_name(smaller, fixed)], fits[_model_name(larger, fixed)]
         chisq = 2 * (m1.loglik - m0.loglik)
         df = m1.n_params - m0.n_params
         rows.append((effect, _join(smaller), _join(larger), m0.loglik, m1.loglik, chisq, df, stats.chi2.sf(chisq, df)))
@@ -1217,6 +1270,8 @@ def clmm_analysis(
                     fit.n_obs,
                     float(sds[subject]),
                     float(sds[item]) if item else np.nan,
+                    fit.converged,
+                    fit.max_grad,
                     fit.seconds,
                 )
             )
