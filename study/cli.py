@@ -46,6 +46,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     from study.runner import run_protocol
 
     protocol = load_protocol(args.protocol)
+    if args.jobs:
+        return _print_jobs(protocol)
+    if args.scheduler is not None:
+        protocol = _with_scheduler(protocol, args.scheduler)
     progress = Progress(quiet=args.quiet, console=err_console)
     reports = run_protocol(protocol, until=args.until, only=args.only, force=args.force, progress=progress)
     table = Table(title=f"study run {protocol.name}")
@@ -63,6 +67,39 @@ def cmd_run(args: argparse.Namespace) -> int:
     for report in reports:
         if report.stage == "report":
             console.print(f"Report: {_relative(report.output / 'index.html')}")
+    return 0
+
+
+def _with_scheduler(protocol: Protocol, text: str) -> Protocol:
+    """The protocol with ``models.engine`` as ``--scheduler`` says (local, slurm, dask or an address)."""
+    from study.train.config import engine_from_flag
+
+    try:
+        engine = engine_from_flag(text, protocol.models.engine)
+    except ValueError as error:
+        raise StudyError(str(error)) from None
+    models = protocol.models.model_copy(update={"engine": engine})
+    return protocol.model_copy(update={"models": models})
+
+
+def _print_jobs(protocol: Protocol) -> int:
+    """``study run PROTOCOL --jobs``: the train stage's jobs, done, running and left."""
+    from study.runner import run_in_progress
+    from study.train.jobs import job_status
+
+    rows = job_status(protocol.run_dir, "train", live=run_in_progress(protocol.run_dir))
+    if not rows:
+        console.print(f"{protocol.name}: no train jobs planned yet in {_relative(protocol.run_dir)}/")
+        return 0
+    counts = {status: sum(r["status"] == status for r in rows) for status in ("done", "running", "left")}
+    table = Table(title=f"train jobs of {protocol.name}")
+    for column in ("job", "key", "status"):
+        table.add_column(column)
+    style = {"done": "green", "running": "yellow", "left": "dim"}
+    for row in rows:
+        table.add_row(row["label"], row["key"], f"[{style[row['status']]}]{row['status']}[/]")
+    console.print(table)
+    console.print(f"{len(rows)} jobs: {counts['done']} done, {counts['running']} running, {counts['left']} left")
     return 0
 
 
@@ -263,6 +300,15 @@ def build_parser() -> argparse.ArgumentParser:
         "covers, which also takes over a run folder another protocol file of the same name made",
     )
     run.add_argument("--quiet", action="store_true", help="log lines instead of progress bars")
+    run.add_argument(
+        "--scheduler",
+        metavar="WHERE",
+        help="where the train stage's jobs run: local (joblib), slurm (models.engine.slurm), dask "
+        "(models.engine.address) or a Dask scheduler's address tcp://host:port; overrides models.engine",
+    )
+    run.add_argument(
+        "--jobs", action="store_true", help="show the train stage's jobs (done, running, left) and run nothing"
+    )
     run.set_defaults(handler=cmd_run)
 
     validate = commands.add_parser("validate", help="check protocol files without running anything")

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from study import __version__
+from study import __version__, _provenance
 from study._files import replace_dir
 from study._manifest import MANIFEST, digest, hash_config, hash_outputs, outputs_intact, read_manifest
 from study.context import Published, StageContext
@@ -354,9 +354,21 @@ def _run_stage(
         started = _dt.datetime.now(_dt.UTC)
         clock = time.perf_counter()
         ctx = StageContext(stage.name, seed, dict(inputs), partial, progress, protocol.name, protocol.run_dir)
+        if forced:
+            # A forced stage recomputes everything, kept job results included (study.train.jobs).
+            shutil.rmtree(protocol.run_dir / JOBS_DIR / stage.name, ignore_errors=True)
         log.info("%s: running", stage.name)
-        summary = function(config, ctx) or ""
+        cpu = time.process_time()
+        with _provenance.collect() as notes:
+            summary = function(config, ctx) or ""
         seconds = time.perf_counter() - clock
+        # Beside the compared fields, never among them: another machine or other timings rerun nothing.
+        provenance = {
+            **_provenance.machine(protocol.source),
+            "stage_wall_s": round(seconds, 3),
+            "stage_cpu_s": round(time.process_time() - cpu, 3),
+            **notes,
+        }
         outputs = hash_outputs(partial)
         manifest = {
             **expected,
@@ -366,6 +378,7 @@ def _run_stage(
             "summary": summary,
             "outputs": outputs,
             "output_hash": digest(outputs),
+            "provenance": provenance,
         }
         (partial / MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n")
     except BaseException as error:
@@ -376,6 +389,24 @@ def _run_stage(
         raise
     replace_dir(partial, output)
     return StageReport(stage.name, "ran", seconds, output, len(outputs), summary)
+
+
+JOBS_DIR = ".jobs"
+"""The folder of a run where stages that fan out keep each job's result (``study.train.jobs``)."""
+
+
+def run_in_progress(run_dir: Path) -> bool:
+    """Whether a `study run` holds the run folder's lock now."""
+    path = run_dir / ".lock"
+    if not path.exists():
+        return False
+    with open(path, "a") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return True
+        fcntl.flock(handle, fcntl.LOCK_UN)
+    return False
 
 
 RUN_RECORD = "run.json"

@@ -28,6 +28,7 @@ GROUND = {
     "study._yaml",
     "study._textio",
     "study._manifest",
+    "study._provenance",
     "study.context",
     "study.progress",
     "study._svg",

@@ -65,6 +65,8 @@ def run_jobs(
     description: str,
     monitored: str = "val",
     costs: Sequence[float] | None = None,
+    on_result: Callable[[int, Any], None] | None = None,
+    on_message: Callable[[tuple], None] | None = None,
 ) -> list[Any]:
     """Run ``function(*args, relay=...)`` for each job and return the results in job order.
 
@@ -83,6 +85,11 @@ def run_jobs(
         A rough cost of each job: the costliest start first (ties in job
         order), so that the last to finish are the short ones and no worker
         is left with a long job at the end. Default: in job order.
+    on_result : callable, optional
+        Called with ``(index, result)`` in this process as each job finishes
+        (the job cache keeps it there and then).
+    on_message : callable, optional
+        Also gets every epoch message (which jobs are running).
     """
     results: list[Any] = [None] * len(jobs)
     if not jobs:
@@ -93,12 +100,16 @@ def run_jobs(
     with progress.task(description, total=len(jobs)) as bar:
 
         def show(message: tuple) -> None:
+            if on_message is not None:
+                on_message(message)
             bar.update(description=f"{description} - {_describe(message, monitored)}")
 
         finished = _in_process(indexed, show) if workers == 1 else _in_workers(indexed, show, workers)
         with closing(finished):
             for done, (index, result) in enumerate(finished, start=1):
                 results[index] = result
+                if on_result is not None:
+                    on_result(index, result)
                 bar.advance()
                 _log_done(progress, description, done, len(jobs))
         bar.update(description=description)

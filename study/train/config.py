@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field, PositiveFloat, PositiveInt, field_validator
+from pydantic import Field, PositiveFloat, PositiveInt, field_validator, model_validator
 
 from study._config import StrictModel
 
@@ -17,6 +17,69 @@ Baseline = Literal["mashaghi", "aliasghari", "majority", "nearest"]
 
 ARCHITECTURES: tuple[str, ...] = ("lstm", "transformer")
 BASELINES: tuple[str, ...] = ("mashaghi", "aliasghari", "majority", "nearest")
+
+
+class SlurmConfig(StrictModel):
+    """A SLURM cluster that ``study`` starts through dask-jobqueue: each SLURM job runs ``cores`` one-thread workers."""
+
+    cores: Annotated[int, Field(ge=1, le=1024)] = Field(
+        4, description="Cores of each SLURM job; each runs one worker process with one thread (one job at a time)."
+    )
+    memory: str = Field("8GB", description="Memory of each SLURM job (sbatch --mem), e.g. 8GB.")
+    walltime: str = Field("02:00:00", description="Wall-time limit of each SLURM job (sbatch -t), HH:MM:SS.")
+    queue: str | None = Field(None, description="The SLURM partition (sbatch -p); none: the cluster's default.")
+    account: str | None = Field(None, description="The SLURM account (sbatch -A); none: the user's default.")
+    jobs: Annotated[int, Field(ge=1, le=10_000)] = Field(
+        2, description="SLURM jobs to start (workers = jobs x cores); they end when the train stage ends."
+    )
+    job_script_prologue: list[str] = Field(
+        default_factory=list,
+        description="Shell lines run before each worker starts (module load, activating the environment).",
+    )
+
+
+class EngineConfig(StrictModel):
+    """Where the train stage's jobs run. Results are the same on every engine (each job's seed is in its spec)."""
+
+    kind: Literal["local", "dask", "slurm"] = Field(
+        "local",
+        description="local: joblib worker processes on this machine (n_jobs of them); dask: the workers of a "
+        "running Dask distributed scheduler at `address`; slurm: a Dask cluster started through dask-jobqueue "
+        "(the `slurm` section).",
+    )
+    address: str | None = Field(
+        None, description="kind dask: the scheduler's address, e.g. tcp://10.0.0.5:8786 (required for dask)."
+    )
+    slurm: SlurmConfig = Field(default_factory=SlurmConfig, description="kind slurm: the SLURM jobs to start.")
+    job_memory: str = Field(
+        "2GB",
+        description="Memory each training job declares to a Dask cluster (a worker runs one job per declared core).",
+    )
+
+    @model_validator(mode="after")
+    def _address(self) -> EngineConfig:
+        if self.kind == "dask" and not self.address:
+            raise ValueError("kind dask needs the address of a running scheduler (address: tcp://host:port)")
+        return self
+
+
+def engine_from_flag(text: str, current: EngineConfig) -> EngineConfig:
+    """The engine ``study run --scheduler TEXT`` asks for: ``local``, ``slurm`` or a Dask scheduler's address.
+
+    Examples
+    --------
+    >>> engine_from_flag("tcp://127.0.0.1:8786", EngineConfig()).kind
+    'dask'
+    """
+    if text in ("local", "slurm"):
+        return current.model_copy(update={"kind": text})
+    if text == "dask":
+        if not current.address:
+            raise ValueError("--scheduler dask: the protocol names no models.engine.address; give the address")
+        return current.model_copy(update={"kind": "dask"})
+    if "://" in text or ":" in text:
+        return EngineConfig(kind="dask", address=text, slurm=current.slurm, job_memory=current.job_memory)
+    raise ValueError(f"--scheduler {text}: expected local, slurm, dask or a scheduler address (tcp://host:port)")
 
 
 class TrainConfig(StrictModel):
@@ -106,6 +169,19 @@ class TrainConfig(StrictModel):
         -1,
         description="Parallel worker processes for folds and configurations (joblib; -1: one per CPU). "
         "Each run uses one torch thread, so results do not depend on n_jobs.",
+    )
+
+    device: Literal["auto", "cpu", "cuda"] = Field(
+        "auto",
+        description="Where the networks train: cuda (the GPU), cpu, or auto (cuda where torch sees a GPU on the "
+        "machine that plans the jobs, else cpu). Results on a GPU agree with the CPU's within the folds' noise, "
+        "not to the bit.",
+    )
+    engine: EngineConfig = Field(
+        default_factory=EngineConfig,
+        description="Where the jobs run (local, a Dask scheduler, or SLURM); it does not change the results, "
+        "so changing it reruns nothing.",
+        json_schema_extra={"hashed": False},
     )
 
     @field_validator("n_jobs")

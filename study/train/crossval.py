@@ -228,10 +228,12 @@ def _train_run(spec: RunSpec, data: RunData, relay: Any) -> RunResult:
     test = _mask(data, spec.test_situations)
     train_windows = data.windows(train)
     mean, std = normalisation(train_windows, data.counts[train])
-    x_train = normalise(train_windows, mean, std)
-    x_monitor = normalise(data.windows(monitor), mean, std) if monitor.any() else None
+    device = torch.device(spec.settings.device)
+    x_train = normalise(train_windows, mean, std).to(device)
+    x_monitor = normalise(data.windows(monitor), mean, std).to(device) if monitor.any() else None
+    # The weights are drawn on the CPU and then moved: the same initial network on every device.
     torch.manual_seed(spec.init_seed)
-    model = build_model(spec.architecture, spec.window, data.frames.shape[1], data.counts.shape[1])
+    model = build_model(spec.architecture, spec.window, data.frames.shape[1], data.counts.shape[1]).to(device)
 
     def on_epoch(epoch: int, accuracy: float | None, best: float | None) -> None:
         _send(relay, (spec.label, epoch, accuracy, best))
@@ -249,13 +251,13 @@ def _train_run(spec: RunSpec, data: RunData, relay: Any) -> RunResult:
     def scores(mask: np.ndarray, x: torch.Tensor | None = None) -> dict[int, float] | None:
         if not mask.any():
             return None
-        x = normalise(data.windows(mask), mean, std) if x is None else x
+        x = normalise(data.windows(mask), mean, std).to(device) if x is None else x
         probabilities = predict_proba(model, x)
         return {k: top_k_accuracy(probabilities, data.counts[mask], k) for k in TOP_K}
 
     state = None
     if spec.keep_state:
-        weights = {k: v.detach().clone() for k, v in model.state_dict().items()}
+        weights = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
         state = TrainedState(weights, mean, std, train_windows.min(axis=(0, 1)), train_windows.max(axis=(0, 1)))
     return RunResult(
         spec.experiment,

@@ -37,18 +37,20 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from study._provenance import note
 from study.context import StageContext
 from study.dataset import WindowDataset, load_datasets
 from study.dataset.files import dataset_name
 from study.errors import DataError
 from study.train import files
-from study.train._parallel import run_jobs
 from study.train.config import TrainConfig
 from study.train.crossval import RunData, RunResult, baseline_fold, train_run
 from study.train.deploy import Predictor, Retrained, best_fold, choose, export
 from study.train.figures import plot_accuracy, plot_comparison
+from study.train.jobs import Job, JobCache, JobRecorder, cache_folder, data_digest, run_cached
 from study.train.metrics import TOP_K, MetricRow, metric_rows, oracle_accuracy
 from study.train.plan import Datasets, ExperimentPlan, baseline_specs, final_spec, ids, network_specs, plan_folds
+from study.train.training import TrainSettings
 
 log = logging.getLogger("study")
 
@@ -117,11 +119,13 @@ def run(config: TrainConfig, ctx: StageContext) -> str:
     datasets = _load(Path(ctx.inputs["dataset"]))
     plan = plan_folds(config, ctx.seed, datasets)
     data = {key: RunData.from_dataset(d) for key, d in datasets.items()}
-    runs, baseline_rows = cross_validate(config, ctx, datasets, plan, data)
+    jobs = _Jobs(config, ctx, data)
+    runs, baseline_rows = cross_validate(config, ctx, datasets, plan, data, jobs)
     network_rows = [row for result in runs for row in result.metric_rows()]
     table = metrics_table(network_rows + baseline_rows + oracle_rows(datasets, data, plan))
     summary = summarise(table)
-    predictors = _predictors(config, ctx, plan, data, table, summary, runs)
+    predictors = _predictors(config, ctx, plan, data, table, summary, runs, jobs)
+    jobs.finish()
 
     out = Path(ctx.output)
     paths = _write_predictors(out, predictors, datasets, config, ctx.protocol_name)
@@ -137,6 +141,56 @@ def run(config: TrainConfig, ctx: StageContext) -> str:
     return f"{_summary_line(predictors, summary)}; {how}"
 
 
+class _Jobs:
+    """The stage's jobs: run through the job cache of the run folder, their timings noted for the manifest."""
+
+    def __init__(self, config: TrainConfig, ctx: StageContext, data: Mapping[tuple[str, int], RunData]) -> None:
+        self.config = config
+        self.ctx = ctx
+        self.digests = {key: data_digest(d) for key, d in data.items()}
+        self.cache = JobCache(cache_folder(ctx.run_dir, ctx.stage)) if ctx.run_dir is not None else None
+        self.recorder = JobRecorder()
+        self.plan: dict[str, str] = {}
+
+    def job(self, function: Any, spec: Any, data: RunData, cost: float = 0.0) -> Job:
+        label = getattr(spec, "label", None) or f"{spec.experiment} baselines w{spec.window} fold {spec.fold + 1}"
+        return Job(label, function, spec, data, self.digests[(data.experiment, data.window)], cost)
+
+    def run(self, jobs: Sequence[Job], description: str, monitored: str) -> list[Any]:
+        return run_cached(
+            jobs,
+            engine=self.config.engine,
+            n_jobs=self.config.n_jobs,
+            cache=self.cache,
+            recorder=self.recorder,
+            progress=self.ctx.progress,
+            description=description,
+            monitored=monitored,
+            plan=self.plan,
+        )
+
+    def finish(self) -> None:
+        """Note the engine and every job's timing, and drop kept results this run did not use."""
+        ran = [row for row in self.recorder.rows if not row["cached"]]
+        note("engine", self.recorder.engine or {"kind": self.config.engine.kind, "workers": 0})
+        note("device", TrainSettings.from_config(self.config).device)
+        note(
+            "jobs",
+            {
+                "total": len(self.recorder.rows),
+                "ran": len(ran),
+                "kept": len(self.recorder.rows) - len(ran),
+                "wall_s": round(sum(row["wall_s"] for row in ran), 3),
+                "cpu_s": round(sum(row["cpu_s"] for row in ran), 3),
+                "each": self.recorder.rows,
+            },
+        )
+        if self.cache is not None:
+            removed = self.cache.prune(set(self.plan))
+            if removed:
+                log.info("train: %d kept job results of earlier protocols removed", removed)
+
+
 def _monitored(config: TrainConfig) -> str:
     """What early stopping watches, as the progress bar and the summary line say it."""
     return "val" if config.early_stopping == "validation" else "test"
@@ -148,6 +202,7 @@ def cross_validate(
     datasets: Datasets,
     plan: Mapping[str, ExperimentPlan],
     data: Mapping[tuple[str, int], RunData],
+    jobs: _Jobs,
 ) -> tuple[list[RunResult], list[MetricRow]]:
     """Every network run and every baseline fold, in one pool of jobs (the costliest networks first).
 
@@ -160,18 +215,10 @@ def cross_validate(
     """
     networks = network_specs(config, ctx.seed, datasets, plan)
     baselines = baseline_specs(config, ctx.seed, datasets, plan)
-    jobs = [(train_run, (spec, data[(spec.experiment, spec.window)])) for spec, _ in networks]
-    jobs += [(baseline_fold, (spec, data[(spec.experiment, spec.window)])) for spec in baselines]
-    # Baselines are cheap next to a network: they go last, to fill the gaps.
-    costs = [cost for _, cost in networks] + [0.0] * len(baselines)
-    results = run_jobs(
-        jobs,
-        n_jobs=config.n_jobs,
-        progress=ctx.progress,
-        description=f"train: {len(jobs)} runs",
-        monitored=_monitored(config),
-        costs=costs,
-    )
+    # Baselines are cheap next to a network: they go last (cost 0), to fill the gaps.
+    units = [jobs.job(train_run, spec, data[(spec.experiment, spec.window)], cost) for spec, cost in networks]
+    units += [jobs.job(baseline_fold, spec, data[(spec.experiment, spec.window)]) for spec in baselines]
+    results = jobs.run(units, f"train: {len(units)} runs", _monitored(config))
     runs: list[RunResult] = results[: len(networks)]
     for result in runs:
         log.info(
@@ -230,6 +277,7 @@ def _predictors(
     table: pd.DataFrame,
     summary: pd.DataFrame,
     runs: Sequence[RunResult],
+    jobs: _Jobs,
 ) -> dict[str, Predictor]:
     """Each experiment's deployable network: its best fold model, or the best network retrained on everything."""
     choices = {experiment: choose(summary, experiment) for experiment in plan}
@@ -239,12 +287,10 @@ def _predictors(
         final_spec(config, ctx.seed, experiment, choice.architecture, choice.window, plan[experiment].final)
         for experiment, choice in choices.items()
     ]
-    finals = run_jobs(
-        [(train_run, (spec, data[(spec.experiment, spec.window)])) for spec in specs],
-        n_jobs=config.n_jobs,
-        progress=ctx.progress,
-        description="train: final models",
-        monitored="val",
+    finals = jobs.run(
+        [jobs.job(train_run, spec, data[(spec.experiment, spec.window)]) for spec in specs],
+        "train: final models",
+        "val",
     )
     return {
         spec.experiment: Predictor(spec.experiment, choices[spec.experiment], Retrained.of(final), final.state)
@@ -303,7 +349,8 @@ def _metrics_document(
             else "stopped on the test fold, as the paper did: test accuracy is optimistically biased"
         ),
         "training": config.training,
-        "settings": config.model_dump(mode="json"),
+        # Not the engine: where the jobs ran is provenance (the manifest), and the results do not depend on it.
+        "settings": config.model_dump(mode="json", exclude={"engine"}),
         "experiments": experiments,
         "runs": [result.record() for result in runs],
         "summary": summary.replace({np.nan: None}).to_dict(orient="records"),

@@ -47,10 +47,11 @@ class TrainSettings:
     patience: int = 10
     restore_best_weights: bool = True
     mode: str = "unique"
+    device: str = "cpu"
 
     @classmethod
     def from_config(cls, config) -> TrainSettings:
-        """Settings of a ``models`` protocol section."""
+        """Settings of a ``models`` protocol section (``device: auto`` resolved on this machine)."""
         return cls(
             batch_size=config.batch_size,
             learning_rate=config.learning_rate,
@@ -58,7 +59,15 @@ class TrainSettings:
             patience=config.patience,
             restore_best_weights=config.restore_best_weights,
             mode=config.training,
+            device=resolve_device(getattr(config, "device", "cpu")),
         )
+
+
+def resolve_device(device: str) -> str:
+    """``cuda`` or ``cpu``: ``auto`` is cuda where torch sees a GPU here."""
+    if device == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    return device
 
 
 @dataclass
@@ -163,7 +172,7 @@ def predict_proba(model: nn.Module, x: torch.Tensor, batch: int = EVAL_BATCH) ->
     model.train(was_training)
     if not out:
         return np.zeros((0, 0), dtype=np.float32)
-    return torch.cat(out).numpy()
+    return torch.cat(out).cpu().numpy()
 
 
 def _accuracy(model: nn.Module, x: torch.Tensor, counts: np.ndarray) -> float:
@@ -181,10 +190,11 @@ def _batch_loss(
     :func:`count_weighted_loss`) or one sample (``per_sample``:
     :func:`per_sample_loss`).
     """
-    counts_t = torch.from_numpy(np.ascontiguousarray(counts, dtype=np.float32))
+    counts_t = torch.from_numpy(np.ascontiguousarray(counts, dtype=np.float32)).to(x.device)
     if mode == "per_sample":
         sample_window, sample_label = expand_counts(np.asarray(counts))
-        window_t, label_t = torch.from_numpy(sample_window), torch.from_numpy(sample_label)
+        window_t = torch.from_numpy(sample_window).to(x.device)
+        label_t = torch.from_numpy(sample_label).to(x.device)
         return len(sample_window), lambda rows: per_sample_loss(model(x[window_t[rows]]), label_t[rows])
     if mode == "unique":
         # Expected samples in a batch of batch_size windows: the normaliser that makes
@@ -258,7 +268,8 @@ def fit(
     model.train()
     for epoch in range(1, settings.max_epochs + 1):
         start = time.perf_counter()
-        order = torch.randperm(n_rows, generator=generator)
+        # Drawn on the CPU generator whatever the device, so a GPU run sees the same batches.
+        order = torch.randperm(n_rows, generator=generator).to(x.device)
         epoch_loss = _train_epoch(optimiser, order, settings.batch_size, batch_loss)
         result.seconds.append(time.perf_counter() - start)
         result.train_loss.append(epoch_loss)
