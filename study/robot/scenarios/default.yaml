@@ -8,7 +8,7 @@
 # its head between people several times, however little its model was trained: the demo films
 # the first 10 s, in which person_a is alone (0-2 s), then person_b (3.5-4.6 s), then person_c
 # (6.1-7 s), then person_a again (from 8.7 s), with two people to choose between in between.
-# Nobody stands nearer than 1.6 m on the robot's right, where the overview camera stands.
+# Nobody stands nearer than 2 m on the robot's right, where the video camera stands.
 #
 # Angles: degrees from the robot's straight ahead, positive to the robot's left.
 # Each event: start_s, action (enter, leave, move, stand, wave, point, cross_arms, converse),
@@ -41,23 +41,23 @@ people:
       - {start_s: 110, action: enter, side: left}
       - {start_s: 114, action: wave, talking: true}
   - name: person_b
-    angle_deg: -35
-    distance_m: 1.9
+    angle_deg: -30
+    distance_m: 2.2
     events:
       - {start_s: 1, action: enter, side: right}
       - {start_s: 5, action: leave, speed: fast, side: right}
       - {start_s: 11, action: enter, side: right, angle_deg: -30}
       - {start_s: 16, action: stand, talking: true, duration_s: 3}
       - {start_s: 22, action: wave, duration_s: 3}
-      - {start_s: 27, action: move, angle_deg: -45, distance_m: 2.0}
+      - {start_s: 27, action: move, angle_deg: -40, distance_m: 2.4}
       - {start_s: 36, action: point, at: person_a, talking: true}
       - {start_s: 44, action: cross_arms, talking: true}
       - {start_s: 52, action: stand, talking: true, duration_s: 3}
-      - {start_s: 58, action: move, angle_deg: -30, distance_m: 1.8}
+      - {start_s: 58, action: move, angle_deg: -25, distance_m: 2.0}
       - {start_s: 63, action: wave}
       - {start_s: 70, action: point, at: person_c}
       - {start_s: 75, action: leave, speed: fast, side: right}
-      - {start_s: 80, action: enter, side: right, angle_deg: -30, distance_m: 2.0}
+      - {start_s: 80, action: enter, side: right, angle_deg: -30, distance_m: 2.2}
       - {start_s: 84, action: converse, at: person_a, duration_s: 3}
       - {start_s: 87, action: converse, at: person_a, talking: true, duration_s: 3}
       - {start_s: 93, action: stand, talking: true, duration_s: 3}
