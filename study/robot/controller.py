@@ -247,14 +247,13 @@ class HeadTracker:
         limits, v_max, dv, dt_s = self.limits, self.v_max, self.dv, self.dt_s
         q, v = self.angle_rad, self.velocity_rad_s
         error = np.clip(np.asarray(desired_rad, dtype=float), limits.lower_rad, limits.upper_rad) - q
-        v_goal = np.sign(error) * np.minimum(v_max, _stopping_speed(np.abs(error), dv, dt_s))
-        v = v + np.clip(v_goal - v, -dv, dv)
-        # Never faster than the head can stop before a joint limit (always reachable within dv).
-        v = np.clip(
-            v,
-            -np.minimum(v_max, _stopping_speed(q - limits.lower_rad, dv, dt_s)),
-            np.minimum(v_max, _stopping_speed(limits.upper_rad - q, dv, dt_s)),
+        # The three stopping speeds in one call (elementwise, so the same numbers; a third of the calls).
+        to_goal, to_lower, to_upper = np.minimum(
+            v_max, _stopping_speed(np.stack([np.abs(error), q - limits.lower_rad, limits.upper_rad - q]), dv, dt_s)
         )
+        v = v + np.clip(np.sign(error) * to_goal - v, -dv, dv)
+        # Never faster than the head can stop before a joint limit (always reachable within dv).
+        v = np.clip(v, -to_lower, to_upper)
         self.angle_rad = np.clip(q + v * dt_s, limits.lower_rad, limits.upper_rad)
         self.velocity_rad_s = v
         return self.angle_rad.copy()

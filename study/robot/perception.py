@@ -184,10 +184,11 @@ def fill_slots(
     slot_angles = np.asarray(slot_angles_deg, dtype=np.float32)
     features = np.zeros((seen.shape[0], slot_angles.size, len(names)), dtype=np.float32)
     features[:, :, names.index("angle_deg")] = slot_angles
-    for person, slot in enumerate(slot_of_person):
-        rows = seen[:, person]
-        for column, name in enumerate(names):
-            features[rows, slot, column] = columns[name][rows, person]
+    slots = np.asarray(slot_of_person, dtype=int)
+    if slots.size:
+        values = np.stack([np.asarray(columns[name], dtype=np.float32) for name in names], axis=-1)
+        # One assignment for all people (their slots are distinct): the live loop calls this every frame.
+        features[:, slots] = np.where(np.asarray(seen, dtype=bool)[..., None], values, features[:, slots])
     return features
 
 
