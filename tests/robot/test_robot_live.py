@@ -324,3 +324,27 @@ def test_slots_follow_ids():
     assert features[:, 0].tolist() == [0.0, 1.0, 0.0]  # presence: only 2
     assert features[:, -1].tolist() == [-45.0, 35.0, 45.0]  # angle: the slot's where nobody is
     assert features[1, 2] == 1.0  # characteristic: standing
+
+
+class _InterruptedStdin:
+    """Standard input whose tracker is stopped with Ctrl-C after ``after`` lines."""
+
+    def __init__(self, lines: list[str], after: int) -> None:
+        self.lines, self.after, self.read = lines, after, 0
+
+    def readline(self) -> str:
+        if self.read == self.after:
+            raise KeyboardInterrupt
+        self.read += 1
+        return self.lines[self.read - 1] + "\n"
+
+
+def test_ctrl_c_restores(tmp_path, protocol, nao, capsys, monkeypatch):
+    lines = [json.dumps(f) for f in scene_frames(40)]
+    monkeypatch.setattr("sys.stdin", _InterruptedStdin(lines, after=12))
+    status, output = run_live(protocol, nao.url, "-", tmp_path / "session", capsys)
+    assert status == 130 and output.err.strip() == "study: interrupted"
+    assert nao.methods().count("ALMotion.setAngles") == 12
+    assert nao.methods()[-len(UNDO) :] == UNDO
+    assert (nao.life, nao.awareness, nao.breathing, nao.stiffness) == ("solitary", True, True, [0.0, 0.0])
+    assert len(pd.read_csv(tmp_path / "session" / "decisions.csv")) == 12
