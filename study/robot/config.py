@@ -3,6 +3,8 @@
 The paper filmed a Nao robot turning its head toward two or three people who enter, stand,
 move, wave, point, cross their arms and leave, once driven by the best screen-trained model
 and once by the best VR-trained model, and showed the two 2-minute videos to 36 respondents.
+A third condition, ``awareness``, films the robot's own head tracking as a baseline
+(:class:`AwarenessConfig`, :mod:`study.robot.awareness`).
 Every default below reproduces that set-up, so a protocol only names what it changes.
 
 Angles follow NAOqi's conventions: seen from above, positive angles are to the robot's left

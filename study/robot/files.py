@@ -2,7 +2,7 @@
 
 The survey reads the blinded videos through :func:`read_blinding`:
 ``blinding.json`` maps each blinded file name (``videos/video_<hex>.mp4``) to
-its condition (``"screen"`` or ``"vr"``). Respondents only ever see 'Video 1',
+its condition (``"screen"``, ``"vr"`` or the baseline's ``"awareness"``). Respondents only ever see 'Video 1',
 'Video 2'; the mapping stays in the run folder and in the response database.
 The stage itself writes every file through the names and path functions below.
 """
