@@ -286,8 +286,9 @@ def run_loop(
 def people_track(recorded, slot_angles_deg: np.ndarray, rate_hz: float, wings_m: float = 6.0) -> PeopleTrack:
     """The recorded frames' people as a :class:`PeopleTrack` (one column per slot), to pose and render.
 
-    Absent slots stand in the wings (off the sides); waving and pointing are shown fully built
-    up, entering and leaving as standing (the stream gives no walking path).
+    Absent slots stand in the wings (off the sides; :func:`render_session` hides them); waving
+    and pointing are shown fully built up, entering and leaving as standing (the stream gives
+    no walking path).
     """
     n_t, n_p = len(recorded), len(slot_angles_deg)
     position = np.zeros((n_t, n_p, 2))
@@ -342,8 +343,11 @@ def render_session(path: Path, summary: LiveSummary, loop: GazeLoop, config: Rob
     for k in range(len(names)):
         ids = sorted({slots[k].id for _, slots, _, _ in recorded if slots[k] is not None})
         labels.append(f"{names[k]} (id {', '.join(ids)})" if ids else names[k])
+    poses = pose_people(track)
+    # Nobody in a slot: that figure goes out of sight, under the floor (the wings may be in view).
+    poses.root_pos_m[~track.in_scene] = (0.0, 0.0, -100.0)
     video_config = config.model_copy(update={"fps": max(1, round(loop.rate_hz))})
-    return render_video(path, scene, pose_people(track), head, looked, track.time_s, video_config, labels=labels)
+    return render_video(path, scene, poses, head, looked, track.time_s, video_config, labels=labels)
 
 
 __all__ = ["LOG_COLUMNS", "Decision", "GazeLoop", "LiveSummary", "SimHead", "render_session", "run_loop"]
