@@ -20,7 +20,7 @@ import jinja2
 import pandas as pd
 
 from study import __version__
-from study._manifest import hash_config, hash_file
+from study._manifest import hash_config, hash_file, read_manifest
 from study.analysis.plan import AnalysisPlan, load_plan
 from study.participants.config import ExperimentParticipants
 from study.report.config import ReportConfig
@@ -199,15 +199,59 @@ def _provenance(
         "versions": package_versions(),
         "plan": str(config.analysis.plan),
     }
+    manifests = {stage: read_manifest(folder) or {} for stage, folder in inputs.items()}
+    machines = {stage: manifest.get("provenance") or {} for stage, manifest in manifests.items()}
+    stages = manifest_rows(dict(inputs))
+    stages.insert(3, "cpu_s", [machines[stage].get("stage_cpu_s") for stage in stages["stage"]])
+    stages.insert(4, "host", [machines[stage].get("hostname", "") for stage in stages["stage"]])
+    stages.insert(5, "engine", [_engine_text(machines[stage].get("engine")) for stage in stages["stage"]])
+    jobs = (machines.get("train") or {}).get("jobs")
+    note = ""
+    if jobs:
+        each = pd.DataFrame(jobs["each"])
+        tables.add("train_jobs", each, "Each job of the train stage: wall and CPU seconds, worker, kept or run.")
+        note = (
+            f"The train stage's {jobs['total']} jobs ({jobs['ran']} run, {jobs['kept']} kept from an earlier run): "
+            f"{jobs['wall_s']:.0f} s wall and {jobs['cpu_s']:.0f} s CPU in the jobs that ran; each job in "
+            "tables/train_jobs.csv."
+        )
     stage_table = tables.add(
         "stages",
-        manifest_rows(dict(inputs)),
-        "Each stage's run: when it ended, how long it took, the hash of its protocol slice and of its outputs.",
-        formats={"seconds": number(1)},
+        stages,
+        "Each stage's run: when it ended, how long it took (wall and CPU seconds), where, the hash of its protocol "
+        "slice and of its outputs.",
+        formats={"seconds": number(1), "cpu_s": number(1)},
+        note=note,
     )
-    versions = pd.DataFrame([{"package": k, "version": v} for k, v in provenance["versions"].items()])
-    versions_table = tables.add("versions", versions, "Package versions.")
+    facts = _machine_rows(machines.get("train") or next((m for m in machines.values() if m), {}))
+    versions = pd.DataFrame(facts + [{"package": k, "version": v} for k, v in provenance["versions"].items()])
+    versions_table = tables.add(
+        "versions",
+        versions,
+        "The machine the train stage ran on (platform, processor, cores, git) and package versions.",
+    )
     return stage_table, versions_table, provenance
+
+
+def _engine_text(engine: Mapping[str, Any] | None) -> str:
+    """A stage's engine in a few words (empty for stages without jobs)."""
+    if not engine:
+        return ""
+    return f"{engine.get('kind')}, {engine.get('workers')} workers"
+
+
+def _machine_rows(machine: Mapping[str, Any]) -> list[dict[str, str]]:
+    """The versions table's first rows: where a manifest's stage ran, and the protocol's git commit."""
+    if not machine:
+        return []
+    git = machine.get("git")
+    commit = "not in a git repository" if not git else git["commit"] + (" (with changes)" if git.get("dirty") else "")
+    return [
+        {"package": "platform", "version": str(machine.get("platform", ""))},
+        {"package": "processor", "version": str(machine.get("processor", ""))},
+        {"package": "CPU cores", "version": str(machine.get("cpu_count", ""))},
+        {"package": "git commit", "version": commit},
+    ]
 
 
 # ---------------------------------------------------------------- the protocol in words

@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from study import __version__
+from study.errors import ProtocolError
 from study.train._parallel import run_jobs, worker_count
 
 log = logging.getLogger("study")
@@ -357,7 +358,14 @@ def dask_client(engine: Any) -> Iterator[Any]:
             "models.engine kind dask or slurm needs the `distributed` package: pip install 'study[cluster]'"
         ) from None
     if engine.kind == "dask":
-        with Client(engine.address, timeout="30s") as client:
+        try:
+            client = Client(engine.address, timeout="30s")
+        except (OSError, TimeoutError, ValueError) as error:
+            raise ProtocolError(
+                f"models.engine.address: no Dask scheduler answers at {engine.address} ({error}); start one "
+                "(dask scheduler) or run with --scheduler local"
+            ) from None
+        with client:
             yield client
         return
     with slurm_cluster(engine) as cluster, Client(cluster) as client:

@@ -41,7 +41,7 @@ from study._provenance import note
 from study.context import StageContext
 from study.dataset import WindowDataset, load_datasets
 from study.dataset.files import dataset_name
-from study.errors import DataError
+from study.errors import DataError, ProtocolError
 from study.train import files
 from study.train.config import TrainConfig
 from study.train.crossval import RunData, RunResult, baseline_fold, train_run
@@ -145,6 +145,11 @@ class _Jobs:
     """The stage's jobs: run through the job cache of the run folder, their timings noted for the manifest."""
 
     def __init__(self, config: TrainConfig, ctx: StageContext, data: Mapping[tuple[str, int], RunData]) -> None:
+        if config.device == "cuda" and config.engine.kind == "local" and not _cuda_available():
+            raise ProtocolError(
+                "models.device: cuda, but torch sees no CUDA device on this machine "
+                f"(torch {_torch_version()}); use auto or cpu"
+            )
         self.config = config
         self.ctx = ctx
         self.digests = {key: data_digest(d) for key, d in data.items()}
@@ -189,6 +194,18 @@ class _Jobs:
             removed = self.cache.prune(set(self.plan))
             if removed:
                 log.info("train: %d kept job results of earlier protocols removed", removed)
+
+
+def _cuda_available() -> bool:
+    import torch
+
+    return torch.cuda.is_available()
+
+
+def _torch_version() -> str:
+    import torch
+
+    return torch.__version__
 
 
 def _monitored(config: TrainConfig) -> str:
