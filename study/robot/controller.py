@@ -13,6 +13,7 @@ Two parts, both pure functions of their inputs:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -230,33 +231,65 @@ class HeadTracker:
     ----------
     angle_rad, velocity_rad_s : ndarray, shape (2,)
         The head's (yaw, pitch) and their speeds after the latest step.
+
+    Notes
+    -----
+    Each step works on the two joints as Python floats (:func:`_stopping_speed_one`): a few
+    microseconds where numpy's per-call overhead on two-element arrays costs a hundred, which
+    the live loop pays several times a frame. The arithmetic is the same, operation for
+    operation, so the angles are those of the array form.
     """
 
     def __init__(
         self, dt_s: float, limits: HeadLimits, config: ControllerConfig, start_rad: np.ndarray | None = None
     ) -> None:
-        self.dt_s, self.limits = dt_s, limits
-        self.v_max = config.speed_fraction * limits.max_velocity_rad_s
-        self.dv = config.acceleration_rad_s2 * dt_s
-        start = np.zeros(2) if start_rad is None else np.asarray(start_rad, float)
-        self.angle_rad = np.clip(start, limits.lower_rad, limits.upper_rad)
-        self.velocity_rad_s = np.zeros(2)
+        self.dt_s, self.limits = float(dt_s), limits
+        self._lower = [float(x) for x in limits.lower_rad]
+        self._upper = [float(x) for x in limits.upper_rad]
+        self._v_max = [float(config.speed_fraction * x) for x in limits.max_velocity_rad_s]
+        self._dv = float(config.acceleration_rad_s2 * dt_s)
+        start = [0.0, 0.0] if start_rad is None else [float(x) for x in start_rad]
+        self._q = [min(max(x, lo), hi) for x, lo, hi in zip(start, self._lower, self._upper, strict=True)]
+        self._v = [0.0, 0.0]
+
+    @property
+    def angle_rad(self) -> np.ndarray:
+        return np.array(self._q)
+
+    @property
+    def velocity_rad_s(self) -> np.ndarray:
+        return np.array(self._v)
 
     def step(self, desired_rad: np.ndarray) -> np.ndarray:
         """Advance one control period toward ``desired_rad`` (clipped to the joint limits); the new angles."""
-        limits, v_max, dv, dt_s = self.limits, self.v_max, self.dv, self.dt_s
-        q, v = self.angle_rad, self.velocity_rad_s
-        error = np.clip(np.asarray(desired_rad, dtype=float), limits.lower_rad, limits.upper_rad) - q
-        # The three stopping speeds in one call (elementwise, so the same numbers; a third of the calls).
-        to_goal, to_lower, to_upper = np.minimum(
-            v_max, _stopping_speed(np.stack([np.abs(error), q - limits.lower_rad, limits.upper_rad - q]), dv, dt_s)
-        )
-        v = v + np.clip(np.sign(error) * to_goal - v, -dv, dv)
-        # Never faster than the head can stop before a joint limit (always reachable within dv).
-        v = np.clip(v, -to_lower, to_upper)
-        self.angle_rad = np.clip(q + v * dt_s, limits.lower_rad, limits.upper_rad)
-        self.velocity_rad_s = v
-        return self.angle_rad.copy()
+        dv, dt = self._dv, self.dt_s
+        for j in range(2):
+            q, v, lo, hi, v_max = self._q[j], self._v[j], self._lower[j], self._upper[j], self._v_max[j]
+            error = min(max(float(desired_rad[j]), lo), hi) - q
+            sign = 1.0 if error > 0 else (-1.0 if error < 0 else 0.0)
+            v_goal = sign * min(v_max, _stopping_speed_one(abs(error), dv, dt))
+            v = v + min(max(v_goal - v, -dv), dv)
+            # Never faster than the head can stop before a joint limit (always reachable within dv).
+            v = min(
+                max(v, -min(v_max, _stopping_speed_one(q - lo, dv, dt))),
+                min(v_max, _stopping_speed_one(hi - q, dv, dt)),
+            )
+            self._q[j] = min(max(q + v * dt, lo), hi)
+            self._v[j] = v
+        return np.array(self._q)
+
+
+def _stopping_speed_one(distance: float, dv: float, dt: float) -> float:
+    """:func:`_stopping_speed` for one distance, in floats (the same operations in the same order)."""
+    distance = max(distance, 0.0)
+    accel = dv / dt
+    bound = accel * (math.sqrt(dt**2 / 4 + 2 * distance / accel) - dt / 2)
+    n = max(math.ceil(bound / dv - 1e-9), 1.0)
+    v = (distance / dt + dv * n * (n - 1) / 2) / n
+    if v <= (n - 1) * dv and n > 1:
+        fewer = max(n - 1, 1.0)
+        return (distance / dt + dv * fewer * (fewer - 1) / 2) / fewer
+    return v
 
 
 def _stopping_speed(distance: np.ndarray, dv: float, dt: float) -> np.ndarray:
