@@ -67,6 +67,9 @@ log = logging.getLogger("study")
 CONDITION_ORDER = ("screen", "vr")
 """The trained predictors' conditions, in the order the stage films them by default."""
 
+OFFSTAGE_M = (0.0, 0.0, -10.0)
+"""Where the renderer puts a person who is not in the scene: under the floor, out of every camera's sight."""
+
 AWARENESS = "awareness"
 """The baseline condition: the robot's own awareness, which needs no predictor."""
 
@@ -362,7 +365,11 @@ class VideoFrames:
     def of(cls, config: RobotConfig) -> VideoFrames:
         time_s = np.arange(int(round(config.duration_s * config.fps))) / config.fps
         track = simulate_people(config.scenario, time_s)
-        return cls(time_s, track, pose_people(track))
+        poses = pose_people(track)
+        # Nobody waits in sight in the wings (the front camera looks across the robot's left
+        # wing): before entering and after leaving, a figure stands below the floor.
+        poses.root_pos_m[~track.in_scene] = OFFSTAGE_M
+        return cls(time_s, track, poses)
 
 
 def run(config: RobotConfig, ctx: StageContext) -> str:

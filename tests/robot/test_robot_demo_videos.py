@@ -14,9 +14,11 @@ import numpy as np
 import pytest
 
 from study.protocol import load_protocol
+from study.robot.config import PerceptionConfig, default_scenario
 from study.robot.controller import AHEAD, HeadGeometry, aim_head
+from study.robot.perception import tracked
 from study.robot.pose import pose_people
-from study.robot.scenario import simulate_people
+from study.robot.scenario import ENTER, LEAVE, MOVE, simulate_people
 from study.robot.scene import Scene
 from study.robot.stage import VideoFrames, drive_awareness, drive_gaze
 from study.schedule import SCREEN_FEATURES, SCREEN_TARGETS, VR_FEATURES, VR_TARGETS
@@ -93,9 +95,6 @@ def test_the_awareness_baseline_switches_three_times_in_the_demo(demo):
 
 def test_in_the_two_minute_scenario_people_stand_alone_at_times():
     # The forced switches of the paper-length videos: moments where one person alone is tracked.
-    from study.robot.config import PerceptionConfig, default_scenario
-    from study.robot.perception import tracked
-
     times = np.arange(0, 120, 0.1)
     seen = tracked(simulate_people(default_scenario(), times), PerceptionConfig())
     alone = seen.sum(axis=1) == 1
@@ -106,3 +105,39 @@ def test_in_the_two_minute_scenario_people_stand_alone_at_times():
     track = simulate_people(default_scenario(), times)
     assert track.distance_m[track.in_scene].min() >= 1.2
     assert pose_people(track).head_m.shape == (times.size, 3, 3)
+
+
+def test_the_front_camera_sees_the_robots_face_and_everyone_standing_in_the_demo(demo):
+    config, _, frames = demo
+    scene = Scene([person.name for person in config.scenario.people])
+    m, d = scene.model, scene.data
+    camera = m.camera("front").id
+    half_h = np.radians(m.cam_fovy[camera]) / 2
+    half_w = np.arctan(np.tan(half_h) * config.width_px / config.height_px)
+    # People walking in from the robot's right pass beside the camera; everyone else is in frame.
+    seen = tracked(frames.track, config.perception) & ~np.isin(frames.track.action, (ENTER, LEAVE, MOVE))
+    head = m.body("Head").id
+    for i in range(0, frames.time_s.size, 12):
+        scene.pose(frames.poses, i, np.zeros(2))
+        position, axes = d.cam_xpos[camera], d.cam_xmat[camera].reshape(3, 3)
+        points = [d.xpos[head]] + [frames.poses.head_m[i, k] for k in np.flatnonzero(seen[i])]
+        for point in points:
+            # In the camera's frame a MuJoCo camera looks along -z, x to the right, y up.
+            x, y, z = axes.T @ (np.asarray(point) - position)
+            assert z < 0 and abs(np.arctan2(x, -z)) < half_w and abs(np.arctan2(y, -z)) < half_h, (
+                frames.time_s[i],
+                point,
+            )
+    # The camera stands in front of the robot's face (the head's forward axis is +x at yaw 0),
+    # less than 75 deg off it: a three-quarter view rather than the back of the head.
+    offset = d.cam_xpos[camera] - d.xpos[head]
+    assert offset[0] > 0 and np.degrees(np.arctan2(abs(offset[1]), offset[0])) < 75
+
+
+def test_nobody_waits_in_sight_in_the_wings(demo):
+    config, _, frames = demo
+    out = ~frames.track.in_scene
+    assert out.any() and (frames.track.in_scene).any()
+    # Off stage a figure stands under the floor; on stage on it.
+    assert (frames.poses.root_pos_m[out][:, 2] < -1).all()
+    assert np.allclose(frames.poses.root_pos_m[~out][:, 2], 0.0)

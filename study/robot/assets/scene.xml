@@ -44,10 +44,10 @@
     <geom name="ceiling" type="box" pos="0.5 0 3.25" size="5 7 0.05" material="ceiling" contype="0" conaffinity="0"/>
     <!-- What the overview camera looks at: the middle of the stage, between robot and people. -->
     <body name="stage_center" pos="1.5 0 0.45"/>
-    <!-- The videos' camera: a three-quarter front view from the robot's right (3 m out, 1.7 m up, aimed at
-         1.25 0 0.6), which shows the robot's face, where its head points and the people in front of it.
+    <!-- The videos' camera: a three-quarter front view from the robot's front right (3.1 m out at -73 deg,
+         1.75 m up, aimed at 1.1 0 0.6), which shows the robot's face, where its head points and the people in front of it.
          The default scenario keeps people at least 2 m from the robot on this side. -->
-    <camera name="front" pos="-0.1 -3.0 1.7" xyaxes="0.9119 -0.4104 0.0000 0.1301 0.2892 0.9484" fovy="60"/>
+    <camera name="front" pos="0.9 -3.0 1.75" xyaxes="0.9978 -0.0665 0.0000 0.0238 0.3565 0.9340" fovy="64"/>
     <camera name="overview" pos="-1.7 0 1.85" mode="targetbody" target="stage_center" fovy="62"/>
   </worldbody>
 </mujoco>
