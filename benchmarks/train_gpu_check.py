@@ -14,9 +14,9 @@ Run::
     .venv/bin/python benchmarks/train_gpu_check.py --experiment screen --window 24 --architecture transformer
     .venv/bin/python benchmarks/train_gpu_check.py --folds 3 --max-epochs 5   # a quick look
 
-Data: the paper protocol's dataset stage output (``runs/paper/dataset``),
-made first by its real schedule, participants and dataset stages when it is
-missing (a minute or two).
+Data: the paper protocol's dataset stage output (``runs/paper/dataset``; another
+protocol with ``--protocol``), made first by its real schedule, participants and
+dataset stages when it is missing (a minute or two).
 """
 
 from __future__ import annotations
@@ -38,16 +38,16 @@ from study.train.crossval import RunData, train_run  # noqa: E402
 from study.train.plan import network_specs, plan_folds  # noqa: E402
 
 
-def _datasets(experiment: str, window: int):
+def _datasets(protocol_file: Path, experiment: str, window: int):
     from study.dataset import WindowDataset
     from study.dataset.files import dataset_name
     from study.protocol import load_protocol
     from study.runner import run_protocol, stage_dir, stage_seed
 
-    protocol = load_protocol(ROOT / "protocols" / "paper.yaml")
+    protocol = load_protocol(protocol_file)
     path = stage_dir(protocol, "dataset") / dataset_name(experiment, window)
     if not path.is_file():
-        print(f"{path.relative_to(ROOT)} missing: running the paper protocol up to its dataset stage", flush=True)
+        print(f"{path} missing: running the protocol up to its dataset stage", flush=True)
         run_protocol(protocol, until="dataset")
     if not path.is_file():
         raise SystemExit(f"the paper protocol has no {experiment} dataset of window {window}")
@@ -56,6 +56,7 @@ def _datasets(experiment: str, window: int):
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--protocol", type=Path, default=ROOT / "protocols" / "paper.yaml")
     parser.add_argument("--experiment", default="vr")
     parser.add_argument("--window", type=int, default=30)
     parser.add_argument("--architecture", default="lstm", choices=["lstm", "transformer"])
@@ -63,7 +64,7 @@ def main() -> int:
     parser.add_argument("--max-epochs", type=int, default=None, help="override models.max_epochs")
     args = parser.parse_args()
 
-    protocol, datasets, seed = _datasets(args.experiment, args.window)
+    protocol, datasets, seed = _datasets(args.protocol, args.experiment, args.window)
     update = {"architectures": [args.architecture]}
     if args.max_epochs is not None:
         update["max_epochs"] = args.max_epochs

@@ -23,7 +23,7 @@ from study._manifest import read_manifest
 from study._provenance import git_state
 from study.cli import main
 from study.protocol import load_protocol
-from study.runner import run_protocol
+from study.runner import run_in_progress, run_protocol
 from study.train.config import EngineConfig, SlurmConfig, TrainConfig, engine_from_flag
 from study.train.jobs import JobCache, cache_folder, job_status
 from study.train.training import TrainSettings
@@ -102,6 +102,7 @@ def test_a_killed_stage_reruns_only_the_missing_jobs_and_writes_the_same_bytes(t
             assert child.poll() is None, "the stage ended before it could be killed"
             assert time.monotonic() < deadline, "no job results after two minutes"
             time.sleep(0.05)
+        assert run_in_progress(run_dir)  # what study run --jobs asks before calling a job running
         child.send_signal(signal.SIGKILL)
     finally:
         child.wait()
@@ -109,6 +110,7 @@ def test_a_killed_stage_reruns_only_the_missing_jobs_and_writes_the_same_bytes(t
     kept = len(list(folder.glob("*.pkl")))
     assert 6 <= kept < NETWORKS + BASELINES
     assert read_manifest(run_dir / "train") is None  # nothing that looks complete
+    assert not run_in_progress(run_dir)
 
     # study run --jobs: what the killed run had done and had left; nothing runs now.
     rows = job_status(run_dir, live=False)
