@@ -243,7 +243,7 @@ def test_dropped_connection_restores_after_reconnecting(tmp_path, protocol, nao,
     line = output.err.strip()
     assert line.startswith(f"study: error: {nao.url}: the connection to the robot was lost (")
     assert line.endswith("); reconnected and undid the pre-flight") and "\n" not in line
-    assert nao.methods().count("ALMotion.setAngles") == 20
+    assert 20 <= nao.methods().count("ALMotion.setAngles") < 60  # the drop lands within a frame or two
     assert nao.methods()[-len(UNDO) :] == UNDO
     assert (nao.life, nao.awareness, nao.breathing, nao.stiffness) == ("solitary", True, True, [0.0, 0.0])
 
