@@ -139,12 +139,17 @@ def awareness_targets(
             glance = -1
         source = _strongest(onsets[step] & enabled, priority, distance[step])
         if source >= 0 and (engaged < 0 or config.engagement_mode != "FullyEngaged"):
-            if engaged < 0 or config.engagement_mode == "Unengaged":
+            if engaged < 0 or config.engagement_mode == "Unengaged" or source == engaged:
+                # A stimulus of the engaged person ends a glance: the head is back on them.
                 engaged, glance = source, -1
-            elif source != engaged:
+            else:
                 glance, glance_left = source, config.look_stimulus_s
         if engaged < 0:
-            engaged = _in_view(seen[step], angle[step], distance[step], looked[step - 1] if step else AHEAD, config)
+            # The head was on someone still seen, or it returns to its standard position (ahead).
+            previous = looked[step - 1] if step else AHEAD
+            if previous != AHEAD and not seen[step, previous]:
+                previous = AHEAD
+            engaged = _in_view(seen[step], angle[step], distance[step], previous, config)
         if glance >= 0:
             looked[step] = glance
             glance_left -= step_s

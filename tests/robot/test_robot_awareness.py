@@ -89,6 +89,14 @@ def test_semi_engaged_glances_at_a_stimulus_and_returns_to_the_engaged_person():
     assert (engaged == 0).all()  # a stays the engaged person throughout
 
 
+def test_semi_engaged_returns_early_when_the_engaged_person_produces_a_stimulus():
+    times, track, looked, engaged = _targets(TWO, look_stimulus_s=5.0)
+    b_seen = _first_tracked(track, 1)
+    # The glance at b would last until about 7 s; a starts talking at 6 s and has the head back.
+    assert _runs(times, looked)[:3] == [(0.0, 0), (times[b_seen].round(2), 1), (6.0, 0)]
+    assert (engaged == 0).all()
+
+
 def test_unengaged_follows_every_stimulus():
     times, track, looked, engaged = _targets(TWO, engagement_mode="Unengaged")
     b_seen = _first_tracked(track, 1)

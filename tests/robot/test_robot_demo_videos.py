@@ -90,7 +90,8 @@ def test_the_awareness_baseline_switches_three_times_in_the_demo(demo):
     config, geometry, frames = demo
     gaze = drive_awareness(config, geometry)
     assert _check_video(gaze, frames, geometry, "awareness") >= 3
-    assert (gaze.looked != AHEAD).all()  # someone is always engaged in the demo's 10 s
+    # Only between losing a person and seeing the next does the head rest straight ahead.
+    assert 0 < (gaze.looked == AHEAD).mean() < 0.1
 
 
 def test_in_the_two_minute_scenario_people_stand_alone_at_times():
