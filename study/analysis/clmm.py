@@ -793,6 +793,15 @@ def _optimise(nll: _Likelihood, start: np.ndarray) -> tuple[np.ndarray, np.ndarr
         x, fx = trial, f_trial
         if np.max(np.abs(step)) < 1e-9:
             break
+    # an SD the likelihood cannot tell from 0 (flat in log sd there) goes to its limit, as a collapsed
+    # variance: the others' SEs are then those given it (clm's), not the inverse of a near-zero curvature
+    for i in range(nll.n_params - nll.q, nll.n_params):
+        if lower[i] < x[i] < -5:
+            trial = x.copy()
+            trial[i] = lower[i]
+            f_trial = nll(trial)
+            if f_trial <= fx + 1e-9:
+                x, fx = trial, f_trial
     # the SEs from the Hessian of the marginal log-likelihood itself, at the optimum
     if exact and np.max(np.abs(x - start_x)) < 1e-6:
         return x, hess  # moved too little to change the SEs beyond ~1e-6
@@ -863,7 +872,11 @@ def _fit(
     positive = bool(np.all(eigen > 0))
     if positive:
         cov_internal[np.ix_(free, free)] = np.linalg.inv(hess_free)
-    cov = jac @ cov_internal @ jac.T
+    cov = jac @ np.nan_to_num(cov_internal) @ jac.T
+    cov[~free, :] = np.nan
+    cov[:, ~free] = np.nan
+    if not positive:
+        cov[:] = np.nan
     se = np.sqrt(np.where(np.diag(cov) >= 0, np.diag(cov), np.nan))
     theta = nll.thresholds(x)
     names = [f"{design.categories[j]}|{design.categories[j + 1]}" for j in range(k)]

@@ -18,10 +18,13 @@ import pytest
 from scipy import integrate, optimize
 from statsmodels.tools.numdiff import approx_hess3
 
+import study.analysis.clmm as clmm_module
 from study.analysis.clmm import (
+    FIT_COLUMNS,
     LR_COLUMNS,
     NOMINAL_COLUMNS,
     clmm_analysis,
+    clmm_lr_tests,
     fit_clm,
     fit_clmm,
     interval_logprob,
@@ -188,6 +191,9 @@ def test_without_respondent_variance_the_mixed_model_reduces_to_the_fixed_one():
     assert mixed.sd("subject") < 1e-3
     assert mixed.loglik == pytest.approx(fixed.loglik, abs=1e-6)
     np.testing.assert_allclose(mixed.coefficients.estimate, fixed.coefficients.estimate, atol=1e-4)
+    # the SD held at its limit: the other SEs are those given it, clm's, and the SD's own is not estimated
+    np.testing.assert_allclose(mixed.coefficients.se, fixed.coefficients.se, rtol=1e-4)
+    assert np.isnan(mixed.cov.loc["sd_subject", "sd_subject"]) and mixed.converged
     assert fixed.method == "fixed" and fixed.random.empty
 
 
@@ -319,9 +325,171 @@ def test_clmm_agrees_with_r_ordinal(analysis):
     compare_to_r(analysis, FIXTURES)
 
 
+# The demo's own responses (12 respondents: 4 experts, 8 novices; fixtures/r/clmm_demo_responses.csv) give
+# random-intercept SDs of 1 to 14.5: there the random effects' modes are hard to find and undamped Newton
+# cycled (s4's nested fits stopped short: LR chi-square of -3.2 and -1.8 where R has 0.095 and 0.57).
+DEMO_PLAN_LEVELS = {"model": ["screen", "vr"], "knowledge": ["novice", "expert"]}  # the plan's, as the stage fits
+
+
+def read_r(name: str, folder: Path = FIXTURES) -> pd.DataFrame:
+    return pd.read_csv(folder / name, dtype={"statement": str}).rename(columns={"statement": "by"})
+
+
+@pytest.fixture(scope="module")
+def demo():
+    data = pd.read_csv(FIXTURES / "clmm_demo_responses.csv")
+    return clmm_analysis(data, response="score", fixed=FIXED, subject="respondent", by="statement")
+
+
+def trusted(ref: pd.DataFrame, loose: str, tight: str) -> set[str]:
+    """Statements where R's SEs can be trusted: its default fit ``loose`` and its settled one ``tight`` agree (1 %).
+
+    Elsewhere clmm's finite-difference Hessian is noise: on the demo's s4 (SD 14.5) its two fits' SEs differ by
+    30 % (R's coding) and 100 % (the plan's), on s10 its settled Hessian is not positive definite (no SEs) or
+    20 % off, on s7 its default fit's SEs are 13 % and 82 % off the settled ones (which ours match, below).
+    Ours stay put to 1e-5 for Hessian steps of 1e-3 to 1e-6 and agree with each other across the codings.
+    """
+    both = ref[ref.fit == loose].merge(ref[ref.fit == tight], on=["by", "term"], suffixes=("", "_tight"))
+    both["off"] = np.abs(both.se / both.se_tight - 1)
+    worst = both.groupby("by").off.max()
+    return set(worst.index[worst < 1e-2])
+
+
+def compare_demo_to_r(demo, folder: Path) -> dict[str, float]:
+    """Assert agreement with R's tables of the demo's responses in ``folder``; return the largest differences."""
+    worst = {}
+    ref = read_r("clmm_demo_coefficients.csv", folder)
+    fits_r = read_r("clmm_demo_fits.csv", folder)
+    for fit, tol in (("full_tight", TOL), ("full", 5e-3)):  # R's default fits stop 1.7e-3 short on s4 and s8
+        ours = demo.coefficients.merge(ref[ref.fit == fit], on=["by", "term"], suffixes=("", "_r"), validate="1:1")
+        assert len(ours) == len(demo.coefficients) == 73
+        worst[f"coefficient_{fit}"] = float(np.max(np.abs(ours.estimate - ours.estimate_r)))
+        assert worst[f"coefficient_{fit}"] < tol
+        good = ours[ours.by.isin(trusted(ref, "full", "full_tight"))]
+        assert set(good.by) == {"s1", "s2", "s3", "s5", "s6", "s8", "s9", "all"}
+        worst[f"se_rel_{fit}"] = float(np.max(np.abs(good.se / good.se_r - 1)))
+        assert worst[f"se_rel_{fit}"] < 1e-3
+    # s7: R's default fit's SEs are 13 % off its settled fit's, which ours match
+    s7 = demo.coefficients[demo.coefficients.by == "s7"].merge(
+        ref[(ref.fit == "full_tight") & (ref.by == "s7")], on=["by", "term"], suffixes=("", "_r")
+    )
+    worst["se_rel_s7_tight"] = float(np.max(np.abs(s7.se / s7.se_r - 1)))
+    assert len(s7) == 7 and worst["se_rel_s7_tight"] < 1e-3
+    fits = demo.fits.merge(fits_r, on=["by", "fit"], suffixes=("", "_r"), validate="one_to_one")
+    assert len(fits) == len(demo.fits) == 44
+    worst["loglik"] = float(np.max(np.abs(fits.loglik - fits.loglik_r)))
+    assert worst["loglik"] < 1e-4
+    worst["sd"] = float(np.max(np.abs(fits.sd_subject - fits.sd_respondent)))
+    assert worst["sd"] < 2e-3  # R's loose modes: its settled fits agree to 1.5e-4
+    assert fits.converged.all() and (fits.max_grad < 1e-6).all()
+    lrt = demo.lr_tests.merge(read_r("clmm_demo_lrt.csv", folder), on=["by", "effect"], suffixes=("", "_r"))
+    assert len(lrt) == 33 and (lrt.df == lrt.df_r).all()
+    worst["lr_chisq"] = float(np.max(np.abs(lrt.chisq - lrt.chisq_r)))
+    worst["lr_p"] = float(np.max(np.abs(lrt.p - lrt.p_r)))
+    assert worst["lr_p"] < TOL and worst["lr_chisq"] < 2e-4
+    nominal = demo.nominal.merge(read_r("clmm_demo_nominal.csv", folder), on=["by", "term"], suffixes=("", "_r"))
+    assert len(nominal) == 40
+    worst["nominal_loglik"] = float(np.nanmax(np.abs(nominal.loglik - nominal.loglik_r)))
+    tested = nominal[nominal.p_r.notna()]
+    worst["nominal_p"] = float(np.max(np.abs(tested.p - tested.p_r)))
+    assert worst["nominal_loglik"] < 1e-3 and worst["nominal_p"] < TOL
+    return worst
+
+
+def test_clmm_agrees_with_r_ordinal_on_the_demo(demo):
+    compare_demo_to_r(demo, FIXTURES)
+
+
+def test_the_marginal_likelihood_at_a_large_sd_is_clmms():
+    # R's optimum of the demo's s4 (SD 14.5): the modes of the random effects must be found where Newton
+    # overshoots; undamped it cycled between two points and gave -27.9 here
+    data = pd.read_csv(FIXTURES / "clmm_demo_responses.csv")
+    ref = read_r("clmm_demo_coefficients.csv")
+    ref = ref[(ref.fit == "full_tight") & (ref.by == "s4")]
+    fit_r = read_r("clmm_demo_fits.csv").query("fit == 'full_tight' and by == 's4'").iloc[0]
+    theta = ref[ref.term.str.contains("|", regex=False)].estimate.to_numpy()
+    beta = ref[~ref.term.str.contains("|", regex=False)].estimate.to_numpy()
+    got = marginal_loglik(
+        data[data.statement == "s4"],
+        response="score",
+        fixed=FIXED,
+        thresholds=theta,
+        coefficients=beta,
+        subject="respondent",
+        sds=[fit_r.sd_respondent],
+    )
+    assert got == pytest.approx(fit_r.loglik, abs=1e-5)
+
+
+@pytest.mark.parametrize("levels", [None, DEMO_PLAN_LEVELS], ids=["r_coding", "plan_coding"])
+def test_a_nested_model_never_fits_better_than_the_model_containing_it(levels):
+    # the demo's s4 as the analysis stage fits it (the plan's reference levels) and in R's coding: the
+    # log-likelihood is the same in both codings, and grows with the model
+    data = pd.read_csv(FIXTURES / "clmm_demo_responses.csv")
+    tests, fits = clmm_lr_tests(
+        data[data.statement == "s4"], response="score", fixed=FIXED, subject="respondent", levels=levels
+    )
+    ll = {name: fit.loglik for name, fit in fits.items()}
+    assert ll["full"] >= ll["main"] >= max(ll["no_model"], ll["no_knowledge"])
+    assert (tests.chisq >= 0).all()
+    assert all(fit.converged for fit in fits.values())
+    fits_r = read_r("clmm_demo_fits.csv").query("by == 's4'").set_index("fit").loglik
+    for name in ("full", "main", "no_model", "no_knowledge"):
+        assert ll[name] == pytest.approx(fits_r[name], abs=2e-5)
+    lrt_r = read_r("clmm_demo_lrt.csv").query("by == 's4'").set_index("effect")
+    np.testing.assert_allclose(tests.set_index("effect").chisq, lrt_r.chisq[tests.effect], atol=1e-4)
+    assert lrt_r.chisq["model"] == pytest.approx(0.0951, abs=1e-4)  # where we had -3.15
+    assert lrt_r.chisq["knowledge"] == pytest.approx(0.5745, abs=1e-4)  # and -1.78
+
+
+def test_standard_errors_in_the_plans_coding_match_clmm_with_settled_modes():
+    # the demo's s7 in the plan's coding: clmm's default tolerance leaves its Hessian off (SEs 0.72 to 1.98),
+    # its fits with the modes settled to 1e-8 agree with ours, which are the reparametrised R-coding ones
+    data = pd.read_csv(FIXTURES / "clmm_demo_responses.csv")
+    ref = read_r("clmm_demo_coefficients.csv")
+    s7 = data[data.statement == "s7"]
+    ours = fit_clmm(s7, response="score", fixed=FIXED, subject="respondent", levels=DEMO_PLAN_LEVELS)
+    tight = ref.query("fit == 'full_tight_plan' and by == 's7'").set_index("term")
+    loose = ref.query("fit == 'full_plan' and by == 's7'").set_index("term")
+    table = ours.coefficients.set_index("term")
+    assert list(table.index) == list(tight.index)
+    np.testing.assert_allclose(table.estimate, tight.estimate, atol=TOL)
+    np.testing.assert_allclose(table.se, tight.se, rtol=1e-3)
+    assert (table.se > 1.2).all() and (loose.se < 2.0).all() and (table.se / loose.se > 1.2).all()
+    assert "s7" not in trusted(ref, "full_plan", "full_tight_plan")
+    # all statements in the plan's coding, where R's settled Hessian is trustworthy
+    plan = clmm_analysis(
+        data,
+        response="score",
+        fixed=FIXED,
+        subject="respondent",
+        by="statement",
+        levels=DEMO_PLAN_LEVELS,
+        crossed=False,
+    )
+    both = plan.coefficients.merge(ref[ref.fit == "full_tight_plan"], on=["by", "term"], suffixes=("", "_r"))
+    assert len(both) == len(plan.coefficients) == 66
+    np.testing.assert_allclose(both.estimate, both.estimate_r, atol=TOL)
+    good = both[both.by.isin(trusted(ref, "full_plan", "full_tight_plan"))]
+    assert set(good.by) == {"s1", "s2", "s3", "s5", "s6", "s8", "s9"}
+    np.testing.assert_allclose(good.se, good.se_r, rtol=1e-3)
+
+
+def test_a_fit_that_stops_short_is_reported_as_not_converged(monkeypatch):
+    # an optimiser that gives up at its start: the fits table says so instead of passing it off
+    data = pd.read_csv(FIXTURES / "clmm_demo_responses.csv")
+    s4 = data[data.statement == "s4"]
+    monkeypatch.setattr(clmm_module, "_optimise", lambda nll, start: (start, np.eye(len(start))))
+    result = clmm_analysis(s4, response="score", fixed=FIXED, subject="respondent", by="statement", crossed=False)
+    assert not result.fits.converged.any()
+    assert (result.fits.max_grad > 1e-2).all()
+
+
 def test_analysis_tables_have_the_documented_columns(analysis):
     assert list(analysis.lr_tests.columns) == ["by", *LR_COLUMNS]
     assert list(analysis.nominal.columns) == ["by", *NOMINAL_COLUMNS]
+    assert list(analysis.fits.columns) == list(FIT_COLUMNS)
+    assert analysis.fits.converged.all() and (analysis.fits.max_grad < 1e-4).all()
     assert set(analysis.coefficients.by) == {f"s{i}" for i in range(1, 11)} | {"all"}
     fixed = analysis.coefficients[analysis.coefficients.kind == "fixed"]
     assert (
@@ -338,7 +506,7 @@ def test_nominal_test_alone_matches_its_analysis_rows(analysis):
 
 
 @pytest.mark.slow
-def test_r_script_reproduces_the_committed_fixtures(tmp_path, analysis):
+def test_r_script_reproduces_the_committed_fixtures(tmp_path, analysis, demo):
     rscript = shutil.which("Rscript")
     if rscript is None:
         pytest.skip("Rscript is not installed (apt-get install r-base-core r-cran-ordinal)")
@@ -346,8 +514,10 @@ def test_r_script_reproduces_the_committed_fixtures(tmp_path, analysis):
     if probe.returncode != 0:
         pytest.skip("R's ordinal package is not installed (apt-get install r-cran-ordinal)")
     subprocess.run([rscript, str(FIXTURES / "clmm.R"), str(tmp_path)], check=True, capture_output=True, timeout=600)
-    for name in ("clmm_coefficients.csv", "clmm_fits.csv", "clmm_lrt.csv", "clmm_nominal.csv"):
-        fresh = pd.read_csv(tmp_path / name, dtype={"statement": str})
-        committed = pd.read_csv(FIXTURES / name, dtype={"statement": str})
-        pd.testing.assert_frame_equal(fresh, committed, rtol=1e-6, atol=1e-9)
+    for prefix in ("clmm", "clmm_demo"):
+        for table in ("coefficients", "fits", "lrt", "nominal"):
+            fresh = pd.read_csv(tmp_path / f"{prefix}_{table}.csv", dtype={"statement": str})
+            committed = pd.read_csv(FIXTURES / f"{prefix}_{table}.csv", dtype={"statement": str})
+            pd.testing.assert_frame_equal(fresh, committed, rtol=1e-6, atol=1e-9)
     compare_to_r(analysis, tmp_path)
+    compare_demo_to_r(demo, tmp_path)
