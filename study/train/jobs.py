@@ -125,6 +125,7 @@ class Timing:
     started: str
 
     def record(self) -> dict[str, Any]:
+        """The timing as a manifest's job row holds it (seconds rounded to the millisecond)."""
         return {
             "wall_s": round(self.wall, 3),
             "cpu_s": round(self.cpu, 3),
@@ -150,6 +151,7 @@ class JobCache:
         self.folder = folder
 
     def path(self, key: str) -> Path:
+        """The file holding the result of the job with ``key``."""
         return self.folder / f"{key}.pkl"
 
     def get(self, key: str) -> tuple[Any, Timing] | None:
@@ -247,6 +249,7 @@ class JobRecorder:
         self.engine: dict[str, Any] = {}
 
     def add(self, job: Job, key: str, timing: Timing, cached: bool) -> None:
+        """Record one job: its label, key, timing and whether its result was read back."""
         self.rows.append({"label": job.label, "key": key[:12], "cached": cached, **timing.record()})
 
 

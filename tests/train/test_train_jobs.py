@@ -329,6 +329,7 @@ def test_cuda_without_a_gpu_is_one_protocol_error(tmp_path, tiny_datasets, monke
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow  # retrains all 20 jobs (10 s): the cache's other tests keep the default suite's share small
 def test_a_forced_stage_recomputes_every_job(tmp_path, tiny_datasets, reference):
     path = _project(tmp_path, tiny_datasets, "forced")
     shutil.rmtree(path.parent / "runs")
