@@ -19,6 +19,12 @@ The random effects are integrated out of the likelihood as ``clmm`` does:
 - crossed grouping factors (across statements: respondents and statements) by the Laplace
   approximation at the joint conditional mode, ``sum log p - |u|^2 / 2 - log det(D) / 2``.
 
+The modes are found by Newton's method with step halving (the penalised log-likelihood is concave
+in ``u``, so a halved step gains where a full one overshoots): with a large SD (the demo's 12
+respondents give SDs up to 14.5) the ratings sit in the logistic's tails, where a full step
+overshoots and plain Newton cycles between two points; the likelihood and its gradient are then
+wrong and the fit stops short of its maximum.
+
 Each probability is ``F(a) - F(b)`` computed in logs (``log(F(a) - F(b)) = -softplus(-a) -
 softplus(b) + log(-expm1(b - a))``), so no rating underflows; the thresholds are optimised as the
 first one and the logs of the increments, so they stay ordered. The marginal log-likelihood is
@@ -31,10 +37,20 @@ block is mapped back from the increments to the thresholds themselves. A fit of 
 (72 ratings) takes about 0.15 s of CPU, the crossed model (720 ratings, 46 random effects) about
 0.3 to 0.6 s; clmm's own Laplace Hessian is differenced with steps of 1e-4 around modes settled only
 to a gradient of 1e-4, which leaves its crossed SEs ~3e-3 off (``clmm.control(gradTol = 1e-8)``
-agrees with these to 1e-5).
+agrees with these to 1e-5). On the demo's 12 respondents that tolerance costs more: clmm's SEs of
+s7 in the plan's coding come out at a fifth to a half of its settled fit's (which these match to
+5e-4), and on s4 and s10, whose Hessians are nearly singular, its two fits disagree by 20-100 %.
+
+A fit is ``converged`` when the largest absolute gradient is below 1e-4 and the Hessian is positive
+definite, both over the parameters not held at a limit; :attr:`ClmmAnalysis.fits` reports it for every
+model rather than dropping the fit. A random-intercept SD the likelihood cannot tell from 0 is held
+at 0 (its limit): the other SEs are then those given it, the fixed-effects model's, and its own is
+NaN (inverting the near-zero curvature in log SD would give nonsense).
 
 Likelihood-ratio tests (:func:`clmm_lr_tests`), ``anova(m0, m1)`` of nested fits: each term
-against the model holding every term of its order or lower, without it. For Model x Knowledge:
+against the model holding every term of its order or lower, without it. The models are fitted
+smallest first, each started from the best of its default start and its nested models' optima (the
+new coefficients 0), so a larger model's log-likelihood is never below a nested one's. For Model x Knowledge:
 the interaction is the full model against ``model + knowledge``; ``model`` is ``model +
 knowledge`` against ``knowledge``; ``knowledge`` is ``model + knowledge`` against ``model``.
 
