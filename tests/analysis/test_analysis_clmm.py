@@ -2,7 +2,8 @@
 
 The R reference values are committed beside their script (fixtures/r/clmm.R, fed by
 fixtures/r/clmm_responses.csv: 36 simulated respondents x 2 videos x 10 statements at the paper's
-group sizes); a slow test reruns the script where Rscript is installed.
+group sizes, and by fixtures/r/clmm_demo_responses.csv: the demo's own 12 respondents, whose large
+random-intercept SDs once stopped our fits short); a slow test reruns the script where Rscript is installed.
 """
 
 from __future__ import annotations
