@@ -94,7 +94,7 @@ def bundled_protocols() -> dict[str, Path]:
     Examples
     --------
     >>> sorted(bundled_protocols())
-    ['demo', 'paper']
+    ['demo', 'paper', 'paper-with-baseline']
     """
     return {path.stem: path for path in sorted(bundled_dir("protocols").glob("*.yaml"))}
 

@@ -63,7 +63,10 @@ def test_a_checkout_reads_the_repository_folders():
 
 
 def test_an_unknown_bundled_file_is_one_line_naming_those_there_are():
-    with pytest.raises(StudyError, match=r"^no bundled protocols file 'pilot.yaml' \(bundled: demo.yaml, paper.yaml\)"):
+    with pytest.raises(
+        StudyError,
+        match=r"^no bundled protocols file 'pilot.yaml' \(bundled: demo.yaml, paper-with-baseline.yaml, paper.yaml\)",
+    ):
         bundled("protocols", "pilot.yaml")
     with pytest.raises(ValueError, match="unknown kind of bundled file 'plans'"):
         bundled_dir("plans")
@@ -191,7 +194,7 @@ def test_a_wheel_installed_without_e_runs_init_validate_and_run_outside_the_repo
     assert Path(where["study"]).is_relative_to(venv), where["study"]
     for kind in KINDS:
         assert Path(where[kind]).is_relative_to(venv) and Path(where[kind]).parts[-2:] == ("bundled", kind)
-    assert where["protocols_found"] == ["demo", "paper"]
+    assert where["protocols_found"] == ["demo", "paper", "paper-with-baseline"]
     # the console script runs the new environment's Python, not this one's
     assert (venv / "bin" / "study").read_text().splitlines()[0] == f"#!{python}"
 
@@ -210,7 +213,12 @@ def test_a_wheel_installed_without_e_runs_init_validate_and_run_outside_the_repo
     (elsewhere / "bare.yaml").write_text("name: bare\nseed: 1\nexperiments:\n  screen: {}\n")
     _study(venv, elsewhere, "validate", "bare.yaml")
     # and the bundled protocols validate where they are installed (their relative paths stay inside bundled/)
-    _study(venv, elsewhere, "validate", *(str(Path(where["protocols"]) / f"{n}.yaml") for n in ("demo", "paper")))
+    _study(
+        venv,
+        elsewhere,
+        "validate",
+        *(str(Path(where["protocols"]) / f"{n}.yaml") for n in ("demo", "paper", "paper-with-baseline")),
+    )
     print(f"wheel test: {time.perf_counter() - start:.1f} s")
 
 
@@ -222,4 +230,4 @@ def test_an_editable_install_reads_the_source_folders(source_tree, tmp_path):
     assert Path(where["study"]).resolve() == (source_tree / "study" / "__init__.py").resolve()
     for kind in KINDS:
         assert Path(where[kind]).resolve() == (source_tree / kind).resolve()
-    assert where["protocols_found"] == ["demo", "paper"]
+    assert where["protocols_found"] == ["demo", "paper", "paper-with-baseline"]
