@@ -14,7 +14,10 @@ The stage function is :func:`run`; the modules are
 * :mod:`study.robot.perception` -- the feature matrices,
 * :mod:`study.robot.controller` -- target selection and head control,
 * :mod:`study.robot.render` -- frames and MP4 files,
-* :mod:`study.robot.naoqi` -- the trajectory JSON,
+* :mod:`study.robot.awareness` -- the baseline condition: a stimulus-driven tracker modelled on ALBasicAwareness,
+* :mod:`study.robot.naoqi` -- the trajectory JSON, and a real Nao over NAOqi (pre-flight, undo, playback),
+* :mod:`study.robot.tracks` -- the person-track stream of ``study robot live``,
+* :mod:`study.robot.live` -- the per-frame live gaze loop, on a Nao or the simulated one,
 * :mod:`study.robot.files` -- the files the stage publishes, and the survey's loader of its videos.
 """
 
@@ -25,6 +28,7 @@ from study._lazy import lazy_exports
 _EXPORTS = {
     "PUBLISHES": "study.robot.files",
     "AHEAD": "study.robot.controller",
+    "AwarenessConfig": "study.robot.config",
     "ControllerConfig": "study.robot.config",
     "FrameRenderer": "study.robot.render",
     "GazeRun": "study.robot.stage",
@@ -46,6 +50,7 @@ _EXPORTS = {
     "assign_slots": "study.robot.perception",
     "build_scene": "study.robot.scene",
     "default_scenario": "study.robot.config",
+    "drive_awareness": "study.robot.stage",
     "drive_gaze": "study.robot.stage",
     "head_limits": "study.robot.scene",
     "load_nao": "study.robot.scene",
