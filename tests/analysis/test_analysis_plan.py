@@ -68,7 +68,10 @@ BAD = [
         GOOD + "tests:\n  bayes:\n    r: 0\n",
         r"t\.yaml:11: tests\.bayes\.r: must be a positive number, got 0",
     ),
-    (GOOD + "outputs:\n  exports:\n    spss: maybe\n", r"t\.yaml:11: outputs\.exports\.spss: must be true or false, got 'maybe'"),
+    (
+        GOOD + "outputs:\n  exports:\n    spss: maybe\n",
+        r"t\.yaml:11: outputs\.exports\.spss: must be true or false, got 'maybe'",
+    ),
     (GOOD + "alpha: 1.5\n", r"t\.yaml:9: alpha: must be < 1.0, got 1.5"),
     (
         GOOD + "tests:\n  mixed_anova:\n    ss_type: 1\n",
