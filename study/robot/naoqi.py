@@ -170,6 +170,7 @@ class NaoqiHead:
         self.connect_s = connect_s
         self.undo: list[tuple[str, str, str, tuple]] = []
         self.reconnected = False
+        self.connection_lost = False
         self._session = None
         self._services: dict[str, Any] = {}
 
@@ -209,6 +210,7 @@ class NaoqiHead:
             return getattr(self._services[service], method)(*args)
         except RuntimeError as error:
             if self._lost(error):
+                self.connection_lost = True
                 raise RobotError(f"{self.url}: the connection to the robot was lost ({_reason(error)})") from None
             raise RobotError(f"{self.url}: {service}.{method} failed: {_reason(error)}") from None
 
@@ -254,19 +256,28 @@ class NaoqiHead:
         """
         if not self.undo:
             return []
-        if self._session is None or not self._session.isConnected():
+        # A lost connection can still look connected for a moment (NAOqi removes its services first),
+        # so a call that failed as lost counts, and an undo step that fails as lost reconnects once.
+        if self.connection_lost or self._session is None or not self._session.isConnected():
             self._reconnect()
         failed: list[str] = []
+        retried = False
         while self.undo:
-            what, service, method, args = self.undo.pop()
+            what, service, method, args = self.undo[-1]
             if not self._services:
                 failed.append(what)
+                self.undo.pop()
                 continue
             try:
                 getattr(self._services[service], method)(*args)
                 log.info("robot: %s", what)
             except RuntimeError as error:
+                if not retried and self._lost(error):
+                    retried = True
+                    self._reconnect()
+                    continue
                 failed.append(f"{what} ({_reason(error)})")
+            self.undo.pop()
         return failed
 
     def _reconnect(self) -> None:

@@ -77,6 +77,19 @@ def watch(page):
     assert page.locator("#watch-first").is_hidden()
 
 
+def wait_until(page, expression, timeout_s=10.0):
+    """Poll a JavaScript expression from Python until it is true.
+
+    ``page.wait_for_function`` evaluates its predicate with ``eval`` inside the page whenever the first
+    check is false, which the survey's Content-Security-Policy (rightly) forbids; ``page.evaluate``
+    runs through the DevTools protocol, outside the page's policy.
+    """
+    deadline = time.monotonic() + timeout_s
+    while not page.evaluate(expression):
+        assert time.monotonic() < deadline, f"not true after {timeout_s:g} s: {expression}"
+        time.sleep(0.05)
+
+
 def answer_all(page, score, skip=0):
     rows = page.locator("table.ratings tbody tr")
     for index in range(rows.count() - skip):
@@ -100,7 +113,7 @@ def test_a_respondent_completes_the_survey(server, page, protocol, videos_dir):
 
     expect(page.get_by_role("heading", name="Video 1")).to_be_visible()
     # The video plays from the robot stage's file: its metadata loads in the browser.
-    page.wait_for_function("document.querySelector('video').readyState >= 1", timeout=10_000)
+    wait_until(page, "document.querySelector('video').readyState >= 1")
     assert page.evaluate("document.querySelector('video').duration") > 0.5
     watch(page)
     answer_all(page, 4, skip=2)  # an incomplete form
