@@ -322,7 +322,7 @@ def main() -> int:
             print(f"{result['database']}: FAILED {bad}")
             failed = True
     print("target: lost 0, duplicates 0, partial 0, 5xx 0, every respondent finished; orphans are consents whose")
-    print("answer the kill took (the respondent started again); figures from a busy machine")
+    print("answer the kill took (the respondent started again); latencies are only comparable on a quiet machine")
     return 1 if failed else 0
 
 
