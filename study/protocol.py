@@ -29,6 +29,7 @@ from study.report.config import ReportOptions
 from study.robot.config import RobotConfig
 from study.schedule.config import ScreenScheduleConfig, VRScheduleConfig
 from study.survey.config import SurveyConfig
+from study.survey.files import ANSWER_COLUMNS, ANSWER_KEYS
 from study.survey.instrument import Questionnaire
 from study.survey.plan import load_survey
 from study.train.config import TrainConfig
@@ -178,23 +179,6 @@ def load_protocol(path: str | Path) -> Protocol:
 
 # ---------------------------------------------------------------- checks across files
 
-# The columns of the survey stage's responses.csv besides the questionnaire's demographics
-# (study.survey.storage's long table), which an analysis plan may name.
-RESPONSE_COLUMNS = (
-    "respondent",
-    "source",
-    "knowledge",
-    "sequence",
-    "video_position",
-    "video",
-    "model",
-    "statement",
-    "subscale",
-    "statement_position",
-    "score",
-    "score_coded",
-)
-
 
 MAX_STIMULUS = 1_000_000
 """Most frames (screen) or time steps (VR) a stimulus may have: 11.6 h at 24 fps, 65 times the paper's."""
@@ -276,7 +260,7 @@ def _check_plan(
 
     # The grouping question's answers are the knowledge column, not a column of their own.
     demographics = [d for d in questionnaire.demographics if d.id != questionnaire.group_by]
-    columns = (*RESPONSE_COLUMNS, *(d.id for d in demographics))
+    columns = (*ANSWER_KEYS, *ANSWER_COLUMNS, *(d.id for d in demographics))
     dv = plan.dependent_variables
     named = {
         ("subject",): plan.subject,

@@ -34,6 +34,22 @@ RESPONSES_DB = "responses.sqlite"
 RESPONSES = "responses.csv"
 QUALITY = "quality.csv"
 
+ANSWER_KEYS = ("respondent", "source", "knowledge")
+"""The leading columns of responses.csv; the questionnaire's other demographics follow them."""
+ANSWER_COLUMNS = (
+    "sequence",
+    "video_position",
+    "video",
+    "model",
+    "statement",
+    "subscale",
+    "statement_position",
+    "score",
+    "score_coded",
+)
+"""The columns of responses.csv after the demographics, before the three timestamps."""
+ANSWER_TIMES = ("started_at", "answered_at", "submitted_at")
+
 PUBLISHES = (
     Published(f"{FORMS}/<code>.html", "one printable form per planned respondent (videos by position only)"),
     Published(

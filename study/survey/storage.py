@@ -65,6 +65,7 @@ from sqlalchemy.exc import ArgumentError, IntegrityError, OperationalError
 from study.errors import DataError, ProtocolError
 from study.survey.counterbalance import Assignment, assign, least_filled, sequence_labels
 from study.survey.export import neutralise_formulas
+from study.survey.files import ANSWER_COLUMNS, ANSWER_KEYS, ANSWER_TIMES
 from study.survey.instrument import Questionnaire
 from study.survey.validation import parse_demographics, parse_ratings
 
@@ -761,24 +762,7 @@ class SurveyStore:
             .where(respondents_table.c.submitted_at.is_not(None))
             .order_by(respondents_table.c.code, answers_table.c.video_position, answers_table.c.statement_position)
         )
-        columns = [
-            "respondent",
-            "source",
-            "knowledge",
-            *extra,
-            "sequence",
-            "video_position",
-            "video",
-            "model",
-            "statement",
-            "subscale",
-            "statement_position",
-            "score",
-            "score_coded",
-            "started_at",
-            "answered_at",
-            "submitted_at",
-        ]
+        columns = [*ANSWER_KEYS, *extra, *ANSWER_COLUMNS, *ANSWER_TIMES]
         records = []
         with self._begin() as conn:
             for row in conn.execute(query).mappings():
