@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import torch
 
-from study.train._parallel import THREADS_PER_RUN
+from study.train._parallel import THREADS_PER_RUN, keep_freed_memory
 from study.train.baselines import evaluate_baseline, make_baseline, scene_from_frames
 from study.train.metrics import TOP_K, MetricRow, metric_rows, top_k_accuracy
 from study.train.networks import build_model
@@ -214,6 +214,7 @@ def train_run(spec: RunSpec, data: RunData, relay: Any = None) -> RunResult:
         With the weights, normalisation and input range when ``spec.keep_state``.
         The caller's torch thread count is restored afterwards.
     """
+    keep_freed_memory()
     previous_threads = torch.get_num_threads()
     torch.set_num_threads(THREADS_PER_RUN)
     try:

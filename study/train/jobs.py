@@ -264,6 +264,7 @@ def run_cached(
     description: str,
     monitored: str = "val",
     plan: dict[str, str] | None = None,
+    follow: Callable[[int, Any], Sequence[Job]] | None = None,
 ) -> list[Any]:
     """Each job's result in job order: read back from ``cache`` where it has one, else run on ``engine``.
 
@@ -280,24 +281,20 @@ def run_cached(
         Gets every job's timing and the engine's description.
     plan : dict, optional
         Every job of the stage so far (key: label), updated with these, for ``state.json``.
+    follow : callable, optional
+        Called with ``(index, result)`` for every job's result, kept or new;
+        returns the jobs that result made possible (the retrained predictor of
+        an experiment once all its folds are in). They run in the same pool as
+        soon as they are made, read back from the cache like the others.
+
+    Returns
+    -------
+    list
+        The results of ``jobs``, then those of the jobs ``follow`` made, in the order it made them.
     """
+    jobs = list(jobs)
     keys = [job.key for job in jobs]
     results: list[Any] = [None] * len(jobs)
-    missing = []
-    for index, (job, key) in enumerate(zip(jobs, keys, strict=True)):
-        kept = cache.get(key) if cache is not None else None
-        if kept is None:
-            missing.append(index)
-        else:
-            results[index] = kept[0]
-            recorder.add(job, key, kept[1], cached=True)
-    if plan is not None:
-        plan.update({key: job.label for job, key in zip(jobs, keys, strict=True)})
-    if missing and len(missing) < len(jobs):
-        log.info("%s: %d of %d results kept from an earlier run", description, len(jobs) - len(missing), len(jobs))
-    if not missing:
-        return results
-
     running: set[str] = set()
     lock = threading.Lock()
 
@@ -305,13 +302,42 @@ def run_cached(
         if cache is not None and plan is not None:
             cache.write_state(plan, sorted(running))
 
+    def register(new: Sequence[Job]) -> list[int]:
+        """Add jobs: those with a kept result are done at once (and followed); the indices of those to run."""
+        first = len(jobs) if new is not jobs else 0
+        if new is not jobs:
+            jobs.extend(new)
+            keys.extend(job.key for job in new)
+            results.extend([None] * len(new))
+        if plan is not None:
+            plan.update({keys[i]: jobs[i].label for i in range(first, len(jobs))})
+        to_run = []
+        for index in range(first, first + len(new)):
+            kept = cache.get(keys[index]) if cache is not None else None
+            if kept is None:
+                to_run.append(index)
+                continue
+            results[index] = kept[0]
+            recorder.add(jobs[index], keys[index], kept[1], cached=True)
+            to_run += register(follow(index, kept[0])) if follow is not None else []
+        return to_run
+
+    missing = register(jobs)
+    if missing and len(missing) < len(jobs):
+        log.info("%s: %d of %d results kept from an earlier run", description, len(jobs) - len(missing), len(jobs))
+    if not missing:
+        return results
+
     def on_message(message: tuple) -> None:
         with lock:
             if message[0] not in running:
                 running.add(message[0])
                 save_state()
 
-    def on_result(position: int, value: tuple[Any, Timing]) -> None:
+    def unit(index: int) -> tuple[Callable[..., Any], tuple, float]:
+        return timed, (jobs[index].function, (jobs[index].spec, jobs[index].data)), jobs[index].cost
+
+    def on_result(position: int, value: tuple[Any, Timing]) -> list[tuple[Callable[..., Any], tuple, float]]:
         index = missing[position]
         result, timing = value
         results[index] = result
@@ -321,29 +347,29 @@ def run_cached(
         with lock:
             running.discard(jobs[index].label)
             save_state()
+        more = register(follow(index, result)) if follow is not None else []
+        missing.extend(more)
+        return [unit(i) for i in more]
 
     save_state()
-    work = [(timed, (jobs[i].function, (jobs[i].spec, jobs[i].data))) for i in missing]
-    costs = [jobs[i].cost for i in missing]
+    work = [unit(i) for i in missing]
     if engine.kind == "local":
-        workers = min(worker_count(n_jobs), len(work))
+        workers = worker_count(n_jobs) if follow is not None else min(worker_count(n_jobs), len(work))
         recorder.engine = {"kind": "local", "workers": workers, "backend": "joblib (loky)" if workers > 1 else "serial"}
         run_jobs(
-            work,
+            [(function, args) for function, args, _ in work],
             n_jobs=n_jobs,
             progress=progress,
             description=description,
             monitored=monitored,
-            costs=costs,
+            costs=[cost for _, _, cost in work],
             on_result=on_result,
             on_message=on_message,
         )
     else:
         with dask_client(engine) as client:
             recorder.engine = describe_client(client, engine)
-            labels = [jobs[i].label for i in missing]
-            cores = [jobs[i].cores for i in missing]
-            _run_dask(client, work, labels, costs, cores, engine, progress, description, on_result)
+            _run_dask(client, work, lambda position: jobs[missing[position]], engine, progress, description, on_result)
     save_state()
     return results
 
@@ -428,16 +454,18 @@ def describe_client(client: Any, engine: Any) -> dict[str, Any]:
 
 def _run_dask(
     client: Any,
-    work: Sequence[tuple[Callable[..., Any], tuple]],
-    labels: Sequence[str],
-    costs: Sequence[float],
-    cores: Sequence[int],
+    work: Sequence[tuple[Callable[..., Any], tuple, float]],
+    job: Callable[[int], Job],
     engine: Any,
     progress: Any,
     description: str,
-    on_result: Callable[[int, Any], None],
+    on_result: Callable[[int, Any], Sequence[tuple[Callable[..., Any], tuple, float]]],
 ) -> None:
-    """Submit every job (the costliest with the highest priority), keeping each result as it comes back."""
+    """Submit every job (the costliest with the highest priority), keeping each result as it comes back.
+
+    The jobs a result makes possible (``on_result`` returns them) are
+    submitted at once, ahead of every job still waiting.
+    """
     from dask.utils import parse_bytes
     from distributed import as_completed
 
@@ -450,30 +478,45 @@ def _run_dask(
         log.warning("Dask workers with several threads: start them with --nthreads 1 for reproducible networks")
     memory = parse_bytes(engine.job_memory)
     shared: dict[int, Any] = {}
-    order = sorted(range(len(work)), key=lambda i: -costs[i])
-    futures = {}
-    for rank, index in enumerate(order):
-        function, (inner, (spec, data)) = work[index]
-        if id(data) not in shared:
-            # Each dataset goes to the cluster once, not once per job.
-            shared[id(data)] = client.scatter(data, broadcast=False, hash=False)
-        wanted = {"cores": cores[index], "memory": memory}
-        resources = {name: amount for name, amount in wanted.items() if name in declared} or None
-        future = client.submit(
-            function,
-            inner,
-            (spec, shared[id(data)]),
-            pure=False,
-            priority=len(order) - rank,
-            resources=resources,
-            key=f"study-{index}-{labels[index].replace(' ', '-')}",
-        )
-        futures[future] = index
+    futures: dict[Any, int] = {}
+    submitted = 0
+
+    def submit(units: Sequence[tuple[Callable[..., Any], tuple, float]], top: int) -> list[Any]:
+        nonlocal submitted
+        order = sorted(range(len(units)), key=lambda i: -units[i][2])
+        new = []
+        for rank, offset in enumerate(order):
+            function, (inner, (spec, data)), _ = units[offset]
+            position = submitted + offset
+            wanted = {"cores": job(position).cores, "memory": memory}
+            if id(data) not in shared:
+                # Each dataset goes to the cluster once, not once per job.
+                shared[id(data)] = client.scatter(data, broadcast=False, hash=False)
+            future = client.submit(
+                function,
+                inner,
+                (spec, shared[id(data)]),
+                pure=False,
+                priority=top - rank,
+                resources={name: amount for name, amount in wanted.items() if name in declared} or None,
+                key=f"study-{position}-{job(position).label.replace(' ', '-')}",
+            )
+            futures[future] = position
+            new.append(future)
+        submitted += len(units)
+        return new
+
+    pending = as_completed(submit(work, len(work)))
     log.info("%s: %d jobs on %s (%s each)", description, len(work), client.scheduler_info().get("address"), memory)
     with progress.task(description, total=len(work)) as bar:
-        for future in as_completed(futures):
-            index = futures[future]
-            on_result(index, future.result())
+        for future in pending:
+            position = futures[future]
+            more = on_result(position, future.result())
+            if more:
+                # Ahead of every job still waiting: they were made possible by the ones that ran.
+                for extra in submit(more, 2 * len(futures) + len(more)):
+                    pending.add(extra)
+                bar.update(total=submitted)
             bar.advance()
-            bar.update(description=f"{description} - {labels[index]} done")
+            bar.update(description=f"{description} - {job(position).label} done")
         bar.update(description=description)

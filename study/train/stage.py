@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import time
 import zipfile
 from collections.abc import Mapping, Sequence
@@ -44,7 +45,7 @@ from study.dataset.files import dataset_name
 from study.errors import DataError, ProtocolError
 from study.train import files
 from study.train.config import TrainConfig
-from study.train.crossval import RunData, RunResult, baseline_fold, train_run
+from study.train.crossval import RunData, RunResult, RunSpec, baseline_fold, train_run
 from study.train.deploy import Predictor, Retrained, best_fold, choose, export
 from study.train.figures import plot_accuracy, plot_comparison
 from study.train.jobs import Job, JobCache, JobRecorder, cache_folder, data_digest, run_cached
@@ -120,11 +121,11 @@ def run(config: TrainConfig, ctx: StageContext) -> str:
     plan = plan_folds(config, ctx.seed, datasets)
     data = {key: RunData.from_dataset(d) for key, d in datasets.items()}
     jobs = _Jobs(config, ctx, data)
-    runs, baseline_rows = cross_validate(config, ctx, datasets, plan, data, jobs)
+    runs, baseline_rows, finals = cross_validate(config, ctx, datasets, plan, data, jobs)
     network_rows = [row for result in runs for row in result.metric_rows()]
     table = metrics_table(network_rows + baseline_rows + oracle_rows(datasets, data, plan))
     summary = summarise(table)
-    predictors = _predictors(config, ctx, plan, data, table, summary, runs, jobs)
+    predictors = _predictors(config, plan, table, summary, runs, finals)
     jobs.finish()
 
     out = Path(ctx.output)
@@ -161,7 +162,7 @@ class _Jobs:
         label = getattr(spec, "label", None) or f"{spec.experiment} baselines w{spec.window} fold {spec.fold + 1}"
         return Job(label, function, spec, data, self.digests[(data.experiment, data.window)], cost)
 
-    def run(self, jobs: Sequence[Job], description: str, monitored: str) -> list[Any]:
+    def run(self, jobs: Sequence[Job], description: str, monitored: str, follow: Any = None) -> list[Any]:
         return run_cached(
             jobs,
             engine=self.config.engine,
@@ -172,6 +173,7 @@ class _Jobs:
             description=description,
             monitored=monitored,
             plan=self.plan,
+            follow=follow,
         )
 
     def finish(self) -> None:
@@ -220,8 +222,13 @@ def cross_validate(
     plan: Mapping[str, ExperimentPlan],
     data: Mapping[tuple[str, int], RunData],
     jobs: _Jobs,
-) -> tuple[list[RunResult], list[MetricRow]]:
-    """Every network run and every baseline fold, in one pool of jobs (the costliest networks first).
+) -> tuple[list[RunResult], list[MetricRow], dict[str, tuple[RunSpec, RunResult]]]:
+    """Every network run and every baseline fold in one pool of jobs, the costliest first, and the retrained predictors.
+
+    With ``predictor: retrain`` an experiment's predictor is chosen and its
+    retraining joins the pool as soon as that experiment's last network run is
+    in, ahead of every job still waiting: it is usually the longest job, and it
+    then runs beside the other experiment's folds instead of alone at the end.
 
     Returns
     -------
@@ -229,13 +236,36 @@ def cross_validate(
         By dataset, architecture and fold.
     baseline_rows : list of MetricRow
         The baselines' rows of ``metrics.csv``.
+    finals : dict of str to (RunSpec, RunResult)
+        The retrained predictor of each experiment (empty with ``predictor: best_fold``).
     """
     networks = network_specs(config, ctx.seed, datasets, plan)
     baselines = baseline_specs(config, ctx.seed, datasets, plan)
     # Baselines are cheap next to a network: they go last (cost 0), to fill the gaps.
     units = [jobs.job(train_run, spec, data[(spec.experiment, spec.window)], cost) for spec, cost in networks]
     units += [jobs.job(baseline_fold, spec, data[(spec.experiment, spec.window)]) for spec in baselines]
-    results = jobs.run(units, f"train: {len(units)} runs", _monitored(config))
+    left = {
+        experiment: {i for i, (spec, _) in enumerate(networks) if spec.experiment == experiment} for experiment in plan
+    }
+    done: dict[int, RunResult] = {}
+    made: list[RunSpec] = []
+
+    def retrain(index: int, result: Any) -> list[Job]:
+        """The retrained predictor of an experiment, once its last network run is in."""
+        if config.predictor != "retrain" or index >= len(networks):
+            return []
+        experiment = networks[index][0].experiment
+        done[index] = result
+        left[experiment].discard(index)
+        if left[experiment]:
+            return []
+        rows = [row for i in sorted(done) if networks[i][0].experiment == experiment for row in done[i].metric_rows()]
+        choice = choose(summarise(metrics_table(rows)), experiment)
+        spec = final_spec(config, ctx.seed, experiment, choice.architecture, choice.window, plan[experiment].final)
+        made.append(spec)
+        return [jobs.job(train_run, spec, data[(experiment, spec.window)], math.inf)]
+
+    results = jobs.run(units, f"train: {len(units)} runs", _monitored(config), follow=retrain)
     runs: list[RunResult] = results[: len(networks)]
     for result in runs:
         log.info(
@@ -248,7 +278,8 @@ def cross_validate(
             result.best_epoch,
             float(np.median(result.seconds)) if result.seconds else 0.0,
         )
-    return runs, [row for rows in results[len(networks) :] for row in rows]
+    finals = {spec.experiment: (spec, final) for spec, final in zip(made, results[len(units) :], strict=True)}
+    return runs, [row for rows in results[len(networks) : len(units)] for row in rows], finals
 
 
 def oracle_rows(
@@ -288,31 +319,23 @@ def summarise(rows: pd.DataFrame) -> pd.DataFrame:
 
 def _predictors(
     config: TrainConfig,
-    ctx: StageContext,
     plan: Mapping[str, ExperimentPlan],
-    data: Mapping[tuple[str, int], RunData],
     table: pd.DataFrame,
     summary: pd.DataFrame,
     runs: Sequence[RunResult],
-    jobs: _Jobs,
+    finals: Mapping[str, tuple[RunSpec, RunResult]],
 ) -> dict[str, Predictor]:
     """Each experiment's deployable network: its best fold model, or the best network retrained on everything."""
     choices = {experiment: choose(summary, experiment) for experiment in plan}
     if config.predictor == "best_fold":
         return {experiment: best_fold(experiment, choice, table, runs) for experiment, choice in choices.items()}
-    specs = [
-        final_spec(config, ctx.seed, experiment, choice.architecture, choice.window, plan[experiment].final)
-        for experiment, choice in choices.items()
-    ]
-    finals = jobs.run(
-        [jobs.job(train_run, spec, data[(spec.experiment, spec.window)]) for spec in specs],
-        "train: final models",
-        "val",
-    )
-    return {
-        spec.experiment: Predictor(spec.experiment, choices[spec.experiment], Retrained.of(final), final.state)
-        for spec, final in zip(specs, finals, strict=True)
-    }
+    predictors = {}
+    for experiment, choice in choices.items():
+        spec, final = finals[experiment]
+        # Chosen from the experiment's network runs alone when they were in: the same choice as the whole table's.
+        assert (spec.architecture, spec.window) == (choice.architecture, choice.window), (spec, choice)
+        predictors[experiment] = Predictor(experiment, choice, Retrained.of(final), final.state)
+    return predictors
 
 
 def _write_predictors(

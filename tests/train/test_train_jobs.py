@@ -108,15 +108,16 @@ def test_a_killed_stage_reruns_only_the_missing_jobs_and_writes_the_same_bytes(t
         child.wait()
     assert child.returncode == -signal.SIGKILL
     kept = len(list(folder.glob("*.pkl")))
-    assert 6 <= kept < NETWORKS + BASELINES
+    assert 6 <= kept < TOTAL
     assert read_manifest(run_dir / "train") is None  # nothing that looks complete
     assert not run_in_progress(run_dir)
 
-    # study run --jobs: what the killed run had done and had left; nothing runs now.
+    # study run --jobs: what the killed run had done and had left; nothing runs now. A retrained
+    # predictor is planned once its experiment's networks are in, so some may be listed already.
     rows = job_status(run_dir, live=False)
-    assert len(rows) == NETWORKS + BASELINES
+    assert NETWORKS + BASELINES <= len(rows) <= TOTAL
     assert sum(r["status"] == "done" for r in rows) == kept
-    assert sum(r["status"] == "left" for r in rows) == NETWORKS + BASELINES - kept
+    assert sum(r["status"] == "left" for r in rows) == len(rows) - kept
 
     reports = _train(path)
     assert reports[-1].status == "ran"

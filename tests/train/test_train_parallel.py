@@ -5,6 +5,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +39,51 @@ def test_results_come_back_in_job_order_whatever_order_the_jobs_start_in(costs, 
     results = run_jobs(jobs, n_jobs=1, progress=Progress(quiet=True), description="jobs", costs=costs)
     assert results == ["A", "B", "C", "D"]
     assert STARTED == started
+
+
+@pytest.mark.parametrize("n_jobs", [1, 2])
+def test_a_finished_job_can_add_jobs_that_start_ahead_of_those_waiting(n_jobs, tmp_path):
+    # A retrained predictor joins the pool once its folds are in, ahead of the cheap jobs still waiting.
+    log = tmp_path / "started"
+    jobs = [(_logged, (name, str(log))) for name in "abc"]
+
+    def on_result(index, result):
+        return [(_logged, ("d", str(log)), float("inf"))] if result == "A" else None
+
+    results = run_jobs(
+        jobs,
+        n_jobs=n_jobs,
+        progress=Progress(quiet=True),
+        description="jobs",
+        costs=[1.0, 0.0, 0.0],
+        on_result=on_result,
+    )
+    assert results == ["A", "B", "C", "D"]
+    started = log.read_text().split()
+    assert sorted(started) == ["a", "b", "c", "d"]
+    if n_jobs == 1:
+        assert started == ["a", "d", "b", "c"]
+    else:
+        # Two workers: a and b start together; d is added when a ends and starts before c.
+        assert started.index("d") < started.index("c")
+
+
+def _logged(name: str, path: str, relay=None) -> str:
+    with open(path, "a") as handle:
+        handle.write(name + "\n")
+    if name in "ab":
+        time.sleep(0.5 if name == "a" else 1.5)  # a ends first, while b still runs
+    relay((name, 1, None, None)) if callable(relay) else relay.put((name, 1, None, None))
+    return name.upper()
+
+
+def test_a_failed_job_stops_the_pool_with_its_error():
+    with pytest.raises(ZeroDivisionError):
+        run_jobs([(_fails, ()), (_logged, ("c", os.devnull))], n_jobs=2, progress=Progress(quiet=True), description="x")
+
+
+def _fails(relay=None):
+    return 1 / 0
 
 
 def test_no_jobs_start_no_bar():
@@ -101,3 +147,33 @@ def test_importing_the_train_modules_changes_no_environment_variable_and_draws_n
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
     assert "study.train.stage" in modules and "study.train.figures" in modules
     assert json.loads(result.stdout.splitlines()[-1]) == {"changed": [], "matplotlib": False}
+
+
+_FAULTS = """
+import resource, sys, torch
+from study.train._parallel import keep_freed_memory
+from study.train.networks import build_model
+torch.set_num_threads(1)
+if sys.argv[1] == "keep":
+    assert keep_freed_memory()
+model = build_model("transformer", 48, 28, 5)
+x = torch.randn(20, 48, 28)
+for _ in range(3):
+    model(x).sum().backward()
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(10):  # ten training steps' worth of activations and gradients
+    model(x).sum().backward()
+print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="glibc's allocator")
+def test_freed_tensors_are_reused_instead_of_faulted_in_again():
+    def faults(mode: str) -> int:
+        out = subprocess.run([sys.executable, "-c", _FAULTS, mode], capture_output=True, text=True, check=True)
+        return int(out.stdout)
+
+    # A step's activations (1024 units x 960 rows, 3.75 MiB each) come from fresh pages by default.
+    default, kept = faults("default"), faults("keep")
+    assert default > 10 * 4 * 960, (default, kept)  # at least four such tensors a step faulted in
+    assert kept < 100, (default, kept)  # none once the heap holds a step's tensors
