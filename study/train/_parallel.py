@@ -52,13 +52,14 @@ def keep_freed_memory() -> bool:
     """Ask glibc's allocator to keep freed memory for the next allocation instead of handing it back to the system.
 
     A training step allocates and frees tensors of several MiB (a batch's
-    1024-wide activations); by default glibc serves each from fresh pages
-    (``mmap``) and returns them when freed, so every step faults its pages in
-    again: 1.4 million page faults and about a tenth of a Transformer epoch on
-    this 2-core machine. With allocations up to 32 MiB kept in the heap and
-    the heap never trimmed below 1 GiB, a process keeps the few MiB it
-    reuses. It changes no number, only where the memory comes from. Once per
-    process; a no-op (False) where the C library is not glibc.
+    1024-wide activations); by default glibc often serves them from fresh
+    pages (``mmap``, or a heap it has just trimmed), so steps fault their pages
+    in again: the paper protocol's run faulted in 48 million pages (151 s of
+    system time, and a Transformer epoch about 3% slower). With allocations up
+    to 32 MiB kept in the heap and the heap never trimmed below 1 GiB, a
+    process keeps the few MiB it reuses (2 million faults, 29 s). It changes
+    no number, only where the memory comes from. Once per process; a no-op
+    (False) where the C library is not glibc.
     """
     global _allocator_set
     if _allocator_set:

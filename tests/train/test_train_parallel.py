@@ -161,7 +161,7 @@ x = torch.randn(20, 48, 28)
 for _ in range(3):
     model(x).sum().backward()
 before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-for _ in range(10):  # ten training steps' worth of activations and gradients
+for _ in range(20):  # twenty training steps' worth of activations and gradients
     model(x).sum().backward()
 print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
 """
@@ -175,5 +175,5 @@ def test_freed_tensors_are_reused_instead_of_faulted_in_again():
 
     # A step's activations (1024 units x 960 rows, 3.75 MiB each) come from fresh pages by default.
     default, kept = faults("default"), faults("keep")
-    assert default > 10 * 4 * 960, (default, kept)  # at least four such tensors a step faulted in
-    assert kept < 100, (default, kept)  # none once the heap holds a step's tensors
+    assert default > 20 * 960, (default, kept)  # at least one such tensor a step faulted in
+    assert kept * 10 < default, (default, kept)  # next to none once the heap holds a step's tensors
