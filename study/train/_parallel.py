@@ -74,6 +74,11 @@ def keep_freed_memory() -> bool:
     return _allocator_set
 
 
+def pool_size(n_jobs: int, n_work: int, *, growing: bool = False) -> int:
+    """Workers for ``n_work`` jobs: ``n_jobs``'s count, no more than the jobs unless finished jobs may add some."""
+    return worker_count(n_jobs) if growing else min(worker_count(n_jobs), n_work)
+
+
 def _describe(message: tuple, monitored: str) -> str:
     label, epoch, accuracy, best = message
     if accuracy is None:
@@ -144,8 +149,7 @@ def run_jobs(
     add([(function, args, 0.0 if costs is None else costs[i]) for i, (function, args) in enumerate(jobs)])
     if not work:
         return results
-    # With a follow-up hook the pool may grow: size it by n_jobs alone.
-    workers = worker_count(n_jobs) if on_result is not None else min(worker_count(n_jobs), len(work))
+    workers = pool_size(n_jobs, len(work), growing=on_result is not None)
     with progress.task(description, total=len(work)) as bar:
 
         def show(message: tuple) -> None:

@@ -44,7 +44,7 @@ import numpy as np
 
 from study import __version__
 from study.errors import ProtocolError
-from study.train._parallel import run_jobs, worker_count
+from study.train._parallel import pool_size, run_jobs
 
 log = logging.getLogger("study")
 
@@ -292,9 +292,10 @@ def run_cached(
     list
         The results of ``jobs``, then those of the jobs ``follow`` made, in the order it made them.
     """
-    jobs = list(jobs)
-    keys = [job.key for job in jobs]
-    results: list[Any] = [None] * len(jobs)
+    planned = jobs
+    jobs: list[Job] = []  # the planned jobs, then those ``follow`` made
+    keys: list[str] = []
+    results: list[Any] = []
     running: set[str] = set()
     lock = threading.Lock()
 
@@ -302,13 +303,12 @@ def run_cached(
         if cache is not None and plan is not None:
             cache.write_state(plan, sorted(running))
 
-    def register(new: Sequence[Job]) -> list[int]:
-        """Add jobs: those with a kept result are done at once (and followed); the indices of those to run."""
-        first = len(jobs) if new is not jobs else 0
-        if new is not jobs:
-            jobs.extend(new)
-            keys.extend(job.key for job in new)
-            results.extend([None] * len(new))
+    def add(new: Sequence[Job]) -> list[int]:
+        """Take jobs on: a kept result is used at once (and followed); the indices of the jobs left to run."""
+        first = len(jobs)
+        jobs.extend(new)
+        keys.extend(job.key for job in new)
+        results.extend([None] * len(new))
         if plan is not None:
             plan.update({keys[i]: jobs[i].label for i in range(first, len(jobs))})
         to_run = []
@@ -319,10 +319,10 @@ def run_cached(
                 continue
             results[index] = kept[0]
             recorder.add(jobs[index], keys[index], kept[1], cached=True)
-            to_run += register(follow(index, kept[0])) if follow is not None else []
+            to_run += add(follow(index, kept[0])) if follow is not None else []
         return to_run
 
-    missing = register(jobs)
+    missing = add(planned)
     if missing and len(missing) < len(jobs):
         log.info("%s: %d of %d results kept from an earlier run", description, len(jobs) - len(missing), len(jobs))
     if not missing:
@@ -347,14 +347,14 @@ def run_cached(
         with lock:
             running.discard(jobs[index].label)
             save_state()
-        more = register(follow(index, result)) if follow is not None else []
+        more = add(follow(index, result)) if follow is not None else []
         missing.extend(more)
         return [unit(i) for i in more]
 
     save_state()
     work = [unit(i) for i in missing]
     if engine.kind == "local":
-        workers = worker_count(n_jobs) if follow is not None else min(worker_count(n_jobs), len(work))
+        workers = pool_size(n_jobs, len(work), growing=follow is not None)
         recorder.engine = {"kind": "local", "workers": workers, "backend": "joblib (loky)" if workers > 1 else "serial"}
         run_jobs(
             [(function, args) for function, args, _ in work],
@@ -481,7 +481,8 @@ def _run_dask(
     futures: dict[Any, int] = {}
     submitted = 0
 
-    def submit(units: Sequence[tuple[Callable[..., Any], tuple, float]], top: int) -> list[Any]:
+    def submit(units: Sequence[tuple[Callable[..., Any], tuple, float]]) -> list[Any]:
+        """Submit jobs above every earlier one in priority (Dask runs the highest first), the costliest first."""
         nonlocal submitted
         order = sorted(range(len(units)), key=lambda i: -units[i][2])
         new = []
@@ -497,7 +498,7 @@ def _run_dask(
                 inner,
                 (spec, shared[id(data)]),
                 pure=False,
-                priority=top - rank,
+                priority=submitted + len(units) - rank,
                 resources={name: amount for name, amount in wanted.items() if name in declared} or None,
                 key=f"study-{position}-{job(position).label.replace(' ', '-')}",
             )
@@ -506,7 +507,7 @@ def _run_dask(
         submitted += len(units)
         return new
 
-    pending = as_completed(submit(work, len(work)))
+    pending = as_completed(submit(work))
     log.info("%s: %d jobs on %s (%s each)", description, len(work), client.scheduler_info().get("address"), memory)
     with progress.task(description, total=len(work)) as bar:
         for future in pending:
@@ -514,7 +515,7 @@ def _run_dask(
             more = on_result(position, future.result())
             if more:
                 # Ahead of every job still waiting: they were made possible by the ones that ran.
-                for extra in submit(more, 2 * len(futures) + len(more)):
+                for extra in submit(more):
                     pending.add(extra)
                 bar.update(total=submitted)
             bar.advance()

@@ -2,7 +2,7 @@
 
 Every run here is the tiny protocol's (see conftest.py) through the runner, with
 one architecture and the two cheap baselines so that a run is a few seconds:
-3 datasets x 3 folds = 9 networks and 9 baseline folds, then 2 retrained
+3 datasets x 3 folds = 9 networks and 9 baseline folds, and 2 retrained
 predictors, 20 jobs in all.
 """
 
@@ -118,6 +118,12 @@ def test_a_killed_stage_reruns_only_the_missing_jobs_and_writes_the_same_bytes(t
     assert NETWORKS + BASELINES <= len(rows) <= TOTAL
     assert sum(r["status"] == "done" for r in rows) == kept
     assert sum(r["status"] == "left" for r in rows) == len(rows) - kept
+    for final in (r for r in rows if r["label"].endswith(" final")):
+        experiment = final["label"].split()[0]
+        # Listed only once every network of its experiment was done.
+        folds = [r for r in rows if r["label"].startswith(f"{experiment} lstm") and " fold " in r["label"]]
+        assert len(folds) == {"screen": 6, "vr": 3}[experiment]  # its datasets x 3 folds
+        assert all(r["status"] == "done" for r in folds), final
 
     reports = _train(path)
     assert reports[-1].status == "ran"
