@@ -42,6 +42,28 @@ def load_nao():
     return mujoco.MjModel.from_xml_path(str(asset_path("nao.xml")))
 
 
+def attach_people(spec, people: list[str] | tuple[str, ...], shirts: list | tuple | None = None) -> None:
+    """Add one figure (assets/person.xml) per person to a ``mujoco.MjSpec``, in place.
+
+    Parameters
+    ----------
+    spec : mujoco.MjSpec
+        Any scene: the robot's (:func:`build_scene`) or the stimuli's (:mod:`study.stimuli.scene`).
+    people : sequence of str
+        Person names; each figure's elements are prefixed ``<name>/``.
+    shirts : sequence of RGB triples, optional
+        One shirt colour per person (default :data:`SHIRT_RGB`).
+    """
+    mujoco = import_mujoco()
+    shirts = list(shirts) if shirts is not None else [None] * len(people)
+    for k, name in enumerate(people):
+        # attach_body moves the body out of its spec, so every person gets a fresh copy.
+        person = mujoco.MjSpec.from_file(str(asset_path("person.xml")))
+        spec.worldbody.add_frame().attach_body(person.body("person"), f"{name}/", "")
+        rgb = shirts[k] if k < len(shirts) and shirts[k] is not None else SHIRT_RGB[k % len(SHIRT_RGB)]
+        spec.material(f"{name}/shirt").rgba = [*rgb, 1.0]
+
+
 def build_scene(people: list[str] | tuple[str, ...] = (), shirts: list | tuple | None = None):
     """The evaluation scene with one figure per person.
 
@@ -58,13 +80,7 @@ def build_scene(people: list[str] | tuple[str, ...] = (), shirts: list | tuple |
     """
     mujoco = import_mujoco()
     spec = mujoco.MjSpec.from_file(str(asset_path("scene.xml")))
-    shirts = list(shirts) if shirts is not None else [None] * len(people)
-    for k, name in enumerate(people):
-        # attach_body moves the body out of its spec, so every person gets a fresh copy.
-        person = mujoco.MjSpec.from_file(str(asset_path("person.xml")))
-        spec.worldbody.add_frame().attach_body(person.body("person"), f"{name}/", "")
-        rgb = shirts[k] if k < len(shirts) and shirts[k] is not None else SHIRT_RGB[k % len(SHIRT_RGB)]
-        spec.material(f"{name}/shirt").rgba = [*rgb, 1.0]
+    attach_people(spec, people, shirts)
     return spec.compile()
 
 
