@@ -9,9 +9,9 @@ PYTHON=${PYTHON:-python3}
 VENV=${VENV:-.venv}
 
 # MuJoCo's offscreen renderer needs OSMesa; the browser tests need chromium; the survey's
-# database tests start a real PostgreSQL server.
+# database tests start a real PostgreSQL server; the stimuli's voices are spoken by espeak-ng.
 missing=()
-for pkg in libosmesa6 chromium postgresql; do
+for pkg in libosmesa6 chromium postgresql espeak-ng; do
     dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")
 done
 if [ ${#missing[@]} -gt 0 ]; then
