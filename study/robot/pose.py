@@ -167,7 +167,7 @@ def _walk(joints: np.ndarray, track: PeopleTrack) -> None:
 
 def _wave(joints: np.ndarray, track: PeopleTrack, t: np.ndarray) -> None:
     """Waving with the left hand (as in the screen animation), in place."""
-    waving = track.action == WAVE
+    waving = track.doing(WAVE)
     _blend(joints, track, waving, "shoulder_l_abduct", np.radians(150.0))
     _blend(joints, track, waving, "shoulder_l_twist", np.radians(90.0))
     _blend(joints, track, waving, "elbow_l", np.radians(-25.0 + 25.0 * np.sin(2 * np.pi * WAVE_HZ * t)))
@@ -175,15 +175,19 @@ def _wave(joints: np.ndarray, track: PeopleTrack, t: np.ndarray) -> None:
 
 def _cross_arms(joints: np.ndarray, track: PeopleTrack) -> None:
     """Both forearms folded in front of the chest, in place."""
-    crossed = track.action == CROSS_ARMS
+    crossed = track.doing(CROSS_ARMS)
     for column, angle in _CROSS.items():
         _blend(joints, track, crossed, column, np.radians(angle))
 
 
 def _point(joints: np.ndarray, track: PeopleTrack, root: np.ndarray, partner_root: np.ndarray) -> None:
-    """The straight right arm aimed at the other person's chest, in place."""
-    pointing = (track.action == POINT) & (track.partner >= 0)
+    """The straight right arm aimed at the other person's chest (or at ``track.aim_m``), in place."""
     target = partner_root + np.array([0.0, 0.0, CHEST_HEIGHT_M])
+    aimed = np.zeros(track.partner.shape, dtype=bool)
+    if track.aim_m is not None:
+        aimed = np.isfinite(track.aim_m).all(axis=-1)
+        target = np.where(aimed[..., None], track.aim_m, target)
+    pointing = track.doing(POINT) & ((track.partner >= 0) | aimed)
     shoulder_r = SHOULDER * np.array([1.0, -1.0, 1.0])
     aim = _to_local(target - root, track.heading_rad) - shoulder_r
     aim /= np.maximum(np.linalg.norm(aim, axis=-1, keepdims=True), 1e-9)
@@ -198,7 +202,8 @@ def _look(joints: np.ndarray, track: PeopleTrack, root: np.ndarray, partner_root
     heading = track.heading_rad
     neck = root + np.array([0.0, 0.0, NECK_HEIGHT_M + HEAD_CENTER_M])
     partner_head = partner_root + np.array([0.0, 0.0, NECK_HEIGHT_M + HEAD_CENTER_M])
-    robot_yaw, robot_pitch = _yaw_pitch(_to_local(ROBOT_HEAD_M - neck, heading))
+    viewer = ROBOT_HEAD_M if track.viewer_m is None else np.asarray(track.viewer_m, dtype=float)
+    robot_yaw, robot_pitch = _yaw_pitch(_to_local(viewer - neck, heading))
     partner_yaw, partner_pitch = _yaw_pitch(_to_local(partner_head - neck, heading))
     weight = np.where(track.partner >= 0, track.gesture, 0.0)
     yaw = (1 - weight) * robot_yaw + weight * partner_yaw

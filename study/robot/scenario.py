@@ -69,6 +69,13 @@ class PeopleTrack:
     walk_speed_m_s : ndarray, shape (T, P)
     walked_m : ndarray, shape (T, P)
         Distance walked in the current walk (drives the gait).
+    gestures : ndarray of bool, shape (T, P, 8), optional
+        Actions done at the same time, by action code (a person of the screen clip may point
+        with the right hand while waving with the left); default: ``action`` alone.
+    aim_m : ndarray, shape (T, P, 3), optional
+        Where a pointing arm aims (the screen clip's box); NaN or absent: the partner's chest.
+    viewer_m : ndarray, shape (3,), optional
+        The point people look at when they look at the viewer; default: the robot's eyes.
     """
 
     time_s: np.ndarray
@@ -86,6 +93,15 @@ class PeopleTrack:
     turn: np.ndarray
     walk_speed_m_s: np.ndarray
     walked_m: np.ndarray
+    gestures: np.ndarray | None = None
+    aim_m: np.ndarray | None = None
+    viewer_m: np.ndarray | None = None
+
+    def doing(self, code: int) -> np.ndarray:
+        """Whether each person does action ``code`` at each time, shape (T, P)."""
+        if self.gestures is not None:
+            return self.gestures[..., code]
+        return self.action == code
 
     @property
     def n_people(self) -> int:
