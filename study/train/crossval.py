@@ -19,7 +19,7 @@ import torch
 
 from study.train._parallel import THREADS_PER_RUN, keep_freed_memory
 from study.train.baselines import evaluate_baseline, make_baseline, scene_from_frames
-from study.train.metrics import TOP_K, MetricRow, metric_rows, top_k_accuracy
+from study.train.metrics import TOP_K, MetricRow, metric_rows, rank_classes, top_k_accuracy
 from study.train.networks import build_model
 from study.train.training import FitResult, TrainSettings, fit, normalisation, normalise, predict_proba
 
@@ -115,6 +115,24 @@ Scores = Mapping[int, float]
 
 
 @dataclass(frozen=True)
+class TestPredictions:
+    """What a fold's network answered on its test windows (the train stage's ``predictions/<e>.csv``).
+
+    Attributes
+    ----------
+    end_frame : ndarray of int64, shape (n_test_windows,)
+        The last frame of each test window, in the dataset's order.
+    predicted : ndarray of int8, shape (n_test_windows,)
+        The target the network ranks first (ties: the lower index, as the top-1 accuracy counts it).
+    """
+
+    __test__ = False  # not a pytest class, whatever its name
+
+    end_frame: np.ndarray
+    predicted: np.ndarray
+
+
+@dataclass(frozen=True)
 class RunResult:
     """How one network run went: its epochs, its accuracies and, with ``keep_state``, its weights.
 
@@ -137,6 +155,10 @@ class RunResult:
     n_train_windows, n_train_samples, n_test_samples : int
     state : TrainedState or None
         Set when the spec asked to keep it.
+    test_predictions : TestPredictions or None
+        The first-ranked target of every test window (None for the final
+        model, and in results kept by a version of the stage that did not
+        record them: a pickled result without the field reads back None).
     """
 
     experiment: str
@@ -155,6 +177,7 @@ class RunResult:
     n_train_samples: int
     n_test_samples: int
     state: TrainedState | None = None
+    test_predictions: TestPredictions | None = None
 
     def record(self) -> dict[str, Any]:
         """The run as ``metrics.json`` lists it: everything but the timings and the weights."""
@@ -249,13 +272,20 @@ def _train_run(spec: RunSpec, data: RunData, relay: Any) -> RunResult:
         on_epoch=on_epoch,
     )
 
-    def scores(mask: np.ndarray, x: torch.Tensor | None = None) -> dict[int, float] | None:
+    answers: dict[str, np.ndarray] = {}
+
+    def scores(mask: np.ndarray, x: torch.Tensor | None = None, keep: str = "") -> dict[int, float] | None:
         if not mask.any():
             return None
         x = normalise(data.windows(mask), mean, std).to(device) if x is None else x
         probabilities = predict_proba(model, x)
+        if keep:
+            answers[keep] = rank_classes(probabilities)[:, 0].astype(np.int8)
         return {k: top_k_accuracy(probabilities, data.counts[mask], k) for k in TOP_K}
 
+    train_scores, monitor_scores = scores(train, x_train), scores(monitor, x_monitor)
+    test_scores = scores(test, keep="test")
+    predictions = TestPredictions(data.end_frame[test].astype(np.int64), answers["test"]) if "test" in answers else None
     state = None
     if spec.keep_state:
         weights = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
@@ -270,13 +300,14 @@ def _train_run(spec: RunSpec, data: RunData, relay: Any) -> RunResult:
         result.monitored,
         result.train_loss,
         result.seconds,
-        train=scores(train, x_train),
-        monitor=scores(monitor, x_monitor),
-        test=scores(test),
+        train=train_scores,
+        monitor=monitor_scores,
+        test=test_scores,
         n_train_windows=int(train.sum()),
         n_train_samples=int(data.counts[train].sum()),
         n_test_samples=int(data.counts[test].sum()),
         state=state,
+        test_predictions=predictions,
     )
 
 

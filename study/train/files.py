@@ -2,7 +2,8 @@
 
 The robot stage loads each experiment's deployable network with
 :func:`load_predictor`; the report and the analysis read :func:`load_summary`,
-:func:`load_metrics` and :func:`figure_files`.
+:func:`load_metrics` and :func:`figure_files`, and the report's Figure 7
+:func:`load_predictions`.
 """
 
 from __future__ import annotations
@@ -14,18 +15,22 @@ from typing import TYPE_CHECKING, Any
 import pandas as pd
 
 from study.context import Published
+from study.errors import DataError
 
 if TYPE_CHECKING:  # torch is imported only when a predictor is loaded
     from study.train.predictor import GazePredictor
 
 __all__ = [
     "FIGURE_KINDS",
+    "PREDICTION_COLUMNS",
     "PUBLISHES",
     "figure_file",
     "figure_files",
     "load_metrics",
+    "load_predictions",
     "load_predictor",
     "load_summary",
+    "predictions_file",
     "predictor_file",
 ]
 
@@ -34,8 +39,33 @@ SUMMARY_CSV = "summary.csv"
 METRICS_JSON = "metrics.json"
 FIGURES = "figures"
 PREDICTORS = "predictors"
+PREDICTIONS = "predictions"
 FIGURE_KINDS = ("accuracy", "comparison")
 """Each experiment's figures: accuracy by detection attempts, and the networks against the baselines."""
+PREDICTION_COLUMNS = (
+    "fold",
+    "situation",
+    "end_frame",
+    "frame",
+    "time_s",
+    "predicted",
+    "majority",
+    "correct",
+    "n_samples",
+    "n_majority",
+)
+"""Columns of ``predictions/<e>.csv``, one row per test window of each fold of the chosen network.
+
+``fold`` is 1-based (as in ``metrics.csv``); ``end_frame`` is the window's last
+frame and ``frame`` (``end_frame + 1``) the frame whose gaze labels it, at
+``time_s`` (empty when the stage ran without the schedule stage's folder);
+``predicted`` is the target the fold's network ranks first, ``majority`` the
+participants' most-looked target on the window (of several tied ones, the
+predicted one if it is among them), ``correct`` 1 where they agree;
+``n_samples`` the window's labelled samples (a window that recurs in its
+situation counts every occurrence) and ``n_majority`` those on the majority
+target.
+"""
 
 PUBLISHES = (
     Published(METRICS_CSV, "one row per experiment, window, model, fold, split and detection attempts"),
@@ -44,6 +74,12 @@ PUBLISHES = (
     Published(f"{FIGURES}/<e>_accuracy.svg", "accuracy against detection attempts (the paper's Figures 5 and 6)"),
     Published(f"{FIGURES}/<e>_comparison.svg", "networks against the baselines"),
     Published(f"{PREDICTORS}/<e>.pt", "the best network of each experiment (GazePredictor.load)"),
+    Published(
+        f"{PREDICTIONS}/<e>.csv",
+        "the chosen network's answer on every held-out test window of each fold, with the participants' "
+        "majority target (study.train.files.PREDICTION_COLUMNS); absent where kept job results predate them",
+        optional=True,
+    ),
 )
 
 
@@ -85,3 +121,42 @@ def load_predictor(folder: Path, experiment: str) -> GazePredictor:
     from study.train.predictor import GazePredictor
 
     return GazePredictor.load(predictor_file(folder, experiment))
+
+
+def predictions_file(folder: Path, experiment: str) -> Path:
+    """Where the chosen network's test-fold predictions of ``experiment`` are (whether or not they exist)."""
+    return folder / PREDICTIONS / f"{experiment}.csv"
+
+
+def load_predictions(folder: Path, experiment: str) -> pd.DataFrame | None:
+    """``predictions/<e>.csv`` (:data:`PREDICTION_COLUMNS`): the chosen network's answers on held-out windows.
+
+    Every row comes from a fold's test situations, which that fold's network
+    never trained on.
+
+    Returns
+    -------
+    DataFrame or None
+        None when the stage wrote no predictions for ``experiment``: its
+        network runs were kept from a version of the stage that did not record
+        them (``study run PROTOCOL --force train`` records them).
+
+    Raises
+    ------
+    DataError
+        If the file lacks one of the columns.
+
+    Examples
+    --------
+    >>> table = load_predictions(train_folder, "screen")  # doctest: +SKIP
+    >>> table[table["correct"] == 1].sort_values("n_majority", ascending=False).head(2)  # doctest: +SKIP
+    """
+    path = predictions_file(folder, experiment)
+    if not path.is_file():
+        return None
+    names = {"predicted": str, "majority": str}
+    table = pd.read_csv(path, dtype=names, keep_default_na=False, na_values={"time_s": [""]})
+    missing = [c for c in PREDICTION_COLUMNS if c not in table.columns]
+    if missing:
+        raise DataError(f"{path}: missing columns {', '.join(missing)} (expected {', '.join(PREDICTION_COLUMNS)})")
+    return table

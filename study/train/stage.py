@@ -12,14 +12,18 @@ Reads the dataset stage's ``<experiment>_w<window>.npz`` files and writes
 * ``figures/<experiment>_accuracy.svg`` (the paper's Figures 5 and 6) and
   ``figures/<experiment>_comparison.svg`` (networks against baselines);
 * ``predictors/<experiment>.pt``: the best network of each experiment
-  (highest mean test top-1), loadable with :class:`~study.train.GazePredictor`.
+  (highest mean test top-1), loadable with :class:`~study.train.GazePredictor`;
+* ``predictions/<experiment>.csv``: that network's answer on every test window
+  of each fold, beside the participants' majority target (the report's
+  Figure 7), left out where the runs were kept from a stage that did not
+  record them.
 
 The steps, in :func:`run`'s order: load and check the datasets; plan the
 folds (:mod:`study.train.plan`); cross-validate the networks and the
 baselines in one pool of jobs (:func:`cross_validate`); add the oracle
 ceiling and summarise across folds; choose and train the deployable
-predictors (:mod:`study.train.deploy`); write the tables, figures, predictors
-and ``metrics.json``. Timings are logged and given in the summary line but
+predictors (:mod:`study.train.deploy`); write the tables, figures, predictors,
+test predictions and ``metrics.json``. Timings are logged and given in the summary line but
 kept out of the output files, so a rerun with the same inputs writes the same
 bytes.
 """
@@ -43,13 +47,14 @@ from study.context import StageContext
 from study.dataset import WindowDataset, load_datasets
 from study.dataset.files import dataset_name
 from study.errors import DataError, ProtocolError
+from study.schedule.files import load_meta
 from study.train import files
 from study.train.config import TrainConfig
 from study.train.crossval import RunData, RunResult, RunSpec, baseline_fold, train_run
 from study.train.deploy import Predictor, Retrained, best_fold, choose, export
 from study.train.figures import plot_accuracy, plot_comparison
 from study.train.jobs import Job, JobCache, JobRecorder, cache_folder, data_digest, run_cached
-from study.train.metrics import TOP_K, MetricRow, metric_rows, oracle_accuracy
+from study.train.metrics import TOP_K, MetricRow, metric_rows, oracle_accuracy, rank_classes
 from study.train.plan import Datasets, ExperimentPlan, baseline_specs, final_spec, ids, network_specs, plan_folds
 from study.train.training import TrainSettings
 
@@ -126,10 +131,22 @@ def run(config: TrainConfig, ctx: StageContext) -> str:
     table = metrics_table(network_rows + baseline_rows + oracle_rows(datasets, data, plan))
     summary = summarise(table)
     predictors = _predictors(config, plan, table, summary, runs, finals)
+    predictions = prediction_tables(datasets, plan, summary, runs, _rates(ctx, plan))
     jobs.finish()
 
     out = Path(ctx.output)
     paths = _write_predictors(out, predictors, datasets, config, ctx.protocol_name)
+    for experiment, answers in predictions.items():
+        if answers is None:
+            log.warning(
+                "train: no predictions/%s.csv: its network runs were kept from a version of the stage that did not "
+                "record test predictions (study run --force train records them)",
+                experiment,
+            )
+            continue
+        path = files.predictions_file(out, experiment)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        answers.to_csv(path, index=False, float_format="%.6f")
     table.to_csv(out / files.METRICS_CSV, index=False, float_format="%.6f")
     summary.to_csv(out / files.SUMMARY_CSV, index=False, float_format="%.6f")
     for experiment in plan:
@@ -336,6 +353,102 @@ def _predictors(
         assert (spec.architecture, spec.window) == (choice.architecture, choice.window), (spec, choice)
         predictors[experiment] = Predictor(experiment, choice, Retrained.of(final), final.state)
     return predictors
+
+
+def _rates(ctx: StageContext, plan: Mapping[str, ExperimentPlan]) -> dict[str, float]:
+    """Each experiment's frame rate, from the schedule stage's folder when the stage was given it."""
+    folder = ctx.inputs.get("schedule")
+    if folder is None:
+        return {}
+    rates = {}
+    for experiment in plan:
+        try:
+            rates[experiment] = float(load_meta(Path(folder), experiment)["rate_hz"])
+        except (OSError, KeyError, ValueError) as error:
+            raise DataError(
+                f"{folder}/{experiment}/meta.json: no frame rate (rate_hz) to time the predictions ({error})"
+            ) from None
+    return rates
+
+
+def prediction_tables(
+    datasets: Datasets,
+    plan: Mapping[str, ExperimentPlan],
+    summary: pd.DataFrame,
+    runs: Sequence[RunResult],
+    rates: Mapping[str, float],
+) -> dict[str, pd.DataFrame | None]:
+    """``predictions/<e>.csv`` of each experiment: the chosen network's answer on each fold's test windows.
+
+    The network is the one :func:`~study.train.deploy.choose` picks (highest
+    mean test top-1), whichever way the predictor is then made. Every row is a
+    test window of its fold: the fold's network never fitted or monitored a
+    window of that situation (with ``early_stopping: test`` it was stopped on
+    them, as the paper did).
+
+    Parameters
+    ----------
+    datasets, plan
+        The window datasets and each experiment's folds.
+    summary : DataFrame
+        ``summary.csv``'s rows (what the choice reads).
+    runs : sequence of RunResult
+        Every fold run.
+    rates : mapping of str to float
+        Frames per second by experiment; an experiment without one gets an empty ``time_s``.
+
+    Returns
+    -------
+    dict of str to DataFrame or None
+        By experiment, columns :data:`~study.train.files.PREDICTION_COLUMNS`;
+        None where a fold's run holds no predictions (kept from an earlier
+        version of the stage).
+    """
+    tables: dict[str, pd.DataFrame | None] = {}
+    for experiment, info in plan.items():
+        choice = choose(summary, experiment)
+        dataset = datasets[(experiment, choice.window)]
+        by_fold = {
+            r.fold: r.test_predictions
+            for r in runs
+            if (r.experiment, r.architecture, r.window) == (experiment, choice.architecture, choice.window)
+        }
+        if any(by_fold.get(fold) is None for fold in range(len(info.splits))):
+            tables[experiment] = None
+            continue
+        parts = []
+        for fold, split in enumerate(info.splits):
+            answers = by_fold[fold]
+            test = np.isin(dataset.situation, split.test)
+            # A job's key holds its data's digest and its test situations: a kept result answers these windows.
+            assert np.array_equal(answers.end_frame, dataset.end_frame[test]), (experiment, fold)
+            counts = dataset.counts[test]
+            predicted = answers.predicted.astype(np.int64)
+            on_predicted = np.take_along_axis(counts, predicted[:, None], axis=1)[:, 0]
+            most = counts.max(axis=1)
+            # Of tied most-looked targets, the predicted one: it is as right as any of them.
+            majority = np.where(on_predicted == most, predicted, rank_classes(counts)[:, 0])
+            frame = dataset.end_frame[test] + 1
+            rate = rates.get(experiment)
+            parts.append(
+                pd.DataFrame(
+                    {
+                        "fold": fold + 1,
+                        "situation": dataset.situation[test].astype(np.int64),
+                        "end_frame": dataset.end_frame[test].astype(np.int64),
+                        "frame": frame.astype(np.int64),
+                        "time_s": frame / rate if rate else np.full(len(frame), np.nan),
+                        "predicted": np.asarray(dataset.target_names, dtype=object)[predicted],
+                        "majority": np.asarray(dataset.target_names, dtype=object)[majority],
+                        "correct": (majority == predicted).astype(np.int64),
+                        "n_samples": counts.sum(axis=1).astype(np.int64),
+                        "n_majority": most.astype(np.int64),
+                    },
+                    columns=list(files.PREDICTION_COLUMNS),
+                )
+            )
+        tables[experiment] = pd.concat(parts, ignore_index=True)
+    return tables
 
 
 def _write_predictors(
