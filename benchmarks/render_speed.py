@@ -31,9 +31,9 @@ from pathlib import Path
 import numpy as np
 
 from study._mujoco import backend_in_use, import_mujoco
+from study.people.pose import pose_people
 from study.robot.config import RobotConfig, VideoConfig
 from study.robot.controller import HeadGeometry, aim_head
-from study.robot.pose import pose_people
 from study.robot.render import FrameRenderer, VideoWriter
 from study.robot.scenario import simulate_people
 from study.robot.scene import Scene

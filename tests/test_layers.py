@@ -41,7 +41,9 @@ GROUND = {
 # Libraries used by stages, then the stages in pipeline order, then the orchestration.
 LAYERS = (
     "study.ingest",
+    "study.people",
     "study.schedule",
+    "study.stimuli",
     "study.participants",
     "study.dataset",
     "study.train",

@@ -37,7 +37,7 @@ _EXPORTS = {
     "load_participants": "study.participants.files",
     "load_qc": "study.participants.files",
     "QC_COLUMNS": "study.participants.qc",
-    "TargetTracks": "study.participants.targets",
+    "TargetTracks": "study.schedule.targets",
     "cue_channels": "study.participants.attention",
     "draw_ages": "study.participants.metadata",
     "draw_group": "study.participants.metadata",
@@ -57,7 +57,7 @@ _EXPORTS = {
     "simulate_head_recording": "study.participants.simulate_vr",
     "simulate_looks": "study.participants.attention",
     "simulate_participant": "study.participants.stage",
-    "target_tracks": "study.participants.targets",
+    "target_tracks": "study.schedule.targets",
     "write_asc": "study.participants.asc",
     "write_headset_csv": "study.participants.simulate_vr",
 }

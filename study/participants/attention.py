@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from study.participants.config import AttentionConfig, SalienceWeights
-from study.participants.targets import TargetTracks
 from study.schedule.model import Schedule
+from study.schedule.targets import TargetTracks
 
 NOTHING = -1
 """Target index of a look at nothing (noise, excluded when labelling)."""

@@ -19,8 +19,8 @@ from study.errors import DataError
 from study.ingest.config import ScreenIngestConfig, VRIngestConfig
 from study.participants.labelling import label_screen_frames, label_vr_steps
 from study.participants.qc import calibration_quality, qc_row
-from study.participants.targets import TargetTracks
 from study.schedule.model import Schedule
+from study.schedule.targets import TargetTracks
 
 
 def screen_reader(path: Path) -> str:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from study.ingest import wrap_deg
-from study.participants.targets import TargetTracks
+from study.schedule.targets import TargetTracks
 
 EXCLUDED = -1
 """Label of an excluded frame (no gaze, or noise) in ``labels.npy``."""

@@ -21,7 +21,7 @@ from scipy.signal import lfilter
 
 from study.participants.attention import NOTHING, Looks
 from study.participants.config import ScreenSimulationConfig
-from study.participants.targets import TargetTracks
+from study.schedule.targets import TargetTracks
 
 PX_PER_DEG = 40.0
 """Pixels per degree of visual angle: a 53 cm wide 1920 px screen at 60 cm (about 48 deg)."""

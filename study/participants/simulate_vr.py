@@ -21,7 +21,7 @@ import pandas as pd
 from study.ingest import HEADSET_COLUMNS
 from study.participants.attention import NOTHING, Looks
 from study.participants.config import VRSimulationConfig
-from study.participants.targets import TargetTracks
+from study.schedule.targets import TargetTracks
 
 _GRID_MS = 5.0  # the head trajectory is built on a 200 Hz grid and sampled at the headset's times
 

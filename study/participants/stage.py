@@ -28,8 +28,9 @@ from study.participants.metadata import draw_group
 from study.participants.qc import exclusion, qc_table
 from study.participants.simulate_screen import simulate_eye_recording
 from study.participants.simulate_vr import simulate_head_recording, write_headset_csv
-from study.participants.targets import TargetTracks, imported_tracks, target_tracks
+from study.participants.targets import imported_tracks
 from study.schedule.model import Schedule, load_schedules
+from study.schedule.targets import TargetTracks, target_tracks
 from study.seeds import make_rng
 
 

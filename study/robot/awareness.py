@@ -45,10 +45,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from study.people.track import CROSS_ARMS, ENTER, LEAVE, MOVE, POINT, WAVE, PeopleTrack
 from study.robot.config import AwarenessConfig, PerceptionConfig
 from study.robot.controller import AHEAD
 from study.robot.perception import GESTURE_SEEN, tracked
-from study.robot.scenario import CROSS_ARMS, ENTER, LEAVE, MOVE, POINT, WAVE, PeopleTrack
 
 PRIORITY = {"people": 1, "sound": 4, "movement": 5}
 """NAOqi's stimulus priorities (lower prevails), for the types the scene produces."""

@@ -23,10 +23,11 @@ from typing import Protocol
 
 import numpy as np
 
+from study.people.pose import HEAD_CENTER_M, NECK_HEIGHT_M, pose_people
+from study.people.track import ENTER, LEAVE, POINT, STAND, WAVE, PeopleTrack
 from study.robot.config import ControllerConfig, PerceptionConfig, RobotConfig
 from study.robot.controller import AHEAD, HeadGeometry, HeadTracker, TargetSelector, aim_head
-from study.robot.pose import HEAD_CENTER_M, NECK_HEIGHT_M, pose_people
-from study.robot.scenario import ENTER, LEAVE, POINT, STAND, WAVE, PeopleTrack, spot
+from study.robot.scenario import spot
 from study.robot.scene import HeadLimits, Scene
 from study.robot.stage import Predictor, people_in_slots, render_video
 from study.robot.tracks import SlotTracker, TrackedPerson, TrackFrame, TrackSource

@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from study.people.track import CONVERSE, CROSS_ARMS, ENTER, LEAVE, MOVE, POINT, WAVE, PeopleTrack
 from study.robot.config import NoiseConfig, PerceptionConfig
-from study.robot.scenario import CONVERSE, CROSS_ARMS, ENTER, LEAVE, MOVE, POINT, WAVE, PeopleTrack
 from study.schedule import SCREEN_FEATURES, VR_FEATURES
 
 LAYOUT_FEATURES = {"screen": SCREEN_FEATURES, "vr": VR_FEATURES}

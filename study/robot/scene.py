@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from study._mujoco import import_mujoco
-from study.robot.pose import PERSON_JOINTS, PersonPoses
+from study.people.figure import attach_people
+from study.people.pose import PERSON_JOINTS, PersonPoses
 
 ASSETS = files("study.robot") / "assets"
 """The folder of the MJCF files."""
@@ -31,7 +32,7 @@ SPEECH_ALPHA = 0.92
 
 
 def asset_path(name: str) -> Path:
-    """The path of one of the package's MJCF files (``nao.xml``, ``scene.xml``, ``person.xml``)."""
+    """The path of one of the robot's MJCF files (``nao.xml``, ``scene.xml``)."""
     with as_file(ASSETS / name) as path:
         return Path(path)
 
@@ -40,28 +41,6 @@ def load_nao():
     """The robot alone (``nao.xml``), as a ``mujoco.MjModel``."""
     mujoco = import_mujoco()
     return mujoco.MjModel.from_xml_path(str(asset_path("nao.xml")))
-
-
-def attach_people(spec, people: list[str] | tuple[str, ...], shirts: list | tuple | None = None) -> None:
-    """Add one figure (assets/person.xml) per person to a ``mujoco.MjSpec``, in place.
-
-    Parameters
-    ----------
-    spec : mujoco.MjSpec
-        Any scene: the robot's (:func:`build_scene`) or the stimuli's (:mod:`study.stimuli.scene`).
-    people : sequence of str
-        Person names; each figure's elements are prefixed ``<name>/``.
-    shirts : sequence of RGB triples, optional
-        One shirt colour per person (default :data:`SHIRT_RGB`).
-    """
-    mujoco = import_mujoco()
-    shirts = list(shirts) if shirts is not None else [None] * len(people)
-    for k, name in enumerate(people):
-        # attach_body moves the body out of its spec, so every person gets a fresh copy.
-        person = mujoco.MjSpec.from_file(str(asset_path("person.xml")))
-        spec.worldbody.add_frame().attach_body(person.body("person"), f"{name}/", "")
-        rgb = shirts[k] if k < len(shirts) and shirts[k] is not None else SHIRT_RGB[k % len(SHIRT_RGB)]
-        spec.material(f"{name}/shirt").rgba = [*rgb, 1.0]
 
 
 def build_scene(people: list[str] | tuple[str, ...] = (), shirts: list | tuple | None = None):
@@ -80,7 +59,9 @@ def build_scene(people: list[str] | tuple[str, ...] = (), shirts: list | tuple |
     """
     mujoco = import_mujoco()
     spec = mujoco.MjSpec.from_file(str(asset_path("scene.xml")))
-    attach_people(spec, people, shirts)
+    chosen = list(shirts) if shirts is not None else []
+    chosen += [None] * (len(people) - len(chosen))
+    attach_people(spec, people, [rgb or SHIRT_RGB[k % len(SHIRT_RGB)] for k, rgb in enumerate(chosen)])
     return spec.compile()
 
 

@@ -40,6 +40,8 @@ import pandas as pd
 from study._mujoco import backend_in_use
 from study.context import StageContext
 from study.errors import DataError
+from study.people.pose import PersonPoses, pose_people
+from study.people.track import ACTION_NAMES, PeopleTrack
 from study.progress import Progress
 from study.robot.awareness import awareness_targets, stimuli
 from study.robot.config import PerceptionConfig, RobotConfig
@@ -55,9 +57,8 @@ from study.robot.files import (
 )
 from study.robot.naoqi import angle_interpolation, write_trajectory
 from study.robot.perception import LAYOUT_FEATURES, perceive, tracked
-from study.robot.pose import PersonPoses, pose_people
 from study.robot.render import FrameRenderer, VideoWriter
-from study.robot.scenario import ACTION_NAMES, PeopleTrack, simulate_people
+from study.robot.scenario import simulate_people
 from study.robot.scene import COLOUR_NAMES, SHIRT_RGB, Scene
 from study.seeds import make_rng
 from study.train.files import load_predictor, predictor_file

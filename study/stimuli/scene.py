@@ -1,9 +1,9 @@
 """A schedule as a posed MuJoCo scene: the people of the clip where the schedule puts them.
 
 :func:`people_track` turns a :class:`~study.schedule.Schedule` into the robot stage's
-:class:`~study.robot.scenario.PeopleTrack` (one row per clip frame), so that the same
-posing (:func:`study.robot.pose.pose_people`) and the same figure
-(``study/robot/assets/person.xml``) animate both the evaluation videos and the stimuli.
+:class:`~study.people.track.PeopleTrack` (one row per clip frame), so that the same
+posing (:func:`study.people.pose.pose_people`) and the same figure
+(``study/people/assets/person.xml``) animate both the evaluation videos and the stimuli.
 :class:`StimulusScene` compiles the room (``assets/stage.xml``) with one identical figure
 per person and, for the screen clip, the stationary box, and poses it frame by frame.
 
@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 
 from study._mujoco import import_mujoco
-from study.robot.pose import PERSON_JOINTS, PersonPoses, pose_people
-from study.robot.scenario import CONVERSE, CROSS_ARMS, ENTER, LEAVE, MOVE, POINT, STAND, WAVE, PeopleTrack
-from study.robot.scene import attach_people
+from study.people.figure import attach_people
+from study.people.pose import PERSON_JOINTS, PersonPoses, pose_people
+from study.people.track import CONVERSE, CROSS_ARMS, ENTER, LEAVE, MOVE, POINT, STAND, WAVE, PeopleTrack
 from study.schedule.model import Schedule
 
 ASSETS = files("study.stimuli") / "assets"

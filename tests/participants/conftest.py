@@ -6,9 +6,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from study.participants.targets import TargetTracks
 from study.schedule import ScreenScheduleConfig, VRScheduleConfig, build_schedule
 from study.schedule.model import SCREEN_FEATURES, SCREEN_TARGETS, Schedule
+from study.schedule.targets import TargetTracks
 
 
 @pytest.fixture(scope="session")

@@ -13,7 +13,7 @@ from study.participants import (
     oracle_ceiling,
     target_tracks,
 )
-from study.participants.targets import TargetTracks
+from study.schedule.targets import TargetTracks
 
 
 def test_a_walking_person_is_labelled_while_the_gaze_is_on_their_moving_box(box_schedule):

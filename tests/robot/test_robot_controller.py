@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from study.people.pose import pose_people
 from study.robot.config import ControllerConfig, RobotConfig
 from study.robot.controller import AHEAD, HeadGeometry, aim_head, select_targets, track_head
-from study.robot.pose import pose_people
 from study.robot.scenario import simulate_people
 from study.robot.scene import Scene
 from study.robot.stage import drive_gaze

@@ -13,12 +13,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from study.people.pose import pose_people
+from study.people.track import ENTER, LEAVE, MOVE
 from study.protocol import load_protocol
 from study.robot.config import PerceptionConfig, default_scenario
 from study.robot.controller import AHEAD, HeadGeometry, aim_head
 from study.robot.perception import tracked
-from study.robot.pose import pose_people
-from study.robot.scenario import ENTER, LEAVE, MOVE, simulate_people
+from study.robot.scenario import simulate_people
 from study.robot.scene import Scene
 from study.robot.stage import VideoFrames, drive_awareness, drive_gaze
 from study.schedule import SCREEN_FEATURES, SCREEN_TARGETS, VR_FEATURES, VR_TARGETS

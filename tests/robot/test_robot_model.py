@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from study._mujoco import import_mujoco
+from study.people.figure import person_path
 from study.robot.scene import asset_path, build_scene, head_limits, load_nao
 
 mujoco = import_mujoco()  # with the OpenGL backend study._mujoco chooses, as the stage renders
@@ -47,8 +48,11 @@ def test_nao_proportions():
 
 
 def test_model_files_use_default_classes():
-    for name, classes in (("nao.xml", {"nao", "head_yaw", "head_pitch"}), ("person.xml", {"person", "skin", "abduct"})):
-        root = ET.parse(asset_path(name)).getroot()
+    for path, classes in (
+        (asset_path("nao.xml"), {"nao", "head_yaw", "head_pitch"}),
+        (person_path(), {"person", "skin", "abduct"}),
+    ):
+        root = ET.parse(path).getroot()
         declared = {element.get("class") for element in root.iter("default")}
         assert classes <= declared
         # Joints of the body tree take their axis and range from classes, not repeated attributes.

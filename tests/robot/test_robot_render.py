@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from study._mujoco import backend_in_use
+from study.people.pose import pose_people
 from study.robot.config import VideoConfig, default_scenario
-from study.robot.pose import pose_people
 from study.robot.render import FrameRenderer, VideoWriter, read_video_info
 from study.robot.scenario import simulate_people
 from study.robot.scene import Scene

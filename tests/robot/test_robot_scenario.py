@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
+from study.people.pose import PERSON_JOINTS, pose_people
+from study.people.track import CROSS_ARMS, ENTER, LEAVE, MOVE, POINT, STAND, WAVE
 from study.robot.config import RobotConfig, ScenarioConfig, default_scenario
-from study.robot.pose import PERSON_JOINTS, pose_people
-from study.robot.scenario import CROSS_ARMS, ENTER, LEAVE, MOVE, POINT, STAND, WAVE, simulate_people
+from study.robot.scenario import simulate_people
 
 
 def _scenario(*people: dict, **extra) -> ScenarioConfig:

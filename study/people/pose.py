@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from study.robot.scenario import CROSS_ARMS, POINT, WAVE, PeopleTrack
+from study.people.track import CROSS_ARMS, POINT, WAVE, PeopleTrack
 
 PERSON_JOINTS = (
     "neck_yaw",
