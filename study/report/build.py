@@ -25,6 +25,7 @@ from study.analysis.plan import AnalysisPlan, load_plan
 from study.participants.config import ExperimentParticipants
 from study.report.config import ReportConfig
 from study.report.eyetracking import add_eyetracking
+from study.report.figure7 import add_figure7
 from study.report.files import INDEX
 from study.report.respondents import add_respondent_flow
 from study.report.results import analysis_section
@@ -174,7 +175,9 @@ def _sections(
     participants = participants_section(inputs["participants"], config, tables)
     sections.append(participants)
     add_eyetracking(participants, inputs["participants"], config, tables, assets)
-    sections.append(models_section(inputs["train"], config, tables, assets, participants.origin))
+    models = models_section(inputs["train"], config, tables, assets, participants.origin)
+    add_figure7(models, inputs, config, assets)
+    sections.append(models)
     sections.append(robot_section(inputs["robot"], config, assets, summaries.get("robot", "")))
     survey = survey_section(inputs["survey"], config, tables)
     add_respondent_flow(survey, inputs["survey"], inputs["analysis"], tables)

@@ -8,9 +8,9 @@ shows could have changed, and it never needs the protocol object itself.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, NonNegativeFloat
 
 from study._config import StrictModel
 from study.analysis.config import AnalysisConfig
@@ -22,6 +22,22 @@ from study.survey.config import SurveyConfig
 from study.train.config import TrainConfig
 
 
+class Figure7Options(StrictModel):
+    """The protocol's ``report.figure7``: which held-out moments the paper's Figure 7 shows."""
+
+    moments: Annotated[int, Field(ge=0, le=12)] = Field(
+        2,
+        description="Moments per experiment, chosen from the best network's held-out test windows: predicted "
+        "correctly, most participants agreeing, from different situations (the paper shows 2; 0 leaves the "
+        "figure out).",
+    )
+    times: dict[Literal["screen", "vr"], list[NonNegativeFloat]] = Field(
+        default_factory=dict,
+        description="Explicit times in seconds per experiment instead (the paper's: screen [22, 113], vr [68, 340]); "
+        "each shows the held-out window nearest to it, correct or not.",
+    )
+
+
 class ReportOptions(StrictModel):
     """The protocol's ``report`` section: what the report shows."""
 
@@ -30,6 +46,11 @@ class ReportOptions(StrictModel):
         "ci95",
         description="Error bars of the questionnaire point plots: the 95% confidence interval of the mean "
         "(t-based, the default), the standard error, or the standard deviation (as Table 2 reports).",
+    )
+    figure7: Figure7Options = Field(
+        default_factory=Figure7Options,
+        description="The paper's Figure 7: frames of the clip with the participants' gaze (red circles) and the "
+        "best network's choice (a white star), on held-out test windows only.",
     )
 
 

@@ -61,6 +61,8 @@ class Section:
     beyond_paper: list[Table] = field(default_factory=list)
     beyond_figures: list[dict[str, str]] = field(default_factory=list)
     absent: list[str] = field(default_factory=list)
+    figure7: list[dict[str, str]] = field(default_factory=list)
+    figure7_notes: list[str] = field(default_factory=list)
 
     @property
     def origin_text(self) -> str:
