@@ -1,0 +1,757 @@
+"""Panoramas of the stimuli scene, and the clip files they are encoded into.
+
+The clips are not pinhole pictures: the screen clip is the schedule's own camera, linear in
+the angle over 160 degrees (:class:`Cylindrical`), and the VR clip is the whole sphere
+(:class:`Equirectangular`). MuJoCo renders pinholes only, so a panorama is put together from
+a few fixed pinhole *views* at the viewer's eye (:func:`add_view_cameras`), each rendered at
+least at the output's pixel density, and a lookup table, computed once, that takes every
+output pixel from the view that sees its direction most centrally (nearest sample:
+:class:`PanoramaRenderer`). The views share the eye, so nothing is hidden in one and seen in
+another; their seams do not show.
+
+World conventions: the eye at ``eye_m``, looking along +x, y to the viewer's left, z up;
+angles positive to the viewer's right, so a point at angle theta and floor distance d is at
+``(d cos theta, -d sin theta, 0)``.
+
+:class:`ClipWriter` encodes frames (and a WAV) into an H.264/AAC MP4; :func:`read_clip_info`
+and :func:`read_frame` read one back with the ffmpeg of imageio-ffmpeg (there is no ffprobe).
+
+OpenGL contexts are closed explicitly (``close()`` or a ``with`` block) and may only be used
+from the thread that made them (OSMesa).
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import re
+import subprocess
+import threading
+from dataclasses import dataclass, replace
+from fractions import Fraction
+from pathlib import Path
+
+import imageio_ffmpeg
+import numpy as np
+
+from study._mujoco import import_mujoco
+from study.errors import DataError, StudyError
+from study.stimuli.spherical import top_level_boxes
+
+VIEW_MARGIN_PX = 2
+"""Pixels each view reaches past the part of the output it serves, so that no lookup falls off it."""
+
+CYLINDER_VIEW_DEG = 40.0
+"""Widest azimuth one pinhole view of a cylindrical panorama serves (the screen's 160 degrees: 4 views).
+
+Fewer, wider views cost more pixels (a pinhole stretches towards its edges, and must reach the
+panorama's top and bottom there); more views cost more per-view work. Measured with
+benchmarks/stimuli_render.py.
+"""
+
+QUEUE_FRAMES = 4
+"""Frames that may wait for the encoder (a 2880 x 1440 frame is 12 MB)."""
+
+AUDIO_RATE_HZ = 48_000
+AUDIO_BITRATE = "160k"
+
+
+# ------------------------------------------------------------------ projections
+
+
+def _offsets(points_m, eye_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    offset = np.asarray(points_m, dtype=np.float64) - np.asarray(eye_m, dtype=np.float64)
+    if offset.shape[-1:] != (3,):
+        raise ValueError(f"points must have a last axis of 3 (x, y, z), got shape {offset.shape}")
+    return offset[..., 0], offset[..., 1], offset[..., 2]
+
+
+@dataclass(frozen=True)
+class Cylindrical:
+    """The screen clip's camera: linear in the azimuth, a pinhole in height (the schedule's).
+
+    ``x = W/2 + theta * W / field_of_view_deg`` for azimuth theta (degrees, positive to the
+    viewer's right) and ``y = H/2 - focal_px * (z - eye_z) / rho`` for a point ``rho`` metres
+    away horizontally: :func:`study.schedule.screen.project_to_screen`'s camera, so a person's
+    feet at distance d are at ``y = H/2 + focal_px * eye_z / d``. Pixel coordinates are
+    continuous, origin at the top left corner of the frame; pixel (i, j) covers
+    ``[i, i+1) x [j, j+1)``.
+
+    Examples
+    --------
+    >>> camera = Cylindrical(1920, 1080, 160.0, 600.0)
+    >>> x, y = camera.project([1.5 * np.cos(np.radians(30)), -1.5 * np.sin(np.radians(30)), 0.0], [0, 0, 1.2])
+    >>> round(float(x), 6), round(float(y), 6)
+    (1320.0, 1020.0)
+    """
+
+    width_px: int
+    height_px: int
+    field_of_view_deg: float
+    focal_px: float
+
+    @classmethod
+    def from_schedule(cls, config) -> Cylindrical:
+        """The camera of a :class:`~study.schedule.config.ScreenScheduleConfig` (its frame, angle and focal)."""
+        return cls(config.frame_width_px, config.frame_height_px, config.field_of_view_deg, config.focal_px)
+
+    def scaled(self, width_px: int, height_px: int) -> Cylindrical:
+        """The same camera at another video size: every pixel coordinate scales by the size ratio.
+
+        Examples
+        --------
+        >>> Cylindrical(1920, 1080, 160.0, 600.0).scaled(960, 540)
+        Cylindrical(width_px=960, height_px=540, field_of_view_deg=160.0, focal_px=300.0)
+        """
+        return replace(
+            self, width_px=width_px, height_px=height_px, focal_px=self.focal_px * height_px / self.height_px
+        )
+
+    def project(self, points_m, eye_m) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates (x, y) of world points (..., 3) seen from ``eye_m``."""
+        dx, dy, dz = _offsets(points_m, eye_m)
+        theta_deg = np.degrees(np.arctan2(-dy, dx))
+        x = self.width_px / 2 + theta_deg * self.width_px / self.field_of_view_deg
+        y = self.height_px / 2 - self.focal_px * dz / np.hypot(dx, dy)
+        return x, y
+
+    def direction(self, x_px, y_px) -> np.ndarray:
+        """Unit world directions (..., 3) of pixel coordinates; the inverse of :meth:`project`."""
+        theta = np.radians(
+            (np.asarray(x_px, dtype=np.float64) - self.width_px / 2) * self.field_of_view_deg / self.width_px
+        )
+        rise = (self.height_px / 2 - np.asarray(y_px, dtype=np.float64)) / self.focal_px
+        vector = np.stack(np.broadcast_arrays(np.cos(theta), -np.sin(theta), rise), axis=-1)
+        return vector / np.linalg.norm(vector, axis=-1, keepdims=True)
+
+
+@dataclass(frozen=True)
+class Equirectangular:
+    """The VR clip's projection: the whole sphere, 360 x 180 degrees, height = width / 2.
+
+    ``x = W/2 + yaw * W / 360`` (yaw positive to the viewer's right, 0 straight ahead along +x:
+    the middle of the picture is where a headset player starts) and
+    ``y = H/2 - elevation * H / 180``.
+
+    Examples
+    --------
+    >>> x, y = Equirectangular(2880).project([-1.0, 0.0, 1.2], [0, 0, 1.2])  # straight behind
+    >>> float(abs(x - 1440)), float(y)
+    (1440.0, 720.0)
+    """
+
+    width_px: int
+
+    @property
+    def height_px(self) -> int:
+        return self.width_px // 2
+
+    def project(self, points_m, eye_m) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates (x, y) of world points (..., 3) seen from ``eye_m``; yaw 180 is at x = 0 or W."""
+        dx, dy, dz = _offsets(points_m, eye_m)
+        yaw_deg = np.degrees(np.arctan2(-dy, dx))
+        elevation_deg = np.degrees(np.arctan2(dz, np.hypot(dx, dy)))
+        x = self.width_px / 2 + yaw_deg * self.width_px / 360
+        y = self.height_px / 2 - elevation_deg * self.height_px / 180
+        return x, y
+
+    def direction(self, x_px, y_px) -> np.ndarray:
+        """Unit world directions (..., 3) of pixel coordinates; the inverse of :meth:`project`."""
+        yaw = np.radians((np.asarray(x_px, dtype=np.float64) - self.width_px / 2) * 360 / self.width_px)
+        elevation = np.radians((self.height_px / 2 - np.asarray(y_px, dtype=np.float64)) * 180 / self.height_px)
+        yaw, elevation = np.broadcast_arrays(yaw, elevation)
+        return np.stack([np.cos(elevation) * np.cos(yaw), -np.cos(elevation) * np.sin(yaw), np.sin(elevation)], -1)
+
+
+Projection = Cylindrical | Equirectangular
+
+
+# ------------------------------------------------------------------ views
+
+
+@dataclass(frozen=True)
+class View:
+    """One pinhole view of a panorama: its axes in the world, its size and focal length in pixels.
+
+    ``forward`` is where it looks, ``right`` and ``up`` the directions of its image's x and -y.
+    """
+
+    name: str
+    forward: tuple[float, float, float]
+    right: tuple[float, float, float]
+    up: tuple[float, float, float]
+    width_px: int
+    height_px: int
+    focal_px: float
+
+    @property
+    def fovy_deg(self) -> float:
+        """MuJoCo's vertical field of view for this size and focal length."""
+        return math.degrees(2 * math.atan(self.height_px / 2 / self.focal_px))
+
+    def project(self, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Image coordinates (u, v; origin top left) of world directions, and their depth along ``forward``."""
+        depth = directions @ np.asarray(self.forward)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = self.width_px / 2 + self.focal_px * (directions @ np.asarray(self.right)) / depth
+            v = self.height_px / 2 - self.focal_px * (directions @ np.asarray(self.up)) / depth
+        return u, v, depth
+
+
+def _horizontal_axes(yaw_deg: float):
+    yaw = math.radians(yaw_deg)
+    forward = (math.cos(yaw), -math.sin(yaw), 0.0)
+    right = (-math.sin(yaw), -math.cos(yaw), 0.0)
+    return forward, right, (0.0, 0.0, 1.0)
+
+
+def plan_views(projection: Projection, margin_px: int = VIEW_MARGIN_PX) -> tuple[View, ...]:
+    """The pinhole views that cover ``projection``'s every pixel, each at least at its pixel density.
+
+    Cylindrical: ``ceil(field_of_view_deg / CYLINDER_VIEW_DEG)`` level views side by side, each as
+    tall as the panorama's top and bottom rows need at its edges; the focal length is the larger
+    of the panorama's horizontal density (pixels per radian of azimuth) and its ``focal_px``.
+    Equirectangular: a cube map, six 90-degree faces (+ margin) of focal length ``W / 2 pi``, the
+    panorama's density along its rows and columns at the horizon. (Away from the horizon an
+    equirectangular row holds more pixels than the angle it spans needs; those repeat samples.)
+
+    Examples
+    --------
+    >>> [(v.name, v.width_px, v.height_px) for v in plan_views(Cylindrical(1920, 1080, 160.0, 600.0))][:2]
+    [('0', 505, 1322), ('1', 505, 1322)]
+    >>> {(v.width_px, v.height_px) for v in plan_views(Equirectangular(2880))}
+    {(922, 922)}
+    """
+    if isinstance(projection, Cylindrical):
+        fov = projection.field_of_view_deg
+        n = max(1, math.ceil(fov / CYLINDER_VIEW_DEG - 1e-9))
+        density = projection.width_px / math.radians(fov)
+        focal = max(density, projection.focal_px)
+        half = math.radians(fov / n / 2) + margin_px / density
+        if half >= math.radians(80):
+            raise StudyError(f"a cylindrical view of {math.degrees(2 * half):.0f} degrees is too wide for a pinhole")
+        rise = (projection.height_px / 2 + margin_px) / projection.focal_px  # top row's dz / rho
+        width = 2 * math.ceil(focal * math.tan(half))
+        height = 2 * math.ceil(focal * rise / math.cos(half))
+        if height / 2 / focal > math.tan(math.radians(75)):
+            raise StudyError(
+                f"a cylindrical panorama of {projection.height_px} px with focal_px {projection.focal_px} "
+                "reaches too far up and down for pinhole views"
+            )
+        views = []
+        for k in range(n):
+            forward, right, up = _horizontal_axes(-fov / 2 + (k + 0.5) * fov / n)
+            views.append(View(str(k), forward, right, up, width, height, focal))
+        return tuple(views)
+    if isinstance(projection, Equirectangular):
+        focal = projection.width_px / (2 * math.pi)
+        size = 2 * math.ceil(focal + margin_px)
+        views = [View(name, *_horizontal_axes(yaw), size, size, focal) for name, yaw in CUBE_YAWS.items()]
+        views.append(View("up", (0.0, 0.0, 1.0), (0.0, -1.0, 0.0), (-1.0, 0.0, 0.0), size, size, focal))
+        views.append(View("down", (0.0, 0.0, -1.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0), size, size, focal))
+        return tuple(views)
+    raise TypeError(f"not a projection: {projection!r}")
+
+
+CUBE_YAWS = {"front": 0.0, "right": 90.0, "back": 180.0, "left": -90.0}
+
+
+def add_view_cameras(spec, projection: Projection, eye_m, prefix: str = "view") -> None:
+    """Add the fixed cameras a panorama needs to a ``mujoco.MjSpec``, before it is compiled.
+
+    Parameters
+    ----------
+    spec : mujoco.MjSpec
+    projection : Cylindrical or Equirectangular
+    eye_m : sequence of 3 floats
+        The viewer's eye in world coordinates.
+    prefix : str
+        The cameras are named ``<prefix>_<view>`` (:func:`plan_views`); :class:`PanoramaRenderer`
+        finds them by the same prefix.
+
+    Examples
+    --------
+    >>> mujoco = import_mujoco()
+    >>> spec = mujoco.MjSpec.from_string("<mujoco><worldbody/></mujoco>")
+    >>> add_view_cameras(spec, Equirectangular(64), [0, 0, 1.2])
+    >>> [spec.compile().camera(k).name for k in range(6)]
+    ['view_front', 'view_right', 'view_back', 'view_left', 'view_up', 'view_down']
+    """
+    eye = [float(c) for c in eye_m]
+    for view in plan_views(projection):
+        spec.worldbody.add_camera(
+            name=f"{prefix}_{view.name}", pos=eye, xyaxes=[*view.right, *view.up], fovy=view.fovy_deg
+        )
+
+
+# ------------------------------------------------------------------ the panorama renderer
+
+
+class _Group:
+    """The views of one size: one OpenGL context, its MuJoCo render context and scene."""
+
+    def __init__(self, model, width: int, height: int, multisamples: int, shadows: bool) -> None:
+        mujoco = import_mujoco()
+        self.width, self.height = width, height
+        # MuJoCo sizes (and multisamples) its offscreen buffer from the model when the context is made;
+        # a buffer larger than the views would cost time on every render (OSMesa).
+        model.vis.global_.offwidth = width
+        model.vis.global_.offheight = height
+        model.vis.quality.offsamples = multisamples
+        self.gl = mujoco.GLContext(width, height)
+        self.gl.make_current()
+        self.context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_50)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.context)
+        self.scene = mujoco.MjvScene(model, maxgeom=10_000)
+        self.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
+        self.rect = mujoco.MjrRect(0, 0, width, height)
+        self.cameras: list[int] = []
+        self.buffers: list[np.ndarray] = []
+
+    def close(self) -> None:
+        if self.gl is not None:
+            self.gl.make_current()
+            self.context.free()
+            self.gl.free()
+            self.gl = None
+
+
+class PanoramaRenderer:
+    """Render the current state of a model as a panorama, from the views of :func:`add_view_cameras`.
+
+    Every view is rendered (one OpenGL context per view size) and the panorama taken from them
+    through a lookup table computed here once: each output pixel is the view pixel its centre's
+    direction falls in, in the view that sees the direction most centrally.
+
+    Parameters
+    ----------
+    model, data : mujoco.MjModel, mujoco.MjData
+        A model compiled after :func:`add_view_cameras` with the same ``projection`` and
+        ``prefix``. The caller poses ``data`` and runs ``mj_kinematics`` before each
+        :meth:`render`.
+    projection : Cylindrical or Equirectangular
+    prefix : str
+    multisamples : int
+        Multisample anti-aliasing of each view (0: none, the stage's; MuJoCo's default is 4).
+    shadows : bool
+
+    Examples
+    --------
+    >>> with PanoramaRenderer(model, data, Equirectangular(2880)) as renderer:  # doctest: +SKIP
+    ...     frame = renderer.render()  # (1440, 2880, 3) uint8
+    """
+
+    def __init__(
+        self,
+        model,
+        data,
+        projection: Projection,
+        *,
+        prefix: str = "view",
+        multisamples: int = 0,
+        shadows: bool = False,
+    ) -> None:
+        mujoco = import_mujoco()
+        self._mujoco = mujoco
+        self.model, self.data, self.projection = model, data, projection
+        self.views = plan_views(projection)
+        cameras = []
+        for view in self.views:
+            name = f"{prefix}_{view.name}"
+            camera = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, name)
+            if camera < 0:
+                raise StudyError(f"the model has no camera {name!r}: call add_view_cameras before compiling it")
+            axes = model.cam_mat0[camera].reshape(3, 3)  # columns: the camera's x, y, z (it looks along -z)
+            planned = np.array([view.right, view.up, np.negative(view.forward)]).T
+            if abs(model.cam_fovy[camera] - view.fovy_deg) > 1e-6 or np.abs(axes - planned).max() > 1e-6:
+                raise StudyError(f"camera {name!r} was made for another projection: add_view_cameras with this one")
+            cameras.append(camera)
+        self.eye_m = model.cam_pos[cameras[0]].copy()
+        if np.abs(model.cam_pos[cameras] - self.eye_m).max() > 1e-9 or (model.cam_bodyid[cameras] != 0).any():
+            raise StudyError(f"the {prefix!r} cameras must all sit at one eye, fixed in the world")
+        # Every view's pixels, concatenated: the lookup table indexes them as one array.
+        sizes = [view.width_px * view.height_px for view in self.views]
+        self._pixels = np.empty((sum(sizes), 3), dtype=np.uint8)
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+        self._groups: list[_Group] = []
+        saved = (model.vis.global_.offwidth, model.vis.global_.offheight)
+        try:
+            by_size: dict[tuple[int, int], _Group] = {}
+            for view, camera, start, size in zip(self.views, cameras, starts, sizes, strict=True):
+                key = (view.width_px, view.height_px)
+                if key not in by_size:
+                    by_size[key] = _Group(model, *key, multisamples, shadows)
+                    self._groups.append(by_size[key])
+                group = by_size[key]
+                group.cameras.append(camera)
+                group.buffers.append(self._pixels[start : start + size].reshape(view.height_px, view.width_px, 3))
+        except BaseException:
+            self.close()
+            raise
+        finally:
+            model.vis.global_.offwidth = max(saved[0], *(g.width for g in self._groups))
+            model.vis.global_.offheight = max(saved[1], *(g.height for g in self._groups))
+        self._camera = mujoco.MjvCamera()
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._option = mujoco.MjvOption()
+        self._table = _lookup_table(projection, self.views, starts)
+        self._frame = np.empty((projection.height_px, projection.width_px, 3), dtype=np.uint8)
+
+    def render(self) -> np.ndarray:
+        """The panorama of the current ``data``: (height, width, 3) uint8, reused by the next call."""
+        mujoco = self._mujoco
+        if not self._groups:
+            raise RuntimeError("PanoramaRenderer.render called after close")
+        # Cameras and lights get their world poses in mj_camlight, which mj_kinematics alone skips.
+        mujoco.mj_camlight(self.model, self.data)
+        camera = self._camera
+        for group in self._groups:
+            group.gl.make_current()
+            for k, (camera_id, buffer) in enumerate(zip(group.cameras, group.buffers, strict=True)):
+                camera.fixedcamid = camera_id
+                if k == 0:  # the geoms once per scene; each further view moves the camera only
+                    mujoco.mjv_updateScene(
+                        self.model, self.data, self._option, None, camera, mujoco.mjtCatBit.mjCAT_ALL, group.scene
+                    )
+                    self._aim_headlight(group.scene)
+                else:
+                    mujoco.mjv_updateCamera(self.model, self.data, camera, group.scene)
+                mujoco.mjr_render(group.rect, group.scene, group.context)
+                # Rows bottom-up, as OpenGL reads them: the lookup table knows.
+                mujoco.mjr_readPixels(buffer, None, group.rect, group.context)
+        np.take(self._pixels.view("V3").reshape(-1), self._table, out=self._frame.view("V3").reshape(-1))
+        return self._frame
+
+    def _aim_headlight(self, scene) -> None:
+        # MuJoCo's headlight is a directional light along the camera's view, fixed in the world
+        # when the scene is updated; left so, each view would light a surface differently and
+        # the seams would show. It shines straight ahead (+x) from the eye in every view instead:
+        # the light a single camera looking ahead would give.
+        for k in range(scene.nlight):
+            light = scene.lights[k]
+            if light.headlight:
+                light.pos[:] = self.eye_m
+                light.dir[:] = (1.0, 0.0, 0.0)
+
+    def close(self) -> None:
+        """Free the OpenGL contexts (idempotent)."""
+        while self._groups:
+            self._groups.pop().close()
+
+    def __enter__(self) -> PanoramaRenderer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def view_samples(projection: Projection, views, rows: range | None = None):
+    """Where each output pixel's centre falls among the views: (view index, u, v), each of shape (rows, width).
+
+    The view is the one whose axis is closest to the pixel's direction; (u, v) are that view's
+    continuous image coordinates (origin top left), so the pixel's sample is
+    ``(floor(u), floor(v))``.
+    """
+    rows = range(projection.height_px) if rows is None else rows
+    xs = np.arange(projection.width_px) + 0.5
+    ys = np.arange(rows.start, rows.stop) + 0.5
+    directions = projection.direction(xs[None, :], ys[:, None])
+    forwards = np.array([view.forward for view in views])
+    best = np.argmax(directions @ forwards.T, axis=-1)
+    u = np.empty(best.shape)
+    v = np.empty(best.shape)
+    for k, view in enumerate(views):
+        mine = best == k
+        u[mine], v[mine], _ = view.project(directions[mine])
+    return best, u, v
+
+
+def _lookup_table(projection: Projection, views, starts) -> np.ndarray:
+    """For each output pixel (row-major), the index of its sample among all views' pixels (rows bottom-up)."""
+    width, height = projection.width_px, projection.height_px
+    widths = np.array([view.width_px for view in views])
+    heights = np.array([view.height_px for view in views])
+    table = np.empty(height * width, dtype=np.intp)
+    rows_per_chunk = max(1, 500_000 // width)
+    for top in range(0, height, rows_per_chunk):
+        best, u, v = view_samples(projection, views, range(top, min(height, top + rows_per_chunk)))
+        column, row = np.floor(u).astype(np.intp), np.floor(v).astype(np.intp)
+        w, h = widths[best], heights[best]
+        if (column < 0).any() or (column >= w).any() or (row < 0).any() or (row >= h).any():
+            raise RuntimeError("the views do not cover the panorama")  # a bug in plan_views
+        table[top * width : top * width + best.size] = (starts[best] + (h - 1 - row) * w + column).reshape(-1)
+    return table
+
+
+# ------------------------------------------------------------------ writing clips
+
+
+class ClipWriter:
+    """Encode RGB frames, and optionally a WAV, into an MP4 a lab or headset plays.
+
+    H.264 High profile, yuv420p, constant frame rate (frame k at k / fps: frames are never
+    dropped or repeated), the index in front (``+faststart``), no metadata and bit-exact
+    muxing (the same frames give the same bytes); with ``audio_wav`` its samples as AAC
+    (ffmpeg's own encoder, 160 kb/s, 48 kHz). Frames go to ffmpeg from a background thread
+    through a short queue, so that rendering and encoding overlap (as
+    :class:`study.robot.render.VideoWriter`).
+
+    Parameters
+    ----------
+    path : Path
+        The MP4 to write (overwritten).
+    width_px, height_px : int
+        Even frame sizes (4:2:0 chroma).
+    fps : int or float
+    audio_wav : Path, optional
+        48 kHz stereo, as long as the clip (the caller makes it so).
+    crf : int
+    preset : str
+        x264's quality and speed.
+    threads : int, optional
+        x264's threads (default: x264's choice, 1.5 per core).
+
+    Examples
+    --------
+    >>> with ClipWriter(tmp / "clip.mp4", 320, 240, 24) as writer:  # doctest: +SKIP
+    ...     for frame in frames:
+    ...         writer.write(frame)
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        width_px: int,
+        height_px: int,
+        fps: float,
+        *,
+        audio_wav: Path | None = None,
+        crf: int = 20,
+        preset: str = "veryfast",
+        threads: int | None = None,
+    ) -> None:
+        if width_px % 2 or height_px % 2 or width_px < 2 or height_px < 2:
+            raise StudyError(f"clip size must be even (4:2:0 chroma), got {width_px} x {height_px}")
+        self.path = Path(path)
+        self.width_px, self.height_px, self.fps = width_px, height_px, fps
+        self.frames = 0
+        rate = str(Fraction(fps).limit_denominator(1001))
+        video = [
+            "-c:v",
+            "libx264",
+            "-profile:v",
+            "high",
+            "-preset",
+            preset,
+            "-crf",
+            str(crf),
+            "-fps_mode",
+            "cfr",
+            "-r",
+            rate,
+        ]
+        if threads is not None:
+            video += ["-threads", str(threads)]
+        audio = []
+        if audio_wav is not None:
+            if not Path(audio_wav).is_file():
+                raise StudyError(f"{audio_wav}: no such audio file")
+            audio = ["-c:a", "aac", "-b:a", AUDIO_BITRATE, "-ar", str(AUDIO_RATE_HZ), "-flags:a", "+bitexact"]
+        self._writer = imageio_ffmpeg.write_frames(
+            str(self.path),
+            (width_px, height_px),
+            fps=Fraction(rate),
+            codec="libx264",
+            pix_fmt_in="rgb24",
+            pix_fmt_out="yuv420p",
+            quality=None,
+            macro_block_size=1,
+            ffmpeg_log_level="error",
+            audio_path=None if audio_wav is None else str(audio_wav),
+            output_params=[
+                *video,
+                *audio,
+                "-map_metadata",
+                "-1",
+                "-fflags",
+                "+bitexact",
+                "-flags:v",
+                "+bitexact",
+                "-movflags",
+                "+faststart",
+            ],
+        )
+        self._writer.send(None)  # start ffmpeg
+        self._queue: queue.Queue[np.ndarray | None] = queue.Queue(maxsize=QUEUE_FRAMES)
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._feed, name="clip-feed", daemon=True)
+        self._thread.start()
+
+    def _feed(self) -> None:
+        try:
+            while (frame := self._queue.get()) is not None:
+                self._writer.send(frame)
+        except BaseException as error:  # noqa: BLE001  (re-raised in the caller's thread)
+            self._error = error
+            while self._queue.get() is not None:  # keep the producer from blocking
+                pass
+
+    def write(self, frame: np.ndarray) -> None:
+        """Queue one RGB frame (height, width, 3) of uint8; it is copied, so the caller may reuse it."""
+        if self._writer is None:
+            raise RuntimeError("ClipWriter.write called after close")
+        if self._error is not None:
+            raise self._error
+        if frame.shape != (self.height_px, self.width_px, 3):
+            raise ValueError(f"frame of shape {frame.shape}, expected {(self.height_px, self.width_px, 3)}")
+        self._queue.put(np.array(frame, dtype=np.uint8, order="C", copy=True))
+        self.frames += 1
+
+    def close(self) -> None:
+        """Finish the file (waits for ffmpeg); re-raises an error of the encoder. Idempotent."""
+        if self._writer is None:
+            return
+        self._queue.put(None)
+        self._thread.join()
+        writer, self._writer = self._writer, None
+        if self._error is not None:
+            raise self._error
+        writer.close()
+
+    def __enter__(self) -> ClipWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+# ------------------------------------------------------------------ reading clips back
+
+
+@dataclass(frozen=True)
+class ClipInfo:
+    """What :func:`read_clip_info` finds in an MP4."""
+
+    frames: int
+    width_px: int
+    height_px: int
+    fps: float
+    duration_s: float
+    video_codec: str
+    video_profile: str | None
+    pix_fmt: str
+    audio_codec: str | None
+    audio_rate_hz: int | None
+    audio_channels: int | None
+    spherical: str | None
+    """The projection of the video's spherical metadata (``equirectangular``), None without."""
+    faststart: bool
+    """The index (moov) precedes the samples (mdat): players start before the whole file is read."""
+
+
+def _ffmpeg(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-nostdin", *args], capture_output=True, check=False
+    )
+
+
+_VIDEO = re.compile(r"Stream #0:\d+.*?: Video: (\w+)(?: \(([^)]*)\))?.*?, (\w+)(?:\([^)]*\))?, (\d+)x(\d+)")
+_FPS = re.compile(r"Stream #0:\d+.*?: Video: .*?, ([\d.]+) fps")
+_AUDIO = re.compile(r"Stream #0:\d+.*?: Audio: (\w+).*?, (\d+) Hz, ([\w.()]+)")
+_DURATION = re.compile(r"Duration: (\d+):(\d+):(\d+(?:\.\d+)?)")
+_SPHERICAL = re.compile(r"[Ss]pherical(?: Mapping)?: (\w+)")
+_CHANNELS = {"mono": 1, "stereo": 2, "2.1": 3, "quad": 4, "5.0": 5, "5.1": 6, "7.1": 8}
+
+
+def read_clip_info(path: Path) -> ClipInfo:
+    """Streams, sizes, rates, frame count, spherical metadata and box order of an MP4.
+
+    The streams come from ``ffmpeg -i``; the frames are counted by decoding the video; the
+    box order from the file's top-level MP4 boxes.
+
+    Raises
+    ------
+    DataError
+        The file is missing or holds no video stream ffmpeg can read.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(f"{path}: no such clip")
+    text = _ffmpeg("-i", str(path)).stderr.decode("utf-8", "replace")
+    video = _VIDEO.search(text)
+    if video is None:
+        raise DataError(f"{path}: no video stream ffmpeg can read")
+    fps = _FPS.search(text)
+    duration = _DURATION.search(text)
+    audio = _AUDIO.search(text)
+    spherical = _SPHERICAL.search(text)
+    counted = _ffmpeg("-i", str(path), "-map", "0:v:0", "-f", "null", "-").stderr.decode("utf-8", "replace")
+    frames = re.findall(r"frame=\s*(\d+)", counted)
+    hours, minutes, seconds = (float(g) for g in duration.groups()) if duration else (0.0, 0.0, 0.0)
+    return ClipInfo(
+        frames=int(frames[-1]) if frames else 0,
+        width_px=int(video.group(4)),
+        height_px=int(video.group(5)),
+        fps=float(fps.group(1)) if fps else 0.0,
+        duration_s=hours * 3600 + minutes * 60 + seconds,
+        video_codec=video.group(1),
+        video_profile=video.group(2),
+        pix_fmt=video.group(3),
+        audio_codec=audio.group(1) if audio else None,
+        audio_rate_hz=int(audio.group(2)) if audio else None,
+        audio_channels=_CHANNELS.get(audio.group(3)) if audio else None,
+        spherical=spherical.group(1).lower() if spherical else None,
+        faststart=_moov_first(path),
+    )
+
+
+def _moov_first(path: Path) -> bool:
+    kinds = [kind for kind, _, _ in top_level_boxes(path)]
+    return "moov" in kinds and "mdat" in kinds and kinds.index("moov") < kinds.index("mdat")
+
+
+def read_frame(path: Path, frame_index: int) -> np.ndarray:
+    """Decode frame ``frame_index`` (0-based) of a clip exactly, as (height, width, 3) uint8 RGB.
+
+    Seeks to the keyframe before it and decodes up to it (ffmpeg's accurate seek: frames
+    before the requested time are decoded and dropped), selecting the frame by its time
+    half a frame early, so rounding never picks a neighbour.
+
+    Raises
+    ------
+    DataError
+        The clip has no such frame.
+    """
+    path = Path(path)
+    info = _video_size_and_rate(path)
+    width, height, fps = info
+    start = max(0.0, (frame_index - 0.5) / fps)
+    result = _ffmpeg(
+        "-ss",
+        f"{start:.6f}",
+        "-i",
+        str(path),
+        "-map",
+        "0:v:0",
+        "-frames:v",
+        "1",
+        "-f",
+        "rawvideo",
+        "-pix_fmt",
+        "rgb24",
+        "-",
+    )
+    size = width * height * 3
+    if frame_index < 0 or len(result.stdout) < size:
+        raise DataError(f"{path}: no frame {frame_index}")
+    return np.frombuffer(result.stdout[:size], dtype=np.uint8).reshape(height, width, 3).copy()
+
+
+def _video_size_and_rate(path: Path) -> tuple[int, int, float]:
+    if not path.is_file():
+        raise DataError(f"{path}: no such clip")
+    text = _ffmpeg("-i", str(path)).stderr.decode("utf-8", "replace")
+    video, fps = _VIDEO.search(text), _FPS.search(text)
+    if video is None or fps is None:
+        raise DataError(f"{path}: no video stream ffmpeg can read")
+    return int(video.group(4)), int(video.group(5)), float(fps.group(1))
