@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from study._files import atomic_dir, check_output_dir, check_output_file
-from study.errors import DataError, ProtocolError
+from study.errors import DataError, ProtocolError, StudyError
 from study.protocol import Protocol
 from study.robot.files import BLINDING, Video, read_blinding
 from study.runner import stage_dir, stage_seed
@@ -36,6 +36,7 @@ if TYPE_CHECKING:  # starlette is imported only by the commands that build the a
 
     from study.survey.instrument import Questionnaire
     from study.survey.panels import SurveyOptions
+    from study.survey.player import PlayerFiles
     from study.survey.security import Limits
 
 __all__ = [
@@ -43,9 +44,12 @@ __all__ = [
     "build_app",
     "export_responses",
     "forget_panel_links",
+    "headset_folder",
+    "player_files",
     "import_responses",
     "open_web_store",
     "serve",
+    "vr_clip",
     "web_database",
     "withdraw_respondent",
     "write_forms",
@@ -60,6 +64,34 @@ def web_database(protocol: Protocol) -> str:
 def _videos(protocol: Protocol) -> dict[str, Video] | None:
     """The robot stage's blinded video of each survey condition, or None before it has rendered them."""
     return read_blinding(stage_dir(protocol, "robot"), protocol.survey.conditions)
+
+
+def vr_clip(protocol: Protocol) -> Path:
+    """The VR experiment's clip as the stimuli stage writes it: ``<runs>/<name>/stimuli/vr/clip.mp4``."""
+    try:
+        stimuli = stage_dir(protocol, "stimuli")
+    except StudyError:  # a runner without the stimuli stage: its folder by the runner's rule
+        stimuli = protocol.run_dir / "stimuli"
+    return stimuli / "vr" / "clip.mp4"
+
+
+def headset_folder(protocol: Protocol) -> Path:
+    """Where the VR player stores head recordings: ``<runs>/<name>/headset/``, beside the default web database.
+
+    Beside the stage folders, never inside one, so that no rerun replaces a
+    recording; ``experiments.vr.participants: {source: recorded, folder: it,
+    pattern: "*.csv"}`` reads them.
+    """
+    return protocol.run_dir / "headset"
+
+
+def player_files(protocol: Protocol) -> PlayerFiles | None:
+    """The VR player's clip and recordings folder, or None for a protocol without a VR experiment."""
+    from study.survey.player import PlayerFiles
+
+    if protocol.experiments.vr is None:
+        return None
+    return PlayerFiles(clip=vr_clip(protocol), recordings=headset_folder(protocol))
 
 
 def open_web_store(protocol: Protocol, videos: dict[str, Video] | None = None, must_exist: bool = False) -> SurveyStore:
@@ -222,6 +254,7 @@ def build_app(protocol: Protocol, token: str | None = None) -> Starlette:
         server_limits(protocol),
         export_settings(protocol),
         survey_options(protocol, store.questionnaire),
+        player_files(protocol),
     )
 
 
@@ -248,6 +281,7 @@ def serve(protocol: Protocol, host: str = "127.0.0.1", port: int = 8000) -> None
     ``survey.web.admin_token_env``; without either a random one is printed,
     on its own line, never in a URL). The server's limits are
     ``survey.web.limits``; docs/deployment.md shows it behind a TLS proxy.
+    With a VR experiment, the VR player is ``/admin/vr`` (:mod:`study.survey.player`).
     """
     from study.survey.server import run
 
@@ -263,6 +297,8 @@ def serve(protocol: Protocol, host: str = "127.0.0.1", port: int = 8000) -> None
         print(f"admin:  http://{host}:{port}/admin  (log in with this run's random token below; set", flush=True)
         print(f"        {variable} to choose one)", flush=True)
         print(f"admin token: {token}", flush=True)
+    if protocol.experiments.vr is not None:
+        print(f"VR:     http://{host}:{port}/admin/vr  (head recordings go to {headset_folder(protocol)})", flush=True)
     run(app, host, port, server_limits(protocol))
 
 

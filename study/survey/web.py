@@ -20,6 +20,8 @@ Researcher pages under ``/admin`` need the admin token, in an ``Authorization:
 Bearer <token>`` header or the cookie that the login form at ``/admin`` sets
 (never in a URL): 401 and the login form without one, 403 with a wrong one,
 429 after too many wrong ones (:class:`~study.survey.security.AdminGate`).
+The VR player (:mod:`study.survey.player`), where the app has one, is among
+them: ``/admin/vr``.
 
 Every response passes :class:`~study.survey.security.SecurityMiddleware`
 (security headers, a strict Content-Security-Policy, the origin check and
@@ -37,7 +39,6 @@ from typing import Any
 
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
-from starlette.middleware import Middleware
 from starlette.requests import Request
 from starlette.responses import FileResponse, HTMLResponse, PlainTextResponse, RedirectResponse, Response
 from starlette.routing import Route
@@ -47,8 +48,9 @@ from study.survey.export import ExportSettings, csv_text, public_table
 from study.survey.forms import render
 from study.survey.instrument import Questionnaire
 from study.survey.panels import SurveyOptions, completion_url, panel_fields, panel_link
+from study.survey.player import PlayerFiles, player_middleware, player_routes
 from study.survey.quality import failed_checks
-from study.survey.security import AdminGate, Limits, SecurityMiddleware, csp_nonce, too_many
+from study.survey.security import AdminGate, Limits, csp_nonce, too_many
 from study.survey.storage import (
     AlreadySubmitted,
     NotYet,
@@ -80,6 +82,7 @@ def create_app(
     limits: Limits | None = None,
     export: ExportSettings | None = None,
     options: SurveyOptions | None = None,
+    player: PlayerFiles | None = None,
 ) -> Starlette:
     """The survey app over ``store``.
 
@@ -98,6 +101,9 @@ def create_app(
     options : SurveyOptions, optional
         The recruitment panel, watch-to-end and the instrument's translations
         (default: none of them).
+    player : PlayerFiles, optional
+        The VR clip and the folder of head recordings: mounts the VR player
+        under ``/admin/vr`` (:mod:`study.survey.player`; default: no player).
 
     Returns
     -------
@@ -135,7 +141,10 @@ def create_app(
         Route("/admin/responses.csv", researcher.export, methods=["GET"]),
         Route("/healthz", health, methods=["GET"]),
     ]
-    return Starlette(routes=routes, lifespan=lifespan, middleware=[Middleware(SecurityMiddleware, limits=limits)])
+    if player is not None:
+        routes += player_routes(player, researcher.refused)
+    # The player's uploads have their own body limits; every other request keeps ``limits``.
+    return Starlette(routes=routes, lifespan=lifespan, middleware=[player_middleware(limits, player)])
 
 
 # ---------------------------------------------------------------- what every page shares
