@@ -22,6 +22,7 @@ from the thread that made them (OSMesa).
 
 from __future__ import annotations
 
+import ctypes
 import math
 import queue
 import re
@@ -173,7 +174,10 @@ Projection = Cylindrical | Equirectangular
 class View:
     """One pinhole view of a panorama: its axes in the world, its size and focal length in pixels.
 
-    ``forward`` is where it looks, ``right`` and ``up`` the directions of its image's x and -y.
+    ``forward`` is where it looks, ``right`` and ``up`` the directions of its image's x and -y;
+    ``focal_x_px`` and ``focal_y_px`` its focal lengths across and up (pixels need not be
+    square: a cylindrical panorama is denser across than up, and rendering its views with
+    square pixels would cost an eighth more for nothing).
     """
 
     name: str
@@ -182,19 +186,15 @@ class View:
     up: tuple[float, float, float]
     width_px: int
     height_px: int
-    focal_px: float
-
-    @property
-    def fovy_deg(self) -> float:
-        """MuJoCo's vertical field of view for this size and focal length."""
-        return math.degrees(2 * math.atan(self.height_px / 2 / self.focal_px))
+    focal_x_px: float
+    focal_y_px: float
 
     def project(self, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Image coordinates (u, v; origin top left) of world directions, and their depth along ``forward``."""
         depth = directions @ np.asarray(self.forward)
         with np.errstate(divide="ignore", invalid="ignore"):
-            u = self.width_px / 2 + self.focal_px * (directions @ np.asarray(self.right)) / depth
-            v = self.height_px / 2 - self.focal_px * (directions @ np.asarray(self.up)) / depth
+            u = self.width_px / 2 + self.focal_x_px * (directions @ np.asarray(self.right)) / depth
+            v = self.height_px / 2 - self.focal_y_px * (directions @ np.asarray(self.up)) / depth
         return u, v, depth
 
 
@@ -209,8 +209,8 @@ def plan_views(projection: Projection, margin_px: int = VIEW_MARGIN_PX) -> tuple
     """The pinhole views that cover ``projection``'s every pixel, each at least at its pixel density.
 
     Cylindrical: ``ceil(field_of_view_deg / CYLINDER_VIEW_DEG)`` level views side by side, each as
-    tall as the panorama's top and bottom rows need at its edges; the focal length is the larger
-    of the panorama's horizontal density (pixels per radian of azimuth) and its ``focal_px``.
+    tall as the panorama's top and bottom rows need at its edges; focal lengths: across, the
+    panorama's density in azimuth (``W / field_of_view`` pixels per radian), up, its ``focal_px``.
     Equirectangular: a cube map, six 90-degree faces (+ margin) of focal length ``W / 2 pi``, the
     panorama's density along its rows and columns at the horizon. (Away from the horizon an
     equirectangular row holds more pixels than the angle it spans needs; those repeat samples.)
@@ -218,7 +218,7 @@ def plan_views(projection: Projection, margin_px: int = VIEW_MARGIN_PX) -> tuple
     Examples
     --------
     >>> [(v.name, v.width_px, v.height_px) for v in plan_views(Cylindrical(1920, 1080, 160.0, 600.0))][:2]
-    [('0', 505, 1322), ('1', 505, 1322)]
+    [('0', 506, 1156), ('1', 506, 1156)]
     >>> {(v.width_px, v.height_px) for v in plan_views(Equirectangular(2880))}
     {(922, 922)}
     """
@@ -226,14 +226,13 @@ def plan_views(projection: Projection, margin_px: int = VIEW_MARGIN_PX) -> tuple
         fov = projection.field_of_view_deg
         n = max(1, math.ceil(fov / CYLINDER_VIEW_DEG - 1e-9))
         density = projection.width_px / math.radians(fov)
-        focal = max(density, projection.focal_px)
         half = math.radians(fov / n / 2) + margin_px / density
         if half >= math.radians(80):
             raise StudyError(f"a cylindrical view of {math.degrees(2 * half):.0f} degrees is too wide for a pinhole")
         rise = (projection.height_px / 2 + margin_px) / projection.focal_px  # top row's dz / rho
-        width = 2 * math.ceil(focal * math.tan(half))
-        height = 2 * math.ceil(focal * rise / math.cos(half))
-        if height / 2 / focal > math.tan(math.radians(75)):
+        width = 2 * math.ceil(density * math.tan(half))
+        height = 2 * math.ceil(projection.focal_px * rise / math.cos(half))
+        if rise / math.cos(half) > math.tan(math.radians(75)):
             raise StudyError(
                 f"a cylindrical panorama of {projection.height_px} px with focal_px {projection.focal_px} "
                 "reaches too far up and down for pinhole views"
@@ -241,19 +240,22 @@ def plan_views(projection: Projection, margin_px: int = VIEW_MARGIN_PX) -> tuple
         views = []
         for k in range(n):
             forward, right, up = _horizontal_axes(-fov / 2 + (k + 0.5) * fov / n)
-            views.append(View(str(k), forward, right, up, width, height, focal))
+            views.append(View(str(k), forward, right, up, width, height, density, projection.focal_px))
         return tuple(views)
     if isinstance(projection, Equirectangular):
         focal = projection.width_px / (2 * math.pi)
         size = 2 * math.ceil(focal + margin_px)
-        views = [View(name, *_horizontal_axes(yaw), size, size, focal) for name, yaw in CUBE_YAWS.items()]
-        views.append(View("up", (0.0, 0.0, 1.0), (0.0, -1.0, 0.0), (-1.0, 0.0, 0.0), size, size, focal))
-        views.append(View("down", (0.0, 0.0, -1.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0), size, size, focal))
+        views = [View(name, *_horizontal_axes(yaw), size, size, focal, focal) for name, yaw in CUBE_YAWS.items()]
+        views.append(View("up", (0.0, 0.0, 1.0), (0.0, -1.0, 0.0), (-1.0, 0.0, 0.0), size, size, focal, focal))
+        views.append(View("down", (0.0, 0.0, -1.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0), size, size, focal, focal))
         return tuple(views)
     raise TypeError(f"not a projection: {projection!r}")
 
 
 CUBE_YAWS = {"front": 0.0, "right": 90.0, "back": 180.0, "left": -90.0}
+
+SENSOR_PIXEL_M = 1e-6
+"""The view cameras' sensor pixel pitch (any value: MuJoCo uses focal length / sensor size only)."""
 
 
 def add_view_cameras(spec, projection: Projection, eye_m, prefix: str = "view") -> None:
@@ -279,9 +281,12 @@ def add_view_cameras(spec, projection: Projection, eye_m, prefix: str = "view") 
     """
     eye = [float(c) for c in eye_m]
     for view in plan_views(projection):
-        spec.worldbody.add_camera(
-            name=f"{prefix}_{view.name}", pos=eye, xyaxes=[*view.right, *view.up], fovy=view.fovy_deg
-        )
+        camera = spec.worldbody.add_camera(name=f"{prefix}_{view.name}", pos=eye, xyaxes=[*view.right, *view.up])
+        # An intrinsic camera (MuJoCo's sensorsize, focalpixel, resolution): its own focal length
+        # across and up. The sensor's physical size only scales the focal length in metres.
+        camera.resolution = [view.width_px, view.height_px]
+        camera.sensor_size = [view.width_px * SENSOR_PIXEL_M, view.height_px * SENSOR_PIXEL_M]
+        camera.focal_pixel = [view.focal_x_px, view.focal_y_px]
 
 
 # ------------------------------------------------------------------ the panorama renderer
@@ -306,7 +311,28 @@ class _Group:
         self.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
         self.rect = mujoco.MjrRect(0, 0, width, height)
         self.cameras: list[int] = []
-        self.buffers: list[np.ndarray] = []
+        self.addresses: list[int] = []  # where each view's pixels go
+        self._gl = _gl_calls()
+
+    def read(self, address: int) -> None:
+        """Read the rendered view into memory at ``address``: RGBA bytes, rows bottom-up.
+
+        mjr_readPixels reads RGB, which Mesa packs pixel by pixel; RGBA is its fast path and
+        lets the lookup gather whole 4-byte pixels (together a quarter less time per frame).
+        This does what mjr_readPixels does otherwise: resolve the multisampled buffer first.
+        """
+        gl, context = self._gl, self.context
+        w, h = self.width, self.height
+        if context.offSamples:
+            gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, context.offFBO)
+            gl.glBindFramebuffer(gl.GL_DRAW_FRAMEBUFFER, context.offFBO_r)
+            gl.glBlitFramebuffer(0, 0, w, h, 0, 0, w, h, gl.GL_COLOR_BUFFER_BIT, gl.GL_NEAREST)
+            gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, context.offFBO_r)
+        else:
+            gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, context.offFBO)
+        gl.glReadBuffer(gl.GL_COLOR_ATTACHMENT0)
+        gl.glReadPixels(0, 0, w, h, gl.GL_RGBA, gl.GL_UNSIGNED_BYTE, ctypes.c_void_p(address))
+        import_mujoco().mjr_restoreBuffer(context)
 
     def close(self) -> None:
         if self.gl is not None:
@@ -314,6 +340,28 @@ class _Group:
             self.context.free()
             self.gl.free()
             self.gl = None
+
+
+def _gl_calls():
+    """PyOpenGL's raw calls (MuJoCo's GL contexts come with PyOpenGL), without its per-call array handling."""
+    from types import SimpleNamespace
+
+    from OpenGL import GL
+    from OpenGL.raw.GL.VERSION import GL_1_0, GL_3_0
+
+    return SimpleNamespace(
+        glBindFramebuffer=GL_3_0.glBindFramebuffer,
+        glBlitFramebuffer=GL_3_0.glBlitFramebuffer,
+        glReadBuffer=GL_1_0.glReadBuffer,
+        glReadPixels=GL_1_0.glReadPixels,
+        GL_READ_FRAMEBUFFER=GL.GL_READ_FRAMEBUFFER,
+        GL_DRAW_FRAMEBUFFER=GL.GL_DRAW_FRAMEBUFFER,
+        GL_COLOR_BUFFER_BIT=GL.GL_COLOR_BUFFER_BIT,
+        GL_NEAREST=GL.GL_NEAREST,
+        GL_COLOR_ATTACHMENT0=GL.GL_COLOR_ATTACHMENT0,
+        GL_RGBA=GL.GL_RGBA,
+        GL_UNSIGNED_BYTE=GL.GL_UNSIGNED_BYTE,
+    )
 
 
 class PanoramaRenderer:
@@ -363,42 +411,58 @@ class PanoramaRenderer:
                 raise StudyError(f"the model has no camera {name!r}: call add_view_cameras before compiling it")
             axes = model.cam_mat0[camera].reshape(3, 3)  # columns: the camera's x, y, z (it looks along -z)
             planned = np.array([view.right, view.up, np.negative(view.forward)]).T
-            if abs(model.cam_fovy[camera] - view.fovy_deg) > 1e-6 or np.abs(axes - planned).max() > 1e-6:
+            focal = model.cam_intrinsic[camera, :2] / SENSOR_PIXEL_M
+            made = (
+                tuple(model.cam_resolution[camera]) == (view.width_px, view.height_px)
+                and np.allclose(focal, (view.focal_x_px, view.focal_y_px), rtol=1e-6)
+                and np.abs(axes - planned).max() < 1e-6
+            )
+            if not made:
                 raise StudyError(f"camera {name!r} was made for another projection: add_view_cameras with this one")
             cameras.append(camera)
         self.eye_m = model.cam_pos[cameras[0]].copy()
         if np.abs(model.cam_pos[cameras] - self.eye_m).max() > 1e-9 or (model.cam_bodyid[cameras] != 0).any():
             raise StudyError(f"the {prefix!r} cameras must all sit at one eye, fixed in the world")
-        # Every view's pixels, concatenated: the lookup table indexes them as one array.
+        # Every view's pixels (RGBA, one uint32 each), concatenated: the lookup table indexes them as one array.
         sizes = [view.width_px * view.height_px for view in self.views]
-        self._pixels = np.empty((sum(sizes), 3), dtype=np.uint8)
+        self._pixels = np.empty(sum(sizes), dtype=np.uint32)
         starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
         self._groups: list[_Group] = []
         saved = (model.vis.global_.offwidth, model.vis.global_.offheight)
         try:
             by_size: dict[tuple[int, int], _Group] = {}
-            for view, camera, start, size in zip(self.views, cameras, starts, sizes, strict=True):
+            for view, camera, start in zip(self.views, cameras, starts, strict=True):
                 key = (view.width_px, view.height_px)
                 if key not in by_size:
                     by_size[key] = _Group(model, *key, multisamples, shadows)
                     self._groups.append(by_size[key])
                 group = by_size[key]
                 group.cameras.append(camera)
-                group.buffers.append(self._pixels[start : start + size].reshape(view.height_px, view.width_px, 3))
+                group.addresses.append(self._pixels.ctypes.data + 4 * int(start))
         except BaseException:
             self.close()
             raise
         finally:
-            model.vis.global_.offwidth = max(saved[0], *(g.width for g in self._groups))
-            model.vis.global_.offheight = max(saved[1], *(g.height for g in self._groups))
+            model.vis.global_.offwidth = max([saved[0], *(g.width for g in self._groups)])
+            model.vis.global_.offheight = max([saved[1], *(g.height for g in self._groups)])
         self._camera = mujoco.MjvCamera()
         self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self._option = mujoco.MjvOption()
         self._table = _lookup_table(projection, self.views, starts)
-        self._frame = np.empty((projection.height_px, projection.width_px, 3), dtype=np.uint8)
+        # RGBX: the fourth byte of every pixel is left over (ClipWriter passes it on to ffmpeg as rgb0).
+        self._frame = np.empty((projection.height_px, projection.width_px, 4), dtype=np.uint8)
 
     def render(self) -> np.ndarray:
-        """The panorama of the current ``data``: (height, width, 3) uint8, reused by the next call."""
+        """The panorama of the current ``data``: (height, width, 3) uint8, reused by the next call.
+
+        The array is a view of an RGBX buffer (strides 4 bytes per pixel); ``np.array(frame)``
+        makes a compact copy, :meth:`ClipWriter.write` takes it as it is.
+        """
+        self.render_views()
+        return self.remap()
+
+    def render_views(self) -> None:
+        """Render every view of the current ``data`` (the first half of :meth:`render`)."""
         mujoco = self._mujoco
         if not self._groups:
             raise RuntimeError("PanoramaRenderer.render called after close")
@@ -407,7 +471,7 @@ class PanoramaRenderer:
         camera = self._camera
         for group in self._groups:
             group.gl.make_current()
-            for k, (camera_id, buffer) in enumerate(zip(group.cameras, group.buffers, strict=True)):
+            for k, (camera_id, address) in enumerate(zip(group.cameras, group.addresses, strict=True)):
                 camera.fixedcamid = camera_id
                 if k == 0:  # the geoms once per scene; each further view moves the camera only
                     mujoco.mjv_updateScene(
@@ -417,10 +481,12 @@ class PanoramaRenderer:
                 else:
                     mujoco.mjv_updateCamera(self.model, self.data, camera, group.scene)
                 mujoco.mjr_render(group.rect, group.scene, group.context)
-                # Rows bottom-up, as OpenGL reads them: the lookup table knows.
-                mujoco.mjr_readPixels(buffer, None, group.rect, group.context)
-        np.take(self._pixels.view("V3").reshape(-1), self._table, out=self._frame.view("V3").reshape(-1))
-        return self._frame
+                group.read(address)  # rows bottom-up, as OpenGL reads them: the lookup table knows
+
+    def remap(self) -> np.ndarray:
+        """The panorama from the views last rendered (the second half of :meth:`render`)."""
+        np.take(self._pixels, self._table, out=self._frame.view(np.uint32).reshape(-1))
+        return self._frame[..., :3]
 
     def _aim_headlight(self, scene) -> None:
         # MuJoCo's headlight is a directional light along the camera's view, fixed in the world
@@ -562,7 +628,7 @@ class ClipWriter:
             (width_px, height_px),
             fps=Fraction(rate),
             codec="libx264",
-            pix_fmt_in="rgb24",
+            pix_fmt_in="rgb0",
             pix_fmt_out="yuv420p",
             quality=None,
             macro_block_size=1,
@@ -597,14 +663,24 @@ class ClipWriter:
                 pass
 
     def write(self, frame: np.ndarray) -> None:
-        """Queue one RGB frame (height, width, 3) of uint8; it is copied, so the caller may reuse it."""
+        """Queue one RGB frame (height, width, 3) of uint8; it is copied, so the caller may reuse it.
+
+        ffmpeg reads 4 bytes a pixel (rgb0): a frame of :meth:`PanoramaRenderer.render`, a view
+        of an RGBX buffer, goes as that buffer in one copy; any other frame is padded.
+        """
         if self._writer is None:
             raise RuntimeError("ClipWriter.write called after close")
         if self._error is not None:
             raise self._error
         if frame.shape != (self.height_px, self.width_px, 3):
             raise ValueError(f"frame of shape {frame.shape}, expected {(self.height_px, self.width_px, 3)}")
-        self._queue.put(np.array(frame, dtype=np.uint8, order="C", copy=True))
+        rgbx = _rgbx_base(frame)
+        if rgbx is not None:
+            copy = rgbx.copy()
+        else:
+            copy = np.empty((self.height_px, self.width_px, 4), dtype=np.uint8)
+            copy[..., :3] = frame
+        self._queue.put(copy)
         self.frames += 1
 
     def close(self) -> None:
@@ -623,6 +699,21 @@ class ClipWriter:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _rgbx_base(frame: np.ndarray) -> np.ndarray | None:
+    """The (height, width, 4) buffer ``frame`` is the first three channels of, if it is one."""
+    base = frame.base
+    if (
+        isinstance(base, np.ndarray)
+        and base.dtype == np.uint8
+        and base.shape == (*frame.shape[:2], 4)
+        and base.flags.c_contiguous
+        and frame.ctypes.data == base.ctypes.data
+        and frame.strides == (*base.strides[:2], 1)
+    ):
+        return base
+    return None
 
 
 # ------------------------------------------------------------------ reading clips back

@@ -92,9 +92,9 @@ def build(projection, spheres: dict[str, np.ndarray]):
     return model, data
 
 
-def render(projection, spheres):
+def render(projection, spheres, **quality):
     model, data = build(projection, spheres)
-    with PanoramaRenderer(model, data, projection) as renderer:
+    with PanoramaRenderer(model, data, projection, **quality) as renderer:
         return renderer.render().copy()
 
 
@@ -191,9 +191,9 @@ def test_views_cover_every_pixel_at_the_outputs_density(projection):
             assert step.min() >= 1 - 1e-6
         same = best[1:] == best[:-1]
         assert np.hypot(np.diff(u, axis=0), np.diff(v, axis=0))[same].min() >= 1 - 1e-6
-    # Few pixels wasted: the screen's four views hold 1.3x the output's pixels, the cube map 1.2x.
+    # Few pixels wasted: the screen's four views hold 1.13x the output's pixels, the cube map 1.23x.
     rendered = sum(view.width_px * view.height_px for view in views)
-    assert rendered / (projection.width_px * height) < (1.35 if isinstance(projection, Cylindrical) else 1.25)
+    assert rendered / (projection.width_px * height) < (1.15 if isinstance(projection, Cylindrical) else 1.25)
 
 
 def test_renderer_needs_its_cameras():
@@ -267,6 +267,24 @@ def test_equirectangular_panorama_puts_spheres_where_the_projection_does():
     green = mask_of(image, "green")
     assert green[:, :10].sum() > 50 and green[:, -10:].sum() > 50 and green[:, 100:620].sum() == 0
     assert abs(np.nonzero(green)[0].mean() + 0.5 - 180) < 1
+
+
+def test_multisampling_and_shadows_keep_the_geometry():
+    # MuJoCo's defaults: 4 samples a pixel (resolved before reading) and shadows.
+    projection = Equirectangular(720)
+    spheres = {"red": at(45, 0, 2.0), "blue": at(0, 45, 2.5), "magenta": at(-135, 20, 2.0)}
+    plain = render(projection, spheres)
+    smooth = render(projection, spheres, multisamples=4)
+    shaded = render(projection, spheres, shadows=True)
+    for image in (smooth, shaded):
+        for colour, centre in spheres.items():
+            check_sphere(image, projection, colour, centre, tolerance_px=1.5)
+    # Smoothed edges only: colours between the sphere's and the wall's that the plain picture lacks.
+    edge = np.abs(smooth.astype(int) - plain.astype(int)).max(axis=-1) > 40
+    assert 0 < edge.mean() < 0.02
+    assert len(np.unique(smooth.reshape(-1, 3), axis=0)) > len(np.unique(plain.reshape(-1, 3), axis=0)) + 20
+    # Shadows only darken.
+    assert (shaded.astype(int) <= plain.astype(int) + 2).all() and shaded.mean() < plain.mean() - 5
 
 
 @pytest.mark.parametrize("projection", [PAPER_SCREEN.scaled(480, 270), Equirectangular(720)])
@@ -425,6 +443,22 @@ def test_clip_is_bit_exact_and_video_only_without_audio(tmp_path):
     info = read_clip_info(tmp_path / "a.mp4")
     assert (info.frames, info.fps, info.audio_codec) == (10, 25.0, None)
     assert info.duration_s == pytest.approx(0.4)
+
+
+def test_a_rendered_frame_goes_to_the_encoder_as_it_is(tmp_path):
+    # render() hands out a view of its RGBX buffer; the writer sends that buffer in one copy.
+    projection = Equirectangular(256)
+    model, data = build(projection, {"red": at(10, 5, 2.0), "green": at(-100, -10, 3.0)})
+    with PanoramaRenderer(model, data, projection) as renderer:
+        frame = renderer.render()
+        assert frame.shape == (128, 256, 3) and frame.strides == (256 * 4, 4, 1)
+        for name, picture in (("view.mp4", frame), ("copy.mp4", np.array(frame))):
+            with ClipWriter(tmp_path / name, 256, 128, 25) as writer:
+                for _ in range(3):
+                    writer.write(picture)
+    assert (tmp_path / "view.mp4").read_bytes() == (tmp_path / "copy.mp4").read_bytes()
+    decoded = read_frame(tmp_path / "view.mp4", 1).astype(int)
+    assert np.abs(decoded - np.array(frame, dtype=int)).mean() < 3
 
 
 def test_clip_writer_refuses_what_it_cannot_write(tmp_path):
