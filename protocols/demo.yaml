@@ -8,12 +8,17 @@ experiments:
   screen:
     schedule:
       scenarios_by_people: {2: 4, 3: 8, 4: 4}   # 16 scenarios, 80 s
+    stimuli:
+      width_px: 480                             # the paper's clip is 1920 x 1080; AOIs stay in display px
+      height_px: 270
     participants:
       count: 4
     window_sizes: [12, 24]
   vr:
     schedule:
       permutations: 4                           # 4 x 6 = 24 situations, 120 s
+    stimuli:
+      width_px: 960                             # the paper's clip: 2880 x 1440
     participants:
       count: 4
     window_sizes: [30]

@@ -28,6 +28,7 @@ from study.participants.config import ScreenParticipantsConfig, VRParticipantsCo
 from study.report.config import ReportOptions
 from study.robot.config import RobotConfig
 from study.schedule.config import ScreenScheduleConfig, VRScheduleConfig
+from study.stimuli.config import ScreenStimuliConfig, VRStimuliConfig
 from study.survey.config import SurveyConfig
 from study.survey.files import ANSWER_COLUMNS, ANSWER_KEYS
 from study.survey.instrument import Questionnaire
@@ -43,6 +44,7 @@ class ScreenExperiment(StrictModel):
     """The screen (2D animation) experiment with an EyeLink eye tracker."""
 
     schedule: ScreenScheduleConfig = Field(default_factory=dict)
+    stimuli: ScreenStimuliConfig = Field(default_factory=dict)
     participants: ScreenParticipantsConfig = Field(default_factory=dict)
     ingest: ScreenIngestConfig = Field(default_factory=dict)
     window_sizes: WindowSizes = Field(
@@ -55,6 +57,7 @@ class VRExperiment(StrictModel):
     """The VR (3D animation) experiment with an Oculus Quest headset."""
 
     schedule: VRScheduleConfig = Field(default_factory=dict)
+    stimuli: VRStimuliConfig = Field(default_factory=dict)
     participants: VRParticipantsConfig = Field(default_factory=dict)
     ingest: VRIngestConfig = Field(default_factory=dict)
     window_sizes: WindowSizes = Field(

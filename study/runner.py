@@ -17,7 +17,7 @@ upstream stages completed (``ctx.inputs``), writing only into ``ctx.output``
 
 Stages, in order (see docs/architecture.md for what each reads and writes)::
 
-    schedule -> participants -> dataset -> train -> robot -> survey -> analysis -> report
+    schedule -> stimuli -> participants -> dataset -> train -> robot -> survey -> analysis -> report
 """
 
 from __future__ import annotations
@@ -47,6 +47,7 @@ from study.protocol import Protocol
 from study.report.config import ReportConfig, StudyFacts
 from study.schedule.config import ScheduleConfig
 from study.seeds import derive_seed
+from study.stimuli.config import StimuliConfig
 
 __all__ = [
     "MANIFEST",
@@ -106,6 +107,12 @@ def _schedule(protocol: Protocol) -> ScheduleConfig:
     return ScheduleConfig(**{name: exp.schedule for name, exp in protocol.experiments.items()})
 
 
+def _stimuli(protocol: Protocol) -> StimuliConfig:
+    return StimuliConfig(
+        **{name: {"schedule": exp.schedule, "stimuli": exp.stimuli} for name, exp in protocol.experiments.items()}
+    )
+
+
 def _participants(protocol: Protocol) -> ParticipantsConfig:
     return ParticipantsConfig(
         **{
@@ -136,9 +143,10 @@ def _report(protocol: Protocol) -> ReportConfig:
 
 STAGES: tuple[Stage, ...] = (
     Stage("schedule", "study.schedule.stage:run", _schedule),
-    Stage("participants", "study.participants.stage:run", _participants, needs=("schedule",)),
+    Stage("stimuli", "study.stimuli.stage:run", _stimuli, needs=("schedule",)),
+    Stage("participants", "study.participants.stage:run", _participants, needs=("schedule", "stimuli")),
     Stage("dataset", "study.dataset.stage:run", _dataset, needs=("schedule", "participants")),
-    Stage("train", "study.train.stage:run", lambda p: p.models, needs=("dataset",)),
+    Stage("train", "study.train.stage:run", lambda p: p.models, needs=("schedule", "dataset")),
     Stage("robot", "study.robot.stage:run", lambda p: p.robot, needs=("train",)),
     Stage(
         "survey",
@@ -152,7 +160,7 @@ STAGES: tuple[Stage, ...] = (
         "report",
         "study.report.stage:run",
         _report,
-        needs=("schedule", "participants", "dataset", "train", "robot", "survey", "analysis"),
+        needs=("schedule", "stimuli", "participants", "dataset", "train", "robot", "survey", "analysis"),
         output=lambda p: p.report_dir,
     ),
 )

@@ -38,6 +38,9 @@ DRIFT_CORRECTIONS = (
 )
 """Two drift checks written into ``anna``'s file before its recording block (mean 0.3 deg, max 0.4)."""
 
+NO_CLIP = "    stimuli: {render: false, voices: false}\n"
+"""The areas of interest without rendering the clip or its voices (what these tests need, in seconds)."""
+
 _SIMULATE = """\
 name: simulated
 seed: 3
@@ -91,7 +94,7 @@ def write_recorded_study(
     recordings = root / "recordings"
     if not recordings.is_dir():
         blocks = "".join(
-            f"  {e}:\n    schedule: {SCHEDULES[e]}\n    participants: {{count: 2}}\n    window_sizes: [12]\n"
+            f"  {e}:\n    schedule: {SCHEDULES[e]}\n{NO_CLIP}    participants: {{count: 2}}\n    window_sizes: [12]\n"
             for e in ("screen", "vr")
         )
         simulated = root / "simulated.yaml"
@@ -121,7 +124,7 @@ def write_recorded_study(
         if ingest and experiment in ingest:
             extra += f"      {ingest[experiment]}\n"
         blocks.append(
-            f"  {experiment}:\n    schedule: {SCHEDULES[experiment]}\n"
+            f"  {experiment}:\n    schedule: {SCHEDULES[experiment]}\n{NO_CLIP}"
             f"    participants:\n      source: recorded\n      files:\n{files}"
             + (f"    ingest:\n{extra}" if extra else "")
             + "    window_sizes: [12]\n"

@@ -42,6 +42,7 @@ paths: {runs: runs, reports: reports}
 experiments:
   vr:
     schedule: {permutations: 1}
+    stimuli: {render: false, voices: false}
     participants: {count: 2}
     window_sizes: [30]
 models: {folds: 2}
@@ -58,9 +59,11 @@ paths: {runs: runs}
 experiments:
   screen:
     schedule: {scenarios_by_people: {2: 4, 3: 8, 4: 4}}
+    stimuli: {render: false, voices: false}
     window_sizes: [12, 24]
   vr:
     schedule: {permutations: 4}
+    stimuli: {render: false, voices: false}
     window_sizes: [30]
 models: {folds: 3}
 """
@@ -696,6 +699,7 @@ paths: {{runs: runs}}
 experiments:
   screen:
     schedule: {{scenarios_by_people: {{2: 2, 3: 2}}}}
+    stimuli: {{render: false, voices: false}}
     participants: {participants}
     window_sizes: [12]
 models: {{folds: 2}}

@@ -203,7 +203,7 @@ def test_a_wheel_installed_without_e_runs_init_validate_and_run_outside_the_repo
     _study(venv, elsewhere, "run", "my-study/protocol.yaml", "--until", "dataset", "--quiet")
     runs = elsewhere / "my-study" / "runs" / "my-study"
     stages = sorted(p.name for p in runs.iterdir() if p.is_dir() and not p.name.startswith("."))
-    assert stages == ["dataset", "participants", "schedule"]
+    assert stages == ["dataset", "participants", "schedule", "stimuli"]
     # The run folder names the protocol file that made it (study.runner.RUN_RECORD).
     assert json.loads((runs / "run.json").read_text())["protocol"].endswith("protocol.yaml")
     assert list((runs / "dataset").glob("*.npz")) and (runs / "dataset" / "manifest.json").is_file()

@@ -21,6 +21,7 @@ seed: 11
 paths: {runs: runs}
 experiments:
   screen:
+    stimuli: {render: false, voices: false}
     window_sizes: [12]
 models:
   folds: 3

@@ -15,13 +15,14 @@ import pandas as pd
 from study.context import Published
 from study.errors import DataError
 
-__all__ = ["PARTICIPANT_COLUMNS", "PUBLISHES", "load_labels", "load_participants", "load_qc"]
+__all__ = ["PARTICIPANT_COLUMNS", "PUBLISHES", "load_gaze", "load_labels", "load_participants", "load_qc"]
 
 PARTICIPANT_COLUMNS = ("id", "sex", "age_y", "file", "source", "onset_s", "excluded")
 """Columns of ``participants.csv``: ``file`` is relative to the experiment's folder; ``sex`` m, f or empty;
 ``excluded`` the declared exclusion rule that left the participant out of the analysis (empty: analysed)."""
 
 LABELS = "labels.npy"
+GAZE = "gaze.npy"
 PARTICIPANTS = "participants.csv"
 QC = "qc.csv"
 
@@ -32,6 +33,11 @@ PUBLISHES = (
         f"<e>/{LABELS}",
         "participants x frames, int8 target index, -1 excluded; a row for every participant, load_labels "
         "gives the analysed ones",
+    ),
+    Published(
+        f"<e>/{GAZE}",
+        "participants x frames x 2, float32: screen (x_px, y_px) in display pixels, VR (yaw_deg, pitch_deg) "
+        "(positive right and down); NaN without gaze",
     ),
     Published(
         f"<e>/{QC}",
@@ -64,6 +70,26 @@ def load_labels(folder: Path, experiment: str, *, analysed: bool = True) -> tupl
         keep = (people["excluded"].astype(str).str.strip() == "").to_numpy()
         return labels[keep], people.loc[keep, "id"].tolist()
     return labels, people["id"].tolist()
+
+
+def load_gaze(folder: Path, experiment: str, *, analysed: bool = True) -> tuple[np.ndarray, list[str]]:
+    """An experiment's gaze per frame (participants x frames x 2) and the participant ids in their row order.
+
+    Screen: the frame's gaze point (x_px, y_px) in display pixels, the one labelling used;
+    VR: the head's (yaw_deg, pitch_deg) on the 0.04 s grid, yaw positive right, pitch positive
+    down. NaN where a frame has no gaze. ``analysed`` as in :func:`load_labels`.
+    """
+    path = folder / experiment / GAZE
+    if not path.is_file():
+        raise DataError(f"{folder / experiment}: no {GAZE}; rerun the participants stage")
+    gaze = np.load(path, allow_pickle=False)
+    people = load_participants(folder, experiment)
+    if len(people) != len(gaze):
+        raise DataError(f"{path}: {len(gaze)} rows but {len(people)} participants in {PARTICIPANTS}")
+    if analysed and "excluded" in people:
+        keep = (people["excluded"].astype(str).str.strip() == "").to_numpy()
+        return gaze[keep], people.loc[keep, "id"].tolist()
+    return gaze, people["id"].tolist()
 
 
 def load_participants(folder: Path, experiment: str) -> pd.DataFrame:

@@ -69,7 +69,7 @@ def ingest_screen(
     config: ScreenIngestConfig,
     *,
     label_tracks: TargetTracks | None = None,
-) -> tuple[np.ndarray, dict[str, object]]:
+) -> tuple[np.ndarray, dict[str, object], np.ndarray]:
     """Read an EyeLink ASC file (or the plain gaze CSV), bin it into the schedule's frames and label every frame.
 
     Parameters
@@ -85,6 +85,8 @@ def ingest_screen(
     qc : dict
         The participant's QC row, with the calibration columns
         (:func:`~study.participants.qc.calibration_quality`) of an ASC file.
+    gaze : ndarray of float32, shape (n_frames, 2)
+        Each frame's gaze point (x_px, y_px), NaN where the frame has too few valid samples.
     """
     reader = screen_reader(path)
     if reader == "eyelink":
@@ -127,7 +129,7 @@ def ingest_screen(
     )
     if reader == "eyelink":
         row.update(calibration_quality(recording, _recorded_eyes(recording)))
-    return labels, row
+    return labels, row, np.column_stack([x, y]).astype(np.float32)
 
 
 def _dropped_samples(time_s: np.ndarray) -> int:
@@ -147,13 +149,20 @@ def ingest_vr(
     config: VRIngestConfig,
     *,
     onset_s: float = 0.0,
-) -> tuple[np.ndarray, dict[str, object]]:
+) -> tuple[np.ndarray, dict[str, object], np.ndarray]:
     """Read a headset CSV, resample it onto the schedule's time steps and label every step.
 
     Parameters
     ----------
     onset_s : float
         The headset time at which the animation started.
+
+    Returns
+    -------
+    labels : ndarray of int8, shape (n_steps,)
+    qc : dict
+    gaze : ndarray of float32, shape (n_steps, 2)
+        The head's (yaw_deg, pitch_deg) per step, NaN in gaps.
     """
     samples = ingest.read_headset(path)
     steps = ingest.resample_headset(
@@ -186,4 +195,6 @@ def ingest_vr(
         samples_offscreen=0,
         no_gaze=no_gaze,
     )
-    return labels, row
+    pitch = steps["pitch_deg"].to_numpy(np.float64)
+    gaze = np.column_stack([np.where(no_gaze, np.nan, yaw), np.where(no_gaze, np.nan, pitch)])
+    return labels, row, gaze.astype(np.float32)

@@ -72,6 +72,10 @@ def label_screen_frames(x_px: np.ndarray, y_px: np.ndarray, tracks: TargetTracks
 def label_vr_steps(yaw_deg: np.ndarray, tracks: TargetTracks, tolerance_deg: float) -> np.ndarray:
     """The person each time step's head yaw points at: the nearest present one within a tolerance.
 
+    Nearest by the yaw of the person's head, or, where the tracks carry the rendered figures'
+    yaw extents (the stimuli stage's areas of interest), by the yaw's distance from the figure
+    (0 within it, so looking at a pointing arm looks at its person).
+
     Parameters
     ----------
     yaw_deg : ndarray, shape (n_steps,)
@@ -95,7 +99,13 @@ def label_vr_steps(yaw_deg: np.ndarray, tracks: TargetTracks, tolerance_deg: flo
     """
     yaw = np.asarray(yaw_deg, dtype=np.float64)[:, None]
     with np.errstate(invalid="ignore"):
-        off = np.abs(wrap_deg(tracks.angle_deg - yaw))
+        to_head = np.abs(wrap_deg(tracks.angle_deg - yaw))
+        off = to_head
+        if tracks.extent_deg is not None:
+            # Inside a figure's rendered yaw extent the offset is 0; ties go to the nearer head.
+            below = wrap_deg(tracks.extent_deg[..., 0] - yaw)
+            above = wrap_deg(yaw - tracks.extent_deg[..., 2])
+            off = np.maximum(np.maximum(below, above), 0.0) + 1e-6 * to_head
         off = np.where(tracks.visible & np.isfinite(off), off, np.inf)
     best = np.argmin(off, axis=1)
     nearest = off[np.arange(len(best)), best]

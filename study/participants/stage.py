@@ -21,7 +21,7 @@ from study.participants.config import (
     ScreenParticipantsConfig,
     VRParticipantsConfig,
 )
-from study.participants.files import LABELS, PARTICIPANT_COLUMNS, PARTICIPANTS, QC
+from study.participants.files import GAZE, LABELS, PARTICIPANT_COLUMNS, PARTICIPANTS, QC
 from study.participants.ingestion import ingest_screen, ingest_vr
 from study.participants.labelling import oracle_ceiling
 from study.participants.metadata import draw_group
@@ -30,8 +30,9 @@ from study.participants.simulate_screen import simulate_eye_recording
 from study.participants.simulate_vr import simulate_head_recording, write_headset_csv
 from study.participants.targets import imported_tracks
 from study.schedule.model import Schedule, load_schedules
-from study.schedule.targets import TargetTracks, target_tracks
+from study.schedule.targets import TargetTracks
 from study.seeds import make_rng
+from study.stimuli.files import load_aois
 
 
 def simulate_participant(
@@ -98,16 +99,22 @@ def _recorded_files(config: ScreenParticipantsConfig | VRParticipantsConfig) -> 
 
 def _run_experiment(name: str, schedule: Schedule, section: ExperimentParticipants, ctx: StageContext) -> str:
     config = section.participants
-    tracks = target_tracks(schedule)
+    # The areas of interest of the clip the participants watched, projected from its rendered geometry.
+    tracks = load_aois(ctx.inputs["stimuli"], name, tuple(schedule.target_names))
+    if tracks.n_frames != schedule.n_frames:
+        raise DataError(
+            f"{ctx.inputs['stimuli'] / name}: areas of interest for {tracks.n_frames} frames, the schedule has "
+            f"{schedule.n_frames}; rerun the stimuli stage"
+        )
     folder = ctx.output / name
     (folder / "raw").mkdir(parents=True)
     if config.source == "simulate":
         people = _simulate_people(name, schedule, tracks, config, folder / "raw", ctx)
     else:
         people = _copy_recordings(config, folder / "raw", ".asc" if schedule.experiment == "screen" else ".csv")
-    labels, rows = _ingest_people(name, people, schedule, tracks, section.ingest, ctx)
+    labels, gaze, rows = _ingest_people(name, people, schedule, tracks, section.ingest, ctx)
     source = "simulated" if config.source == "simulate" else "recorded"
-    _write_tables(folder, people, labels, rows, source)
+    _write_tables(folder, people, labels, gaze, rows, source)
     analysed = np.array([not row["excluded"] for row in rows], dtype=bool)
     ceiling = oracle_ceiling(labels[analysed], len(schedule.target_names))
     kept = float((labels[analysed] >= 0).mean())
@@ -176,13 +183,14 @@ def _ingest_people(
     tracks: TargetTracks,
     ingest_config: ScreenIngestConfig | VRIngestConfig,
     ctx: StageContext,
-) -> tuple[np.ndarray, list[dict[str, Any]]]:
-    """Read every participant's file back through study.ingest: labels (participants x frames) and QC rows.
+) -> tuple[np.ndarray, np.ndarray, list[dict[str, Any]]]:
+    """Read every participant's file back through study.ingest: labels and gaze (participants x frames), QC rows.
 
     Each row carries the declared exclusion that applies (``excluded``, ``exclusion_reason``;
     :func:`study.participants.qc.exclusion`); a participant nobody excluded must keep a frame.
     """
     labels = np.full((len(people), schedule.n_frames), -1, dtype=np.int8)
+    gaze = np.full((len(people), schedule.n_frames, 2), np.nan, dtype=np.float32)
     label_tracks = None
     if isinstance(ingest_config, ScreenIngestConfig) and ingest_config.aois is not None:
         label_tracks = imported_tracks(ingest_config.aois, tracks)
@@ -190,11 +198,13 @@ def _ingest_people(
     for k, person in enumerate(ctx.progress.track(people, f"{name}: ingesting recordings")):
         path = person.get("source", person["path"])
         if schedule.experiment == "screen":
-            labels[k], row = ingest_screen(
+            labels[k], row, gaze[k] = ingest_screen(
                 path, person["id"], schedule, tracks, ingest_config, label_tracks=label_tracks
             )
         else:
-            labels[k], row = ingest_vr(path, person["id"], schedule, tracks, ingest_config, onset_s=person["onset_s"])
+            labels[k], row, gaze[k] = ingest_vr(
+                path, person["id"], schedule, tracks, ingest_config, onset_s=person["onset_s"]
+            )
         row["excluded"], row["exclusion_reason"] = exclusion(row, ingest_config.exclude)
         if row["frames_kept"] == 0 and not row["excluded"]:
             raise DataError(
@@ -205,14 +215,20 @@ def _ingest_people(
     if rows and all(row["excluded"] for row in rows):
         reasons = "; ".join(f"{row['participant']}: {row['exclusion_reason']}" for row in rows)
         raise DataError(f"{name}: the declared exclusions (ingest.exclude) leave no participant to analyse ({reasons})")
-    return labels, rows
+    return labels, gaze, rows
 
 
 def _write_tables(
-    folder: Path, people: list[dict[str, Any]], labels: np.ndarray, rows: list[dict[str, Any]], source: str
+    folder: Path,
+    people: list[dict[str, Any]],
+    labels: np.ndarray,
+    gaze: np.ndarray,
+    rows: list[dict[str, Any]],
+    source: str,
 ) -> None:
-    """Write the experiment's labels, QC table and participants table (study.participants.files)."""
+    """Write the experiment's labels, gaze, QC table and participants table (study.participants.files)."""
     np.save(folder / LABELS, labels)
+    np.save(folder / GAZE, gaze)
     qc_table(rows).to_csv(folder / QC, index=False, float_format="%.6g")
     table = pd.DataFrame(
         {
@@ -237,7 +253,8 @@ def run(config: ParticipantsConfig, ctx: StageContext) -> str:
     config : ParticipantsConfig
         Per experiment, its ``participants`` and ``ingest`` sections.
     ctx : StageContext
-        Reads ``ctx.inputs["schedule"]``.
+        Reads ``ctx.inputs["schedule"]`` and the areas of interest of ``ctx.inputs["stimuli"]``
+        (labelling and simulated participants look at the rendered figures, not the schedule's boxes).
 
     Returns
     -------

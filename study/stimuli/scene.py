@@ -32,8 +32,8 @@ ASSETS = files("study.stimuli") / "assets"
 PERSON_RGB = (0.24, 0.38, 0.62)
 """Everyone's shirt: the paper's characters are identical, faces and clothes alike."""
 
-HIDDEN_M = np.array([0.0, 0.0, -50.0])
-"""Where an absent person waits: under the floor, out of every view."""
+HIDDEN_M = np.array([-20.0, 0.0, -50.0])
+"""Where an absent person waits: under the floor behind the viewer, out of every view."""
 
 GESTURE_RAMP_S = 0.4
 """How long an arm gesture or a head turn takes to build up and to release (as in the robot's scenario)."""

@@ -125,7 +125,7 @@ def test_a_refused_recording_names_the_users_file_not_the_copy(study, tmp_path):
     path = tmp_path / "broken.yaml"
     path.write_text(
         "name: broken\nseed: 3\npaths: {runs: runs}\nmodels: {folds: 2}\nexperiments:\n  screen:\n"
-        "    schedule: {scenarios_by_people: {2: 2, 3: 2}}\n"
+        "    schedule: {scenarios_by_people: {2: 2, 3: 2}}\n    stimuli: {render: false, voices: false}\n"
         f"    participants: {{source: recorded, files: [{{id: p1, path: '{lab_file}'}}]}}\n"
         "    window_sizes: [12]\n"
     )
@@ -165,8 +165,8 @@ def test_the_plain_gaze_csv_is_read_for_a_screen_recording(study, tmp_path):
     assert [screen_reader(p) for p in (asc, csv, renamed)] == ["eyelink", "gaze_csv", "gaze_csv"]
     schedule = load_schedules(stage_dir(load_protocol(study / "simulated.yaml"), "schedule"))["screen"]
     tracks = target_tracks(schedule)
-    from_asc, asc_row = ingest_screen(asc, "anna", schedule, tracks, ScreenIngestConfig())
-    from_csv, csv_row = ingest_screen(renamed, "anna", schedule, tracks, ScreenIngestConfig())
+    from_asc, asc_row, _ = ingest_screen(asc, "anna", schedule, tracks, ScreenIngestConfig())
+    from_csv, csv_row, _ = ingest_screen(renamed, "anna", schedule, tracks, ScreenIngestConfig())
     np.testing.assert_array_equal(from_csv, from_asc)
     assert csv_row["device"] == "gaze_csv" and csv_row["frames_kept"] == asc_row["frames_kept"]
     assert "validation_left" not in csv_row  # the CSV records no calibration

@@ -46,7 +46,7 @@ def test_qc_counts_by_hand(box_schedule, tmp_path):
     path = tmp_path / "P01.asc"
     write_asc(path, recording, participant_id="P01")
 
-    labels, row = ingest_screen(path, "P01", schedule, target_tracks(schedule), ScreenIngestConfig())
+    labels, row, _ = ingest_screen(path, "P01", schedule, target_tracks(schedule), ScreenIngestConfig())
     assert labels.tolist() == [0, 0, 0, -1, -1, 0]
     expected = {
         "participant": "P01",
@@ -116,9 +116,11 @@ def test_min_valid_samples_drops_thin_frames(box_schedule, tmp_path):
     )
     write_asc(tmp_path / "P02.asc", recording)
     tracks = target_tracks(schedule)
-    labels, _ = ingest_screen(tmp_path / "P02.asc", "P02", schedule, tracks, ScreenIngestConfig())
+    labels, _, _ = ingest_screen(tmp_path / "P02.asc", "P02", schedule, tracks, ScreenIngestConfig())
     assert labels.tolist() == [0, 0, 0]
-    labels, row = ingest_screen(tmp_path / "P02.asc", "P02", schedule, tracks, ScreenIngestConfig(min_valid_samples=3))
+    labels, row, _ = ingest_screen(
+        tmp_path / "P02.asc", "P02", schedule, tracks, ScreenIngestConfig(min_valid_samples=3)
+    )
     assert labels.tolist() == [-1, 0, 0] and row["frames_no_gaze"] == 1
 
 
@@ -148,7 +150,7 @@ def test_frame_numbering_and_video_settings_reach_the_framing(box_schedule, tmp_
         .replace("VFRAME 3 ", "VFRAME 2 ")
     )
     tracks = target_tracks(schedule)
-    labels, _ = ingest_screen(path, "P03", schedule, tracks, ScreenIngestConfig(first_frame=0, video="clip.mp4"))
+    labels, _, _ = ingest_screen(path, "P03", schedule, tracks, ScreenIngestConfig(first_frame=0, video="clip.mp4"))
     assert labels.tolist() == [0, 0, 0]
     with pytest.raises(DataError, match="no frame-sync message names the video 'other.mp4'"):
         ingest_screen(path, "P03", schedule, tracks, ScreenIngestConfig(first_frame=0, video="other.mp4"))

@@ -24,6 +24,8 @@ from study.progress import Progress
 from study.schedule import ScreenScheduleConfig, VRScheduleConfig, build_schedule
 from study.schedule.model import SCREEN_FEATURES, SCREEN_TARGETS, Schedule
 
+from conftest import write_aois
+
 
 def _standing_schedule(n_frames: int, talker_from: int | None = None) -> Schedule:
     """Persons 1 and 2 stand far apart on the screen; person 2 talks from frame ``talker_from`` on."""
@@ -185,10 +187,17 @@ def test_screen_box_is_pointed_at_by_every_pointing_person(screen_schedule):
 def test_oracle_ceilings_of_the_paper_sized_groups_match_the_paper(tmp_path):
     """15 simulated participants per experiment on the paper's full schedules (about 40 s)."""
     for name, config in (("screen", ScreenScheduleConfig()), ("vr", VRScheduleConfig())):
-        build_schedule(name, config, 20240601).save(tmp_path / "schedule" / name)
+        schedule = build_schedule(name, config, 20240601)
+        schedule.save(tmp_path / "schedule" / name)
+        write_aois(tmp_path / "stimuli", {name: schedule})
     (tmp_path / "out").mkdir()
     ctx = StageContext(
-        "participants", 99, {"schedule": tmp_path / "schedule"}, tmp_path / "out", Progress(quiet=True), "paper"
+        "participants",
+        99,
+        {"schedule": tmp_path / "schedule", "stimuli": tmp_path / "stimuli"},
+        tmp_path / "out",
+        Progress(quiet=True),
+        "paper",
     )
     summary = run(
         ParticipantsConfig.model_validate(

@@ -24,13 +24,24 @@ from study.participants import (
     target_tracks,
     write_headset_csv,
 )
+from study.participants.files import load_gaze
 from study.progress import Progress
+from study.stimuli.files import load_aois
+
+from conftest import write_aois
 
 
 def _context(root, name="participants", seed=5):
     out = root / name
     out.mkdir()
-    return StageContext("participants", seed, {"schedule": root / "schedule"}, out, Progress(quiet=True), "test")
+    return StageContext(
+        "participants",
+        seed,
+        {"schedule": root / "schedule", "stimuli": root / "stimuli"},
+        out,
+        Progress(quiet=True),
+        "test",
+    )
 
 
 @pytest.fixture(scope="module")
@@ -39,6 +50,7 @@ def simulated(tmp_path_factory, screen_schedule, vr_schedule):
     root = tmp_path_factory.mktemp("stage")
     screen_schedule.save(root / "schedule" / "screen")
     vr_schedule.save(root / "schedule" / "vr")
+    write_aois(root / "stimuli", {"screen": screen_schedule, "vr": vr_schedule})
     config = ParticipantsConfig.model_validate(
         {
             "screen": {"participants": ScreenParticipantsConfig(count=3), "ingest": ScreenIngestConfig()},
@@ -78,17 +90,31 @@ def test_writes_raw_files_labels_qc_and_metadata(simulated, experiment, suffix, 
 
 
 def test_labels_are_what_ingesting_the_raw_files_gives(simulated, screen_schedule, vr_schedule):
-    _, out, _ = simulated
+    """Labels and gaze are the raw files ingested against the stimuli stage's rendered areas of interest."""
+    root, out, _ = simulated
     labels = np.load(out / "screen" / "labels.npy")
-    again, _ = ingest_screen(
-        out / "screen" / "raw" / "P02.asc", "P02", screen_schedule, target_tracks(screen_schedule), ScreenIngestConfig()
+    gaze = np.load(out / "screen" / "gaze.npy")
+    aois = load_aois(root / "stimuli", "screen", tuple(screen_schedule.target_names))
+    again, _, points = ingest_screen(
+        out / "screen" / "raw" / "P02.asc", "P02", screen_schedule, aois, ScreenIngestConfig()
     )
     np.testing.assert_array_equal(again, labels[1])
-    labels = np.load(out / "vr" / "labels.npy")
-    again, _ = ingest_vr(
-        out / "vr" / "raw" / "P03.csv", "P03", vr_schedule, target_tracks(vr_schedule), VRIngestConfig()
+    np.testing.assert_array_equal(points, gaze[1])
+    assert gaze.shape == (3, screen_schedule.n_frames, 2) and np.isfinite(gaze[1]).mean() > 0.9
+    # The schedule's own boxes label some frames differently: the figures are not 0.5 m x 1.75 m rectangles.
+    schedule_labels, _, _ = ingest_screen(
+        out / "screen" / "raw" / "P02.asc", "P02", screen_schedule, target_tracks(screen_schedule), ScreenIngestConfig()
     )
+    assert 0 < (schedule_labels != labels[1]).sum() < 0.2 * screen_schedule.n_frames
+    labels = np.load(out / "vr" / "labels.npy")
+    gaze = np.load(out / "vr" / "gaze.npy")
+    aois = load_aois(root / "stimuli", "vr", tuple(vr_schedule.target_names))
+    assert aois.extent_deg is not None
+    again, _, heads = ingest_vr(out / "vr" / "raw" / "P03.csv", "P03", vr_schedule, aois, VRIngestConfig())
     np.testing.assert_array_equal(again, labels[2])
+    np.testing.assert_array_equal(heads, gaze[2])
+    ids = load_gaze(out, "vr")[1]
+    assert ids == ["P01", "P02", "P03"]
 
 
 def test_headset_csv_round_trip(vr_schedule, tmp_path):
@@ -117,7 +143,14 @@ def test_same_seed_same_files(simulated, tmp_path):
     config = ParticipantsConfig.model_validate(
         {"vr": {"participants": VRParticipantsConfig(count=3), "ingest": VRIngestConfig()}}
     )
-    ctx = StageContext("participants", 5, {"schedule": root / "schedule"}, tmp_path, Progress(quiet=True), "test")
+    ctx = StageContext(
+        "participants",
+        5,
+        {"schedule": root / "schedule", "stimuli": root / "stimuli"},
+        tmp_path,
+        Progress(quiet=True),
+        "test",
+    )
     run(config, ctx)
     for name in ("labels.npy", "qc.csv", "participants.csv", "raw/P02.csv"):
         assert (tmp_path / "vr" / name).read_bytes() == (out / "vr" / name).read_bytes()
@@ -130,7 +163,14 @@ def test_recorded_files_are_copied_and_ingested_like_simulated_ones(simulated, t
         {"id": "ben", "path": str(out / "screen" / "raw" / "P03.asc")},
     ]
     participants = ScreenParticipantsConfig.model_validate({"source": "recorded", "files": files})
-    ctx = StageContext("participants", 5, {"schedule": root / "schedule"}, tmp_path, Progress(quiet=True), "test")
+    ctx = StageContext(
+        "participants",
+        5,
+        {"schedule": root / "schedule", "stimuli": root / "stimuli"},
+        tmp_path,
+        Progress(quiet=True),
+        "test",
+    )
     summary = run(
         ParticipantsConfig.model_validate({"screen": {"participants": participants, "ingest": ScreenIngestConfig()}}),
         ctx,
@@ -147,7 +187,14 @@ def test_recorded_files_are_copied_and_ingested_like_simulated_ones(simulated, t
 def test_recorded_folder_with_a_pattern(simulated, tmp_path):
     root, out, _ = simulated
     participants = VRParticipantsConfig(source="recorded", folder=out / "vr" / "raw", pattern="P0[13].csv")
-    ctx = StageContext("participants", 5, {"schedule": root / "schedule"}, tmp_path, Progress(quiet=True), "test")
+    ctx = StageContext(
+        "participants",
+        5,
+        {"schedule": root / "schedule", "stimuli": root / "stimuli"},
+        tmp_path,
+        Progress(quiet=True),
+        "test",
+    )
     run(ParticipantsConfig.model_validate({"vr": {"participants": participants, "ingest": VRIngestConfig()}}), ctx)
     people = pd.read_csv(tmp_path / "vr" / "participants.csv")
     assert people["id"].tolist() == ["P01", "P03"]
@@ -208,7 +255,12 @@ def test_a_bad_recording_stops_the_stage_with_one_clear_error(simulated, tmp_pat
     participants = cls.model_validate({"source": "recorded", "files": [{"id": "bad", "path": str(bad)}]})
     (tmp_path / "out").mkdir()
     ctx = StageContext(
-        "participants", 5, {"schedule": root / "schedule"}, tmp_path / "out", Progress(quiet=True), "test"
+        "participants",
+        5,
+        {"schedule": root / "schedule", "stimuli": root / "stimuli"},
+        tmp_path / "out",
+        Progress(quiet=True),
+        "test",
     )
     with pytest.raises(DataError, match=match):
         run(ParticipantsConfig.model_validate({experiment: {"participants": participants, "ingest": ingest}}), ctx)
@@ -221,7 +273,14 @@ def test_a_recording_that_never_looks_at_a_target_is_an_error(simulated, tmp_pat
     )
     # A 2 x 2 px display puts every sample off the screen.
     ingest = ScreenIngestConfig(screen_width_px=2, screen_height_px=2)
-    ctx = StageContext("participants", 5, {"schedule": root / "schedule"}, tmp_path, Progress(quiet=True), "test")
+    ctx = StageContext(
+        "participants",
+        5,
+        {"schedule": root / "schedule", "stimuli": root / "stimuli"},
+        tmp_path,
+        Progress(quiet=True),
+        "test",
+    )
     with pytest.raises(DataError, match=r"P01\.asc: no frame looks at any target \(480 without gaze, 0 on nothing\)"):
         run(ParticipantsConfig.model_validate({"screen": {"participants": participants, "ingest": ingest}}), ctx)
 

@@ -28,10 +28,12 @@ paths: {{runs: {runs}}}
 experiments:
   screen:
     schedule: {{scenarios_by_people: {{2: 2, 3: 4, 4: 2}}}}
+    stimuli: {{render: false, voices: false}}
     participants: {{count: 2}}
     window_sizes: [6, 10]
   vr:
     schedule: {{permutations: 2}}
+    stimuli: {{render: false, voices: false}}
     participants: {{count: 2}}
     window_sizes: [8]
 models: {{folds: 3}}

@@ -28,7 +28,7 @@
   </default>
 
   <asset>
-    <material name="floor" rgba="0.74 0.71 0.66 1" specular="0" emission="0.35"/>
+    <material name="floor" rgba="0.74 0.71 0.66 1" specular="0" emission="0.15"/>
     <material name="wall" rgba="0.86 0.85 0.82 1" specular="0" emission="0.2"/>
     <material name="wall_far" rgba="0.78 0.8 0.84 1" specular="0" emission="0.2"/>
     <material name="ceiling" rgba="0.93 0.93 0.92 1" emission="0.6"/>
