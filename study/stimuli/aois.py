@@ -103,7 +103,10 @@ class _PointCloud:
         self.owner = np.repeat(np.arange(len(targets)), [len(g) for g in self.groups])
 
     def world(self, frames: range) -> np.ndarray:
-        """Points in world coordinates, shape (len(frames), n_geoms, n_points, 3)."""
+        """Points in world coordinates, shape (len(frames), n_geoms, n_points, 3).
+
+        The geoms' centres of the same frames are kept in :attr:`centres` (len(frames), n_geoms, 3).
+        """
         data = self.scene.data
         pos = np.empty((len(frames), len(self.geoms), 3))
         mat = np.empty((len(frames), len(self.geoms), 3, 3))
@@ -111,6 +114,7 @@ class _PointCloud:
             self.scene.pose(frame)
             pos[i] = data.geom_xpos[self.geoms]
             mat[i] = data.geom_xmat[self.geoms].reshape(-1, 3, 3)
+        self.centres = pos
         return pos[:, :, None, :] + np.einsum("fgij,gpj->fgpi", mat, self.local)
 
     def reduce(self, values: np.ndarray, how) -> np.ndarray:
@@ -182,9 +186,9 @@ def vr_aois(scene: StimulusScene, targets: tuple[str, ...], present: np.ndarray)
         out["yaw_max_deg"][rows] = cloud.reduce(yaw, np.max)
         out["pitch_min_deg"][rows] = cloud.reduce(pitch, np.min)
         out["pitch_max_deg"][rows] = cloud.reduce(pitch, np.max)
-        # The skull's centre: its surface points average to it.
-        out["angle_deg"][rows] = yaw[:, heads].mean(axis=-1)
-        out["pitch_deg"][rows] = pitch[:, heads].mean(axis=-1)
+        head = cloud.centres[:, heads] - scene.eye_m
+        out["angle_deg"][rows] = np.degrees(np.arctan2(-head[..., 1], head[..., 0]))
+        out["pitch_deg"][rows] = np.degrees(np.arctan2(-head[..., 2], np.hypot(head[..., 0], head[..., 1])))
     for values in out.values():
         values[~present] = np.nan
     return out
