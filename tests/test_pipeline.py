@@ -36,13 +36,13 @@ def _run(tmp_path: Path, seed: int, runs: str) -> Path:
     path = tmp_path / f"{runs}.yaml"
     path.write_text(TINY.format(seed=seed, runs=runs))
     reports = run_protocol(load_protocol(path), until="dataset")
-    assert [r.stage for r in reports] == ["schedule", "participants", "dataset"]
+    assert [r.stage for r in reports] == ["schedule", "stimuli", "participants", "dataset"]
     return tmp_path / runs / "tiny"
 
 
 def test_same_protocol_gives_byte_identical_schedule_and_dataset(tmp_path):
     first, second, other = _run(tmp_path, 5, "a"), _run(tmp_path, 5, "b"), _run(tmp_path, 6, "c")
-    for stage in ("schedule", "participants", "dataset"):
+    for stage in ("schedule", "stimuli", "participants", "dataset"):
         files = _files(first / stage)
         assert files, stage
         assert files == _files(second / stage), f"{stage} differs between two runs of one protocol"
@@ -54,7 +54,7 @@ def test_same_protocol_gives_byte_identical_schedule_and_dataset(tmp_path):
 def test_rerun_with_nothing_changed_skips_every_stage(tmp_path):
     _run(tmp_path, 5, "a")
     reports = run_protocol(load_protocol(tmp_path / "a.yaml"), until="dataset")
-    assert [r.status for r in reports] == ["skipped", "skipped", "skipped"]
+    assert [r.status for r in reports] == ["skipped", "skipped", "skipped", "skipped"]
 
 
 def test_every_file_a_stage_writes_is_declared_and_every_declared_file_is_written(tmp_path):
@@ -62,7 +62,7 @@ def test_every_file_a_stage_writes_is_declared_and_every_declared_file_is_writte
     from study.runner import published_files
 
     run = _run(tmp_path, 5, "a")
-    for stage in ("schedule", "participants", "dataset"):
+    for stage in ("schedule", "stimuli", "participants", "dataset"):
         declared = published_files(stage)
         assert undeclared_files(run / stage, declared) == [], stage
         assert missing_files(run / stage, declared) == [], stage

@@ -302,7 +302,7 @@ def choose_moments(
 
 
 def held_out(predictions: pd.DataFrame, folds: Sequence[Sequence[int]], path: Path | str = "predictions") -> None:
-    """Check that every row is a window of its fold's test situations (``metrics.json``'s ``folds``).
+    """Check that every row is a window of its fold's test situations (the train stage's record of its folds).
 
     Raises
     ------
@@ -318,7 +318,7 @@ def held_out(predictions: pd.DataFrame, folds: Sequence[Sequence[int]], path: Pa
         if int(row.situation) not in tested.get(int(row.fold), set()):
             raise DataError(
                 f"{path}: frame {int(row.frame)} (situation {int(row.situation)}) is not in test fold {int(row.fold)}"
-                " of metrics.json: Figure 7 shows held-out frames only"
+                " of the train stage's folds: Figure 7 shows held-out frames only"
             )
 
 

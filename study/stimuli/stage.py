@@ -71,7 +71,6 @@ def build_stimulus(
     tracks = target_tracks(schedule)
     targets = tuple(schedule.target_names)
 
-    started = time.perf_counter()
     if isinstance(section, ScreenStimuli):
         boxes = screen_aois(scene, targets, plan["display"], tracks.present)
         values = {"angle_deg": tracks.angle_deg, "distance_m": tracks.distance_m}
@@ -82,7 +81,6 @@ def build_stimulus(
         columns = VR_AOI_COLUMNS
     table = aoi_table(targets, schedule.rate_hz, tracks.present, values)
     table[list(columns)].to_csv(folder / AOIS, index=False, float_format="%.6g")
-    aoi_s = time.perf_counter() - started
 
     meta: dict[str, Any] = {
         "experiment": schedule.experiment,
@@ -99,7 +97,6 @@ def build_stimulus(
         "shadows": clip.shadows,
         "crf": clip.crf,
         "preset": clip.preset,
-        "aoi_s": round(aoi_s, 3),
     }
     if plan["display"] is not None:
         meta.update(
@@ -120,8 +117,9 @@ def build_stimulus(
             words.append(f"{len(speech)} utterances")
         if clip.render:
             seconds = _render_clip(name, scene, video, clip, schedule.rate_hz, wav, folder / CLIP, progress)
-            meta.update(render_s=round(seconds, 2), render_fps=round(schedule.n_frames / seconds, 2))
-            words.insert(0, f"{video.width_px}x{video.height_px} clip in {seconds:.0f} s ({meta['render_fps']:g} fps)")
+            # Timings go to the summary line (the manifest), never into a file: same inputs, same bytes.
+            fps = schedule.n_frames / seconds
+            words.insert(0, f"{video.width_px}x{video.height_px} clip in {seconds:.0f} s ({fps:.1f} fps)")
         else:
             words.insert(0, "not rendered")
     (folder / CLIP_META).write_text(json.dumps(meta, indent=2) + "\n")

@@ -114,7 +114,7 @@ Scores = Mapping[int, float]
 """Top-k accuracy by k (:data:`~study.train.metrics.TOP_K`)."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class TestPredictions:
     """What a fold's network answered on its test windows (the train stage's ``predictions/<e>.csv``).
 
@@ -130,6 +130,14 @@ class TestPredictions:
 
     end_frame: np.ndarray
     predicted: np.ndarray
+
+    def __eq__(self, other: object) -> bool:
+        # Arrays compare element by element; two answers are the same when every element is.
+        if not isinstance(other, TestPredictions):
+            return NotImplemented
+        return np.array_equal(self.end_frame, other.end_frame) and np.array_equal(self.predicted, other.predicted)
+
+    __hash__ = None  # mutable arrays inside: not hashable, as an ndarray is not
 
 
 @dataclass(frozen=True)

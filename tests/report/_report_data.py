@@ -268,6 +268,7 @@ def make_run(
     path.write_text("\n".join(lines) + "\n")
     protocol = load_protocol(path)
     _schedule(stage_dir(protocol, "schedule"), list(experiments))
+    _manifest(stage_dir(protocol, "stimuli"), "stimuli", "hand-made: no clips")
     _participants(stage_dir(protocol, "participants"), list(experiments))
     _manifest(stage_dir(protocol, "dataset"), "dataset", "hand-made windows")
     _train(stage_dir(protocol, "train"), list(experiments))

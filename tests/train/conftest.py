@@ -58,7 +58,7 @@ def tiny_datasets(tmp_path_factory) -> Path:
     path = folder / "tiny.yaml"
     path.write_text(TINY.format(runs=folder / "runs"))
     reports = run_protocol(load_protocol(path), until="dataset")
-    assert [r.stage for r in reports] == ["schedule", "participants", "dataset"]
+    assert [r.stage for r in reports] == ["schedule", "stimuli", "participants", "dataset"]
     dataset = folder / "runs" / "tiny" / "dataset"
     assert sorted(load_datasets(dataset)) == sorted(DATASETS)
     return dataset

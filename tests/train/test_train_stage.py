@@ -47,6 +47,8 @@ def test_writes_every_output(stage):
         "figures/vr_comparison.svg",
         "metrics.csv",
         "metrics.json",
+        "predictions/screen.csv",
+        "predictions/vr.csv",
         "predictors/screen.pt",
         "predictors/vr.pt",
         "summary.csv",
@@ -198,7 +200,7 @@ def test_same_inputs_give_the_same_bytes_whatever_the_number_of_workers(tmp_path
     serial, _ = _run(tmp_path, config.model_copy(update={"n_jobs": 1}), datasets, "serial")
     parallel, _ = _run(tmp_path, config.model_copy(update={"n_jobs": 2}), datasets, "parallel")
     first, second = _files(serial), _files(parallel)
-    assert sorted(first) == sorted(second) and len(first) == 6
+    assert sorted(first) == sorted(second) and len(first) == 7
     for name in first:
         if name != "metrics.json":  # it records the settings, n_jobs among them
             assert first[name] == second[name], name
