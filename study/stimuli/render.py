@@ -485,7 +485,8 @@ class PanoramaRenderer:
 
     def remap(self) -> np.ndarray:
         """The panorama from the views last rendered (the second half of :meth:`render`)."""
-        np.take(self._pixels, self._table, out=self._frame.view(np.uint32).reshape(-1))
+        # mode="clip" skips the per-index error path (a third of the time); _lookup_table checked every index.
+        np.take(self._pixels, self._table, out=self._frame.view(np.uint32).reshape(-1), mode="clip")
         return self._frame[..., :3]
 
     def _aim_headlight(self, scene) -> None:
