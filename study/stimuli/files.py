@@ -33,7 +33,7 @@ PUBLISHES = (
         "with spherical metadata",
         optional=True,
     ),
-    Published(f"<e>/{CLIP_META}", "the clip's size, rate, frames, projection, render settings and timings"),
+    Published(f"<e>/{CLIP_META}", "whether it was rendered, its size, rate, frames, projection and render settings"),
     Published(
         f"<e>/{AOIS}",
         "per frame and target: present, angle_deg, distance_m; screen: the rendered bounding box in display px; "

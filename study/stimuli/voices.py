@@ -491,6 +491,33 @@ def write_wav(path: Path, samples: np.ndarray, rate_hz: int) -> None:
         wav.writeframes(pcm.tobytes())
 
 
+MAX_WORDS_PER_MINUTE = 260
+"""The fastest a line is spoken to fit its talking runs (brisk, still clear; espeak-ng's default is 175)."""
+
+FIT_MARGIN_S = 0.1
+
+
+def _fitted(line: str, runs: pd.DataFrame, *, rate_hz: int, voice: str, words_per_minute: int) -> np.ndarray:
+    """The line spoken at ``words_per_minute``, or faster (up to :data:`MAX_WORDS_PER_MINUTE`) where it is
+    longer than its typical talking run, so that a sentence is heard whole rather than cut.
+
+    The schedule gives each speaker of a conversation half a situation (2.5 s); the paper's
+    conversation lines take 3.1 and 3.3 s at espeak-ng's default rate. The typical run is the
+    median of the line's runs: one shortened by a walk-in does not speed up all the others.
+    """
+    samples = synthesize(line, rate_hz=rate_hz, voice=voice, words_per_minute=words_per_minute)
+    lengths = runs.loc[runs["line"] == line, "interval_end_s"] - runs.loc[runs["line"] == line, "interval_start_s"]
+    room = float(lengths.median()) - FIT_MARGIN_S if len(lengths) else np.inf
+    wpm = words_per_minute
+    for _ in range(4):  # espeak-ng's pauses do not shrink in proportion: a few steps converge
+        seconds = len(samples) / rate_hz
+        if seconds <= room or wpm >= MAX_WORDS_PER_MINUTE or room <= 0:
+            break
+        wpm = min(MAX_WORDS_PER_MINUTE, int(np.ceil(wpm * seconds / room)) + 2)
+        samples = synthesize(line, rate_hz=rate_hz, voice=voice, words_per_minute=wpm)
+    return samples
+
+
 def build_voice_track(
     schedule: Schedule,
     path: Path,
@@ -501,7 +528,8 @@ def build_voice_track(
 ) -> pd.DataFrame:
     """Synthesize, time, mix and write one schedule's voices; return its speech timeline.
 
-    Each distinct line is synthesized once. The WAV (16-bit stereo at ``rate_hz``) is exactly
+    Each distinct line is synthesized once, faster where it would not fit its talking runs
+    (:func:`_fitted`). The WAV (16-bit stereo at ``rate_hz``) is exactly
     as long as the clip, ``round(schedule.n_frames / schedule.rate_hz * rate_hz)`` samples,
     so that ffmpeg can mux it with the video as it is.
 
@@ -518,8 +546,9 @@ def build_voice_track(
     DataFrame
         :func:`speech_timeline` with :data:`SPEECH_COLUMNS` (the stage's ``speech.csv``).
     """
+    runs = talking_runs(schedule)
     lines = {
-        line: synthesize(line, rate_hz=rate_hz, voice=voice, words_per_minute=words_per_minute)
+        line: _fitted(line, runs, rate_hz=rate_hz, voice=voice, words_per_minute=words_per_minute)
         for line in spoken_lines(schedule)
     }
     timeline = speech_timeline(schedule, {line: len(samples) / rate_hz for line, samples in lines.items()})

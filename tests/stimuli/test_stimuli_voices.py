@@ -17,7 +17,9 @@ from study.stimuli.voices import (
     CEILING,
     SCREEN_LINES,
     SPEECH_COLUMNS,
+    VOICE,
     VOICE_PEAK,
+    _fitted,
     build_voice_track,
     mix_voices,
     pan_gains,
@@ -312,8 +314,17 @@ def test_track_envelope_follows_the_talking_runs(schedules, tracks, spoken):
         timeline, samples, params = tracks[name]
         assert (params.nchannels, params.sampwidth, params.framerate) == (2, 2, RATE)
         assert params.nframes == round(schedule.n_frames / schedule.rate_hz * RATE)
-        durations = {line: len(x) / RATE for line, x in spoken.items()}
+        # The lines as the track speaks them: a line longer than its typical run is spoken faster.
+        runs = talking_runs(schedule)
+        fitted = {line: _fitted(line, runs, rate_hz=RATE, voice=VOICE, words_per_minute=175) for line in spoken}
+        durations = {line: len(x) / RATE for line, x in fitted.items()}
         pd.testing.assert_frame_equal(timeline, speech_timeline(schedule, durations))
+        for line, x in fitted.items():
+            typical = (runs.interval_end_s - runs.interval_start_s)[runs.line == line].median()
+            if not np.isnan(typical):
+                assert len(x) / RATE <= typical, (line, len(x) / RATE, typical)
+            if len(x) < len(spoken[line]):  # sped up: the paper's conversation lines, 3.1 and 3.3 s at 175 wpm
+                assert "exam" in line or "studied" in line
         assert np.abs(samples).max() <= CEILING + 1 / 32767
 
         n_bins = len(samples) // BIN
