@@ -15,6 +15,9 @@ experiments:
       scenarios_by_people: {2: 32, 3: 64, 4: 32}
       person_angles_deg: [-60, -30, 30, 60]
       box_angle_deg: 0
+    stimuli:                        # the clip the eye tracker's display shows (runs/paper/stimuli/screen/)
+      render: true                  # false: the areas of interest only, no video
+      voices: true                  # espeak-ng's voices; the paper gives the 2D clip no lines (study.stimuli.voices)
     participants:
       source: simulate
       count: 15                     # 9 men and 6 women, age 25.4 +- 3.14
@@ -25,6 +28,9 @@ experiments:
       situation_s: 5
       situations_per_permutation: 6 # 20 standing permutations x 6 = 120 situations, 10 minutes
       person_angles_deg: [-45, 0, 45]
+    stimuli:                        # the headset's clip: 360-degree equirectangular, 25 fps
+      width_px: 2880                # 2880 x 1440
+      voices: true                  # the paper's lines of section 3.1.2
     participants:
       source: simulate
       count: 15                     # age 24.0 +- 0.65
