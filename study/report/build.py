@@ -31,6 +31,7 @@ from study.report.respondents import add_respondent_flow
 from study.report.results import analysis_section
 from study.report.sections import (
     Section,
+    add_clips,
     manifest_rows,
     models_section,
     participants_section,
@@ -172,6 +173,7 @@ def _sections(
     manifests = manifest_rows(dict(inputs))
     summaries = dict(zip(manifests["stage"], manifests["summary"], strict=True))
     sections = [schedule_section(inputs["schedule"], config, tables)]
+    add_clips(sections[0], inputs.get("stimuli"), config, tables)
     participants = participants_section(inputs["participants"], config, tables)
     sections.append(participants)
     add_eyetracking(participants, inputs["participants"], config, tables, assets)

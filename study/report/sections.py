@@ -105,6 +105,40 @@ def absent_experiments(config: ReportConfig) -> list[str]:
 # ---------------------------------------------------------------- schedule
 
 
+def add_clips(section: Section, folder: Path | None, config: ReportConfig, tables: TableWriter) -> None:
+    """The stimuli stage's clips beside their schedules: size, rate, projection, voices, where the file is."""
+    if folder is None:
+        return
+    from study.stimuli.files import clip_path, load_clip_meta, load_speech
+
+    rows = []
+    for experiment in config.experiments():
+        meta = read(load_clip_meta, folder, experiment)
+        speech = read(load_speech, folder, experiment)
+        clip = clip_path(folder, experiment)
+        rows.append(
+            {
+                "experiment": experiment,
+                "clip": str(clip) if clip is not None else "not rendered (stimuli.render: false)",
+                "size_px": f"{meta['width_px']} x {meta['height_px']}",
+                "fps": float(meta["fps"]),
+                "frames": int(meta["frames"]),
+                "projection": meta["projection"],
+                "utterances": 0 if speech is None else len(speech),
+            }
+        )
+    section.tables.append(
+        tables.add(
+            "stimuli_clips",
+            pd.DataFrame(rows),
+            "The clips the participants watch, rendered from the schedules (frame k of a clip is frame k of its "
+            "schedule); the areas of interest labelling uses are projected from the rendered figures.",
+            formats={"fps": number(2)},
+            headers={"size_px": "size (px)", "utterances": "spoken lines"},
+        )
+    )
+
+
 def schedule_section(folder: Path, config: ReportConfig, tables: TableWriter) -> Section:
     """The stimulus schedules: length, situations and how often each activity occurs."""
     section = Section(

@@ -99,6 +99,26 @@ def _schedule(folder: Path, experiments: list[str]) -> None:
     _manifest(folder, "schedule", "hand-made schedules")
 
 
+def _stimuli(folder: Path, experiments: list[str]) -> None:
+    """The facts of unrendered clips (``stimuli.render: false``): no video, no areas of interest to draw."""
+    for experiment in experiments:
+        sub = folder / experiment
+        sub.mkdir(parents=True)
+        rate = 24.0 if experiment == "screen" else 25.0
+        size = (1920, 1080) if experiment == "screen" else (2880, 1440)
+        meta = {
+            "experiment": experiment,
+            "rendered": False,
+            "frames": int(30 * rate),
+            "fps": rate,
+            "projection": "cylindrical" if experiment == "screen" else "equirectangular",
+            "width_px": size[0],
+            "height_px": size[1],
+        }
+        (sub / "clip.json").write_text(json.dumps(meta))
+    _manifest(folder, "stimuli", "hand-made: no clips")
+
+
 def _participants(folder: Path, experiments: list[str]) -> None:
     for experiment in experiments:
         sub = folder / experiment
@@ -268,7 +288,7 @@ def make_run(
     path.write_text("\n".join(lines) + "\n")
     protocol = load_protocol(path)
     _schedule(stage_dir(protocol, "schedule"), list(experiments))
-    _manifest(stage_dir(protocol, "stimuli"), "stimuli", "hand-made: no clips")
+    _stimuli(stage_dir(protocol, "stimuli"), list(experiments))
     _participants(stage_dir(protocol, "participants"), list(experiments))
     _manifest(stage_dir(protocol, "dataset"), "dataset", "hand-made windows")
     _train(stage_dir(protocol, "train"), list(experiments))
