@@ -115,6 +115,16 @@ BROKEN = [
         r":5: experiments\.screen\.schedule: far_m must be larger than near_m",
         id="impossible-distances",
     ),
+    pytest.param(
+        GOOD.replace("  screen:\n", "  screen:\n    stimuli: {width_px: 1001}\n"),
+        r":5: experiments\.screen\.stimuli\.width_px: .*multiple of 2, got 1001$",
+        id="odd-clip-width",
+    ),
+    pytest.param(
+        GOOD.replace("  screen:\n", "  screen:\n    stimuli: {render: maybe}\n"),
+        r":5: experiments\.screen\.stimuli\.render: .*got 'maybe'$",
+        id="render-not-a-boolean",
+    ),
     pytest.param("name: x\nseed: 1\nexperiments: [\n", r":4: malformed YAML: .*", id="malformed-yaml"),
     pytest.param("name: x\n\tseed: 1\n", r":2: malformed YAML: .*", id="tab-indent"),
     pytest.param("- just\n- a list\n", r": expected a mapping of keys at the top level, got list$", id="not-a-mapping"),
