@@ -20,12 +20,13 @@ at the measured rate of both together, and that time against the issue's targets
 tells whether the machine was quiet; the CPU figures hold on a busy machine too, and their
 sum over the cores is what a quiet machine of that many cores would take at best.
 
-The full run takes about an hour and a half on 2 cores, most of it MuJoCo's defaults (their
-shadow maps: about 1 frame per second).
+MuJoCo's defaults run about a frame a second (their shadow maps), so they render
+``--mujoco-seconds`` (5 s: 120 and 125 frames, twice each) rather than the minute; their
+rate per frame is as steady as the stage's. The whole run takes about 15 minutes on 2 cores.
 
 Usage::
 
-    .venv/bin/python benchmarks/stimuli_render.py                 # the full minute of each
+    .venv/bin/python benchmarks/stimuli_render.py                 # the full minute of each (MuJoCo's: 5 s)
     .venv/bin/python benchmarks/stimuli_render.py --seconds 5     # a quick check that it all works
     .venv/bin/python benchmarks/stimuli_render.py --settings stage --lp-threads 1 --x264-threads 2
 
@@ -179,6 +180,12 @@ def report(r: dict) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="seconds of each clip (default 60)")
+    parser.add_argument(
+        "--mujoco-seconds",
+        type=float,
+        default=5.0,
+        help="seconds of each clip with MuJoCo's defaults (default 5: about a frame a second, and as steady per frame)",
+    )
     parser.add_argument("--clips", nargs="+", choices=sorted(PAPER_FRAMES), default=["screen", "vr"])
     parser.add_argument("--settings", nargs="+", choices=sorted(SETTINGS), default=["stage", "mujoco"])
     parser.add_argument("--lp-threads", type=int, help="LP_NUM_THREADS, llvmpipe's threads (default: one per core)")
@@ -219,8 +226,9 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="stimuli-bench-") as folder:
         for name in args.clips:
             fps = 24 if name == "screen" else 25
-            frames = max(RING_FRAMES, round(args.seconds * fps))
             for setting in args.settings:
+                seconds = args.seconds if setting == "stage" else min(args.seconds, args.mujoco_seconds)
+                frames = max(RING_FRAMES, round(seconds * fps))
                 result = measure(name, setting, frames, args, Path(folder))
                 results.append(result)
                 report(result)
