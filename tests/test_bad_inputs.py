@@ -42,9 +42,8 @@ paths: {runs: runs, reports: reports}
 experiments:
   vr:
     schedule: {permutations: 1}
-    stimuli: {render: false, voices: false}
     participants: {count: 2}
-    window_sizes: [30]
+    stimuli: {render: false, voices: false}  # no clip (the window stays VR's default, [30])
 models: {folds: 2}
 survey:
   respondents: {experts: 2, novices: 2}
@@ -59,11 +58,9 @@ paths: {runs: runs}
 experiments:
   screen:
     schedule: {scenarios_by_people: {2: 4, 3: 8, 4: 4}}
-    stimuli: {render: false, voices: false}
     window_sizes: [12, 24]
   vr:
     schedule: {permutations: 4}
-    stimuli: {render: false, voices: false}
     window_sizes: [30]
 models: {folds: 3}
 """
@@ -168,7 +165,7 @@ def recording_refused_names_the_users_file(tmp, monkeypatch, capsys):
     lines = path.read_text().splitlines()
     lines[100] = "1.3889,abc,1.5,0.25"
     path.write_text("\n".join(lines) + "\n")
-    assert cli(capsys, "run", "p.yaml", "--until", "schedule", "--quiet")[0] == 0
+    assert cli(capsys, "run", "p.yaml", "--until", "stimuli", "--quiet")[0] == 0
     return ["run", "p.yaml", "--until", "participants", "--quiet"], f"{tmp / 'p01.csv'}:101: column 'yaw_deg'"
 
 
@@ -177,11 +174,12 @@ def recording_refused_names_the_users_file(tmp, monkeypatch, capsys):
 def screen_gaze_csv_read_as_gaze_csv(tmp, monkeypatch, capsys):
     text = BOTH.replace("  vr:\n    schedule: {permutations: 4}\n    window_sizes: [30]\n", "").replace(
         "    window_sizes: [12, 24]\n",
-        "    participants: {source: recorded, files: [{id: P01, path: p01.csv}]}\n    window_sizes: [12, 24]\n",
+        "    participants: {source: recorded, files: [{id: P01, path: p01.csv}]}\n    window_sizes: [12, 24]\n"
+        "    stimuli: {render: false, voices: false}\n",
     )
     write(tmp / "p.yaml", text)
     write(tmp / "p01.csv", "time_ms,x_px,y_px,frame\n0,960,540,1\n1,n/a,540,1\n")
-    assert cli(capsys, "run", "p.yaml", "--until", "schedule", "--quiet")[0] == 0
+    assert cli(capsys, "run", "p.yaml", "--until", "stimuli", "--quiet")[0] == 0
     return ["run", "p.yaml", "--until", "participants", "--quiet"], f"{tmp / 'p01.csv'}:3: column 'x_px'"
 
 
@@ -330,7 +328,7 @@ def a_stimulus_too_long(tmp, monkeypatch, capsys):
 # 9. Checks across files, at load.
 @case(9)
 def window_longer_than_the_stimulus(tmp, monkeypatch, capsys):
-    write(tmp / "p.yaml", TINY.replace("window_sizes: [30]", "window_sizes: [30, 800]"))
+    write(tmp / "p.yaml", TINY.replace("stimuli: {render: false, voices: false}", "window_sizes: [30, 800]"))
     return ["validate", "p.yaml"], "p.yaml:8: experiments.vr.window_sizes[1]: a window of 800 steps"
 
 
@@ -419,7 +417,7 @@ def headset_yaw_1e308(tmp, monkeypatch, capsys):
     lines = path.read_text().splitlines()
     lines[4] = "0.0556,1e308,1.5,0.25"
     path.write_text("\n".join(lines) + "\n")
-    assert cli(capsys, "run", "p.yaml", "--until", "schedule", "--quiet")[0] == 0
+    assert cli(capsys, "run", "p.yaml", "--until", "stimuli", "--quiet")[0] == 0
     return ["run", "p.yaml", "--until", "participants", "--quiet"], "p01.csv:5: column 'yaw_deg' has 1e+308, outside"
 
 
@@ -428,7 +426,7 @@ def headset_timestamp_1e300(tmp, monkeypatch, capsys):
     write(tmp / "p.yaml", recorded(TINY, [("P01", "p01.csv")]))
     path = headset_csv(tmp / "p01.csv")
     path.write_text(path.read_text() + "1e300,0,0,0\n")
-    assert cli(capsys, "run", "p.yaml", "--until", "schedule", "--quiet")[0] == 0
+    assert cli(capsys, "run", "p.yaml", "--until", "stimuli", "--quiet")[0] == 0
     return ["run", "p.yaml", "--until", "participants", "--quiet"], "p01.csv:2234: column 'time_s' has 1e+300"
 
 
@@ -458,7 +456,7 @@ def headset_csv_without_line_breaks(tmp, monkeypatch, capsys):
     write(tmp / "p.yaml", recorded(TINY, [("P01", "p01.csv")]))
     path = headset_csv(tmp / "p01.csv")
     path.write_bytes(path.read_bytes().replace(b"\r\n", b","))
-    assert cli(capsys, "run", "p.yaml", "--until", "schedule", "--quiet")[0] == 0
+    assert cli(capsys, "run", "p.yaml", "--until", "stimuli", "--quiet")[0] == 0
     return [
         "run",
         "p.yaml",
