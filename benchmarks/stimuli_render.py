@@ -32,7 +32,7 @@ Usage::
 
 ``--lp-threads`` sets ``LP_NUM_THREADS`` (llvmpipe's rasteriser threads; default: one per
 core), ``--x264-threads`` x264's threads (default: its own choice, 1.5 per core),
-``--preset`` and ``--crf`` the encoder's settings (the stage's: veryfast, 20), ``--keep DIR``
+``--preset`` and ``--crf`` the encoder's settings (the stage's: superfast, 20), ``--keep DIR``
 keeps the clips and a still of each.
 """
 
@@ -190,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--settings", nargs="+", choices=sorted(SETTINGS), default=["stage", "mujoco"])
     parser.add_argument("--lp-threads", type=int, help="LP_NUM_THREADS, llvmpipe's threads (default: one per core)")
     parser.add_argument("--x264-threads", type=int, help="x264's threads (default: its own, 1.5 per core)")
-    parser.add_argument("--preset", default="veryfast", help="x264 preset (the stage's default: veryfast)")
+    parser.add_argument("--preset", default="superfast", help="x264 preset (the stage's default: superfast)")
     parser.add_argument("--crf", type=int, default=20, help="x264 quality (the stage's default: 20)")
     parser.add_argument("--keep", type=Path, help="a folder to keep the clips and a still of each in")
     args = parser.parse_args(argv)
