@@ -119,7 +119,9 @@ def create_app(
         raise ValueError(f"no video for condition {missing[0]!r}")
     respondent = RespondentPages(store, videos, options)
     limits = limits or Limits()
-    researcher = ResearcherPages(store, AdminGate(admin_token, limits.admin_failures_per_minute), export)
+    researcher = ResearcherPages(
+        store, AdminGate(admin_token, limits.admin_failures_per_minute), export, player=player is not None
+    )
 
     @asynccontextmanager
     async def lifespan(app: Starlette) -> AsyncIterator[None]:
@@ -416,10 +418,13 @@ class RespondentPages:
 class ResearcherPages:
     """The pages under ``/admin``: the overview of respondents and the long export, behind the admin token."""
 
-    def __init__(self, store: SurveyStore, gate: AdminGate, export: ExportSettings | None = None) -> None:
+    def __init__(
+        self, store: SurveyStore, gate: AdminGate, export: ExportSettings | None = None, player: bool = False
+    ) -> None:
         self.store = store
         self.gate = gate
         self.export_settings = export or ExportSettings()
+        self.player = player
 
     def login_page(self, status: int, problem: str | None = None) -> Response:
         """The login form (a password field posted to ``/admin/login``)."""
@@ -466,6 +471,7 @@ class ResearcherPages:
             quotas=self.store.quotas,
             timeout_min=self.store.active_timeout.total_seconds() / 60,
             export="/admin/responses.csv",
+            player="/admin/vr" if self.player else None,
         )
 
     async def export(self, request: Request) -> Response:

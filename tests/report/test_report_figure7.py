@@ -11,7 +11,6 @@ import pandas as pd
 import pytest
 from PIL import Image
 
-import study.participants.files as participant_files
 from study.errors import DataError
 from study.report.build import build_report
 from study.report.config import Figure7Options
@@ -203,7 +202,7 @@ def handmade(tmp_path_factory):
 
 
 @pytest.fixture
-def figure_run(handmade, tmp_path, monkeypatch):
+def figure_run(handmade, tmp_path):
     """The hand-made run's folders, with the train stage's predictions, labels, gaze and a stimuli stage."""
     protocol = handmade
     inputs = {s: protocol.run_dir / s for s in ("schedule", "dataset", "robot", "survey", "analysis")}
@@ -227,21 +226,17 @@ def figure_run(handmade, tmp_path, monkeypatch):
             _aois(stimuli, "screen", n_frames, TARGETS["screen"], boxes)
             write_mp4(stimuli / "screen" / "clip.mp4", frames=48, width=64, height=36)
             clip = {"rendered": True, "width_px": 64, "height_px": 36, "display_width_px": 1920}
-            clip |= {"display_height_px": 1080, "projection": "cylindrical"}
+            clip |= {"display_height_px": 1080, "projection": "cylindrical", "fps": rate, "frames": n_frames}
         else:
             labels[:, 100] = [2, 2, 0]
             gaze["vr"][:, 100] = [[-20.0, 5.0], [-15.0, 8.0], [150.0, 0.0]]  # the last looks behind: off the crop
             _aois(stimuli, "vr", n_frames, TARGETS["vr"], {"person_3": ((40.0, -10.0), [35.0, -15.0, 45.0, 30.0])})
             clip = {"rendered": False, "width_px": 2880, "height_px": 1440, "projection": "equirectangular"}
+            clip |= {"fps": rate, "frames": n_frames}
         np.save(participants / experiment / "labels.npy", labels)
+        np.save(participants / experiment / "gaze.npy", gaze[experiment])
         (stimuli / experiment / "clip.json").write_text(json.dumps(clip))
     (train / "metrics.json").write_text(json.dumps(metrics))
-
-    def load_gaze(folder, experiment, analysed=True):
-        assert folder == participants and analysed
-        return gaze[experiment], ["P01", "P02", "P03"]
-
-    monkeypatch.setattr(participant_files, "load_gaze", load_gaze, raising=False)
     inputs |= {"train": train, "participants": participants, "stimuli": stimuli}
     return protocol, inputs
 

@@ -380,6 +380,22 @@ def client(server):
         yield http
 
 
+def _status_of_headers_only(server: str, path: str, length: int) -> int:
+    """The status the server answers a POST of ``length`` declared bytes with, sending none of them."""
+    url = httpx.URL(server)
+    with socket.create_connection((url.host, url.port), timeout=10) as connection:
+        head = (
+            f"POST {path} HTTP/1.1\r\nHost: {url.host}:{url.port}\r\nAuthorization: Bearer {ADMIN}\r\n"
+            f"Content-Type: text/csv\r\nContent-Length: {length}\r\n\r\n"
+        )
+        connection.sendall(head.encode())
+        connection.settimeout(1.5)
+        try:
+            return int(connection.recv(1024).split()[1])
+        except TimeoutError:  # the server waits for the body it accepted
+            return 0
+
+
 def recording(rows: list[tuple[float, float]]) -> bytes:
     """A player CSV of (time_s, yaw_deg) rows: the head turned right by yaw_deg (Unity quaternion)."""
     lines = [HEADER.decode().strip()]
@@ -419,10 +435,12 @@ def test_the_clip_and_the_upload_answer_with_the_right_status(server, client, pr
     assert part.headers["content-range"] == f"bytes 100-199/{len(whole)}"
     assert client.get("/admin/vr/p01/clip.mp4").content == whole
 
-    # Too large: 413, before the body is read; a survey form keeps the server's own 64 kB limit.
-    big = client.post("/admin/vr/p01/upload", content=b"x" * (MAX_UPLOAD_BYTES + 1))
-    assert big.status_code == 413
-    assert client.post("/start", content=b"consent=yes&" + b"x" * 70_000).status_code == 413
+    # Too large: 413 from the declared length, before any of the body is read (only the headers are sent:
+    # a client still sending a body the server refused may see the connection closed under it); a survey
+    # form keeps the server's own 64 kB limit.
+    assert _status_of_headers_only(server, "/admin/vr/p01/upload", MAX_UPLOAD_BYTES + 1) == 413
+    assert _status_of_headers_only(server, "/admin/vr/p01/upload", MAX_UPLOAD_BYTES // 2) != 413
+    assert _status_of_headers_only(server, "/start", 70_000) == 413
     # A file that is no recording: 400 with its one-line reason, naming the file and the line.
     bad = client.post("/admin/vr/p01/upload", content=HEADER + b"0.0,0,0,0,1,1.0\n0.04,0,abc,0,1,2.0\n")
     assert (bad.status_code, bad.text) == (
@@ -455,6 +473,8 @@ def test_the_clip_and_the_upload_answer_with_the_right_status(server, client, pr
     assert client.get("/admin/vr", params={"code": "p 1"}).status_code == 400
     opened = client.get("/admin/vr", params={"code": "p07"}, follow_redirects=False)
     assert (opened.status_code, opened.headers["location"]) == (303, "/admin/vr/p07")
+    # The researcher's overview links to the player.
+    assert 'href="/admin/vr"' in client.get("/admin").text
 
 
 def test_a_body_larger_than_the_upload_limit_is_refused_while_it_streams(tmp_path):
@@ -510,4 +530,5 @@ def test_a_protocol_without_a_vr_experiment_has_no_player(tmp_path, videos_dir):
     with TestClient(build_app(protocol, ADMIN)) as http:
         headers = {"Authorization": f"Bearer {ADMIN}"}
         assert http.get("/admin/vr", headers=headers).status_code == 404
-        assert http.get("/admin", headers=headers).status_code == 200
+        overview = http.get("/admin", headers=headers)
+        assert overview.status_code == 200 and "/admin/vr" not in overview.text

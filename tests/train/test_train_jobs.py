@@ -70,7 +70,7 @@ def reference(tmp_path_factory, tiny_datasets) -> Path:
     """An uninterrupted run of the train stage (protocol file path)."""
     path = _project(tmp_path_factory.mktemp("jobs"), tiny_datasets, "reference")
     reports = _train(path)
-    assert [r.status for r in reports] == ["skipped", "skipped", "skipped", "ran"]
+    assert [r.status for r in reports] == ["skipped", "skipped", "skipped", "skipped", "ran"]
     return path
 
 
@@ -158,7 +158,7 @@ def test_changing_patience_reruns_the_networks_not_the_baselines(tmp_path, tiny_
 
 def test_an_unchanged_stage_is_skipped_whatever_the_provenance(reference):
     before = read_manifest(reference.parent / "runs" / "tiny" / "train")
-    assert [r.status for r in _train(reference)] == ["skipped"] * 4
+    assert [r.status for r in _train(reference)] == ["skipped"] * 5
     assert read_manifest(reference.parent / "runs" / "tiny" / "train") == before
 
 
