@@ -170,7 +170,8 @@ def vr_aois(scene: StimulusScene, targets: tuple[str, ...], present: np.ndarray)
     -------
     dict of ndarray, each (n_frames, n_targets)
         ``angle_deg``, ``pitch_deg`` (the yaw and pitch of the head's centre, where people look at a person),
-        ``yaw_min_deg``, ``yaw_max_deg``, ``pitch_min_deg``, ``pitch_max_deg``; NaN when absent.
+        ``yaw_min_deg``, ``yaw_max_deg``, ``pitch_min_deg``, ``pitch_max_deg``; NaN when absent (the stage
+        writes the schedule's angle of an absent person's place as ``angle_deg``).
     """
     cloud = _PointCloud(scene, targets)
     heads = np.array([cloud.geoms.tolist().index(scene.model.geom(f"{t}/skull").id) for t in targets])

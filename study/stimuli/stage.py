@@ -78,6 +78,9 @@ def build_stimulus(
         columns = SCREEN_AOI_COLUMNS[:4] + ("angle_deg", "distance_m") + SCREEN_AOI_COLUMNS[4:]
     else:
         values = {"distance_m": tracks.distance_m, **vr_aois(scene, targets, tracks.present)}
+        # An absent person keeps the schedule's angle of their place, as every TargetTracks does:
+        # labelling never looks at them, and a simulated head still turning there needs a number.
+        values["angle_deg"] = np.where(tracks.present, values["angle_deg"], tracks.angle_deg)
         columns = VR_AOI_COLUMNS
     table = aoi_table(targets, schedule.rate_hz, tracks.present, values)
     table[list(columns)].to_csv(folder / AOIS, index=False, float_format="%.6g")

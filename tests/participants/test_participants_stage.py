@@ -26,6 +26,7 @@ from study.participants import (
 )
 from study.participants.files import load_gaze
 from study.progress import Progress
+from study.schedule import VRScheduleConfig, build_schedule
 from study.stimuli.files import load_aois
 
 from conftest import write_aois
@@ -324,3 +325,29 @@ def test_the_stage_slice_keeps_each_experiment_typed(repo_root):
     assert isinstance(config.vr.ingest, VRIngestConfig)
     # The VR section carries the VR group's defaults (paper 3.1.4: 24.0 +- 0.65 years).
     assert config.vr.participants.group.age_mean_y == 24.0
+
+
+def test_simulated_heads_turn_to_where_a_person_stood_after_they_left(tmp_path):
+    """People leave while a simulated participant still looks their way: every sample stays a number.
+
+    The rendered areas of interest have no figure for an absent person; the head still turns to the
+    schedule's angle of their place (the paper protocol's VR participants once wrote ``nan`` here).
+    """
+    schedule = build_schedule("vr", VRScheduleConfig(permutations=4), 2)
+    schedule.save(tmp_path / "schedule" / "vr")
+    write_aois(tmp_path / "stimuli", {"vr": schedule})
+    (tmp_path / "out").mkdir()
+    ctx = StageContext(
+        "participants",
+        5,
+        {"schedule": tmp_path / "schedule", "stimuli": tmp_path / "stimuli"},
+        tmp_path / "out",
+        Progress(quiet=True),
+        "test",
+    )
+    config = ParticipantsConfig.model_validate(
+        {"vr": {"participants": VRParticipantsConfig(count=8), "ingest": VRIngestConfig()}}
+    )
+    run(config, ctx)
+    for path in sorted((tmp_path / "out" / "vr" / "raw").iterdir()):
+        assert np.isfinite(read_headset(path)[["yaw_deg", "pitch_deg"]].to_numpy()).all(), path.name

@@ -147,7 +147,10 @@ def test_vr_extents_surround_the_schedules_angle_and_the_head_is_at_it(built):
     pointing = planned.present & (code == 8)
     width_m = np.tan(np.radians(rendered.extent_deg[..., 2] - rendered.extent_deg[..., 0])) * planned.distance_m
     assert (width_m[pointing] > 1.5 * np.median(width_m[standing])).mean() > 0.3
-    assert np.all(np.isnan(rendered.angle_deg[~planned.present]))
+    # Absent people: no extent, and the schedule's angle of their place (a simulated head may still turn there).
+    assert np.all(np.isnan(rendered.extent_deg[~planned.present]))
+    np.testing.assert_array_equal(rendered.angle_deg[~planned.present], planned.angle_deg[~planned.present])
+    assert np.isfinite(rendered.angle_deg).all()
     assert load_clip_meta(root, "vr")["rendered"] is False
 
 
