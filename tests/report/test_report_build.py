@@ -86,7 +86,16 @@ def test_provenance(built):
     versions = pd.read_csv(index.parent / "tables" / "versions.csv")
     assert {"study", "numpy", "pingouin", "statsmodels", "torch"} <= set(versions["package"])
     stages = pd.read_csv(index.parent / "tables" / "stages.csv")
-    assert stages["stage"].tolist() == ["schedule", "stimuli", "participants", "dataset", "train", "robot", "survey", "analysis"]
+    assert stages["stage"].tolist() == [
+        "schedule",
+        "stimuli",
+        "participants",
+        "dataset",
+        "train",
+        "robot",
+        "survey",
+        "analysis",
+    ]
 
 
 def test_a_protocol_without_the_vr_experiment(tmp_path):
