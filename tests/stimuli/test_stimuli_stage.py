@@ -76,16 +76,19 @@ def test_a_waving_persons_arm_moves_in_the_frames_the_schedule_says(demo):
             continue
 
         def motion(run, person=person):
-            # Half a second into the run (gesture built up, any distance step done), 3 frames apart: a
-            # quarter of the wave's period at 24 fps.
-            k = run[0] + 24
-            x0, y0, x1, y1 = (aois.box_px[k, person] * scale).round().astype(int)
-            top = slice(y0, y0 + max(4, (y1 - y0) // 3))
-            a, b = read_frame(path, k)[top, x0:x1].astype(float), read_frame(path, k + 3)[top, x0:x1].astype(float)
-            return float(np.abs(a - b).mean())
+            # A second into the run (the gesture built up, any step between near and far done), frames half a
+            # wave apart (6 frames at 24 fps, the wave's 2 Hz), averaged over four such pairs: the encoder's
+            # noise between two frames of a still picture is a fraction of a grey level.
+            changes = []
+            for k in range(run[0] + 24, run[0] + 28):
+                x0, y0, x1, y1 = (aois.box_px[k, person] * scale).round().astype(int)
+                top = slice(y0, y0 + max(4, (y1 - y0) // 3))
+                a, b = read_frame(path, k)[top, x0:x1], read_frame(path, k + 6)[top, x0:x1]
+                changes.append(float(np.abs(a.astype(float) - b.astype(float)).mean()))
+            return float(np.mean(changes))
 
         moving, still = motion(wave_runs[0]), motion(idle_runs[0])
-        assert moving > 1.0 and moving > 5 * still + 0.1, (person, moving, still)
+        assert moving > 1.5 and moving > 3 * still, (person, moving, still)
         checked += 1
     assert checked >= 2
 
