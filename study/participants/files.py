@@ -62,14 +62,7 @@ def load_labels(folder: Path, experiment: str, *, analysed: bool = True) -> tupl
     table_path = folder / experiment / PARTICIPANTS
     if not labels_path.is_file() or not table_path.is_file():
         raise DataError(f"{folder / experiment}: no {LABELS} and {PARTICIPANTS}; rerun the participants stage")
-    labels = np.load(labels_path, allow_pickle=False)
-    people = load_participants(folder, experiment)
-    if len(people) != len(labels):
-        raise DataError(f"{labels_path}: {len(labels)} rows but {len(people)} participants in {PARTICIPANTS}")
-    if analysed and "excluded" in people:
-        keep = (people["excluded"].astype(str).str.strip() == "").to_numpy()
-        return labels[keep], people.loc[keep, "id"].tolist()
-    return labels, people["id"].tolist()
+    return _per_participant(labels_path, folder, experiment, analysed)
 
 
 def load_gaze(folder: Path, experiment: str, *, analysed: bool = True) -> tuple[np.ndarray, list[str]]:
@@ -82,14 +75,19 @@ def load_gaze(folder: Path, experiment: str, *, analysed: bool = True) -> tuple[
     path = folder / experiment / GAZE
     if not path.is_file():
         raise DataError(f"{folder / experiment}: no {GAZE}; rerun the participants stage")
-    gaze = np.load(path, allow_pickle=False)
+    return _per_participant(path, folder, experiment, analysed)
+
+
+def _per_participant(path: Path, folder: Path, experiment: str, analysed: bool) -> tuple[np.ndarray, list[str]]:
+    """An array with a row per participant of ``participants.csv``, and the ids (the analysed ones only)."""
+    rows = np.load(path, allow_pickle=False)
     people = load_participants(folder, experiment)
-    if len(people) != len(gaze):
-        raise DataError(f"{path}: {len(gaze)} rows but {len(people)} participants in {PARTICIPANTS}")
+    if len(people) != len(rows):
+        raise DataError(f"{path}: {len(rows)} rows but {len(people)} participants in {PARTICIPANTS}")
     if analysed and "excluded" in people:
         keep = (people["excluded"].astype(str).str.strip() == "").to_numpy()
-        return gaze[keep], people.loc[keep, "id"].tolist()
-    return gaze, people["id"].tolist()
+        return rows[keep], people.loc[keep, "id"].tolist()
+    return rows, people["id"].tolist()
 
 
 def load_participants(folder: Path, experiment: str) -> pd.DataFrame:

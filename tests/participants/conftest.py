@@ -11,20 +11,6 @@ from study.schedule.model import SCREEN_FEATURES, SCREEN_TARGETS, Schedule
 from study.schedule.targets import TargetTracks
 
 
-def write_aois(folder, schedules: dict[str, Schedule]) -> None:
-    """The stimuli stage's areas of interest of each schedule in ``folder`` (no clip, no voices: seconds).
-
-    The schedules must use the default camera (``ScreenScheduleConfig``'s frame, field of view and focal).
-    """
-    from study.progress import Progress
-    from study.stimuli.config import StimuliConfig
-    from study.stimuli.stage import build_stimulus
-
-    for name, schedule in schedules.items():
-        config = StimuliConfig.model_validate({name: {"schedule": {}, "stimuli": {"render": False, "voices": False}}})
-        build_stimulus(name, schedule, getattr(config, name), folder / name, Progress(quiet=True))
-
-
 @pytest.fixture(scope="session")
 def screen_schedule() -> Schedule:
     """A 20-s screen clip (4 scenarios, 480 frames) from the schedule builder."""

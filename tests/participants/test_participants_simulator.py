@@ -24,7 +24,7 @@ from study.progress import Progress
 from study.schedule import ScreenScheduleConfig, VRScheduleConfig, build_schedule
 from study.schedule.model import SCREEN_FEATURES, SCREEN_TARGETS, Schedule
 
-from conftest import write_aois
+from _participants_aois import write_aois
 
 
 def _standing_schedule(n_frames: int, talker_from: int | None = None) -> Schedule:

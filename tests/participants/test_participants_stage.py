@@ -29,7 +29,7 @@ from study.progress import Progress
 from study.schedule import VRScheduleConfig, build_schedule
 from study.stimuli.files import load_aois
 
-from conftest import write_aois
+from _participants_aois import write_aois
 
 
 def _context(root, name="participants", seed=5):
@@ -336,15 +336,7 @@ def test_simulated_heads_turn_to_where_a_person_stood_after_they_left(tmp_path):
     schedule = build_schedule("vr", VRScheduleConfig(permutations=4), 2)
     schedule.save(tmp_path / "schedule" / "vr")
     write_aois(tmp_path / "stimuli", {"vr": schedule})
-    (tmp_path / "out").mkdir()
-    ctx = StageContext(
-        "participants",
-        5,
-        {"schedule": tmp_path / "schedule", "stimuli": tmp_path / "stimuli"},
-        tmp_path / "out",
-        Progress(quiet=True),
-        "test",
-    )
+    ctx = _context(tmp_path, "out")
     config = ParticipantsConfig.model_validate(
         {"vr": {"participants": VRParticipantsConfig(count=8), "ingest": VRIngestConfig()}}
     )
