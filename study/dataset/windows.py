@@ -12,7 +12,7 @@ train stage (which reads it).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -103,24 +103,10 @@ class WindowDataset:
         return self.sample_unique, self.sample_label
 
     def save(self, path: Path) -> None:
-        """Write the dataset to one ``.npz`` file."""
-        np.savez_compressed(
-            path,
-            experiment=np.array(self.experiment),
-            window=np.array(self.window),
-            feature_names=np.array(self.feature_names),
-            target_names=np.array(self.target_names),
-            n_persons=np.array(self.n_persons),
-            frames=self.frames,
-            end_frame=self.end_frame,
-            situation=self.situation,
-            counts=self.counts,
-            sample_unique=self.sample_unique,
-            sample_label=self.sample_label,
-            sample_participant=self.sample_participant,
-            sample_frame=self.sample_frame,
-            participant_ids=np.array(self.participant_ids),
-        )
+        """Write the dataset to one ``.npz`` file: one array per field, named as the field."""
+        arrays = {field.name: np.asarray(getattr(self, field.name)) for field in fields(self)}
+        # numpy's stub checks ``**kwds`` against ``allow_pickle: bool`` too; every value here is an array.
+        np.savez_compressed(path, **arrays)  # type: ignore[arg-type]
 
     @classmethod
     def load(cls, path: Path) -> WindowDataset:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 import numpy as np
 import pytest
 
@@ -103,18 +105,13 @@ def test_round_trip_through_npz(tmp_path, repetitive_schedule):
     ds = build_dataset(repetitive_schedule, labels, 6, ["P1", "P2"])
     ds.save(tmp_path / "screen_w6.npz")
     back = WindowDataset.load(tmp_path / "screen_w6.npz")
-    for field in (
-        "frames",
-        "end_frame",
-        "situation",
-        "counts",
-        "sample_unique",
-        "sample_label",
-        "sample_participant",
-        "sample_frame",
-    ):
-        np.testing.assert_array_equal(getattr(back, field), getattr(ds, field))
-        assert getattr(back, field).dtype == getattr(ds, field).dtype
+    for field in fields(WindowDataset):
+        kept, read = getattr(ds, field.name), getattr(back, field.name)
+        if isinstance(kept, np.ndarray):
+            np.testing.assert_array_equal(read, kept)
+            assert read.dtype == kept.dtype, field.name
+        else:  # the names and numbers come back as the field's type, not as 0-d arrays
+            assert read == kept and type(read) is type(kept), field.name
     assert back.participant_ids == ("P1", "P2") and back.window == 6
 
 
