@@ -1,6 +1,13 @@
 # `make demo`: set up and run the bundled demo protocol.
 # `make test`: set up, lint (ruff, mypy) and run the test suite (on every core: pytest-xdist, see pyproject.toml).
 VENV ?= .venv
+# The suite writes bytecode even where PYTHONDONTWRITEBYTECODE is set (as on the shared machines
+# this project is developed on): without it every pytest process compiles study/ again and
+# rewrites every test module's asserts again, about 6 s of CPU of each worker's 15 s of
+# collection (issue 24). The files go to the __pycache__ folders .gitignore names; a folder of
+# their own (PYTHONPYCACHEPREFIX) would stop Python reading the venv's own __pycache__ and
+# compile all of it again (98 MB here; a first collection of 61 s against 17 s).
+PYTEST = env -u PYTHONDONTWRITEBYTECODE $(VENV)/bin/python -m pytest
 
 .PHONY: setup demo lint test test-slow bench clean
 
@@ -16,10 +23,10 @@ lint: setup
 	$(VENV)/bin/mypy
 
 test: lint
-	$(VENV)/bin/python -m pytest -q
+	$(PYTEST) -q
 
 test-slow: setup
-	$(VENV)/bin/python -m pytest -q -m slow
+	$(PYTEST) -q -m slow
 
 bench: setup
 	@for b in benchmarks/*.py; do echo "== $$b"; $(VENV)/bin/python $$b || exit 1; done
