@@ -51,6 +51,8 @@ class Percept:
     pointed_at_by: int = 0
     near: bool = False
     """Within ``near_max_m`` of the robot."""
+    evidence_from: tuple[str, ...] = ()
+    """Where an adapter's fields came from (``naoqi:WavingDetection/PersonWaving``); empty for the joint chain."""
 
     @property
     def movement(self) -> int:
@@ -107,6 +109,7 @@ class Percept:
             "fast": self.fast,
             "near": self.near,
             "conversing_with": self.conversing_with,
+            **({"from": list(self.evidence_from)} if self.evidence_from else {}),
         }
 
 

@@ -236,6 +236,49 @@ class SensorModel(StrictModel):
     snr_db: float = Field(default=20.0, description="Speech to background noise ratio at the array.")
 
 
+class NaoqiSource(StrictModel):
+    """``perception.naoqi``: NAOqi's own perception as the source (``study.robot.adapters.NaoqiPerception``)."""
+
+    period_ms: Annotated[int, Field(ge=10, le=2000)] = Field(
+        default=100,
+        description="The period the adapter asks of ALPeoplePerception, ALWavingDetection and ALSoundLocalization "
+        "(ALExtractor::subscribe(name, period, precision)): a new frame of people every 100 ms; NAOqi gives them "
+        "less often when the robot's CPU is busy (the period is a request).",
+    )
+    wave_hold_s: PositiveFloat = Field(
+        default=1.0,
+        description="WavingDetection/PersonWaving is an event raised at each wave found, not a state: the person "
+        "counts as waving for this long after the last one (the bodies chain's wave window, actions.wave_window_s).",
+    )
+    min_sound_confidence: Unit = Field(
+        default=0.5,
+        description="ALSoundLocalization/SoundLocated's confidence (0-1) a sound needs to count as someone "
+        "talking; its Sensitivity parameter already gates what is localised, this drops the least certain half.",
+    )
+    sound_hold_s: PositiveFloat = Field(
+        default=0.35,
+        description="A located sound stands for this long (NAOqi raises ALSoundLocalization/SoundsLocated every "
+        "170 ms, the size of its buffer: two of them), so the talker's hysteresis (sound.talk_on_frames, "
+        "talk_off_frames) counts frames of speech as the bodies chain does.",
+    )
+
+
+class Ros4hriSource(StrictModel):
+    """``perception.ros4hri``: ROS4HRI (REP-155) topics over rosbridge as the source (``Ros4hriPerception``)."""
+
+    robot_frame: str = Field(
+        default="base_link",
+        min_length=1,
+        description="The TF frame people are placed in: the robot's base (REP-105's base_link), its x forward, "
+        "y left, z up, as the person-track stream's angles.",
+    )
+    gesture_hold_s: PositiveFloat = Field(
+        default=1.0,
+        description="A hri_msgs/Gesture (WAVING, ARMS_CROSSED) is published when recognised: it holds this long "
+        "after the last message (the bodies chain's wave window, actions.wave_window_s).",
+    )
+
+
 class PerceptionConfig(StrictModel):
     """Protocol section ``perception``: the sensors, their calibration, and the detectors' thresholds."""
 
@@ -248,6 +291,16 @@ class PerceptionConfig(StrictModel):
     simulation: SensorModel = Field(
         default_factory=SensorModel, description="The simulated sensors that perception is measured on."
     )
+    naoqi: NaoqiSource = Field(default_factory=NaoqiSource, description="NAOqi's own perception as the source.")
+    ros4hri: Ros4hriSource = Field(default_factory=Ros4hriSource, description="ROS4HRI topics as the source.")
 
 
-__all__ = ["ActionThresholds", "PerceptionConfig", "SensorModel", "SensorPose", "SoundConfig"]
+__all__ = [
+    "ActionThresholds",
+    "NaoqiSource",
+    "PerceptionConfig",
+    "Ros4hriSource",
+    "SensorModel",
+    "SensorPose",
+    "SoundConfig",
+]

@@ -214,6 +214,34 @@ def robot_url(text: str) -> str:
     return f"{scheme}://{host}:{address.port}"
 
 
+def open_services(url: str, names, timeout_s: float, optional=()) -> tuple[Any, dict[str, Any]]:
+    """A LibQi session to ``url`` and proxies of the NAOqi services ``names`` (and of those of ``optional`` it has).
+
+    Raises
+    ------
+    RobotError
+        ``<url>: the robot is not reachable (...)`` within ``timeout_s``, or ``<url>: the robot has no
+        NAOqi service <name> ...`` for a service of ``names`` it lacks (one missing from ``optional`` is left out).
+    """
+    qi = _qi()
+    session = qi.Session()
+    future = session.connect(url, _async=True)
+    if not future.wait(int(timeout_s * 1000)) == qi.FutureState.FinishedWithValue:
+        reason = future.error() if future.isFinished() and future.hasError() else f"no answer in {timeout_s:g} s"
+        session.close()
+        raise RobotError(f"{url}: the robot is not reachable ({_reason(reason)})")
+    services = {}
+    for name in (*names, *optional):
+        try:
+            services[name] = session.service(name)
+        except RuntimeError:
+            if name in optional:
+                continue
+            session.close()
+            raise RobotError(f"{url}: the robot has no NAOqi service {name} (is NAOqi fully started?)") from None
+    return session, services
+
+
 class NaoqiHead:
     """A Nao's head over NAOqi, with the pre-flight and its undo.
 
@@ -272,23 +300,7 @@ class NaoqiHead:
         self._session, self._services = self._open(self.connect_s)
 
     def _open(self, timeout_s: float):
-        qi = _qi()
-        session = qi.Session()
-        future = session.connect(self.url, _async=True)
-        if not future.wait(int(timeout_s * 1000)) == qi.FutureState.FinishedWithValue:
-            reason = future.error() if future.isFinished() and future.hasError() else f"no answer in {timeout_s:g} s"
-            session.close()
-            raise RobotError(f"{self.url}: the robot is not reachable ({_reason(reason)})")
-        services = {}
-        for name in SERVICES:
-            try:
-                services[name] = session.service(name)
-            except RuntimeError:
-                session.close()
-                raise RobotError(
-                    f"{self.url}: the robot has no NAOqi service {name} (is NAOqi fully started?)"
-                ) from None
-        return session, services
+        return open_services(self.url, SERVICES, timeout_s)
 
     def close(self) -> None:
         """Close the connection (without undoing anything)."""
@@ -518,4 +530,13 @@ def _reason(error: object) -> str:
     return text[:1].lower() + text[1:] if text else type(error).__name__
 
 
-__all__ = ["NaoqiHead", "RobotError", "Trajectory", "angle_interpolation", "read_trajectory", "write_trajectory"]
+__all__ = [
+    "NaoqiHead",
+    "RobotError",
+    "Trajectory",
+    "angle_interpolation",
+    "open_services",
+    "read_trajectory",
+    "robot_url",
+    "write_trajectory",
+]

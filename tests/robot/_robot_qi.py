@@ -149,11 +149,14 @@ class FakeNao:
         self.session = qi.Session()
         self.session.listenStandalone(self.url)
         self.url = next(e for e in self.session.endpoints() if e.startswith("tcp://127.0.0.1"))
-        kinds = {"ALMotion": FakeMotion, "ALAutonomousLife": FakeLife, "ALBasicAwareness": FakeAwareness}
-        kinds["ALRobotPosture"] = FakePosture
-        self._objects = [kinds[name](self, name) for name in self.services]
+        self._objects = [self._service(name) for name in self.services]
         for name, obj in zip(self.services, self._objects, strict=True):
             self.session.registerService(name, obj)
+
+    def _service(self, name: str) -> _Service:
+        kinds = {"ALMotion": FakeMotion, "ALAutonomousLife": FakeLife, "ALBasicAwareness": FakeAwareness}
+        kinds["ALRobotPosture"] = FakePosture
+        return kinds[name](self, name)
 
     def sensed(self, now: float) -> list[float]:
         """Where the modelled head is at ``now``: from the last setAngles' start toward its angles, at its speed."""
@@ -180,3 +183,61 @@ class FakeNao:
         """``Service.method`` of every call, in order."""
         with self.lock:
             return [f"{service}.{method}" for service, method, _ in self.calls]
+
+
+class _Subscriber:
+    """What ALMemory.subscriber(key) returns: an object with the event's signal."""
+
+    def __init__(self) -> None:
+        self.signal = qi.Signal("m")
+
+
+class FakeMemory(_Service):
+    """ALMemory's event subscribers and keys: a test raises events (:meth:`raise_event`) and sets keys."""
+
+    def __init__(self, nao, name: str) -> None:
+        super().__init__(nao, name)
+        self.subscribers: dict[str, _Subscriber] = {}
+        self.data: dict[str, object] = {}
+
+    @qi.bind(qi.Object, [qi.String])
+    def subscriber(self, key):
+        self._record("subscriber", key)
+        return self.subscribers.setdefault(key, _Subscriber())
+
+    @qi.bind(qi.Dynamic, [qi.List(qi.String)])
+    def getListData(self, keys):
+        self._record("getListData", list(keys))
+        # NAOqi answers a key that was removed (a person forgotten) with an empty value.
+        return [self.data.get(key, []) for key in keys]
+
+    def raise_event(self, key: str, value) -> None:
+        """As NAOqi's raiseEvent: store the value under the key and send it to the subscribers."""
+        self.data[key] = value
+        if key in self.subscribers:
+            self.subscribers[key].signal(value)
+
+
+class FakeExtractor(_Service):
+    """An ALExtractor (ALPeoplePerception, ALWavingDetection, ALSoundLocalization): who subscribed."""
+
+    def subscribe(self, name, period, precision):
+        self._record("subscribe", name, int(period), float(precision))
+
+    def unsubscribe(self, name):
+        self._record("unsubscribe", name)
+
+
+class PerceivingNao(FakeNao):
+    """A robot's ALMemory and perception extractors on 127.0.0.1 (for ``NaoqiPerception``)."""
+
+    ALL = ("ALMemory", "ALPeoplePerception", "ALWavingDetection", "ALSoundLocalization")
+
+    def __init__(self, services=ALL) -> None:
+        super().__init__(services)
+
+    def _service(self, name: str) -> _Service:
+        service = (FakeMemory if name == "ALMemory" else FakeExtractor)(self, name)
+        if isinstance(service, FakeMemory):
+            self.memory = service
+        return service
