@@ -85,6 +85,34 @@ def parse_address(text: str, *, default_port: int | None = None, any_port: bool 
     return Address(scheme, host, port)
 
 
+def service_url(text: str, default_port: int, schemes: tuple[str, str]) -> tuple[str, Address]:
+    """``scheme://HOST:PORT`` of a service's address (a bare host gets the first scheme and ``default_port``).
+
+    Raises
+    ------
+    ValueError
+        What was expected, for the caller to put after the flag it came from.
+
+    Examples
+    --------
+    >>> service_url("10.0.0.7", 9090, ("ws", "wss"))[0], service_url("[::1]:9600", 9559, ("tcp", "tcps"))[0]
+    ('ws://10.0.0.7:9090', 'tcp://[::1]:9600')
+    >>> service_url("http://robot", 9090, ("ws", "wss"))
+    Traceback (most recent call last):
+    ValueError: expected ws://HOST:PORT (or wss://), got the scheme http://
+    """
+    plain, secure = schemes
+    try:
+        address = parse_address(text, default_port=default_port)
+    except ValueError as error:
+        raise ValueError(f"{error} ({plain}://HOST:PORT)") from None
+    scheme = address.scheme or plain
+    if scheme not in schemes:
+        raise ValueError(f"expected {plain}://HOST:PORT (or {secure}://), got the scheme {scheme}://")
+    host = f"[{address.host}]" if ":" in address.host else address.host
+    return f"{scheme}://{host}:{address.port}", address
+
+
 def reachable(address: Address, timeout_s: float) -> str | None:
     """Why nothing accepts a TCP connection at ``address`` within ``timeout_s`` seconds, or None when it does.
 
@@ -101,4 +129,4 @@ def reachable(address: Address, timeout_s: float) -> str | None:
         return (error.strerror or str(error)).lower()
 
 
-__all__ = ["MAX_PORT", "Address", "parse_address", "reachable"]
+__all__ = ["MAX_PORT", "Address", "parse_address", "reachable", "service_url"]

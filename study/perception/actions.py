@@ -54,6 +54,20 @@ class Percept:
     evidence_from: tuple[str, ...] = ()
     """Where an adapter's fields came from (``naoqi:WavingDetection/PersonWaving``); empty for the joint chain."""
 
+    @classmethod
+    def located(cls, person_id: str, x: float, y: float, near_max_m: float, **fields) -> Percept:
+        """A person at the floor point ``(x, y)`` of the robot's frame: its angle, distance and ``near`` from it.
+
+        Examples
+        --------
+        >>> p = Percept.located("3", 2.0, 2.0, near_max_m=2.25, waving=True)
+        >>> round(p.angle_deg, 3), round(p.distance_m, 3), p.near, p.waving
+        (45.0, 2.828, False, True)
+        """
+        distance = float(np.hypot(x, y))
+        angle = float(np.degrees(np.arctan2(y, x)))
+        return cls(id=person_id, angle_deg=angle, distance_m=distance, near=distance <= near_max_m, **fields)
+
     @property
     def movement(self) -> int:
         """The screen layout's code: 0 standing, 1/2 entering slowly/fast, 3/4 leaving slowly/fast."""

@@ -213,28 +213,26 @@ class NaoqiPeople:
             talking = self.talkers.update(None, {pid: 0.0 for pid in heads})
         for pid in [pid for pid, (when, _) in self._waves.items() if t - when > settings.wave_hold_s]:
             del self._waves[pid]
+        clusters = t - self._clusters_t <= settings.wave_hold_s
         percepts = []
         for pid, (x, y, _) in heads.items():
-            distance = math.hypot(x, y)
-            sources = [f"naoqi:{person_key(pid, 'PositionInRobotFrame')}"]
-            if faces.get(pid):
-                sources.append(f"naoqi:{person_key(pid, 'IsFaceDetected')}")
-            waving = pid in self._waves
-            if waving:
-                sources.append(f"naoqi:{self._waves[pid][1]}")
-                if t - self._clusters_t <= settings.wave_hold_s:
-                    sources.append(f"naoqi:{WAVING}")
-            if pid in talking:
-                sources.append(f"naoqi:{SOUND_LOCATED}")
+            wave = self._waves.get(pid)
+            said = [
+                (person_key(pid, "PositionInRobotFrame"), True),
+                (person_key(pid, "IsFaceDetected"), bool(faces.get(pid))),
+                (wave[1] if wave else "", wave is not None),
+                (WAVING, wave is not None and clusters),
+                (SOUND_LOCATED, pid in talking),
+            ]
             percepts.append(
-                Percept(
-                    id=pid,
-                    angle_deg=math.degrees(math.atan2(y, x)),
-                    distance_m=distance,
+                Percept.located(
+                    pid,
+                    x,
+                    y,
+                    self.config.actions.near_max_m,
                     talking=pid in talking,
-                    waving=waving,
-                    near=distance <= self.config.actions.near_max_m,
-                    evidence_from=tuple(sources),
+                    waving=wave is not None,
+                    evidence_from=tuple(f"naoqi:{key}" for key, shown in said if shown),
                 )
             )
         direction = None if heard is None else heard.direction_deg

@@ -20,8 +20,10 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from study._address import Address, reachable, service_url
 from study.errors import StudyError
 from study.perception import naoqi as nq
+from study.perception import ros4hri as hri
 from study.perception.chain import PerceivedFrame
 from study.perception.config import PerceptionConfig
 from study.robot.naoqi import RobotError, _reason, open_services, robot_url
@@ -31,6 +33,9 @@ log = logging.getLogger("study")
 
 SUBSCRIBER = "study"
 """The name the adapters subscribe to NAOqi's extractors under."""
+
+ROSBRIDGE_PORT = 9090
+"""rosbridge_server's default WebSocket port, for an address that names none."""
 
 
 class PerceptSource:
@@ -72,6 +77,24 @@ class PerceptSource:
 
     def _subscribe(self) -> None:
         raise NotImplementedError
+
+    def _on(self, name: str, value: object) -> None:
+        raise NotImplementedError
+
+    def _handler(self, name: str) -> Callable[[object], None]:
+        """A callback for the messages of one event or topic: a bad one is kept for :meth:`poll` to raise."""
+
+        def handle(value: object) -> None:
+            try:
+                self._on(name, value)
+            except StudyError as error:
+                self.fail(str(error))
+            except RuntimeError as error:  # a call back to the robot on a connection going away
+                self.fail(f"{name}: {_reason(error)}")
+            finally:
+                self.handled()
+
+        return handle
 
     def now(self) -> float:
         """Seconds since :meth:`start`: the frames' ``t``."""
@@ -183,19 +206,6 @@ class NaoqiPerception(PerceptSource):
         except RuntimeError as error:
             raise RobotError(f"{self.address}: could not subscribe to NAOqi's perception ({_reason(error)})") from None
 
-    def _handler(self, event: str) -> Callable[[object], None]:
-        def handle(value: object) -> None:
-            try:
-                self._on(event, value)
-            except StudyError as error:
-                self.fail(str(error))
-            except RuntimeError as error:  # a getListData on a connection going away
-                self.fail(f"ALMemory failed: {_reason(error)}")
-            finally:
-                self.handled()
-
-        return handle
-
     def _on(self, event: str, value: object) -> None:
         t = self.now()
         if event == nq.PEOPLE_DETECTED:
@@ -246,4 +256,127 @@ class NaoqiPerception(PerceptSource):
             self._session = None
 
 
-__all__ = ["NaoqiPerception", "PerceptSource", "SUBSCRIBER"]
+def rosbridge_url(text: str) -> tuple[str, Address]:
+    """The rosbridge URL ``ws://HOST:PORT`` of an address (a bare host gets ``ws://`` and port 9090), parsed.
+
+    Raises
+    ------
+    RobotError
+        ``--perception ros4hri <text>: expected ...``.
+    """
+    try:
+        return service_url(text, ROSBRIDGE_PORT, ("ws", "wss"))
+    except ValueError as error:
+        raise RobotError(f"--perception ros4hri {text}: {error}") from None
+
+
+def _roslibpy():
+    try:
+        import roslibpy  # the robot extra: only the ROS4HRI adapter needs it
+    except ImportError:
+        raise StudyError("the ROS4HRI adapter needs roslibpy: pip install 'study[robot]'") from None
+    return roslibpy
+
+
+class Ros4hriPerception(PerceptSource):
+    """ROS4HRI's ``/humans`` topics and TF through a rosbridge, with ``roslibpy``.
+
+    Parameters
+    ----------
+    address : str
+        The rosbridge (``ws://HOST:9090``; a bare host gets ``ws://`` and port 9090).
+    config : PerceptionConfig
+        Reads ``ros4hri`` (the robot's frame, the gestures' hold), ``sound`` and ``actions.near_max_m``.
+    connect_s : float
+        The wait for the bridge.
+
+    Notes
+    -----
+    Connects when made. From :meth:`start` it subscribes to ``/humans/bodies/tracked``,
+    ``/humans/voices/tracked``, ``/humans/persons/tracked``, ``/tf`` and ``/tf_static``, and follows
+    the ids they list: each tracked body's ``gesture``, each voice's ``is_speaking``, each person's
+    ``body_id`` and ``voice_id`` (subscribed when the id appears, unsubscribed when it goes). Each
+    ``/humans/bodies/tracked`` message is one frame (:class:`~study.perception.ros4hri.HriPeople`).
+    """
+
+    source = "ros4hri"
+
+    def __init__(self, address: str, config: PerceptionConfig, connect_s: float = 5.0) -> None:
+        url, where = rosbridge_url(address)
+        super().__init__(url)
+        self.config = config
+        self.people = hri.HriPeople(config)
+        roslibpy = _roslibpy()
+        # Checked first: roslibpy would retry an unreachable bridge for ever behind its timeout.
+        why = reachable(where, connect_s)
+        if why is not None:
+            raise RobotError(f"{url}: rosbridge is not reachable ({why})")
+        # The asyncio transport: Twisted's reactor cannot be restarted once stopped, in one process.
+        self._ros = roslibpy.Ros(where.host, where.port, is_secure=url.startswith("wss"), transport="asyncio")
+        try:
+            self._ros.run(timeout=connect_s)
+        except Exception:  # roslibpy's RosTimeoutError, or the WebSocket handshake refused
+            raise RobotError(f"{url}: rosbridge did not answer within {connect_s:g} s") from None
+        # roslibpy's Topic objects, by topic name.
+        self._topics: dict[str, Any] = {}
+
+    def _lost(self, *_: object) -> None:
+        self.fail("the connection to rosbridge was lost")
+
+    def _subscribe(self) -> None:
+        self._ros.on("close", self._lost)
+        for topic, kind in hri.TOPIC_TYPES.items():
+            self._listen(topic, kind)
+
+    def _listen(self, topic: str, kind: str) -> None:
+        if topic not in self._topics:
+            subscription = _roslibpy().Topic(self._ros, topic, kind, reconnect_on_close=False)
+            subscription.subscribe(self._handler(topic))
+            self._topics[topic] = subscription
+
+    def _follow(self, prefix: str, wanted: dict[str, str]) -> None:
+        """Subscribe to the per-id topics of ``wanted``; unsubscribe those under ``prefix`` no longer wanted."""
+        for topic in [t for t in self._topics if t.startswith(prefix) and t not in hri.TOPIC_TYPES]:
+            if topic not in wanted:
+                self._topics.pop(topic).unsubscribe()
+        for topic, kind in wanted.items():
+            self._listen(topic, kind)
+
+    def _on(self, topic: str, msg: object) -> None:
+        t = self.now()
+        people = self.people
+        parts = topic.split("/")  # "", "humans", "bodies", "<id>", "gesture"
+        if topic == hri.BODIES:
+            ids = hri.ids_list(msg, topic)
+            self._follow("/humans/bodies/", {hri.body_topic(b): "hri_msgs/Gesture" for b in ids})
+            self.publish(people.frame(t, ids))
+        elif topic in (hri.TF, hri.TF_STATIC):
+            people.tf.add(msg, topic)
+        elif topic == hri.VOICES:
+            people.voices = hri.ids_list(msg, topic)
+            self._follow("/humans/voices/", {hri.voice_topic(v): "std_msgs/Bool" for v in people.voices})
+        elif topic == hri.PERSONS:
+            ids = hri.ids_list(msg, topic)
+            people.persons(ids)
+            self._follow("/humans/persons/", {t: "std_msgs/String" for p in ids for t in hri.person_topics(p)})
+        elif parts[-1] == "gesture":
+            people.gesture(parts[3], hri.field(msg, topic, int, "hri_msgs/Gesture"), t)
+        elif parts[-1] == "is_speaking":
+            people.speaking[parts[3]] = hri.field(msg, topic, bool, "std_msgs/Bool")
+        elif parts[-1] in ("body_id", "voice_id"):
+            matches = people.person_body if parts[-1] == "body_id" else people.person_voice
+            matches[parts[3]] = hri.field(msg, topic, str, "std_msgs/String")
+
+    def close(self) -> None:
+        self._ros.off("close", self._lost)
+        for subscription in self._topics.values():
+            subscription.unsubscribe()
+        self._topics = {}
+        if self._ros.is_connected:
+            try:
+                self._ros.close()
+            except Exception as error:  # roslibpy's RosTimeoutError: the bridge went meanwhile
+                log.info("robot: %s: closing rosbridge failed (%s)", self.address, error)
+
+
+__all__ = ["NaoqiPerception", "PerceptSource", "ROSBRIDGE_PORT", "Ros4hriPerception", "SUBSCRIBER", "rosbridge_url"]

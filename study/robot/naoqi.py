@@ -19,7 +19,7 @@ from typing import Any, TypedDict
 
 import numpy as np
 
-from study._address import parse_address
+from study._address import service_url
 from study.errors import DataError, StudyError
 from study.robot.scene import HEAD_JOINTS, HeadLimits
 
@@ -204,14 +204,9 @@ def robot_url(text: str) -> str:
     ('tcp://nao.local:9559', 'tcp://10.0.0.7:9600')
     """
     try:
-        address = parse_address(text, default_port=NAOQI_PORT)
+        return service_url(text, NAOQI_PORT, ("tcp", "tcps"))[0]
     except ValueError as error:
-        raise RobotError(f"--robot {text}: {error} (tcp://HOST:PORT)") from None
-    scheme = address.scheme or "tcp"
-    if scheme not in ("tcp", "tcps"):
-        raise RobotError(f"--robot {text}: expected tcp://HOST:PORT (or tcps://), got the scheme {scheme}://")
-    host = f"[{address.host}]" if ":" in address.host else address.host
-    return f"{scheme}://{host}:{address.port}"
+        raise RobotError(f"--robot {text}: {error}") from None
 
 
 def open_services(url: str, names, timeout_s: float, optional=()) -> tuple[Any, dict[str, Any]]:

@@ -185,6 +185,25 @@ class FakeNao:
             return [f"{service}.{method}" for service, method, _ in self.calls]
 
 
+class Clock:
+    """The loop's clock, set by the test, so that an adapter's frame times are exact."""
+
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def wait_for(predicate, what: str, timeout_s: float = 5.0) -> None:
+    """Wait until ``predicate()`` holds (a message handled on another thread), else fail naming ``what``."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.005)
+
+
 class _Subscriber:
     """What ALMemory.subscriber(key) returns: an object with the event's signal."""
 

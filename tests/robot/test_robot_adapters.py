@@ -11,27 +11,9 @@ from study.perception.config import PerceptionConfig
 from study.robot.adapters import NaoqiPerception
 from study.robot.naoqi import RobotError
 
-from _robot_qi import PerceivingNao
+from _robot_qi import Clock, PerceivingNao, wait_for
 
 HEAD = [0.0, 0.0, 0.45, 0.0, 0.0, 0.0]  # the Nao's head above its feet, looking ahead (Position6D)
-
-
-class Clock:
-    """The loop's clock, set by the test: the frames' times are exact."""
-
-    def __init__(self) -> None:
-        self.now = 100.0
-
-    def __call__(self) -> float:
-        return self.now
-
-
-def _wait(predicate, what: str, timeout_s: float = 5.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out waiting for {what}")
-        time.sleep(0.005)
 
 
 @pytest.fixture
@@ -57,7 +39,7 @@ def _people(nao, adapter, clock, t, people: dict[int, tuple[float, float, float]
 def _event(nao, adapter, key, value) -> None:
     before = adapter.events
     nao.memory.raise_event(key, value)
-    _wait(lambda: adapter.events > before, key)
+    wait_for(lambda: adapter.events > before, key)
 
 
 def test_naoqi_events_become_the_track_frames_frame_by_frame(nao):
