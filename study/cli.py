@@ -316,6 +316,14 @@ def cmd_robot_align(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_robot_calibrate(args: argparse.Namespace) -> int:
+    from study.commands.robot import calibrate
+
+    tag = {"tag_id": args.tag_id, "dictionary": args.dictionary}
+    _say(calibrate(args.protocol, args.image, args.tag_size, args.intrinsics, args.tag_pose, **tag))
+    return 0
+
+
 def cmd_robot_play(args: argparse.Namespace) -> int:
     from study.commands.robot import play
 
@@ -522,6 +530,15 @@ def build_parser() -> argparse.ArgumentParser:
     perceive.add_argument("--layout", choices=("screen", "vr"), default="screen", help="whose predictor's rate")
     perceive.add_argument("--evidence", type=Path, metavar="FILE", help="also each percept's evidence, per frame")
     perceive.set_defaults(handler=cmd_robot_perceive)
+    calib = robot_actions.add_parser("calibrate", help="the sensor's pose on the robot from an image of a tag on it")
+    calib.add_argument("protocol", type=Path)
+    calib.add_argument("--image", type=Path, required=True, metavar="FILE", help="the sensor's colour image")
+    calib.add_argument("--tag-size", type=float, required=True, metavar="M", help="the tag's black square, metres")
+    calib.add_argument("--intrinsics", required=True, metavar="FX,FY,CX,CY[,K1,K2,P1,P2[,K3]]")
+    calib.add_argument("--tag-pose", required=True, metavar="X,Y,Z[,YAW,PITCH,ROLL]", help="the tag on the torso")
+    calib.add_argument("--tag-id", type=int, default=0, metavar="N")
+    calib.add_argument("--dictionary", default="DICT_4X4_50", help="OpenCV's ArUco dictionary (DICT_4X4_50)")
+    calib.set_defaults(handler=cmd_robot_calibrate)
 
     return parser
 

@@ -233,4 +233,21 @@ def play(trajectory: Path, robot: str, slow_to_limits: bool = False) -> str:
     )
 
 
-__all__ = ["DECISIONS_CSV", "SIM_VIDEO", "live", "play", "session"]
+def calibrate(protocol_path: Path, image: Path, tag_size_m: float, intrinsics: str, tag_pose: str, **tag) -> str:
+    """The sensor's pose on the robot from an image of a tag on its torso (:mod:`study.perception.calibration`).
+
+    ``tag`` takes ``tag_id`` and ``dictionary``. Returns the pose block to paste, after a line
+    saying what it came from and what the protocol has now.
+    """
+    from study.perception.calibration import Intrinsics, calibrate, parse_pose
+
+    now = load_protocol(protocol_path).perception.pose
+    found = calibrate(image, Intrinsics.parse(intrinsics), tag_size_m, parse_pose(tag_pose), **tag)
+    return (
+        f"# {image}: the colour camera {found.distance_m:.2f} m from the tag, its corners reprojected within "
+        f"{found.reprojection_px:.2f} px; {protocol_path} has position_m {list(now.position_m)}, "
+        f"yaw {now.yaw_deg:g}, pitch {now.pitch_deg:g}, roll {now.roll_deg:g}\n{found.yaml()}"
+    )
+
+
+__all__ = ["DECISIONS_CSV", "SIM_VIDEO", "calibrate", "live", "play", "session"]
