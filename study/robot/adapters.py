@@ -56,6 +56,8 @@ class PerceptSource:
     """
 
     source = "perception"
+    live = True
+    """A live stream (the loop keeps real time with it), as :attr:`TrackSource.live`."""
 
     def __init__(self, address: str) -> None:
         self.address = address
@@ -63,16 +65,17 @@ class PerceptSource:
         self.perceived: PerceivedFrame | None = None
         self._lock = threading.Lock()
         self._newest: tuple[TrackFrame, PerceivedFrame, float] | None = None
+        self._last_s = -math.inf
         self._taken = 0
         self._oldest = math.nan
         self._error: StudyError | None = None
         self._ended = False
-        self._start_s = 0.0
+        self._start_s = self._period_s = 0.0
         self._clock: Callable[[], float] = time.perf_counter
 
     def start(self, start_s: float, period_s: float, clock=time.perf_counter) -> None:
         """Start the clock at ``start_s`` (the loop's) and the subscriptions."""
-        self._start_s, self._clock = start_s, clock
+        self._start_s, self._period_s, self._clock = start_s, period_s, clock
         self._subscribe()
 
     def _subscribe(self) -> None:
@@ -105,7 +108,7 @@ class PerceptSource:
         people = [TrackedPerson.model_validate(p.track_record()) for p in perceived.percepts]
         frame = TrackFrame(t=round(perceived.t, 4), people=people)
         with self._lock:
-            now = self._clock()
+            now = self._last_s = self._clock()
             if self.line == self._taken:
                 self._oldest = now  # the first frame since the loop's last poll
             self._newest = (frame, perceived, now)
@@ -122,8 +125,8 @@ class PerceptSource:
             if self._error is None:
                 self._error = RobotError(f"{self.address}: {message}")
 
-    def _check(self) -> None:
-        """Raise when the connection is gone (the adapter's own test)."""
+    def _check(self, now_s: float) -> None:
+        """Raise when the connection is gone; publish what is due without an event (the adapter's own)."""
 
     def poll(self, now_s: float) -> Poll:
         """The newest frame since the previous poll, the older ones counted as dropped.
@@ -133,7 +136,7 @@ class PerceptSource:
         RobotError
             The connection dropped, or a value arrived that is not in its documented layout.
         """
-        self._check()
+        self._check(now_s)
         with self._lock:
             if self._error is not None:
                 raise self._error
@@ -173,7 +176,8 @@ class NaoqiPerception(PerceptSource):
     ALMemory or ALPeoplePerception; waving and sound are used when their services are there). From
     :meth:`start` it subscribes to the extractors under :data:`SUBSCRIBER` and connects to the ALMemory
     events: each ``PeopleDetected`` is one frame (its people's ``PositionInRobotFrame`` and
-    ``IsFaceDetected`` read with ``ALMemory.getListData``), a ``VisiblePeopleList`` of nobody an empty one.
+    ``IsFaceDetected`` read with ``ALMemory.getListData``), a ``VisiblePeopleList`` of nobody an empty one,
+    and while nobody is seen an empty frame comes each loop period.
     :meth:`close` unsubscribes.
     """
 
@@ -191,6 +195,7 @@ class NaoqiPerception(PerceptSource):
         # LibQi's proxies: ALMemory subscribers and their signal links, to disconnect on close.
         self._links: list[tuple[Any, int]] = []
         self._subscribed: list[str] = []
+        self._nobody = False
 
     def _subscribe(self) -> None:
         period = self.config.naoqi.period_ms
@@ -210,9 +215,11 @@ class NaoqiPerception(PerceptSource):
         t = self.now()
         if event == nq.PEOPLE_DETECTED:
             _, ids = nq.people_detected(value, event)
+            self._nobody = False
             self.publish(self.people.frame(t, *self._heads(ids)))
         elif event == nq.VISIBLE_PEOPLE:
             if isinstance(value, list | tuple) and not value:
+                self._nobody = True
                 self.publish(self.people.frame(t, {}))
         elif event in nq.WAVE_EVENTS:
             self.people.wave(str(value), t, event)
@@ -234,9 +241,15 @@ class NaoqiPerception(PerceptSource):
             faces[pid] = bool(face)
         return heads, faces
 
-    def _check(self) -> None:
+    def _check(self, now_s: float) -> None:
         if self._session is None or not self._session.isConnected():
             raise RobotError(f"{self.address}: the connection to the robot's perception was lost")
+        # NAOqi raises PeopleDetected only while it sees someone: with nobody seen, an empty frame each
+        # period keeps the loop's watchdog for a perception that stopped while people were there.
+        with self._lock:
+            idle = self._nobody and self._clock() - self._last_s >= self._period_s
+        if idle:
+            self.publish(self.people.frame(self.now(), {}))
 
     def close(self) -> None:
         for subscriber, link in self._links:

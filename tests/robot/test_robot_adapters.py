@@ -2,14 +2,20 @@
 
 from __future__ import annotations
 
+import csv
 import math
+import threading
 import time
 
 import pytest
 
 from study.perception.config import PerceptionConfig
 from study.robot.adapters import NaoqiPerception
+from study.robot.config import RobotConfig
+from study.robot.controller import HeadGeometry
+from study.robot.live import GazeLoop, SimHead, run_loop
 from study.robot.naoqi import RobotError
+from study.robot.scene import Scene
 
 from _robot_qi import Clock, PerceivingNao, wait_for
 
@@ -115,6 +121,15 @@ def test_the_newest_frame_is_polled_and_the_older_ones_counted(nao):
             nao, adapter, "PeoplePerception/PeopleDetected", [[3, 0], [[3, 2.0, 0, 0], [4, 2.0, 0, 0]], HEAD, HEAD, 0]
         )
         assert [p.id for p in adapter.poll(clock.now).frame.people] == ["3"]
+        # Nobody seen: NAOqi raises no PeopleDetected, so an empty frame comes each loop period (0.04 s).
+        wait_for(lambda: adapter.events == 4, "the events")
+        nao.memory.raise_event("PeoplePerception/VisiblePeopleList", [])
+        wait_for(lambda: adapter.events == 5, "VisiblePeopleList")
+        assert adapter.poll(clock.now).frame.people == []
+        assert adapter.poll(clock.now).frame is None
+        clock.now += 0.04
+        idle = adapter.poll(clock.now)
+        assert idle.frame.people == [] and idle.arrived_s == clock.now
 
 
 def test_a_value_off_its_documented_layout_is_one_line_naming_the_address(nao):
@@ -148,3 +163,35 @@ def test_a_robot_without_people_perception_is_refused():
             NaoqiPerception(nao.url, PerceptionConfig())
     finally:
         nao.close()
+
+
+def test_the_live_loop_runs_on_naoqi_perception_until_the_robot_goes(nao, tmp_path, fake_predictor_cls):
+    config = RobotConfig()
+    geometry = HeadGeometry.from_scene(Scene([]))
+    loop = GazeLoop(fake_predictor_cls("screen"), "screen", config.perception, config.controller, geometry)
+    adapter = NaoqiPerception(nao.url, PerceptionConfig())
+
+    def robot() -> None:
+        """NAOqi seeing person 7 at 30 deg, 2 m, every 50 ms for 1.5 s, waving from 0.5 s; then it stops."""
+        wait_for(lambda: "PeoplePerception/PeopleDetected" in nao.memory.subscribers, "the subscription")
+        head = [2.0 * math.cos(math.radians(30)), 2.0 * math.sin(math.radians(30)), 1.6]
+        nao.memory.data["PeoplePerception/Person/7/PositionInRobotFrame"] = head
+        for k in range(30):
+            if k >= 10:
+                nao.memory.raise_event("WavingDetection/PersonWaving", 7)
+            nao.memory.raise_event("PeoplePerception/PeopleDetected", [[k, 0], [[7, 2.0, 0.0, 0.0]], HEAD, HEAD, 0])
+            time.sleep(0.05)
+        nao.drop()
+
+    threading.Thread(target=robot, daemon=True).start()
+    log = tmp_path / "decisions.csv"
+    with adapter, pytest.raises(RobotError, match=rf"^{nao.url}: the connection to the robot's perception was lost$"):
+        run_loop(loop, adapter, SimHead(geometry.limits, loop.dt_s), log, live=config.live)
+    rows = list(csv.DictReader(log.open()))
+    slot = next(s for s in ("person_1", "person_2", "person_3", "person_4") if rows[0][f"{s}_presence"] == "1")
+    assert len(rows) >= 20  # about 30 frames arrived; the loop used each once, at its 24 fps
+    assert {round(float(r[f"{slot}_angle_deg"]), 3) for r in rows} == {30.0}
+    assert {float(r[f"{slot}_distance_m"]) for r in rows} == {2.0}
+    waving = [r[f"{slot}_waving"] == "1" for r in rows]
+    assert not waving[0] and waving[-1] and waving == sorted(waving)  # off, then on from the first wave
+    assert adapter.perceived is not None and adapter.perceived.percepts[0].waving
