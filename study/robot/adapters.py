@@ -64,6 +64,8 @@ class PerceptSource:
         self.line = self.events = 0
         self.perceived: PerceivedFrame | None = None
         self._lock = threading.Lock()
+        # The messages' handlers, one at a time: LibQi calls them on several threads at once.
+        self._handling = threading.Lock()
         self._newest: tuple[TrackFrame, PerceivedFrame, float] | None = None
         self._last_s = -math.inf
         self._taken = 0
@@ -89,7 +91,8 @@ class PerceptSource:
 
         def handle(value: object) -> None:
             try:
-                self._on(name, value)
+                with self._handling:
+                    self._on(name, value)
             except StudyError as error:
                 self.fail(str(error))
             except RuntimeError as error:  # a call back to the robot on a connection going away
@@ -246,10 +249,9 @@ class NaoqiPerception(PerceptSource):
             raise RobotError(f"{self.address}: the connection to the robot's perception was lost")
         # NAOqi raises PeopleDetected only while it sees someone: with nobody seen, an empty frame each
         # period keeps the loop's watchdog for a perception that stopped while people were there.
-        with self._lock:
-            idle = self._nobody and self._clock() - self._last_s >= self._period_s
-        if idle:
-            self.publish(self.people.frame(self.now(), {}))
+        with self._handling:
+            if self._nobody and self._clock() - self._last_s >= self._period_s:
+                self.publish(self.people.frame(self.now(), {}))
 
     def close(self) -> None:
         for subscriber, link in self._links:

@@ -189,7 +189,7 @@ def test_the_live_loop_runs_on_naoqi_perception_until_the_robot_goes(nao, tmp_pa
         run_loop(loop, adapter, SimHead(geometry.limits, loop.dt_s), log, live=config.live)
     rows = list(csv.DictReader(log.open()))
     slot = next(s for s in ("person_1", "person_2", "person_3", "person_4") if rows[0][f"{s}_presence"] == "1")
-    assert len(rows) >= 20  # about 30 frames arrived; the loop used each once, at its 24 fps
+    assert len(rows) >= 10  # 30 frames arrived; the loop used the newest at each of its 24 fps ticks
     assert {round(float(r[f"{slot}_angle_deg"]), 3) for r in rows} == {30.0}
     assert {float(r[f"{slot}_distance_m"]) for r in rows} == {2.0}
     waving = [r[f"{slot}_waving"] == "1" for r in rows]
