@@ -9,6 +9,9 @@ direction, and actions of individuals in front of the robot"):
 * :mod:`study.perception.actions` -- the action detectors on joint tracks,
 * :mod:`study.perception.sound` -- microphone arrays, direction of arrival, voice activity, the talker,
 * :mod:`study.perception.chain` -- bodies (and sound) into track-stream frames,
+* :mod:`study.perception.naoqi` and :mod:`study.perception.ros4hri` -- what NAOqi's own perception and
+  ROS4HRI's topics report, into the same Percepts (their connections: :mod:`study.robot.adapters`),
+* :mod:`study.perception.calibration` -- the sensor's pose on the robot from an image of a tag on its torso,
 * :mod:`study.perception.simulate` -- what the sensors would report for a simulated scene
   (:mod:`study.perception.simulate_audio`: the array's recording in a reverberant room).
 """
@@ -40,6 +43,9 @@ _EXPORTS = {
     "PerceivedFrame": "study.perception.chain",
     "Perception": "study.perception.chain",
     "perceive_session": "study.perception.chain",
+    "NaoqiPeople": "study.perception.naoqi",
+    "HriPeople": "study.perception.ros4hri",
+    "calibrate": "study.perception.calibration",
     "SimulatedBodies": "study.perception.simulate",
     "simulate_bodies": "study.perception.simulate",
     "simulate_voices": "study.perception.simulate",

@@ -21,6 +21,7 @@ The stage's entry point is :func:`study.robot.stage.run` (the runner calls it); 
 * :mod:`study.robot.awareness` -- the baseline condition: a stimulus-driven tracker modelled on ALBasicAwareness,
 * :mod:`study.robot.naoqi` -- the trajectory JSON, and a real Nao over NAOqi (pre-flight, undo, playback),
 * :mod:`study.robot.tracks` -- the person-track stream of ``study robot live``,
+* :mod:`study.robot.adapters` -- NAOqi's own perception and ROS4HRI's topics as frame sources of the live loop,
 * :mod:`study.robot.live` -- the per-frame live gaze loop, on a Nao or the simulated one,
 * :mod:`study.robot.files` -- the files the stage publishes, and the survey's loader of its videos.
 """
@@ -38,12 +39,14 @@ _EXPORTS = {
     "GazeRun": "study.robot.gaze",
     "HEAD_JOINTS": "study.robot.scene",
     "HeadGeometry": "study.robot.controller",
+    "NaoqiPerception": "study.robot.adapters",
     "NoiseConfig": "study.robot.config",
     "PeopleTrack": "study.people.track",
     "PerceptionConfig": "study.robot.config",
     "PersonPoses": "study.people.pose",
     "PersonScript": "study.robot.config",
     "RobotConfig": "study.robot.config",
+    "Ros4hriPerception": "study.robot.adapters",
     "ScenarioConfig": "study.robot.config",
     "Scene": "study.robot.scene",
     "SceneEvent": "study.robot.config",
