@@ -7,6 +7,7 @@ messages, in the format's own units, clock, coordinates and way of marking the c
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -164,3 +165,42 @@ def write_eye_headset(head: pd.DataFrame, path: Path, offset_deg: float = 12.0) 
         }
     ).to_csv(path, index=False, float_format="%.9f")
     return path
+
+
+NEON_EPOCH_NS = 1_760_000_000_000_000_000
+"""Where the written Neon recordings' clock starts (ns since 1970, October 2025): the tracker's ms are added."""
+
+
+def write_neon(rec: EyeLinkRecording, folder: Path, *, clip_event: str = "CLIP_START") -> Path:
+    """A Neon recording folder as the Companion writes it (Pupil Labs' "Neon: Recording format").
+
+    ``info.json``, ``gaze ps1.raw`` (float32 x, y in the scene camera's pixels: here the EyeLink file's screen
+    pixels, a scene camera framed on the screen) with ``gaze ps1.time`` (int64 ns since the epoch),
+    ``worn ps1.raw`` (uint8 per gaze sample: 0 where the EyeLink eye was lost, so the sample is invalid) and
+    ``event.txt`` / ``event.time`` with ``recording.begin``, ``<clip_event>`` at the first VFRAME's onset and
+    ``recording.end``. Returns the ``info.json``.
+    """
+    t, x, y, valid = _gaze(rec)
+    folder.mkdir(parents=True)
+    time_ns = NEON_EPOCH_NS + np.round(t * 1e6).astype(np.int64)
+    info = {
+        "recording_id": "00000000-0000-4000-8000-000000000028",
+        "data_format_version": "2.5",
+        "app_version": "2.9.19",
+        "start_time": int(time_ns[0]),
+        "duration": int(time_ns[-1] - time_ns[0]),
+        "module_serial_number": "123456",
+        "gaze_frequency": round(rec.rate_hz),
+        "gaze_mode": "binocular",
+        "gaze_offset": [0.0, 0.0],
+    }
+    (folder / "info.json").write_text(json.dumps(info))
+    point = np.column_stack([np.where(valid, x, 800.0), np.where(valid, y, 600.0)]).astype("<f4")
+    point.tofile(folder / "gaze ps1.raw")
+    time_ns.astype("<i8").tofile(folder / "gaze ps1.time")
+    np.where(valid, 1, 0).astype("u1").tofile(folder / "worn ps1.raw")
+    start = NEON_EPOCH_NS + round(rec.frame_sync["time_ms"].iloc[0] * 1e6)
+    events = [("recording.begin", int(time_ns[0])), (clip_event, start), ("recording.end", int(time_ns[-1]))]
+    (folder / "event.txt").write_text("".join(f"{name}\n" for name, _ in events))
+    np.array([ns for _, ns in events], dtype="<i8").tofile(folder / "event.time")
+    return folder / "info.json"

@@ -173,6 +173,8 @@ def _physio_sidecar(
         sidecar["Manufacturer"] = _MANUFACTURERS[reader]
         if recording.header.get("TRACKER"):
             sidecar["ManufacturersModelName"] = str(recording.header["TRACKER"])
+        if recording.header.get("SERIAL"):
+            sidecar["DeviceSerialNumber"] = str(recording.header["SERIAL"])
     return sidecar | _physio_columns(pupil_type)
 
 
@@ -182,6 +184,7 @@ _MANUFACTURERS = {
     "iohub": "PsychoPy ioHub",
     "pupil_core": "Pupil Labs",
     "begaze": "SensoMotoric Instruments",
+    "neon": "Pupil Labs",
 }
 """BEP020's ``Manufacturer`` of the trackers other than EyeLink (ioHub's file does not name the tracker it drove)."""
 

@@ -4,7 +4,7 @@
   :class:`EyeLinkRecording` (samples, messages, events, blocks, frame sync);
   :func:`read_gaze_csv` reads the plain gaze CSV into the same type, and so do
   :func:`read_tobii_pro_lab`, :func:`read_titta`, :func:`read_titta_hdf5` (Tobii), :func:`read_iohub`
-  (PsychoPy), :func:`read_pupil_core` (Pupil Labs) and :func:`read_begaze` (SMI);
+  (PsychoPy), :func:`read_pupil_core`, :func:`read_neon` (Pupil Labs) and :func:`read_begaze` (SMI);
   :func:`read_screen_recording` picks the reader a file needs (:mod:`study.ingest.formats`).
   :func:`read_edf` reads the EDF itself (through eyelinkio's edfapi) into the same type.
 * :func:`bin_to_frames` averages the valid samples of each 24 fps frame,
@@ -38,6 +38,7 @@ _EXPORTS = {
     "read_gaze_csv": "study.ingest.gaze_csv",
     "read_headset": "study.ingest.headset",
     "read_iohub": "study.ingest.iohub",
+    "read_neon": "study.ingest.neon",
     "read_pupil_core": "study.ingest.pupil",
     "read_screen_recording": "study.ingest.formats",
     "read_titta": "study.ingest.tobii",

@@ -11,6 +11,7 @@
 * ``pupil_core``: a header naming ``gaze_timestamp`` with ``norm_pos_x`` (Pupil Player's
   ``gaze_positions.csv``) or ``x_norm`` (its surface gaze) (:func:`study.ingest.pupil.read_pupil_core`).
 * ``begaze``: a first line ``## [BeGaze]`` or ``## [iView]`` (:func:`study.ingest.smi.read_begaze`).
+* ``neon``: a Pupil Labs Neon recording folder, or its ``info.json`` (:func:`study.ingest.neon.read_neon`).
 * ``gaze_csv``: any other ``.csv`` or ``.tsv``, or a header naming ``time_ms`` (:func:`study.ingest.read_gaze_csv`).
 """
 
@@ -19,9 +20,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from study.errors import DataError
+from study.ingest.neon import is_neon_recording, neon_files
 from study.ingest.recording import EyeLinkRecording
 
-FORMATS = ("eyelink", "gaze_csv", "tobii_pro_lab", "titta", "iohub", "pupil_core", "begaze", "titta_hdf5")
+FORMATS = ("eyelink", "gaze_csv", "tobii_pro_lab", "titta", "iohub", "pupil_core", "begaze", "titta_hdf5", "neon")
 """Every screen recording format, as ``qc.csv``'s ``device`` column names it."""
 
 _TEXT_SUFFIXES = (".csv", ".tsv", ".txt")
@@ -100,6 +102,8 @@ def detect_format(path: str | Path) -> str:
     suffix = path.suffix.lower()
     if suffix == ".asc":
         return "eyelink"
+    if (path.name == "info.json" or path.is_dir()) and is_neon_recording(path):
+        return "neon"
     if _is_hdf5(path):
         return _hdf5_format(path)
     if _first_line(path).startswith(("## [BeGaze]", "## [iView]")):
@@ -122,7 +126,8 @@ def recording_files(path: str | Path, fmt: str | None = None) -> tuple[Path, lis
     """Every file a recording's reader reads, and the folder they lie in together.
 
     Most formats are one file. Titta's messages lie beside its gaze (``<stem>_msg<suffix>``); a
-    Pupil Player export's gaze is read from its ``surfaces/`` folder, with ``annotations.csv``.
+    Pupil Player export's gaze is read from its ``surfaces/`` folder, with ``annotations.csv``; a
+    Neon recording is its folder's streams (``info.json`` first).
     A copy of a recording (the participants stage's ``raw/``) keeps these files' places under
     the folder.
 
@@ -150,6 +155,8 @@ def recording_files(path: str | Path, fmt: str | None = None) -> tuple[Path, lis
     if fmt == "titta":
         messages = path.with_name(f"{path.stem}_msg{path.suffix}")
         return path.parent, [path, *([messages] if messages.is_file() else [])]
+    if fmt == "neon":
+        return neon_files(path)
     if fmt == "pupil_core":
         from study.ingest.pupil import surface_file
 
@@ -221,4 +228,8 @@ def read_screen_recording(
         from study.ingest.smi import read_begaze
 
         return read_begaze(path, frame_pattern=frame_pattern)
+    if fmt == "neon":
+        from study.ingest.neon import read_neon
+
+        return read_neon(path, frame_pattern=frame_pattern)
     raise ValueError(f"unknown recording format {fmt!r}; expected one of {', '.join(FORMATS)}")

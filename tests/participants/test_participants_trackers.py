@@ -21,6 +21,7 @@ from _tracker_files import (
     write_begaze,
     write_eye_headset,
     write_iohub_file,
+    write_neon,
     write_pupil_export,
     write_titta,
     write_tobii_pro_lab,
@@ -43,6 +44,7 @@ SCREEN = {
     "iohub": "recordings/anna.hdf5",
     "pupil": "recordings/anna_pupil/000/gaze_positions.csv",
     "smi": "recordings/anna_begaze.txt",
+    "neon": "recordings/anna_neon/info.json",
 }
 VALIDATOR = Path(sys.executable).with_name("bids-validator-deno")
 
@@ -76,6 +78,7 @@ def run(tmp_path_factory):
     write_iohub_file(anna, recordings / "anna.hdf5")
     write_pupil_export(anna, recordings / "anna_pupil" / "000")
     write_begaze(anna, recordings / "anna_begaze.txt")
+    write_neon(anna, recordings / "anna_neon")
     write_eye_headset(read_headset(recordings / "carl.csv"), recordings / "carl_eyes.csv")
     text = (root / "base.yaml").read_text()
 
@@ -101,6 +104,7 @@ def test_every_tracker_labels_the_frames_as_the_eyelink_file(run):
         "iohub": "iohub",
         "pupil": "pupil_core",
         "smi": "begaze",
+        "neon": "neon",
     }
     labels, ids = load_labels(folder, "screen", analysed=False)
     assert ids == list(SCREEN)
@@ -109,10 +113,10 @@ def test_every_tracker_labels_the_frames_as_the_eyelink_file(run):
     # The formats that carry the per-frame VFRAME messages frame every sample as the ASC does.
     for who in ("titta", "iohub", "pupil", "smi"):
         np.testing.assert_array_equal(labels[ids.index(who)], reference, err_msg=who)
-    # Pro Lab's one VideoStimulusStart places the frames at exactly 1000/24 ms: a frame's first sample may
-    # move by one where the simulated VFRAME times were rounded to the millisecond.
-    tobii = labels[ids.index("tobii")]
-    assert (tobii == reference).mean() > 0.98
+    # Pro Lab's one VideoStimulusStart (Neon's CLIP_START event) places the frames at exactly 1000/24 ms: a
+    # frame's first sample may move by one where the simulated VFRAME times were rounded to the millisecond.
+    for who in ("tobii", "neon"):
+        assert (labels[ids.index(who)] == reference).mean() > 0.98, who
     assert qc.loc["titta", "samples_valid"] == qc.loc["anna", "samples_valid"]
 
 
