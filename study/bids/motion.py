@@ -2,7 +2,8 @@
 
 ``motion/sub-<label>_task-vr_tracksys-quest_motion.tsv`` (latency and the
 head's yaw, pitch and roll) with ``_channels.tsv``, ``_channels.json`` (Unity's
-reference frame), ``_motion.json``, and an ``_events.tsv`` of the 0.04 s time steps.
+reference frame), ``_motion.json``, and an ``_events.tsv`` of the 0.04 s time steps; an eye-tracked
+headset's log adds its gaze as eye-tracking physio (:mod:`study.bids.headset_gaze`).
 """
 
 from __future__ import annotations
@@ -14,7 +15,9 @@ import pandas as pd
 
 from study.bids.events import write_events
 from study.bids.files import TASKS, TRACKING_SYSTEM, tsv_text, write_json, write_tsv
+from study.bids.headset_gaze import write_headset_gaze
 from study.bids.records import Recording
+from study.ingest.eyegaze import has_eye_gaze, read_eye_headset
 from study.ingest.headset import read_headset
 from study.schedule.model import Schedule
 
@@ -57,7 +60,8 @@ def write_vr_subject(folder: Path, recording: Recording, schedule: Schedule) -> 
     read it; the events are the schedule's time steps from the clip's onset.
     """
     subject = recording.subject
-    samples = read_headset(recording.raw)
+    eye_tracked = has_eye_gaze(recording.raw)
+    samples = read_eye_headset(recording.raw) if eye_tracked else read_headset(recording.raw)
     motion = folder / f"sub-{subject}" / "motion"
     motion.mkdir(parents=True)
     stem = f"sub-{subject}_task-{TASKS['vr']}_tracksys-{TRACKING_SYSTEM}"
@@ -75,7 +79,9 @@ def write_vr_subject(folder: Path, recording: Recording, schedule: Schedule) -> 
     (motion / f"{stem}_motion.tsv").write_text(tsv_text(table, header=False), encoding="utf-8")
     write_tsv(motion / f"{stem}_channels.tsv", _CHANNELS)
     write_json(motion / f"{stem}_channels.json", _CHANNELS_SIDECAR)
-    write_json(motion / f"{stem}_motion.json", _motion_sidecar(time_s))
+    write_json(motion / f"{stem}_motion.json", _motion_sidecar(time_s, eye_tracked))
+    if eye_tracked:
+        write_headset_gaze(motion, f"sub-{subject}_task-{TASKS['vr']}", samples)
     steps = recording.onset_s + np.arange(schedule.n_frames) / schedule.rate_hz - start
     write_events(
         motion / f"sub-{subject}_task-{TASKS['vr']}_events",
@@ -87,14 +93,18 @@ def write_vr_subject(folder: Path, recording: Recording, schedule: Schedule) -> 
     )
 
 
-def _motion_sidecar(time_s: np.ndarray) -> dict[str, object]:
+def _motion_sidecar(time_s: np.ndarray, eye_tracked: bool = False) -> dict[str, object]:
     """The ``_motion.json`` of a log with samples at ``time_s``: the headset, the rates, the channel counts."""
     duration = float(time_s[-1] - time_s[0])
     interval = np.diff(time_s)
     return {
         "TaskName": TASKS["vr"],
         "TaskDescription": "Free viewing of a 3D animation of people interacting around a robot in VR; "
-        "participants turned their heads to look (the headset has no eye tracker).",
+        + (
+            "participants turned their heads and eyes to look (the eye tracker's gaze: *_physio.tsv.gz)."
+            if eye_tracked
+            else "participants turned their heads to look (the headset has no eye tracker)."
+        ),
         "SamplingFrequency": round(1.0 / float(np.median(interval)), 3) if len(interval) else "n/a",
         "SamplingFrequencyEffective": round((len(time_s) - 1) / duration, 6) if duration > 0 else "n/a",
         "Manufacturer": "Oculus",

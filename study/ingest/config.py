@@ -119,12 +119,24 @@ class EventDetectionConfig(StrictModel):
 class VRExcludeConfig(StrictModel):
     """Declared exclusion rules of the VR experiment (the headset has no calibration to judge).
 
-    A participant is excluded by the first rule that applies; unset rules
-    (null) exclude nobody. Excluded participants stay in ``qc.csv`` and
-    ``participants.csv`` with the rule in their ``excluded`` column; their
-    frames never reach the dataset.
+    A participant is excluded by the first rule that applies (``max_precision_rms_deg``,
+    ``max_data_loss_share``, ``min_kept_share``); unset rules (null) exclude nobody. The
+    data-quality rules judge an eye-tracked headset's gaze in the world
+    (:mod:`study.ingest.world_gaze`); a head-only log has no such columns and is kept by them.
+    Excluded participants stay in ``qc.csv`` and ``participants.csv`` with the rule in their
+    ``excluded`` column; their frames never reach the dataset.
     """
 
+    max_precision_rms_deg: PositiveFloat | None = Field(
+        None,
+        description="Exclude a participant whose RMS sample-to-sample precision inside fixations during the clip "
+        "exceeds this (degrees; Holmqvist et al. 2012). A participant without a fixation to measure it in is kept.",
+    )
+    max_data_loss_share: Annotated[float, Field(ge=0.0, le=1.0)] | None = Field(
+        None,
+        description="Exclude a participant whose share of the clip's expected samples without valid gaze (lost, "
+        "blinking or never written) exceeds this.",
+    )
     min_kept_share: Annotated[float, Field(ge=0.0, le=1.0)] | None = Field(
         None,
         description="Exclude a participant whose share of kept (labelled) frames is below this "
@@ -158,16 +170,6 @@ class ScreenExcludeConfig(VRExcludeConfig):
     max_error_deg: PositiveFloat | None = Field(
         None,
         description="Exclude a participant whose last validation's worst point error exceeds this (degrees).",
-    )
-    max_precision_rms_deg: PositiveFloat | None = Field(
-        None,
-        description="Exclude a participant whose RMS sample-to-sample precision inside fixations during the clip "
-        "exceeds this (degrees; Holmqvist et al. 2012). A participant without a fixation to measure it in is kept.",
-    )
-    max_data_loss_share: Annotated[float, Field(ge=0.0, le=1.0)] | None = Field(
-        None,
-        description="Exclude a participant whose share of the clip's expected samples without valid gaze (lost, "
-        "blinking or never written) exceeds this.",
     )
 
 
@@ -259,6 +261,11 @@ class VRIngestConfig(StrictModel):
         0.25,
         description="Time steps inside a gap of dropped headset samples longer than this are "
         "excluded as missing rather than interpolated across.",
+    )
+    events: EventDetectionConfig = Field(
+        default_factory=EventDetectionConfig,
+        description="Offline event detection on an eye-tracked headset's gaze in the world (head movement "
+        "compensated): the fixations that qc.csv's precision is measured in.",
     )
     exclude: VRExcludeConfig = Field(
         default_factory=VRExcludeConfig, description="Declared exclusions: who is left out of the analysis."

@@ -110,7 +110,7 @@ def detect_events(
         rows = gaze.block == block
         time_ms, x_px, y_px = gaze.time_ms[rows], gaze.x_px[rows], gaze.y_px[rows]
         if config.method == "remodnav":
-            found = detect_remodnav(time_ms, x_px, y_px, geometry, config)
+            found = detect_remodnav(time_ms, x_px, y_px, geometry.deg_per_px, config)
         else:
             x_deg, y_deg = geometry.to_deg(x_px, y_px)
             if config.method == "ivt":
@@ -139,6 +139,8 @@ def detect_ivt(
     threshold_deg_s: float,
     min_fixation_ms: float,
     window_ms: float = 20.0,
+    *,
+    speed: np.ndarray | None = None,
 ) -> pd.DataFrame:
     """Velocity-threshold identification (I-VT, Salvucci & Goldberg 2000).
 
@@ -152,6 +154,9 @@ def detect_ivt(
         Shorter runs of fixation samples are not fixations (nor saccades).
     window_ms : float
         The velocity's window (:func:`speed_deg_s`).
+    speed : ndarray, optional
+        Each sample's speed (deg/s) when the caller measures it otherwise (a headset's gaze in the world:
+        :func:`study.ingest.world_gaze.angular_speed_deg_s`); default :func:`speed_deg_s` of ``x_deg``, ``y_deg``.
 
     Returns
     -------
@@ -171,7 +176,7 @@ def detect_ivt(
     >>> detect_ivt(t, x, np.zeros(300), 20.0, 50.0, 2.0)[["kind", "start_ms", "end_ms"]].values.tolist()
     [['fixation', 0.0, 139.0], ['saccade', 140.0, 159.0], ['fixation', 160.0, 299.0]]
     """
-    speed = speed_deg_s(time_ms, x_deg, y_deg, window_ms)
+    speed = speed_deg_s(time_ms, x_deg, y_deg, window_ms) if speed is None else speed
     slow = speed < threshold_deg_s
     fast = speed >= threshold_deg_s  # (NaN is neither)
     period = _period_ms(time_ms)
@@ -186,12 +191,7 @@ def detect_ivt(
 
 
 def detect_idt(
-    time_ms: np.ndarray,
-    x_deg: np.ndarray,
-    y_deg: np.ndarray,
-    dispersion_deg: float,
-    min_fixation_ms: float,
-    window_ms: float = 20.0,
+    time_ms: np.ndarray, x_deg: np.ndarray, y_deg: np.ndarray, dispersion_deg: float, min_fixation_ms: float
 ) -> pd.DataFrame:
     """Dispersion-threshold identification (I-DT, Salvucci & Goldberg 2000): fixations.
 
@@ -203,8 +203,6 @@ def detect_idt(
         The largest ``(max x - min x) + (max y - min y)`` of a fixation's samples.
     min_fixation_ms : float
         The window a fixation starts as (and so its least duration).
-    window_ms : float
-        The velocity's window, for nothing but the table's peak velocities (none for fixations).
 
     Returns
     -------
@@ -227,7 +225,7 @@ def detect_idt(
     after_gap[_gaps(time_ms)] = True
     rows = []
     start = 0
-    speed = speed_deg_s(time_ms, x_deg, y_deg, window_ms)
+    no_speed = np.full(n, np.nan)  # (fixations only: the table's peak velocity is a saccade's)
     while start + window <= n:
         end = start + window
         if not valid[start:end].all() or after_gap[start + 1 : end].any():
@@ -246,13 +244,13 @@ def detect_idt(
                 break
             lo_x, hi_x, lo_y, hi_y = min(lo_x, nx), max(hi_x, nx), min(lo_y, ny), max(hi_y, ny)
             end += 1
-        rows.append(_row("fixation", time_ms, x_deg, y_deg, speed, start, end, period))
+        rows.append(_row("fixation", time_ms, x_deg, y_deg, no_speed, start, end, period))
         start = end
     return _table(rows)
 
 
 def detect_remodnav(
-    time_ms: np.ndarray, x_px: np.ndarray, y_px: np.ndarray, geometry: ScreenGeometry, config: EventDetectionConfig
+    time_ms: np.ndarray, x_px: np.ndarray, y_px: np.ndarray, deg_per_px: float, config: EventDetectionConfig
 ) -> pd.DataFrame:
     """REMoDNaV (Dar, Wagner & Hanke 2021) on one block: fixations, saccades, post-saccadic oscillations, pursuits.
 
@@ -260,8 +258,8 @@ def detect_remodnav(
     ----------
     time_ms, x_px, y_px : ndarray
         One block's samples (one rate, no gaps in time); NaN where invalid.
-    geometry : ScreenGeometry
-        Its :attr:`ScreenGeometry.deg_per_px` is remodnav's one pixel-to-degree factor.
+    deg_per_px : float
+        remodnav's one pixel-to-degree factor: a screen's :attr:`ScreenGeometry.deg_per_px`, 1 for angles.
     config : EventDetectionConfig
         ``pursuit_velocity_threshold_deg_s`` and ``min_fixation_ms`` (remodnav's ``pursuit_velthresh`` and
         ``min_fixation_duration``); its other parameters keep remodnav's defaults, the paper's.
@@ -285,7 +283,7 @@ def detect_remodnav(
         return _empty()
     time_ms, x_px, y_px = (a[whole[0] : whole[-1] + savgol] for a in (time_ms, x_px, y_px))
     classifier = EyegazeClassifier(
-        px2deg=geometry.deg_per_px,
+        px2deg=deg_per_px,
         sampling_rate=rate_hz,
         pursuit_velthresh=config.pursuit_velocity_threshold_deg_s,
         min_fixation_duration=config.min_fixation_ms / 1000.0,

@@ -99,11 +99,22 @@ def world_gaze(
     # Unity's Quaternion.Euler(pitch, yaw, roll) rotates roll about z, then pitch about x, then yaw about y
     # (world axes), i.e. R = Ry(yaw) Rx(pitch) Rz(roll): scipy's intrinsic "YXZ" with the same angles.
     rotation = Rotation.from_euler("YXZ", np.column_stack([head_yaw_deg, head_pitch_deg, head_roll_deg]), degrees=True)
-    world = rotation.apply(np.asarray(direction, dtype=np.float64))
-    norm = np.linalg.norm(world, axis=1)
+    return direction_angles(rotation.apply(np.asarray(direction, dtype=np.float64)))
+
+
+def direction_angles(direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Yaw (positive right of forward) and pitch (positive down) in degrees of directions in Unity's axes.
+
+    Examples
+    --------
+    >>> yaw, pitch = direction_angles(np.array([[1.0, 0.0, 1.0], [0.0, -1.0, 1.0]]))
+    >>> (yaw + 0.0).round(6).tolist(), (pitch + 0.0).round(6).tolist()  # (+ 0.0: -0.0 printed as 0.0)
+    ([45.0, 0.0], [0.0, 45.0])
+    """
+    norm = np.linalg.norm(direction, axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        yaw = np.degrees(np.arctan2(world[:, 0], world[:, 2]))
-        pitch = np.degrees(np.arcsin(np.clip(-world[:, 1] / norm, -1.0, 1.0)))
+        yaw = np.degrees(np.arctan2(direction[:, 0], direction[:, 2]))
+        pitch = np.degrees(np.arcsin(np.clip(-direction[:, 1] / norm, -1.0, 1.0)))
     return yaw, pitch
 
 
@@ -118,7 +129,8 @@ def read_eye_headset(path: str | Path) -> pd.DataFrame:
     -------
     DataFrame
         ``time_s``, ``yaw_deg``, ``pitch_deg``, ``roll_deg`` (the head, as :func:`read_headset`),
-        ``gaze_yaw_deg``, ``gaze_pitch_deg`` (NaN where the gaze is invalid or zero), ``gaze_valid``.
+        ``gaze_yaw_deg``, ``gaze_pitch_deg`` (NaN where the gaze is invalid or zero), ``gaze_valid``,
+        and the eye-in-head direction's ``eye_yaw_deg``, ``eye_pitch_deg`` (NaN where invalid).
 
     Raises
     ------
@@ -146,8 +158,13 @@ def read_eye_headset(path: str | Path) -> pd.DataFrame:
         head["roll_deg"].to_numpy(),
         np.where(valid[:, None], direction, (0.0, 0.0, 1.0)),
     )
+    eye_yaw, eye_pitch = direction_angles(direction)
     return head.assign(
-        gaze_yaw_deg=np.where(valid, yaw, np.nan), gaze_pitch_deg=np.where(valid, pitch, np.nan), gaze_valid=valid
+        gaze_yaw_deg=np.where(valid, yaw, np.nan),
+        gaze_pitch_deg=np.where(valid, pitch, np.nan),
+        gaze_valid=valid,
+        eye_yaw_deg=np.where(valid, eye_yaw, np.nan),
+        eye_pitch_deg=np.where(valid, eye_pitch, np.nan),
     )
 
 

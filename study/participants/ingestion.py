@@ -25,6 +25,7 @@ from study.ingest.events import ScreenGeometry
 from study.ingest.eyegaze import has_eye_gaze, read_eye_headset, resample_eye_gaze
 from study.ingest.formats import detect_format, read_screen_recording
 from study.ingest.quality import data_quality
+from study.ingest.world_gaze import world_data_quality
 from study.participants.labelling import label_screen_frames, label_vr_gaze, label_vr_steps
 from study.participants.qc import QCRow, calibration_quality, exclusion, qc_row
 from study.participants.recordings import Participant
@@ -292,6 +293,10 @@ def _ingest_vr_eyes(
     labels = label_vr_gaze(np.where(no_gaze, np.nan, yaw), pitch, tracks, config.tolerance_deg)
     valid = samples["gaze_valid"].to_numpy(bool)
     row = _vr_qc_row(participant, "headset_eye", labels, tracks, samples, valid, schedule, onset_s, no_gaze)
+    clip_s = (onset_s, onset_s + schedule.n_frames / schedule.rate_hz)
+    time_s = samples["time_s"].to_numpy(np.float64)
+    gaze_yaw, gaze_pitch = samples["gaze_yaw_deg"].to_numpy(), samples["gaze_pitch_deg"].to_numpy()
+    row.update(world_data_quality(time_s, gaze_yaw, gaze_pitch, config.events, clip_s).row())
     gaze = np.column_stack([np.where(no_gaze, np.nan, yaw), np.where(no_gaze, np.nan, pitch)])
     return Ingested(labels, row, gaze.astype(np.float32))
 

@@ -34,8 +34,9 @@ QC_COLUMNS = (
     "exclusion_reason",
 )
 """Leading columns of ``qc.csv``; then the calibration columns (:data:`CALIBRATION_COLUMNS`, screen
-only, per recorded eye), the data-quality columns (:data:`study.ingest.quality.QUALITY_COLUMNS`,
-screen only) and ``label_<target>`` (kept frames per target).
+only, per recorded eye), the data-quality columns (:data:`study.ingest.quality.QUALITY_COLUMNS`:
+screen, and an eye-tracked headset's gaze in the world without the per-eye shares)
+and ``label_<target>`` (kept frames per target).
 
 ``rate_hz`` is the sampling rate (the tracker's declared rate; for the
 headset the median sample interval's, to 0.1 Hz). ``samples_read`` counts
@@ -286,16 +287,12 @@ def exclusion(row: QCRow, rules: ScreenExcludeConfig | VRExcludeConfig) -> tuple
                 value = float(row.get(column.format(eye=eye), np.nan))
                 if np.isfinite(value) and value > limit:
                     return rule, f"{eye} eye's last validation: {words} {value:g} deg > {limit:g}"
-        precision = float(row.get("precision_rms_deg", np.nan))
-        if (
-            rules.max_precision_rms_deg is not None
-            and np.isfinite(precision)
-            and precision > rules.max_precision_rms_deg
-        ):
-            return "max_precision_rms_deg", f"precision (RMS-S2S) {precision:g} deg > {rules.max_precision_rms_deg:g}"
-        loss = float(row.get("data_loss_share", np.nan))
-        if rules.max_data_loss_share is not None and np.isfinite(loss) and loss > rules.max_data_loss_share:
-            return "max_data_loss_share", f"data loss {loss:.1%} of samples > {rules.max_data_loss_share:.1%}"
+    precision = float(row.get("precision_rms_deg", np.nan))
+    if rules.max_precision_rms_deg is not None and np.isfinite(precision) and precision > rules.max_precision_rms_deg:
+        return "max_precision_rms_deg", f"precision (RMS-S2S) {precision:g} deg > {rules.max_precision_rms_deg:g}"
+    loss = float(row.get("data_loss_share", np.nan))
+    if rules.max_data_loss_share is not None and np.isfinite(loss) and loss > rules.max_data_loss_share:
+        return "max_data_loss_share", f"data loss {loss:.1%} of samples > {rules.max_data_loss_share:.1%}"
     if rules.min_kept_share is not None and float(row["kept_share"]) < rules.min_kept_share:
         return "min_kept_share", f"kept {float(row['kept_share']):.1%} of frames < {rules.min_kept_share:.1%}"
     return "", ""

@@ -9,9 +9,10 @@ import pytest
 from study.dataset.windows import load_datasets
 from study.errors import DataError, StudyError
 from study.ingest import read_eyelink
-from study.ingest.config import ScreenIngestConfig
+from study.ingest.config import ScreenIngestConfig, VRExcludeConfig
 from study.participants import ingest_screen, load_labels, load_qc, target_tracks
 from study.participants.ingestion import screen_reader
+from study.participants.qc import exclusion
 from study.participants.targets import imported_tracks
 from study.protocol import load_protocol
 from study.runner import run_protocol, stage_dir
@@ -223,3 +224,14 @@ def test_an_aoi_file_without_a_box_column_names_it(screen_schedule, tmp_path):
     path.write_text("frame,target,x_min_px\n0,box,1\n")
     with pytest.raises(DataError, match=r"aois\.csv:1: missing column y_min_px, x_max_px, y_max_px"):
         imported_tracks(path, target_tracks(screen_schedule))
+
+
+def test_the_vr_precision_and_data_loss_rules_judge_an_eye_tracked_log_and_keep_a_head_only_one():
+    rules = VRExcludeConfig(max_precision_rms_deg=0.5, max_data_loss_share=0.3, min_kept_share=0.6)
+    eyes = {"precision_rms_deg": 0.8, "data_loss_share": 0.1, "kept_share": 0.9}
+    assert exclusion(eyes, rules) == ("max_precision_rms_deg", "precision (RMS-S2S) 0.8 deg > 0.5")
+    assert exclusion(eyes | {"precision_rms_deg": 0.2, "data_loss_share": 0.35}, rules) == (
+        "max_data_loss_share",
+        "data loss 35.0% of samples > 30.0%",
+    )
+    assert exclusion({"kept_share": 0.9}, rules) == ("", "")  # a head-only log: no precision, no loss

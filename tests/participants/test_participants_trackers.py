@@ -124,6 +124,9 @@ def test_eye_tracked_headset_labels_its_gaze_not_its_turned_head(run):
     folder = stage_dir(run, "participants")
     qc = load_qc(folder, "vr").set_index("participant")
     assert qc["device"].to_dict() == {"carl": "quest", "carleyes": "headset_eye"}
+    # Precision and data loss of the eye-tracked log's gaze in the world (none for a head-only log).
+    assert qc.loc["carleyes", "precision_rms_deg"] >= 0 and qc.loc["carleyes", "quality_fixations"] > 0
+    assert 0 <= qc.loc["carleyes", "data_loss_share"] < 0.1 and np.isnan(qc.loc["carl", "precision_rms_deg"])
     labels, ids = load_labels(folder, "vr", analysed=False)
     # The eye log's head is turned 12 deg off the gaze; its gaze is the head log's direction, so its
     # labels are the head-yaw labels of carl's own log wherever the 2-D offset agrees with the yaw one.
@@ -136,6 +139,16 @@ def test_the_bids_export_carries_every_tracker_and_validates(run, tmp_path):
     report = _validate(export.folder, tmp_path)
     assert [i for i in report["issues"]["issues"] if i["severity"] == "error"] == []
     assert sorted(report["summary"]["subjects"]) == sorted([*SCREEN, *VR])
+    # The eye-tracked headset's gaze: world and eye-in-head directions, the head turned 12 deg off the gaze.
+    motion = export.folder / "sub-carleyes" / "motion"
+    physio = json.loads((motion / "sub-carleyes_task-vr_recording-eye1_physio.json").read_text())
+    assert physio["SampleCoordinateSystem"] == "gaze-in-world" and physio["eye_in_head_yaw"]["Units"] == "deg"
+    gaze = pd.read_csv(motion / "sub-carleyes_task-vr_recording-eye1_physio.tsv.gz", sep="\t", header=None)
+    gaze.columns = physio["Columns"]
+    head = read_headset(stage_dir(run, "participants") / "vr" / "raw" / "carl.csv")
+    assert len(gaze) == len(head)
+    np.testing.assert_allclose(gaze["x_coordinate"], head["yaw_deg"], atol=1e-5)
+    np.testing.assert_allclose(gaze["eye_in_head_yaw"], -12.0, atol=1e-5)
     beh = export.folder / "sub-tobii" / "beh"
     sidecar = json.loads((beh / "sub-tobii_task-screen_recording-eye1_physio.json").read_text())
     assert sidecar["Manufacturer"] == "Tobii" and sidecar["RecordedEye"] == "left"
