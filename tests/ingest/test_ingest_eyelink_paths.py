@@ -16,7 +16,7 @@ import pandas as pd
 import pytest
 
 from study.errors import DataError
-from study.ingest.eyelink import _messages, _read_eyelink
+from study.ingest.eyelink import _messages, _read_eyelink, read_eyelink, reader
 from study.ingest.recording import EyeLinkRecording
 
 from _ingest_asc import FIXTURES
@@ -174,6 +174,17 @@ def test_random_files_read_the_same_both_ways(tmp_path, seed):
     recording = assert_same_outcome(path)
     assert not isinstance(recording, str), recording  # the generated files are all readable
     assert len(recording.blocks) >= 1
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("bulk_from", [0, 10**9])
+def test_the_readers_chosen_by_size_read_as_the_general_ones(tmp_path, monkeypatch, seed, bulk_from):
+    # read_eyelink takes the bulk readers of MSG and event lines from a number of them on, the general
+    # readers below (a small file's fixed cost): with every choice the recording is the general readers'.
+    monkeypatch.setattr(reader, "_BULK_MESSAGES_FROM", bulk_from)
+    monkeypatch.setattr(reader, "_BULK_EVENTS_FROM", bulk_from if seed % 2 else 10**9 - bulk_from)
+    path = _write(tmp_path, random_asc(300 + seed))
+    assert_same_recording(read_eyelink(path), _read_eyelink(path, fast=False))
 
 
 @pytest.mark.parametrize("seed", range(4))

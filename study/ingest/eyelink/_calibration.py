@@ -125,7 +125,9 @@ def calibrations_table(headers: Sequence[CalibrationRow], messages: pd.DataFrame
         dataclasses.replace(row, time_ms=times[row.message] if row.message >= 0 else np.nan, message=-1)
         for row in headers
     ]
-    cal = messages[messages["text"].str.startswith("!CAL ", na=False)] if len(messages) else messages
+    # (A list, not pandas' string methods: their fixed cost is most of a small file's.)
+    texts = messages["text"].tolist()
+    cal = messages.iloc[[k for k, text in enumerate(texts) if isinstance(text, str) and text.startswith("!CAL ")]]
     # The Windows EDF2ASC writes the calibration headers as messages: "MSG 2135819 >>>>>>> CALIBRATION ...".
     set_up_headers = set_up[set_up["text"].str.startswith(">>>>>>>", na=False)] if len(set_up) else set_up
     if len(set_up_headers):

@@ -104,6 +104,10 @@ def messages_table(
     return MessageTables(table, bulk)
 
 
+_SET_UP_FIRST = "VDRE>"
+"""The first characters of the set-up and quality messages (:func:`set_up_messages`)."""
+
+
 def set_up_messages(messages: MessageTables) -> pd.DataFrame:
     """The few messages that may be set-up or quality lines: texts that begin with V, D, R, E or ``>``.
 
@@ -111,13 +115,16 @@ def set_up_messages(messages: MessageTables) -> pd.DataFrame:
     byte of the bulk-read texts, so that the many others (frame messages) are not looked at again.
     """
     table, bulk = messages.table, messages.bulk
-    if bulk is None or not len(table):
+    if not len(table):
         return table
+    if bulk is None:  # (read by the regular expression: the same choice on the first character)
+        first = [text[:1] if isinstance(text, str) else "" for text in table["text"].tolist()]
+        return table.iloc[[k for k, char in enumerate(first) if char in _SET_UP_FIRST]]
     data = bulk.text_bytes
     if len(data) == 0:
         return table.iloc[np.flatnonzero(bulk.regex)]
     first = data[np.clip(bulk.text_starts, 0, len(data) - 1)]
-    keep = np.isin(first, np.frombuffer(b"VDRE>", dtype=np.uint8)) & (bulk.text_lengths > 0)
+    keep = np.isin(first, np.frombuffer(_SET_UP_FIRST.encode(), dtype=np.uint8)) & (bulk.text_lengths > 0)
     keep |= bulk.regex  # (texts read by the regular expression: no first byte here)
     return table.iloc[np.flatnonzero(keep)]
 

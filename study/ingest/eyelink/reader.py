@@ -88,7 +88,9 @@ def read_eyelink(
     >>> rec.frame_sync[["frame", "time_ms", "video"]].to_numpy().tolist()
     [[1, 999.0, 'a.mp4']]
     """
-    return _read_eyelink(path, frame_pattern=frame_pattern, encoding=encoding, allow_truncated=allow_truncated)
+    return _read_eyelink(
+        path, frame_pattern=frame_pattern, encoding=encoding, allow_truncated=allow_truncated, fast=None
+    )
 
 
 def _read_eyelink(
@@ -97,9 +99,14 @@ def _read_eyelink(
     frame_pattern: str | None = None,
     encoding: str = "utf-8",
     allow_truncated: bool = False,
-    fast: bool = True,
+    fast: bool | None = True,
 ) -> EyeLinkRecording:
     """:func:`read_eyelink`; ``fast=False`` reads every line by the general readers only.
+
+    ``fast=None`` (what :func:`read_eyelink` asks for) chooses per kind of line: the bulk readers of the
+    MSG and event lines cost a fixed few milliseconds that the general readers only catch up with
+    from about a thousand lines (:data:`_BULK_MESSAGES_FROM`, :data:`_BULK_EVENTS_FROM`), so a small
+    file's are read by the general readers; its samples always in bulk.
 
     The general readers are pandas' C reader for the sample lines (their status fields cut out as text),
     the regular expressions for MSG lines and VFRAME messages and ``str.split`` for the event lines. The
@@ -138,22 +145,32 @@ def _read_file(path: Path) -> bytes | mmap.mmap:
             return file.read()
 
 
-def _parse(file: AscFile, frame_pattern: str | None, allow_truncated: bool, fast: bool) -> EyeLinkRecording:
+# From how many lines of a kind the bulk readers are faster than the general ones: measured on the simulated
+# participants of benchmarks/ingest_eyelink.py (10 s: 258 MSG and 61 event lines, the bulk readers 4 and 8 ms
+# slower; 60 s: 1,500 MSG lines, the two alike; 10 min: 14,400 MSG lines, the bulk readers 5x faster).
+_BULK_MESSAGES_FROM = 2000
+_BULK_EVENTS_FROM = 1000
+
+
+def _parse(file: AscFile, frame_pattern: str | None, allow_truncated: bool, fast: bool | None) -> EyeLinkRecording:
     """The recording of a scanned file: the lines sorted by kind, the rare ones read, then each table."""
     kinds = classify_lines(file, allow_truncated)
     other = read_other_lines(file, kinds)
     blocks = _closed_blocks(file, other.blocks, allow_truncated)
-    read = _samples(file, kinds.samples, blocks, fast)
+    read = _samples(file, kinds.samples, blocks, fast is not False)
     samples, blocks = read.table, list(read.blocks)
     start_lines = np.array([b.start_line for b in blocks], dtype=np.int64)
     end_lines = np.array([b.end_line for b in blocks], dtype=np.int64)
+    bulk_messages = fast if fast is not None else len(kinds.messages) >= _BULK_MESSAGES_FROM
     messages = messages_table(
-        file, kinds.messages, block_of_lines(start_lines, end_lines, kinds.messages), other.continuations, fast
+        file, kinds.messages, block_of_lines(start_lines, end_lines, kinds.messages), other.continuations, bulk_messages
     )
     set_up = set_up_messages(messages)
     blocks = with_set_up(blocks, set_up)
     event_blocks = {head: block_of_lines(start_lines, end_lines, lines) for head, lines in kinds.events.items()}
-    events = events_table(file, kinds.events, event_blocks, blocks, other.blink_starts, fast)
+    n_events = sum(len(lines) for lines in kinds.events.values())
+    bulk_events = fast if fast is not None else n_events >= _BULK_EVENTS_FROM
+    events = events_table(file, kinds.events, event_blocks, blocks, other.blink_starts, bulk_events)
     return EyeLinkRecording(
         path=file.path,
         samples=samples,
