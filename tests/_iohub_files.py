@@ -26,26 +26,12 @@ _BASE = [
     ("delay", "f4"),
     ("filter_id", "i2"),
 ]
+_RAW_AND_PUPIL = ("raw_x", "raw_y", "pupil_measure1", "pupil_measure1_type", "pupil_measure2", "pupil_measure2_type")
+"""The columns an eye's sample has in every ioHub sample table (the Gazepoint's too), in their order."""
 _EYE = [
-    "gaze_x",
-    "gaze_y",
-    "gaze_z",
-    "eye_cam_x",
-    "eye_cam_y",
-    "eye_cam_z",
-    "angle_x",
-    "angle_y",
-    "raw_x",
-    "raw_y",
-    "pupil_measure1",
-    "pupil_measure1_type",
-    "pupil_measure2",
-    "pupil_measure2_type",
-    "ppd_x",
-    "ppd_y",
-    "velocity_x",
-    "velocity_y",
-    "velocity_xy",
+    *("gaze_x", "gaze_y", "gaze_z", "eye_cam_x", "eye_cam_y", "eye_cam_z", "angle_x", "angle_y"),
+    *_RAW_AND_PUPIL,
+    *("ppd_x", "ppd_y", "velocity_x", "velocity_y", "velocity_xy"),
 ]
 BINOCULAR_DTYPE = np.dtype(
     _BASE
@@ -60,16 +46,7 @@ GAZEPOINT_DTYPE = np.dtype(
     + [
         (f"{side}_{c}", "u1" if c.endswith("_type") else "f4")
         for side in ("left", "right")
-        for c in (
-            "gaze_x",
-            "gaze_y",
-            "raw_x",
-            "raw_y",
-            "pupil_measure1",
-            "pupil_measure1_type",
-            "pupil_measure2",
-            "pupil_measure2_type",
-        )
+        for c in ("gaze_x", "gaze_y", *_RAW_AND_PUPIL)
     ]
     + [(c, "f4") for c in ("dial", "dialv", "gsr", "gsrv", "hr", "hrv", "hrp")]
     + [("status", "u1")]

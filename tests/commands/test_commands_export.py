@@ -4,15 +4,13 @@ from __future__ import annotations
 
 import gzip
 import json
-import os
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from _bids_validator import VALIDATOR, validate
 
 from study.cli import main
 from study.commands.export import export_bids
@@ -23,8 +21,6 @@ from study.protocol import load_protocol
 from study.runner import stage_dir
 
 from _participants_recorded import write_recorded_study
-
-VALIDATOR = Path(sys.executable).with_name("bids-validator-deno")
 
 
 @pytest.fixture(scope="module")
@@ -38,26 +34,11 @@ def runs(tmp_path_factory):
     return {"simulated": load_protocol(root / "simulated.yaml"), "recorded": recorded, "root": root}
 
 
-def _validate(folder: Path, home: Path) -> dict:
-    """The validator's JSON report of ``folder`` (every TSV row checked)."""
-    env = {**os.environ, "HOME": str(home), "DENO_DIR": str(home / "deno"), "NO_COLOR": "1"}
-    result = subprocess.run(
-        [str(VALIDATOR), "--format", "json", "--max-rows", "-1", str(folder)],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=300,
-        check=False,
-    )
-    assert result.stdout, result.stderr
-    return json.loads(result.stdout)
-
-
 @pytest.mark.skipif(not VALIDATOR.is_file(), reason="bids-validator-deno (the test extra) is not installed")
 @pytest.mark.parametrize("run", ["simulated", "recorded"])
 def test_the_export_passes_the_bids_validator_with_zero_errors(runs, run, tmp_path):
     export = export_bids(runs[run], tmp_path / "bids")
-    report = _validate(export.folder, tmp_path)
+    report = validate(export.folder, tmp_path)
     issues = report["issues"]["issues"]
     errors = [i for i in issues if i["severity"] == "error"]
     assert errors == []
@@ -163,7 +144,7 @@ def test_the_demo_protocols_export_passes_the_validator(repo_root, tmp_path):
     shutil.copyfile(repo_root / "protocols" / "demo.yaml", tmp_path / "p" / "demo.yaml")
     protocol = load_protocol(tmp_path / "p" / "demo.yaml")
     run_protocol(protocol, until="participants")
-    report = _validate(export_bids(protocol, tmp_path / "bids").folder, tmp_path)
+    report = validate(export_bids(protocol, tmp_path / "bids").folder, tmp_path)
     assert [i for i in report["issues"]["issues"] if i["severity"] == "error"] == []
     assert len(report["summary"]["subjects"]) == 8
 

@@ -56,16 +56,19 @@ def test_binocular_manual_file_lost_eye_and_frame_sync():
     ]
 
 
-def test_refusals(tmp_path):
+_HEADER = "## [BeGaze]\nTime\tType\tTrial\tL POR X [px]\tL POR Y [px]\n"
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("Time\tType\n1\tSMP\n", ":1: not an SMI BeGaze text export (it starts 'Time"),
+        (_HEADER + "2000\tSMP\t1\t1\t2\n1000\tSMP\t1\t1\t2\n", ":4: Time 1 ms is not after the previous sample's 2 ms"),
+        (_HEADER + "1000\tSMP\t1\t1,5x\t2\n", ":3: column 'L POR X [px]' has a non-numeric value"),
+    ],
+)
+def test_refusals(tmp_path, text, message):
     path = tmp_path / "x.txt"
-    path.write_text("Time\tType\n1\tSMP\n")
-    with pytest.raises(DataError, match=re.escape(f"{path}:1: not an SMI BeGaze text export (it starts 'Time")):
-        read_begaze(path)
-    path.write_text(
-        "## [BeGaze]\nTime\tType\tTrial\tL POR X [px]\tL POR Y [px]\n2000\tSMP\t1\t1\t2\n1000\tSMP\t1\t1\t2\n"
-    )
-    with pytest.raises(DataError, match=re.escape(f"{path}:4: Time 1 ms is not after the previous sample's 2 ms")):
-        read_begaze(path)
-    path.write_text("## [BeGaze]\nTime\tType\tTrial\tL POR X [px]\tL POR Y [px]\n1000\tSMP\t1\t1,5x\t2\n")
-    with pytest.raises(DataError, match=re.escape(f"{path}:3: column 'L POR X [px]' has a non-numeric value")):
+    path.write_text(text)
+    with pytest.raises(DataError, match=re.escape(f"{path}{message}")):
         read_begaze(path)

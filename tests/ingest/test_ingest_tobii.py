@@ -86,23 +86,34 @@ def test_pro_lab_frames_bin_over_the_clip_start(tmp_path):
     assert frames["x_px"].tolist() == pytest.approx([14.0 + 5 * k for k in range(10)])
 
 
-def test_pro_lab_refusals_name_file_and_line(tmp_path):
+_PRO_LAB_HEADER = "Recording timestamp [ms]\tSensor\tGaze point X [DACS px]\tGaze point Y [DACS px]\n"
+_TITTA_HEADER = (
+    "system_time_stamp\tleft_gaze_point_on_display_area_x\tleft_gaze_point_on_display_area_y\tleft_gaze_point_valid\n"
+)
+
+
+@pytest.mark.parametrize(
+    ("reader", "text", "message"),
+    [
+        (
+            read_tobii_pro_lab,
+            _PRO_LAB_HEADER + "0\tEye Tracker\t1\t2\n4\tEye Tracker\tabc\t2\n",
+            ":3: column 'Gaze point X [DACS px]' has a non-numeric",
+        ),
+        (
+            read_tobii_pro_lab,
+            _PRO_LAB_HEADER + "4\tEye Tracker\t1\t2\n4\tEye Tracker\t1\t2\n",
+            ":3: Recording timestamp 4 ms is not after",
+        ),
+        (read_tobii_pro_lab, "Timestamp\tX\n0\t1\n", ":1: not a Tobii Pro Lab TSV export: no column"),
+        (read_titta, _TITTA_HEADER + "10\t0.5\t0.5\tmaybe\n", ":2: column 'left_gaze_point_valid' must be 1/0"),
+    ],
+)
+def test_refusals_name_file_and_line(tmp_path, reader, text, message):
     path = tmp_path / "bad.tsv"
-    path.write_text(
-        "Recording timestamp [ms]\tSensor\tGaze point X [DACS px]\tGaze point Y [DACS px]\n"
-        "0\tEye Tracker\t1\t2\n4\tEye Tracker\tabc\t2\n"
-    )
-    with pytest.raises(DataError, match=re.escape(f"{path}:3: column 'Gaze point X [DACS px]' has a non-numeric")):
-        read_tobii_pro_lab(path)
-    path.write_text(
-        "Recording timestamp [ms]\tSensor\tGaze point X [DACS px]\tGaze point Y [DACS px]\n"
-        "4\tEye Tracker\t1\t2\n4\tEye Tracker\t1\t2\n"
-    )
-    with pytest.raises(DataError, match=re.escape(f"{path}:3: Recording timestamp 4 ms is not after")):
-        read_tobii_pro_lab(path)
-    path.write_text("Timestamp\tX\n0\t1\n")
-    with pytest.raises(DataError, match=re.escape(f"{path}:1: not a Tobii Pro Lab TSV export: no column")):
-        read_tobii_pro_lab(path)
+    path.write_text(text)
+    with pytest.raises(DataError, match=re.escape(f"{path}{message}")):
+        reader(path)
 
 
 def test_tobii_studio_names_and_validity_codes(tmp_path):
@@ -133,16 +144,6 @@ def test_titta_gaze_stream_scaled_to_the_screen_with_its_messages():
     assert rec.rate_hz == 600.0
     assert rec.messages["text"].tolist()[1] == "!V VFRAME 1 0 0 animation_2d.mp4"
     assert rec.frame_sync[["frame", "time_ms"]].to_numpy().tolist() == [[1, 52311006.123], [2, 52311010.123]]
-
-
-def test_titta_refusals(tmp_path):
-    path = tmp_path / "t.tsv"
-    path.write_text(
-        "system_time_stamp\tleft_gaze_point_on_display_area_x\tleft_gaze_point_on_display_area_y\t"
-        "left_gaze_point_valid\n10\t0.5\t0.5\tmaybe\n"
-    )
-    with pytest.raises(DataError, match=re.escape(f"{path}:2: column 'left_gaze_point_valid' must be 1/0")):
-        read_titta(path)
 
 
 TITTA_H5 = FIXTURES / "titta_manual.h5"

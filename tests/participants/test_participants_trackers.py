@@ -8,15 +8,12 @@ the clip's frames, each must label the clip's frames as the EyeLink file does.
 from __future__ import annotations
 
 import json
-import os
 import re
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from _bids_validator import VALIDATOR, validate
 from _tracker_files import (
     write_begaze,
     write_eye_headset,
@@ -46,22 +43,6 @@ SCREEN = {
     "smi": "recordings/anna_begaze.txt",
     "neon": "recordings/anna_neon/info.json",
 }
-VALIDATOR = Path(sys.executable).with_name("bids-validator-deno")
-
-
-def _validate(folder: Path, home: Path) -> dict:
-    """The BIDS validator's JSON report of ``folder`` (as tests/commands/test_commands_export.py runs it)."""
-    env = {**os.environ, "HOME": str(home), "DENO_DIR": str(home / "deno"), "NO_COLOR": "1"}
-    result = subprocess.run(
-        [str(VALIDATOR), "--format", "json", "--max-rows", "-1", str(folder)],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=300,
-        check=False,
-    )
-    assert result.stdout, result.stderr
-    return json.loads(result.stdout)
 
 
 VR = {"carl": "recordings/carl.csv", "carleyes": "recordings/carl_eyes.csv"}
@@ -136,7 +117,7 @@ def test_eye_tracked_headset_labels_its_gaze_not_its_turned_head(run):
 @pytest.mark.skipif(not VALIDATOR.is_file(), reason="bids-validator-deno (the test extra) is not installed")
 def test_the_bids_export_carries_every_tracker_and_validates(run, tmp_path):
     export = export_bids(run, tmp_path / "bids")
-    report = _validate(export.folder, tmp_path)
+    report = validate(export.folder, tmp_path)
     assert [i for i in report["issues"]["issues"] if i["severity"] == "error"] == []
     assert sorted(report["summary"]["subjects"]) == sorted([*SCREEN, *VR])
     # The eye-tracked headset's gaze: world and eye-in-head directions, the head turned 12 deg off the gaze.
