@@ -108,9 +108,7 @@ class EventDetectionConfig(StrictModel):
     dispersion_threshold_deg: PositiveFloat = Field(
         1.0, description="I-DT: the largest (max x - min x) + (max y - min y) of a fixation (Salvucci & Goldberg 2000)."
     )
-    min_fixation_ms: PositiveFloat = Field(
-        100.0, description="The shortest fixation (ms), for I-VT, I-DT and REMoDNaV (Salvucci & Goldberg 2000)."
-    )
+    min_fixation_ms: PositiveFloat = Field(100.0, description="The shortest fixation (ms): I-VT, I-DT and REMoDNaV.")
     pursuit_velocity_threshold_deg_s: PositiveFloat = Field(
         2.0, description="REMoDNaV: a slow movement above this (deg/s) is pursuit, below it fixation (its default)."
     )
@@ -192,10 +190,6 @@ class ScreenIngestConfig(StrictModel):
         description="Eye-to-screen distance in metres (the BIDS export's StimulusPresentation.ScreenDistance). "
         "The paper does not give it; 0.6 m is the distance the box margin's degrees assume.",
     )
-    events: EventDetectionConfig = Field(
-        default_factory=EventDetectionConfig,
-        description="Offline event detection: the fixations that qc.csv's precision is measured in.",
-    )
     frame_pattern: str | None = Field(
         None,
         description="Regular expression with a named group `frame` for labs that send their own "
@@ -228,6 +222,10 @@ class ScreenIngestConfig(StrictModel):
         None,
         description="A CSV of per-frame target boxes (frame, target, x_min_px, y_min_px, x_max_px, y_max_px; "
         "docs/formats.md) that replaces the schedule's boxes for labelling: for a video study did not render.",
+    )
+    events: EventDetectionConfig = Field(
+        default_factory=EventDetectionConfig,
+        description="Offline event detection: the fixations qc.csv's precision is measured in.",
     )
 
     @field_validator("frame_pattern")

@@ -124,6 +124,7 @@ def read_eye_headset(path: str | Path) -> pd.DataFrame:
     Parameters
     ----------
     path : str or Path
+        The log: the head's columns as :func:`read_headset` reads them, and :data:`GAZE_COLUMNS`.
 
     Returns
     -------

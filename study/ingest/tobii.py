@@ -337,10 +337,9 @@ def read_titta_hdf5(
     Parameters
     ----------
     path : str or Path
-    frame_pattern : str, optional
-        Frame-sync pattern searched in the messages (default Data Viewer's VFRAME).
-    screen_px : (float, float)
-        The display area in pixels.
+        The ``.h5`` file Titta's ``saveData`` wrote (pandas' fixed-format tables).
+    frame_pattern, screen_px
+        As for :func:`read_titta`.
 
     Returns
     -------

@@ -10,7 +10,7 @@ import pytest
 
 from study.ingest.config import EventDetectionConfig, ScreenExcludeConfig
 from study.ingest.events import ScreenGeometry
-from study.ingest.quality import data_quality
+from study.ingest.quality import QUALITY_COLUMNS, data_quality
 from study.ingest.recording import EyeLinkRecording
 from study.participants.qc import exclusion
 
@@ -70,14 +70,7 @@ def test_precision_by_hand():
     assert quality.precision_rms_deg == pytest.approx(ONE_PX_DEG, rel=1e-6)
     assert quality.precision_sd_deg == pytest.approx(ONE_PX_DEG / 2, rel=1e-3)
     row = quality.row()
-    assert set(row) == {
-        "precision_rms_deg",
-        "precision_sd_deg",
-        "data_loss_share",
-        "valid_share_left",
-        "valid_share_right",
-        "quality_fixations",
-    }
+    assert list(row) == list(QUALITY_COLUMNS)  # (both eyes recorded: every column, in qc.csv's order)
 
 
 @pytest.mark.parametrize(
