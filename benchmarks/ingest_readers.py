@@ -1,6 +1,6 @@
 """Benchmark: every screen reader's speed, on its largest example file and on one 10-minute participant.
 
-Times each reader of issue 28 (``study.ingest.tobii``, ``iohub``, ``pupil``, ``smi``, ``eyegaze``)
+Times each reader of issue 28 (``study.ingest.tobii``, ``iohub``, ``pupil``, ``smi``, ``neon``, ``eyegaze``)
 
 * on its largest example file in ``tests/ingest/fixtures/`` (small: they show fixed costs), and
 * on one simulated participant's 10-minute, 1000 Hz recording (600,000 samples, 14,400 VFRAME messages)
@@ -32,6 +32,7 @@ from _tracker_files import (  # noqa: E402
     write_begaze,
     write_eye_headset,
     write_iohub_file,
+    write_neon,
     write_pupil_export,
     write_titta,
     write_tobii_pro_lab,
@@ -40,6 +41,7 @@ from _tracker_files import (  # noqa: E402
 from study import ingest  # noqa: E402
 from study.ingest.build import Eye, TrackerSamples, messages_table, tracker_recording  # noqa: E402
 from study.ingest.eyegaze import read_eye_headset, resample_eye_gaze  # noqa: E402
+from study.ingest.formats import recording_files  # noqa: E402
 
 FIXTURES = ROOT / "tests" / "ingest" / "fixtures"
 EXAMPLES = {
@@ -48,6 +50,8 @@ EXAMPLES = {
     "titta_hdf5": FIXTURES / "tobii" / "titta_manual.h5",
     "pupil_core": FIXTURES / "pupil" / "000" / "gaze_positions.csv",
     "begaze": FIXTURES / "smi" / "begaze_pymovements.txt",
+    "neon": FIXTURES / "neon" / "demo_recording" / "info.json",
+    "eyelink": FIXTURES / "eyelink" / "eyelink_binocular_example.asc",
 }
 
 
@@ -97,6 +101,17 @@ def _write_asc(rec: ingest.EyeLinkRecording, path: Path) -> Path:
     return path
 
 
+def _size(path: Path) -> int:
+    """The bytes a recording's reader reads (a Pupil export's or a Neon recording's whole folder)."""
+    _, files = recording_files(path)
+    return sum(f.stat().st_size for f in files)
+
+
+def _shown(path: Path) -> str:
+    """The file's name, with its folder's for a recording that is a folder (``demo_recording/info.json``)."""
+    return f"{path.parent.name}/{path.name}" if path.name in ("info.json", "gaze_positions.csv") else path.name
+
+
 def _frame(path: Path, n_frames: int) -> Callable[[], object]:
     def run() -> object:
         rec = ingest.read_screen_recording(path)
@@ -115,7 +130,7 @@ def main() -> None:
     for fmt, path in EXAMPLES.items():
         seconds = _best(lambda p=path: ingest.read_screen_recording(p), args.runs)
         n = len(ingest.read_screen_recording(path).samples)
-        rows.append((f"{fmt} example", path.name, f"{path.stat().st_size / 1e3:.1f} kB", n, seconds))
+        rows.append((f"{fmt} example", _shown(path), f"{_size(path) / 1e3:.1f} kB", n, seconds))
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         rec = _recording(args.minutes)
@@ -127,20 +142,16 @@ def main() -> None:
             "iohub": write_iohub_file(rec, folder / "p.hdf5"),
             "pupil_core": write_pupil_export(rec, folder / "pupil" / "000"),
             "begaze": write_begaze(rec, folder / "p_begaze.txt"),
+            "neon": write_neon(rec, folder / "neon"),
         }
         for fmt, path in files.items():
             run = _frame(path, n_frames)
             run()  # (warm: imports)
-            size = (
-                sum(f.stat().st_size for f in path.parent.rglob("*") if f.is_file())
-                if fmt == "pupil_core"
-                else (path.stat().st_size)
-            )
             rows.append(
                 (
                     f"{fmt} {args.minutes:g} min",
-                    path.name,
-                    f"{size / 1e6:.1f} MB",
+                    _shown(path),
+                    f"{_size(path) / 1e6:.1f} MB",
                     len(rec.samples),
                     _best(run, args.runs),
                 )
@@ -163,7 +174,7 @@ def main() -> None:
                 _best(eyes, args.runs),
             )
         )
-    reference = next(r[4] for r in rows if r[0].startswith("eyelink"))
+    reference = next(r[4] for r in rows if r[0].startswith("eyelink (reference)"))
     print(f"{'reader / file':<28} {'file':<34} {'size':>9} {'samples':>9} {'wall s':>8} {'samples/s':>11} {'/ ASC':>6}")
     for name, file, size, n, seconds in rows:
         ratio = f"{seconds / reference:.2f}" if "min" in name and "headset" not in name else ""

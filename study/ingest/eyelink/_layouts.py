@@ -293,4 +293,5 @@ def blocks_table(blocks: Sequence[Block]) -> pd.DataFrame:
                 "recording_config": b.recording_config,
             }
         )
-    return pd.DataFrame(rows)
+    # (Column by column: pandas makes a table of a list of dicts through an object matrix, slower on the few rows.)
+    return pd.DataFrame({name: [row[name] for row in rows] for name in rows[0]}) if rows else pd.DataFrame(rows)
