@@ -167,7 +167,13 @@ def read_neon(path: str | Path, *, frame_pattern: str | None = None) -> EyeLinkR
         header=header,
     )
     built = build.tracker_recording(folder / "info.json", read, frame_pattern)
-    calibration = recording.calibration
+    try:
+        calibration = recording.calibration
+    except (OSError, ValueError, IndexError):  # (the package's reader of a short file indexes an empty array)
+        size = (folder / "calibration.bin").stat().st_size
+        raise DataError(
+            f"{folder / 'calibration.bin'}: not a Neon camera calibration ({size} bytes, expected 803)"
+        ) from None
     if calibration is None:
         return built
     x_deg, y_deg = scene_camera_deg(

@@ -125,3 +125,7 @@ def test_a_folder_without_gaze_or_without_info_is_refused(tmp_path):
     assert detect_format(tmp_path / "other" / "info.json") != "neon"
     with pytest.raises(DataError, match=r"other: not a Neon recording folder \(expected its info.json"):
         read_neon(tmp_path / "other")
+    shutil.copytree(DEMO, tmp_path / "cut")
+    (tmp_path / "cut" / "calibration.bin").write_bytes(b"\x01" * 40)  # (803 bytes in a real one)
+    with pytest.raises(DataError, match=r"cut/calibration.bin: not a Neon camera calibration"):
+        read_neon(tmp_path / "cut")
