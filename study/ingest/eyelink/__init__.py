@@ -37,10 +37,11 @@ lines (block boundaries, descriptions, inputs, calibration headers) are handled
 one by one. The bulk readers' fixed cost (a few milliseconds of numpy calls) is
 most of a small file's time, so a file with fewer than 2,000 MSG lines (1,000
 event lines) has those read by the general readers, as fast there. A line the
-bulk readers doubt is always left to the general one, which also finds and reports a malformed line, so that both give the same
-result: ``_read_eyelink(..., fast=False)`` reads with the general readers only,
-and tests/ingest/test_ingest_eyelink_paths.py compares the two on generated
-files of every layout.
+bulk readers doubt is always left to the general one, which also finds and
+reports a malformed line, so that both give the same result:
+``_read_eyelink(..., fast=False)`` reads with the general readers only, and
+tests/ingest/test_ingest_eyelink_paths.py compares the two on generated files
+of every layout.
 
 The modules, in the order a file is read (:mod:`.reader` sequences them):
 
