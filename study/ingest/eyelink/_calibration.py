@@ -125,14 +125,13 @@ def calibrations_table(headers: Sequence[CalibrationRow], messages: pd.DataFrame
         dataclasses.replace(row, time_ms=times[row.message] if row.message >= 0 else np.nan, message=-1)
         for row in headers
     ]
-    # (A list, not pandas' string methods: their fixed cost is most of a small file's.)
-    texts = messages["text"].tolist()
-    cal = messages.iloc[[k for k, text in enumerate(texts) if isinstance(text, str) and text.startswith("!CAL ")]]
+    # (Lists, not pandas' string methods and tables: their fixed cost is most of a small file's.)
+    cal = _starting(messages, "!CAL ")
     # The Windows EDF2ASC writes the calibration headers as messages: "MSG 2135819 >>>>>>> CALIBRATION ...".
-    set_up_headers = set_up[set_up["text"].str.startswith(">>>>>>>", na=False)] if len(set_up) else set_up
-    if len(set_up_headers):
-        cal = pd.concat([cal, set_up_headers]).sort_values("line", kind="stable")
-    for time_ms, text, line in zip(cal.get("time_ms", []), cal.get("text", []), cal.get("line", []), strict=True):
+    set_up_headers = _starting(set_up, ">>>>>>>")
+    if set_up_headers:
+        cal = sorted(cal + set_up_headers, key=lambda message: message[2])  # (by line; sorted is stable)
+    for time_ms, text, line in cal:
         if text.startswith(">"):
             rows.append(calibration_header(text, time_ms, line))
             continue
@@ -163,6 +162,19 @@ def calibrations_table(headers: Sequence[CalibrationRow], messages: pd.DataFrame
     )
 
 
+def _starting(messages: pd.DataFrame, head: str) -> list[tuple[float, str, int]]:
+    """``(time_ms, text, line)`` of the messages whose text starts with ``head``, in the table's order."""
+    if not len(messages):
+        return []
+    return [
+        (time_ms, text, line)
+        for time_ms, text, line in zip(
+            messages["time_ms"].tolist(), messages["text"].tolist(), messages["line"].tolist(), strict=True
+        )
+        if isinstance(text, str) and text.startswith(head)
+    ]
+
+
 def at_offset_table(
     messages: pd.DataFrame, head: str, pattern: re.Pattern[str], columns: tuple[str, ...]
 ) -> pd.DataFrame:
@@ -171,20 +183,12 @@ def at_offset_table(
     A message of that kind written otherwise (``DRIFTCORRECT ... ABORTED``, say) has no result to keep.
     """
     found, times, lines = [], [], []
-    if len(messages):
-        chosen = messages["text"].str.startswith(head, na=False).to_numpy()
-        if chosen.any():
-            for time_ms, text, line in zip(
-                messages["time_ms"].to_numpy()[chosen].tolist(),
-                messages["text"][chosen].tolist(),
-                messages["line"].to_numpy()[chosen].tolist(),
-                strict=True,
-            ):
-                match = pattern.match(text)
-                if match is not None:
-                    found.append(match)
-                    times.append(time_ms)
-                    lines.append(line)
+    for time_ms, text, line in _starting(messages, head):
+        match = pattern.match(text)
+        if match is not None:
+            found.append(match)
+            times.append(time_ms)
+            lines.append(line)
 
     def numbers(group: str) -> np.ndarray:
         return np.array([float(match[group]) for match in found], dtype=np.float64)
