@@ -28,15 +28,7 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))  # the format writers the tests use (tests/_tracker_files.py)
 
-from _tracker_files import (  # noqa: E402
-    write_begaze,
-    write_eye_headset,
-    write_iohub_file,
-    write_neon,
-    write_pupil_export,
-    write_titta,
-    write_tobii_pro_lab,
-)
+import _tracker_files as writers  # noqa: E402
 
 from study import ingest  # noqa: E402
 from study.ingest.build import Eye, TrackerSamples, messages_table, tracker_recording  # noqa: E402
@@ -137,12 +129,12 @@ def main() -> None:
         n_frames = int(args.minutes * 60 * 24) - 24
         files = {
             "eyelink (reference)": _write_asc(rec, folder / "p.asc"),
-            "tobii_pro_lab": write_tobii_pro_lab(rec, folder / "p_prolab.tsv"),
-            "titta": write_titta(rec, folder / "p_titta.tsv"),
-            "iohub": write_iohub_file(rec, folder / "p.hdf5"),
-            "pupil_core": write_pupil_export(rec, folder / "pupil" / "000"),
-            "begaze": write_begaze(rec, folder / "p_begaze.txt"),
-            "neon": write_neon(rec, folder / "neon"),
+            "tobii_pro_lab": writers.write_tobii_pro_lab(rec, folder / "p_prolab.tsv"),
+            "titta": writers.write_titta(rec, folder / "p_titta.tsv"),
+            "iohub": writers.write_iohub_file(rec, folder / "p.hdf5"),
+            "pupil_core": writers.write_pupil_export(rec, folder / "pupil" / "000"),
+            "begaze": writers.write_begaze(rec, folder / "p_begaze.txt"),
+            "neon": writers.write_neon(rec, folder / "neon"),
         }
         for fmt, path in files.items():
             run = _frame(path, n_frames)
@@ -158,7 +150,7 @@ def main() -> None:
             )
         head = pd.DataFrame({"time_s": np.arange(int(args.minutes * 60 * 90)) / 90.0})
         head = head.assign(yaw_deg=30 * np.sin(head["time_s"] / 5), pitch_deg=5.0, roll_deg=0.0)
-        log = write_eye_headset(head, folder / "eyes.csv")
+        log = writers.write_eye_headset(head, folder / "eyes.csv")
         steps = int(args.minutes * 60 * 25) - 25
 
         def eyes() -> object:
