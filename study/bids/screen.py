@@ -175,7 +175,13 @@ def _physio_sidecar(
             sidecar["ManufacturersModelName"] = str(recording.header["TRACKER"])
         if recording.header.get("SERIAL"):
             sidecar["DeviceSerialNumber"] = str(recording.header["SERIAL"])
-    return sidecar | _physio_columns(pupil_type)
+    columns = _physio_columns(pupil_type)
+    if reader == "neon":  # (its clock is the Companion's: ns since the epoch, read as ms)
+        columns["timestamp"] = {
+            "Description": "The Neon Companion's time stamp of the sample: milliseconds since 1970-01-01 UTC.",
+            "Units": "ms",
+        }
+    return sidecar | columns
 
 
 _MANUFACTURERS = {

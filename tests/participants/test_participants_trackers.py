@@ -120,6 +120,11 @@ def test_the_bids_export_carries_every_tracker_and_validates(run, tmp_path):
     report = validate(export.folder, tmp_path)
     assert [i for i in report["issues"]["issues"] if i["severity"] == "error"] == []
     assert sorted(report["summary"]["subjects"]) == sorted([*SCREEN, *VR])
+    neon = json.loads(
+        (export.folder / "sub-neon" / "beh" / "sub-neon_task-screen_recording-eye1_physio.json").read_text()
+    )
+    assert neon["Manufacturer"] == "Pupil Labs" and neon["DeviceSerialNumber"] == "123456"
+    assert "1970" in neon["timestamp"]["Description"] and neon["RecordedEye"] == "cyclopean"
     # The eye-tracked headset's gaze: world and eye-in-head directions, the head turned 12 deg off the gaze.
     motion = export.folder / "sub-carleyes" / "motion"
     physio = json.loads((motion / "sub-carleyes_task-vr_recording-eye1_physio.json").read_text())
