@@ -1,6 +1,6 @@
 """Benchmark: every screen reader's speed, on its largest example file and on one 10-minute participant.
 
-Times each reader of issue 28 (``study.ingest.tobii``, ``iohub``, ``pupil``, ``smi``, ``eyegaze``)
+Times each reader of issue 28 (``study.ingest.tobii``, ``iohub``, ``pupil``, ``smi``, ``neon``, ``eyegaze``)
 
 * on its largest example file in ``tests/ingest/fixtures/`` (small: they show fixed costs), and
 * on one simulated participant's 10-minute, 1000 Hz recording (600,000 samples, 14,400 VFRAME messages)
@@ -28,18 +28,12 @@ import pandas as pd
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))  # the format writers the tests use (tests/_tracker_files.py)
 
-from _tracker_files import (  # noqa: E402
-    write_begaze,
-    write_eye_headset,
-    write_iohub_file,
-    write_pupil_export,
-    write_titta,
-    write_tobii_pro_lab,
-)
+import _tracker_files as writers  # noqa: E402
 
 from study import ingest  # noqa: E402
 from study.ingest.build import Eye, TrackerSamples, messages_table, tracker_recording  # noqa: E402
 from study.ingest.eyegaze import read_eye_headset, resample_eye_gaze  # noqa: E402
+from study.ingest.formats import recording_files  # noqa: E402
 
 FIXTURES = ROOT / "tests" / "ingest" / "fixtures"
 EXAMPLES = {
@@ -48,6 +42,8 @@ EXAMPLES = {
     "titta_hdf5": FIXTURES / "tobii" / "titta_manual.h5",
     "pupil_core": FIXTURES / "pupil" / "000" / "gaze_positions.csv",
     "begaze": FIXTURES / "smi" / "begaze_pymovements.txt",
+    "neon": FIXTURES / "neon" / "demo_recording" / "info.json",
+    "eyelink": FIXTURES / "eyelink" / "eyelink_binocular_example.asc",
 }
 
 
@@ -97,6 +93,17 @@ def _write_asc(rec: ingest.EyeLinkRecording, path: Path) -> Path:
     return path
 
 
+def _size(path: Path) -> int:
+    """The bytes a recording's reader reads (a Pupil export's or a Neon recording's whole folder)."""
+    _, files = recording_files(path)
+    return sum(f.stat().st_size for f in files)
+
+
+def _shown(path: Path) -> str:
+    """The file's name, with its folder's for a recording that is a folder (``demo_recording/info.json``)."""
+    return f"{path.parent.name}/{path.name}" if path.name in ("info.json", "gaze_positions.csv") else path.name
+
+
 def _frame(path: Path, n_frames: int) -> Callable[[], object]:
     def run() -> object:
         rec = ingest.read_screen_recording(path)
@@ -115,39 +122,35 @@ def main() -> None:
     for fmt, path in EXAMPLES.items():
         seconds = _best(lambda p=path: ingest.read_screen_recording(p), args.runs)
         n = len(ingest.read_screen_recording(path).samples)
-        rows.append((f"{fmt} example", path.name, f"{path.stat().st_size / 1e3:.1f} kB", n, seconds))
+        rows.append((f"{fmt} example", _shown(path), f"{_size(path) / 1e3:.1f} kB", n, seconds))
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         rec = _recording(args.minutes)
         n_frames = int(args.minutes * 60 * 24) - 24
         files = {
             "eyelink (reference)": _write_asc(rec, folder / "p.asc"),
-            "tobii_pro_lab": write_tobii_pro_lab(rec, folder / "p_prolab.tsv"),
-            "titta": write_titta(rec, folder / "p_titta.tsv"),
-            "iohub": write_iohub_file(rec, folder / "p.hdf5"),
-            "pupil_core": write_pupil_export(rec, folder / "pupil" / "000"),
-            "begaze": write_begaze(rec, folder / "p_begaze.txt"),
+            "tobii_pro_lab": writers.write_tobii_pro_lab(rec, folder / "p_prolab.tsv"),
+            "titta": writers.write_titta(rec, folder / "p_titta.tsv"),
+            "iohub": writers.write_iohub_file(rec, folder / "p.hdf5"),
+            "pupil_core": writers.write_pupil_export(rec, folder / "pupil" / "000"),
+            "begaze": writers.write_begaze(rec, folder / "p_begaze.txt"),
+            "neon": writers.write_neon(rec, folder / "neon"),
         }
         for fmt, path in files.items():
             run = _frame(path, n_frames)
             run()  # (warm: imports)
-            size = (
-                sum(f.stat().st_size for f in path.parent.rglob("*") if f.is_file())
-                if fmt == "pupil_core"
-                else (path.stat().st_size)
-            )
             rows.append(
                 (
                     f"{fmt} {args.minutes:g} min",
-                    path.name,
-                    f"{size / 1e6:.1f} MB",
+                    _shown(path),
+                    f"{_size(path) / 1e6:.1f} MB",
                     len(rec.samples),
                     _best(run, args.runs),
                 )
             )
         head = pd.DataFrame({"time_s": np.arange(int(args.minutes * 60 * 90)) / 90.0})
         head = head.assign(yaw_deg=30 * np.sin(head["time_s"] / 5), pitch_deg=5.0, roll_deg=0.0)
-        log = write_eye_headset(head, folder / "eyes.csv")
+        log = writers.write_eye_headset(head, folder / "eyes.csv")
         steps = int(args.minutes * 60 * 25) - 25
 
         def eyes() -> object:
@@ -163,7 +166,7 @@ def main() -> None:
                 _best(eyes, args.runs),
             )
         )
-    reference = next(r[4] for r in rows if r[0].startswith("eyelink"))
+    reference = next(r[4] for r in rows if r[0].startswith("eyelink (reference)"))
     print(f"{'reader / file':<28} {'file':<34} {'size':>9} {'samples':>9} {'wall s':>8} {'samples/s':>11} {'/ ASC':>6}")
     for name, file, size, n, seconds in rows:
         ratio = f"{seconds / reference:.2f}" if "min" in name and "headset" not in name else ""

@@ -173,7 +173,15 @@ def _physio_sidecar(
         sidecar["Manufacturer"] = _MANUFACTURERS[reader]
         if recording.header.get("TRACKER"):
             sidecar["ManufacturersModelName"] = str(recording.header["TRACKER"])
-    return sidecar | _physio_columns(pupil_type)
+        if recording.header.get("SERIAL"):
+            sidecar["DeviceSerialNumber"] = str(recording.header["SERIAL"])
+    columns = _physio_columns(pupil_type)
+    if reader == "neon":  # (its clock is the Companion's: ns since the epoch, read as ms)
+        columns["timestamp"] = {
+            "Description": "The Neon Companion's time stamp of the sample: milliseconds since 1970-01-01 UTC.",
+            "Units": "ms",
+        }
+    return sidecar | columns
 
 
 _MANUFACTURERS = {
@@ -182,6 +190,7 @@ _MANUFACTURERS = {
     "iohub": "PsychoPy ioHub",
     "pupil_core": "Pupil Labs",
     "begaze": "SensoMotoric Instruments",
+    "neon": "Pupil Labs",
 }
 """BEP020's ``Manufacturer`` of the trackers other than EyeLink (ioHub's file does not name the tracker it drove)."""
 

@@ -108,9 +108,7 @@ class EventDetectionConfig(StrictModel):
     dispersion_threshold_deg: PositiveFloat = Field(
         1.0, description="I-DT: the largest (max x - min x) + (max y - min y) of a fixation (Salvucci & Goldberg 2000)."
     )
-    min_fixation_ms: PositiveFloat = Field(
-        100.0, description="The shortest fixation (ms), for I-VT, I-DT and REMoDNaV (Salvucci & Goldberg 2000)."
-    )
+    min_fixation_ms: PositiveFloat = Field(100.0, description="The shortest fixation (ms): I-VT, I-DT and REMoDNaV.")
     pursuit_velocity_threshold_deg_s: PositiveFloat = Field(
         2.0, description="REMoDNaV: a slow movement above this (deg/s) is pursuit, below it fixation (its default)."
     )
@@ -119,12 +117,24 @@ class EventDetectionConfig(StrictModel):
 class VRExcludeConfig(StrictModel):
     """Declared exclusion rules of the VR experiment (the headset has no calibration to judge).
 
-    A participant is excluded by the first rule that applies; unset rules
-    (null) exclude nobody. Excluded participants stay in ``qc.csv`` and
-    ``participants.csv`` with the rule in their ``excluded`` column; their
-    frames never reach the dataset.
+    A participant is excluded by the first rule that applies (``max_precision_rms_deg``,
+    ``max_data_loss_share``, ``min_kept_share``); unset rules (null) exclude nobody. The
+    data-quality rules judge an eye-tracked headset's gaze in the world
+    (:mod:`study.ingest.world_gaze`); a head-only log has no such columns and is kept by them.
+    Excluded participants stay in ``qc.csv`` and ``participants.csv`` with the rule in their
+    ``excluded`` column; their frames never reach the dataset.
     """
 
+    max_precision_rms_deg: PositiveFloat | None = Field(
+        None,
+        description="Exclude a participant whose RMS sample-to-sample precision inside fixations during the clip "
+        "exceeds this (degrees; Holmqvist et al. 2012). A participant without a fixation to measure it in is kept.",
+    )
+    max_data_loss_share: Annotated[float, Field(ge=0.0, le=1.0)] | None = Field(
+        None,
+        description="Exclude a participant whose share of the clip's expected samples without valid gaze (lost, "
+        "blinking or never written) exceeds this.",
+    )
     min_kept_share: Annotated[float, Field(ge=0.0, le=1.0)] | None = Field(
         None,
         description="Exclude a participant whose share of kept (labelled) frames is below this "
@@ -159,16 +169,6 @@ class ScreenExcludeConfig(VRExcludeConfig):
         None,
         description="Exclude a participant whose last validation's worst point error exceeds this (degrees).",
     )
-    max_precision_rms_deg: PositiveFloat | None = Field(
-        None,
-        description="Exclude a participant whose RMS sample-to-sample precision inside fixations during the clip "
-        "exceeds this (degrees; Holmqvist et al. 2012). A participant without a fixation to measure it in is kept.",
-    )
-    max_data_loss_share: Annotated[float, Field(ge=0.0, le=1.0)] | None = Field(
-        None,
-        description="Exclude a participant whose share of the clip's expected samples without valid gaze (lost, "
-        "blinking or never written) exceeds this.",
-    )
 
 
 class ScreenIngestConfig(StrictModel):
@@ -189,10 +189,6 @@ class ScreenIngestConfig(StrictModel):
         0.6,
         description="Eye-to-screen distance in metres (the BIDS export's StimulusPresentation.ScreenDistance). "
         "The paper does not give it; 0.6 m is the distance the box margin's degrees assume.",
-    )
-    events: EventDetectionConfig = Field(
-        default_factory=EventDetectionConfig,
-        description="Offline event detection: the fixations that qc.csv's precision is measured in.",
     )
     frame_pattern: str | None = Field(
         None,
@@ -227,6 +223,10 @@ class ScreenIngestConfig(StrictModel):
         description="A CSV of per-frame target boxes (frame, target, x_min_px, y_min_px, x_max_px, y_max_px; "
         "docs/formats.md) that replaces the schedule's boxes for labelling: for a video study did not render.",
     )
+    events: EventDetectionConfig = Field(
+        default_factory=EventDetectionConfig,
+        description="Offline event detection: the fixations qc.csv's precision is measured in.",
+    )
 
     @field_validator("frame_pattern")
     @classmethod
@@ -259,6 +259,11 @@ class VRIngestConfig(StrictModel):
         0.25,
         description="Time steps inside a gap of dropped headset samples longer than this are "
         "excluded as missing rather than interpolated across.",
+    )
+    events: EventDetectionConfig = Field(
+        default_factory=EventDetectionConfig,
+        description="Offline event detection on an eye-tracked headset's gaze in the world (head movement "
+        "compensated): the fixations that qc.csv's precision is measured in.",
     )
     exclude: VRExcludeConfig = Field(
         default_factory=VRExcludeConfig, description="Declared exclusions: who is left out of the analysis."

@@ -8,19 +8,17 @@ the clip's frames, each must label the clip's frames as the EyeLink file does.
 from __future__ import annotations
 
 import json
-import os
 import re
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+from _bids_validator import VALIDATOR, validate
 from _tracker_files import (
     write_begaze,
     write_eye_headset,
     write_iohub_file,
+    write_neon,
     write_pupil_export,
     write_titta,
     write_tobii_pro_lab,
@@ -43,23 +41,8 @@ SCREEN = {
     "iohub": "recordings/anna.hdf5",
     "pupil": "recordings/anna_pupil/000/gaze_positions.csv",
     "smi": "recordings/anna_begaze.txt",
+    "neon": "recordings/anna_neon/info.json",
 }
-VALIDATOR = Path(sys.executable).with_name("bids-validator-deno")
-
-
-def _validate(folder: Path, home: Path) -> dict:
-    """The BIDS validator's JSON report of ``folder`` (as tests/commands/test_commands_export.py runs it)."""
-    env = {**os.environ, "HOME": str(home), "DENO_DIR": str(home / "deno"), "NO_COLOR": "1"}
-    result = subprocess.run(
-        [str(VALIDATOR), "--format", "json", "--max-rows", "-1", str(folder)],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=300,
-        check=False,
-    )
-    assert result.stdout, result.stderr
-    return json.loads(result.stdout)
 
 
 VR = {"carl": "recordings/carl.csv", "carleyes": "recordings/carl_eyes.csv"}
@@ -76,6 +59,7 @@ def run(tmp_path_factory):
     write_iohub_file(anna, recordings / "anna.hdf5")
     write_pupil_export(anna, recordings / "anna_pupil" / "000")
     write_begaze(anna, recordings / "anna_begaze.txt")
+    write_neon(anna, recordings / "anna_neon")
     write_eye_headset(read_headset(recordings / "carl.csv"), recordings / "carl_eyes.csv")
     text = (root / "base.yaml").read_text()
 
@@ -101,6 +85,7 @@ def test_every_tracker_labels_the_frames_as_the_eyelink_file(run):
         "iohub": "iohub",
         "pupil": "pupil_core",
         "smi": "begaze",
+        "neon": "neon",
     }
     labels, ids = load_labels(folder, "screen", analysed=False)
     assert ids == list(SCREEN)
@@ -109,10 +94,10 @@ def test_every_tracker_labels_the_frames_as_the_eyelink_file(run):
     # The formats that carry the per-frame VFRAME messages frame every sample as the ASC does.
     for who in ("titta", "iohub", "pupil", "smi"):
         np.testing.assert_array_equal(labels[ids.index(who)], reference, err_msg=who)
-    # Pro Lab's one VideoStimulusStart places the frames at exactly 1000/24 ms: a frame's first sample may
-    # move by one where the simulated VFRAME times were rounded to the millisecond.
-    tobii = labels[ids.index("tobii")]
-    assert (tobii == reference).mean() > 0.98
+    # Pro Lab's one VideoStimulusStart (Neon's CLIP_START event) places the frames at exactly 1000/24 ms: a
+    # frame's first sample may move by one where the simulated VFRAME times were rounded to the millisecond.
+    for who in ("tobii", "neon"):
+        assert (labels[ids.index(who)] == reference).mean() > 0.98, who
     assert qc.loc["titta", "samples_valid"] == qc.loc["anna", "samples_valid"]
 
 
@@ -120,6 +105,9 @@ def test_eye_tracked_headset_labels_its_gaze_not_its_turned_head(run):
     folder = stage_dir(run, "participants")
     qc = load_qc(folder, "vr").set_index("participant")
     assert qc["device"].to_dict() == {"carl": "quest", "carleyes": "headset_eye"}
+    # Precision and data loss of the eye-tracked log's gaze in the world (none for a head-only log).
+    assert qc.loc["carleyes", "precision_rms_deg"] >= 0 and qc.loc["carleyes", "quality_fixations"] > 0
+    assert 0 <= qc.loc["carleyes", "data_loss_share"] < 0.1 and np.isnan(qc.loc["carl", "precision_rms_deg"])
     labels, ids = load_labels(folder, "vr", analysed=False)
     # The eye log's head is turned 12 deg off the gaze; its gaze is the head log's direction, so its
     # labels are the head-yaw labels of carl's own log wherever the 2-D offset agrees with the yaw one.
@@ -129,9 +117,24 @@ def test_eye_tracked_headset_labels_its_gaze_not_its_turned_head(run):
 @pytest.mark.skipif(not VALIDATOR.is_file(), reason="bids-validator-deno (the test extra) is not installed")
 def test_the_bids_export_carries_every_tracker_and_validates(run, tmp_path):
     export = export_bids(run, tmp_path / "bids")
-    report = _validate(export.folder, tmp_path)
+    report = validate(export.folder, tmp_path)
     assert [i for i in report["issues"]["issues"] if i["severity"] == "error"] == []
     assert sorted(report["summary"]["subjects"]) == sorted([*SCREEN, *VR])
+    neon = json.loads(
+        (export.folder / "sub-neon" / "beh" / "sub-neon_task-screen_recording-eye1_physio.json").read_text()
+    )
+    assert neon["Manufacturer"] == "Pupil Labs" and neon["DeviceSerialNumber"] == "123456"
+    assert "1970" in neon["timestamp"]["Description"] and neon["RecordedEye"] == "cyclopean"
+    # The eye-tracked headset's gaze: world and eye-in-head directions, the head turned 12 deg off the gaze.
+    motion = export.folder / "sub-carleyes" / "motion"
+    physio = json.loads((motion / "sub-carleyes_task-vr_recording-eye1_physio.json").read_text())
+    assert physio["SampleCoordinateSystem"] == "gaze-in-world" and physio["eye_in_head_yaw"]["Units"] == "deg"
+    gaze = pd.read_csv(motion / "sub-carleyes_task-vr_recording-eye1_physio.tsv.gz", sep="\t", header=None)
+    gaze.columns = physio["Columns"]
+    head = read_headset(stage_dir(run, "participants") / "vr" / "raw" / "carl.csv")
+    assert len(gaze) == len(head)
+    np.testing.assert_allclose(gaze["x_coordinate"], head["yaw_deg"], atol=1e-5)
+    np.testing.assert_allclose(gaze["eye_in_head_yaw"], -12.0, atol=1e-5)
     beh = export.folder / "sub-tobii" / "beh"
     sidecar = json.loads((beh / "sub-tobii_task-screen_recording-eye1_physio.json").read_text())
     assert sidecar["Manufacturer"] == "Tobii" and sidecar["RecordedEye"] == "left"
