@@ -141,10 +141,19 @@ def cmd_power(args: argparse.Namespace) -> int:
 
     protocol = _owned(args.protocol, write=True)
     with Progress(quiet=args.quiet, console=err_console) as progress:
-        done = run_power(protocol, progress=progress, pilot=args.pilot)
+        done = run_power(protocol, progress=progress, pilot=args.pilot, gaze=_gaze_models(args))
     print_power(done, console)
     _say(f"power analysis written to {_relative(done.folder)}/ in {done.seconds:.1f} s")
     return 0
+
+
+def _gaze_models(args: argparse.Namespace) -> list[str] | None:
+    """``--gaze``'s models: None without it, [] for the defaults, else ``--models``' list."""
+    if args.models is not None and not args.gaze:
+        raise StudyError("--models applies to --gaze only")
+    if not args.gaze:
+        return None
+    return [name.strip() for name in args.models.split(",")] if args.models else []
 
 
 def cmd_prereg(args: argparse.Namespace) -> int:
@@ -412,6 +421,18 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="RUN",
         help="a finished run's folder (runs/<name>): its responses' cell means, SD and correlation per statement "
         "are the assumed effects, not the plan's",
+    )
+    power.add_argument(
+        "--gaze",
+        action="store_true",
+        help="also the gaze models' power: the fold-to-fold SD of test top-1 and of two models' difference by "
+        "simulated participants (the plan's apriori.gaze grid), and the participants a comparison needs",
+    )
+    power.add_argument(
+        "--models",
+        metavar="LIST",
+        help="with --gaze: the models compared, comma-separated (networks lstm,transformer are trained with the "
+        "protocol's settings; default: the parameter-free baselines and the oracle)",
     )
     power.add_argument("--quiet", action="store_true", help="log lines instead of progress bars")
     power.set_defaults(handler=cmd_power)

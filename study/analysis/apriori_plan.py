@@ -10,12 +10,13 @@ key ``default`` holds what every statement not named gets.
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Literal, TypeVar
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import AfterValidator, Field, field_validator, model_validator
 
 from study._config import StrictModel
 
+Number = TypeVar("Number", int, float)
 Effect = Literal["within", "between", "interaction"]
 """An effect of the two-way mixed ANOVA."""
 EFFECTS: tuple[Effect, ...] = ("within", "between", "interaction")
@@ -23,6 +24,16 @@ EFFECTS: tuple[Effect, ...] = ("within", "between", "interaction")
 Correlation = Annotated[float, Field(gt=-1, lt=1)]
 PositiveSize = Annotated[float, Field(gt=0, le=10)]
 Share = Annotated[float, Field(gt=0, lt=1)]
+
+
+def _increasing(value: list[Number]) -> list[Number]:
+    if sorted(set(value)) != value:
+        raise ValueError("must be strictly increasing")
+    return value
+
+
+Increasing = AfterValidator(_increasing)
+"""A list's check that its values strictly increase (thresholds, sample sizes)."""
 
 
 class Assumption(StrictModel):
@@ -104,7 +115,7 @@ def _log_odds(within: float, between: float, interaction: float) -> dict[Effect,
 class OrdinalPower(StrictModel):
     """Power of the cumulative link mixed model by simulation (ordinal ratings, beyond G*Power)."""
 
-    thresholds: Annotated[list[float], Field(min_length=1)] = Field(
+    thresholds: Annotated[list[float], Field(min_length=1), Increasing] = Field(
         default_factory=lambda: [-2.0, -0.8, 0.4, 1.6],
         description="Cut points of the latent logistic scale between the answer values (4 for a 5-point "
         "scale), increasing; the default spreads a 5-point scale's answers unimodally around its middle.",
@@ -120,16 +131,27 @@ class OrdinalPower(StrictModel):
     simulations: Annotated[int, Field(ge=2, le=100_000)] = Field(
         200, description="Simulated studies per sample size (200 gives power to about +-0.035 at 0.5)."
     )
-    sizes: Annotated[list[Annotated[int, Field(ge=4)]], Field(min_length=1)] = Field(
+    sizes: Annotated[list[Annotated[int, Field(ge=4)]], Field(min_length=1), Increasing] = Field(
         default_factory=lambda: [36, 72], description="Total respondents simulated, split in the planned ratio."
     )
 
-    @field_validator("thresholds", "sizes")
-    @classmethod
-    def _increasing(cls, value: list[float]) -> list[float]:
-        if sorted(set(value)) != value:
-            raise ValueError("must be strictly increasing")
-        return value
+
+class GazePower(StrictModel):
+    """How the gaze models' fold-to-fold variation shrinks with participants (``study power --gaze``)."""
+
+    participants: Annotated[list[Annotated[int, Field(ge=1, le=1000)]], Field(min_length=1), Increasing] = Field(
+        default_factory=lambda: [4, 8, 15, 24],
+        description="Simulated participants per experiment, increasing (15: the paper's; 24: beyond it).",
+    )
+    replications: Annotated[int, Field(ge=2, le=1000)] = Field(
+        3, description="Seeded groups of simulated participants per count (the Monte Carlo errors come from them)."
+    )
+    difference: Annotated[float, Field(gt=0, lt=1)] = Field(
+        0.05,
+        description="The difference in mean test top-1 between two models a lab wants to detect: five "
+        "accuracy points, a network that is better by a margin a reader notices (the paper's LSTM and "
+        "Transformer differ by 0.6 points in VR, section 4.2, which no comparison over ten folds detects).",
+    )
 
 
 class AprioriPower(StrictModel):
@@ -149,6 +171,10 @@ class AprioriPower(StrictModel):
         2000, description="The largest total sample searched; an effect needing more is reported as beyond it."
     )
     ordinal: OrdinalPower | None = Field(None, description="Also simulate the CLMM's power (slow; beyond G*Power).")
+    gaze: GazePower = Field(
+        default_factory=GazePower,
+        description="The gaze models' comparison over folds by simulated participants (only with study power --gaze).",
+    )
 
     @field_validator("statements", mode="before")
     @classmethod

@@ -5,12 +5,18 @@ Every table is a CSV named after it (:func:`table_file`): ``anova``, ``cells``,
 ``analysis.json`` (:func:`load_meta`) says what was run and which tables hold
 it. The report and ``study report``'s comparison page read them through
 :func:`load_meta` and :func:`load_table`.
+
+``study power`` writes ``runs/<name>/power/`` (:data:`POWER_DIR`), outside any
+stage: :data:`POWER_TABLES`, ``power.json`` (:func:`load_power_settings`) and,
+with ``--gaze``, ``gaze_power.json`` (:func:`load_gaze_power`); the report reads
+them through these loaders.
 """
 
 from __future__ import annotations
 
 import json
 from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,8 +35,16 @@ __all__ = [
     "SAV_LONG",
     "SAV_WIDE",
     "TABLE2_HTML",
+    "GAZE_POWER_JSON",
+    "POWER_DIR",
+    "POWER_SETTINGS",
+    "POWER_TABLES",
     "TABLES",
+    "GazePowerResult",
+    "load_gaze_power",
     "load_meta",
+    "load_power_settings",
+    "load_power_table",
     "load_table",
     "table_file",
 ]
@@ -120,7 +134,11 @@ def load_meta(folder: Path) -> dict[str, Any]:
     DataError
         If the file is missing or is not a JSON mapping.
     """
-    path = Path(folder) / ANALYSIS_JSON
+    return _read_mapping(Path(folder) / ANALYSIS_JSON)
+
+
+def _read_mapping(path: Path) -> dict[str, Any]:
+    """A JSON file holding one mapping; a missing or broken file is a DataError naming it."""
     try:
         meta = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -151,10 +169,97 @@ def load_table(folder: Path, name: str, text_columns: Iterable[str] = ()) -> pd.
         If the file is missing (the plan did not ask for it, or the folder is
         damaged) or is not a readable CSV.
     """
-    path = Path(folder) / table_file(name)
+    return _read_csv(Path(folder) / table_file(name), text_columns)
+
+
+def _read_csv(path: Path, text_columns: Iterable[str] = ()) -> pd.DataFrame:
+    """A CSV table; a missing or unreadable file is a DataError naming it."""
     try:
         return pd.read_csv(path, dtype={column: str for column in text_columns})
     except FileNotFoundError:
         raise missing_from_stage(path) from None
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as error:
         raise DataError(f"{path}: not a readable CSV: {str(error).splitlines()[0]}") from None
+
+
+POWER_DIR = "power"
+"""The folder of ``runs/<name>/`` that ``study power`` writes."""
+POWER_SETTINGS = "power.json"
+GAZE_POWER_JSON = "gaze_power.json"
+POWER_TABLES: dict[str, str] = {
+    "apriori": "per statement and effect: f, the N for the target power, the planned N's power, the detectable f",
+    "apriori_curves": "power against total respondents per statement and effect",
+    "ordinal_power": "the CLMM's and the ART's simulated power per sample size and effect",
+    "pilot": "with --pilot: the pilot's cell means, n, SD and correlation per statement",
+    "gaze_power": "with --gaze: per model pair, dataset and participant count, the means, fold SDs, paired SD "
+    "and detectable difference (study.analysis.fold_power.PAIR_COLUMNS)",
+    "gaze_power_folds": "with --gaze: every simulated fold's test top-1 (study.analysis.fold_power.FOLD_COLUMNS)",
+    "gaze_power_needed": "with --gaze: per model pair and dataset, the participants needed for the declared difference",
+}
+"""The tables of ``runs/<name>/power/``, by name (the file is ``<name>.csv``)."""
+
+
+def load_power_settings(folder: Path) -> dict[str, Any]:
+    """``power.json`` of a ``study power`` folder: the inputs, their hashes, the settings and the time taken.
+
+    Raises
+    ------
+    DataError
+        If the file is missing or is not a JSON mapping.
+    """
+    return _read_mapping(Path(folder) / POWER_SETTINGS)
+
+
+def load_power_table(folder: Path, name: str, text_columns: Iterable[str] = ()) -> pd.DataFrame:
+    """Table ``name`` (one of :data:`POWER_TABLES`) of a ``study power`` folder.
+
+    Raises
+    ------
+    DataError
+        If the file is missing or is not a readable CSV.
+    """
+    if name not in POWER_TABLES:
+        raise ValueError(f"{name!r} is not a table of study power (tables: {', '.join(POWER_TABLES)})")
+    return _read_csv(Path(folder) / f"{name}.csv", text_columns)
+
+
+@dataclass(frozen=True)
+class GazePowerResult:
+    """What ``study power --gaze`` found: the pair table, the participants needed and how they were computed.
+
+    Attributes
+    ----------
+    summary : DataFrame
+        ``gaze_power.csv`` (:data:`study.analysis.fold_power.PAIR_COLUMNS`).
+    needed : DataFrame
+        ``gaze_power_needed.csv``: experiment, window, model_a, model_b, n_required (NaN: beyond the grid).
+    settings : dict
+        ``gaze_power.json``: the models, whether networks were trained, the grid, the replications, the
+        declared difference, the target power, alpha, the test, the seed and the seconds taken.
+    """
+
+    summary: pd.DataFrame
+    needed: pd.DataFrame
+    settings: dict[str, Any]
+
+    @property
+    def networks(self) -> bool:
+        """Whether the networks were trained (else the figures are the baselines' and the oracle's)."""
+        return bool(self.settings.get("networks"))
+
+
+def load_gaze_power(folder: Path) -> GazePowerResult | None:
+    """The gaze models' power in a ``study power`` folder; None where ``--gaze`` did not run.
+
+    Raises
+    ------
+    DataError
+        If ``gaze_power.json`` is there but a table it names is missing or broken.
+    """
+    path = Path(folder) / GAZE_POWER_JSON
+    if not path.is_file():
+        return None
+    settings = _read_mapping(path)
+    return GazePowerResult(
+        load_power_table(folder, "gaze_power"), load_power_table(folder, "gaze_power_needed"), settings
+    )

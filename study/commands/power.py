@@ -8,13 +8,17 @@ plan asks for it the CLMM's simulated power. Nothing is read from a run, except
 with ``--pilot RUN``: then every statement's cell means, SD and correlation are
 estimated from that finished run's survey responses (after the plan's
 exclusions, as the analysis stage reads them) and replace the plan's
-assumptions (:mod:`study.analysis.pilot`).
+assumptions (:mod:`study.analysis.pilot`). With ``--gaze`` it also simulates
+participants to say how many a comparison of two gaze models over the folds
+needs (:mod:`study.analysis.gaze_power`), after running the schedule and
+stimuli stages the simulation watches (skipped where they are up to date).
 """
 
 from __future__ import annotations
 
 import json
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -27,6 +31,7 @@ from study._manifest import hash_file, read_manifest
 from study.analysis.apriori import AprioriResult, apriori_power, curve_figure
 from study.analysis.apriori_plan import AprioriPower
 from study.analysis.exclusions import apply_exclusions
+from study.analysis.files import GAZE_POWER_JSON, POWER_DIR, POWER_SETTINGS, GazePowerResult
 from study.analysis.pilot import PilotEstimate, pilot_assumptions, pilot_estimates, pilot_table
 from study.analysis.plan import AnalysisPlan, load_plan
 from study.analysis.responses import read_responses
@@ -42,16 +47,9 @@ if TYPE_CHECKING:
     from rich.console import Console
     from rich.text import JustifyMethod
 
-__all__ = ["POWER_DIR", "Pilot", "PowerRun", "planned_items", "print_power", "read_pilot", "run_power"]
+__all__ = ["Pilot", "PowerRun", "planned_items", "print_power", "read_pilot", "run_power"]
 
-POWER_DIR = "power"
-"""The folder of ``runs/<name>/`` that ``study power`` writes."""
-TABLE = "apriori.csv"
-CURVES = "apriori_curves.csv"
 FIGURE = "apriori_curves.svg"
-ORDINAL = "ordinal_power.csv"
-PILOT = "pilot.csv"
-SETTINGS = "power.json"
 
 
 @dataclass(frozen=True)
@@ -94,6 +92,8 @@ class PowerRun:
         Wall time of the computation.
     pilot : Pilot or None
         The pilot the effects came from (``--pilot``); None: the plan's assumptions.
+    gaze : GazePowerResult or None
+        The gaze models' comparison over folds (``--gaze``).
     """
 
     result: AprioriResult
@@ -101,6 +101,7 @@ class PowerRun:
     folder: Path
     seconds: float
     pilot: Pilot | None = None
+    gaze: GazePowerResult | None = None
 
 
 def planned_items(protocol: Protocol, plan: AnalysisPlan) -> list[str]:
@@ -154,7 +155,12 @@ def _with_pilot(plan: AnalysisPlan, pilot: Pilot) -> AnalysisPlan:
     return plan.model_copy(update={"apriori": config.model_copy(update={"statements": statements})})
 
 
-def run_power(protocol: Protocol, progress: Progress | None = None, pilot: Path | None = None) -> PowerRun:
+def run_power(
+    protocol: Protocol,
+    progress: Progress | None = None,
+    pilot: Path | None = None,
+    gaze: Sequence[str] | None = None,
+) -> PowerRun:
     """Compute the protocol's a-priori power and write ``runs/<name>/power/``.
 
     Parameters
@@ -165,6 +171,9 @@ def run_power(protocol: Protocol, progress: Progress | None = None, pilot: Path 
         For the CLMM simulations (default: a quiet one).
     pilot : Path, optional
         A finished run's folder: the effects are its responses' (:func:`read_pilot`), not the plan's.
+    gaze : sequence of str, optional
+        Also the gaze models' power (:func:`study.commands.gaze_power.gaze_power`) for these models;
+        empty: the protocol's parameter-free baselines and the oracle.
 
     Returns
     -------
@@ -194,23 +203,34 @@ def run_power(protocol: Protocol, progress: Progress | None = None, pilot: Path 
     result = apriori_power(plan, items, planned)
     result = AprioriResult(result.table.assign(assumed_from=found.label if found else "plan"), result.curves)
     ordinal = None
+    progress = progress or Progress(quiet=True)
     if config.ordinal is not None:
         from study.analysis.ordinal_power import ordinal_power  # deferred: the CLMM's optimiser
 
         seed = derive_seed(protocol.seed, "power")
-        ordinal = ordinal_power(plan, config.ordinal, planned, seed, progress or Progress(quiet=True))
+        ordinal = ordinal_power(plan, config.ordinal, planned, seed, progress)
+    swept = None
+    if gaze is not None:
+        from study.commands.gaze_power import gaze_power  # deferred: the simulator and the train stage's jobs
+
+        swept = gaze_power(protocol, plan, config, gaze, progress)
     seconds = time.perf_counter() - started
     folder = protocol.run_dir / POWER_DIR
     with atomic_dir(folder) as out:
-        result.table.to_csv(out / TABLE, index=False, float_format="%.10g")
-        result.curves.to_csv(out / CURVES, index=False, float_format="%.10g")
-        curve_figure(result, plan, out / FIGURE)
-        if ordinal is not None:
-            ordinal.to_csv(out / ORDINAL, index=False, float_format="%.10g")
+        tables: dict[str, pd.DataFrame | None] = {
+            "apriori": result.table,
+            "apriori_curves": result.curves,
+            "ordinal_power": ordinal,
+        }
         if found is not None:
-            pilot_table(found.estimates, plan.dependent_variables.by).to_csv(
-                out / PILOT, index=False, float_format="%.10g"
-            )
+            tables["pilot"] = pilot_table(found.estimates, plan.dependent_variables.by)
+        if swept is not None:
+            tables.update(gaze_power=swept.summary, gaze_power_needed=swept.needed, gaze_power_folds=swept.folds)
+            (out / GAZE_POWER_JSON).write_text(json.dumps(swept.settings, indent=2) + "\n", encoding="utf-8")
+        for name, frame in tables.items():
+            if frame is not None:
+                frame.to_csv(out / f"{name}.csv", index=False, float_format="%.10g")
+        curve_figure(result, plan, out / FIGURE)
         settings = {
             "protocol": str(protocol.source or protocol.name),
             "plan": str(plan_path),
@@ -224,9 +244,12 @@ def run_power(protocol: Protocol, progress: Progress | None = None, pilot: Path 
             "pilot": None
             if found is None
             else {"run": str(found.run), "responses": str(found.responses), "sha256": hash_file(found.responses)},
+            # Every output's hash: power.json changes whenever one does (the report reruns on power.json).
+            "outputs": {path.name: hash_file(path) for path in sorted(out.iterdir())},
         }
-        (out / SETTINGS).write_text(json.dumps(settings, indent=2) + "\n", encoding="utf-8")
-    return PowerRun(result, ordinal, folder, seconds, found)
+        (out / POWER_SETTINGS).write_text(json.dumps(settings, indent=2) + "\n", encoding="utf-8")
+    gazed = None if swept is None else GazePowerResult(swept.summary, swept.needed, swept.settings)
+    return PowerRun(result, ordinal, folder, seconds, found, gazed)
 
 
 def print_power(done: PowerRun, console: Console) -> None:
@@ -283,6 +306,10 @@ def print_power(done: PowerRun, console: Console) -> None:
                 str(record["simulations"]),
             )
         console.print(ordinal)
+    if done.gaze is not None:
+        from study.commands.gaze_power import print_gaze  # deferred: the simulator and the train stage's jobs
+
+        print_gaze(done.gaze, console)
 
 
 def _print_pilot(pilot: Pilot, by: str, console: Console) -> None:

@@ -19,6 +19,7 @@ import numpy as np
 from study._provenance import note
 from study._yaml import format_loc
 from study.context import StageContext
+from study.progress import Progress
 from study.train.cluster import DaskEngine
 from study.train.config import TrainConfig
 from study.train.crossval import BaselineSpec, RunData, RunResult, RunSpec, baseline_fold, train_run
@@ -39,6 +40,13 @@ Outcome = RunResult | list[MetricRow]
 def monitored(config: TrainConfig) -> str:
     """What early stopping watches, as the progress bar and the summary line say it."""
     return "val" if config.early_stopping == "validation" else "test"
+
+
+def make_engine(config: TrainConfig, progress: Progress, description: str) -> Engine:
+    """The protocol's engine (``models.engine``) for a pool of jobs titled ``description``."""
+    if config.engine.kind == "local":
+        return LocalEngine(config.n_jobs, progress, description, monitored(config))
+    return DaskEngine(config.engine, progress, description)
 
 
 class TrainJobs:
@@ -69,9 +77,7 @@ class TrainJobs:
 
     def engine(self, description: str) -> Engine:
         """The protocol's engine for a pool titled ``description``."""
-        if self.config.engine.kind == "local":
-            return LocalEngine(self.config.n_jobs, self.progress, description, monitored(self.config))
-        return DaskEngine(self.config.engine, self.progress, description)
+        return make_engine(self.config, self.progress, description)
 
     def run(
         self,
