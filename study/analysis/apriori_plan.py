@@ -144,7 +144,7 @@ class GazePower(StrictModel):
         description="Simulated participants per experiment, increasing (15: the paper's; 24: beyond it).",
     )
     replications: Annotated[int, Field(ge=2, le=1000)] = Field(
-        3, description="Seeded groups of simulated participants per count (the Monte Carlo errors come from them)."
+        5, description="Seeded groups of simulated participants per count (the Monte Carlo errors come from them)."
     )
     difference: Annotated[float, Field(gt=0, lt=1)] = Field(
         0.05,

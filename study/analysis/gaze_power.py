@@ -17,9 +17,10 @@ asked for, with the protocol's training settings (epochs, early stopping).
 
 Notes
 -----
-Replication ``r`` uses the same seed at every participant count, so the first
-participants of a larger group are those of a smaller one (common random
-numbers): the change with N is then not blurred by a fresh draw at each N.
+Replication ``r`` simulates the largest group once and a smaller count takes
+its first participants, so the groups of one replication are nested (common
+random numbers): the change with N is not blurred by a fresh draw at each N,
+and the simulation costs the largest group only.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
 import pandas as pd
 
 from study.analysis.apriori_plan import GazePower
@@ -133,15 +135,19 @@ def model_pairs(models: Sequence[str]) -> list[tuple[str, str]]:
     return list(itertools.combinations(models, 2))
 
 
-def simulate_datasets(
-    study: GazeStudy, n: int, replication: int, progress: Progress
-) -> dict[tuple[str, int], WindowDataset]:
-    """``n`` simulated participants per experiment, read back and labelled, as windows of every size.
+@dataclass(frozen=True)
+class _Group:
+    """One experiment's simulated participants, read back: labels per participant and frame, and who is analysed."""
 
-    The participants the protocol's exclusions leave out are left out of the windows, as the dataset stage does.
-    """
+    labels: np.ndarray
+    ids: list[str]
+    analysed: np.ndarray
+
+
+def _simulate_groups(study: GazeStudy, n: int, replication: int, progress: Progress) -> dict[str, _Group]:
+    """``n`` simulated participants per experiment, written in the devices' formats and read back."""
     seed = derive_seed(study.seed, "replication", replication)
-    datasets: dict[tuple[str, int], WindowDataset] = {}
+    groups = {}
     with tempfile.TemporaryDirectory(prefix="study-gaze-power-") as folder:
         for name, section in study.participants.sections():
             # Recorded files have nobody to add: the protocol's simulation settings stand in for them.
@@ -153,11 +159,33 @@ def simulate_datasets(
             raw.mkdir()
             people = simulate_group(name, schedule, tracks, simulated, raw, seed, progress)
             group = ingest_group(name, people, schedule, tracks, section.ingest, progress)
-            ids = [person.id for person, kept in zip(people, group.analysed, strict=True) if kept]
-            for experiment, window in study.windows.datasets():
-                if experiment == name:
-                    datasets[(name, window)] = build_dataset(schedule, group.labels[group.analysed], window, ids)
+            groups[name] = _Group(group.labels, [person.id for person in people], group.analysed)
+    return groups
+
+
+def _datasets(study: GazeStudy, groups: Mapping[str, _Group], n: int) -> dict[tuple[str, int], WindowDataset]:
+    """The windows of each group's first ``n`` participants, less those the protocol's exclusions leave out."""
+    datasets = {}
+    for name, window in study.windows.datasets():
+        group = groups[name]
+        kept = group.analysed[:n]
+        ids = [person for person, keep in zip(group.ids[:n], kept, strict=True) if keep]
+        datasets[(name, window)] = build_dataset(study.schedules[name], group.labels[:n][kept], window, ids)
     return datasets
+
+
+def simulate_datasets(
+    study: GazeStudy, counts: Sequence[int], replication: int, progress: Progress
+) -> dict[int, dict[tuple[str, int], WindowDataset]]:
+    """Per count, that many simulated participants per experiment, as windows of every size.
+
+    The largest group is simulated once; a smaller count takes its first participants (each
+    participant's recording depends on their id and the replication's seed only, not on the group's
+    size). The participants the protocol's exclusions leave out are left out of the windows, as the
+    dataset stage does.
+    """
+    groups = _simulate_groups(study, max(counts), replication, progress)
+    return {n: _datasets(study, groups, n) for n in counts}
 
 
 @dataclass(frozen=True)
@@ -198,9 +226,8 @@ def simulated_folds(
     )
     jobs: list[Job[RunResult | list[MetricRow]]] = []
     samples = []
-    for n in power.participants:
-        for replication in range(power.replications):
-            datasets = simulate_datasets(study, n, replication, progress)
+    for replication in range(power.replications):
+        for n, datasets in simulate_datasets(study, power.participants, replication, progress).items():
             plan = plan_folds(config, study.train_seed, datasets)
             data = {key: RunData.from_dataset(dataset) for key, dataset in datasets.items()}
             digests = {key: data_digest(d) for key, d in data.items()}
@@ -213,7 +240,7 @@ def simulated_folds(
                 for run, cost in network_specs(config, study.train_seed, datasets, plan):
                     key = (run.experiment, run.window)
                     jobs.append(Job(f"{tag} {run.label}", train_run, run, data[key], digests[key], cost))
-            oracle = oracle_rows(datasets, data, plan) if ORACLE in models else []
+            oracle = oracle_rows(datasets, data, plan, splits=("test",), top_k=(1,)) if ORACLE in models else []
             samples.append(_Sample(n, replication, range(start, len(jobs)), oracle))
     description = f"power: gaze models, {len(jobs)} jobs"
     labels: dict[str, str] = {}

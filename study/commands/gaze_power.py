@@ -34,7 +34,7 @@ from study.train.jobs import JobCache, cache_folder
 if TYPE_CHECKING:
     from rich.console import Console
 
-__all__ = ["TEST", "GazeSweep", "gaze_power", "print_gaze"]
+__all__ = ["TEST", "GazeSweep", "gaze_power", "gaze_study", "print_gaze"]
 
 TEST = (
     "two-sided corrected resampled t-test over the folds (Nadeau & Bengio 2003; Bouckaert & Frank 2004): the "
@@ -66,6 +66,25 @@ class GazeSweep:
     settings: dict[str, Any]
 
 
+def gaze_study(protocol: Protocol) -> GazeStudy:
+    """What the simulation reads of ``protocol``: its run's schedules and areas of interest, its slices, the seeds.
+
+    The power's seed is derived from the protocol's (key ``power``, ``gaze``); the folds' and the models'
+    seeds are the train stage's, so the folds are those ``study run`` evaluates.
+    """
+    schedules = load_schedules(stage_dir(protocol, "schedule"))
+    stimuli = stage_dir(protocol, "stimuli")
+    return GazeStudy(
+        schedules,
+        {name: load_aois(stimuli, name, tuple(s.target_names)) for name, s in schedules.items()},
+        stage_config(protocol, "participants"),
+        stage_config(protocol, "dataset"),
+        protocol.models,
+        derive_seed(protocol.seed, "power", "gaze"),
+        stage_seed(protocol, "train"),
+    )
+
+
 def gaze_power(
     protocol: Protocol, plan: AnalysisPlan, config: AprioriPower, models: Sequence[str], progress: Progress
 ) -> GazeSweep:
@@ -81,19 +100,7 @@ def gaze_power(
     started = time.perf_counter()
     chosen = check_models(models) if models else default_models(protocol.models)
     run_protocol(protocol, until="stimuli", progress=progress)
-    schedules = load_schedules(stage_dir(protocol, "schedule"))
-    stimuli = stage_dir(protocol, "stimuli")
-    tracks = {name: load_aois(stimuli, name, tuple(s.target_names)) for name, s in schedules.items()}
-    seed = derive_seed(protocol.seed, "power", "gaze")
-    study = GazeStudy(
-        schedules,
-        tracks,
-        stage_config(protocol, "participants"),
-        stage_config(protocol, "dataset"),
-        protocol.models,
-        seed,
-        stage_seed(protocol, "train"),
-    )
+    study = gaze_study(protocol)
     cache = JobCache(cache_folder(protocol.run_dir, "power"))
     folds = simulated_folds(study, config.gaze, chosen, progress, cache)
     summary = fold_summary(folds, model_pairs(chosen), plan.alpha, config.target)
@@ -115,7 +122,7 @@ def gaze_power(
         "alpha": plan.alpha,
         "folds": protocol.models.folds,
         "test": TEST,
-        "seed": seed,
+        "seed": study.seed,
         "seconds": round(time.perf_counter() - started, 3),
     }
     return GazeSweep(summary, needed, folds, settings)

@@ -29,16 +29,26 @@ _SORT = ["experiment", "window", "kind", "model", "fold", "split", "top_k"]
 
 
 def oracle_rows(
-    datasets: Datasets, data: Mapping[tuple[str, int], RunData], plan: Mapping[str, ExperimentPlan]
+    datasets: Datasets,
+    data: Mapping[tuple[str, int], RunData],
+    plan: Mapping[str, ExperimentPlan],
+    splits: Sequence[str] = ("train", "test"),
+    top_k: Sequence[int] = TOP_K,
 ) -> list[MetricRow]:
-    """The oracle ceiling of every dataset and fold, on the situations a network fits and on the test fold."""
+    """The oracle ceiling of every dataset and fold, on the situations a network fits and on the test fold.
+
+    ``splits`` and ``top_k`` choose which rows (``study power --gaze`` needs test top-1 only: the
+    ceiling merges identical windows, which costs most on the larger training side).
+    """
     rows = []
     for (experiment, window), dataset in datasets.items():
         for fold, split in enumerate(plan[experiment].splits):
             for name, situations in (("train", split.fit), ("test", split.test)):
+                if name not in splits:
+                    continue
                 mask = np.isin(dataset.situation, situations)
                 view = data[(experiment, window)].windows(mask)
-                accuracy = {k: oracle_accuracy(view, dataset.counts[mask], k) for k in TOP_K}
+                accuracy = {k: oracle_accuracy(view, dataset.counts[mask], k) for k in top_k}
                 rows += metric_rows(experiment, window, "oracle", "oracle", fold, name, accuracy)
     return rows
 
