@@ -38,6 +38,7 @@ from typing import Any
 from study import __version__, _provenance
 from study._files import replace_dir
 from study._manifest import MANIFEST, digest, hash_config, hash_outputs, outputs_intact, read_manifest
+from study.analysis.files import POWER_DIR, POWER_SETTINGS
 from study.context import Published, StageContext
 from study.dataset.config import DatasetConfig
 from study.errors import StudyError
@@ -142,7 +143,14 @@ def _report(protocol: Protocol) -> ReportConfig:
         survey=protocol.survey,
         analysis=protocol.analysis,
         **_registration(protocol.preregistration),
+        power=_power_settings(protocol),
     )
+
+
+def _power_settings(protocol: Protocol) -> Path | None:
+    """``runs/<name>/power/power.json`` where ``study power`` has written it (the report shows what it found)."""
+    path = protocol.run_dir / POWER_DIR / POWER_SETTINGS
+    return path if path.is_file() else None
 
 
 def _registration(value: str | None) -> dict[str, Any]:

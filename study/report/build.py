@@ -27,7 +27,7 @@ from study.report.config import ReportConfig
 from study.report.eyetracking import add_eyetracking
 from study.report.figure7 import add_figure7
 from study.report.files import INDEX
-from study.report.planning import apriori_section, deviations_section
+from study.report.planning import apriori_section, deviations_section, gaze_power_section
 from study.report.respondents import add_respondent_flow
 from study.report.results import analysis_section
 from study.report.sections import (
@@ -195,6 +195,9 @@ def _sections(
     apriori = apriori_section(config, plan, tables, assets)
     if apriori is not None:
         sections.append(apriori)
+    gaze = gaze_power_section(config, tables)
+    if gaze is not None:
+        sections.append(gaze)
     deviated = deviations_section(config, plan, inputs["analysis"], tables)
     if deviated is not None:
         sections.append(deviated)

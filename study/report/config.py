@@ -82,6 +82,12 @@ class ReportConfig(StrictModel):
     preregistration_sha256: str | None = Field(
         None, description="Or only the hash of its settings (`preregistration: sha256:<hex>`)."
     )
+    # Hashed by content, as every path of a slice: the report reruns after each `study power`.
+    power: Path | None = Field(
+        None,
+        description="The power.json `study power` wrote into the run (runs/<name>/power/), where it has run: the "
+        "report shows a pilot's effects and the gaze models' power from its folder.",
+    )
 
     def experiments(self) -> list[str]:
         """The configured experiments' names, screen first."""

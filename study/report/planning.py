@@ -1,8 +1,11 @@
 """The report's sections on the study's planning: the a-priori power analysis, the deviations from the preregistration.
 
-Computed from the report's own slice (the analysis plan, the questionnaire and
-the planned respondents), the same numbers ``study power`` prints: the page
-never reads a folder no stage wrote.
+The a-priori table is computed from the report's own slice (the analysis plan,
+the questionnaire and the planned respondents), the same numbers ``study
+power`` prints. What ``study power`` alone computes (a pilot's effects,
+``--pilot``; the gaze models' power, ``--gaze``) is read from the
+``runs/<name>/power/`` folder the slice names (``ReportConfig.power``, hashed by
+content: the report reruns after each ``study power``).
 """
 
 from __future__ import annotations
@@ -12,8 +15,9 @@ from typing import Any
 
 import pandas as pd
 
+from study._manifest import hash_file
 from study.analysis.apriori import apriori_power, curve_figure
-from study.analysis.files import load_meta
+from study.analysis.files import load_gaze_power, load_meta, load_power_settings, load_power_table
 from study.analysis.plan import AnalysisPlan
 from study.report.config import ReportConfig
 from study.report.deviations import deviations, load_registration, registration_of, report_settings
@@ -30,7 +34,11 @@ def _items(config: ReportConfig, plan: AnalysisPlan) -> list[str]:
 
 
 def apriori_section(config: ReportConfig, plan: AnalysisPlan, tables: TableWriter, assets: Path) -> Section | None:
-    """The a-priori power of every planned test (the plan's ``apriori`` section); None where it has none."""
+    """The a-priori power of every planned test (the plan's ``apriori`` section); None where it has none.
+
+    Where ``study power --pilot RUN`` ran, the pilot's effects and the respondents they need follow the
+    plan's table, which stays the plan's (a smallest effect of interest), as the section says.
+    """
     if plan.apriori is None:
         return None
     counts = config.survey.respondents.counts()
@@ -96,7 +104,142 @@ def apriori_section(config: ReportConfig, plan: AnalysisPlan, tables: TableWrite
             "respondents); statements with the same assumption share a line.",
         }
     )
+    if config.power is not None:
+        _add_pilot(section, config.power.parent, plan, Path(config.analysis.plan), table, tables)
     return section
+
+
+def _add_pilot(
+    section: Section, folder: Path, plan: AnalysisPlan, plan_path: Path, table: pd.DataFrame, tables: TableWriter
+) -> None:
+    """The pilot's effects beside the plan's, where the last ``study power`` took them from a pilot run."""
+    settings = read(load_power_settings, folder)
+    pilot = settings.get("pilot")
+    if not pilot:
+        return
+    by = plan.dependent_variables.by
+    piloted = read(load_power_table, folder, "apriori", [by])
+    estimates = read(load_power_table, folder, "pilot", [by])
+    keys = [by, "effect"]
+    columns = ["f", "n_required", "power_planned"]
+    both = table[[*keys, *columns]].merge(piloted[[*keys, *columns]], on=keys, suffixes=("_plan", "_pilot"))
+    stale = settings.get("plan_sha256") != hash_file(plan_path)
+    section.paragraphs.append(
+        f"A pilot: `study power --pilot {pilot['run']}` estimated every {by}'s cell means, SD and correlation from "
+        f"{pilot['responses']} (sha256:{str(pilot['sha256'])[:12]}); the second table gives the effects they "
+        "imply and the respondents those need, beside the plan's. The first table, and the sample size, use the "
+        "plan's assumptions, not the pilot's: a pilot's effects are noisy and, once pilots that show nothing are "
+        "dropped, biased upwards (Albers & Lakens 2018)."
+        + (" The pilot was powered under another version of the analysis plan." if stale else "")
+    )
+    whole = {f"n_required_{side}": _whole for side in ("plan", "pilot")}
+    section.tables.append(
+        tables.add(
+            "apriori_pilot",
+            both,
+            f"Per {by} and effect: Cohen's f, the respondents needed for the target power and the planned "
+            "respondents' power, from the plan's assumptions and from the pilot's estimates.",
+            formats={
+                **{f"{c}_{side}": number(3) for c in ("f", "power_planned") for side in ("plan", "pilot")},
+                **whole,
+            },
+            headers={
+                "f_plan": "f (plan)",
+                "n_required_plan": "N (plan)",
+                "power_planned_plan": "power at planned N (plan)",
+                "f_pilot": "f (pilot)",
+                "n_required_pilot": "N (pilot)",
+                "power_planned_pilot": "power at planned N (pilot)",
+            },
+        )
+    )
+    section.tables.append(
+        tables.add(
+            "pilot_estimates",
+            estimates,
+            f"The pilot's estimates per {by} and cell: mean rating, respondents, the pooled SD of one rating and the "
+            "pooled correlation between a respondent's ratings (G*Power's inputs).",
+            formats={"mean": number(2), "sd": number(3), "correlation": number(3)},
+        )
+    )
+
+
+def gaze_power_section(config: ReportConfig, tables: TableWriter) -> Section | None:
+    """The gaze models' comparison over folds by simulated participants (``study power --gaze``); None without it."""
+    if config.power is None:
+        return None
+    found = read(load_gaze_power, config.power.parent)
+    if found is None:
+        return None
+    settings = found.settings
+    section = Section(
+        "gaze_power",
+        "Gaze models: participants for a comparison over folds",
+        "simulated",
+        "From participants simulated with the protocol's own simulator (`study power --gaze`), before any recording.",
+    )
+    section.paragraphs.append(
+        f"For {', '.join(str(n) for n in settings['participants'])} simulated participants per experiment, "
+        f"{settings['replications']} seeded groups each, the models were evaluated on the run's "
+        f"{settings['folds']} situation-grouped folds; {settings['note']}. The SDs are across the folds of one "
+        "group, averaged over the groups, with their Monte Carlo errors (SD over the groups / sqrt(groups)). "
+        f"The detectable difference is the smallest mean difference in test top-1 found with power "
+        f"{settings['target']:g} at alpha {settings['alpha']:g} by the {settings['test']}."
+    )
+    summary = found.summary
+    shown = summary[
+        [
+            "experiment",
+            "window",
+            "model_a",
+            "model_b",
+            "n_participants",
+            "mean_a",
+            "mean_b",
+            "sd_a",
+            "sd_b",
+            "sd_diff",
+            "sd_diff_mc",
+            "detectable_difference",
+            "detectable_difference_mc",
+        ]
+    ]
+    section.tables.append(
+        tables.add(
+            "gaze_power",
+            summary,
+            "Per dataset, model pair and simulated participants per experiment: mean test top-1 and its fold SD "
+            "for each model, the SD of their paired fold difference (a - b) and the smallest difference detectable.",
+            shown=shown,
+            formats={c: number(3) for c in shown.columns if c not in ("experiment", "window", "model_a", "model_b")}
+            | {"n_participants": number(0)},
+            headers={
+                "n_participants": "N",
+                "sd_a": "fold SD a",
+                "sd_b": "fold SD b",
+                "sd_diff": "SD of a - b",
+                "sd_diff_mc": "± MC",
+                "detectable_difference": "detectable difference",
+                "detectable_difference_mc": "± MC",
+            },
+        )
+    )
+    largest = max(settings["participants"])
+    section.tables.append(
+        tables.add(
+            "gaze_power_needed",
+            found.needed,
+            f"Simulated participants per experiment for the declared difference of {settings['difference']:g} "
+            f"in test top-1 (blank: more than {largest}, beyond the simulated grid).",
+            formats={"n_required": _whole_or_blank},
+            headers={"n_required": "participants needed"},
+        )
+    )
+    return section
+
+
+def _whole_or_blank(value: object) -> str:
+    return "" if pd.isna(value) else str(int(float(str(value))))
 
 
 def _whole(value: object) -> str:

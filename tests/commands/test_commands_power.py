@@ -11,6 +11,7 @@ import pytest
 from study.analysis.apriori import Design, rm_power
 from study.cli import main
 
+from _power_inputs import PILOT, pilot_run, tiny_with_apriori
 from _tiny_protocol import write_tiny
 
 
@@ -53,16 +54,7 @@ def test_study_power_without_an_apriori_section_is_one_line(tmp_path, capsys):
 
 
 def test_study_power_simulates_the_clmm_where_the_plan_asks(tmp_path, capsys):
-    from study.resources import PAPER_PLAN
-
-    plan = PAPER_PLAN.read_text(encoding="utf-8").replace(
-        "    default: {f: 0.25, correlation: 0.5}\n",
-        "    default: {f: 0.25, correlation: 0.5}\n  ordinal: {simulations: 2, sizes: [12]}\n",
-    )
-    assert "ordinal:" in plan
-    (tmp_path / "plan.yaml").write_text(plan, encoding="utf-8")
-    protocol = write_tiny(tmp_path)
-    protocol.write_text(protocol.read_text() + "analysis: {plan: plan.yaml}\n", encoding="utf-8")
+    protocol = tiny_with_apriori(tmp_path, "  ordinal: {simulations: 2, sizes: [12]}\n")
     assert main(["power", str(protocol), "--quiet"]) == 0
     out = capsys.readouterr().out
     table = pd.read_csv(tmp_path / "runs" / "tiny" / "power" / "ordinal_power.csv")
@@ -70,30 +62,9 @@ def test_study_power_simulates_the_clmm_where_the_plan_asks(tmp_path, capsys):
     assert set(table["simulations"]) == {2} and "ordinal power by simulation" in out
 
 
-# The pilot: 2 novices and 2 experts, each rating every statement once per video. Cell means:
-# screen 3 (novice) and 4 (expert), vr 3.5 and 5; residuals from the cell means (-1, -0.5), (1, 0.5),
-# (-1, -1), (1, 1), so the pooled SD is sqrt(6.5 / (2 levels x (4 - 2))) and the pooled correlation
-# 3 / sqrt(4 x 2.5).
-PILOT = [("p1", "novice", 2, 3), ("p2", "novice", 4, 4), ("p3", "expert", 3, 4), ("p4", "expert", 5, 6)]
-
-
-def _pilot_run(root, people=PILOT):
-    survey = root / "pilot" / "survey"
-    survey.mkdir(parents=True)
-    rows = [
-        {"respondent": who, "knowledge": group, "model": model, "statement": f"s{i}", "score": score}
-        for i in range(1, 11)
-        for who, group, screen, vr in people
-        for model, score in (("screen", screen), ("vr", vr))
-    ]
-    pd.DataFrame(rows).to_csv(survey / "responses.csv", index=False)
-    (survey / "manifest.json").write_text(json.dumps({"stage": "survey", "outputs": {}}), encoding="utf-8")
-    return root / "pilot"
-
-
-def test_study_power_takes_the_effects_from_a_pilot_run(tmp_path, capsys):
+def test_study_power_takes_the_effects_from_apilot_run(tmp_path, capsys):
     protocol = write_tiny(tmp_path)  # the paper plan (its f = 0.25 replaced by the pilot's), 24 novices, 12 experts
-    pilot = _pilot_run(tmp_path)
+    pilot = pilot_run(tmp_path)
     assert main(["power", str(protocol), "--pilot", str(pilot), "--quiet"]) == 0
     out = capsys.readouterr().out
     folder = tmp_path / "runs" / "tiny" / "power"
@@ -146,8 +117,24 @@ def test_study_power_without_a_pilot_says_the_effects_are_the_plans(tmp_path):
 )
 def test_study_power_refuses_a_pilot_it_cannot_estimate_in_one_line(tmp_path, capsys, people, message):
     protocol = write_tiny(tmp_path)
-    pilot = _pilot_run(tmp_path, people) if people is not None else tmp_path / "pilot"
+    pilot = pilot_run(tmp_path, people) if people is not None else tmp_path / "pilot"
     assert main(["power", str(protocol), "--pilot", str(pilot), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "runs" / "tiny" / "power").exists()
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--models", "lstm,transformer"], "--models applies to --gaze only"),
+        (["--gaze", "--models", "lstm,gru"], "--models: unknown gru (expected some of lstm, transformer,"),
+        (["--gaze", "--models", "lstm"], "--models: name at least two different models to compare, got lstm"),
+    ],
+)
+def test_study_power_refuses_models_it_cannot_compare_in_one_line(tmp_path, capsys, flags, message):
+    protocol = write_tiny(tmp_path)
+    assert main(["power", str(protocol), "--quiet", *flags]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "runs" / "tiny" / "power").exists()
