@@ -299,11 +299,8 @@ def apriori_table(plan: AnalysisPlan, items: Sequence[str], planned: Mapping[str
 
     Examples
     --------
-    >>> from study.analysis.plan import AnalysisPlan
-    >>> plan = AnalysisPlan.model_validate({"name": "x", "factors": {
-    ...     "within": {"name": "model", "levels": {"a": "A", "b": "B"}},
-    ...     "between": {"name": "knowledge", "levels": {"novice": "N", "expert": "E"}}},
-    ...     "apriori": {"statements": {"default": {"f": 0.25}}}})
+    >>> from study.analysis.plan import two_by_two
+    >>> plan = two_by_two(between=("novice", "expert"), apriori={"statements": {"default": {"f": 0.25}}})
     >>> table = apriori_table(plan, ["s1"], {"novice": 24, "expert": 12})
     >>> table[["effect", "n_required"]].values.tolist()
     [['within', 36.0], ['between', 99.0], ['interaction', 36.0]]

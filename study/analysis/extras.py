@@ -56,10 +56,8 @@ def correct_pvalues(anova: pd.DataFrame, plan: AnalysisPlan, method: str = "holm
 
     Examples
     --------
-    >>> from study.analysis.plan import AnalysisPlan
-    >>> plan = AnalysisPlan.model_validate({"name": "x", "factors": {
-    ...     "within": {"name": "model", "levels": {"a": "A", "b": "B"}},
-    ...     "between": {"name": "knowledge", "levels": {"n": "N", "e": "E"}}}})
+    >>> from study.analysis.plan import two_by_two
+    >>> plan = two_by_two()
     >>> anova = pd.DataFrame({"statement": ["s1", "s2", "s3"], "source": "model",
     ...                       "effect": "within", "p_unc": [0.01, 0.04, 0.03]})
     >>> correct_pvalues(anova, plan)["p_corr"].round(3).tolist()

@@ -200,12 +200,11 @@ POWER_TABLES: dict[str, str] = {
 
 
 def load_power_settings(folder: Path) -> dict[str, Any]:
-    """``power.json`` of a ``study power`` folder: the inputs, their hashes, the settings and the time taken.
+    """``power.json`` of a ``study power`` folder; a DataError where it is missing or not a JSON mapping.
 
-    Raises
-    ------
-    DataError
-        If the file is missing or is not a JSON mapping.
+    It names the protocol, the analysis plan and its SHA-256, the statements, the planned respondents,
+    alpha and the corrections, the plan's ``apriori`` section as used, the pilot (or null), the seconds
+    taken and every output's SHA-256.
     """
     return _read_mapping(Path(folder) / POWER_SETTINGS)
 

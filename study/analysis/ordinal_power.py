@@ -52,10 +52,8 @@ def simulate_ordinal(
 
     Examples
     --------
-    >>> from study.analysis.plan import AnalysisPlan
-    >>> plan = AnalysisPlan.model_validate({"name": "x", "factors": {
-    ...     "within": {"name": "model", "levels": {"a": "A", "b": "B"}},
-    ...     "between": {"name": "knowledge", "levels": {"n": "N", "e": "E"}}}})
+    >>> from study.analysis.plan import two_by_two
+    >>> plan = two_by_two()
     >>> data = simulate_ordinal(OrdinalPower(), plan, {"n": 3, "e": 2}, np.random.default_rng(1))
     >>> len(data), sorted(data["score"].unique().tolist()) == sorted(set(data["score"]) & {1, 2, 3, 4, 5})
     (10, True)

@@ -97,10 +97,8 @@ def pilot_estimates(data: pd.DataFrame, plan: AnalysisPlan, items: Sequence[str]
     --------
     Two respondents per group; the second video rated one point higher by everyone but b:
 
-    >>> from study.analysis.plan import AnalysisPlan
-    >>> plan = AnalysisPlan.model_validate({"name": "x", "factors": {
-    ...     "within": {"name": "model", "levels": {"screen": "2D", "vr": "VR"}},
-    ...     "between": {"name": "knowledge", "levels": {"novice": "N", "expert": "E"}}}})
+    >>> from study.analysis.plan import two_by_two
+    >>> plan = two_by_two(("screen", "vr"), ("novice", "expert"))
     >>> rows = [("a", "novice", 2, 3), ("b", "novice", 4, 4), ("c", "expert", 3, 4), ("d", "expert", 5, 6)]
     >>> data = pd.DataFrame([{"respondent": r, "knowledge": g, "model": m, "statement": "s1", "score": s}
     ...     for r, g, screen, vr in rows for m, s in (("screen", screen), ("vr", vr))])

@@ -340,3 +340,23 @@ def load_plan(path: str | Path) -> AnalysisPlan:
     ('model', 'knowledge', 3)
     """
     return load_yaml_model(path, AnalysisPlan)
+
+
+def two_by_two(
+    within: tuple[str, ...] = ("a", "b"), between: tuple[str, ...] = ("n", "e"), **sections: object
+) -> AnalysisPlan:
+    """A plan of the paper's design for examples: Model within, Knowledge between, each level its own label.
+
+    ``sections`` are further keys of the plan (``apriori={...}``).
+
+    Examples
+    --------
+    >>> plan = two_by_two(between=("novice", "expert"))
+    >>> plan.factors.within.name, list(plan.factors.within.levels), list(plan.factors.between.levels)
+    ('model', ['a', 'b'], ['novice', 'expert'])
+    """
+    factors = {
+        "within": {"name": "model", "levels": {level: level for level in within}},
+        "between": {"name": "knowledge", "levels": {level: level for level in between}},
+    }
+    return AnalysisPlan.model_validate({"name": "example", "factors": factors, **sections})

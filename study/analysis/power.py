@@ -155,10 +155,8 @@ def simulate_power(
     --------
     A simulator whose second level is one point higher, in 20 studies of 12:
 
-    >>> from study.analysis.plan import AnalysisPlan
-    >>> plan = AnalysisPlan.model_validate({"name": "x", "factors": {
-    ...     "within": {"name": "model", "levels": {"a": "A", "b": "B"}},
-    ...     "between": {"name": "knowledge", "levels": {"n": "N", "e": "E"}}}})
+    >>> from study.analysis.plan import two_by_two
+    >>> plan = two_by_two()
     >>> def simulate(counts, rng):
     ...     rows = []
     ...     for level, k in counts.items():

@@ -37,8 +37,10 @@ def bootstrap_simulator(data: pd.DataFrame, plan: AnalysisPlan) -> Simulator:
     Parameters
     ----------
     data : DataFrame
-        Long-format responses.
+        The observed long-format responses: only the respondents with every
+        score (:func:`study.analysis.responses.complete_cases`) are drawn.
     plan : AnalysisPlan
+        Names the subject, the factors and the dependent variables.
 
     Returns
     -------

@@ -62,18 +62,8 @@ def test_missing_condition_gives_clmms_optimum(rows):
     np.testing.assert_allclose(ours.se, coef.se[ours.index], rtol=1e-2)
 
 
-CASES = (
-    "constant",
-    "missing_condition",
-    "scale_ends",
-    "separation_groups",
-    "separation_models",
-    "no_difference",
-    "constant_difference",
-    "zero_interaction",
-    "small_group",
-    "ceiling",
-)
+# The cases as the committed fixture holds them, in its statement order (make_edge_cases.py's CASES).
+CASES = tuple(_edge().sort_values("statement_position", kind="stable")["statement"].unique())
 
 # what the diagnostics table must say per case: (analysis, effect, status) rows that must be there
 EXPECTED = {
