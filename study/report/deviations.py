@@ -85,10 +85,20 @@ def flatten(value: Any, prefix: str = "") -> dict[str, str]:
 
 
 def report_settings(config: ReportConfig) -> dict[str, Any]:
-    """The study's settings as the report's slice holds them, less its display options, file and registration."""
+    """The study's settings as the report's slice holds them, less its display options, file and registration.
+
+    Also less ``power``: ``study power``'s results are planning, not a setting of the study (a power analysis
+    run after the registration is no deviation from it).
+    """
     return config.model_dump(
         mode="json",
-        exclude={"options": True, "study": {"source"}, "preregistration": True, "preregistration_sha256": True},
+        exclude={
+            "options": True,
+            "study": {"source"},
+            "preregistration": True,
+            "preregistration_sha256": True,
+            "power": True,
+        },
     )
 
 

@@ -9,6 +9,7 @@ from study.analysis.files import load_gaze_power
 from study.analysis.plan import load_plan
 from study.cli import main
 from study.protocol import load_protocol
+from study.report.deviations import report_settings
 from study.report.planning import apriori_section, gaze_power_section
 from study.report.tables import TableWriter
 from study.runner import stage_config
@@ -42,6 +43,8 @@ def gazed(tmp_path_factory):
 def test_the_slice_names_the_power_folder_so_the_report_reruns_after_study_power(piloted):
     folder, config, _, _ = piloted
     assert config.power == folder / "runs" / "tiny" / "power" / "power.json"
+    # ... but a power analysis is no setting of the study: the preregistration's comparison leaves it out
+    assert "power" not in report_settings(config) and "analysis" in report_settings(config)
 
 
 def test_the_apriori_section_shows_the_pilots_effects_beside_the_plans_and_says_which_it_uses(piloted):
