@@ -64,3 +64,14 @@ def test_the_default_models_and_the_checks_of_named_ones(study):
         check_models(["lstm", "gru"])
     with pytest.raises(ProtocolError, match="name at least two different models"):
         check_models(["lstm", "lstm"])
+
+
+@pytest.mark.slow  # 72 one-epoch network runs: about 40 s
+def test_the_networks_run_on_the_folds_when_named(study):
+    quick = dataclasses.replace(study, train=study.train.model_copy(update={"max_epochs": 1, "patience": 1}))
+    power = GazePower(participants=[1, 2], replications=2)
+    folds = simulated_folds(quick, power, ["lstm", "transformer"], Progress(quiet=True))
+    assert set(folds["model"]) == {"lstm", "transformer"}
+    assert len(folds) == 2 * 2 * 3 * 2 * 3 and folds["accuracy"].between(0, 1).all()
+    summary = fold_summary(folds, [("lstm", "transformer")])
+    assert len(summary) == 2 * 3 and (summary["sd_diff"] > 0).all()
