@@ -186,17 +186,29 @@ POWER_DIR = "power"
 """The folder of ``runs/<name>/`` that ``study power`` writes."""
 POWER_SETTINGS = "power.json"
 GAZE_POWER_JSON = "gaze_power.json"
-POWER_TABLES: dict[str, str] = {
-    "apriori": "per statement and effect: f, the N for the target power, the planned N's power, the detectable f",
-    "apriori_curves": "power against total respondents per statement and effect",
-    "ordinal_power": "the CLMM's and the ART's simulated power per sample size and effect",
-    "pilot": "with --pilot: the pilot's cell means, n, SD and correlation per statement",
-    "gaze_power": "with --gaze: per model pair, dataset and participant count, the means, fold SDs, paired SD "
-    "and detectable difference (study.analysis.fold_power.PAIR_COLUMNS)",
-    "gaze_power_folds": "with --gaze: every simulated fold's test top-1 (study.analysis.fold_power.FOLD_COLUMNS)",
-    "gaze_power_needed": "with --gaze: per model pair and dataset, the participants needed for the declared difference",
-}
-"""The tables of ``runs/<name>/power/``, by name (the file is ``<name>.csv``)."""
+POWER_PUBLISHES = (
+    Published(
+        "apriori.csv",
+        "per statement and effect: f, the N for the target power, the planned N's power, the detectable f",
+    ),
+    Published("apriori_curves.csv", "power against total respondents per statement and effect"),
+    Published("apriori_curves.svg", "the curves as a figure"),
+    Published("ordinal_power.csv", "the CLMM's and the ART's simulated power per size and effect", optional=True),
+    Published("pilot.csv", "with --pilot: the pilot's cell means, n, SD and correlation per statement", optional=True),
+    Published(
+        "gaze_power.csv",
+        "with --gaze: per model pair, dataset and participant count, the means, fold SDs, paired SD and detectable "
+        "difference (study.analysis.fold_power.PAIR_COLUMNS)",
+        optional=True,
+    ),
+    Published("gaze_power_folds.csv", "with --gaze: every simulated fold's test top-1", optional=True),
+    Published("gaze_power_needed.csv", "with --gaze: the participants the declared difference needs", optional=True),
+    Published(GAZE_POWER_JSON, "with --gaze: the models, grid, replications, difference, test and seed", optional=True),
+    Published(POWER_SETTINGS, "the inputs and their SHA-256, the settings, the seconds taken, every output's SHA-256"),
+)
+"""Every file of ``runs/<name>/power/``, as a stage declares its folder (``study power`` is no stage)."""
+POWER_TABLES = tuple(p.pattern.removesuffix(".csv") for p in POWER_PUBLISHES if p.pattern.endswith(".csv"))
+"""The tables of the power folder by name (:func:`load_power_table`)."""
 
 
 def load_power_settings(folder: Path) -> dict[str, Any]:

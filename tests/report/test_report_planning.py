@@ -5,7 +5,7 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 
-from study.analysis.files import load_gaze_power
+from study.analysis.files import POWER_PUBLISHES, load_gaze_power
 from study.analysis.plan import load_plan
 from study.cli import main
 from study.protocol import load_protocol
@@ -43,6 +43,9 @@ def gazed(tmp_path_factory):
 def test_the_slice_names_the_power_folder_so_the_report_reruns_after_study_power(piloted):
     folder, config, _, _ = piloted
     assert config.power == folder / "runs" / "tiny" / "power" / "power.json"
+    written = {path.name for path in config.power.parent.iterdir()}
+    declared = {p.pattern for p in POWER_PUBLISHES}
+    assert written <= declared and {p.pattern for p in POWER_PUBLISHES if not p.optional} | {"pilot.csv"} == written
     # ... but a power analysis is no setting of the study: the preregistration's comparison leaves it out
     assert "power" not in report_settings(config) and "analysis" in report_settings(config)
 
@@ -75,6 +78,9 @@ def test_the_gaze_section_shows_the_folds_table_and_the_participants_needed(gaze
     folder, config, plan, tables = gazed
     assert apriori_section(config, plan, tables, folder / "assets") is not None  # no pilot: no pilot table
     assert not (folder / "tables" / "apriori_pilot.csv").exists()
+    written = {path.name for path in config.power.parent.iterdir()}
+    assert {"gaze_power.csv", "gaze_power_folds.csv", "gaze_power_needed.csv", "gaze_power.json"} <= written
+    assert written <= {p.pattern for p in POWER_PUBLISHES}
     found = load_gaze_power(folder / "runs" / "tiny" / "power")
     assert found is not None and not found.networks
     # 3 datasets x 3 pairs of majority, nearest and oracle x 2 counts
