@@ -113,7 +113,8 @@ def gaze_power(
             f"networks trained with the protocol's settings (max_epochs {protocol.models.max_epochs}, early stopping "
             f"on {protocol.models.early_stopping})"
             if networks
-            else "the figures are the baselines' and the oracle's: no network was trained (--models lstm,transformer)"
+            else "the figures are the baselines' and the oracle's: no network was trained "
+            "(--models lstm,transformer trains them)"
         ),
         "participants": config.gaze.participants,
         "replications": config.gaze.replications,
