@@ -202,6 +202,7 @@ POWER_PUBLISHES = (
         optional=True,
     ),
     Published("gaze_power_folds.csv", "with --gaze: every simulated fold's test top-1", optional=True),
+    Published("gaze_power.svg", "with --gaze: the detectable difference against participants", optional=True),
     Published("gaze_power_needed.csv", "with --gaze: the participants the declared difference needs", optional=True),
     Published(GAZE_POWER_JSON, "with --gaze: the models, grid, replications, difference, test and seed", optional=True),
     Published(POWER_SETTINGS, "the inputs and their SHA-256, the settings, the seconds taken, every output's SHA-256"),

@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -38,6 +39,7 @@ __all__ = [
     "corrected_t_test",
     "detectable_difference",
     "fold_summary",
+    "gaze_figure",
     "participants_needed",
     "resampled_variance_factor",
     "t_test_power",
@@ -266,3 +268,37 @@ def participants_needed(summary: pd.DataFrame, difference: float) -> pd.DataFram
             {**dict(zip(keys, key, strict=True)), "n_required": float(reached.min()) if len(reached) else math.nan}
         )
     return pd.DataFrame(rows, columns=[*keys, "n_required"])
+
+
+def gaze_figure(summary: pd.DataFrame, difference: float, path: Path) -> Path:
+    """The detectable difference against participants, one panel per dataset, one line per model pair; an SVG.
+
+    The error bars are the Monte Carlo errors; the dashed line is the declared difference.
+    """
+    import matplotlib.pyplot as plt  # deferred: pyplot, which only a figure needs
+
+    from study._svg import save_svg, svg_style
+
+    datasets = list(dict.fromkeys(zip(summary["experiment"], summary["window"], strict=True)))
+    with svg_style():
+        figure, axes = plt.subplots(1, max(1, len(datasets)), figsize=(3.0 * max(1, len(datasets)), 2.8), squeeze=False)
+        for ax, (experiment, window) in zip(axes.flat, datasets, strict=False):
+            rows = summary[(summary["experiment"] == experiment) & (summary["window"] == window)]
+            for (a, b), pair in rows.groupby(["model_a", "model_b"], sort=False):
+                ax.errorbar(
+                    pair["n_participants"],
+                    pair["detectable_difference"],
+                    yerr=pair["detectable_difference_mc"].fillna(0),
+                    linewidth=1.2,
+                    capsize=2,
+                    label=f"{a} - {b}",
+                )
+            ax.axhline(difference, color="#888888", linestyle="--", linewidth=0.8)
+            ax.set_ylim(bottom=0)
+            ax.set_title(f"{experiment} w{window}", fontsize=9)
+            ax.set_xlabel("participants per experiment", fontsize=8)
+            ax.tick_params(labelsize=7)
+            ax.legend(fontsize=6, loc="lower right")
+        axes.flat[0].set_ylabel("detectable difference in top-1", fontsize=8)
+        figure.tight_layout()
+    return save_svg(figure, path)

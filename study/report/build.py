@@ -195,7 +195,7 @@ def _sections(
     apriori = apriori_section(config, plan, tables, assets)
     if apriori is not None:
         sections.append(apriori)
-    gaze = gaze_power_section(config, tables)
+    gaze = gaze_power_section(config, tables, assets)
     if gaze is not None:
         sections.append(gaze)
     deviated = deviations_section(config, plan, inputs["analysis"], tables)

@@ -18,6 +18,7 @@ import pandas as pd
 from study._manifest import hash_file
 from study.analysis.apriori import apriori_power, curve_figure
 from study.analysis.files import load_gaze_power, load_meta, load_power_settings, load_power_table
+from study.analysis.fold_power import gaze_figure
 from study.analysis.plan import AnalysisPlan
 from study.report.config import ReportConfig
 from study.report.deviations import deviations, load_registration, registration_of, report_settings
@@ -26,6 +27,7 @@ from study.report.tables import TableWriter, number
 from study.survey.plan import load_survey
 
 FIGURE = "apriori_curves.svg"
+GAZE_FIGURE = "gaze_power.svg"
 
 
 def _items(config: ReportConfig, plan: AnalysisPlan) -> list[str]:
@@ -164,7 +166,7 @@ def _add_pilot(
     )
 
 
-def gaze_power_section(config: ReportConfig, tables: TableWriter) -> Section | None:
+def gaze_power_section(config: ReportConfig, tables: TableWriter, assets: Path) -> Section | None:
     """The gaze models' comparison over folds by simulated participants (``study power --gaze``); None without it."""
     if config.power is None:
         return None
@@ -223,6 +225,17 @@ def gaze_power_section(config: ReportConfig, tables: TableWriter) -> Section | N
                 "detectable_difference_mc": "± MC",
             },
         )
+    )
+    target = assets / "plots" / GAZE_FIGURE
+    target.parent.mkdir(parents=True, exist_ok=True)
+    gaze_figure(summary, float(settings["difference"]), target)
+    section.figures.append(
+        {
+            "src": f"assets/plots/{GAZE_FIGURE}",
+            "caption": "The smallest difference in test top-1 the corrected t-test detects with the target power, "
+            "against simulated participants per experiment (bars: Monte Carlo error; dashed: the declared "
+            "difference).",
+        }
     )
     largest = max(settings["participants"])
     section.tables.append(

@@ -80,15 +80,18 @@ def test_the_gaze_section_shows_the_folds_table_and_the_participants_needed(gaze
     assert not (folder / "tables" / "apriori_pilot.csv").exists()
     written = {path.name for path in config.power.parent.iterdir()}
     assert {"gaze_power.csv", "gaze_power_folds.csv", "gaze_power_needed.csv", "gaze_power.json"} <= written
+    assert (folder / "runs" / "tiny" / "power" / "gaze_power.svg").read_text().startswith("<?xml")
     assert written <= {p.pattern for p in POWER_PUBLISHES}
     found = load_gaze_power(folder / "runs" / "tiny" / "power")
     assert found is not None and not found.networks
     # 3 datasets x 3 pairs of majority, nearest and oracle x 2 counts
     assert len(found.summary) == 18 and set(found.summary["n_participants"]) == {1, 2}
     assert len(found.needed) == 9 and found.settings["difference"] == 0.3
-    section = gaze_power_section(config, tables)
+    section = gaze_power_section(config, tables, folder / "assets")
     assert section is not None and section.origin == "simulated"
     text = " ".join(section.paragraphs)
+    assert section.figures[0]["src"] == "assets/plots/gaze_power.svg"
+    assert (folder / "assets" / "plots" / "gaze_power.svg").read_text().startswith("<?xml")
     assert "Nadeau & Bengio 2003" in text and "no network was trained" in text
     shown = pd.read_csv(folder / "tables" / "gaze_power.csv")
     pd.testing.assert_frame_equal(shown, found.summary)
@@ -103,4 +106,4 @@ def test_without_study_power_the_report_has_no_gaze_section(tmp_path):
 
     config = stage_config(load_protocol(write_tiny(tmp_path)), "report")
     assert config.power is None
-    assert gaze_power_section(config, TableWriter(tmp_path)) is None
+    assert gaze_power_section(config, TableWriter(tmp_path), tmp_path / "assets") is None
