@@ -35,6 +35,8 @@ __all__ = [
     "SAV_LONG",
     "SAV_WIDE",
     "TABLE2_HTML",
+    "APRIORI_FIGURE",
+    "GAZE_FIGURE",
     "GAZE_POWER_JSON",
     "POWER_DIR",
     "POWER_SETTINGS",
@@ -186,13 +188,15 @@ POWER_DIR = "power"
 """The folder of ``runs/<name>/`` that ``study power`` writes."""
 POWER_SETTINGS = "power.json"
 GAZE_POWER_JSON = "gaze_power.json"
+APRIORI_FIGURE = "apriori_curves.svg"
+GAZE_FIGURE = "gaze_power.svg"
 POWER_PUBLISHES = (
     Published(
         "apriori.csv",
         "per statement and effect: f, the N for the target power, the planned N's power, the detectable f",
     ),
     Published("apriori_curves.csv", "power against total respondents per statement and effect"),
-    Published("apriori_curves.svg", "the curves as a figure"),
+    Published(APRIORI_FIGURE, "the curves as a figure"),
     Published("ordinal_power.csv", "the CLMM's and the ART's simulated power per size and effect", optional=True),
     Published("pilot.csv", "with --pilot: the pilot's cell means, n, SD and correlation per statement", optional=True),
     Published(
@@ -202,7 +206,7 @@ POWER_PUBLISHES = (
         optional=True,
     ),
     Published("gaze_power_folds.csv", "with --gaze: every simulated fold's test top-1", optional=True),
-    Published("gaze_power.svg", "with --gaze: the detectable difference against participants", optional=True),
+    Published(GAZE_FIGURE, "with --gaze: the detectable difference against participants", optional=True),
     Published("gaze_power_needed.csv", "with --gaze: the participants the declared difference needs", optional=True),
     Published(GAZE_POWER_JSON, "with --gaze: the models, grid, replications, difference, test and seed", optional=True),
     Published(POWER_SETTINGS, "the inputs and their SHA-256, the settings, the seconds taken, every output's SHA-256"),

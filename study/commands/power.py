@@ -31,7 +31,14 @@ from study._manifest import hash_file, read_manifest
 from study.analysis.apriori import AprioriResult, apriori_power, curve_figure
 from study.analysis.apriori_plan import AprioriPower
 from study.analysis.exclusions import apply_exclusions
-from study.analysis.files import GAZE_POWER_JSON, POWER_DIR, POWER_SETTINGS, GazePowerResult
+from study.analysis.files import (
+    APRIORI_FIGURE,
+    GAZE_FIGURE,
+    GAZE_POWER_JSON,
+    POWER_DIR,
+    POWER_SETTINGS,
+    GazePowerResult,
+)
 from study.analysis.fold_power import gaze_figure
 from study.analysis.pilot import PilotEstimate, pilot_assumptions, pilot_estimates, pilot_table
 from study.analysis.plan import AnalysisPlan, load_plan
@@ -49,8 +56,6 @@ if TYPE_CHECKING:
     from rich.text import JustifyMethod
 
 __all__ = ["Pilot", "PowerRun", "planned_items", "print_power", "read_pilot", "run_power"]
-
-FIGURE = "apriori_curves.svg"
 
 
 @dataclass(frozen=True)
@@ -228,11 +233,11 @@ def run_power(
         if swept is not None:
             tables.update(gaze_power=swept.summary, gaze_power_needed=swept.needed, gaze_power_folds=swept.folds)
             (out / GAZE_POWER_JSON).write_text(json.dumps(swept.settings, indent=2) + "\n", encoding="utf-8")
-            gaze_figure(swept.summary, float(swept.settings["difference"]), out / "gaze_power.svg")
+            gaze_figure(swept.summary, float(swept.settings["difference"]), out / GAZE_FIGURE)
         for name, frame in tables.items():
             if frame is not None:
                 frame.to_csv(out / f"{name}.csv", index=False, float_format="%.10g")
-        curve_figure(result, plan, out / FIGURE)
+        curve_figure(result, plan, out / APRIORI_FIGURE)
         settings = {
             "protocol": str(protocol.source or protocol.name),
             "plan": str(plan_path),

@@ -17,7 +17,14 @@ import pandas as pd
 
 from study._manifest import hash_file
 from study.analysis.apriori import apriori_power, curve_figure
-from study.analysis.files import load_gaze_power, load_meta, load_power_settings, load_power_table
+from study.analysis.files import (
+    APRIORI_FIGURE,
+    GAZE_FIGURE,
+    load_gaze_power,
+    load_meta,
+    load_power_settings,
+    load_power_table,
+)
 from study.analysis.fold_power import gaze_figure
 from study.analysis.plan import AnalysisPlan
 from study.report.config import ReportConfig
@@ -25,9 +32,6 @@ from study.report.deviations import deviations, load_registration, registration_
 from study.report.sections import Section, read
 from study.report.tables import TableWriter, number
 from study.survey.plan import load_survey
-
-FIGURE = "apriori_curves.svg"
-GAZE_FIGURE = "gaze_power.svg"
 
 
 def _items(config: ReportConfig, plan: AnalysisPlan) -> list[str]:
@@ -96,12 +100,12 @@ def apriori_section(config: ReportConfig, plan: AnalysisPlan, tables: TableWrite
             },
         )
     )
-    target = assets / "plots" / FIGURE
+    target = assets / "plots" / APRIORI_FIGURE
     target.parent.mkdir(parents=True, exist_ok=True)
     curve_figure(result, plan, target)
     section.figures.append(
         {
-            "src": f"assets/plots/{FIGURE}",
+            "src": f"assets/plots/{APRIORI_FIGURE}",
             "caption": "Power against total respondents per effect (dashed: the target power; dotted: the planned "
             "respondents); statements with the same assumption share a line.",
         }
