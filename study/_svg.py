@@ -12,6 +12,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 if TYPE_CHECKING:
+    import numpy as np
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
     from matplotlib.typing import RcKeyType
 
@@ -56,3 +58,20 @@ def save_svg(figure: Figure, path: Path, **savefig: Any) -> Path:
         figure.savefig(path, format="svg", metadata={"Date": None, "Creator": None}, **savefig)
     plt.close(figure)
     return path
+
+
+def label_panels(figure: Figure, axes: np.ndarray, titles: list[str], xlabel: str, ylabel: str) -> None:
+    """A row of small panels labelled in the report's sizes (titles 9 pt, axis labels 8, ticks 7, legends 6).
+
+    ``axes`` is ``plt.subplots(..., squeeze=False)``'s array; panels beyond ``titles`` are left as they are,
+    the legends go to the lower right (where power curves and shrinking differences leave room), the y label
+    on the first panel only, and the figure is laid out tight.
+    """
+    panels: list[Axes] = list(axes.flat)
+    for ax, title in zip(panels, titles, strict=False):
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel(xlabel, fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=6, loc="lower right")
+    panels[0].set_ylabel(ylabel, fontsize=8)
+    figure.tight_layout()

@@ -421,7 +421,7 @@ def curve_figure(result: AprioriResult, plan: AnalysisPlan, path: Path) -> Path:
     """
     import matplotlib.pyplot as plt  # deferred: pyplot, which only a figure needs
 
-    from study._svg import save_svg, svg_style
+    from study._svg import label_panels, save_svg, svg_style
 
     by = plan.dependent_variables.by
     table, curves = result.table, result.curves
@@ -443,12 +443,7 @@ def curve_figure(result: AprioriResult, plan: AnalysisPlan, path: Path) -> Path:
             ax.axhline(float(rows["target"].iloc[0]), color="#888888", linestyle="--", linewidth=0.8)
             ax.axvline(float(rows["n_planned"].iloc[0]), color="#c2571a", linestyle=":", linewidth=1)
             ax.set_ylim(0, 1)
-            ax.set_title(titles[effect], fontsize=9)
-            ax.set_xlabel("respondents (total)", fontsize=8)
-            ax.tick_params(labelsize=7)
-            ax.legend(fontsize=6, loc="lower right")
-        axes.flat[0].set_ylabel("power", fontsize=8)
-        figure.tight_layout()
+        label_panels(figure, axes, [titles[effect] for effect in effects], "respondents (total)", "power")
     return save_svg(figure, path)
 
 

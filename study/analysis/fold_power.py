@@ -277,7 +277,7 @@ def gaze_figure(summary: pd.DataFrame, difference: float, path: Path) -> Path:
     """
     import matplotlib.pyplot as plt  # deferred: pyplot, which only a figure needs
 
-    from study._svg import save_svg, svg_style
+    from study._svg import label_panels, save_svg, svg_style
 
     datasets = list(dict.fromkeys(zip(summary["experiment"], summary["window"], strict=True)))
     with svg_style():
@@ -295,10 +295,6 @@ def gaze_figure(summary: pd.DataFrame, difference: float, path: Path) -> Path:
                 )
             ax.axhline(difference, color="#888888", linestyle="--", linewidth=0.8)
             ax.set_ylim(bottom=0)
-            ax.set_title(f"{experiment} w{window}", fontsize=9)
-            ax.set_xlabel("participants per experiment", fontsize=8)
-            ax.tick_params(labelsize=7)
-            ax.legend(fontsize=6, loc="lower right")
-        axes.flat[0].set_ylabel("detectable difference in top-1", fontsize=8)
-        figure.tight_layout()
+        titles = [f"{experiment} w{window}" for experiment, window in datasets]
+        label_panels(figure, axes, titles, "participants per experiment", "detectable difference in top-1")
     return save_svg(figure, path)

@@ -33,6 +33,23 @@ from study.report.sections import Section, read
 from study.report.tables import TableWriter, number
 from study.survey.plan import load_survey
 
+APRIORI_CAPTION = (
+    "Power against total respondents per effect (dashed: the target power; dotted: the planned respondents); "
+    "statements with the same assumption share a line."
+)
+GAZE_CAPTION = (
+    "The smallest difference in test top-1 the corrected t-test detects with the target power, against simulated "
+    "participants per experiment (bars: Monte Carlo error; dashed: the declared difference)."
+)
+
+
+def _plot(section: Section, assets: Path, name: str, caption: str) -> Path:
+    """Where a figure of the section goes (``assets/plots/<name>``, its folder made), listed with its caption."""
+    target = assets / "plots" / name
+    target.parent.mkdir(parents=True, exist_ok=True)
+    section.figures.append({"src": f"assets/plots/{name}", "caption": caption})
+    return target
+
 
 def _items(config: ReportConfig, plan: AnalysisPlan) -> list[str]:
     include = plan.dependent_variables.include
@@ -100,16 +117,7 @@ def apriori_section(config: ReportConfig, plan: AnalysisPlan, tables: TableWrite
             },
         )
     )
-    target = assets / "plots" / APRIORI_FIGURE
-    target.parent.mkdir(parents=True, exist_ok=True)
-    curve_figure(result, plan, target)
-    section.figures.append(
-        {
-            "src": f"assets/plots/{APRIORI_FIGURE}",
-            "caption": "Power against total respondents per effect (dashed: the target power; dotted: the planned "
-            "respondents); statements with the same assumption share a line.",
-        }
-    )
+    curve_figure(result, plan, _plot(section, assets, APRIORI_FIGURE, APRIORI_CAPTION))
     if config.power is not None:
         _add_pilot(section, config.power.parent, plan, Path(config.analysis.plan), table, tables)
     return section
@@ -230,17 +238,7 @@ def gaze_power_section(config: ReportConfig, tables: TableWriter, assets: Path) 
             },
         )
     )
-    target = assets / "plots" / GAZE_FIGURE
-    target.parent.mkdir(parents=True, exist_ok=True)
-    gaze_figure(summary, float(settings["difference"]), target)
-    section.figures.append(
-        {
-            "src": f"assets/plots/{GAZE_FIGURE}",
-            "caption": "The smallest difference in test top-1 the corrected t-test detects with the target power, "
-            "against simulated participants per experiment (bars: Monte Carlo error; dashed: the declared "
-            "difference).",
-        }
-    )
+    gaze_figure(summary, float(settings["difference"]), _plot(section, assets, GAZE_FIGURE, GAZE_CAPTION))
     largest = max(settings["participants"])
     section.tables.append(
         tables.add(
