@@ -24,6 +24,7 @@ GROUND = {
     "study.seeds",
     "study._lazy",
     "study._address",
+    "study._stream",
     "study._files",
     "study._config",
     "study._yaml",

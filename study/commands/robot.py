@@ -18,6 +18,7 @@ from typing import TextIO
 
 import numpy as np
 
+from study._stream import udp_address
 from study.errors import DataError, StudyError
 from study.protocol import load_protocol
 from study.robot.config import RobotConfig
@@ -29,7 +30,7 @@ from study.robot.naoqi import START_RAD, NaoqiHead, angle_interpolation, read_tr
 from study.robot.predictors import CONDITION_ORDER, check_predictor_layout, exported_conditions
 from study.robot.scene import Scene, head_limits, load_nao
 from study.robot.session import AudioRecorder, CameraRecorder, SessionClock, start_marker, write_session_files
-from study.robot.tracks import TrackSource, udp_address
+from study.robot.tracks import TrackSource
 from study.runner import stage_config, stage_dir
 from study.train.files import load_predictor, predictor_file
 
@@ -111,7 +112,7 @@ def _prepare(
     # Every address is checked before the protocol and the predictor load: one line, nothing moved.
     if robot != "sim":
         robot_url(robot)
-    udp_address(tracks)
+    udp_address(tracks, "--tracks")
     protocol = load_protocol(protocol_path)
     config = stage_config(protocol, "robot")
     train = stage_dir(protocol, "train")

@@ -13,18 +13,16 @@ naming the source and the line number.
 
 from __future__ import annotations
 
-import json
-import socket
 import sys
 from pathlib import Path
 from typing import Annotated, Any, TextIO
 
 import numpy as np
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 from scipy.spatial.transform import Rotation
 
-from study._address import parse_address
 from study._config import StrictModel, refuse_repeated
+from study._stream import bind_udp, parse_json_record
 from study.errors import DataError
 from study.perception.config import SensorPose
 from study.perception.joints import JointSet
@@ -76,6 +74,7 @@ def parse_body_line(text: str, source: str, number: int, joint_set: JointSet) ->
 
     Examples
     --------
+    >>> import json
     >>> from study.perception.joints import JOINT_SETS
     >>> kinect = JOINT_SETS["kinect_v2"]
     >>> line = json.dumps({"t": 0.5, "bodies": [{"id": 4, "joints": [[0, 1, 2]] * 25}]})
@@ -86,23 +85,9 @@ def parse_body_line(text: str, source: str, number: int, joint_set: JointSet) ->
     ...
     study.errors.DataError: b.jsonl, line 7: body '1' has 1 joints, kinect_v2 reports 25
     """
-    text = text.strip()
-    if not text:
+    frame = parse_json_record(text, source, number, BodyFrame, "a JSON object with 't' and 'bodies'")
+    if frame is None:
         return None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise DataError(f"{source}, line {number}: not JSON ({error.msg} at column {error.colno})") from None
-    if not isinstance(data, dict):
-        kind = type(data).__name__
-        raise DataError(f"{source}, line {number}: expected a JSON object with 't' and 'bodies', got {kind}")
-    try:
-        frame = BodyFrame.model_validate(data)
-    except ValidationError as error:
-        first = error.errors()[0]
-        where = ".".join(str(part) for part in first["loc"])
-        message = first["msg"].removeprefix("Value error, ")
-        raise DataError(f"{source}, line {number}: {where + ': ' if where else ''}{message}") from None
     for body in frame.bodies:
         if len(body.joints) != len(joint_set.joints):
             raise DataError(
@@ -134,18 +119,8 @@ class BodySource:
         self.joint_set = joint_set
         self.line = 0
         self._file: TextIO | None = None
-        self._socket: socket.socket | None = None
-        if source.startswith("udp://"):
-            try:
-                address = parse_address(source, any_port=True)
-            except ValueError as error:
-                raise DataError(f"--bodies {source}: {error} (udp://HOST:PORT)") from None
-            self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            try:
-                self._socket.bind((address.host, address.port))
-            except OSError as error:
-                self._socket.close()
-                raise DataError(f"--bodies {source}: {(error.strerror or str(error)).lower()}") from None
+        self._socket = bind_udp(source, "--bodies")
+        if self._socket is not None:
             self._socket.settimeout(idle_s)
         elif source == "-":
             self._file = stdin if stdin is not None else sys.stdin

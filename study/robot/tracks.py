@@ -5,8 +5,10 @@ A line (the schema is documented in ``docs/formats.md``, "Person tracks")::
     {"t": 1.25, "people": [{"id": "7", "angle_deg": 30.0, "distance_m": 1.8, "waving": true}]}
 
 Sources: a file, ``-`` (standard input) or ``udp://HOST:PORT`` (one line per datagram,
-listened for on that address). Each line is checked as it arrives; a bad one is one
-:class:`~study.errors.DataError` naming the source and the line number.
+listened for on that address; read by :class:`study._stream.LineStream`). Each line is checked
+as it arrives; a bad one is one :class:`~study.errors.DataError` naming the source and the line
+number. :class:`FrameSource` is what the live loop reads: this stream, or a perception source
+that makes its frames from a sensor's (``study.robot.perceived``).
 
 :class:`SlotTracker` keeps each tracked id in one slot of the predictor's layout for as
 long as it is seen (as the Kinect keeps a body id), and turns a frame into the layout's
@@ -15,23 +17,20 @@ feature matrix with the simulated Kinect's code (:func:`study.robot.perception.f
 
 from __future__ import annotations
 
-import json
 import math
-import socket
-import sys
-import threading
-import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Annotated, Any, TextIO
+from typing import TYPE_CHECKING, Annotated, Any, Protocol, TextIO
 
 import numpy as np
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
-from study._address import Address, parse_address
 from study._config import StrictModel, refuse_repeated
-from study.errors import DataError
+from study._stream import LineStream, parse_json_record
 from study.robot.perception import LAYOUT_FEATURES, assign_slots, fill_slots
+
+if TYPE_CHECKING:
+    from study.perception.chain import PerceivedFrame
 
 MOVEMENT_CODES = range(5)
 """The screen layout's movement: 0 standing, 1/2 entering slowly/fast, 3/4 leaving slowly/fast."""
@@ -113,38 +112,7 @@ def parse_line(text: str, source: str, number: int) -> TrackFrame | None:
     ...
     study.errors.DataError: tracks.jsonl, line 4: people.0.angle_deg: Input should be less than or equal to 180
     """
-    text = text.strip()
-    if not text:
-        return None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise DataError(f"{source}, line {number}: not JSON ({error.msg} at column {error.colno})") from None
-    if not isinstance(data, dict):
-        raise DataError(f"{source}, line {number}: expected a JSON object with 'people', got {type(data).__name__}")
-    try:
-        return TrackFrame.model_validate(data)
-    except ValidationError as error:
-        first = error.errors()[0]
-        where = ".".join(str(part) for part in first["loc"])
-        message = first["msg"].removeprefix("Value error, ")
-        raise DataError(f"{source}, line {number}: {where + ': ' if where else ''}{message}") from None
-
-
-def udp_address(source: str) -> Address | None:
-    """The address a ``udp://HOST:PORT`` track source listens on (None for a file or ``-``).
-
-    Raises
-    ------
-    DataError
-        ``--tracks <source>: expected ...``: no host, or a port that is not 0-65535 (0: any free port).
-    """
-    if not source.startswith("udp://"):
-        return None
-    try:
-        return parse_address(source, any_port=True)
-    except ValueError as error:
-        raise DataError(f"--tracks {source}: {error} (udp://HOST:PORT)") from None
+    return parse_json_record(text, source, number, TrackFrame, "a JSON object with 'people'")
 
 
 @dataclass(frozen=True)
@@ -172,7 +140,7 @@ class Poll:
     oldest_s: float = math.nan
 
 
-class TrackSource:
+class TrackSource(LineStream[TrackFrame]):
     """Frames from a file, standard input or UDP; the loop takes the newest at each tick (:meth:`poll`).
 
     Parameters
@@ -185,70 +153,16 @@ class TrackSource:
 
     Notes
     -----
-    A recording (a regular file) is replayed on its own clock: a line arrives at its time
-    stamp ``t`` less the first line's, from :meth:`start` (a line without ``t`` one loop
-    period after the previous), so its gaps and its rate are kept. A live stream (standard
-    input, a named pipe, UDP) is read by a thread as lines come; each keeps the time it
-    arrived. Either way :meth:`poll` gives the newest frame that arrived since the previous
-    poll and counts the older ones it skipped: the loop never falls behind a faster tracker.
+    How a recording is replayed on its own clock and a live stream read as it comes:
+    :class:`study._stream.LineStream`. :meth:`poll` gives the newest frame that arrived since
+    the previous poll and counts the older ones it skipped: the loop never falls behind a
+    faster tracker. :attr:`perceived` is always None: a track stream carries no percepts.
     """
 
+    perceived: PerceivedFrame | None = None
+
     def __init__(self, source: str, stdin: TextIO | None = None) -> None:
-        self.source = source
-        self.line = 0
-        self._file: TextIO | None = None
-        self._socket: socket.socket | None = None
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        # Live streams: the newest frame, its arrival, and how many arrived in all (the reader's count).
-        self._newest: tuple[TrackFrame, float] | None = None
-        self._arrived = self._taken = 0
-        self._oldest = math.nan
-        self._ended = False
-        self._error: BaseException | None = None
-        # Recordings: the next line, read ahead (a frame, or the error its line makes), and the clock.
-        self._pending: TrackFrame | BaseException | None = None
-        self._start_s = self._period_s = 0.0
-        self._first_t: float | None = None
-        self._last_due: float | None = None
-        self._pipe: Path | None = None
-        address = udp_address(source)
-        if address is not None:
-            self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            try:
-                self._socket.bind((address.host, address.port))
-            except OSError as error:
-                self._socket.close()
-                raise DataError(f"--tracks {source}: {(error.strerror or str(error)).lower()}") from None
-            self._socket.settimeout(0.05)  # the reader looks at its stop flag this often
-        elif source == "-":
-            self._file = stdin if stdin is not None else sys.stdin
-            self.source = "<stdin>"
-        else:
-            path = Path(source)
-            if not path.exists() or path.is_dir():
-                raise DataError(f"{source}: no such track file")
-            if path.is_file():
-                self._file = path.open(encoding="utf-8")
-            else:
-                # A named pipe opens only once its writer does: the reader thread waits for it, the watchdog times it.
-                self._pipe = path
-        self.live = self._file is None or self.source == "<stdin>"
-
-    @property
-    def address(self) -> tuple[str, int] | None:
-        """The UDP address listened on (its port when ``:0`` was asked), else None."""
-        return self._socket.getsockname() if self._socket is not None else None
-
-    def start(self, start_s: float, period_s: float, clock=time.perf_counter) -> None:
-        """Start the stream's clock at ``start_s`` (the loop's), a live stream's reader with it."""
-        self._start_s, self._period_s, self._clock = start_s, period_s, clock
-        if self.live:
-            self._thread = threading.Thread(target=self._read, name=f"tracks {self.source}", daemon=True)
-            self._thread.start()
-        else:
-            self._pending = self._read_line()
+        super().__init__(source, parse_line, "--tracks", "track", stdin)
 
     def poll(self, now_s: float) -> Poll:
         """The newest frame arrived by ``now_s`` (the loop's clock) and not yet polled.
@@ -258,120 +172,48 @@ class TrackSource:
         DataError
             A bad line, ``<source>, line <number>: <what is wrong>`` (raised when its turn comes).
         """
-        if self.live:
-            return self._poll_live()
-        newest: TrackFrame | None = None
-        arrived, count, oldest = math.nan, 0, math.nan
-        while self._pending is not None:
-            if isinstance(self._pending, BaseException):
-                if newest is not None:
-                    break  # the frames before the bad line are used first
-                raise self._pending
-            due = self._due(self._pending)
-            # Due within half a period: the loop's tick and the file's stamps need not line up exactly.
-            if due > now_s + self._period_s / 2:
-                break
-            oldest = due if count == 0 else oldest
-            newest, arrived, count = self._pending, due, count + 1
-            self._last_due = due
-            self._pending = self._read_line()
-        return Poll(newest, arrived, max(count - 1, 0), self._pending is None, oldest if count > 1 else math.nan)
-
-    def _due(self, frame: TrackFrame) -> float:
-        if frame.t is None:
-            return self._start_s if self._last_due is None else self._last_due + self._period_s
-        if self._first_t is None:
-            self._first_t = frame.t
-        return self._start_s + frame.t - self._first_t
-
-    def _read_line(self) -> TrackFrame | BaseException | None:
-        """The recording's next frame (None at its end), or the error its line makes."""
-        assert self._file is not None
-        while True:
-            text = self._file.readline()
-            if not text:
-                return None
-            self.line += 1
-            try:
-                frame = parse_line(text, self.source, self.line)
-            except DataError as error:
-                return error
-            if frame is not None:
-                return None if frame.end else frame
-
-    def _poll_live(self) -> Poll:
-        with self._lock:
-            if self._error is not None:
-                raise self._error
-            if self._newest is None or self._arrived == self._taken:
-                return Poll(None, ended=self._ended)
-            frame, arrived = self._newest
-            dropped = self._arrived - self._taken - 1
-            self._taken = self._arrived
-            return Poll(frame, arrived, dropped, self._ended, self._oldest if dropped else math.nan)
-
-    def _read(self) -> None:
-        """The reader thread of a live stream: every line as it comes, the newest kept."""
-        try:
-            if self._pipe is not None:
-                self._file = self._pipe.open(encoding="utf-8")
-            while not self._stop.is_set():
-                text = self._receive()
-                if text is None:
-                    break
-                if not text:
-                    continue
-                self.line += 1
-                frame = parse_line(text, self.source, self.line)
-                if frame is None:
-                    continue
-                if frame.end:
-                    break
-                with self._lock:
-                    now = self._clock()
-                    if self._arrived == self._taken:
-                        self._oldest = now  # the first frame since the loop's last poll
-                    self._newest = (frame, now)
-                    self._arrived += 1
-        except BaseException as error:  # handed to the loop's thread: a bad line, Ctrl-C, a closed stream
-            with self._lock:
-                self._error = error
-        finally:
-            with self._lock:
-                self._ended = True
-
-    def _receive(self) -> str | None:
-        """The next line or datagram ("" when none came in the socket's timeout, None at the end)."""
-        if self._socket is not None:
-            try:
-                data = self._socket.recv(65536)
-            except TimeoutError:
-                return ""
-            except OSError:
-                return None  # closed under the reader
-            return data.decode("utf-8", errors="replace")
-        assert self._file is not None
-        return self._file.readline() or None
-
-    def close(self) -> None:
-        """Stop the reader; close the recording or the socket.
-
-        Standard input and a named pipe stay open: closing a stream another thread is reading
-        waits for that read (a tracker that stalled would hang the exit); the process's end closes them.
-        """
-        self._stop.set()
-        if self._socket is not None:
-            if self._thread is not None:
-                self._thread.join(1.0)  # it looks at the stop flag every 50 ms
-            self._socket.close()
-        if self._file is not None and not self.live:
-            self._file.close()
+        return newest_poll(*self.take(now_s))
 
     def __enter__(self) -> TrackSource:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def newest_poll(frames: list[tuple[TrackFrame, float]], ended: bool) -> Poll:
+    """The poll of the newest of the frames arrived since the previous tick (oldest first); the others dropped."""
+    if not frames:
+        return Poll(None, ended=ended)
+    frame, arrived = frames[-1]
+    dropped = len(frames) - 1
+    return Poll(frame, arrived, dropped, ended, frames[0][1] if dropped else math.nan)
+
+
+class FrameSource(Protocol):
+    """What the live loop reads frames from: :class:`TrackSource`, or a perception source.
+
+    Every perception source meets it (:class:`study.robot.perceived.BodiesPerceptionSource`,
+    and the NAOqi and ROS4HRI adapters): :meth:`start` the clock with the loop's, :meth:`poll`
+    the newest frame at each tick, :meth:`close` (or leave the ``with`` block) at the end.
+    """
+
+    source: str
+    """The stream's name in messages (a path, ``<stdin>``, an address)."""
+    line: int
+    """Lines (or messages) read so far: a bad one's number."""
+    perceived: PerceivedFrame | None
+    """The percepts behind the frame the last poll gave (None: a plain track stream)."""
+
+    def start(self, start_s: float, period_s: float, clock: Callable[[], float] = ...) -> None: ...
+
+    def poll(self, now_s: float) -> Poll: ...
+
+    def close(self) -> None: ...
+
+    def __enter__(self) -> FrameSource: ...
+
+    def __exit__(self, *exc: object) -> None: ...
 
 
 class SlotTracker:
@@ -449,4 +291,13 @@ class SlotTracker:
         return matrix, slots
 
 
-__all__ = ["Poll", "SlotTracker", "TrackFrame", "TrackSource", "TrackedPerson", "parse_line"]
+__all__ = [
+    "FrameSource",
+    "Poll",
+    "SlotTracker",
+    "TrackFrame",
+    "TrackSource",
+    "TrackedPerson",
+    "newest_poll",
+    "parse_line",
+]
