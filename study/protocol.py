@@ -27,7 +27,6 @@ from study.dataset.config import WindowSizes
 from study.errors import DataError, ProtocolError
 from study.ingest.config import ScreenIngestConfig, VRIngestConfig
 from study.participants.config import ScreenParticipantsConfig, VRParticipantsConfig
-from study.perception.config import PerceptionConfig
 from study.report.config import ReportOptions
 from study.report.deviations import load_registration
 from study.robot.config import RobotConfig
@@ -115,8 +114,6 @@ class Protocol(StrictModel):
     experiments: Experiments
     models: TrainConfig = default_section()
     robot: RobotConfig = default_section()
-    # The sensors of a live or recorded session (`study robot perceive`); no stage reads it yet.
-    perception: PerceptionConfig = default_section()
     survey: SurveyConfig = default_section()
     analysis: AnalysisConfig = default_section()
     report: ReportOptions = default_section()

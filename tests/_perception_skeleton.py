@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 
+from study.perception.bodies import robot_to_sensor
+from study.perception.config import SensorPose
 from study.perception.joints import JOINT_SETS
 
 KINECT = JOINT_SETS["kinect_v2"]
@@ -24,6 +29,13 @@ def wave_arm(t: float) -> dict[str, tuple[float, float, float]]:
     up = np.array([0.0, np.sin(swing), np.cos(swing)])
     return {"elbow": tuple(elbow), "wrist": tuple(elbow + 0.24 * up), "hand": tuple(elbow + 0.29 * up)}
 
+
+MIDLINE_M = {"SpineBase": 0.95, "SpineMid": 1.19, "SpineShoulder": 1.38, "Neck": 1.52, "Head": 1.64}
+"""The heights of the joints on a standing adult's midline, metres."""
+
+PAIRED_M = {"Hip": (0, 0.095, 0.92), "Knee": (0, 0.095, 0.5), "Ankle": (0, 0.095, 0.1), "Foot": (0.1, 0.095, 0.04)}
+PAIRED_M["Shoulder"] = (0, 0.215, 1.38)
+"""The left joint of each pair in the person's frame (forward, left, up); the right one mirrors it."""
 
 CROSSED = {
     "l": {"elbow": (0.15, 0.2, 1.12), "wrist": (0.2, -0.12, 1.15), "hand": (0.2, -0.17, 1.16)},
@@ -53,24 +65,11 @@ def skeleton(
 
     joints = np.full((25, 3), np.nan)
     put = {name: k for k, name in enumerate(KINECT.joints)}
-    for name, local in {
-        "SpineBase": (0, 0, 0.95),
-        "SpineMid": (0, 0, 1.19),
-        "SpineShoulder": (0, 0, 1.38),
-        "Neck": (0, 0, 1.52),
-        "Head": (0, 0, 1.64),
-        "HipLeft": (0, 0.095, 0.92),
-        "HipRight": (0, -0.095, 0.92),
-        "KneeLeft": (0, 0.095, 0.5),
-        "KneeRight": (0, -0.095, 0.5),
-        "AnkleLeft": (0, 0.095, 0.1),
-        "AnkleRight": (0, -0.095, 0.1),
-        "FootLeft": (0.1, 0.095, 0.04),
-        "FootRight": (0.1, -0.095, 0.04),
-        "ShoulderLeft": (0, 0.215, 1.38),
-        "ShoulderRight": (0, -0.215, 1.38),
-    }.items():
-        joints[put[name]] = world(local)
+    for name, height in MIDLINE_M.items():
+        joints[put[name]] = world((0.0, 0.0, height))
+    for part, (forward, aside, height) in PAIRED_M.items():
+        joints[put[part + "Left"]] = world((forward, aside, height))
+        joints[put[part + "Right"]] = world((forward, -aside, height))
     for side, arm in (("Left", left or rest_arm("l")), ("Right", right or rest_arm("r"))):
         for part, local in arm.items():
             joints[put[part.capitalize() + side]] = world(local)
@@ -84,3 +83,25 @@ def skeleton(
         joints[put["HandTip" + side]] = hand + 0.7 * (hand - wrist)
         joints[put["Thumb" + side]] = hand + np.array([0.0, 0.0, 0.02])
     return joints
+
+
+def write_bodies(path: Path, pose: SensorPose, n_frames: int, rate_hz: float = RATE_HZ) -> Path:
+    """A bodies stream seen by a Kinect v2 at ``pose``.
+
+    'w' waves from 1 s on at (2.0, 0.7); 'q' stands at (2.5, -0.8) (robot frame, metres).
+    """
+    rotation, translation = robot_to_sensor(pose, KINECT)
+    lines = []
+    for k in range(n_frames):
+        t = k / rate_hz
+        bodies = {
+            "w": skeleton((2.0, 0.7), left=wave_arm(t) if t >= 1.0 else None),
+            "q": skeleton((2.5, -0.8)),
+        }
+        record = [
+            {"id": name, "joints": (joints @ rotation.T + translation).round(4).tolist()}
+            for name, joints in bodies.items()
+        ]
+        lines.append(json.dumps({"t": round(t, 4), "bodies": record}))
+    path.write_text("\n".join(lines) + "\n")
+    return path

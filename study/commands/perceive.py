@@ -44,13 +44,13 @@ def perceive(
     layout: str = "screen",
     evidence: Path | None = None,
 ) -> str:
-    """Perceive a recorded session with the protocol's ``perception`` section; write its person tracks.
+    """Perceive a recorded session with the protocol's ``robot.perception.sensors``; write its person tracks.
 
     Parameters
     ----------
     protocol_path : Path
-        The protocol: its ``perception`` section (sensor, calibration, thresholds) and the predictor's rate
-        (``robot.perception.rate_hz``).
+        The protocol: its ``robot.perception.sensors`` (sensor, calibration, thresholds) and the predictor's
+        rate (``robot.perception.rate_hz``), as ``study robot live --perception`` reads them.
     bodies : str
         The bodies stream: a JSON-lines file or ``-``.
     out : Path
@@ -68,7 +68,7 @@ def perceive(
         One summary line.
     """
     protocol = load_protocol(protocol_path)
-    config = protocol.perception
+    config = protocol.robot.perception.sensors
     rate_hz = getattr(protocol.robot.perception.rate_hz, layout)
     recording = read_wav(audio, MIC_ARRAYS[config.sound.array]) if audio is not None else None
     with BodySource(bodies, JOINT_SETS[config.sensor]) as source:

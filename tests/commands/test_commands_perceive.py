@@ -3,40 +3,28 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.io import wavfile
 
 from study.cli import main
-from study.perception.bodies import robot_to_sensor
-from study.perception.config import PerceptionConfig, SensorModel
+from study.perception.config import SensorModel
 from study.perception.simulate_audio import simulate_recording, voiced_signal
 from study.perception.sound import MIC_ARRAYS
+from study.protocol import load_protocol
 from study.robot.tracks import parse_line
 
-from _perception_skeleton import KINECT, skeleton, wave_arm
+from _perception_skeleton import write_bodies
 
-SENSOR_HZ = 30.0
+SENSORS = load_protocol(Path(__file__).resolve().parents[2] / "protocols" / "demo.yaml").robot.perception.sensors
+"""The demo's sensors (robot.perception.sensors), which `study robot perceive protocols/demo.yaml` reads."""
 
 
 def _bodies_file(path, n_frames: int = 90) -> None:
-    """Two people seen by the protocol's default Kinect v2: 'w' waves from 1 s on, 'q' stands."""
-    pose = PerceptionConfig().pose
-    rotation, translation = robot_to_sensor(pose, KINECT)
-    lines = []
-    for k in range(n_frames):
-        t = k / SENSOR_HZ
-        bodies = {
-            "w": skeleton((2.0, 0.7), left=wave_arm(t) if t >= 1.0 else None),
-            "q": skeleton((2.5, -0.8)),
-        }
-        record = [
-            {"id": name, "joints": (joints @ rotation.T + translation).round(4).tolist()}
-            for name, joints in bodies.items()
-        ]
-        lines.append(json.dumps({"t": round(t, 4), "bodies": record}))
-    path.write_text("\n".join(lines) + "\n")
+    """Two people seen by the demo's Kinect v2 at 30 fps: 'w' waves from 1 s on, 'q' stands."""
+    write_bodies(path, SENSORS.pose, n_frames)
 
 
 def test_a_recorded_session_becomes_a_track_file_at_the_predictors_rate(tmp_path, repo_root, capsys):
@@ -70,16 +58,16 @@ def test_a_recorded_session_becomes_a_track_file_at_the_predictors_rate(tmp_path
 
 
 def test_audio_names_the_talker(tmp_path, repo_root):
-    # 'q' talks over the whole session, from its head at (2.5, -0.8, 1.64); the default array is the
-    # Kinect v2's on the robot's head, which hears it about 17 deg to the right.
+    # 'q' talks over the whole session, from its head at (2.5, -0.8, 1.64); the demo's array (a ReSpeaker
+    # on the robot's head) hears it about 18 deg to the right.
     bodies = tmp_path / "bodies.jsonl"
     _bodies_file(bodies, n_frames=60)
     rng = np.random.default_rng(0)
-    config = PerceptionConfig()
+    config = SENSORS
     mouth = np.array([2.5, -0.8, 1.64])
     voice = voiced_signal(2.0, 16000, 150.0, rng)
     samples = simulate_recording(
-        [(mouth, voice, 0.0)], MIC_ARRAYS["kinect_v2"], config.sound.pose, SensorModel(), 16000, 2.0, rng
+        [(mouth, voice, 0.0)], MIC_ARRAYS[config.sound.array], config.sound.pose, SensorModel(), 16000, 2.0, rng
     )
     audio = tmp_path / "array.wav"
     wavfile.write(audio, 16000, (samples * 32767).astype(np.int16))

@@ -15,6 +15,8 @@ from study.perception.config import PerceptionConfig, SensorPose
 from study.perception.joints import AZURE_KINECT_JOINTS, JOINT_SETS, KINECT_V2_JOINTS, ROLES
 from study.protocol import load_protocol
 
+from _tiny_protocol import TINY
+
 KINECT = JOINT_SETS["kinect_v2"]
 
 
@@ -22,23 +24,21 @@ def _line(t: float, joints: list | None = None, body_id: object = 1) -> str:
     return json.dumps({"t": t, "bodies": [{"id": body_id, "joints": joints or [[0.0, 1.0, 2.0]] * 25}]})
 
 
-def test_the_joint_sets_are_the_vendors_enumerations():
-    # Kinect SDK 2.0 JointType: SpineBase = 0, HandRight = 11, SpineShoulder = 20, ThumbRight = 24.
-    assert len(KINECT_V2_JOINTS) == 25
-    assert (KINECT_V2_JOINTS[0], KINECT_V2_JOINTS[11], KINECT_V2_JOINTS[20], KINECT_V2_JOINTS[24]) == (
-        "SpineBase",
-        "HandRight",
-        "SpineShoulder",
-        "ThumbRight",
-    )
-    # k4abt_joint_id_t: K4ABT_JOINT_PELVIS = 0, HAND_RIGHT = 15, HEAD = 26, EAR_RIGHT = 31.
-    assert len(AZURE_KINECT_JOINTS) == 32
-    assert (AZURE_KINECT_JOINTS[0], AZURE_KINECT_JOINTS[15], AZURE_KINECT_JOINTS[26], AZURE_KINECT_JOINTS[31]) == (
-        "PELVIS",
-        "HAND_RIGHT",
-        "HEAD",
-        "EAR_RIGHT",
-    )
+@pytest.mark.parametrize(
+    ("joints", "count", "named"),
+    [
+        # Kinect SDK 2.0 JointType: SpineBase = 0, HandRight = 11, SpineShoulder = 20, ThumbRight = 24.
+        (KINECT_V2_JOINTS, 25, {0: "SpineBase", 11: "HandRight", 20: "SpineShoulder", 24: "ThumbRight"}),
+        # k4abt_joint_id_t: K4ABT_JOINT_PELVIS = 0, HAND_RIGHT = 15, HEAD = 26, EAR_RIGHT = 31.
+        (AZURE_KINECT_JOINTS, 32, {0: "PELVIS", 15: "HAND_RIGHT", 26: "HEAD", 31: "EAR_RIGHT"}),
+    ],
+)
+def test_the_joint_sets_are_the_vendors_enumerations(joints, count, named):
+    assert len(joints) == count
+    assert {index: joints[index] for index in named} == named
+
+
+def test_every_joint_set_names_every_role_once():
     for joint_set in JOINT_SETS.values():
         assert sorted(joint_set.roles) == sorted(ROLES)
         assert len(set(joint_set.joints)) == len(joint_set.joints)
@@ -119,20 +119,22 @@ def test_the_sensor_axes_and_its_pose_reach_the_robot_frame():
     assert back @ (forward @ point + shift) + unshift == pytest.approx(point)
 
 
-def test_the_calibration_is_checked_when_the_protocol_loads(tmp_path, repo_root):
-    text = (repo_root / "protocols" / "demo.yaml").read_text()
+def test_the_calibration_is_checked_when_the_protocol_loads(tmp_path):
+    text = TINY.format(seed=1)
     assert PerceptionConfig().sensor == "kinect_v2"
-    bad = text + "perception:\n  sensor: kinect_v2\n  pose:\n    pitch_deg: 120\n"
+    bad = text + "robot:\n  perception:\n    sensors:\n      sensor: kinect_v2\n      pose:\n        pitch_deg: 120\n"
     path = tmp_path / "p.yaml"
     path.write_text(bad)
-    line = bad.splitlines().index("    pitch_deg: 120") + 1
-    with pytest.raises(
-        ProtocolError, match=rf"p\.yaml:{line}: perception\.pose\.pitch_deg: must be <= 90\.0, got 120$"
-    ):
-        load_protocol(path)
-    path.write_text(text + "perception:\n  sensor: kinect_v3\n")
+    line = bad.splitlines().index("        pitch_deg: 120") + 1
     with pytest.raises(
         ProtocolError,
-        match=r"p\.yaml:\d+: perception\.sensor: must be one of 'kinect_v2', 'azure_kinect' or 'orbbec_femto', got",
+        match=rf"p\.yaml:{line}: robot\.perception\.sensors\.pose\.pitch_deg: must be <= 90\.0, got 120$",
+    ):
+        load_protocol(path)
+    path.write_text(text + "robot:\n  perception:\n    sensors: {sensor: kinect_v3}\n")
+    with pytest.raises(
+        ProtocolError,
+        match=r"p\.yaml:\d+: robot\.perception\.sensors\.sensor: must be one of 'kinect_v2', 'azure_kinect' or "
+        "'orbbec_femto', got",
     ):
         load_protocol(path)
