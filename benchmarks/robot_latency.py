@@ -46,7 +46,8 @@ sys.path.insert(0, str(ROOT / "tests" / "robot"))
 from train_latency import predictor_paths  # noqa: E402
 
 import study.robot.live as live_module  # noqa: E402
-from study.commands.robot import DECISIONS_CSV, live  # noqa: E402
+import study.robot.tracks as tracks_module  # noqa: E402
+from study.commands.robot import DECISIONS_CSV, Feed, live  # noqa: E402
 from study.train.predictor import GazePredictor  # noqa: E402
 
 from _robot_qi import FakeNao  # noqa: E402
@@ -102,7 +103,7 @@ def run(protocol: Path, experiment: str, tracks: Path, out: Path, realtime: bool
             collections.append((begin, time.perf_counter()))
 
     loop_start: list[float] = []
-    original_clock_start = live_module.TrackSource.start
+    original_clock_start = tracks_module.TrackSource.start
 
     def start(self, start_s, period_s, clock=time.perf_counter):  # the loop's clock starts here
         loop_start.append(start_s)
@@ -111,15 +112,15 @@ def run(protocol: Path, experiment: str, tracks: Path, out: Path, realtime: bool
     original = live_module._gc_frozen
     if not frozen:
         live_module._gc_frozen = contextlib.nullcontext  # type: ignore[assignment]
-    live_module.TrackSource.start = start  # type: ignore[method-assign]
+    tracks_module.TrackSource.start = start  # type: ignore[method-assign]
     nao = FakeNao()
     gc.callbacks.append(watch)
     try:
-        live(protocol, nao.url, str(tracks), out=out, condition=experiment, realtime=realtime)
+        live(protocol, nao.url, Feed(tracks=str(tracks)), out=out, condition=experiment, realtime=realtime)
     finally:
         gc.callbacks.remove(watch)
         live_module._gc_frozen = original
-        live_module.TrackSource.start = original_clock_start  # type: ignore[method-assign]
+        tracks_module.TrackSource.start = original_clock_start  # type: ignore[method-assign]
         nao.close()
     latency = pd.read_csv(out / DECISIONS_CSV)["latency_ms"].to_numpy()
     inside = [1e3 * (end - begin) for begin, end in collections if begin >= loop_start[0]]

@@ -284,9 +284,10 @@ def cmd_init(args: argparse.Namespace) -> int:
 
 
 def cmd_robot_live(args: argparse.Namespace) -> int:
-    from study.commands.robot import live
+    from study.commands.robot import Feed, live
 
-    _say(live(args.protocol, args.robot, args.tracks, out=args.out, condition=args.condition))
+    feed = Feed(args.tracks, args.perception, args.audio)
+    _say(live(args.protocol, args.robot, feed, out=args.out, condition=args.condition))
     return 0
 
 
@@ -298,9 +299,10 @@ def cmd_robot_perceive(args: argparse.Namespace) -> int:
 
 
 def cmd_robot_session(args: argparse.Namespace) -> int:
-    from study.commands.robot import session
+    from study.commands.robot import Feed, session
 
-    _say(session(args.protocol, args.robot, args.tracks, args.out, args.audio, args.camera, condition=args.condition))
+    feed = Feed(args.tracks, args.perception, args.perception_audio)
+    _say(session(args.protocol, args.robot, feed, args.out, args.audio, args.camera, condition=args.condition))
     return 0
 
 
@@ -321,6 +323,21 @@ def cmd_robot_play(args: argparse.Namespace) -> int:
 
     _say(play(args.trajectory, args.robot, slow_to_limits=args.slow_to_limits))
     return 0
+
+
+_PERCEPTION_HELP = (
+    "perceive a sensor's stream with robot.perception.sensors: a bodies stream (a file, - or udp://HOST:PORT), "
+    "naoqi[:tcp://HOST:PORT] or ros4hri[:ws://HOST:PORT]"
+)
+_ARRAY_HELP = "with --perception BODIES: the microphone array, a multichannel WAV (time 0 the bodies') or an input"
+
+
+def _add_feed(parser: argparse.ArgumentParser, audio_flag: str) -> None:
+    """--tracks or --perception (one of them), and the perception's microphone array."""
+    feed = parser.add_mutually_exclusive_group(required=True)
+    feed.add_argument("--tracks", metavar="SOURCE", help="person tracks: a JSON-lines file, - or udp://HOST:PORT")
+    feed.add_argument("--perception", metavar="SOURCE", help=_PERCEPTION_HELP)
+    parser.add_argument(audio_flag, metavar="WAV_OR_DEVICE", help=_ARRAY_HELP)
 
 
 class UsageError(Exception):
@@ -484,16 +501,14 @@ def build_parser() -> argparse.ArgumentParser:
     live = robot_actions.add_parser("live", help="the live gaze loop: person tracks -> predictor -> head, per frame")
     live.add_argument("protocol", type=Path)
     live.add_argument("--robot", required=True, metavar="URL", help="tcp://HOST:9559, or sim for the simulated Nao")
-    live.add_argument(
-        "--tracks", required=True, metavar="SOURCE", help="person tracks: a JSON-lines file, - or udp://HOST:PORT"
-    )
+    _add_feed(live, "--audio")
     live.add_argument("--out", type=Path, metavar="DIR", help="session folder (default: <run>/live/<time>-<e>)")
     live.add_argument("--condition", choices=("screen", "vr"), help="which exported predictor (default: the first)")
     live.set_defaults(handler=cmd_robot_live)
     rec = robot_actions.add_parser("session", help="the live loop on a Nao, recorded on one clock with a start marker")
     rec.add_argument("protocol", type=Path)
     rec.add_argument("--robot", required=True, metavar="URL", help="tcp://HOST:9559")
-    rec.add_argument("--tracks", required=True, metavar="SOURCE", help="person tracks: a file, - or udp://HOST:PORT")
+    _add_feed(rec, "--perception-audio")
     rec.add_argument("-o", "--out", type=Path, required=True, metavar="FOLDER", help="the session folder")
     rec.add_argument("--audio", metavar="DEVICE_OR_WAV", help="the room's audio: a sounddevice input or a WAV file")
     rec.add_argument("--camera", metavar="INDEX_OR_FILE", help="a camera: an OpenCV index or a video file")

@@ -102,6 +102,6 @@ def write_bodies(path: Path, pose: SensorPose, n_frames: int, rate_hz: float = R
             {"id": name, "joints": (joints @ rotation.T + translation).round(4).tolist()}
             for name, joints in bodies.items()
         ]
-        lines.append(json.dumps({"t": round(t, 4), "bodies": record}))
+        lines.append(json.dumps({"t": t, "bodies": record}))  # unrounded: frame k at exactly k / rate_hz
     path.write_text("\n".join(lines) + "\n")
     return path

@@ -13,6 +13,7 @@ from __future__ import annotations
 import gc
 import logging
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TextIO
 
@@ -25,12 +26,13 @@ from study.robot.config import RobotConfig
 from study.robot.controller import HeadGeometry
 from study.robot.gaze import Predictor
 from study.robot.limits import limit_trajectory
-from study.robot.live import GazeLoop, SimHead, render_session, run_loop
+from study.robot.live import PERCEPTS_JSONL, GazeLoop, SimHead, render_session, run_loop
 from study.robot.naoqi import START_RAD, NaoqiHead, angle_interpolation, read_trajectory, robot_url
+from study.robot.perceived import open_perception
 from study.robot.predictors import CONDITION_ORDER, check_predictor_layout, exported_conditions
 from study.robot.scene import Scene, head_limits, load_nao
 from study.robot.session import AudioRecorder, CameraRecorder, SessionClock, start_marker, write_session_files
-from study.robot.tracks import TrackSource
+from study.robot.tracks import FrameSource, TrackSource
 from study.runner import stage_config, stage_dir
 from study.train.files import load_predictor, predictor_file
 
@@ -57,39 +59,83 @@ def _condition(train: Path, condition: str | None) -> str:
     )
 
 
+@dataclass(frozen=True)
+class Feed:
+    """Where the loop's frames come from: a person-track stream, or a sensor's perceived (one of the two).
+
+    Attributes
+    ----------
+    tracks : str, optional
+        ``--tracks``: a person-track stream, a file, ``-`` or ``udp://HOST:PORT``.
+    perception : str, optional
+        ``--perception``: a bodies stream (as ``--tracks``), ``naoqi`` or ``ros4hri``
+        (:func:`study.robot.perceived.open_perception`), perceived with ``robot.perception.sensors``.
+    audio : str, optional
+        The bodies stream's microphone array: a multichannel WAV file or a sounddevice input.
+    """
+
+    tracks: str | None = None
+    perception: str | None = None
+    audio: str | None = None
+
+    def check(self) -> None:
+        """Refuse a feed that names neither or both sources, or a bad UDP address, before anything loads."""
+        if (self.tracks is None) == (self.perception is None):
+            raise DataError("give one of --tracks (person tracks) or --perception (a sensor's stream), not both")
+        if self.audio is not None and self.perception is None:
+            raise DataError(f"--audio {self.audio}: the microphone array goes with --perception, not --tracks")
+        if self.tracks is not None:
+            udp_address(self.tracks, "--tracks")
+        else:
+            assert self.perception is not None
+            udp_address(self.perception, "--perception")
+
+    @property
+    def name(self) -> str:
+        """The source as the user gave it."""
+        return self.tracks if self.tracks is not None else str(self.perception)
+
+    def open(self, config: RobotConfig, robot: str, stdin: TextIO | None) -> FrameSource:
+        """The frame source: the track stream, or the perception source with the protocol's sensors."""
+        if self.tracks is not None:
+            return TrackSource(self.tracks, stdin=stdin)
+        assert self.perception is not None
+        return open_perception(self.perception, config.perception.sensors, robot, self.audio, stdin)
+
+
 def live(
     protocol_path: Path,
     robot: str,
-    tracks: str,
+    feed: Feed,
     out: Path | None = None,
     condition: str | None = None,
     stdin: TextIO | None = None,
     realtime: bool = True,
 ) -> str:
-    """Run the live gaze loop until the track stream ends; one summary line.
+    """Run the live gaze loop until its frames end; one summary line.
 
     Parameters
     ----------
     protocol_path : Path
         The protocol whose train stage exported the predictor and whose ``robot`` section
-        gives the perception layout, the controller and (for ``sim``) the video settings.
+        gives the perception layout and sensors, the controller and (for ``sim``) the video settings.
     robot : str
         ``tcp://HOST:9559`` (a Nao), or ``sim`` (the simulated Nao; writes ``live.mp4``).
-    tracks : str
-        The person-track source: a file, ``-`` or ``udp://HOST:PORT``.
+    feed : Feed
+        The person-track stream, or the sensor's stream to perceive.
     out : Path, optional
         The session folder (default ``<run folder>/live/<UTC time>-<condition>``).
     condition : {"screen", "vr"}, optional
         Which exported predictor (default: the first there is, screen before vr).
     stdin : text stream, optional
-        Standard input for ``--tracks -``.
+        Standard input for ``--tracks -`` or ``--perception -``.
     realtime : bool
         Keep the predictor's frame rate (False: as fast as possible, for ``sim`` checks).
     """
-    config, condition, predictor, out = _prepare(protocol_path, robot, tracks, out, condition, "live")
+    config, condition, predictor, out = _prepare(protocol_path, robot, feed, out, condition, "live")
     geometry = HeadGeometry.from_scene(Scene([]))
-    # The stream is opened before the robot is touched: a bad --tracks moves nothing.
-    with TrackSource(tracks, stdin=stdin) as source:
+    # The stream is opened before the robot is touched: a bad --tracks or --perception moves nothing.
+    with feed.open(config, robot, stdin) as source:
         loop = GazeLoop(predictor, condition, config.perception, config.controller, geometry)
         out.mkdir(parents=True, exist_ok=True)
         if robot == "sim":
@@ -106,13 +152,13 @@ def live(
 
 
 def _prepare(
-    protocol_path: Path, robot: str, tracks: str, out: Path | None, condition: str | None, kind: str
+    protocol_path: Path, robot: str, feed: Feed, out: Path | None, condition: str | None, kind: str
 ) -> tuple[RobotConfig, str, Predictor, Path]:
     """The robot section, the condition, its checked predictor and the session folder, addresses checked first."""
     # Every address is checked before the protocol and the predictor load: one line, nothing moved.
     if robot != "sim":
         robot_url(robot)
-    udp_address(tracks, "--tracks")
+    feed.check()
     protocol = load_protocol(protocol_path)
     config = stage_config(protocol, "robot")
     train = stage_dir(protocol, "train")
@@ -137,7 +183,7 @@ def _warn_slots(loop: GazeLoop) -> None:
 def session(
     protocol_path: Path,
     robot: str,
-    tracks: str,
+    feed: Feed,
     out: Path,
     audio: str | None = None,
     camera: str | None = None,
@@ -149,16 +195,18 @@ def session(
     The devices open before the robot is touched (one that does not is refused in one line,
     nothing moved); then the marker (tone, flash), the pre-flight and the loop. However the
     loop ends (the stream's end, the watchdog, Ctrl-C) the files are closed and the folder's
-    manifest written. See :mod:`study.robot.session`.
+    manifest written (with the source, and ``percepts.jsonl`` among its hashed files when the
+    frames were perceived). ``audio`` is the room's recording, ``feed.audio`` the perception's
+    microphone array. See :mod:`study.robot.session`.
     """
     if robot == "sim":
         raise DataError("--robot sim: a session records a real Nao; use `study robot live --robot sim`")
-    config, condition, predictor, out = _prepare(protocol_path, robot, tracks, out, condition, "session")
+    config, condition, predictor, out = _prepare(protocol_path, robot, feed, out, condition, "session")
     geometry = HeadGeometry.from_scene(Scene([]))
     clock = SessionClock()
     recorders: list[AudioRecorder | CameraRecorder] = []
     # The stream and the devices open before anything is written or moved: one that does not is refused.
-    with TrackSource(tracks, stdin=stdin) as source:
+    with feed.open(config, robot, stdin) as source:
         try:
             if audio is not None:
                 recorders.append(AudioRecorder(audio, out, clock))
@@ -197,7 +245,10 @@ def session(
                     recorder.close()
                 except StudyError as error:
                     failed.append(error)
-            info = {"robot": robot, "tracks": tracks, "condition": condition, "audio": audio, "camera": camera}
+            info = {"robot": robot, "tracks": feed.tracks, "perception": feed.perception}
+            info |= {"perception_audio": feed.audio, "condition": condition, "audio": audio, "camera": camera}
+            if (out / PERCEPTS_JSONL).is_file():
+                info["percepts"] = PERCEPTS_JSONL  # the decision log's percepts, hashed with the other files
             ended = f"stopped: {failed[0]}" if failed and ended == "the track stream ended" else ended
             write_session_files(out, clock, marker, {**info, "ended": ended})
             if failed:

@@ -22,7 +22,7 @@ from study.perception.actions import ActionDetector, Percept, TrackedArea
 from study.perception.bodies import BodyFrame, sensor_to_robot
 from study.perception.config import PerceptionConfig
 from study.perception.joints import JOINT_SETS
-from study.perception.sound import MIC_ARRAYS, SoundLocalizer, TalkerTracker
+from study.perception.sound import MIC_ARRAYS, ArrayAudio, RecordedArray, SoundLocalizer, TalkerTracker
 
 
 @dataclass
@@ -46,12 +46,15 @@ class PerceivedFrame:
         people = [p.track_record() for p in self.percepts]
         return json.dumps({"t": round(self.t, 4), "people": people}, separators=(",", ":"))
 
-    def evidence_line(self) -> str:
-        """The frame with every percept's evidence and the sound's direction (a decision log's line)."""
+    def evidence(self) -> dict[str, object]:
+        """The frame's time, the sound's direction and every percept with its evidence."""
         people = [p.evidence() for p in self.percepts]
         direction = None if self.direction_deg is None else round(self.direction_deg, 1)
-        record = {"t": round(self.t, 4), "direction_deg": direction, "people": people}
-        return json.dumps(record, separators=(",", ":"))
+        return {"t": round(self.t, 4), "direction_deg": direction, "people": people}
+
+    def evidence_line(self) -> str:
+        """:meth:`evidence` as one JSON line (``study robot perceive --evidence``)."""
+        return json.dumps(self.evidence(), separators=(",", ":"))
 
 
 class Perception:
@@ -60,12 +63,15 @@ class Perception:
     Parameters
     ----------
     config : PerceptionConfig
-    audio : tuple of (int, ndarray), optional
-        A recording's rate and samples (samples, microphones), its time 0 the bodies stream's.
+    audio : tuple of (int, ndarray), or ArrayAudio, optional
+        A recording's rate and samples (samples, microphones), its time 0 the bodies stream's; or
+        where each frame's window comes from (:class:`~study.perception.sound.LiveArray`, a live array).
     """
 
-    def __init__(self, config: PerceptionConfig, audio: tuple[int, np.ndarray] | None = None) -> None:
+    def __init__(self, config: PerceptionConfig, audio: tuple[int, np.ndarray] | ArrayAudio | None = None) -> None:
         self.config = config
+        if isinstance(audio, tuple):
+            audio = RecordedArray(*audio)
         self.joint_set = JOINT_SETS[config.sensor]
         self.rotation, self.translation = sensor_to_robot(config.pose, self.joint_set)
         self.detector = ActionDetector(self.joint_set, config.actions, TrackedArea(self.joint_set, config.pose))
@@ -75,7 +81,7 @@ class Perception:
         sound = config.sound
         self.array = MIC_ARRAYS[sound.array]
         self.talkers = TalkerTracker(sound)
-        self.localizer = SoundLocalizer(self.array, sound, audio[0]) if audio is not None else None
+        self.localizer = SoundLocalizer(self.array, sound, audio.rate_hz) if audio is not None else None
         mount = Rotation.from_euler(
             "ZYX", [sound.pose.yaw_deg, sound.pose.pitch_deg, sound.pose.roll_deg], degrees=True
         )
@@ -101,13 +107,8 @@ class Perception:
     def _direction(self, t: float) -> float | None:
         if self.localizer is None or self.audio is None:
             return None
-        rate, samples = self.audio
-        stop = int(round(t * rate))
-        start = stop - int(round(self.config.sound.window_s * rate))
-        if start < 0 or stop > len(samples):
-            return None
-        window = samples[start:stop]
-        if not self.localizer.is_speech(window):
+        window = self.audio.window(t, self.config.sound.window_s)
+        if window is None or not self.localizer.is_speech(window):
             return None
         return self.localizer.direction_deg(window)
 

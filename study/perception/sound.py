@@ -8,9 +8,11 @@ nearest the direction, with hysteresis (on after a few frames of speech, off aft
 
 from __future__ import annotations
 
+import threading
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -85,6 +87,113 @@ def record_device(array: MicArray, seconds: float, rate_hz: int, device: int | s
     samples = sounddevice.rec(int(seconds * rate_hz), samplerate=rate_hz, channels=channels, device=device)
     sounddevice.wait()
     return np.asarray(samples, dtype=np.float64)
+
+
+class ArrayAudio(Protocol):
+    """Where a frame's sound comes from: a recording (:class:`RecordedArray`) or a live array (:class:`LiveArray`)."""
+
+    rate_hz: int
+
+    def window(self, t_s: float, length_s: float) -> np.ndarray | None:
+        """The ``length_s`` of samples ending at the frame of time ``t_s``, shape (samples, microphones).
+
+        None where there is no full window (before the recording's start or past its end).
+        """
+        ...
+
+
+class RecordedArray:
+    """A recording's samples, a frame's window cut at the frame's time (time 0 the bodies stream's).
+
+    Examples
+    --------
+    >>> audio = RecordedArray(1000, np.arange(3000.0).reshape(-1, 1))
+    >>> audio.window(1.0, 0.25)[[0, -1], 0].tolist()
+    [750.0, 999.0]
+    >>> audio.window(0.1, 0.25) is None  # the window would start before the recording
+    True
+    """
+
+    def __init__(self, rate_hz: int, samples: np.ndarray) -> None:
+        self.rate_hz, self.samples = rate_hz, samples
+
+    def window(self, t_s: float, length_s: float) -> np.ndarray | None:
+        stop = int(round(t_s * self.rate_hz))
+        start = stop - int(round(length_s * self.rate_hz))
+        if start < 0 or stop > len(self.samples):
+            return None
+        return self.samples[start:stop]
+
+
+class LiveArray:
+    """A live microphone array through ``sounddevice.InputStream``: the newest samples, a frame's window from them.
+
+    Parameters
+    ----------
+    device : int or str
+        The sounddevice input (an index or a name).
+    array : MicArray
+        Its geometry: the stream opens with one channel per microphone.
+    rate_hz : int
+        The sample rate asked of the device (``perception.sound.sample_rate_hz``).
+    keep_s : float
+        How much of the newest sound is kept (at least a frame's window).
+
+    Raises
+    ------
+    DataError
+        ``--audio <device>: ...``: no such input, or it cannot record the array's channels at the rate.
+
+    Notes
+    -----
+    A live frame is perceived as it arrives, so its window is the newest ``length_s`` of sound
+    whatever the frame's time stamp (the sensor's clock is not the sound card's).
+    """
+
+    def __init__(self, device: int | str, array: MicArray, rate_hz: int, keep_s: float = 2.0) -> None:
+        try:
+            import sounddevice
+        except OSError as error:  # the wheel is there, PortAudio is not (scripts/setup.sh installs libportaudio2)
+            raise DataError(f"--audio {device}: sounddevice cannot load PortAudio ({error})") from None
+
+        self.rate_hz = rate_hz
+        channels = len(array.positions_m)
+        self._buffer = np.zeros((int(keep_s * rate_hz), channels))
+        self._filled = 0
+        self._lock = threading.Lock()
+        try:
+            self._stream = sounddevice.InputStream(
+                device=device, channels=channels, samplerate=rate_hz, dtype="float32", callback=self._callback
+            )
+        except (sounddevice.PortAudioError, ValueError) as error:
+            what = " ".join(str(error).split())
+            raise DataError(
+                f"--audio {device}: cannot record {channels} channels at {rate_hz} Hz from it ({what})"
+            ) from None
+
+    def _callback(self, indata: np.ndarray, frames: int, time_info: object, status: object) -> None:
+        """sounddevice's callback thread: the block goes to the end of the buffer."""
+        block = np.asarray(indata, dtype=float)[-len(self._buffer) :]
+        with self._lock:
+            self._buffer = np.roll(self._buffer, -len(block), axis=0)
+            self._buffer[-len(block) :] = block
+            self._filled = min(self._filled + len(block), len(self._buffer))
+
+    def start(self) -> None:
+        """Start recording."""
+        self._stream.start()
+
+    def window(self, t_s: float, length_s: float) -> np.ndarray | None:
+        n = int(round(length_s * self.rate_hz))
+        with self._lock:
+            if self._filled < n:
+                return None
+            return self._buffer[-n:].copy()
+
+    def close(self) -> None:
+        """Stop and close the stream."""
+        self._stream.stop()
+        self._stream.close()
 
 
 class SoundLocalizer:
@@ -235,4 +344,14 @@ class TalkerTracker:
         return set(self._talking)
 
 
-__all__ = ["MIC_ARRAYS", "MicArray", "SoundLocalizer", "TalkerTracker", "read_wav", "record_device"]
+__all__ = [
+    "MIC_ARRAYS",
+    "ArrayAudio",
+    "LiveArray",
+    "MicArray",
+    "RecordedArray",
+    "SoundLocalizer",
+    "TalkerTracker",
+    "read_wav",
+    "record_device",
+]

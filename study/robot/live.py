@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import csv
 import gc
+import json
 import logging
 import math
 import time
@@ -22,7 +23,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol, TextIO
 
 import numpy as np
 
@@ -34,8 +35,11 @@ from study.robot.controller import AHEAD, HeadGeometry, HeadTracker, TargetSelec
 from study.robot.gaze import Predictor, people_in_slots
 from study.robot.scenario import spot
 from study.robot.scene import HeadLimits, Scene
-from study.robot.tracks import SlotTracker, TrackedPerson, TrackFrame, TrackSource
+from study.robot.tracks import FrameSource, SlotTracker, TrackedPerson, TrackFrame
 from study.robot.video import render_video
+
+if TYPE_CHECKING:
+    from study.perception.chain import PerceivedFrame
 
 log = logging.getLogger("study")
 
@@ -65,6 +69,13 @@ and how many older ones were dropped (and the oldest's age), each slot's feature
 after hysteresis (the tracker's id, or ``ahead``) and their slot, the head angles sent and the
 ``setAngles`` speed fraction, the head angles measured after the command and their distance from
 the previous command, and the latency from the tick to the command sent."""
+
+PERCEPTS_JSONL = "percepts.jsonl"
+"""Beside the decision log when the loop's frames are perceived (``--perception``): one JSON line per
+logged frame, ``{"frame": n, "t": ..., "direction_deg": ..., "people": [...], "perception_ms": ...}``,
+on the log's frame numbers: each person's track record with the evidence it was detected from
+(:meth:`study.perception.chain.PerceivedFrame.evidence`; ``t`` the sensor frame's time) and the
+perception's cost for that frame."""
 
 HEAD_HEIGHT_M = NECK_HEIGHT_M + HEAD_CENTER_M
 """A tracked person's head is assumed at a standing adult's height (the simulated people's)."""
@@ -253,6 +264,7 @@ class LiveSummary:
     age_ms: np.ndarray = field(default_factory=lambda: np.zeros(0))
     tracking_errors: int = 0
     safe_pose: int = 0
+    percepts_path: Path | None = None
 
     def line(self) -> str:
         """One line: frames, rate, latency (p50, p99 and the worst), stale frames dropped, switches, files."""
@@ -260,7 +272,8 @@ class LiveSummary:
         p50, p99 = np.percentile(latency, [50, 99])
         age = self.age_ms.max() if self.age_ms.size else math.nan
         rate = self.frames / self.seconds if self.seconds > 0 else 0.0
-        where = f"log {self.log_path}" + (f", video {self.video_path}" if self.video_path else "")
+        where = f"log {self.log_path}" + (f", percepts {self.percepts_path}" if self.percepts_path else "")
+        where += f", video {self.video_path}" if self.video_path else ""
         faults = f", {self.tracking_errors} tracking errors" if self.tracking_errors else ""
         faults += f", {self.safe_pose} stalls to the safe pose" if self.safe_pose else ""
         return (
@@ -310,7 +323,7 @@ class _Watchdog:
 
 def run_loop(
     loop: GazeLoop,
-    tracks: TrackSource,
+    tracks: FrameSource,
     head: Head,
     log_path: Path,
     realtime: bool = True,
@@ -323,10 +336,12 @@ def run_loop(
     Parameters
     ----------
     loop : GazeLoop
-    tracks : TrackSource
+    tracks : FrameSource
+        A person-track stream, or a perception source (:mod:`study.robot.perceived`).
     head : Head
     log_path : Path
-        The decision log (CSV, written row by row: an interrupted session keeps its rows).
+        The decision log (CSV, written row by row: an interrupted session keeps its rows). When
+        the frames are perceived, :data:`PERCEPTS_JSONL` beside it gets each logged frame's percepts.
     realtime : bool
         Keep the frame rate (sleep to each frame's slot); False runs a recording as fast as it
         can, on its own clock (a live stream is always read in real time).
@@ -372,10 +387,12 @@ def run_loop(
     previous = None
     commanded_before: np.ndarray | None = None
     safe_rad = np.radians(np.asarray(live.safe_pose_deg, dtype=float))
-    realtime = realtime or tracks.live  # a live stream comes at its own pace: the loop waits for it, never spins
+    # A live stream (an adapter is one) comes at its own pace: the loop waits for it, never spins.
+    realtime = realtime or getattr(tracks, "live", True)
     virtual = not realtime
     log_path.parent.mkdir(parents=True, exist_ok=True)
-    with log_path.open("w", newline="", encoding="utf-8") as stream, _gc_frozen():
+    percepts = _PerceptsLog(log_path.with_name(PERCEPTS_JSONL))
+    with log_path.open("w", newline="", encoding="utf-8") as stream, percepts, _gc_frozen():
         writer = csv.writer(stream)
         writer.writerow(header)
         # The clocks start after the collection (tens of ms), or a recording's first frames would be stale.
@@ -420,6 +437,8 @@ def run_loop(
                 row += [f"{v:.4f}" for v in np.degrees(measured)]
                 row += [f"{error:.4f}", f"{latency:.3f}"]
                 writer.writerow(row)
+                if tracks.perceived is not None:
+                    percepts.write(frame_number, tracks.perceived)
                 if record:
                     recorded.append(RecordedFrame(now - start, decision.slots, measured, decision.looked_slot))
                 frame_number += 1
@@ -451,6 +470,7 @@ def run_loop(
     summary = LiveSummary(frame_number, seconds, np.array(latencies), late, switches, log_path, recorded=recorded)
     summary.dropped, summary.age_ms, summary.tracking_errors = dropped, np.array(ages), errors
     summary.safe_pose = watchdog.stalls
+    summary.percepts_path = percepts.path if percepts.opened else None
     if errors:
         log.warning(
             "robot: %d frames with the measured head more than %g deg from the command",
@@ -458,6 +478,29 @@ def run_loop(
             live.max_tracking_error_deg,
         )
     return summary
+
+
+class _PerceptsLog:
+    """:data:`PERCEPTS_JSONL`, opened at the first perceived frame (a track stream has none), line by line."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.opened = False
+        self._stream: TextIO | None = None
+
+    def write(self, frame_number: int, perceived: PerceivedFrame) -> None:
+        if self._stream is None:
+            self._stream = self.path.open("w", encoding="utf-8")
+            self.opened = True
+        record = {"frame": frame_number, **perceived.evidence(), "perception_ms": round(perceived.cost_s * 1000, 3)}
+        self._stream.write(json.dumps(record, separators=(",", ":")) + "\n")
+
+    def __enter__(self) -> _PerceptsLog:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._stream is not None:
+            self._stream.close()
 
 
 @contextmanager
@@ -545,4 +588,13 @@ def render_session(path: Path, summary: LiveSummary, loop: GazeLoop, config: Rob
     return render_video(path, scene, poses, head, looked, track.time_s, video_config, labels=labels)
 
 
-__all__ = ["LOG_COLUMNS", "Decision", "GazeLoop", "LiveSummary", "SimHead", "render_session", "run_loop"]
+__all__ = [
+    "LOG_COLUMNS",
+    "PERCEPTS_JSONL",
+    "Decision",
+    "GazeLoop",
+    "LiveSummary",
+    "SimHead",
+    "render_session",
+    "run_loop",
+]

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Annotated, Any, Protocol, TextIO
+from typing import TYPE_CHECKING, Annotated, Any, Protocol, Self, TextIO
 
 import numpy as np
 from pydantic import Field, field_validator, model_validator
@@ -198,12 +198,18 @@ class FrameSource(Protocol):
     the newest frame at each tick, :meth:`close` (or leave the ``with`` block) at the end.
     """
 
-    source: str
-    """The stream's name in messages (a path, ``<stdin>``, an address)."""
-    line: int
-    """Lines (or messages) read so far: a bad one's number."""
     perceived: PerceivedFrame | None
     """The percepts behind the frame the last poll gave (None: a plain track stream)."""
+
+    @property
+    def source(self) -> str:
+        """The stream's name in messages (a path, ``<stdin>``, an address)."""
+        ...
+
+    @property
+    def line(self) -> int:
+        """Lines (or messages) read so far: a bad one's number."""
+        ...
 
     def start(self, start_s: float, period_s: float, clock: Callable[[], float] = ...) -> None: ...
 
@@ -211,7 +217,7 @@ class FrameSource(Protocol):
 
     def close(self) -> None: ...
 
-    def __enter__(self) -> FrameSource: ...
+    def __enter__(self) -> Self: ...
 
     def __exit__(self, *exc: object) -> None: ...
 

@@ -81,3 +81,13 @@ def stage_context(tmp_path: Path):
         return StageContext("robot", seed, {"train": train}, output, Progress(quiet=True), "test")
 
     return make
+
+
+@pytest.fixture
+def nao():
+    """A stand-in Nao: NAOqi's services over LibQi on 127.0.0.1 (tests/robot/_robot_qi.py), closed after the test."""
+    from _robot_qi import FakeNao
+
+    robot = FakeNao()
+    yield robot
+    robot.close()
