@@ -37,10 +37,22 @@ models:
 
 robot:
   duration_s: 10
-  # The predictors read what the perception chain computes from simulated sensors (a Kinect v2
-  # behind the robot, a ReSpeaker array on its head), not the scenario's true features; the
-  # report's robot section shows perceived against true. It adds about 2 s to the robot stage.
-  perception: {source: simulated}
+  perception:
+    # The predictors read what the perception chain computes from simulated sensors, not the
+    # scenario's true features; the report's robot section shows perceived against true. It adds
+    # about 2 s to the robot stage.
+    source: simulated
+    # The paper's Kinect 2 ("the position, sound direction, and actions of individuals in front of
+    # the robot", section 3.2.3), 1.2 m behind the robot and 1 m up so that its 70-deg view covers
+    # the layouts' people at +-60 deg, and a ReSpeaker 4-mic array on the robot's head (the
+    # benchmark's set-up, benchmarks/perception.py; protocols/paper.yaml hears with the Kinect's
+    # own array). `study robot live --perception` and `study robot perceive` read the same keys.
+    sensors:
+      sensor: kinect_v2
+      pose: {position_m: [-1.2, 0.0, 1.0]}
+      sound:
+        array: respeaker_4mic
+        pose: {position_m: [0.0, 0.0, 0.5]}
 
 survey:
   respondents: {experts: 4, novices: 8}

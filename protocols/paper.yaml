@@ -56,6 +56,21 @@ models:
 
 robot:
   duration_s: 120                   # two comparable 2-minute videos
+  perception:
+    # The paper's sensor: "we incorporated the Kinect 2 sensor" for "the position, sound direction, and
+    # actions of individuals in front of the robot", its actions found "by leveraging specific thresholds
+    # and utilizing kinematics energy" and the sound's direction from "Kinect 2's high-quality microphone
+    # arrays" (section 3.2.3; section 4.4 and Figure 8 show the Kinect beside the Nao). The paper does not
+    # say where the Kinect stood: 1.2 m behind the robot and 1 m up, its 70-deg view covers the layouts'
+    # people at +-60 deg (one on the robot's head would see +-35 deg only; docs/perception.md). The
+    # thresholds are study's defaults, each with its reason (study/perception/config.py): the paper gives
+    # none. `study robot live --perception` and `study robot perceive` read these keys.
+    sensors:
+      sensor: kinect_v2             # 25 joints, 0.5-4.5 m, 70 x 60 deg
+      pose: {position_m: [-1.2, 0.0, 1.0]}
+      sound:
+        array: kinect_v2            # the Kinect's own 4 microphones, on its bar
+        pose: {position_m: [-1.2, 0.0, 1.0]}
 
 survey:
   questionnaire: ../questionnaires/nao_gaze_evaluation.yaml

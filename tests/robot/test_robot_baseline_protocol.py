@@ -30,6 +30,9 @@ def test_the_baseline_protocol_is_the_paper_plus_a_third_blinded_condition():
     for section in ("experiments", "models"):
         assert getattr(baseline, section) == getattr(paper, section), section
     assert baseline.robot.duration_s == paper.robot.duration_s == 120
+    assert baseline.robot.perception == paper.robot.perception
+    # The paper's Kinect 2 and its own microphone array (section 3.2.3).
+    assert paper.robot.perception.sensors.sensor == paper.robot.perception.sensors.sound.array == "kinect_v2"
     assert baseline.survey.respondents == paper.survey.respondents
     # 36 respondents over the 6 orders of the Williams design for 3: each order 2 experts and 4 novices.
     assert len(williams_design(3)) == 6
