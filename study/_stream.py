@@ -16,9 +16,9 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Generic, Protocol, TextIO, TypeVar
+from typing import Annotated, Any, Generic, Protocol, TextIO, TypeVar
 
-from pydantic import BaseModel, ValidationError
+from pydantic import BaseModel, BeforeValidator, ValidationError
 
 from study._address import Address, parse_address
 from study.errors import DataError
@@ -33,6 +33,15 @@ class StreamFrame(Protocol):
     @property
     def end(self) -> bool: ...
 
+
+def _integer_as_text(value: Any) -> Any:
+    if isinstance(value, int) and not isinstance(value, bool):
+        return str(value)
+    return value
+
+
+TrackerId = Annotated[str, BeforeValidator(_integer_as_text)]
+"""A tracker's id for a person or body in a stream's line: a string, or an integer read as its digits."""
 
 Model = TypeVar("Model", bound=BaseModel)
 Frame = TypeVar("Frame", bound=StreamFrame)
@@ -307,4 +316,4 @@ class LineStream(Generic[Frame]):
             self._file.close()
 
 
-__all__ = ["LineStream", "StreamFrame", "bind_udp", "parse_json_record", "udp_address"]
+__all__ = ["LineStream", "StreamFrame", "TrackerId", "bind_udp", "parse_json_record", "udp_address"]

@@ -72,11 +72,14 @@ class Feed:
         (:func:`study.robot.perceived.open_perception`), perceived with ``robot.perception.sensors``.
     audio : str, optional
         The bodies stream's microphone array: a multichannel WAV file or a sounddevice input.
+    stdin : text stream, optional
+        Standard input, for ``-`` (a test may pass another stream).
     """
 
     tracks: str | None = None
     perception: str | None = None
     audio: str | None = None
+    stdin: TextIO | None = None
 
     def check(self) -> None:
         """Refuse a feed that names neither or both sources, or a bad UDP address, before anything loads."""
@@ -95,12 +98,12 @@ class Feed:
         """The source as the user gave it."""
         return self.tracks if self.tracks is not None else str(self.perception)
 
-    def open(self, config: RobotConfig, robot: str, stdin: TextIO | None) -> FrameSource:
+    def open(self, config: RobotConfig, robot: str) -> FrameSource:
         """The frame source: the track stream, or the perception source with the protocol's sensors."""
         if self.tracks is not None:
-            return TrackSource(self.tracks, stdin=stdin)
+            return TrackSource(self.tracks, stdin=self.stdin)
         assert self.perception is not None
-        return open_perception(self.perception, config.perception.sensors, robot, self.audio, stdin)
+        return open_perception(self.perception, config.perception.sensors, robot, self.audio, self.stdin)
 
 
 def live(
@@ -109,7 +112,6 @@ def live(
     feed: Feed,
     out: Path | None = None,
     condition: str | None = None,
-    stdin: TextIO | None = None,
     realtime: bool = True,
 ) -> str:
     """Run the live gaze loop until its frames end; one summary line.
@@ -127,15 +129,13 @@ def live(
         The session folder (default ``<run folder>/live/<UTC time>-<condition>``).
     condition : {"screen", "vr"}, optional
         Which exported predictor (default: the first there is, screen before vr).
-    stdin : text stream, optional
-        Standard input for ``--tracks -`` or ``--perception -``.
     realtime : bool
         Keep the predictor's frame rate (False: as fast as possible, for ``sim`` checks).
     """
     config, condition, predictor, out = _prepare(protocol_path, robot, feed, out, condition, "live")
     geometry = HeadGeometry.from_scene(Scene([]))
     # The stream is opened before the robot is touched: a bad --tracks or --perception moves nothing.
-    with feed.open(config, robot, stdin) as source:
+    with feed.open(config, robot) as source:
         loop = GazeLoop(predictor, condition, config.perception, config.controller, geometry)
         out.mkdir(parents=True, exist_ok=True)
         if robot == "sim":
@@ -188,7 +188,6 @@ def session(
     audio: str | None = None,
     camera: str | None = None,
     condition: str | None = None,
-    stdin: TextIO | None = None,
 ) -> str:
     """Run the live loop on a Nao and record it on one clock: the log, audio, camera, the start marker.
 
@@ -206,7 +205,7 @@ def session(
     clock = SessionClock()
     recorders: list[AudioRecorder | CameraRecorder] = []
     # The stream and the devices open before anything is written or moved: one that does not is refused.
-    with feed.open(config, robot, stdin) as source:
+    with feed.open(config, robot) as source:
         try:
             if audio is not None:
                 recorders.append(AudioRecorder(audio, out, clock))

@@ -15,14 +15,14 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Annotated, Any, TextIO
+from typing import Annotated, TextIO
 
 import numpy as np
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, model_validator
 from scipy.spatial.transform import Rotation
 
 from study._config import StrictModel, refuse_repeated
-from study._stream import bind_udp, parse_json_record
+from study._stream import TrackerId, bind_udp, parse_json_record
 from study.errors import DataError
 from study.perception.config import SensorPose
 from study.perception.joints import JointSet
@@ -33,15 +33,8 @@ Point = tuple[float, float, float]
 class Body(StrictModel):
     """One tracked body in one sensor frame."""
 
-    id: str = Field(description="The tracker's body id, kept while the body is tracked (a string or integer).")
+    id: TrackerId = Field(description="The tracker's body id, kept while the body is tracked (a string or integer).")
     joints: list[Point | None] = Field(description="Every joint of the sensor's set, metres in its axes; null: lost.")
-
-    @field_validator("id", mode="before")
-    @classmethod
-    def _id_text(cls, value: Any) -> Any:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return str(value)
-        return value
 
 
 class BodyFrame(StrictModel):

@@ -99,20 +99,20 @@ def check_rates(
     speed_ratio = rates.speed_rad_s / limits.max_velocity_rad_s
     acceleration_ratio = rates.acceleration_rad_s2 / max_acceleration_rad_s2
     hint = f"(--slow-to-limits plays it {slowdown(rates, limits, max_acceleration_rad_s2):.2f} times slower)"
-    if speed_ratio.size and speed_ratio.max() > 1.0:
-        key, joint = np.unravel_index(int(np.argmax(speed_ratio)), speed_ratio.shape)
-        raise DataError(
-            f"{source}: {HEAD_JOINTS[joint]} would turn at {rates.speed_rad_s[key, joint]:.1f} rad/s at key {key} "
-            f"({times[key]:.3f} s), {speed_ratio[key, joint]:.1f} times the Nao's top speed of "
-            f"{limits.max_velocity_rad_s[joint]:.2f} rad/s; refused before any motion {hint}"
-        )
-    if acceleration_ratio.size and acceleration_ratio.max() > 1.0:
-        key, joint = np.unravel_index(int(np.argmax(acceleration_ratio)), acceleration_ratio.shape)
-        raise DataError(
-            f"{source}: {HEAD_JOINTS[joint]} would accelerate at {rates.acceleration_rad_s2[key, joint]:.1f} "
-            f"rad/s^2 at key {key} ({times[key]:.3f} s), {acceleration_ratio[key, joint]:.1f} times the bound of "
-            f"{max_acceleration_rad_s2:g} rad/s^2; refused before any motion {hint}"
-        )
+    top_speed = [f"the Nao's top speed of {v:.2f} rad/s" for v in limits.max_velocity_rad_s]
+    bound = [f"the bound of {max_acceleration_rad_s2:g} rad/s^2"] * len(HEAD_JOINTS)
+    # Speed first, then acceleration: each refused at its worst key and joint.
+    bounds = (
+        (speed_ratio, rates.speed_rad_s, "turn", "rad/s", top_speed),
+        (acceleration_ratio, rates.acceleration_rad_s2, "accelerate", "rad/s^2", bound),
+    )
+    for ratio, value, verb, unit, beyond in bounds:
+        if ratio.size and ratio.max() > 1.0:
+            key, joint = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+            raise DataError(
+                f"{source}: {HEAD_JOINTS[joint]} would {verb} at {value[key, joint]:.1f} {unit} at key {key} "
+                f"({times[key]:.3f} s), {ratio[key, joint]:.1f} times {beyond[joint]}; refused before any motion {hint}"
+            )
 
 
 def limit_trajectory(

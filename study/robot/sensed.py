@@ -41,16 +41,11 @@ def sensed_features(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The layout's feature matrices that the perception chain computes from simulated sensors.
 
-    Parameters
-    ----------
-    track : PeopleTrack
-        The scenario at the predictor's step times.
-    experiment : {"screen", "vr"}
-    config : PerceptionConfig
-        ``robot.perception``: its ``sensors`` are simulated and perceived; its layout, range and
-        angle limits place the perceived people in slots.
-    rng : numpy.random.Generator
-        Drives the simulated sensors (joint jitter, drops, the room's noise).
+    The arguments are those of the oracle, :func:`study.robot.perception.perceive`: ``track``
+    the scenario at the predictor's step times, ``experiment`` the layout, ``config``
+    (``robot.perception``) whose ``sensors`` are simulated and perceived and whose layout, range
+    and angle limits place the perceived people in slots; ``rng`` drives the simulated sensors
+    (joint jitter, drops, the room's noise).
 
     Returns
     -------

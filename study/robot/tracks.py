@@ -20,13 +20,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Annotated, Any, Protocol, Self, TextIO
+from typing import TYPE_CHECKING, Annotated, Protocol, Self, TextIO
 
 import numpy as np
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, model_validator
 
 from study._config import StrictModel, refuse_repeated
-from study._stream import LineStream, parse_json_record
+from study._stream import LineStream, TrackerId, parse_json_record
 from study.robot.perception import LAYOUT_FEATURES, assign_slots, fill_slots
 
 if TYPE_CHECKING:
@@ -42,7 +42,9 @@ CHARACTERISTIC_CODES = range(1, 9)
 class TrackedPerson(StrictModel):
     """One person the robot's tracker sees in one frame."""
 
-    id: str = Field(description="The tracker's id for the person, kept while they are tracked (a string or integer).")
+    id: TrackerId = Field(
+        description="The tracker's id for the person, kept while they are tracked (a string or integer)."
+    )
     angle_deg: Annotated[float, Field(ge=-180, le=180)] = Field(
         description="Angle from the robot's torso, degrees, positive to the robot's left."
     )
@@ -62,13 +64,6 @@ class TrackedPerson(StrictModel):
     pointed_at_by: Annotated[int, Field(ge=0, le=10)] = Field(
         default=0, description="VR layout: how many people point at this person."
     )
-
-    @field_validator("id", mode="before")
-    @classmethod
-    def _id_text(cls, value: Any) -> Any:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return str(value)
-        return value
 
     def vr_characteristic(self) -> int:
         """The VR characteristic, given or derived."""
@@ -143,20 +138,11 @@ class Poll:
 class TrackSource(LineStream[TrackFrame]):
     """Frames from a file, standard input or UDP; the loop takes the newest at each tick (:meth:`poll`).
 
-    Parameters
-    ----------
-    source : str
-        A file path (a recording; a named pipe is read as a live stream), ``-`` for standard
-        input, or ``udp://HOST:PORT``.
-    stdin : text stream, optional
-        Standard input (a test may pass another stream).
-
-    Notes
-    -----
-    How a recording is replayed on its own clock and a live stream read as it comes:
-    :class:`study._stream.LineStream`. :meth:`poll` gives the newest frame that arrived since
-    the previous poll and counts the older ones it skipped: the loop never falls behind a
-    faster tracker. :attr:`perceived` is always None: a track stream carries no percepts.
+    ``source`` and ``stdin`` are :class:`study._stream.LineStream`'s, which also says how a
+    recording is replayed on its own clock and a live stream read as it comes. :meth:`poll`
+    gives the newest frame that arrived since the previous poll and counts the older ones it
+    skipped: the loop never falls behind a faster tracker. :attr:`perceived` is always None:
+    a track stream carries no percepts.
     """
 
     perceived: PerceivedFrame | None = None
