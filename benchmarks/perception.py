@@ -1,8 +1,8 @@
 """Perception measured against the schedule's truth (issue 25), on the demo and the paper schedules.
 
 For each experiment's schedule: the stimuli's people (``study.stimuli.scene.people_track``),
-posed, seen by the simulated sensor (``study.perception.simulate``: the protocol's
-``perception.simulation`` model, the documented range and field of view), heard by the
+posed, seen by the simulated sensor (``study.perception.simulate``: the default
+sensor model, ``robot.perception.sensors.simulation``, the documented range and field of view), heard by the
 simulated array in a reverberant room, and perceived (``study.perception.chain``). Printed:
 
 * per feature, precision, recall and F1 against the schedule's own features, over every present

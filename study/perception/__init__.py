@@ -1,10 +1,10 @@
 """Perception: what a body tracker and a microphone array report -> the person-track stream, frame by frame.
 
-A library below the robot stage (the paper's Kinect 2, section 3.3: "the position, sound
+A library below the robot stage (the paper's Kinect 2, section 3.2.3: "the position, sound
 direction, and actions of individuals in front of the robot"):
 
 * :mod:`study.perception.joints` -- the sensors' joint sets, axes and documented limits, as data,
-* :mod:`study.perception.config` -- protocol section ``perception``: calibration and thresholds,
+* :mod:`study.perception.config` -- ``robot.perception.sensors``: calibration and thresholds,
 * :mod:`study.perception.bodies` -- the bodies stream (JSON lines) and the sensor-to-robot transform,
 * :mod:`study.perception.actions` -- the action detectors on joint tracks,
 * :mod:`study.perception.sound` -- microphone arrays, direction of arrival, voice activity, the talker,

@@ -1,8 +1,8 @@
-"""Protocol section ``perception``: the sensors, their pose on the robot, and every threshold of the detectors.
+"""``robot.perception.sensors``: the sensors, their pose on the robot, and every threshold of the detectors.
 
 The paper's Kinect 2 supplied "the position, sound direction, and actions of individuals in
 front of the robot", the actions found "by leveraging specific thresholds and utilizing
-kinematics energy" (section 3.3); the paper gives no threshold values, so each default below
+kinematics energy" (section 3.2.3); the paper gives no threshold values, so each default below
 says where it comes from. Positions are in the robot's torso frame: x forward, y to the
 robot's left, z up, metres; angles in degrees, positive to the robot's left (NAOqi's
 convention, as the person-track stream's).
@@ -47,7 +47,7 @@ class SensorPose(StrictModel):
 
 
 class ActionThresholds(StrictModel):
-    """The kinematic thresholds of the action detectors (``perception.actions``)."""
+    """The kinematic thresholds of the action detectors (``robot.perception.sensors.actions``)."""
 
     wave_window_s: PositiveFloat = Field(
         default=1.0,
@@ -149,7 +149,7 @@ class ActionThresholds(StrictModel):
 
 
 class SoundConfig(StrictModel):
-    """The microphone array: direction of arrival, voice activity and the talker (``perception.sound``)."""
+    """The microphone array: direction of arrival, voice activity, the talker (``robot.perception.sensors.sound``)."""
 
     array: MicArray = Field(default="kinect_v2", description="The array's geometry (the paper's Kinect 2).")
     pose: SensorPose = Field(default_factory=SensorPose, description="Where the array sits on the robot.")
@@ -210,7 +210,7 @@ class SoundConfig(StrictModel):
 
 
 class SensorModel(StrictModel):
-    """What a simulated body tracker gets wrong (``perception.simulation``): noise, drops, id swaps.
+    """What a simulated body tracker gets wrong (``robot.perception.sensors.simulation``): noise, drops, id swaps.
 
     Range and field of view are the sensor's documented ones
     (:data:`study.perception.joints.JOINT_SETS`). The simulated tracker reports one frame per
@@ -237,7 +237,7 @@ class SensorModel(StrictModel):
 
 
 class PerceptionConfig(StrictModel):
-    """Protocol section ``perception``: the sensors, their calibration, and the detectors' thresholds."""
+    """``robot.perception.sensors``: the sensors, their calibration, and the detectors' thresholds."""
 
     sensor: Sensor = Field(default="kinect_v2", description="The body tracker (the paper's Kinect 2).")
     pose: SensorPose = Field(

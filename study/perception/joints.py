@@ -190,6 +190,6 @@ JOINT_SETS = {
         "orbbec_femto", AZURE_KINECT_JOINTS, _AZURE_ROLES, _X_RIGHT_Y_DOWN_Z_OUT, (0.5, 3.86), (75.0, 65.0)
     ),
 }
-"""Every supported body-tracking sensor by the name a protocol gives it (``perception.sensor``)."""
+"""Every supported body-tracking sensor by the name a protocol gives it (``robot.perception.sensors.sensor``)."""
 
 __all__ = ["AZURE_KINECT_JOINTS", "JOINT_SETS", "KINECT_V2_JOINTS", "ROLES", "JointSet"]

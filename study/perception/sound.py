@@ -52,7 +52,7 @@ MIC_ARRAYS = {
     # ReSpeaker 6-Mic Circular Array: a ring of radius 46.3 mm (ODAS' respeaker_6_mic_array.cfg).
     "respeaker_6mic": MicArray("respeaker_6mic", _ring(6, 0.0463), False),
 }
-"""Every supported microphone array by the name a protocol gives it (``perception.sound.array``)."""
+"""Every supported microphone array by the name a protocol gives it (``robot.perception.sensors.sound.array``)."""
 
 
 def read_wav(path: Path, array: MicArray) -> tuple[int, np.ndarray]:
@@ -135,7 +135,7 @@ class LiveArray:
     array : MicArray
         Its geometry: the stream opens with one channel per microphone.
     rate_hz : int
-        The sample rate asked of the device (``perception.sound.sample_rate_hz``).
+        The sample rate asked of the device (``robot.perception.sensors.sound.sample_rate_hz``).
     keep_s : float
         How much of the newest sound is kept (at least a frame's window).
 
