@@ -7,7 +7,10 @@ in the loop; the decision log's percepts must be what `study robot perceive` giv
 
 from __future__ import annotations
 
+import io
 import json
+import socket
+import time
 
 import numpy as np
 import pandas as pd
@@ -196,3 +199,31 @@ def test_adapters_are_imported_when_named(monkeypatch):
     monkeypatch.setitem(perceived.ADAPTERS, "ros4hri", ("study.perception.no_such_adapter", "Ros4hriPerception"))
     with pytest.raises(DataError, match=r"^--perception ros4hri: its adapter \(study\.perception\.no_such_adapter"):
         perceived.open_perception("ros4hri:ws://127.0.0.1:9", config, "sim")
+
+
+def test_live_bodies_streams_are_perceived_frame_by_frame(tmp_path, protocol):
+    """UDP and standard input: every datagram or line perceived, the newest handed on, the older dropped."""
+    lines = bodies_file(tmp_path, protocol, 3).read_text()
+    config = sensors(protocol)
+    with perceived.BodiesPerceptionSource("udp://127.0.0.1:0", config) as source:
+        source.start(time.perf_counter(), 1 / RATE_HZ)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sender:
+            for line in lines.splitlines():
+                sender.sendto(line.encode(), source.address)
+            time.sleep(0.2)
+            poll = source.poll(time.perf_counter())
+            assert poll.dropped == 2 and poll.frame.t == pytest.approx(2 / RATE_HZ) and not poll.ended
+            assert sorted(p.id for p in poll.frame.people) == ["q", "w"]
+            assert source.perceived.t == poll.frame.t and source.line == 3
+            sender.sendto(b'{"t": 1, "bodies": 3}', source.address)
+            time.sleep(0.2)
+            with pytest.raises(DataError, match=r"^udp://127\.0\.0\.1:0, line 4: bodies: Input should be a valid list"):
+                source.poll(time.perf_counter())
+    with perceived.BodiesPerceptionSource("-", config, stdin=io.StringIO(lines)) as source:
+        source.start(time.perf_counter(), 1 / RATE_HZ)
+        time.sleep(0.2)
+        poll = source.poll(time.perf_counter())
+        assert poll.dropped == 2 and poll.ended and source.source == "<stdin>"
+        # What the loop logs for that frame: the percepts with their evidence, distance read back.
+        standing = next(p for p in source.perceived.evidence()["people"] if p["id"] == "q")
+        assert standing["distance_m"] == pytest.approx(np.hypot(2.5, 0.8), abs=0.01) and not standing["waving"]
