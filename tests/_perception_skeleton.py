@@ -6,10 +6,13 @@ import json
 from pathlib import Path
 
 import numpy as np
+from scipy.io import wavfile
 
 from study.perception.bodies import robot_to_sensor
-from study.perception.config import SensorPose
+from study.perception.config import SensorModel, SensorPose, SoundConfig
 from study.perception.joints import JOINT_SETS
+from study.perception.simulate_audio import simulate_recording, voiced_signal
+from study.perception.sound import MIC_ARRAYS
 
 KINECT = JOINT_SETS["kinect_v2"]
 RATE_HZ = 30.0
@@ -104,4 +107,19 @@ def write_bodies(path: Path, pose: SensorPose, n_frames: int, rate_hz: float = R
         ]
         lines.append(json.dumps({"t": t, "bodies": record}))  # unrounded: frame k at exactly k / rate_hz
     path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def write_array_recording(path: Path, sound: SoundConfig, seconds: float, seed: int = 0) -> Path:
+    """A 16-bit WAV of ``sound``'s array (its geometry and pose) hearing 'q' talk throughout.
+
+    'q' of :func:`write_bodies`, its mouth at its head (2.5, -0.8, 1.64), in the default sensor
+    model's reverberant room with background noise, at 16 kHz.
+    """
+    rng = np.random.default_rng(seed)
+    voice = voiced_signal(seconds, 16000, 150.0, rng)
+    mouth = np.array([2.5, -0.8, 1.64])
+    array = MIC_ARRAYS[sound.array]
+    samples = simulate_recording([(mouth, voice, 0.0)], array, sound.pose, SensorModel(), 16000, seconds, rng)
+    wavfile.write(path, 16000, (samples * 32767).astype(np.int16))
     return path

@@ -7,16 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy.io import wavfile
 
 from study.cli import main
-from study.perception.config import SensorModel
-from study.perception.simulate_audio import simulate_recording, voiced_signal
-from study.perception.sound import MIC_ARRAYS
 from study.protocol import load_protocol
 from study.robot.tracks import parse_line
 
-from _perception_skeleton import write_bodies
+from _perception_skeleton import write_array_recording, write_bodies
 
 SENSORS = load_protocol(Path(__file__).resolve().parents[2] / "protocols" / "demo.yaml").robot.perception.sensors
 """The demo's sensors (robot.perception.sensors), which `study robot perceive protocols/demo.yaml` reads."""
@@ -62,15 +58,7 @@ def test_audio_names_the_talker(tmp_path, repo_root):
     # on the robot's head) hears it about 18 deg to the right.
     bodies = tmp_path / "bodies.jsonl"
     _bodies_file(bodies, n_frames=60)
-    rng = np.random.default_rng(0)
-    config = SENSORS
-    mouth = np.array([2.5, -0.8, 1.64])
-    voice = voiced_signal(2.0, 16000, 150.0, rng)
-    samples = simulate_recording(
-        [(mouth, voice, 0.0)], MIC_ARRAYS[config.sound.array], config.sound.pose, SensorModel(), 16000, 2.0, rng
-    )
-    audio = tmp_path / "array.wav"
-    wavfile.write(audio, 16000, (samples * 32767).astype(np.int16))
+    audio = write_array_recording(tmp_path / "array.wav", SENSORS.sound, 2.0)
     out = tmp_path / "tracks.jsonl"
     protocol = repo_root / "protocols" / "demo.yaml"
     assert (

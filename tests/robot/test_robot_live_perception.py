@@ -15,20 +15,17 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
-from scipy.io import wavfile
 from test_robot_faults import assert_ended_safely, make_protocol
 from test_robot_live import UNDO
 
 from study.cli import main
 from study.errors import DataError
-from study.perception.config import PerceptionConfig, SensorModel
-from study.perception.simulate_audio import simulate_recording, voiced_signal
-from study.perception.sound import MIC_ARRAYS
+from study.perception.config import PerceptionConfig
 from study.protocol import load_protocol
 from study.robot import perceived
 from study.robot.live import PERCEPTS_JSONL
 
-from _perception_skeleton import write_bodies
+from _perception_skeleton import write_array_recording, write_bodies
 
 RATE_HZ = 24.0
 """The bodies at the screen predictor's rate: `study robot perceive` then keeps every sensor frame."""
@@ -48,22 +45,7 @@ def bodies_file(tmp_path, protocol, n_frames: int):
 
 
 def array_recording(tmp_path, protocol, seconds: float):
-    """The protocol's array hearing 'q' (its head at (2.5, -0.8, 1.64)) talk throughout, in a reverberant room."""
-    config = sensors(protocol)
-    rng = np.random.default_rng(3)
-    voice = voiced_signal(seconds, 16000, 150.0, rng)
-    samples = simulate_recording(
-        [(np.array([2.5, -0.8, 1.64]), voice, 0.0)],
-        MIC_ARRAYS[config.sound.array],
-        config.sound.pose,
-        SensorModel(),
-        16000,
-        seconds,
-        rng,
-    )
-    path = tmp_path / "array.wav"
-    wavfile.write(path, 16000, (samples * 32767).astype(np.int16))
-    return path
+    return write_array_recording(tmp_path / "array.wav", sensors(protocol).sound, seconds, seed=3)
 
 
 def run(command, capsys):
