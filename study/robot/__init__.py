@@ -20,7 +20,8 @@ The stage's entry point is :func:`study.robot.stage.run` (the runner calls it); 
 * :mod:`study.robot.outputs` -- each condition's perception, trajectory and targets, and the scene's table,
 * :mod:`study.robot.awareness` -- the baseline condition: a stimulus-driven tracker modelled on ALBasicAwareness,
 * :mod:`study.robot.naoqi` -- the trajectory JSON, and a real Nao over NAOqi (pre-flight, undo, playback),
-* :mod:`study.robot.tracks` -- the person-track stream of ``study robot live``,
+* :mod:`study.robot.tracks` -- the person-track stream of ``study robot live``, and what every frame source meets,
+* :mod:`study.robot.perceived` -- the frame sources of ``study robot live --perception``: a bodies stream perceived,
 * :mod:`study.robot.live` -- the per-frame live gaze loop, on a Nao or the simulated one,
 * :mod:`study.robot.files` -- the files the stage publishes, and the survey's loader of its videos.
 """
@@ -33,8 +34,10 @@ _EXPORTS = {
     "PUBLISHES": "study.robot.files",
     "AHEAD": "study.robot.controller",
     "AwarenessConfig": "study.robot.config",
+    "BodiesPerceptionSource": "study.robot.perceived",
     "ControllerConfig": "study.robot.config",
     "FrameRenderer": "study.robot.render",
+    "FrameSource": "study.robot.tracks",
     "GazeRun": "study.robot.gaze",
     "HEAD_JOINTS": "study.robot.scene",
     "HeadGeometry": "study.robot.controller",
@@ -58,6 +61,7 @@ _EXPORTS = {
     "drive_gaze": "study.robot.gaze",
     "head_limits": "study.robot.scene",
     "load_nao": "study.robot.scene",
+    "open_perception": "study.robot.perceived",
     "perceive": "study.robot.perception",
     "pose_people": "study.people.pose",
     "read_video_info": "study._video",
