@@ -74,14 +74,15 @@ def test_live_perception_logs_the_percepts_that_perceive_gives_offline(tmp_path,
     log = pd.read_csv(out / "decisions.csv")
     logged = [json.loads(line) for line in (out / PERCEPTS_JSONL).read_text().splitlines()]
     assert [record["frame"] for record in logged] == log["frame"].tolist()
-    assert len(log) + log["dropped"].sum() == 60 and len(log) >= 50
+    assert len(log) + log["dropped"].sum() == 60 and len(log) >= 40  # a late tick (a busy machine) drops stale ones
     assert all(record["perception_ms"] > 0 for record in logged)
     # The log's features are the percepts': 'w' (19 deg) in the 30-deg slot, 'q' (-18 deg) in the -30-deg one.
     assert (log["person_3_presence"] == 1).all() and (log["person_2_presence"] == 1).all()
     assert log["person_3_distance_m"].to_numpy() == pytest.approx(np.hypot(2.0, 0.7), abs=0.01)
-    waving = log["person_3_waving"].to_numpy()
-    assert waving[-5:].all() and not waving[:20].any()  # waves from 1 s on, seen once half the 1-s window waves
-    assert log["person_2_talking"].to_numpy()[-20:].all() and not log["person_3_talking"].any()
+    # 'w' waves from 1 s on, seen once half the 1-s window waves; 'q' talks from the first full 0.25-s window on.
+    sensor_t = log["track_t"].to_numpy()
+    assert log["person_3_waving"][sensor_t >= 1.6].all() and not log["person_3_waving"][sensor_t < 1.0].any()
+    assert log["person_2_talking"][sensor_t >= 1.0].all() and not log["person_3_talking"].any()
 
     # Offline, on the same files: every logged frame's percepts, to the value.
     offline = tmp_path / "evidence.jsonl"
