@@ -156,7 +156,7 @@ class LiveArray:
         except OSError as error:  # the wheel is there, PortAudio is not (scripts/setup.sh installs libportaudio2)
             raise DataError(f"--audio {device}: sounddevice cannot load PortAudio ({error})") from None
 
-        self.rate_hz = rate_hz
+        self.rate_hz, self.device = rate_hz, device
         channels = len(array.positions_m)
         self._buffer = np.zeros((int(keep_s * rate_hz), channels))
         self._filled = 0
@@ -180,8 +180,19 @@ class LiveArray:
             self._filled = min(self._filled + len(block), len(self._buffer))
 
     def start(self) -> None:
-        """Start recording."""
-        self._stream.start()
+        """Start recording.
+
+        Raises
+        ------
+        DataError
+            ``--audio <device>: cannot start recording (...)``: the device went away since it opened.
+        """
+        import sounddevice
+
+        try:
+            self._stream.start()
+        except sounddevice.PortAudioError as error:
+            raise DataError(f"--audio {self.device}: cannot start recording ({' '.join(str(error).split())})") from None
 
     def window(self, t_s: float, length_s: float) -> np.ndarray | None:
         n = int(round(length_s * self.rate_hz))
