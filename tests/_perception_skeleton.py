@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
-import numpy as np
+import json
+from pathlib import Path
 
+import numpy as np
+from scipy.io import wavfile
+
+from study.perception.bodies import robot_to_sensor
+from study.perception.config import SensorModel, SensorPose, SoundConfig
 from study.perception.joints import JOINT_SETS
+from study.perception.simulate_audio import simulate_recording, voiced_signal
+from study.perception.sound import MIC_ARRAYS
 
 KINECT = JOINT_SETS["kinect_v2"]
 RATE_HZ = 30.0
@@ -24,6 +32,13 @@ def wave_arm(t: float) -> dict[str, tuple[float, float, float]]:
     up = np.array([0.0, np.sin(swing), np.cos(swing)])
     return {"elbow": tuple(elbow), "wrist": tuple(elbow + 0.24 * up), "hand": tuple(elbow + 0.29 * up)}
 
+
+MIDLINE_M = {"SpineBase": 0.95, "SpineMid": 1.19, "SpineShoulder": 1.38, "Neck": 1.52, "Head": 1.64}
+"""The heights of the joints on a standing adult's midline, metres."""
+
+PAIRED_M = {"Hip": (0, 0.095, 0.92), "Knee": (0, 0.095, 0.5), "Ankle": (0, 0.095, 0.1), "Foot": (0.1, 0.095, 0.04)}
+PAIRED_M["Shoulder"] = (0, 0.215, 1.38)
+"""The left joint of each pair in the person's frame (forward, left, up); the right one mirrors it."""
 
 CROSSED = {
     "l": {"elbow": (0.15, 0.2, 1.12), "wrist": (0.2, -0.12, 1.15), "hand": (0.2, -0.17, 1.16)},
@@ -53,24 +68,11 @@ def skeleton(
 
     joints = np.full((25, 3), np.nan)
     put = {name: k for k, name in enumerate(KINECT.joints)}
-    for name, local in {
-        "SpineBase": (0, 0, 0.95),
-        "SpineMid": (0, 0, 1.19),
-        "SpineShoulder": (0, 0, 1.38),
-        "Neck": (0, 0, 1.52),
-        "Head": (0, 0, 1.64),
-        "HipLeft": (0, 0.095, 0.92),
-        "HipRight": (0, -0.095, 0.92),
-        "KneeLeft": (0, 0.095, 0.5),
-        "KneeRight": (0, -0.095, 0.5),
-        "AnkleLeft": (0, 0.095, 0.1),
-        "AnkleRight": (0, -0.095, 0.1),
-        "FootLeft": (0.1, 0.095, 0.04),
-        "FootRight": (0.1, -0.095, 0.04),
-        "ShoulderLeft": (0, 0.215, 1.38),
-        "ShoulderRight": (0, -0.215, 1.38),
-    }.items():
-        joints[put[name]] = world(local)
+    for name, height in MIDLINE_M.items():
+        joints[put[name]] = world((0.0, 0.0, height))
+    for part, (forward, aside, height) in PAIRED_M.items():
+        joints[put[part + "Left"]] = world((forward, aside, height))
+        joints[put[part + "Right"]] = world((forward, -aside, height))
     for side, arm in (("Left", left or rest_arm("l")), ("Right", right or rest_arm("r"))):
         for part, local in arm.items():
             joints[put[part.capitalize() + side]] = world(local)
@@ -84,3 +86,40 @@ def skeleton(
         joints[put["HandTip" + side]] = hand + 0.7 * (hand - wrist)
         joints[put["Thumb" + side]] = hand + np.array([0.0, 0.0, 0.02])
     return joints
+
+
+def write_bodies(path: Path, pose: SensorPose, n_frames: int, rate_hz: float = RATE_HZ) -> Path:
+    """A bodies stream seen by a Kinect v2 at ``pose``.
+
+    'w' waves from 1 s on at (2.0, 0.7); 'q' stands at (2.5, -0.8) (robot frame, metres).
+    """
+    rotation, translation = robot_to_sensor(pose, KINECT)
+    lines = []
+    for k in range(n_frames):
+        t = k / rate_hz
+        bodies = {
+            "w": skeleton((2.0, 0.7), left=wave_arm(t) if t >= 1.0 else None),
+            "q": skeleton((2.5, -0.8)),
+        }
+        record = [
+            {"id": name, "joints": (joints @ rotation.T + translation).round(4).tolist()}
+            for name, joints in bodies.items()
+        ]
+        lines.append(json.dumps({"t": t, "bodies": record}))  # unrounded: frame k at exactly k / rate_hz
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def write_array_recording(path: Path, sound: SoundConfig, seconds: float, seed: int = 0) -> Path:
+    """A 16-bit WAV of ``sound``'s array (its geometry and pose) hearing 'q' talk throughout.
+
+    'q' of :func:`write_bodies`, its mouth at its head (2.5, -0.8, 1.64), in the default sensor
+    model's reverberant room with background noise, at 16 kHz.
+    """
+    rng = np.random.default_rng(seed)
+    voice = voiced_signal(seconds, 16000, 150.0, rng)
+    mouth = np.array([2.5, -0.8, 1.64])
+    array = MIC_ARRAYS[sound.array]
+    samples = simulate_recording([(mouth, voice, 0.0)], array, sound.pose, SensorModel(), 16000, seconds, rng)
+    wavfile.write(path, 16000, (samples * 32767).astype(np.int16))
+    return path

@@ -4,7 +4,7 @@ The sensor's colour camera sees the tag; OpenCV's ArUco detector finds its four 
 (sub-pixel refined) and ``cv2.solvePnP`` with ``SOLVEPNP_IPPE_SQUARE`` (the method for a square
 marker, Collins & Bartoli 2014) gives the tag's pose in the camera. With the tag's pose in the
 torso frame, that is the camera's pose in the torso frame, written as the protocol's
-:class:`~study.perception.config.SensorPose` (``perception.pose``).
+:class:`~study.perception.config.SensorPose` (``robot.perception.sensors.pose``).
 
 Frames. The camera's optical frame is OpenCV's (x right, y down, z out of the lens); a sensor
 pose is in x forward, y left, z up at the sensor. The tag's frame is OpenCV's marker frame

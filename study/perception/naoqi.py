@@ -23,7 +23,7 @@ The values, as NAOqi 2.8's documentation lays them out (doc.aldebaran.com/2-8/na
 
 :class:`NaoqiPeople` keeps the waves and the sounds as they come and turns each frame of people
 into :class:`~study.perception.actions.Percept` s: angle and floor distance from the robot-frame head
-position, waving for ``perception.naoqi.wave_hold_s`` after a ``PersonWaving`` naming the person,
+position, waving for ``robot.perception.sensors.naoqi.wave_hold_s`` after a ``PersonWaving`` naming the person,
 talking when a confident sound comes from within ``sound.max_talker_angle_deg`` of them, with the
 bodies chain's hysteresis (:class:`~study.perception.sound.TalkerTracker`). NAOqi reports no skeleton:
 pointing, crossed arms and walking stay off. The connection itself is
