@@ -18,10 +18,10 @@ ros4hri/hri_msgs:
   (``std_msgs/String``, latched): which body and voice are one person.
 
 :class:`HriPeople` keeps the latest of each and turns a frame of tracked bodies into Percepts:
-angle and floor distance of ``body_<id>`` in ``perception.ros4hri.robot_frame``, talking when the
+angle and floor distance of ``body_<id>`` in ``robot.perception.sensors.ros4hri.robot_frame``, talking when the
 body's person has a voice that is speaking (or, without persons, the speaking voice whose frame
 is nearest the body's direction, within ``sound.max_talker_angle_deg``), waving and arms crossed
-from the gestures for ``perception.ros4hri.gesture_hold_s``. The connection is
+from the gestures for ``robot.perception.sensors.ros4hri.gesture_hold_s``. The connection is
 :class:`study.robot.adapters.Ros4hriPerception`.
 """
 
