@@ -58,7 +58,9 @@ def test_ros4hri_topics_become_the_track_frames_frame_by_frame(bridge):
     with Ros4hriPerception(bridge.url, PerceptionConfig()) as adapter:
         adapter.start(100.0, 0.04, clock)
         assert adapter.source == "ros4hri"
-        bridge.subscribed(["/humans/bodies/tracked", "/humans/voices/tracked", "/humans/persons/tracked", "/tf"])
+        bridge.subscribed(
+            ["/humans/bodies/tracked", "/humans/voices/tracked", "/humans/persons/tracked", "/tf", "/tf_static"]
+        )
         # The camera 0.1 m ahead of the base and 1 m up, turned 30 deg left; b1 2 m straight out of it.
         _send(bridge, adapter, "/tf_static", {"transforms": [_tf("base_link", "camera", (0.1, 0.0, 1.0), _turn(30))]})
         _send(bridge, adapter, "/tf", {"transforms": [_tf("camera", "body_b1", (2.0, 0.0, -0.1))]})
