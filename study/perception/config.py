@@ -237,7 +237,7 @@ class SensorModel(StrictModel):
 
 
 class NaoqiSource(StrictModel):
-    """``robot.perception.sensors.naoqi``: NAOqi's own perception as the source (``study.robot.adapters.NaoqiPerception``)."""
+    """``robot.perception.sensors.naoqi``: NAOqi's own perception as the source (``NaoqiPerception``)."""
 
     period_ms: Annotated[int, Field(ge=10, le=2000)] = Field(
         default=100,
@@ -264,7 +264,7 @@ class NaoqiSource(StrictModel):
 
 
 class Ros4hriSource(StrictModel):
-    """``robot.perception.sensors.ros4hri``: ROS4HRI (REP-155) topics over rosbridge as the source (``Ros4hriPerception``)."""
+    """``robot.perception.sensors.ros4hri``: ROS4HRI (REP-155) topics over rosbridge (``Ros4hriPerception``)."""
 
     robot_frame: str = Field(
         default="base_link",
