@@ -2,8 +2,9 @@
 
 Every video of the study goes through here: the robot stage's evaluation videos
 (:mod:`study.robot.render`) and the stimuli stage's clips (:mod:`study.stimuli.render`) are
-written by :class:`VideoWriter`, each with its own options; :func:`read_video_info` and
-:func:`read_frame` read any MP4 back. Both use the ffmpeg that imageio-ffmpeg's wheel ships
+written by :class:`VideoWriter`, each with its own options; filmed sessions imported as the
+survey's videos (:mod:`study.robot.films`) by :func:`transcode`; :func:`read_video_info` and
+:func:`read_frame` read any video back. Both use the ffmpeg that imageio-ffmpeg's wheel ships
 (there is no ffprobe beside it), so nothing needs a system ffmpeg.
 
 Every file is written without metadata and with bit-exact muxing (``-map_metadata -1``,
@@ -40,6 +41,7 @@ __all__ = [
     "read_frame",
     "read_video_info",
     "top_level_boxes",
+    "transcode",
 ]
 
 Frame = npt.NDArray[np.uint8]
@@ -255,6 +257,8 @@ class VideoInfo:
     """The projection of the video's spherical metadata (``equirectangular``), None without."""
     faststart: bool
     """The index (moov) precedes the samples (mdat): players start before the whole file is read."""
+    container: str = "mp4"
+    """The container as ffmpeg names its demuxer (``mov,mp4,m4a,3gp,3g2,mj2`` for MP4 and QuickTime, ``avi``)."""
 
 
 def _ffmpeg(*args: str) -> subprocess.CompletedProcess[bytes]:
@@ -267,6 +271,7 @@ _VIDEO = re.compile(r"Stream #0:\d+.*?: Video: (\w+)(?: \(([^)]*)\))?.*?, (\w+)(
 _FPS = re.compile(r"Stream #0:\d+.*?: Video: .*?, ([\d.]+) fps")
 _AUDIO = re.compile(r"Stream #0:\d+.*?: Audio: (\w+).*?, (\d+) Hz, ([\w.()]+)")
 _DURATION = re.compile(r"Duration: (\d+):(\d+):(\d+(?:\.\d+)?)")
+_CONTAINER = re.compile(r"Input #0, ([\w,]+), from")
 _SPHERICAL = re.compile(r"[Ss]pherical(?: Mapping)?: (\w+)")
 _CHANNELS = {"mono": 1, "stereo": 2, "2.1": 3, "quad": 4, "5.0": 5, "5.1": 6, "7.1": 8}
 
@@ -299,6 +304,7 @@ def read_video_info(path: Path) -> VideoInfo:
     duration = _DURATION.search(text)
     audio = _AUDIO.search(text)
     spherical = _SPHERICAL.search(text)
+    container = _CONTAINER.search(text)
     counted = _ffmpeg("-i", str(path), "-map", "0:v:0", "-f", "null", "-").stderr.decode("utf-8", "replace")
     frames = re.findall(r"frame=\s*(\d+)", counted)
     hours, minutes, seconds = (float(g) for g in duration.groups()) if duration else (0.0, 0.0, 0.0)
@@ -316,6 +322,7 @@ def read_video_info(path: Path) -> VideoInfo:
         audio_channels=_CHANNELS.get(audio.group(3)) if audio else None,
         spherical=spherical.group(1).lower() if spherical else None,
         faststart=_moov_first(path),
+        container=container.group(1) if container else "",
     )
 
 
@@ -336,8 +343,56 @@ def read_duration_s(path: Path) -> float:
 
 
 def _moov_first(path: Path) -> bool:
-    kinds = [kind for kind, _, _ in top_level_boxes(path)]
+    try:
+        kinds = [kind for kind, _, _ in top_level_boxes(path)]
+    except DataError:  # not an MP4 (an AVI, a Matroska file): it has no moov to put first
+        return False
     return "moov" in kinds and "mdat" in kinds and kinds.index("moov") < kinds.index("mdat")
+
+
+def transcode(
+    source: Path, target: Path, *, video: bool, audio: bool, start_s: float = 0.0, length_s: float | None = None
+) -> None:
+    """Write ``source``'s first video and audio streams into the MP4 ``target``, re-encoded or copied.
+
+    Parameters
+    ----------
+    source, target : Path
+        Any file ffmpeg reads; the MP4 to write (overwritten).
+    video, audio : bool
+        Re-encode the stream (H.264 yuv420p at even sizes; AAC) or copy it as it is.
+    start_s, length_s : float
+        Keep ``length_s`` seconds from ``start_s`` (default: all); a cut re-encodes the video,
+        since a copy could start only at a key frame.
+    crf, preset : int, str
+        x264's quality and speed.
+
+    Notes
+    -----
+    As every video of the study: no metadata (a camera's title or date could name the
+    condition), bit-exact muxing and the index in front (``+faststart``).
+
+    Raises
+    ------
+    DataError
+        One line: ffmpeg's last message about the file.
+    """
+    cut = start_s > 0 or length_s is not None
+    # x264 as the robot's videos are written by default (robot.video: crf 20, veryfast).
+    codecs = ["-c:v", "libx264", "-preset", "veryfast", "-crf", "20", "-pix_fmt", "yuv420p"]
+    codecs += ["-vf", "scale=trunc(iw/2)*2:trunc(ih/2)*2"]
+    if not (video or cut):
+        codecs = ["-c:v", "copy"]
+    codecs += ["-c:a", "aac", "-flags:a", "+bitexact"] if audio or cut else ["-c:a", "copy"]
+    window = ["-ss", f"{start_s:.6f}"] if start_s > 0 else []
+    window += [] if length_s is None else ["-t", f"{length_s:.6f}"]
+    done = _ffmpeg(
+        *("-loglevel", "error", "-i", str(source), *window, "-map", "0:v:0", "-map", "0:a:0?"),
+        *(*codecs, *_BITEXACT, "-y", str(target)),
+    )
+    if done.returncode != 0:
+        message = done.stderr.decode("utf-8", "replace").strip().splitlines()
+        raise DataError(f"{source}: ffmpeg could not convert it: {message[-1] if message else 'no message'}")
 
 
 def read_frame(path: Path, frame_index: int) -> Frame:

@@ -30,7 +30,7 @@ from study.participants.config import ScreenParticipantsConfig, VRParticipantsCo
 from study.perception.config import PerceptionConfig
 from study.report.config import ReportOptions
 from study.report.deviations import load_registration
-from study.robot.config import RobotConfig
+from study.robot.config import FilmsConfig, RobotConfig
 from study.schedule.config import ScreenScheduleConfig, VRScheduleConfig
 from study.stimuli.config import ScreenStimuliConfig, VRStimuliConfig
 from study.survey.config import SurveyConfig
@@ -287,9 +287,34 @@ def check_protocol(protocol: Protocol, path: Path, lines: dict[KeyPath, int]) ->
     counts = survey.respondents.counts()
     if sum(counts.values()) == 0:
         raise ProtocolError(f"{where('survey', 'respondents')}: no respondents planned (experts and novices are 0)")
+    if protocol.robot.films is not None:
+        _check_films(protocol.robot.films, survey.conditions, where)
     plan_path = protocol.analysis.plan
     if plan_path.is_absolute():
         _check_plan(protocol, questionnaire, load_plan(plan_path), plan_path, where)
+
+
+def _check_films(films: FilmsConfig, conditions: list[str], where: Callable[..., str]) -> None:
+    """Every survey condition filmed exactly once, by a file of its own."""
+    named = ", ".join(conditions)
+    for condition, file in films.videos.items():
+        if condition not in conditions:
+            raise ProtocolError(
+                f"{where('robot', 'films', 'videos', condition)}: {condition!r} is not a condition of "
+                f"survey.conditions ({named})"
+            )
+        twin = next((c for c, f in films.videos.items() if c != condition and f == file), None)
+        if twin is not None:
+            raise ProtocolError(
+                f"{where('robot', 'films', 'videos', condition)}: the same file as condition {twin!r} ({file.name}); "
+                "each condition needs a film of its own"
+            )
+    missing = [c for c in conditions if c not in films.videos]
+    if missing:
+        raise ProtocolError(
+            f"{where('robot', 'films', 'videos')}: no film for condition {missing[0]!r}; name every condition of "
+            f"survey.conditions ({named}) once"
+        )
 
 
 def _stimulus(experiment: ScreenExperiment | VRExperiment) -> tuple[int, int, str]:

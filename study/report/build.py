@@ -33,6 +33,7 @@ from study.report.results import analysis_section
 from study.report.sections import (
     Section,
     add_clips,
+    add_films,
     add_perception,
     experiment_participants,
     manifest_rows,
@@ -184,6 +185,7 @@ def _sections(
     add_figure7(models, inputs, config, assets)
     sections.append(models)
     robot = robot_section(inputs["robot"], config, assets, summaries.get("robot", ""))
+    add_films(robot, inputs["robot"], tables)
     add_perception(robot, inputs["robot"], tables)
     sections.append(robot)
     survey = survey_section(inputs["survey"], config, tables)

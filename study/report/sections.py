@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import shutil
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -26,7 +26,7 @@ from study.participants.config import ExperimentParticipants
 from study.participants.files import load_participants, load_qc
 from study.report.config import ReportConfig
 from study.report.tables import Table, TableWriter, number, percent
-from study.robot.files import ACCURACY, BLINDING, read_accuracy, read_blinding
+from study.robot.files import ACCURACY, BLINDING, FILMS, read_accuracy, read_blinding, read_films
 from study.schedule.files import load_events, load_meta
 from study.stimuli.files import clip_path, load_clip_meta, load_speech
 from study.survey.files import load_responses
@@ -416,11 +416,10 @@ def _train_figures(train: Path, assets: Path) -> list[dict[str, str]]:
 
 def robot_section(folder: Path, config: ReportConfig, assets: Path, manifest_summary: str) -> Section:
     """The evaluation videos the respondents rated, playable in the page, in the survey's condition order."""
-    section = Section(
-        "robot",
-        "The robot's evaluation videos",
-        "simulated",
-        "Rendered with MuJoCo: a simulated Nao whose head follows each condition's gaze model.",
+    section = (
+        Section("robot", "The robot's evaluation videos", "simulated", VIDEO_ORIGINS["rendered"])
+        if config.robot.films is None
+        else Section("robot", "The robot's evaluation videos", "recorded", VIDEO_ORIGINS["filmed"])
     )
     conditions = config.survey.conditions
     videos = read_blinding(folder, conditions)
@@ -445,6 +444,37 @@ def robot_section(folder: Path, config: ReportConfig, assets: Path, manifest_sum
         + (f" Stage summary: {manifest_summary}" if manifest_summary else "")
     )
     return section
+
+
+VIDEO_ORIGINS = {
+    "rendered": "Rendered with MuJoCo: a simulated Nao whose head follows each condition's gaze model.",
+    "filmed": "Filmed sessions of the robot (robot.films), one per condition, imported and blinded as rendered "
+    "videos are.",
+}
+
+
+VIDEOS_SEEN = {
+    "rendered": "the rendered videos of a simulated Nao (MuJoCo)",
+    "filmed": "filmed sessions of the robot (robot.films), blinded as rendered videos are",
+}
+"""What the respondents saw, as the survey section says it."""
+
+
+def add_films(section: Section, folder: Path, tables: TableWriter) -> None:
+    """Where each filmed video came from and what was done to it; nothing for rendered videos (no films.json)."""
+    films = read_films(folder)
+    if films is None:
+        return
+    table = pd.DataFrame([asdict(film) for film in films]).fillna("none")
+    table["reasons"] = table["reasons"].map("; ".join)
+    section.tables.append(
+        tables.add(
+            "robot_films",
+            table,
+            f"The filmed sessions the respondents saw (from {FILMS}): each source file, its SHA-256, codec, sound "
+            "and length, and what the survey serves.",
+        )
+    )
 
 
 def add_perception(section: Section, folder: Path, tables: TableWriter) -> None:
@@ -524,6 +554,7 @@ def survey_section(folder: Path, config: ReportConfig, tables: TableWriter) -> S
             )
         )
     section.paragraphs.append(f"{len(people)} respondents gave {len(responses)} ratings.")
+    section.paragraphs.append(f"They rated {VIDEOS_SEEN['rendered' if config.robot.films is None else 'filmed']}.")
     return section
 
 

@@ -22,6 +22,7 @@ The stage's entry point is :func:`study.robot.stage.run` (the runner calls it); 
 * :mod:`study.robot.naoqi` -- the trajectory JSON, and a real Nao over NAOqi (pre-flight, undo, playback),
 * :mod:`study.robot.tracks` -- the person-track stream of ``study robot live``,
 * :mod:`study.robot.live` -- the per-frame live gaze loop, on a Nao or the simulated one,
+* :mod:`study.robot.films` -- filmed sessions as the survey's videos (``robot.films``), checked and blinded,
 * :mod:`study.robot.files` -- the files the stage publishes, and the survey's loader of its videos.
 """
 
@@ -34,6 +35,7 @@ _EXPORTS = {
     "AHEAD": "study.robot.controller",
     "AwarenessConfig": "study.robot.config",
     "ControllerConfig": "study.robot.config",
+    "FilmsConfig": "study.robot.config",
     "FrameRenderer": "study.robot.render",
     "GazeRun": "study.robot.gaze",
     "HEAD_JOINTS": "study.robot.scene",

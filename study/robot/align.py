@@ -18,7 +18,7 @@ import imageio_ffmpeg
 import numpy as np
 from scipy import signal
 
-from study._video import read_video_info
+from study._video import read_video_info, transcode
 from study.errors import DataError
 from study.robot.session import Marker, read_marker, tone
 
@@ -44,9 +44,9 @@ class Alignment:
     trimmed_from_s: float
 
 
-def _decode(path: Path, *args: str, output: bool = True) -> bytes:
+def _decode(path: Path, *args: str) -> bytes:
     command = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-nostdin", "-loglevel", "error", "-i", str(path)]
-    done = subprocess.run([*command, *args, *(["-"] if output else [])], capture_output=True, check=False)
+    done = subprocess.run([*command, *args, "-"], capture_output=True, check=False)
     if done.returncode != 0:
         raise DataError(f"{path}: ffmpeg cannot decode it: {done.stderr.decode(errors='replace').strip()[-200:]}")
     return done.stdout
@@ -78,6 +78,45 @@ def find_flash(path: Path, fps: float) -> float | None:
     return float(bright[0] / fps)
 
 
+@dataclass(frozen=True)
+class MarkerFound:
+    """Where a file's start marker is: by its tone where found, else by its flash."""
+
+    at_s: float
+    found_by: str
+    tone_at_s: float | None
+    tone_correlation: float | None
+    flash_at_s: float | None
+
+
+def find_marker(path: Path, marker: Marker) -> MarkerFound:
+    """The time of ``marker`` in the video ``path``: its tone in the audio, else its flash in the frames.
+
+    Raises
+    ------
+    DataError
+        One line: the file does not decode, or neither the tone nor the flash is in it.
+    """
+    info = read_video_info(path)
+    tone_at = correlation = None
+    if info.audio_codec is not None:
+        audio = np.frombuffer(_decode(path, "-vn", "-ac", "1", "-ar", str(RATE_HZ), "-f", "f32le"), np.float32)
+        tone_at, correlation = find_tone(audio, marker)
+        if correlation < MIN_CORRELATION:
+            tone_at = None
+    flash_at = find_flash(path, info.fps)
+    if tone_at is not None:
+        at, by = tone_at, "tone"
+    elif flash_at is not None:
+        at, by = flash_at, "flash"
+    else:
+        raise DataError(
+            f"{path}: no start marker found (no {marker.tone_hz:g} Hz tone with correlation >= "
+            f"{MIN_CORRELATION} and no white flash)"
+        )
+    return MarkerFound(at, by, tone_at, correlation, flash_at)
+
+
 def align(session: Path, external: Path, out: Path) -> Alignment:
     """Find the start marker in ``external``, write ``align.json`` and the trimmed ``aligned.mp4`` in ``out``.
 
@@ -88,33 +127,15 @@ def align(session: Path, external: Path, out: Path) -> Alignment:
         the flash is in it.
     """
     marker = read_marker(session)
-    info = read_video_info(external)
-    tone_at = correlation = None
-    if info.audio_codec is not None:
-        audio = np.frombuffer(_decode(external, "-vn", "-ac", "1", "-ar", str(RATE_HZ), "-f", "f32le"), np.float32)
-        tone_at, correlation = find_tone(audio, marker)
-        if correlation < MIN_CORRELATION:
-            tone_at = None
-    flash_at = find_flash(external, info.fps)
-    if tone_at is not None:
-        offset, found_by = tone_at - marker.start_s, "tone"
-    elif flash_at is not None:
-        offset, found_by = flash_at - marker.start_s, "flash"
-    else:
-        raise DataError(
-            f"{external}: no start marker found (no {marker.tone_hz:g} Hz tone with correlation >= "
-            f"{MIN_CORRELATION} and no white flash)"
-        )
+    found = find_marker(external, marker)
+    offset = found.at_s - marker.start_s
     out.mkdir(parents=True, exist_ok=True)
     start = max(0.0, offset)
-    alignment = Alignment(tone_at, correlation, flash_at, offset, found_by, start)
+    alignment = Alignment(found.tone_at_s, found.tone_correlation, found.flash_at_s, offset, found.found_by, start)
     # Re-encoded, not stream-copied: a copy could start only at a key frame.
-    _decode(
-        external, "-ss", f"{start:.6f}", "-c:v", "libx264", "-pix_fmt", "yuv420p", "-c:a", "aac",
-        "-movflags", "+faststart", "-y", str(out / ALIGNED_MP4), output=False,
-    )  # fmt: skip
+    transcode(external, out / ALIGNED_MP4, video=True, audio=True, start_s=start)
     (out / ALIGN_JSON).write_text(json.dumps(asdict(alignment), indent=2) + "\n")
     return alignment
 
 
-__all__ = ["ALIGNED_MP4", "ALIGN_JSON", "Alignment", "align", "find_flash", "find_tone"]
+__all__ = ["ALIGNED_MP4", "ALIGN_JSON", "Alignment", "MarkerFound", "align", "find_flash", "find_marker", "find_tone"]

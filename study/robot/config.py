@@ -20,7 +20,7 @@ from typing import Annotated, Literal, get_args
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat, field_validator, model_validator
 
-from study._config import StrictModel
+from study._config import InputFile, StrictModel
 from study._yaml import load_yaml_model
 from study.perception.config import PerceptionConfig as SensorsConfig
 from study.perception.config import SensorPose
@@ -436,6 +436,42 @@ class LiveConfig(StrictModel):
     )
 
 
+FilmedCondition = Annotated[str, Field(pattern=r"^[A-Za-z][A-Za-z0-9_-]*$")]
+"""A filmed session's condition: any name of ``survey.conditions``."""
+
+
+class FilmsConfig(StrictModel):
+    """Filmed sessions of a real robot, one per condition, shown in the survey instead of the renders.
+
+    The paper's respondents rated two filmed 2-minute videos of the real Nao (section 4.4,
+    Figure 9). Each file is checked (it decodes; its length, frame rate, size and sound),
+    copied or re-encoded to a browser-safe MP4 and blinded as the rendered videos are
+    (:mod:`study.robot.films`).
+    """
+
+    videos: dict[FilmedCondition, InputFile] = Field(
+        description="condition -> video file (any container and codec ffmpeg decodes), relative to the protocol; "
+        "every survey condition exactly once."
+    )
+    # A camera started and stopped by hand runs a second or two over or under the session.
+    duration_tolerance_s: NonNegativeFloat = Field(2.0, description="How far a length may be from robot.duration_s.")
+    # The Nao turns its head across a person in a few tenths of a second: fewer frames would not show it move.
+    min_fps: PositiveFloat = Field(15.0, description="The lowest frame rate accepted.")
+    min_height_px: Annotated[int, Field(ge=16, le=4320)] = Field(
+        240, description="The smallest frame height accepted (the rendered videos are 480 px high)."
+    )
+    audio: Literal["optional", "required"] = Field(
+        "optional",
+        description="Whether each film must have sound, which the survey plays (the people's voices); optional: "
+        "a silent film is imported and the report says it has none.",
+    )
+    trim_to_marker: bool = Field(
+        False,
+        description="Cut each film at the end of the session recorder's start marker (its tone, else its flash, "
+        "found as `study robot align` finds it) and keep robot.duration_s from there.",
+    )
+
+
 class RobotConfig(StrictModel):
     """The evaluation scenario, the perception, the gaze controller and the rendering."""
 
@@ -460,6 +496,11 @@ class RobotConfig(StrictModel):
     awareness: AwarenessConfig = Field(default_factory=AwarenessConfig)
     video: VideoConfig = Field(default_factory=VideoConfig)
     live: LiveConfig = Field(default_factory=LiveConfig)
+    films: FilmsConfig | None = Field(
+        default=None,
+        description="Filmed sessions as the survey's videos instead of rendered ones (the paper's own design); "
+        "the stage then imports them and renders nothing.",
+    )
 
     @field_validator("width_px", "height_px")
     @classmethod

@@ -4,16 +4,20 @@ The survey reads the blinded videos through :func:`read_blinding`:
 ``blinding.json`` maps each blinded file name (``videos/video_<hex>.mp4``) to
 its condition (``"screen"``, ``"vr"`` or the baseline's ``"awareness"``). Respondents only ever see 'Video 1',
 'Video 2'; the mapping stays in the run folder and in the response database.
-The stage itself writes every file through the names and path functions below.
+The stage itself writes every file through the names and path functions below. With
+``robot.films`` the videos are filmed sessions instead of renders (:mod:`study.robot.films`):
+blinded the same way, read the same way, and ``films.json`` (:func:`read_films`) says where
+each came from; the simulation's files are then not written.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any, TypeVar
 
 from study.context import Published
 from study.errors import DataError
@@ -26,17 +30,40 @@ TARGETS = "targets"
 PERCEPTION = "perception"
 SCENE_CSV = "scene.csv"
 ACCURACY = f"{PERCEPTION}/accuracy.json"
+FILMS = "films.json"
+
+Row = TypeVar("Row")
 
 FOLDERS = (VIDEOS, TRAJECTORIES, TARGETS, PERCEPTION)
 """The stage's subfolders, made before anything is written."""
 
+_RENDERED = "rendered videos only: "
+
 PUBLISHES = (
-    Published(f"{VIDEOS}/video_<hex>.mp4", "one blinded evaluation video per condition"),
+    Published(f"{VIDEOS}/video_<hex>.mp4", "one blinded evaluation video per condition, rendered or filmed"),
     Published(BLINDING, "blinded video file name -> condition"),
-    Published(f"{TRAJECTORIES}/<condition>.json", "the head's NAOqi ALMotion.angleInterpolation arguments"),
-    Published(f"{TARGETS}/<condition>.csv", "per frame: the predicted target, the one looked at, head yaw and pitch"),
-    Published(f"{PERCEPTION}/<condition>.npy", "the simulated Kinect's feature matrix the predictor saw"),
-    Published(SCENE_CSV, "per frame and person: position and what the sensor tracked"),
+    Published(
+        f"{TRAJECTORIES}/<condition>.json",
+        _RENDERED + "the head's NAOqi ALMotion.angleInterpolation arguments",
+        optional=True,
+    ),
+    Published(
+        f"{TARGETS}/<condition>.csv",
+        _RENDERED + "per frame: the predicted target, the one looked at, head yaw and pitch",
+        optional=True,
+    ),
+    Published(
+        f"{PERCEPTION}/<condition>.npy",
+        _RENDERED + "the simulated Kinect's feature matrix the predictor saw",
+        optional=True,
+    ),
+    Published(SCENE_CSV, _RENDERED + "per frame and person: position and what the sensor tracked", optional=True),
+    Published(
+        FILMS,
+        "robot.films only: per condition, the filmed session's source file, SHA-256, codec and length, what was "
+        "done to it (copied, remuxed, re-encoded, cut at the start marker) and the served file's streams",
+        optional=True,
+    ),
     Published(
         ACCURACY,
         "robot.perception.source simulated only: per condition, perceived against true features and the target "
@@ -181,6 +208,73 @@ def _find_video(robot_dir: Path, name: str) -> Path | None:
     return None
 
 
+@dataclass(frozen=True)
+class Film:
+    """One filmed session imported as a condition's video: where it came from and what the survey serves."""
+
+    condition: str
+    name: str
+    """The blinded file name under ``videos/``."""
+    source: str
+    """The source file's name (not its folder)."""
+    source_sha256: str
+    source_codec: str
+    source_audio_codec: str | None
+    source_duration_s: float
+    action: str
+    """``copied``, ``remuxed``, ``re-encoded`` or ``cut at the start marker and re-encoded``."""
+    reasons: tuple[str, ...]
+    """Why the source could not be served as it was (empty when copied)."""
+    trimmed_from_s: float | None
+    """Where the cut was made in the source (the end of its start marker), None when not cut."""
+    duration_s: float
+    fps: float
+    width_px: int
+    height_px: int
+    video_codec: str
+    audio_codec: str | None
+
+
+def write_films(robot_dir: Path, films: Sequence[Film]) -> Path:
+    """Write ``films.json``: condition -> the :class:`Film` record of its filmed session."""
+    path = Path(robot_dir) / FILMS
+    data = {film.condition: {k: v for k, v in asdict(film).items() if k != "condition"} for film in films}
+    path.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    return path
+
+
+def read_films(robot_dir: Path) -> list[Film] | None:
+    """The filmed session of each condition, or None when the videos were rendered (no ``films.json``).
+
+    Raises
+    ------
+    DataError
+        If ``films.json`` is not the table :func:`write_films` writes.
+    """
+    return _read_table(Path(robot_dir) / FILMS, "a table of filmed sessions", _film)
+
+
+def _film(condition: str, entry: dict[str, Any]) -> Film:
+    return Film(condition=condition, **{**entry, "reasons": tuple(entry["reasons"])})
+
+
+def _read_table(path: Path, what: str, record: Callable[[str, Any], Row]) -> list[Row] | None:
+    """``record(condition, entry)`` of each entry of the JSON mapping ``path``, or None where there is no file.
+
+    Raises
+    ------
+    DataError
+        One line: the file is not valid JSON, or an entry is not what ``record`` reads (``what`` says what it is).
+    """
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        return [record(condition, entry) for condition, entry in data.items()]
+    except (json.JSONDecodeError, UnicodeDecodeError, AttributeError, KeyError, TypeError, ValueError) as error:
+        raise DataError(f"{path}: not {what} ({type(error).__name__}: {error})") from None
+
+
 def write_accuracy(robot_dir: Path, accuracies: Sequence[PerceptionAccuracy]) -> Path:
     """Write ``perception/accuracy.json``: condition -> steps, target agreement and per feature scores.
 
@@ -207,22 +301,12 @@ def read_accuracy(robot_dir: Path) -> list[PerceptionAccuracy] | None:
     DataError
         If ``perception/accuracy.json`` is not the table :func:`write_accuracy` writes.
     """
-    path = Path(robot_dir) / ACCURACY
-    if not path.is_file():
-        return None
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-        return [
-            PerceptionAccuracy(
-                condition,
-                int(entry["steps"]),
-                float(entry["target_agreement"]),
-                tuple(_feature_score(row) for row in entry["features"]),
-            )
-            for condition, entry in data.items()
-        ]
-    except (json.JSONDecodeError, UnicodeDecodeError, AttributeError, KeyError, TypeError, ValueError) as error:
-        raise DataError(f"{path}: not a perception accuracy table ({type(error).__name__}: {error})") from None
+    return _read_table(Path(robot_dir) / ACCURACY, "a perception accuracy table", _accuracy)
+
+
+def _accuracy(condition: str, entry: dict[str, Any]) -> PerceptionAccuracy:
+    features = tuple(_feature_score(row) for row in entry["features"])
+    return PerceptionAccuracy(condition, int(entry["steps"]), float(entry["target_agreement"]), features)
 
 
 def _feature_score(row: dict) -> FeatureScore:

@@ -10,7 +10,8 @@ place that names each video's condition), and per condition the perception, the 
 the targets, and the scene's ground truth (:mod:`study.robot.outputs`); with
 ``robot.perception.source: simulated`` the predictors read what the perception chain computes
 from simulated sensors (:mod:`study.robot.sensed`) and ``perception/accuracy.json`` scores it
-against the truth. The files are those of
+against the truth. With ``robot.films`` the stage renders nothing: it imports the filmed
+sessions, blinded the same way (:mod:`study.robot.films`). The files are those of
 :data:`study.robot.files.PUBLISHES`.
 """
 
@@ -31,6 +32,7 @@ from study.robot.files import (
     write_accuracy,
     write_blinding,
 )
+from study.robot.films import import_films
 from study.robot.gaze import GazeRun, drive_awareness, drive_gaze, target_switches
 from study.robot.outputs import write_condition_files, write_scene_csv
 from study.robot.perception import tracked
@@ -56,8 +58,10 @@ def run(config: RobotConfig, ctx: StageContext) -> str:
     -------
     str
         One summary line: videos, frame rate of rendering and encoding, OpenGL backend,
-        and how often each condition's head switched targets.
+        and how often each condition's head switched targets (filmed: what was done to each film).
     """
+    if config.films is not None:
+        return import_films(config.films, config.duration_s, Path(ctx.output), ctx.seed, ctx.progress)
     train = Path(ctx.inputs["train"])
     conditions = select_conditions(config, train)
     out = Path(ctx.output)

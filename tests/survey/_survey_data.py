@@ -33,12 +33,55 @@ def make_mp4(path: Path, colour: tuple[int, int, int], frames: int = 8) -> Path:
     return path
 
 
+def make_film(path: Path, *codecs: str, seconds: float = 2.0, sound: bool = True) -> Path:
+    """A filmed session's stand-in: ffmpeg's test pattern (320 x 240, 25 fps), with a 440 Hz tone as its sound.
+
+    ``codecs`` are ffmpeg's output options (default: its choice for the file's extension).
+    """
+    import subprocess
+
+    import imageio_ffmpeg
+
+    inputs = ["-f", "lavfi", "-i", f"testsrc=size=320x240:rate=25:duration={seconds}"]
+    if sound:
+        inputs += ["-f", "lavfi", "-i", f"sine=frequency=440:duration={seconds}"]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    ffmpeg = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-y"]
+    subprocess.run([*ffmpeg, *inputs, *codecs, str(path)], check=True)
+    return path
+
+
+def fake_stage(folder: Path, name: str) -> Path:
+    """Stage ``name``'s folder under the run folder ``folder`` as completed: a manifest the runner accepts."""
+    import json
+
+    stage = folder / name
+    stage.mkdir(parents=True, exist_ok=True)
+    (stage / "manifest.json").write_text(json.dumps({"output_hash": f"{name}-test", "outputs": {}}))
+    return stage
+
+
+def small_plan(folder: Path) -> str:
+    """The paper's analysis plan up to its extras, uncorrected, as ``folder/small.yaml``; returns its name."""
+    from study.analysis import PAPER_PLAN
+
+    plan = PAPER_PLAN.read_text()
+    (folder / "small.yaml").write_text(plan[: plan.index("  # Beyond the paper: rank-based")] + "corrections: []\n")
+    return "small.yaml"
+
+
 def write_protocol(
-    folder: Path, survey: str = "", robot_dir: Path | None = None, name: str = "t", questionnaire: Path | None = None
+    folder: Path,
+    survey: str = "",
+    robot_dir: Path | None = None,
+    name: str = "t",
+    questionnaire: Path | None = None,
+    extra: str = "",
 ) -> Path:
     """A small protocol in ``folder`` whose runs go to ``folder/runs``; copies the robot folder in.
 
-    ``survey`` is YAML added to the survey section; ``questionnaire`` replaces the paper's.
+    ``survey`` is YAML added to the survey section; ``questionnaire`` replaces the paper's; ``extra``
+    is YAML of other sections, added at the end.
     """
     import shutil
 
@@ -54,6 +97,7 @@ def write_protocol(
           respondents: {{experts: 2, novices: 4}}
         """
     ) + textwrap.indent(textwrap.dedent(survey), "  ")
+    text += textwrap.dedent(extra)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / "protocol.yaml"
     path.write_text(text)

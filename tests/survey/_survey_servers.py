@@ -86,12 +86,15 @@ def serve_in_thread(app: Any) -> Iterator[str]:
         sock.close()
 
 
-def complete_over_http(client: Any, demographics: Mapping[str, str], score: str) -> str:
+def complete_over_http(
+    client: Any, demographics: Mapping[str, str], score: str, second: str | None = None, end_s: float = 1.5
+) -> str:
     """One respondent through the whole survey over HTTP; returns their token.
 
     ``client`` is an httpx client or Starlette's test client at the app: consent,
-    the ``demographics``, then both videos with every statement rated ``score``,
-    each answered with a redirect, the last one to the thanks page.
+    the ``demographics``, then both videos (played to ``end_s``) with every statement rated
+    ``score`` (the second video's ``second``, where given), each answered with a redirect, the
+    last one to the thanks page.
     """
     start = client.post("/start", data={"consent": "yes"})
     assert start.status_code == 303
@@ -100,8 +103,9 @@ def complete_over_http(client: Any, demographics: Mapping[str, str], score: str)
     for position in (1, 2):
         page = client.get(f"/s/{token}/video/{position}").text
         names = list(dict.fromkeys(re.findall(r'type="radio" name="([^"]+)"', page)))
-        played(client, token, position)
-        answer = client.post(f"/s/{token}/video/{position}", data=dict.fromkeys(names, score))
+        played(client, token, position, end_s)
+        rating = score if position == 1 or second is None else second
+        answer = client.post(f"/s/{token}/video/{position}", data=dict.fromkeys(names, rating))
         assert answer.status_code == 303
     assert answer.headers["location"] == f"/s/{token}/thanks"
     return token

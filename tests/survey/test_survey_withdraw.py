@@ -8,34 +8,22 @@ from contextlib import closing
 
 import pandas as pd
 
-from study.analysis import PAPER_PLAN
 from study.cli import main
 from study.commands.survey import export_responses, open_web_store, web_database
 from study.protocol import load_protocol
 from study.runner import run_protocol
 
-from _survey_data import write_protocol
-
-
-def fake_stage(protocol, name, videos_dir=None):
-    """An upstream stage as completed (a manifest the runner accepts), with the robot's videos where given."""
-    import shutil
-
-    folder = protocol.run_dir / name
-    if videos_dir is not None:
-        shutil.copytree(videos_dir, folder, dirs_exist_ok=True)
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "manifest.json").write_text(json.dumps({"output_hash": f"{name}-test", "outputs": {}}))
+from _survey_data import fake_stage, small_plan, write_protocol
 
 
 def small_protocol(tmp_path, videos_dir, survey=""):
-    plan = PAPER_PLAN.read_text()
-    (tmp_path / "small.yaml").write_text(plan[: plan.index("  # Beyond the paper: rank-based")] + "corrections: []\n")
-    path = write_protocol(tmp_path, "source: web\n" + survey, robot_dir=videos_dir)
-    path.write_text(path.read_text() + "analysis:\n  plan: small.yaml\n")
+    plan = small_plan(tmp_path)
+    path = write_protocol(
+        tmp_path, "source: web\n" + survey, robot_dir=videos_dir, extra=f"analysis:\n  plan: {plan}\n"
+    )
     protocol = load_protocol(path)
-    fake_stage(protocol, "robot", videos_dir)
-    fake_stage(protocol, "train")
+    fake_stage(protocol.run_dir, "robot")  # write_protocol copied the videos in
+    fake_stage(protocol.run_dir, "train")
     return path, protocol
 
 
