@@ -33,10 +33,11 @@ def make_mp4(path: Path, colour: tuple[int, int, int], frames: int = 8) -> Path:
     return path
 
 
-def make_film(path: Path, *codecs: str, seconds: float = 2.0, sound: bool = True) -> Path:
+def make_film(path: Path, *codecs: str, seconds: float = 2.0, sound: bool | str = True) -> Path:
     """A filmed session's stand-in: ffmpeg's test pattern (320 x 240, 25 fps), with a 440 Hz tone as its sound.
 
-    ``codecs`` are ffmpeg's output options (default: its choice for the file's extension).
+    ``codecs`` are ffmpeg's output options (default: its choice for the file's extension); ``sound``
+    may be another lavfi audio source.
     """
     import subprocess
 
@@ -44,7 +45,8 @@ def make_film(path: Path, *codecs: str, seconds: float = 2.0, sound: bool = True
 
     inputs = ["-f", "lavfi", "-i", f"testsrc=size=320x240:rate=25:duration={seconds}"]
     if sound:
-        inputs += ["-f", "lavfi", "-i", f"sine=frequency=440:duration={seconds}"]
+        source = sound if isinstance(sound, str) else f"sine=frequency=440:duration={seconds}"
+        inputs += ["-f", "lavfi", "-i", source]
     path.parent.mkdir(parents=True, exist_ok=True)
     ffmpeg = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-y"]
     subprocess.run([*ffmpeg, *inputs, *codecs, str(path)], check=True)

@@ -19,6 +19,7 @@ from study.protocol import load_protocol
 from study.report.sections import add_films, robot_section, survey_section
 from study.report.tables import TableWriter
 from study.robot.files import blinded_names, read_blinding, read_films
+from study.robot.session import MARKER_S, TONE_HZ
 from study.runner import run_protocol, stage_config, stage_dir, stage_seed
 
 from _survey_data import fake_stage, make_film, small_plan, write_protocol
@@ -183,3 +184,27 @@ def test_the_films_are_checked_when_the_protocol_loads(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     missing = "robot.films.videos: no film for condition 'vr'; name every condition of survey.conditions (screen, vr)"
     assert "\n" not in err and missing in err
+
+
+def marked(tmp_path, name: str, tone_at_s: float, seconds: float, codecs: tuple[str, ...] = H264_MOOV_LAST) -> None:
+    """A film of ``seconds`` whose sound is silent but for the session recorder's start tone at ``tone_at_s``."""
+    end = tone_at_s + MARKER_S
+    tone = f"aevalsrc=0.4*sin(2*PI*{TONE_HZ:g}*t)*between(t\\,{tone_at_s}\\,{end}):s=48000:d={seconds}"
+    make_film(tmp_path / "takes" / name, *codecs, seconds=seconds, sound=tone)
+
+
+def test_trim_to_marker_cuts_each_film_where_its_session_starts(tmp_path, capsys):
+    marked(tmp_path, "screen_take.avi", 0.52, 3.0, MPEG4_AVI)
+    marked(tmp_path, "vr_take.mp4", 0.8, 2.6)
+    path = films_protocol(tmp_path, trim_to_marker="true", duration_tolerance_s=0.5)
+    import_films(tmp_path, path)
+    films = {f.condition: f for f in read_films(tmp_path / "runs" / "t" / "robot")}
+    # Cut as the marker ends; robot.duration_s kept where the camera ran on, the rest where within the tolerance.
+    cuts = {c: (f.trimmed_from_s, f.duration_s) for c, f in films.items()}
+    assert cuts == {"screen": pytest.approx((0.72, 2.0), abs=0.02), "vr": pytest.approx((1.0, 1.6), abs=0.02)}
+    assert {f.action for f in films.values()} == {"cut at the start marker and re-encoded"}
+    # Too little left after the marker: refused as a film too short.
+    marked(tmp_path, "vr_take.mp4", 0.8, 2.0)
+    assert main(["run", str(path), "--only", "robot"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "vr_take.mp4: lasts 1.00 s after its start marker (of 2.00 s), expected robot.duration_s 2 s" in err
