@@ -66,24 +66,47 @@ def wait_until_healthy(base: str, process: subprocess.Popen, timeout_s: float) -
         time.sleep(0.05)
 
 
-def serve_in_thread(app: Any) -> Iterator[str]:
-    """Run ``app`` under uvicorn on 127.0.0.1 and a free port, in a thread; yields its URL (for a fixture)."""
-    sock = socket.socket()
-    sock.bind(("127.0.0.1", 0))
-    port = sock.getsockname()[1]
-    instance = uvicorn.Server(uvicorn.Config(app, log_level="warning"))
-    thread = threading.Thread(target=instance.run, kwargs={"sockets": [sock]}, daemon=True)
+@contextmanager
+def _running(server: uvicorn.Server, sock: socket.socket) -> Iterator[None]:
+    """``server`` serving on ``sock`` in a thread, from when it has started to when it has stopped."""
+    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
     thread.start()
     deadline = time.monotonic() + 20
-    while not instance.started:
+    while not server.started:
         assert time.monotonic() < deadline and thread.is_alive(), "server did not start"
         time.sleep(0.05)
     try:
-        yield f"http://127.0.0.1:{port}"
+        yield
     finally:
-        instance.should_exit = True
+        server.should_exit = True
         thread.join(10)
         sock.close()
+
+
+def _bound() -> socket.socket:
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    return sock
+
+
+def serve_in_thread(app: Any) -> Iterator[str]:
+    """Run ``app`` under uvicorn on 127.0.0.1 and a free port, in a thread; yields its URL (for a fixture)."""
+    sock = _bound()
+    with _running(uvicorn.Server(uvicorn.Config(app, log_level="warning")), sock):
+        yield f"http://127.0.0.1:{sock.getsockname()[1]}"
+
+
+@contextmanager
+def survey_server(protocol: Any, token: str) -> Iterator[tuple[int, uvicorn.Config]]:
+    """``study serve``'s app and :mod:`study.survey.server`'s settings, under uvicorn in a thread: (port, config)."""
+    from study.commands.survey import build_app, server_limits
+    from study.survey.server import uvicorn_config
+
+    sock = _bound()
+    port = sock.getsockname()[1]
+    config = uvicorn_config(build_app(protocol, token), "127.0.0.1", port, server_limits(protocol), log_config=None)
+    with _running(uvicorn.Server(config), sock):
+        yield port, config
 
 
 def complete_over_http(

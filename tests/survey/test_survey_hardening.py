@@ -13,7 +13,6 @@ import os
 import socket
 import stat
 import sys
-import threading
 import time
 import warnings
 
@@ -24,6 +23,8 @@ import yaml
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")  # Starlette would rather have httpx2
     from starlette.testclient import TestClient
+
+from _survey_servers import survey_server
 
 from study.commands import survey as commands
 from study.commands.survey import build_app, export_responses
@@ -273,29 +274,12 @@ def test_the_inline_style_carries_the_policys_nonce(client):
 @pytest.fixture
 def live(tmp_path, videos_dir):
     """The app under uvicorn with :mod:`study.survey.server`'s settings (1 s timeouts), on a free port."""
-    import uvicorn
-
-    from study.survey.server import uvicorn_config
-
     survey = "web: {limits: {body_timeout_s: 1, header_timeout_s: 1}}\n"
     protocol = load_protocol(write_protocol(tmp_path, survey=survey, robot_dir=videos_dir))
     limits = commands.server_limits(protocol)
     assert limits.body_timeout_s == 1 and limits.header_timeout_s == 1
-    app = build_app(protocol, ADMIN)
-    sock = socket.socket()
-    sock.bind(("127.0.0.1", 0))
-    config = uvicorn_config(app, "127.0.0.1", sock.getsockname()[1], limits, log_config=None)
-    server = uvicorn.Server(config)
-    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 20
-    while not server.started:
-        assert time.monotonic() < deadline and thread.is_alive()
-        time.sleep(0.05)
-    yield sock.getsockname()[1], config
-    server.should_exit = True
-    thread.join(10)
-    sock.close()
+    with survey_server(protocol, ADMIN) as (port, config):
+        yield port, config
 
 
 def raw(port, data, wait=5.0, close=False):

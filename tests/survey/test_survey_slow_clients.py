@@ -10,14 +10,11 @@ import threading
 import time
 
 import pytest
-import uvicorn
 from _slow_clients import SlowLoad, p95, probe_health
-from _survey_servers import free_port, start_serve, wait_until_healthy
+from _survey_servers import free_port, start_serve, survey_server, wait_until_healthy
 
-from study.commands.survey import build_app, server_limits
 from study.protocol import load_protocol
 from study.survey.security import LINGER_S
-from study.survey.server import uvicorn_config
 
 from _survey_data import write_protocol
 
@@ -29,20 +26,8 @@ def threaded(tmp_path, videos_dir):
     """The app under uvicorn with :mod:`study.survey.server`'s settings, in a thread (1 s timeouts)."""
     survey = "web: {limits: {body_timeout_s: 1, header_timeout_s: 1}}\n"
     protocol = load_protocol(write_protocol(tmp_path, survey=survey, robot_dir=videos_dir))
-    sock = socket.socket()
-    sock.bind(("127.0.0.1", 0))
-    config = uvicorn_config(build_app(protocol, ADMIN), "127.0.0.1", 0, server_limits(protocol), log_config=None)
-    server = uvicorn.Server(config)
-    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 20
-    while not server.started:
-        assert time.monotonic() < deadline and thread.is_alive()
-        time.sleep(0.05)
-    yield sock.getsockname()[1]
-    server.should_exit = True
-    thread.join(10)
-    sock.close()
+    with survey_server(protocol, ADMIN) as (port, _):
+        yield port
 
 
 @pytest.fixture
@@ -123,37 +108,26 @@ def test_a_full_server_closes_its_slowest_connection_for_a_new_request(tmp_path,
     # uvicorn's 503 until they left; now the newcomer's arrival closes the oldest of them.
     survey = "web: {limits: {max_connections: 20}}\n"
     protocol = load_protocol(write_protocol(tmp_path, survey=survey, robot_dir=videos_dir))
-    sock = socket.socket()
-    sock.bind(("127.0.0.1", 0))
-    config = uvicorn_config(build_app(protocol, ADMIN), "127.0.0.1", 0, server_limits(protocol), log_config=None)
-    server = uvicorn.Server(config)
-    thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
-    thread.start()
     slow = []
-    try:
-        while not server.started:
-            time.sleep(0.05)
-        port = sock.getsockname()[1]
-        for _ in range(20):
-            conn = socket.create_connection(("127.0.0.1", port), timeout=5)
-            conn.sendall(b"GET / HTTP/1.1\r\nHost: x\r\nX-Slow: ")
-            slow.append(conn)
-        time.sleep(0.3)
-        for _ in range(3):
-            reply, _ = exchange(port, b"GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n", 5)
-            assert reply.startswith(b"HTTP/1.1 200"), reply[:40]
-        # The oldest slow connection was closed to make room (its unread bytes make the close a reset).
-        slow[0].settimeout(2)
+    with survey_server(protocol, ADMIN) as (port, _):
         try:
-            assert slow[0].recv(10) == b""
-        except ConnectionResetError:
-            pass
-    finally:
-        for conn in slow:
-            conn.close()
-        server.should_exit = True
-        thread.join(10)
-        sock.close()
+            for _ in range(20):
+                conn = socket.create_connection(("127.0.0.1", port), timeout=5)
+                conn.sendall(b"GET / HTTP/1.1\r\nHost: x\r\nX-Slow: ")
+                slow.append(conn)
+            time.sleep(0.3)
+            for _ in range(3):
+                reply, _ = exchange(port, b"GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n", 5)
+                assert reply.startswith(b"HTTP/1.1 200"), reply[:40]
+            # The oldest slow connection was closed to make room (its unread bytes make the close a reset).
+            slow[0].settimeout(2)
+            try:
+                assert slow[0].recv(10) == b""
+            except ConnectionResetError:
+                pass
+        finally:
+            for conn in slow:
+                conn.close()
 
 
 @pytest.mark.slow
