@@ -63,6 +63,17 @@ def answer_all(page, score, skip=0):
         rows.nth(index).locator(f'input[type=radio][value="{score}"]').check()
 
 
+def start_as_expert(page, server, age: str) -> None:
+    """Consent, then the demographics of a woman of ``age`` with robotics experience, sent."""
+    page.goto(server + "/")
+    page.get_by_label("I have read this and agree").check()
+    page.get_by_role("button", name="Start").click()
+    page.get_by_label("Your age (years)").fill(age)
+    page.get_by_label("Female").check()
+    page.get_by_label("I have experience with robotics").check()
+    page.get_by_role("button", name="Continue").click()
+
+
 def test_a_respondent_completes_the_survey(server, page, protocol, videos_dir):
     expect = playwright_sync.expect
     page.goto(server + "/")
@@ -206,13 +217,7 @@ def test_the_open_video_page_beats_and_says_when_it_is_closed(server, page, prot
         with closing(sqlite3.connect(database)) as db:
             return db.execute("select alive_at, left_at from respondents").fetchone()
 
-    page.goto(server + "/")
-    page.get_by_label("I have read this and agree").check()
-    page.get_by_role("button", name="Start").click()
-    page.get_by_label("Your age (years)").fill("29")
-    page.get_by_label("Female").check()
-    page.get_by_label("I have experience with robotics").check()
-    page.get_by_role("button", name="Continue").click()
+    start_as_expert(page, server, "29")
     playwright_sync.expect(page.get_by_role("heading", name="Video 1")).to_be_visible()
     deadline = time.monotonic() + 10
     while times()[0] is None:
@@ -243,13 +248,7 @@ def test_the_pages_playback_events_give_the_servers_watch_time(tmp_path, videos_
         write_protocol(tmp_path, survey=f"web: {{watch_tolerance_s: {tolerance}}}\n", robot_dir=videos_dir)
     )
     for server in serve_in_thread(build_app(protocol, ADMIN)):
-        page.goto(server + "/")
-        page.get_by_label("I have read this and agree").check()
-        page.get_by_role("button", name="Start").click()
-        page.get_by_label("Your age (years)").fill("33")
-        page.get_by_label("Female").check()
-        page.get_by_label("I have experience with robotics").check()
-        page.get_by_role("button", name="Continue").click()
+        start_as_expert(page, server, "33")
         playing = []
         for position, button in ((1, "Continue"), (2, "Finish")):
             playwright_sync.expect(page.get_by_role("heading", name=f"Video {position}")).to_be_visible()
