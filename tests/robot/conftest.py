@@ -81,3 +81,13 @@ def stage_context(tmp_path: Path):
         return StageContext("robot", seed, {"train": train}, output, Progress(quiet=True), "test")
 
     return make
+
+
+@pytest.fixture
+def nao():
+    """The LibQi stand-in Nao (tests/robot/_robot_qi.py) on 127.0.0.1, closed after the test."""
+    from _robot_qi import FakeNao  # qi is imported only by the tests that talk to a robot
+
+    robot = FakeNao()
+    yield robot
+    robot.close()

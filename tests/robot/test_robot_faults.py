@@ -64,13 +64,6 @@ def protocol(tmp_path):
     return make_protocol(tmp_path)
 
 
-@pytest.fixture
-def nao():
-    robot = FakeNao()
-    yield robot
-    robot.close()
-
-
 def live(protocol, nao, tracks, out, capsys):
     start = time.perf_counter()
     status = main(["robot", "live", str(protocol), "--robot", nao.url, "--tracks", str(tracks), "--out", str(out)])

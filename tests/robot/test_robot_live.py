@@ -97,13 +97,6 @@ def protocol(tmp_path, screen_predictor):
     return path
 
 
-@pytest.fixture
-def nao():
-    robot = FakeNao()
-    yield robot
-    robot.close()
-
-
 def scene_frames(n: int = 60) -> list[dict]:
     """Person 7 stands at -30 deg throughout; person 9 enters at frame 10, waves 25-44, leaves 50-59, is gone after."""
     frames = []

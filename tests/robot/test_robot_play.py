@@ -13,16 +13,7 @@ from study.cli import main
 from study.robot.naoqi import angle_interpolation, write_trajectory
 from study.robot.scene import head_limits, load_nao
 
-from _robot_qi import FakeNao
-
 PREFLIGHT_CALLS = 9
-
-
-@pytest.fixture
-def nao():
-    robot = FakeNao()
-    yield robot
-    robot.close()
 
 
 @pytest.fixture

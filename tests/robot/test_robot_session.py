@@ -16,8 +16,6 @@ from study._video import AudioTrack, VideoWriter, read_frame, read_video_info
 from study.cli import main
 from study.robot.session import MARKER_S, TONE_HZ
 
-from _robot_qi import FakeNao
-
 RATE = 48000
 FPS = 25
 
@@ -25,13 +23,6 @@ FPS = 25
 @pytest.fixture
 def protocol(tmp_path):
     return make_protocol(tmp_path)
-
-
-@pytest.fixture
-def nao():
-    robot = FakeNao()
-    yield robot
-    robot.close()
 
 
 def write_wav(path, samples: np.ndarray, rate: int = RATE):

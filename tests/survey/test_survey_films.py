@@ -8,17 +8,21 @@ import re
 import signal
 
 import httpx
+import numpy as np
 import pandas as pd
 import pytest
 from _survey_servers import complete_over_http, free_port, start_serve, wait_until_healthy
 
 from study._manifest import hash_file
-from study._video import read_video_info, top_level_boxes
+from study._video import read_frame, read_video_info, top_level_boxes
 from study.cli import main
+from study.context import missing_files, undeclared_files
 from study.protocol import load_protocol
 from study.report.sections import add_films, robot_section, survey_section
 from study.report.tables import TableWriter
-from study.robot.files import blinded_names, read_blinding, read_films
+from study.robot.config import FilmsConfig
+from study.robot.files import PUBLISHES, blinded_names, read_blinding, read_films
+from study.robot.films import import_film
 from study.robot.session import MARKER_S, TONE_HZ
 from study.runner import run_protocol, stage_config, stage_dir, stage_seed
 
@@ -60,6 +64,7 @@ def test_two_films_are_imported_blinded_served_rated_and_analysed(tmp_path):
     assert {c: v.name for c, v in videos.items()} == names
     assert sorted(p.name for p in (robot / "videos").iterdir()) == sorted(names.values())
     assert sorted(p.name for p in robot.iterdir()) == ["blinding.json", "films.json", "manifest.json", "videos"]
+    assert missing_files(robot, PUBLISHES) == [] and undeclared_files(robot, PUBLISHES) == []
     for video in videos.values():
         info = read_video_info(video.path)
         assert (info.video_codec, info.pix_fmt, info.container[:3]) == ("h264", "yuv420p", "mov")
@@ -208,3 +213,13 @@ def test_trim_to_marker_cuts_each_film_where_its_session_starts(tmp_path, capsys
     assert main(["run", str(path), "--only", "robot"]) == 2
     err = capsys.readouterr().err.strip()
     assert "vr_take.mp4: lasts 1.00 s after its start marker (of 2.00 s), expected robot.duration_s 2 s" in err
+
+
+def test_a_browser_safe_film_is_copied_stream_by_stream_without_its_metadata(tmp_path):
+    safe = ("-c:v", "libx264", "-pix_fmt", "yuv420p", "-c:a", "aac", "-movflags", "+faststart")
+    source = make_film(tmp_path / "take.mp4", *safe, "-metadata", "title=screen condition, take 2")
+    served = tmp_path / "video_0000.mp4"
+    film = import_film("screen", source, served, FilmsConfig(videos={"screen": source}), 2.0)
+    assert (film.action, film.reasons, film.audio_codec) == ("copied", (), "aac")
+    assert np.array_equal(read_frame(source, 30), read_frame(served, 30))  # the same frames, not re-encoded
+    assert b"screen condition" in source.read_bytes() and b"screen condition" not in served.read_bytes()
