@@ -242,7 +242,7 @@ class VideoInfo:
     """What :func:`read_video_info` finds in an MP4."""
 
     frames: int
-    """Frames, counted by decoding the video."""
+    """Frames, counted by decoding the video (0 where :func:`read_video_info` was told not to count them)."""
     width_px: int
     height_px: int
     fps: float
@@ -287,11 +287,11 @@ def _streams(path: Path) -> tuple[str, re.Match[str]]:
     return text, video
 
 
-def read_video_info(path: Path) -> VideoInfo:
-    """Streams, sizes, rates, frame count, spherical metadata and box order of an MP4.
+def read_video_info(path: Path, count_frames: bool = True) -> VideoInfo:
+    """Streams, sizes, rates, frame count, spherical metadata and box order of an MP4 (or any video ffmpeg reads).
 
-    The streams come from ``ffmpeg -i``; the frames are counted by decoding the video; the
-    box order from the file's top-level MP4 boxes.
+    The streams come from ``ffmpeg -i``; the frames are counted by decoding the video (0 without
+    ``count_frames``, which reads the header alone); the box order from the file's top-level MP4 boxes.
 
     Raises
     ------
@@ -305,8 +305,10 @@ def read_video_info(path: Path) -> VideoInfo:
     audio = _AUDIO.search(text)
     spherical = _SPHERICAL.search(text)
     container = _CONTAINER.search(text)
-    counted = _ffmpeg("-i", str(path), "-map", "0:v:0", "-f", "null", "-").stderr.decode("utf-8", "replace")
-    frames = re.findall(r"frame=\s*(\d+)", counted)
+    frames = []
+    if count_frames:
+        counted = _ffmpeg("-i", str(path), "-map", "0:v:0", "-f", "null", "-").stderr.decode("utf-8", "replace")
+        frames = re.findall(r"frame=\s*(\d+)", counted)
     hours, minutes, seconds = (float(g) for g in duration.groups()) if duration else (0.0, 0.0, 0.0)
     return VideoInfo(
         frames=int(frames[-1]) if frames else 0,

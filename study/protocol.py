@@ -287,8 +287,15 @@ def check_protocol(protocol: Protocol, path: Path, lines: dict[KeyPath, int]) ->
     counts = survey.respondents.counts()
     if sum(counts.values()) == 0:
         raise ProtocolError(f"{where('survey', 'respondents')}: no respondents planned (experts and novices are 0)")
-    if protocol.robot.films is not None:
-        _check_films(protocol.robot.films, survey.conditions, where)
+    films = protocol.robot.films
+    if films is not None:
+        _check_films(films, survey.conditions, where)
+        rendered = protocol.robot.conditions
+        if rendered is not None and set(rendered) != set(films.videos):
+            raise ProtocolError(
+                f"{where('robot', 'conditions')}: {', '.join(rendered)}, but robot.films films "
+                f"{', '.join(films.videos)}; with robot.films nothing is rendered: leave robot.conditions out"
+            )
     plan_path = protocol.analysis.plan
     if plan_path.is_absolute():
         _check_plan(protocol, questionnaire, load_plan(plan_path), plan_path, where)

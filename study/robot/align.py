@@ -97,7 +97,7 @@ def find_marker(path: Path, marker: Marker) -> MarkerFound:
     DataError
         One line: the file does not decode, or neither the tone nor the flash is in it.
     """
-    info = read_video_info(path)
+    info = read_video_info(path, count_frames=False)
     tone_at = correlation = None
     if info.audio_codec is not None:
         audio = np.frombuffer(_decode(path, "-vn", "-ac", "1", "-ar", str(RATE_HZ), "-f", "f32le"), np.float32)

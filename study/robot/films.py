@@ -19,6 +19,7 @@ from __future__ import annotations
 import logging
 import re
 import subprocess
+from dataclasses import replace
 from pathlib import Path
 
 import imageio_ffmpeg
@@ -41,26 +42,30 @@ BROWSER_AUDIO = "aac"
 
 
 def decode_check(path: Path) -> VideoInfo:
-    """The film's streams, once all of its video has decoded without an error.
+    """The film's streams, once all of its video has decoded without an error (its frames counted then).
 
     Raises
     ------
     DataError
         One line: the file is missing, holds no video stream, or its frames do not decode.
     """
-    info = read_video_info(path)
+    info = read_video_info(path, count_frames=False)
     done = subprocess.run(
-        [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-nostdin", "-v", "error", "-i", str(path)]
+        [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-nostdin", "-v", "error", "-stats", "-i", str(path)]
         + ["-map", "0:v:0", "-f", "null", "-"],
         capture_output=True,
         check=False,
     )
-    errors = done.stderr.decode("utf-8", "replace").strip().splitlines()
-    if done.returncode != 0 or errors or info.frames == 0:
+    # -stats writes its progress lines ("frame=  50 fps=..."), each ended by a carriage return, among the errors.
+    lines = [line.strip() for line in re.split(r"[\r\n]+", done.stderr.decode("utf-8", "replace")) if line.strip()]
+    counted = [int(m.group(1)) for line in lines if (m := re.match(r"frame=\s*(\d+)", line))]
+    errors = [line for line in lines if not line.startswith("frame=")]
+    frames = counted[-1] if counted else 0
+    if done.returncode != 0 or errors or frames == 0:
         # The first error is the decoder's own (ffmpeg prefixes it with the decoder's address).
         why = re.sub(r"^\[[^]]*@ 0x[0-9a-f]+\] ", "", errors[0]) if errors else "no frame decodes"
         raise DataError(f"{path}: does not decode as a video ({info.video_codec}): {why}")
-    return info
+    return replace(info, frames=frames)
 
 
 def check_film(path: Path, info: VideoInfo, config: FilmsConfig, duration_s: float, length_s: float) -> None:
@@ -149,7 +154,7 @@ def import_film(condition: str, source: Path, target: Path, config: FilmsConfig,
         # metadata (a camera's title, date or file name) could tell the condition.
         transcode(source, target, video=video, audio=audio)
         action = "re-encoded" if video or audio else "remuxed" if reasons else "copied"
-    served = read_video_info(target)
+    served = read_video_info(target, count_frames=False)
     if served.audio_codec is None:
         log.info("%s: film of %s has no sound; the survey plays it silent", source.name, condition)
     return Film(

@@ -189,6 +189,18 @@ def test_the_films_are_checked_when_the_protocol_loads(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     missing = "robot.films.videos: no film for condition 'vr'; name every condition of survey.conditions (screen, vr)"
     assert "\n" not in err and missing in err
+    text = (
+        films_protocol(tmp_path)
+        .read_text()
+        .replace("  duration_s: 2\n", "  duration_s: 2\n  conditions: [awareness]\n")
+    )
+    (tmp_path / "protocol.yaml").write_text(text)
+    make_film(tmp_path / "takes" / "vr_take.mp4", *H264_MOOV_LAST, seconds=0.2)
+    assert main(["validate", str(tmp_path / "protocol.yaml")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert re.search(
+        r"protocol\.yaml:\d+: robot\.conditions: awareness, but robot\.films films screen, vr; with", err
+    ), err
 
 
 def marked(tmp_path, name: str, tone_at_s: float, seconds: float, codecs: tuple[str, ...] = H264_MOOV_LAST) -> None:
