@@ -40,10 +40,11 @@ def films_protocol(tmp_path, screen: str = "takes/screen_take.avi", vr: str = "t
     plan = small_plan(tmp_path)
     robot = f"robot:\n  duration_s: 2\n  films:\n    videos: {{screen: {screen}, vr: {vr}}}{films}\n"
     extra = f"{robot}analysis:\n  plan: {plan}\n"
+    # A watch tolerance above the films' 2 s: the test's respondents post a film's end as soon as it starts.
     return write_protocol(tmp_path, "source: web\nweb: {watch_tolerance_s: 5}\n", extra=extra)
 
 
-def import_films(tmp_path, path):
+def import_films(path):
     """The robot stage through the runner, with the train stage as completed (the films need no predictor)."""
     protocol = load_protocol(path)
     fake_stage(protocol.run_dir, "train")
@@ -55,7 +56,7 @@ def test_two_films_are_imported_blinded_served_rated_and_analysed(tmp_path):
     make_film(tmp_path / "takes" / "screen_take.avi", *MPEG4_AVI)
     make_film(tmp_path / "takes" / "vr_take.mp4", *H264_MOOV_LAST, sound=False)
     path = films_protocol(tmp_path)
-    protocol, report = import_films(tmp_path, path)
+    protocol, report = import_films(path)
     robot = stage_dir(protocol, "robot")
 
     # Blinded as the renders are: the same names from the stage seed, the same key file.
@@ -214,7 +215,7 @@ def test_trim_to_marker_cuts_each_film_where_its_session_starts(tmp_path, capsys
     marked(tmp_path, "screen_take.avi", 0.52, 3.0, MPEG4_AVI)
     marked(tmp_path, "vr_take.mp4", 0.8, 2.6)
     path = films_protocol(tmp_path, trim_to_marker="true", duration_tolerance_s=0.5)
-    import_films(tmp_path, path)
+    import_films(path)
     films = {f.condition: f for f in read_films(tmp_path / "runs" / "t" / "robot")}
     # Cut as the marker ends; robot.duration_s kept where the camera ran on, the rest where within the tolerance.
     cuts = {c: (f.trimmed_from_s, f.duration_s) for c, f in films.items()}
