@@ -461,7 +461,7 @@ VIDEOS_SEEN = {
 
 
 def add_films(section: Section, folder: Path, tables: TableWriter) -> None:
-    """Where each filmed video came from and what was done to it; nothing for rendered videos (no films.json)."""
+    """Where each filmed video came from and what was done to it; nothing for rendered videos."""
     films = read_films(folder)
     if films is None:
         return
