@@ -183,9 +183,18 @@ def import_films(config: FilmsConfig, duration_s: float, out: Path, seed: int, p
     Raises
     ------
     DataError
-        One line naming the file that fails (nothing is kept: the runner drops the stage's folder).
+        One line naming the file that fails, or a film given for two conditions (nothing is kept: the
+        runner drops the stage's folder).
     """
     names = blinded_names(seed, list(config.videos))
+    first: dict[str, str] = {}
+    for condition, source in config.videos.items():
+        twin = first.setdefault(hash_file(Path(source)), condition)
+        if twin != condition:
+            raise DataError(
+                f"{source}: the same bytes as {Path(config.videos[twin]).name} (condition {twin!r}); each condition "
+                "needs a film of its own"
+            )
     films = []
     with progress.task("robot: importing the films", total=len(names)) as task:
         for condition, source in config.videos.items():

@@ -283,8 +283,13 @@ def make_run(
     novices: int = 8,
     seed: int = 0,
     clmm: bool = True,
+    films: bool = False,
 ):
-    """Write a protocol and its completed run (every stage but report) under ``root``; return the protocol."""
+    """Write a protocol and its completed run (every stage but report) under ``root``; return the protocol.
+
+    With ``films`` the survey's videos are two filmed sessions (``robot.films``, 320 x 240 MP4s of 2 s),
+    imported by the real robot stage.
+    """
     root.mkdir(parents=True, exist_ok=True)
     plan = small_plan(root, clmm=clmm)
     lines = [
@@ -301,6 +306,11 @@ def make_run(
         "analysis:",
         f"  plan: {plan.name}",
     ]
+    if films:
+        for condition, width in (("screen", 320), ("vr", 336)):
+            write_mp4(root / "takes" / f"{condition}_take.mp4", width=width, height=240)
+        videos = "{screen: takes/screen_take.mp4, vr: takes/vr_take.mp4}"
+        lines += ["robot:", "  duration_s: 2", "  films:", f"    videos: {videos}"]
     path = root / f"{name}.yaml"
     path.write_text("\n".join(lines) + "\n")
     protocol = load_protocol(path)
@@ -309,7 +319,10 @@ def make_run(
     _participants(stage_dir(protocol, "participants"), list(experiments))
     _manifest(stage_dir(protocol, "dataset"), "dataset", "hand-made windows")
     _train(stage_dir(protocol, "train"), list(experiments))
-    _robot(stage_dir(protocol, "robot"))
+    if films:
+        run_protocol(protocol, only="robot", progress=Progress(quiet=True))
+    else:
+        _robot(stage_dir(protocol, "robot"))
     survey = stage_dir(protocol, "survey")
     survey.mkdir(parents=True)
     responses(experts, novices, seed).to_csv(responses_file(survey), index=False)

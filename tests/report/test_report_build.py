@@ -111,6 +111,19 @@ def test_a_protocol_without_the_vr_experiment(tmp_path):
     assert "vr_accuracy" not in page
 
 
+def test_the_report_says_the_respondents_rated_filmed_sessions(tmp_path):
+    protocol = make_run(tmp_path, name="filmed", experts=3, novices=5, clmm=False, films=True)
+    index = build_reports([protocol.source])
+    page = index.read_text()
+    assert "Filmed sessions of the robot (robot.films)" in page and "They rated filmed sessions of the robot" in page
+    films = pd.read_csv(index.parent / "tables" / "robot_films.csv")
+    assert list(films.condition) == ["screen", "vr"] and list(films.source) == ["screen_take.mp4", "vr_take.mp4"]
+    assert films.source_sha256.nunique() == 2 and all(sha in page for sha in films.source_sha256)
+    # The films play in the page as the renders do: the blinded files copied beside it.
+    served = sorted(p.name for p in (index.parent / "assets" / "videos").iterdir())
+    assert served == sorted(films.name) and all(re.fullmatch(r"video_[0-9a-f]{8}\.mp4", n) for n in served)
+
+
 def test_failures_keep_the_previous_report(tmp_path):
     protocol = make_run(tmp_path, experts=3, novices=5, clmm=False)
     index = build_reports([protocol.source])

@@ -157,6 +157,8 @@ def corrupt_film(path):
         (lambda p: make_film(p, *MPEG4_AVI, seconds=4.0), {}, r"screen_take\.avi: lasts 4\.00 s, expected "
          r"robot\.duration_s 2 s within robot\.films\.duration_tolerance_s 0\.5 s"),
         (lambda p: make_film(p, *MPEG4_AVI, sound=False), {"audio": "required"}, r"has no sound, expected an audio"),
+        (lambda p: p.write_bytes((p.parent / "vr_take.mp4").read_bytes()), {}, r"vr_take\.mp4: the same bytes as "
+         r"screen_take\.avi \(condition 'screen'\); each condition needs a film of its own"),
     ],
 )  # fmt: skip
 def test_a_film_that_fails_a_check_is_refused_in_one_line_and_nothing_is_written(
