@@ -29,7 +29,7 @@ from study.ingest.config import ScreenIngestConfig, VRIngestConfig
 from study.participants.config import ScreenParticipantsConfig, VRParticipantsConfig
 from study.report.config import ReportOptions
 from study.report.deviations import load_registration
-from study.robot.config import RobotConfig
+from study.robot.config import FilmsConfig, RobotConfig
 from study.schedule.config import ScreenScheduleConfig, VRScheduleConfig
 from study.stimuli.config import ScreenStimuliConfig, VRStimuliConfig
 from study.survey.config import SurveyConfig
@@ -284,9 +284,41 @@ def check_protocol(protocol: Protocol, path: Path, lines: dict[KeyPath, int]) ->
     counts = survey.respondents.counts()
     if sum(counts.values()) == 0:
         raise ProtocolError(f"{where('survey', 'respondents')}: no respondents planned (experts and novices are 0)")
+    films = protocol.robot.films
+    if films is not None:
+        _check_films(films, survey.conditions, where)
+        rendered = protocol.robot.conditions
+        if rendered is not None and set(rendered) != set(films.videos):
+            raise ProtocolError(
+                f"{where('robot', 'conditions')}: {', '.join(rendered)}, but robot.films films "
+                f"{', '.join(films.videos)}; with robot.films nothing is rendered: leave robot.conditions out"
+            )
     plan_path = protocol.analysis.plan
     if plan_path.is_absolute():
         _check_plan(protocol, questionnaire, load_plan(plan_path), plan_path, where)
+
+
+def _check_films(films: FilmsConfig, conditions: list[str], where: Callable[..., str]) -> None:
+    """Every survey condition filmed exactly once, by a file of its own."""
+    named = ", ".join(conditions)
+    for condition, file in films.videos.items():
+        if condition not in conditions:
+            raise ProtocolError(
+                f"{where('robot', 'films', 'videos', condition)}: {condition!r} is not a condition of "
+                f"survey.conditions ({named})"
+            )
+        twin = next((c for c, f in films.videos.items() if c != condition and f == file), None)
+        if twin is not None:
+            raise ProtocolError(
+                f"{where('robot', 'films', 'videos', condition)}: the same file as condition {twin!r} ({file.name}); "
+                "each condition needs a film of its own"
+            )
+    missing = [c for c in conditions if c not in films.videos]
+    if missing:
+        raise ProtocolError(
+            f"{where('robot', 'films', 'videos')}: no film for condition {missing[0]!r}; name every condition of "
+            f"survey.conditions ({named}) once"
+        )
 
 
 def _stimulus(experiment: ScreenExperiment | VRExperiment) -> tuple[int, int, str]:

@@ -24,6 +24,7 @@ The stage's entry point is :func:`study.robot.stage.run` (the runner calls it); 
 * :mod:`study.robot.perceived` -- the frame sources of ``study robot live --perception``: a bodies stream perceived,
 * :mod:`study.robot.adapters` -- NAOqi's own perception and ROS4HRI's topics as frame sources of the live loop,
 * :mod:`study.robot.live` -- the per-frame live gaze loop, on a Nao or the simulated one,
+* :mod:`study.robot.films` -- filmed sessions as the survey's videos (``robot.films``), checked and blinded,
 * :mod:`study.robot.files` -- the files the stage publishes, and the survey's loader of its videos.
 """
 
@@ -37,6 +38,7 @@ _EXPORTS = {
     "AwarenessConfig": "study.robot.config",
     "BodiesPerceptionSource": "study.robot.perceived",
     "ControllerConfig": "study.robot.config",
+    "FilmsConfig": "study.robot.config",
     "FrameRenderer": "study.robot.render",
     "FrameSource": "study.robot.tracks",
     "GazeRun": "study.robot.gaze",

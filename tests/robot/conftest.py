@@ -85,8 +85,8 @@ def stage_context(tmp_path: Path):
 
 @pytest.fixture
 def nao():
-    """A stand-in Nao: NAOqi's services over LibQi on 127.0.0.1 (tests/robot/_robot_qi.py), closed after the test."""
-    from _robot_qi import FakeNao
+    """The LibQi stand-in Nao (tests/robot/_robot_qi.py) on 127.0.0.1, closed after the test."""
+    from _robot_qi import FakeNao  # qi is imported only by the tests that talk to a robot
 
     robot = FakeNao()
     yield robot
