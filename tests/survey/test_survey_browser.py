@@ -270,7 +270,10 @@ def test_the_pages_playback_events_give_the_servers_watch_time(tmp_path, videos_
         kinds = db.execute("select video_position, kind from playback_events order by id").fetchall()
     for position in (1, 2):
         stored = [kind for p, kind in kinds if p == position]
-        assert stored[0] in ("play", "playing") and stored[-1] == "ended", stored
+        # At the end a video fires pause, then ended (HTML's "reaches the end" steps); the page sends each
+        # in its own request, so under load they may arrive in either order.
+        assert stored[0] in ("play", "playing") and "ended" in stored, stored
+        assert set(stored[stored.index("ended") :]) <= {"ended", "pause"}, stored
     watched = json.loads(quality)["watched"]
     for position, real in zip((1, 2), playing, strict=True):
         assert abs(watched[str(position)] - real) <= tolerance, (watched, playing)
