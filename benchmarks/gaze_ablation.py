@@ -52,11 +52,17 @@ REFERENCE = {
 }
 
 
-def variant(data: dict, condition: str, folds: int | None, name: str, protocol_dir: Path) -> dict:
-    """The protocol's data with every experiment's attention set for ``condition``, paths made absolute."""
+def variant(data: dict, condition: str, folds: int | None, name: str, protocol_dir: Path, render: bool = True) -> dict:
+    """The protocol's data with every experiment's attention set for ``condition``, paths made absolute.
+
+    ``render=False`` writes the stimuli's areas of interest and speech only, without the videos
+    (the labels and the simulated participants do not read the videos).
+    """
     out = yaml.safe_load(yaml.safe_dump(data))
     out["name"] = name
     for experiment in out.get("experiments", {}).values():
+        if not render:
+            experiment.setdefault("stimuli", {})["render"] = False
         attention = experiment.setdefault("participants", {}).setdefault("simulation", {}).setdefault("attention", {})
         attention["model"] = "salience" if condition == "salience" else "social"
         if condition.startswith("no_"):

@@ -6,7 +6,8 @@ participants stage on its schedule and stimuli (made first, by the runner,
 when missing), reads back the labels it wrote and prints
 :func:`study.participants.validation.gaze_statistics` for each experiment,
 each beside a published figure for people watching a comparable scene, with
-its source, or "no published figure" where none was found. The published
+its source (:data:`study.participants.validation.PUBLISHED`, which the report's
+participants section shows too), or "no published figure" where none was found. The published
 figures are not the same measurement in every row (a fixation is not a
 dwell; a saccade's latency is not a frame-binned first look): the last
 column says what each is.
@@ -26,46 +27,20 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from study.context import StageContext  # noqa: E402
 from study.participants.config import ParticipantsConfig  # noqa: E402
 from study.participants.files import load_labels  # noqa: E402
-from study.participants.social import ONSET_KINDS  # noqa: E402
 from study.participants.stage import run as run_participants  # noqa: E402
-from study.participants.validation import GazeValidation, gaze_statistics  # noqa: E402
+from study.participants.validation import GazeValidation, gaze_statistics, validation_rows  # noqa: E402
 from study.progress import Progress  # noqa: E402
 from study.protocol import load_protocol  # noqa: E402
 from study.runner import run_protocol, stage_config, stage_dir, stage_seed  # noqa: E402
 from study.schedule.model import load_schedules  # noqa: E402
+from study.seeds import derive_seed  # noqa: E402
 from study.stimuli.files import load_aois  # noqa: E402
-
-PUBLISHED = {
-    "dwell": (
-        "fixation 260-330 ms mean",
-        "Rayner 1998, Psychol. Bull. 124:372 (scene perception); a fixation, not a dwell: a dwell on one "
-        "person merges its refixations and is longer. VR head dwell: no published figure",
-    ),
-    "latency": (
-        "about 200 ms",
-        "a saccade to a visual onset (Carpenter 1988, Movements of the Eyes); not per onset kind, not "
-        "frame-binned; no published figure per kind for such scenes",
-    ),
-    "speaker": ("no published figure", "viewers look at the speaker (Hirvenkari et al. 2013); no share found"),
-    "anticipation": (
-        "a minority",
-        "gaze 'followed, rather than predicted' the speaker change (Hirvenkari et al. 2013, PLoS ONE 8:e71569, "
-        "abstract; no share given); adults do anticipate some turns (Casillas and Frank 2017)",
-    ),
-    "point": ("no published figure", ""),
-    "agreement": (
-        "no published figure",
-        "the salience model was calibrated to the paper's training accuracies (screen ~67 %, VR ~75 %, 15 people)",
-    ),
-}
 
 
 def _with_model(config: ParticipantsConfig, model: str, count: int | None) -> ParticipantsConfig:
@@ -79,29 +54,11 @@ def _with_model(config: ParticipantsConfig, model: str, count: int | None) -> Pa
     return ParticipantsConfig.model_validate(data)
 
 
-def _row(name: str, value: str, key: str) -> str:
-    published, source = PUBLISHED[key]
-    return f"  {name:<44} {value:<26} {published:<26} {source}"
-
-
 def _print(experiment: str, model: str, stats: GazeValidation) -> None:
-    dwell = stats.dwell_ms
     print(f"\n{experiment}, model {model}")
-    print(f"  {'statistic':<44} {'simulated':<26} {'people (published)':<26} source")
-    q1, median, q3 = np.percentile(dwell, [25, 50, 75]) if len(dwell) else (np.nan,) * 3
-    print(
-        _row("dwell duration ms: median (IQR), mean", f"{median:.0f} ({q1:.0f}-{q3:.0f}), {dwell.mean():.0f}", "dwell")
-    )
-    for kind in ONSET_KINDS:
-        lat = stats.onset_latency_ms[kind]
-        if len(lat):
-            value = f"{np.median(lat):.0f} ms (n {len(lat)}, {stats.onset_looked_share[kind]:.0%} looked)"
-            print(_row(f"onset-to-first-look latency, {kind}: median", value, "latency"))
-    print(_row("share of gaze on the current speaker", f"{stats.speaker_share:.1%}", "speaker"))
-    value = f"{stats.anticipation_share:.1%} (n {stats.n_speaker_shifts})"
-    print(_row("share of shifts to next speaker before onset", value, "anticipation"))
-    print(_row("looks at the pointed-at target within 1 s", f"{stats.point_share:.1%} (n {stats.n_points})", "point"))
-    print(_row("agreement (share of frames on the majority)", f"{stats.agreement:.1%}", "agreement"))
+    print(f"  {'statistic':<44} {'simulated':<34} {'people (published)':<26} source")
+    for row in validation_rows(stats):
+        print(f"  {row.statistic:<44} {row.value:<34} {row.published:<26} {row.source}")
 
 
 def main() -> None:
@@ -132,7 +89,11 @@ def main() -> None:
                 schedule = schedules[name]
                 tracks = load_aois(stimuli, name, tuple(schedule.target_names))
                 labels, _ = load_labels(out, name)
-                _print(name, model, gaze_statistics(labels, schedule, tracks))
+                _print(
+                    name,
+                    model,
+                    gaze_statistics(labels, schedule, tracks, derive_seed(protocol.seed, "validation", name)),
+                )
 
 
 if __name__ == "__main__":

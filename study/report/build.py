@@ -27,6 +27,7 @@ from study.report.config import ReportConfig
 from study.report.eyetracking import add_eyetracking
 from study.report.figure7 import add_figure7
 from study.report.files import INDEX
+from study.report.gaze import add_gaze_validation
 from study.report.planning import apriori_section, deviations_section
 from study.report.respondents import add_respondent_flow
 from study.report.results import analysis_section
@@ -180,6 +181,7 @@ def _sections(
     participants = participants_section(inputs["participants"], config, tables)
     sections.append(participants)
     add_eyetracking(participants, inputs["participants"], config, tables, assets)
+    add_gaze_validation(participants, inputs, config, tables)
     models = models_section(inputs["train"], config, tables, assets, participants.origin)
     add_figure7(models, inputs, config, assets)
     sections.append(models)

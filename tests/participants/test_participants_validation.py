@@ -53,9 +53,14 @@ def test_share_of_shifts_before_the_next_speakers_onset_by_hand():
     labels[1, onset + 6 :] = 1  # after it
     labels[2, onset + 3 :] = 1  # after it
     labels[3, :] = 2  # never: the box
-    stats = gaze_statistics(labels, schedule, tracks)
+    stats = gaze_statistics(labels, schedule, tracks, seed=1, chance_draws=4000)
     assert stats.n_speaker_shifts == 3
     assert stats.anticipation_share == pytest.approx(1 / 3)
+    # The chance baseline moves the onset to a random frame g in [24, 192) (person 2 is always visible). A
+    # participant whose look starts at F counts when they are away 24 frames ahead of g (g < F + 24) and look
+    # within 48 frames after it (g > F - 48): 71 frames of g, of which the 23 with g > F come after the look.
+    # Participant 0 (F = 97) counts from g = 50 on, participants 1 and 2 (F = 108, 105) later: 23 of 71 each.
+    assert stats.anticipation_chance == pytest.approx(23 / 71, abs=0.03)
 
 
 def test_share_of_looks_at_the_pointed_target_within_a_second_by_hand():
