@@ -20,6 +20,14 @@ Run::
     .venv/bin/python benchmarks/gaze_ablation.py protocols/paper.yaml --folds 10    # the issue's table (hours)
     .venv/bin/python benchmarks/gaze_ablation.py protocols/demo.yaml                # the demo's folds (minutes each)
     .venv/bin/python benchmarks/gaze_ablation.py protocols/demo.yaml --conditions salience social
+    .venv/bin/python benchmarks/gaze_ablation.py protocols/paper.yaml --baselines-only --no-render  # no networks
+
+``--baselines-only`` runs the stages up to the dataset and then only the
+baselines and the oracle ceiling, on the train stage's folds with its seeds
+(:func:`study.train.pool.baseline_metrics`: the rows the train stage would
+write beside its networks'), for a machine where the networks' 10 folds per
+condition do not fit. ``--no-render`` sets ``stimuli.render: false``: the
+areas of interest and the simulated participants do not need the videos.
 
 The copies (and their run folders) live under ``--work`` (default
 ``runs/_gaze_ablation``): ``protocols/<name>_ablation.yaml``, rewritten for each
@@ -40,9 +48,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from study.participants.social_config import SocialAttentionConfig  # noqa: E402
-from study.protocol import load_protocol  # noqa: E402
-from study.runner import run_protocol, stage_dir  # noqa: E402
+from study.protocol import Protocol, load_protocol  # noqa: E402
+from study.runner import run_protocol, stage_config, stage_dir, stage_seed  # noqa: E402
 from study.train.files import load_summary  # noqa: E402
+from study.train.inputs import load_window_datasets  # noqa: E402
+from study.train.pool import baseline_metrics  # noqa: E402
+from study.train.results import metrics_table, summarise  # noqa: E402
 
 MECHANISMS = tuple(name for name, field in SocialAttentionConfig.model_fields.items() if name != "box_weight")
 CONDITIONS = ("salience", "social", *(f"no_{m}" for m in MECHANISMS))
@@ -87,12 +98,29 @@ def test_top1(summary: pd.DataFrame) -> pd.DataFrame:
     return out.reset_index(drop=True)
 
 
+def run_condition(protocol: Protocol, baselines_only: bool) -> pd.DataFrame:
+    """Run one condition's stages; print each stage's seconds; return its test top-1 table."""
+    reports = run_protocol(protocol, until="dataset" if baselines_only else "train")
+    times = ", ".join(f"{r.stage} {r.seconds:.0f} s" for r in reports if r.status == "ran")
+    if not baselines_only:
+        print(f"  stages: {times}", flush=True)
+        return test_top1(load_summary(stage_dir(protocol, "train")))
+    start, cpu = time.perf_counter(), time.process_time()
+    datasets = load_window_datasets(stage_dir(protocol, "dataset"))
+    rows = baseline_metrics(stage_config(protocol, "train"), stage_seed(protocol, "train"), datasets)
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    print(f"  stages: {times}, baselines and oracle {wall:.0f} s ({cpu:.0f} s CPU)", flush=True)
+    return test_top1(summarise(metrics_table(rows)))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("protocol", nargs="?", type=Path, default=ROOT / "protocols" / "demo.yaml")
     parser.add_argument("--folds", type=int, default=None, help="cross-validation folds (default: the protocol's)")
     parser.add_argument("--conditions", nargs="+", default=list(CONDITIONS), choices=CONDITIONS)
     parser.add_argument("--work", type=Path, default=ROOT / "runs" / "_gaze_ablation")
+    parser.add_argument("--baselines-only", action="store_true", help="no networks: baselines and oracle only")
+    parser.add_argument("--no-render", action="store_true", help="stimuli.render: false (no videos)")
     args = parser.parse_args()
     data = yaml.safe_load(args.protocol.read_text())
     name = f"{data['name']}_ablation"
@@ -100,13 +128,13 @@ def main() -> None:
     copy.parent.mkdir(parents=True, exist_ok=True)
     tables = []
     for condition in args.conditions:
-        text = yaml.safe_dump(variant(data, condition, args.folds, name, args.protocol.resolve().parent))
-        copy.write_text(text)
+        folder = args.protocol.resolve().parent
+        copy.write_text(yaml.safe_dump(variant(data, condition, args.folds, name, folder, not args.no_render)))
         protocol = load_protocol(copy)
         start = time.perf_counter()
-        run_protocol(protocol, until="train")
-        table = test_top1(load_summary(stage_dir(protocol, "train")))
-        print(f"\n{condition}: participants, dataset and train stages in {time.perf_counter() - start:.0f} s")
+        print(f"\n{condition}:", flush=True)
+        table = run_condition(protocol, args.baselines_only)
+        print(f"{condition}: {time.perf_counter() - start:.0f} s in all")
         print(table.to_string(index=False, float_format="%.1f"), flush=True)
         tables.append(table.assign(condition=condition))
     everything = pd.concat(tables, ignore_index=True)

@@ -25,9 +25,9 @@ from study.train.crossval import BaselineSpec, RunData, RunResult, RunSpec, base
 from study.train.deploy import choose
 from study.train.jobs import Engine, Job, JobCache, JobRecorder, LocalEngine, cache_folder, data_digest, run_cached
 from study.train.metrics import MetricRow
-from study.train.plan import Datasets, ExperimentPlan, baseline_specs, final_spec, network_specs
+from study.train.plan import Datasets, ExperimentPlan, baseline_specs, final_spec, network_specs, plan_folds
 from study.train.preflight import check_device
-from study.train.results import metrics_table, summarise
+from study.train.results import metrics_table, oracle_rows, summarise
 from study.train.training import TrainSettings
 
 log = logging.getLogger("study")
@@ -215,3 +215,36 @@ class _Retraining:
         final = self.plan[experiment].final
         spec = final_spec(self.config, self.seed, experiment, choice.architecture, choice.window, final)
         return [self.jobs.job(train_run, spec, self.data[(experiment, spec.window)], math.inf)]
+
+
+def baseline_metrics(config: TrainConfig, seed: int, datasets: Datasets) -> list[MetricRow]:
+    """The baselines' and the oracle ceiling's rows of ``metrics.csv``, without training a network.
+
+    The same folds, seeds and fits as the train stage's (``seed`` is the stage's),
+    so the rows are the ones the stage would write beside its networks': for
+    comparing attention models by their parameter-free or cheap baselines where
+    the networks would take hours (``benchmarks/gaze_ablation.py --baselines-only``).
+    The folds run one after another in this process.
+
+    Parameters
+    ----------
+    config : TrainConfig
+        The protocol's ``models`` section (its folds, baselines and their fitting settings).
+    seed : int
+        The train stage's seed (:func:`study.runner.stage_seed`).
+    datasets : mapping of (str, int) to WindowDataset
+        The dataset stage's windows (:func:`study.train.inputs.load_window_datasets`).
+
+    Returns
+    -------
+    list of MetricRow
+        For :func:`study.train.results.metrics_table` and :func:`study.train.results.summarise`.
+    """
+    plan = plan_folds(config, seed, datasets)
+    data = {key: RunData.from_dataset(d) for key, d in datasets.items()}
+    rows = [
+        row
+        for spec in baseline_specs(config, seed, datasets, plan)
+        for row in baseline_fold(spec, data[(spec.experiment, spec.window)])
+    ]
+    return rows + oracle_rows(datasets, data, plan)

@@ -13,7 +13,10 @@ from study.dataset.files import dataset_name
 from study.errors import DataError
 from study.progress import Progress
 from study.train import GazePredictor, TrainConfig
-from study.train.files import PUBLISHES, figure_files, load_metrics, load_predictor, load_summary
+from study.train.files import METRICS_CSV, PUBLISHES, figure_files, load_metrics, load_predictor, load_summary
+from study.train.inputs import load_window_datasets
+from study.train.pool import baseline_metrics
+from study.train.results import metrics_table
 from study.train.stage import run
 
 
@@ -103,6 +106,15 @@ def test_metrics_cover_every_model_fold_split_and_attempt(stage, tiny_datasets):
     for row in summary.itertuples():
         assert row.mean == pytest.approx(mean[(row.experiment, row.window, row.model, row.split, row.top_k)], abs=1e-6)
         assert row.folds == 3
+
+
+def test_baselines_without_networks_give_the_stages_baseline_and_oracle_rows(stage, tiny_datasets):
+    config, out, _ = stage
+    rows = metrics_table(baseline_metrics(config, 99, load_window_datasets(tiny_datasets)))
+    written = pd.read_csv(out / METRICS_CSV)
+    expected = written[written["kind"].isin(["baseline", "oracle"])].reset_index(drop=True)
+    assert set(expected["model"]) == {*config.baselines, "oracle"}
+    pd.testing.assert_frame_equal(rows[list(expected.columns)], expected, check_dtype=False, atol=1e-6, rtol=0)
 
 
 def test_folds_and_runs_in_metrics_json(stage, tiny_datasets):
