@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from study.participants.config import AttentionConfig, SalienceWeights
-from study.participants.looks import NOTHING, Looks
+from study.participants.looks import NOTHING, Looks, looks_from_starts
 from study.participants.social import simulate_social_looks
 from study.schedule.model import Schedule
 from study.schedule.targets import TargetTracks
@@ -167,11 +167,11 @@ def simulate_looks(
     softmax (``salience``) or :func:`study.participants.social.simulate_social_looks`
     (``social``).
     """
-    if config.model == "social":
-        return simulate_social_looks(schedule, tracks, config, rng, end_ms=end_ms)
     frame_ms = 1000.0 / schedule.rate_hz
     stimulus_ms = schedule.n_frames * frame_ms
     end_ms = stimulus_ms if end_ms is None else end_ms
+    if config.model == "social":
+        return simulate_social_looks(schedule, tracks, config, rng, end_ms)
     box_index = tracks.n_targets - 1 if tracks.n_targets > schedule.features.shape[1] else None
     factors = {cue: float(rng.lognormal(0.0, config.weight_sd)) for cue in _CUES}
     bias = rng.normal(0.0, config.preference_sd, tracks.n_targets)
@@ -220,6 +220,4 @@ def simulate_looks(
         targets.append(choice)
         current = choice
         t = end
-    start = np.asarray(starts)
-    stop = np.append(start[1:], max(t, end_ms))
-    return Looks(start, stop, np.asarray(targets, dtype=np.int64))
+    return looks_from_starts(starts, targets, max(t, end_ms))

@@ -11,6 +11,7 @@ and the clip's frame rate (:mod:`study.ingest.clip`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -249,7 +250,26 @@ def ingest_vr(
     if has_eye_gaze(path):
         return _ingest_vr_eyes(path, participant, schedule, tracks, config, onset_s=onset_s)
     samples = ingest.read_headset(path)
-    steps = ingest.resample_headset(
+    steps = _stimulus_steps(ingest.resample_headset, samples, schedule, config, onset_s, path)
+    yaw = steps["yaw_deg"].to_numpy(np.float64)
+    no_gaze = steps["in_gap"].to_numpy(bool) | ~np.isfinite(yaw)
+    labels = label_vr_steps(np.where(no_gaze, np.nan, yaw), tracks, config.tolerance_deg)
+    row = _vr_qc_row(participant, "quest", labels, tracks, samples, None, schedule, onset_s, no_gaze)
+    pitch = steps["pitch_deg"].to_numpy(np.float64)
+    gaze = np.column_stack([np.where(no_gaze, np.nan, yaw), np.where(no_gaze, np.nan, pitch)])
+    return Ingested(labels, row, gaze.astype(np.float32))
+
+
+def _stimulus_steps(
+    resample: Callable[..., pd.DataFrame],
+    samples: pd.DataFrame,
+    schedule: Schedule,
+    config: VRIngestConfig,
+    onset_s: float,
+    path: Path,
+) -> pd.DataFrame:
+    """A headset's samples resampled to the stimulus's steps by ``resample`` (either headset's: same arguments)."""
+    steps = resample(
         samples,
         schedule.n_frames,
         step_s=1.0 / schedule.rate_hz,
@@ -259,13 +279,7 @@ def ingest_vr(
     )
     if len(steps) != schedule.n_frames:
         raise DataError(f"{path}: resampling gave {len(steps)} steps, the stimulus has {schedule.n_frames}")
-    yaw = steps["yaw_deg"].to_numpy(np.float64)
-    no_gaze = steps["in_gap"].to_numpy(bool) | ~np.isfinite(yaw)
-    labels = label_vr_steps(np.where(no_gaze, np.nan, yaw), tracks, config.tolerance_deg)
-    row = _vr_qc_row(participant, "quest", labels, tracks, samples, None, schedule, onset_s, no_gaze)
-    pitch = steps["pitch_deg"].to_numpy(np.float64)
-    gaze = np.column_stack([np.where(no_gaze, np.nan, yaw), np.where(no_gaze, np.nan, pitch)])
-    return Ingested(labels, row, gaze.astype(np.float32))
+    return steps
 
 
 def _ingest_vr_eyes(
@@ -279,14 +293,7 @@ def _ingest_vr_eyes(
 ) -> Ingested:
     """An eye-tracked headset's log: world gaze per step, labelled in yaw and pitch (:func:`label_vr_gaze`)."""
     samples = read_eye_headset(path)
-    steps = resample_eye_gaze(
-        samples,
-        schedule.n_frames,
-        step_s=1.0 / schedule.rate_hz,
-        start_s=onset_s,
-        max_gap_s=config.max_gap_s,
-        source=path,
-    )
+    steps = _stimulus_steps(resample_eye_gaze, samples, schedule, config, onset_s, path)
     yaw, pitch = steps["yaw_deg"].to_numpy(np.float64), steps["pitch_deg"].to_numpy(np.float64)
     no_gaze = steps["in_gap"].to_numpy(bool) | ~np.isfinite(yaw)
     labels = label_vr_gaze(np.where(no_gaze, np.nan, yaw), pitch, tracks, config.tolerance_deg)

@@ -128,11 +128,12 @@ def label_vr_gaze(yaw_deg: np.ndarray, pitch_deg: np.ndarray, tracks: TargetTrac
         Gaze yaw (positive right) and pitch (positive down) per step; NaN without gaze.
     tracks : TargetTracks
     tolerance_deg : float
+        The largest angular distance from a person that still looks at them.
 
     Returns
     -------
     ndarray of int8, shape (n_steps,)
-        Person index, or :data:`EXCLUDED`.
+        The looked-at person's index per step; :data:`EXCLUDED` where nobody is within the tolerance.
 
     Examples
     --------

@@ -29,3 +29,16 @@ class Looks:
 
     def __len__(self) -> int:
         return int(self.target.shape[0])
+
+
+def looks_from_starts(starts: list[float], targets: list[int], last_end_ms: float) -> Looks:
+    """The looks that start at ``starts``, each ending where the next one starts, the last at ``last_end_ms``.
+
+    Examples
+    --------
+    >>> looks = looks_from_starts([0.0, 250.0, 600.0], [1, NOTHING, 0], 900.0)
+    >>> looks.end_ms.tolist(), len(looks)
+    ([250.0, 600.0, 900.0], 3)
+    """
+    start = np.asarray(starts, dtype=np.float64)
+    return Looks(start, np.append(start[1:], last_end_ms), np.asarray(targets, dtype=np.int64))

@@ -105,7 +105,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from study.participants.config import AttentionConfig
-from study.participants.looks import NOTHING, Looks
+from study.participants.looks import NOTHING, Looks, looks_from_starts
 from study.participants.social_config import SocialAttentionConfig
 from study.schedule.model import Schedule
 from study.schedule.targets import TargetTracks
@@ -320,27 +320,13 @@ def simulate_social_looks(
     tracks: TargetTracks,
     config: AttentionConfig,
     rng: np.random.Generator,
-    *,
-    end_ms: float | None = None,
+    end_ms: float,
 ) -> Looks:
     """Draw one participant's look sequence with the social model (see the module docstring).
 
-    Parameters
-    ----------
-    schedule : Schedule
-    tracks : TargetTracks
-        From :func:`study.participants.targets.target_tracks`.
-    config : AttentionConfig
-        Its ``social`` section and the shared fixation, inertia, noise and fatigue keys.
-    rng : numpy.random.Generator
-        This participant's generator (``make_rng(seed, experiment, participant)``).
-    end_ms : float, optional
-        Simulate until this stimulus time (default: the end of the last frame).
-
-    Returns
-    -------
-    Looks
-        Looks covering ``[0, end_ms)``.
+    The arguments and the result are :func:`study.participants.attention.simulate_looks`'s, which
+    calls this for ``config.model == "social"`` (with ``end_ms`` given); ``config`` gives the ``social`` section and the
+    shared fixation, inertia, noise and fatigue keys.
 
     Examples
     --------
@@ -348,7 +334,8 @@ def simulate_social_looks(
     >>> from study.participants import VRParticipantsConfig, target_tracks
     >>> schedule = build_schedule("vr", VRScheduleConfig(permutations=1, situations_per_permutation=1), 1)
     >>> attention = VRParticipantsConfig().simulation.attention.model_copy(update={"model": "social"})
-    >>> looks = simulate_social_looks(schedule, target_tracks(schedule), attention, np.random.default_rng(0))
+    >>> end_ms = schedule.n_frames * 40.0
+    >>> looks = simulate_social_looks(schedule, target_tracks(schedule), attention, np.random.default_rng(0), end_ms)
     >>> bool(looks.start_ms[0] == 0.0 and (looks.end_ms[:-1] == looks.start_ms[1:]).all())
     True
     """
@@ -363,7 +350,6 @@ def simulate_social_looks(
     trigger_ms, trigger_target = triggers(cues, schedule.rate_hz, social, streams)
     frame_ms = 1000.0 / schedule.rate_hz
     stimulus_ms = schedule.n_frames * frame_ms
-    end_ms = stimulus_ms if end_ms is None else end_ms
     choose = _Chooser(cues, config, traits, streams["fixations"], stimulus_ms)
     scale = config.fixation_mean_ms * traits.duration_factor / config.fixation_shape
     draw = streams["fixations"]
@@ -394,9 +380,7 @@ def simulate_social_looks(
         targets.append(choice)
         current = choice
         t = end
-    start = np.asarray(starts)
-    stop = np.append(start[1:], max(t, end_ms))
-    return Looks(start, stop, np.asarray(targets, dtype=np.int64))
+    return looks_from_starts(starts, targets, max(t, end_ms))
 
 
 class _Chooser:

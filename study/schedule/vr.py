@@ -126,9 +126,9 @@ def build_vr_schedule(config: VRScheduleConfig, rng: np.random.Generator) -> Sch
     Parameters
     ----------
     config : VRScheduleConfig
-        The protocol's ``experiments.vr.schedule`` section.
+        Its ``experiments.vr.schedule`` section of the protocol (the paper's permutations by default).
     rng : numpy.random.Generator
-        The only source of randomness (``make_rng(ctx.seed, "vr")``).
+        Draws every random choice of the layout (``make_rng(ctx.seed, "vr")``).
 
     Returns
     -------

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pandas as pd
 import pytest
+from _social_schedules import screen_schedule as standing_schedule
 
 from study.context import StageContext
 from study.ingest.config import ScreenIngestConfig, VRIngestConfig
@@ -24,46 +23,9 @@ from study.participants.simulate_screen import BLINK
 from study.participants.stage import run
 from study.progress import Progress
 from study.schedule import ScreenScheduleConfig, VRScheduleConfig, build_schedule
-from study.schedule.model import SCREEN_TARGETS, Schedule
+from study.schedule.model import Schedule
 
 from _participants_aois import write_aois
-
-
-def _standing_schedule(box_schedule, n_frames: int, talker_from: int | None = None) -> Schedule:
-    """Persons 1 and 2 stand far apart on the screen; person 2 talks from frame ``talker_from`` on.
-
-    The experiment, rate, names and situation are the ``box_schedule`` fixture's (one situation).
-    """
-    features = np.zeros((n_frames, 4, 7), dtype=np.float32)
-    features[:, :2, 0] = 1.0
-    features[:, :2, 1] = 3.0
-    features[:, :, 5] = [-60.0, -30.0, 30.0, 60.0]
-    if talker_from is not None:
-        features[talker_from:, 1, 4] = 1.0
-    boxes = {"person_1": (140, 430, 290, 780), "person_2": (500, 430, 650, 780), "box": (885, 750, 1035, 900)}
-    frame = np.repeat(np.arange(n_frames), 5)
-    target = np.tile(SCREEN_TARGETS, n_frames)
-    box = np.array([boxes.get(t, (0, 0, 0, 0)) for t in SCREEN_TARGETS] * n_frames, dtype=float)
-    positions = pd.DataFrame(
-        {
-            "frame": frame,
-            "time_s": frame / 24.0,
-            "target": target,
-            "present": np.isin(target, ["person_1", "person_2", "box"]),
-            "angle_deg": np.tile([-60.0, -30.0, 30.0, 60.0, 0.0], n_frames),
-            "distance_m": np.tile([3.0, 3.0, 0, 0, 2.0], n_frames),
-            "x_min_px": box[:, 0],
-            "y_min_px": box[:, 1],
-            "x_max_px": box[:, 2],
-            "y_max_px": box[:, 3],
-        }
-    )
-    return dataclasses.replace(
-        box_schedule(1, lambda f: (0.0, 0.0, 0.0, 0.0)),
-        features=features,
-        situation=np.zeros(n_frames, np.int32),
-        positions=positions,
-    )
 
 
 def test_looks_tile_the_stimulus_and_land_on_present_targets(screen_schedule):
@@ -96,8 +58,8 @@ def _share_looking(looks_list, target, t0_ms, t1_ms):
     return float(np.mean(hits))
 
 
-def test_someone_who_starts_talking_captures_the_gaze(box_schedule):
-    schedule = _standing_schedule(box_schedule, 24 * 8, talker_from=24 * 4)  # person 2 talks from 4 s on
+def test_someone_who_starts_talking_captures_the_gaze():
+    schedule = standing_schedule(24 * 8, talk={1: (4.0, 8.0)})  # person 2 talks from 4 s on
     tracks = target_tracks(schedule)
     attention = ScreenParticipantsConfig().simulation.attention
     looks = [simulate_looks(schedule, tracks, attention, np.random.default_rng(k)) for k in range(40)]
@@ -106,8 +68,8 @@ def test_someone_who_starts_talking_captures_the_gaze(box_schedule):
     assert before < 0.6 and after > before + 0.25
 
 
-def test_fatigue_raises_looks_at_nothing_in_the_last_minute(box_schedule):
-    schedule = _standing_schedule(box_schedule, 24 * 180)  # 3 minutes of two people standing
+def test_fatigue_raises_looks_at_nothing_in_the_last_minute():
+    schedule = standing_schedule(24 * 180)  # 3 minutes of two people standing
     tracks = target_tracks(schedule)
     attention = ScreenParticipantsConfig().simulation.attention
     looks = [simulate_looks(schedule, tracks, attention, np.random.default_rng(k)) for k in range(20)]
@@ -116,8 +78,8 @@ def test_fatigue_raises_looks_at_nothing_in_the_last_minute(box_schedule):
     assert late > 1.8 * early
 
 
-def test_blink_rate_and_calibration_offset(box_schedule):
-    schedule = _standing_schedule(box_schedule, 24 * 120)
+def test_blink_rate_and_calibration_offset():
+    schedule = standing_schedule(24 * 120)
     tracks = target_tracks(schedule)
     config = ScreenParticipantsConfig().simulation
     rng = np.random.default_rng(2)

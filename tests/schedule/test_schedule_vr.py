@@ -18,17 +18,10 @@ LINES = {
     "waving": "Hey, look at me over here",
     "crossed_arms": "I am so bored; no one pays attention to me",
 }
-# The paper's characteristic codes (section 3.1.3.2).
-CODES = {
-    "standing": 1,
-    "moving_left": 2,
-    "moving_right": 2,
-    "moving_forward": 3,
-    "waving": 4,
-    "crossed_arms": 5,
-    "conversation": 6,
-    "pointing": 8,
-}
+# The paper's characteristic codes (section 3.1.3.2), as its table lists them: code, then the activities.
+PAPER_TABLE = ((1, "standing"), (2, "moving_left moving_right"), (3, "moving_forward"), (4, "waving"))
+PAPER_TABLE += ((5, "crossed_arms"), (6, "conversation"), (8, "pointing"))
+CODES = {activity: code for code, activities in PAPER_TABLE for activity in activities.split()}
 
 
 def column(data: dict, name: str) -> np.ndarray:
