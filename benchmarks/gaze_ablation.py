@@ -26,7 +26,11 @@ Run::
 baselines and the oracle ceiling, on the train stage's folds with its seeds
 (:func:`study.train.pool.baseline_metrics`: the rows the train stage would
 write beside its networks'), for a machine where the networks' 10 folds per
-condition do not fit. ``--no-render`` sets ``stimuli.render: false``: the
+condition do not fit. ``--time-networks`` trains only the first fold of each network on the
+reference windows (screen 24, VR 30) of the first condition and prints its
+wall and CPU seconds with the estimated time of the networks' folds of every
+dataset and condition (each fold costing the same; the retrained predictors left out).
+``--no-render`` sets ``stimuli.render: false``: the
 areas of interest and the simulated participants do not need the videos.
 
 The copies (and their run folders) live under ``--work`` (default
@@ -47,15 +51,21 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from study.participants.social_config import SocialAttentionConfig  # noqa: E402
+from study.participants.social_config import Mechanism, SocialAttentionConfig  # noqa: E402
 from study.protocol import Protocol, load_protocol  # noqa: E402
 from study.runner import run_protocol, stage_config, stage_dir, stage_seed  # noqa: E402
+from study.train.crossval import RunData, train_run  # noqa: E402
 from study.train.files import load_summary  # noqa: E402
 from study.train.inputs import load_window_datasets  # noqa: E402
+from study.train.plan import network_specs, plan_folds  # noqa: E402
 from study.train.pool import baseline_metrics  # noqa: E402
 from study.train.results import metrics_table, summarise  # noqa: E402
 
-MECHANISMS = tuple(name for name, field in SocialAttentionConfig.model_fields.items() if name != "box_weight")
+MECHANISMS = tuple(
+    name
+    for name, field in SocialAttentionConfig.model_fields.items()
+    if isinstance(field.annotation, type) and issubclass(field.annotation, Mechanism)
+)
 CONDITIONS = ("salience", "social", *(f"no_{m}" for m in MECHANISMS))
 REFERENCE = {
     ("screen", 24): {"lstm": (59.2, 4.9), "mashaghi": (60.7, 5.2), "aliasghari": (60.5, 4.7), "oracle": (65.1, None)},
@@ -113,6 +123,40 @@ def run_condition(protocol: Protocol, baselines_only: bool) -> pd.DataFrame:
     return test_top1(summarise(metrics_table(rows)))
 
 
+def time_networks(protocol: Protocol, n_conditions: int) -> None:
+    """Train fold 1 of each network on the reference windows; print its seconds and the estimated totals."""
+    run_protocol(protocol, until="dataset")
+    config = stage_config(protocol, "train")
+    seed = stage_seed(protocol, "train")
+    datasets = load_window_datasets(stage_dir(protocol, "dataset"))
+    plan = plan_folds(config, seed, datasets)
+    per_dataset: dict[tuple[str, int], float] = {}
+    for spec, _ in network_specs(config, seed, datasets, plan):
+        if spec.fold or (spec.experiment, spec.window) not in REFERENCE:
+            continue
+        start, cpu = time.perf_counter(), time.process_time()
+        result = train_run(spec, RunData.from_dataset(datasets[(spec.experiment, spec.window)]))
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+        key = (spec.experiment, spec.window)
+        per_dataset[key] = per_dataset.get(key, 0.0) + cpu
+        print(
+            f"  {spec.experiment} w{spec.window} {spec.architecture} fold 1: {result.epochs} epochs, "
+            f"{wall:.0f} s wall, {cpu:.0f} s CPU",
+            flush=True,
+        )
+    folds = config.folds
+    reference = sum(per_dataset.values()) * folds
+    # The screen's other windows (12, 48) cost about their window over 24 times the screen's 24.
+    screen = per_dataset.get(("screen", 24), 0.0)
+    other = sum(w / 24 * screen for (e, w) in datasets if e == "screen" and w != 24) * folds
+    print(
+        f"  estimated CPU time of the networks' {folds} folds: reference windows {reference / 60:.0f} min, "
+        f"every window {(reference + other) / 60:.0f} min per condition, "
+        f"{n_conditions * (reference + other) / 3600:.1f} h for {n_conditions} conditions",
+        flush=True,
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("protocol", nargs="?", type=Path, default=ROOT / "protocols" / "demo.yaml")
@@ -121,6 +165,7 @@ def main() -> None:
     parser.add_argument("--work", type=Path, default=ROOT / "runs" / "_gaze_ablation")
     parser.add_argument("--baselines-only", action="store_true", help="no networks: baselines and oracle only")
     parser.add_argument("--no-render", action="store_true", help="stimuli.render: false (no videos)")
+    parser.add_argument("--time-networks", action="store_true", help="time one fold of each network, estimate")
     args = parser.parse_args()
     data = yaml.safe_load(args.protocol.read_text())
     name = f"{data['name']}_ablation"
@@ -133,6 +178,9 @@ def main() -> None:
         protocol = load_protocol(copy)
         start = time.perf_counter()
         print(f"\n{condition}:", flush=True)
+        if args.time_networks:
+            time_networks(protocol, len(args.conditions))
+            return
         table = run_condition(protocol, args.baselines_only)
         print(f"{condition}: {time.perf_counter() - start:.0f} s in all")
         print(table.to_string(index=False, float_format="%.1f"), flush=True)

@@ -151,6 +151,13 @@ class AttentionConfig(StrictModel):
     fatigue_noise: PositiveFloat = Field(3.0, description="Noise-share factor at the very end of the stimulus.")
 
 
+class Interruptions(StrictModel):
+    """A device's recurring losses of signal: a Poisson number a minute, each of a log-normal duration."""
+
+    per_min: NonNegativeFloat = Field(description="Mean number a minute.")
+    median_ms: PositiveFloat = Field(description="Median duration (log-normal).")
+
+
 class ScreenSimulationConfig(StrictModel):
     """Simulated EyeLink 1000 Plus recordings (monocular, left eye, 1000 Hz, ASC)."""
 
@@ -163,10 +170,14 @@ class ScreenSimulationConfig(StrictModel):
         0.3, description="Sd of a fixation's landing point inside a target's box, as a share of the half-size."
     )
     tremor_px: NonNegativeFloat = Field(2.0, description="Sd of fixational jitter per sample.")
-    blink_rate_per_min: NonNegativeFloat = Field(12.0, description="Blinks per minute (video viewing).")
-    blink_median_ms: PositiveFloat = Field(120.0, description="Median blink duration (log-normal).")
-    tracking_loss_per_min: NonNegativeFloat = Field(
-        0.8, description="Short losses of the corneal reflection per minute (positions missing, pupil kept)."
+    blinks: Interruptions = Field(
+        default_factory=lambda: Interruptions(per_min=12.0, median_ms=120.0),
+        description="Blinks: 12 a minute (video viewing), 120 ms median.",
+    )
+    tracking_losses: Interruptions = Field(
+        default_factory=lambda: Interruptions(per_min=0.8, median_ms=150.0),
+        description="Short losses of the corneal reflection (positions missing, pupil kept): 0.8 a minute, "
+        "150 ms median.",
     )
     offscreen_share: Share = Field(0.3, description="Share of looks-at-nothing that leave the screen.")
     lead_in_s: NonNegativeFloat = Field(1.5, description="Recording before the first video frame (central fixation).")
@@ -205,8 +216,10 @@ class VRSimulationConfig(StrictModel):
     rate_hz: Annotated[float, Field(gt=0, le=2000)] = Field(72.0, description="Quest 1 native rate.")
     jitter_ms: NonNegativeFloat = Field(1.5, description="Sd of the sample-interval jitter.")
     drop_share: Share = Field(0.01, description="Share of single samples dropped.")
-    gaps_per_min: NonNegativeFloat = Field(0.5, description="Longer logging gaps per minute.")
-    gap_median_ms: PositiveFloat = Field(200.0, description="Median duration of a longer gap (log-normal).")
+    gaps: Interruptions = Field(
+        default_factory=lambda: Interruptions(per_min=0.5, median_ms=200.0),
+        description="Longer logging gaps: 0.5 a minute, 200 ms median.",
+    )
     yaw_offset_sd_deg: NonNegativeFloat = Field(3.0, description="Per participant: sd of the headset's yaw zero.")
     look_error_sd_deg: NonNegativeFloat = Field(
         4.0, description="Per look: sd of where the head ends up around the target."

@@ -310,10 +310,8 @@ def _blinks_and_losses(
     minutes = n / 60000.0
     fatigue_ms = 60000.0
     blink_events = []
-    for kind, rate, median in (
-        (BLINK, config.blink_rate_per_min, config.blink_median_ms),
-        (LOSS, config.tracking_loss_per_min, 150.0),
-    ):
+    for kind, events in ((BLINK, config.blinks), (LOSS, config.tracking_losses)):
+        rate, median = events.per_min, events.median_ms
         count = rng.poisson(2.0 * rate * minutes)
         times = np.sort(rng.uniform(0, n, count)).astype(np.int64)
         tired = np.clip((times - (n - fatigue_ms)) / fatigue_ms, 0.0, 1.0)

@@ -153,9 +153,9 @@ def _sample_times(start_ms: float, end_ms: float, config: VRSimulationConfig, rn
     times = times[times <= end_ms]
     keep = rng.random(len(times)) >= config.drop_share
     keep[0] = keep[-1] = True
-    n_gaps = rng.poisson(config.gaps_per_min * span / 60000.0)
+    n_gaps = rng.poisson(config.gaps.per_min * span / 60000.0)
     for g0 in rng.uniform(start_ms, end_ms, n_gaps):
-        length = float(np.clip(rng.lognormal(np.log(config.gap_median_ms), 0.5), 60.0, 2000.0))
+        length = float(np.clip(rng.lognormal(np.log(config.gaps.median_ms), 0.5), 60.0, 2000.0))
         keep &= ~((times > g0) & (times < g0 + length))
     keep[0] = keep[-1] = True
     return times[keep]

@@ -17,6 +17,12 @@ from study._config import StrictModel
 Share = Annotated[float, Field(ge=0.0, le=1.0)]
 
 
+class Mechanism(StrictModel):
+    """One mechanism of the social model: its ``enabled`` switch, so that its effect can be measured."""
+
+    enabled: bool = Field(True, description="The mechanism is on; off, its effect is absent (an ablation).")
+
+
 class OnsetLatencies(StrictModel):
     """Mean latency (ms) from an onset to the captured look, per onset kind."""
 
@@ -27,10 +33,12 @@ class OnsetLatencies(StrictModel):
     talking: PositiveFloat = Field(300.0, description="A person starts to talk (an auditory onset).")
 
 
-class OnsetCaptureConfig(StrictModel):
-    """Onset capture: an onset interrupts the current fixation after a latency drawn per onset kind."""
+class OnsetCaptureConfig(Mechanism):
+    """Onset capture: an onset interrupts the current fixation after a latency drawn per onset kind.
 
-    enabled: bool = Field(True, description="Onsets capture gaze.")
+    ``enabled``: onsets capture gaze.
+    """
+
     probability: Share = Field(0.7, description="Chance that one onset captures the gaze.")
     latency_ms: OnsetLatencies = Field(default_factory=OnsetLatencies)
     latency_shape: PositiveFloat = Field(
@@ -38,10 +46,12 @@ class OnsetCaptureConfig(StrictModel):
     )
 
 
-class PointFollowingConfig(StrictModel):
-    """Gaze following of pointing: after a pointing onset the gaze goes on to the pointed-at target."""
+class PointFollowingConfig(Mechanism):
+    """Gaze following of pointing: after a pointing onset the gaze goes on to the pointed-at target.
 
-    enabled: bool = Field(True, description="Pointing gestures are followed to their target.")
+    ``enabled``: pointing gestures are followed to their target.
+    """
+
     probability: Share = Field(0.6, description="Chance that a pointing onset is followed to its target.")
     latency_ms: PositiveFloat = Field(
         500.0, description="Mean latency from the pointing onset to the look at the target."
@@ -49,40 +59,48 @@ class PointFollowingConfig(StrictModel):
     latency_shape: PositiveFloat = Field(6.0, description="Gamma shape of that latency.")
 
 
-class HeadFollowingConfig(StrictModel):
-    """Gaze following of head direction: from a person whose head is turned to someone, on to that someone."""
+class HeadFollowingConfig(Mechanism):
+    """Gaze following of head direction: from a person whose head is turned to someone, on to that someone.
 
-    enabled: bool = Field(True, description="A looked-at person's head direction is followed.")
+    ``enabled``: a looked-at person's head direction is followed.
+    """
+
     probability: Share = Field(0.3, description="Chance, at the end of a look at such a person, of following it.")
 
 
-class TurnTakingConfig(StrictModel):
-    """Turn-taking: shifts to the next speaker at a speaker change, some of them before the new turn starts."""
+class TurnTakingConfig(Mechanism):
+    """Turn-taking: shifts to the next speaker at a speaker change, some of them before the new turn starts.
 
-    enabled: bool = Field(True, description="Speaker changes drive shifts to the next speaker.")
+    ``enabled``: speaker changes drive shifts to the next speaker.
+    """
+
     anticipation_probability: Share = Field(0.25, description="Chance of shifting before the next speaker starts.")
-    lead_ms: PositiveFloat = Field(250.0, description="Mean lead of an anticipatory shift before the new turn.")
-    lead_shape: PositiveFloat = Field(4.0, description="Gamma shape of the lead.")
     reactive_probability: Share = Field(
         0.85, description="Chance of a shift after the new turn starts, when none anticipated it."
     )
+    lead_ms: PositiveFloat = Field(250.0, description="Mean lead of an anticipatory shift before the new turn.")
+    lead_shape: PositiveFloat = Field(4.0, description="Gamma shape of the lead.")
     max_gap_ms: PositiveFloat = Field(
         1500.0, description="A talk onset is a speaker change when another person talked this recently."
     )
 
 
-class InhibitionOfReturnConfig(StrictModel):
-    """Inhibition of return: a target just left is chosen less often, recovering with a time constant."""
+class InhibitionOfReturnConfig(Mechanism):
+    """Inhibition of return: a target just left is chosen less often, recovering with a time constant.
 
-    enabled: bool = Field(True, description="Recently left targets are inhibited.")
+    ``enabled``: recently left targets are inhibited.
+    """
+
     depth: Share = Field(0.5, description="Share of a target's chance removed just after the gaze leaves it.")
     time_constant_ms: PositiveFloat = Field(1000.0, description="Exponential recovery time constant.")
 
 
-class IndividualDifferencesConfig(StrictModel):
-    """Per participant: a preference for speakers and for motion, and a fixation-duration factor."""
+class IndividualDifferencesConfig(Mechanism):
+    """Per participant: a preference for speakers and for motion, and a fixation-duration factor.
 
-    enabled: bool = Field(True, description="Participants differ (off: everyone has the means).")
+    ``enabled``: participants differ (off: everyone has the means).
+    """
+
     speaker_preference: Share = Field(0.6, description="Mean chance of choosing a speaker when someone talks.")
     motion_preference: Share = Field(0.35, description="Mean chance of choosing a mover when someone moves or waves.")
     concentration: PositiveFloat = Field(
@@ -91,10 +109,12 @@ class IndividualDifferencesConfig(StrictModel):
     duration_sd: NonNegativeFloat = Field(0.15, description="Sd of a log-normal factor on the fixation durations.")
 
 
-class FatigueConfig(StrictModel):
-    """Fatigue over the last ``fatigue_s`` seconds (the attention section's): more noise, less preference."""
+class FatigueConfig(Mechanism):
+    """Fatigue over the last ``fatigue_s`` seconds (the attention section's): more noise, less preference.
 
-    enabled: bool = Field(True, description="Participants tire towards the end.")
+    ``enabled``: participants tire towards the end.
+    """
+
     random_share: Share = Field(
         0.5, description="Share of free choices made at random (ignoring preferences) at the very end."
     )
