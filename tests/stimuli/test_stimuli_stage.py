@@ -15,7 +15,7 @@ from study.progress import Progress
 from study.protocol import load_protocol
 from study.runner import run_protocol, stage_dir
 from study.schedule import load_schedules
-from study.stimuli.files import clip_path, load_aois, load_clip_meta, load_speech
+from study.stimuli.files import AOIS, clip_path, load_aois, load_clip_meta, load_speech
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -155,3 +155,22 @@ def test_the_areas_of_interest_are_the_rendered_figures(demo):
             # Pixels the figure covers, against the box (pixel i covers [i, i + 1)); 2 px for the views' sampling.
             assert xs.min() >= x0 - 2 and xs.max() + 1 <= x1 + 2 and ys.min() >= y0 - 2 and ys.max() + 1 <= y1 + 2
             assert xs.min() <= x0 + 3 and xs.max() + 1 >= x1 - 3 and ys.min() <= y0 + 3 and ys.max() + 1 >= y1 - 3
+
+
+def test_the_areas_of_interest_do_not_depend_on_rendering_the_clip(demo, tmp_path):
+    # The labels and the simulated participants read only the areas of interest, so `render: false` (no video,
+    # a small part of the stage's time) gives the same labels as the rendered clips.
+    protocol, stimuli, _, data = demo
+    data = yaml.safe_load(yaml.safe_dump(data))
+    for experiment in ("screen", "vr"):
+        data["experiments"][experiment].setdefault("stimuli", {})["render"] = False
+    data["paths"] = {"runs": str(tmp_path / "runs"), "reports": str(tmp_path / "reports")}
+    path = tmp_path / "demo.yaml"
+    path.write_text(yaml.safe_dump(data))
+    unrendered = load_protocol(path)
+    run_protocol(unrendered, until="stimuli", progress=Progress(quiet=True))
+    for experiment in ("screen", "vr"):
+        assert load_clip_meta(stage_dir(unrendered, "stimuli"), experiment)["rendered"] is False
+        assert load_clip_meta(stimuli, experiment)["rendered"] is True
+        same = stage_dir(unrendered, "stimuli") / experiment / AOIS
+        assert same.read_bytes() == (stimuli / experiment / AOIS).read_bytes(), experiment
