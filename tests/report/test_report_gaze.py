@@ -9,6 +9,7 @@ import pytest
 from study.participants.files import load_labels
 from study.participants.validation import PUBLISHED, gaze_statistics, validation_rows
 from study.report.build import build_report
+from study.report.gaze import gaze_validation_table
 from study.runner import STAGES, stage_config, stage_dir
 from study.schedule.model import load_schedules
 from study.seeds import derive_seed
@@ -55,3 +56,12 @@ def test_the_validation_table_holds_validation_pys_rows_on_the_same_labels(repor
     assert table["simulated"].iloc[-1] == f"{majority:.1%}"
     page = (output / "index.html").read_text(encoding="utf-8")
     assert f"tables/gaze_validation_{experiment}.csv" in page and "simulated participants&#39; gaze" in page
+
+
+def test_a_recorded_group_gets_the_same_rows_under_its_own_name(report):
+    config, inputs, output = report
+    folders = (inputs["participants"], inputs["schedule"], inputs["stimuli"])
+    recorded = gaze_validation_table(*folders, "vr", config.study.seed, simulated=False)
+    simulated = pd.read_csv(output / "tables" / "gaze_validation_vr.csv", keep_default_na=False)
+    assert list(recorded.columns) == ["statistic", "recorded", "people (published)", "source"]
+    assert recorded["recorded"].tolist() == simulated["simulated"].tolist()
