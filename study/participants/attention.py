@@ -19,7 +19,7 @@ how central it is). A participant's gaze is a semi-Markov process over targets:
   to that target;
 * each participant has fixed preferences (an additive bias per target) and
   their own cue weights (a log-normal factor per cue);
-* in the last ``fatigue_s`` seconds the temperature and the noise share rise
+* in the last ``fatigue.last_s`` seconds the temperature and the noise share rise
   linearly (the paper's participants tired in the last minute, section 6).
 """
 
@@ -178,7 +178,6 @@ def simulate_looks(
     value = salience(cue_channels(schedule, tracks), tracks.visible, config.weights, factors, box_index) + bias
     onset_frames, onset_targets = _onsets(value, config.capture_threshold)
     onset_ms = onset_frames * frame_ms
-    fatigue_ms = config.fatigue_s * 1000.0
     shape = config.fixation_shape
     scale = config.fixation_mean_ms / shape
     latency_shape = 4.0
@@ -192,9 +191,9 @@ def simulate_looks(
         frame = min(int(t / frame_ms), schedule.n_frames - 1)
         row = value[frame]
         available = np.isfinite(row)
-        tired = float(np.clip((t - (stimulus_ms - fatigue_ms)) / fatigue_ms, 0.0, 1.0)) if fatigue_ms > 0 else 0.0
-        temperature = config.temperature * (1.0 + (config.fatigue_temperature - 1.0) * tired)
-        noise = min(1.0, config.noise_share * (1.0 + (config.fatigue_noise - 1.0) * tired))
+        tired = config.fatigue.tiredness(t, stimulus_ms)
+        temperature = config.temperature * (1.0 + (config.fatigue.temperature - 1.0) * tired)
+        noise = config.fatigue.noise_share(config.noise_share, tired)
         if forced is not None and available[forced]:
             choice = forced
         elif current != NOTHING and available[current] and rng.random() < config.inertia:

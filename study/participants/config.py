@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
+import numpy as np
 from pydantic import Field, NonNegativeFloat, PositiveFloat, model_validator
 
 from study._config import InputDir, InputFile, PerExperiment, StrictModel
@@ -92,6 +93,34 @@ class SalienceWeights(StrictModel):
     box: float = Field(-0.6, description="Screen: baseline salience of the stationary box.")
 
 
+class Fatigue(StrictModel):
+    """Participants tire towards the end of the stimulus (the paper's did, in the last minute: section 6).
+
+    The tiredness rises linearly from 0, ``last_s`` before the end, to 1 at the end
+    (:meth:`tiredness`), and scales the noise share and the salience model's temperature
+    by up to ``noise`` and ``temperature``.
+    """
+
+    last_s: NonNegativeFloat = Field(60.0, description="Seconds before the end that tiring starts (0: never).")
+    temperature: PositiveFloat = Field(1.6, description="Temperature factor at the very end of the stimulus.")
+    noise: PositiveFloat = Field(3.0, description="Noise-share factor at the very end of the stimulus.")
+
+    def tiredness(self, t_ms: float, stimulus_ms: float) -> float:
+        """0 until ``last_s`` before the stimulus's end, then rising linearly to 1 at its end.
+
+        Examples
+        --------
+        >>> Fatigue().tiredness(90_000.0, 120_000.0), Fatigue(last_s=0).tiredness(90_000.0, 120_000.0)
+        (0.5, 0.0)
+        """
+        last_ms = self.last_s * 1000.0
+        return float(np.clip((t_ms - (stimulus_ms - last_ms)) / last_ms, 0.0, 1.0)) if last_ms > 0 else 0.0
+
+    def noise_share(self, share: float, tired: float) -> float:
+        """The noise share ``share`` at tiredness ``tired`` (at most 1)."""
+        return min(1.0, share * (1.0 + (self.noise - 1.0) * tired))
+
+
 class AttentionConfig(StrictModel):
     """The latent attention model shared by both experiments.
 
@@ -142,13 +171,10 @@ class AttentionConfig(StrictModel):
     weight_sd: NonNegativeFloat = Field(
         0.25, description="Per participant: sd of a log-normal factor on each cue weight."
     )
-    fatigue_s: NonNegativeFloat = Field(
-        60.0,
-        description="Fatigue over the last this many seconds (the paper's participants tired in the last minute, "
-        "section 6).",
+    fatigue: Fatigue = Field(
+        default_factory=Fatigue,
+        description="Tiring over the stimulus's last minute: a higher temperature and noise share.",
     )
-    fatigue_temperature: PositiveFloat = Field(1.6, description="Temperature factor at the very end of the stimulus.")
-    fatigue_noise: PositiveFloat = Field(3.0, description="Noise-share factor at the very end of the stimulus.")
 
 
 class Interruptions(StrictModel):
@@ -194,14 +220,15 @@ class VRAttentionConfig(AttentionConfig):
     over simulation seeds), the paper's VR training accuracy.
     """
 
-    temperature: PositiveFloat = Field(0.6, description="Softmax temperature: larger means less agreement.")
+    # Both models' keys, the social model's section, then the salience model's own keys.
     inertia: Share = Field(0.4, description="Probability of staying on the current person after a dwell.")
     fixation_mean_ms: PositiveFloat = Field(800.0, description="Mean head dwell duration.")
-    capture_probability: Share = Field(0.9, description="Chance that a salience onset interrupts the current dwell.")
-    capture_latency_ms: PositiveFloat = Field(300.0, description="Mean latency of a captured head turn.")
     social: VRSocialAttentionConfig = Field(
         default_factory=VRSocialAttentionConfig, description="The social model's mechanisms (model: social)."
     )
+    temperature: PositiveFloat = Field(0.6, description="Softmax temperature: larger means less agreement.")
+    capture_probability: Share = Field(0.9, description="Chance that a salience onset interrupts the current dwell.")
+    capture_latency_ms: PositiveFloat = Field(300.0, description="Mean latency of a captured head turn.")
 
 
 class VRSimulationConfig(StrictModel):

@@ -76,8 +76,8 @@ Mechanisms and defaults
     Percept. Perform. 40:1390); the values are assumptions. Off: everyone has
     the means and factor 1.
 ``fatigue``
-    Over the attention section's last ``fatigue_s`` seconds the noise share
-    rises by ``fatigue_noise`` and up to ``random_share`` of free choices are
+    Over the attention section's last ``fatigue.last_s`` seconds the noise share
+    rises by ``fatigue.noise`` and up to ``random_share`` of free choices are
     made at random (the paper's participants tired in the last minute,
     section 6).
 
@@ -403,11 +403,8 @@ class _Chooser:
     def __call__(self, t: float, frame: int, current: int) -> int:
         config, social, rng = self.config, self.config.social, self.rng
         visible = self.cues.visible[frame]
-        fatigue_ms = config.fatigue_s * 1000.0
-        tired = 0.0
-        if social.fatigue.enabled and fatigue_ms > 0:
-            tired = float(np.clip((t - (self.stimulus_ms - fatigue_ms)) / fatigue_ms, 0.0, 1.0))
-        noise = min(1.0, config.noise_share * (1.0 + (config.fatigue_noise - 1.0) * tired))
+        tired = config.fatigue.tiredness(t, self.stimulus_ms) if social.fatigue.enabled else 0.0
+        noise = config.fatigue.noise_share(config.noise_share, tired)
         u_noise, u_head, u_stay, u_random, u_speaker, u_motion = rng.random(6)
         if not visible.any() or u_noise < noise:
             return NOTHING

@@ -110,7 +110,7 @@ class IndividualDifferencesConfig(Mechanism):
 
 
 class FatigueConfig(Mechanism):
-    """Fatigue over the last ``fatigue_s`` seconds (the attention section's): more noise, less preference.
+    """Fatigue over the last ``fatigue.last_s`` seconds (the attention section's): more noise, less preference.
 
     ``enabled``: participants tire towards the end.
     """
