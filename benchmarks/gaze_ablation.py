@@ -26,7 +26,9 @@ Run::
 baselines and the oracle ceiling, on the train stage's folds with its seeds
 (:func:`study.train.pool.baseline_metrics`: the rows the train stage would
 write beside its networks'), for a machine where the networks' 10 folds per
-condition do not fit. ``--time-networks`` trains only the first fold of each network on the
+condition do not fit. ``--networks-only lstm`` trains only the named networks, on the reference
+windows, with no baselines and the best fold as predictor (no retraining).
+``--time-networks`` trains only the first fold of each network on the
 reference windows (screen 24, VR 30) of the first condition and prints its
 wall and CPU seconds with the estimated time of the networks' folds of every
 dataset and condition (each fold costing the same; the retrained predictors left out).
@@ -99,6 +101,17 @@ def variant(data: dict, condition: str, folds: int | None, name: str, protocol_d
     return out
 
 
+def networks_only(out: dict, architectures: list[str]) -> dict:
+    """``out`` trimmed to the networks ``architectures`` on the reference windows: no baselines, no retraining."""
+    out = yaml.safe_load(yaml.safe_dump(out))
+    models = out.setdefault("models", {})
+    models.update({"architectures": architectures, "baselines": [], "predictor": "best_fold"})
+    for experiment, window in REFERENCE:
+        if experiment in out.get("experiments", {}):
+            out["experiments"][experiment]["window_sizes"] = [window]
+    return out
+
+
 def test_top1(summary: pd.DataFrame) -> pd.DataFrame:
     """Mean and sd (percent) of the test top-1 per experiment, window and model."""
     rows = summary[(summary["split"] == "test") & (summary["top_k"] == 1)]
@@ -165,6 +178,7 @@ def main() -> None:
     parser.add_argument("--work", type=Path, default=ROOT / "runs" / "_gaze_ablation")
     parser.add_argument("--baselines-only", action="store_true", help="no networks: baselines and oracle only")
     parser.add_argument("--no-render", action="store_true", help="stimuli.render: false (no videos)")
+    parser.add_argument("--networks-only", nargs="+", choices=["lstm", "transformer"], help="these, reference windows")
     parser.add_argument("--time-networks", action="store_true", help="time one fold of each network, estimate")
     args = parser.parse_args()
     data = yaml.safe_load(args.protocol.read_text())
@@ -174,7 +188,8 @@ def main() -> None:
     tables = []
     for condition in args.conditions:
         folder = args.protocol.resolve().parent
-        copy.write_text(yaml.safe_dump(variant(data, condition, args.folds, name, folder, not args.no_render)))
+        made = variant(data, condition, args.folds, name, folder, not args.no_render)
+        copy.write_text(yaml.safe_dump(networks_only(made, args.networks_only) if args.networks_only else made))
         protocol = load_protocol(copy)
         start = time.perf_counter()
         print(f"\n{condition}:", flush=True)
