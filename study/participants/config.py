@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
+import numpy as np
 from pydantic import Field, NonNegativeFloat, PositiveFloat, model_validator
 
 from study._config import InputDir, InputFile, PerExperiment, StrictModel
@@ -92,6 +93,34 @@ class SalienceWeights(StrictModel):
     box: float = Field(-0.6, description="Screen: baseline salience of the stationary box.")
 
 
+class Fatigue(StrictModel):
+    """Participants tire towards the end of the stimulus (the paper's did, in the last minute: section 6).
+
+    The tiredness rises linearly from 0, ``last_s`` before the end, to 1 at the end
+    (:meth:`tiredness`), and scales the noise share and the salience model's temperature
+    by up to ``noise`` and ``temperature``.
+    """
+
+    last_s: NonNegativeFloat = Field(60.0, description="Seconds before the end that tiring starts (0: never).")
+    temperature: PositiveFloat = Field(1.6, description="Temperature factor at the very end of the stimulus.")
+    noise: PositiveFloat = Field(3.0, description="Noise-share factor at the very end of the stimulus.")
+
+    def tiredness(self, t_ms: float, stimulus_ms: float) -> float:
+        """0 until ``last_s`` before the stimulus's end, then rising linearly to 1 at its end.
+
+        Examples
+        --------
+        >>> Fatigue().tiredness(90_000.0, 120_000.0), Fatigue(last_s=0).tiredness(90_000.0, 120_000.0)
+        (0.5, 0.0)
+        """
+        last_ms = self.last_s * 1000.0
+        return float(np.clip((t_ms - (stimulus_ms - last_ms)) / last_ms, 0.0, 1.0)) if last_ms > 0 else 0.0
+
+    def noise_share(self, share: float, tired: float) -> float:
+        """The noise share ``share`` at tiredness ``tired`` (at most 1)."""
+        return min(1.0, share * (1.0 + (self.noise - 1.0) * tired))
+
+
 class AttentionConfig(StrictModel):
     """The latent attention model shared by both experiments.
 
@@ -142,13 +171,17 @@ class AttentionConfig(StrictModel):
     weight_sd: NonNegativeFloat = Field(
         0.25, description="Per participant: sd of a log-normal factor on each cue weight."
     )
-    fatigue_s: NonNegativeFloat = Field(
-        60.0,
-        description="Fatigue over the last this many seconds (the paper's participants tired in the last minute, "
-        "section 6).",
+    fatigue: Fatigue = Field(
+        default_factory=Fatigue,
+        description="Tiring over the stimulus's last minute: a higher temperature and noise share.",
     )
-    fatigue_temperature: PositiveFloat = Field(1.6, description="Temperature factor at the very end of the stimulus.")
-    fatigue_noise: PositiveFloat = Field(3.0, description="Noise-share factor at the very end of the stimulus.")
+
+
+class Interruptions(StrictModel):
+    """A device's recurring losses of signal: a Poisson number a minute, each of a log-normal duration."""
+
+    per_min: NonNegativeFloat = Field(description="Mean number a minute.")
+    median_ms: PositiveFloat = Field(description="Median duration (log-normal).")
 
 
 class ScreenSimulationConfig(StrictModel):
@@ -163,10 +196,14 @@ class ScreenSimulationConfig(StrictModel):
         0.3, description="Sd of a fixation's landing point inside a target's box, as a share of the half-size."
     )
     tremor_px: NonNegativeFloat = Field(2.0, description="Sd of fixational jitter per sample.")
-    blink_rate_per_min: NonNegativeFloat = Field(12.0, description="Blinks per minute (video viewing).")
-    blink_median_ms: PositiveFloat = Field(120.0, description="Median blink duration (log-normal).")
-    tracking_loss_per_min: NonNegativeFloat = Field(
-        0.8, description="Short losses of the corneal reflection per minute (positions missing, pupil kept)."
+    blinks: Interruptions = Field(
+        default_factory=lambda: Interruptions(per_min=12.0, median_ms=120.0),
+        description="Blinks: 12 a minute (video viewing), 120 ms median.",
+    )
+    tracking_losses: Interruptions = Field(
+        default_factory=lambda: Interruptions(per_min=0.8, median_ms=150.0),
+        description="Short losses of the corneal reflection (positions missing, pupil kept): 0.8 a minute, "
+        "150 ms median.",
     )
     offscreen_share: Share = Field(0.3, description="Share of looks-at-nothing that leave the screen.")
     lead_in_s: NonNegativeFloat = Field(1.5, description="Recording before the first video frame (central fixation).")
@@ -183,14 +220,15 @@ class VRAttentionConfig(AttentionConfig):
     over simulation seeds), the paper's VR training accuracy.
     """
 
-    temperature: PositiveFloat = Field(0.6, description="Softmax temperature: larger means less agreement.")
+    # Both models' keys, the social model's section, then the salience model's own keys.
     inertia: Share = Field(0.4, description="Probability of staying on the current person after a dwell.")
     fixation_mean_ms: PositiveFloat = Field(800.0, description="Mean head dwell duration.")
-    capture_probability: Share = Field(0.9, description="Chance that a salience onset interrupts the current dwell.")
-    capture_latency_ms: PositiveFloat = Field(300.0, description="Mean latency of a captured head turn.")
     social: VRSocialAttentionConfig = Field(
         default_factory=VRSocialAttentionConfig, description="The social model's mechanisms (model: social)."
     )
+    temperature: PositiveFloat = Field(0.6, description="Softmax temperature: larger means less agreement.")
+    capture_probability: Share = Field(0.9, description="Chance that a salience onset interrupts the current dwell.")
+    capture_latency_ms: PositiveFloat = Field(300.0, description="Mean latency of a captured head turn.")
 
 
 class VRSimulationConfig(StrictModel):
@@ -205,8 +243,10 @@ class VRSimulationConfig(StrictModel):
     rate_hz: Annotated[float, Field(gt=0, le=2000)] = Field(72.0, description="Quest 1 native rate.")
     jitter_ms: NonNegativeFloat = Field(1.5, description="Sd of the sample-interval jitter.")
     drop_share: Share = Field(0.01, description="Share of single samples dropped.")
-    gaps_per_min: NonNegativeFloat = Field(0.5, description="Longer logging gaps per minute.")
-    gap_median_ms: PositiveFloat = Field(200.0, description="Median duration of a longer gap (log-normal).")
+    gaps: Interruptions = Field(
+        default_factory=lambda: Interruptions(per_min=0.5, median_ms=200.0),
+        description="Longer logging gaps: 0.5 a minute, 200 ms median.",
+    )
     yaw_offset_sd_deg: NonNegativeFloat = Field(3.0, description="Per participant: sd of the headset's yaw zero.")
     look_error_sd_deg: NonNegativeFloat = Field(
         4.0, description="Per look: sd of where the head ends up around the target."
