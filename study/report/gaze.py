@@ -12,9 +12,9 @@ people. A recorded group gets the same table, as its own participants'
 figures beside the literature's (a check of the recording, not of a model):
 the statistics are measured alike from either group's labels.
 
-The table needs the schedule's per-frame features, the areas of interest and
-the labels; the hand-made runs of the report's tests have none of these
-(their participants folders hold no ``labels.npy``) and get no table.
+The table needs the labels, every file the schedule stage publishes (its
+per-frame features included) and the areas of interest; a run that lacks one
+(the report tests' hand-made runs hold only some) gets no table.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from study.participants.validation import gaze_statistics, validation_rows
 from study.report.config import ReportConfig
 from study.report.sections import Section, experiment_participants, experiment_title
 from study.report.tables import TableWriter
+from study.schedule.files import PUBLISHES as SCHEDULE_FILES
 from study.schedule.model import load_schedules
 from study.seeds import derive_seed
 from study.stimuli.files import load_aois
@@ -70,6 +71,12 @@ def gaze_validation_table(
     )
 
 
+def _has_inputs(inputs: Mapping[str, Path], experiment: str) -> bool:
+    """Whether the run holds the experiment's labels and every file its schedule publishes."""
+    schedule = (inputs["schedule"] / p.pattern.replace("<e>", experiment) for p in SCHEDULE_FILES if not p.optional)
+    return (inputs["participants"] / experiment / LABELS).is_file() and all(path.is_file() for path in schedule)
+
+
 def add_gaze_validation(
     section: Section, inputs: Mapping[str, Path], config: ReportConfig, tables: TableWriter
 ) -> None:
@@ -86,7 +93,7 @@ def add_gaze_validation(
     if stimuli is None:
         return
     for experiment, part in experiment_participants(config):
-        if not (inputs["participants"] / experiment / LABELS).is_file():
+        if not _has_inputs(inputs, experiment):
             continue
         simulated = part.participants.source == "simulate"
         table = gaze_validation_table(

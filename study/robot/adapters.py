@@ -86,6 +86,10 @@ class PerceptSource:
     def _on(self, name: str, value: object) -> None:
         raise NotImplementedError
 
+    def _call_failed(self, name: str, error: RuntimeError) -> str:
+        """What a callback's failed call back to the robot says (the adapter may know the connection went)."""
+        return f"{name}: {_reason(error)}"
+
     def _handler(self, name: str) -> Callable[[object], None]:
         """A callback for the messages of one event or topic: a bad one is kept for :meth:`poll` to raise."""
 
@@ -96,7 +100,7 @@ class PerceptSource:
             except StudyError as error:
                 self.fail(str(error))
             except RuntimeError as error:  # a call back to the robot on a connection going away
-                self.fail(f"{name}: {_reason(error)}")
+                self.fail(self._call_failed(name, error))
             finally:
                 self.handled()
 
@@ -159,6 +163,10 @@ class PerceptSource:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+LOST = "the connection to the robot's perception was lost"
+"""What a NAOqi perception source says when the robot goes."""
 
 
 class NaoqiPerception(PerceptSource):
@@ -244,9 +252,16 @@ class NaoqiPerception(PerceptSource):
             faces[pid] = bool(face)
         return heads, faces
 
+    def _call_failed(self, name: str, error: RuntimeError) -> str:
+        # A robot that drops while an event is handled fails that handler's getListData ("session
+        # closed"): the same loss _check reports, said the same way.
+        if self._session is None or not self._session.isConnected():
+            return LOST
+        return super()._call_failed(name, error)
+
     def _check(self, now_s: float) -> None:
         if self._session is None or not self._session.isConnected():
-            raise RobotError(f"{self.address}: the connection to the robot's perception was lost")
+            raise RobotError(f"{self.address}: {LOST}")
         # NAOqi raises PeopleDetected only while it sees someone: with nobody seen, an empty frame each
         # period keeps the loop's watchdog for a perception that stopped while people were there.
         with self._handling:
