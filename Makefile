@@ -8,6 +8,10 @@ VENV ?= .venv
 # their own (PYTHONPYCACHEPREFIX) would stop Python reading the venv's own __pycache__ and
 # compile all of it again (98 MB here; a first collection of 61 s against 17 s).
 PYTEST = env -u PYTHONDONTWRITEBYTECODE $(VENV)/bin/python -m pytest
+# One worker more than the cores: a quarter of the suite's time is spent waiting (ffmpeg, Chromium,
+# PostgreSQL, NAOqi over qi, rendering subprocesses), which a third worker fills on two cores
+# (issue 24: 356 s with two workers, 287 s with three, quiet, 2 cores).
+WORKERS ?= $(shell echo $$(( $$(nproc) + 1 )))
 
 .PHONY: setup demo lint test test-slow bench clean
 
@@ -23,7 +27,7 @@ lint: setup
 	$(VENV)/bin/mypy
 
 test: lint
-	$(PYTEST) -q
+	$(PYTEST) -q -n $(WORKERS)
 
 test-slow: setup
 	$(PYTEST) -q -m slow

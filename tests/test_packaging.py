@@ -169,6 +169,7 @@ def _shorten_clips(protocol: Path) -> None:
     protocol.write_text(yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
 
 
+@pytest.mark.slow
 def test_a_wheel_installed_without_e_runs_init_validate_and_run_outside_the_repository(source_tree, tmp_path):
     start = time.perf_counter()
     dist = tmp_path / "dist"

@@ -60,6 +60,7 @@ def _run(tmp_path: Path, responses: pd.DataFrame, name: str) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_a_constant_statement_is_reported_and_the_others_analysed_as_before(tmp_path):
     responses = make_responses({"expert": 4, "novice": 6}, statements=3, seed=3)
     constant = responses.copy()

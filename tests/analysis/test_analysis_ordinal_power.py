@@ -54,6 +54,7 @@ def test_reproducible_with_the_seed(plan):
     assert not draw[3]["score"].equals(draw[4]["score"])
 
 
+@pytest.mark.slow
 def test_monotone_in_respondents_and_in_effect_size(plan):
     sizes = [12, 36]
     null = {"between": 0.0, "interaction": 0.0}

@@ -111,6 +111,7 @@ def test_a_protocol_without_the_vr_experiment(tmp_path):
     assert "vr_accuracy" not in page
 
 
+@pytest.mark.slow
 def test_the_report_says_the_respondents_rated_filmed_sessions(tmp_path):
     protocol = make_run(tmp_path, name="filmed", experts=3, novices=5, clmm=False, films=True)
     index = build_reports([protocol.source])

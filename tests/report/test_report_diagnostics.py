@@ -5,6 +5,7 @@ from __future__ import annotations
 import html
 
 import pandas as pd
+import pytest
 
 from study.commands.report import build_reports
 
@@ -16,6 +17,7 @@ def _analysis(page: str) -> str:
     return section[: section.index("</section>")]
 
 
+@pytest.mark.slow
 def test_a_constant_and_a_separated_statement_are_explained_beside_their_tables(tmp_path, monkeypatch):
     """One run (the stage and the report take a quarter of a minute) with s2 constant and s3 separated."""
     plain = _report_data.responses

@@ -170,6 +170,9 @@ def test_the_live_loop_runs_on_naoqi_perception_until_the_robot_goes(nao, tmp_pa
     geometry = HeadGeometry.from_scene(Scene([]))
     loop = GazeLoop(fake_predictor_cls("screen"), "screen", config.perception, config.controller, geometry)
     adapter = NaoqiPerception(nao.url, PerceptionConfig())
+    # What is checked is the adapter's frames and its loss, not the watchdog's timing: on a loaded
+    # machine the stand-in's events may come later than the default three frames.
+    live = config.live.model_copy(update={"watchdog_frames": 50, "grace_s": 10.0, "first_frame_s": 20.0})
 
     def robot() -> None:
         """NAOqi seeing person 7 at 30 deg, 2 m, every 50 ms for 1.5 s, waving from 0.5 s; then it stops."""
@@ -186,7 +189,7 @@ def test_the_live_loop_runs_on_naoqi_perception_until_the_robot_goes(nao, tmp_pa
     threading.Thread(target=robot, daemon=True).start()
     log = tmp_path / "decisions.csv"
     with adapter, pytest.raises(RobotError, match=rf"^{nao.url}: the connection to the robot's perception was lost$"):
-        run_loop(loop, adapter, SimHead(geometry.limits, loop.dt_s), log, live=config.live)
+        run_loop(loop, adapter, SimHead(geometry.limits, loop.dt_s), log, live=live)
     rows = list(csv.DictReader(log.open()))
     slot = next(s for s in ("person_1", "person_2", "person_3", "person_4") if rows[0][f"{s}_presence"] == "1")
     assert len(rows) >= 10  # 30 frames arrived; the loop used the newest at each of its 24 fps ticks
