@@ -97,19 +97,19 @@ def _with_scheduler(protocol: Protocol, text: str) -> Protocol:
 def _print_jobs(protocol: Protocol) -> int:
     """``study run PROTOCOL --jobs``: the train stage's jobs, done, running and left."""
     from study.runner import run_in_progress
-    from study.train.jobs import job_status
+    from study.train.jobs import JOB_STATES, job_status
 
     rows = job_status(protocol.run_dir, "train", live=run_in_progress(protocol.run_dir))
     if not rows:
         _say(f"{protocol.name}: no train jobs planned yet in {_relative(protocol.run_dir)}/")
         return 0
-    counts = {status: sum(r["status"] == status for r in rows) for status in ("done", "running", "left")}
+    counts = {status: sum(r.status == status for r in rows) for status in JOB_STATES}
     table = Table(title=f"train jobs of {protocol.name}")
     for column in ("job", "key", "status"):
         table.add_column(column)
     style = {"done": "green", "running": "yellow", "left": "dim"}
     for row in rows:
-        table.add_row(row["label"], row["key"], f"[{style[row['status']]}]{row['status']}[/]")
+        table.add_row(row.label, row.key, f"[{style[row.status]}]{row.status}[/]")
     console.print(table)
     _say(f"{len(rows)} jobs: {counts['done']} done, {counts['running']} running, {counts['left']} left")
     return 0

@@ -36,7 +36,7 @@ from study.robot.gaze import Predictor, people_in_slots
 from study.robot.scenario import spot
 from study.robot.scene import HeadLimits, Scene
 from study.robot.tracks import FrameSource, SlotTracker, TrackedPerson, TrackFrame
-from study.robot.video import render_video
+from study.robot.video import OFFSTAGE_M, render_video
 
 if TYPE_CHECKING:
     from study.perception.chain import PerceivedFrame
@@ -581,7 +581,7 @@ def render_session(path: Path, summary: LiveSummary, loop: GazeLoop, config: Rob
         labels.append(f"{names[k]} (id {', '.join(ids)})" if ids else names[k])
     poses = pose_people(track)
     # Nobody in a slot: that figure goes out of sight, under the floor (the wings may be in view).
-    poses.root_pos_m[~track.in_scene] = (0.0, 0.0, -100.0)
+    poses.root_pos_m[~track.in_scene] = OFFSTAGE_M
     video_config = config.model_copy(update={"fps": max(1, round(loop.rate_hz))})
     return render_video(path, scene, poses, head, looked, track.time_s, video_config, labels=labels)
 

@@ -43,7 +43,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Generic, Protocol, TypeVar, cast
+from typing import TYPE_CHECKING, Generic, Literal, Protocol, TypeVar, cast
 
 import numpy as np
 
@@ -249,7 +249,21 @@ def cache_folder(run_dir: Path, stage: str) -> Path:
     return run_dir / JOBS_DIR / stage
 
 
-def job_status(run_dir: Path, stage: str = "train", *, live: bool = True) -> list[dict[str, str]]:
+JobState = Literal["done", "running", "left"]
+JOB_STATES: tuple[JobState, ...] = ("done", "running", "left")
+
+
+@dataclass(frozen=True)
+class JobStatus:
+    """One planned job of a stage's last run, as ``study run --jobs`` lists it."""
+
+    label: str
+    key: str
+    """The job's key, its first 12 hex digits (enough to find its file in the cache)."""
+    status: JobState
+
+
+def job_status(run_dir: Path, stage: str = "train", *, live: bool = True) -> list[JobStatus]:
     """Every job of the stage's last planned run: label, key and ``done``, ``running`` or ``left``.
 
     Parameters
@@ -266,8 +280,8 @@ def job_status(run_dir: Path, stage: str = "train", *, live: bool = True) -> lis
     running = set(state.get("running", [])) if live else set()
     rows = []
     for key, label in state.get("jobs", {}).items():
-        status = "done" if key in done else "running" if label in running else "left"
-        rows.append({"label": label, "key": key[:12], "status": status})
+        status: JobState = "done" if key in done else "running" if label in running else "left"
+        rows.append(JobStatus(label, key[:12], status))
     return rows
 
 

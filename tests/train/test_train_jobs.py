@@ -118,14 +118,14 @@ def test_a_killed_stage_reruns_only_the_missing_jobs_and_writes_the_same_bytes(t
     # predictor is planned once its experiment's networks are in, so some may be listed already.
     rows = job_status(run_dir, live=False)
     assert NETWORKS + BASELINES <= len(rows) <= TOTAL
-    assert sum(r["status"] == "done" for r in rows) == kept
-    assert sum(r["status"] == "left" for r in rows) == len(rows) - kept
-    for final in (r for r in rows if r["label"].endswith(" final")):
-        experiment = final["label"].split()[0]
+    assert sum(r.status == "done" for r in rows) == kept
+    assert sum(r.status == "left" for r in rows) == len(rows) - kept
+    for final in (r for r in rows if r.label.endswith(" final")):
+        experiment = final.label.split()[0]
         # Listed only once every network of its experiment was done.
-        folds = [r for r in rows if r["label"].startswith(f"{experiment} lstm") and " fold " in r["label"]]
+        folds = [r for r in rows if r.label.startswith(f"{experiment} lstm") and " fold " in r.label]
         assert len(folds) == {"screen": 6, "vr": 3}[experiment]  # its datasets x 3 folds
-        assert all(r["status"] == "done" for r in folds), final
+        assert all(r.status == "done" for r in folds), final
 
     reports = _train(path)
     assert reports[-1].status == "ran"
@@ -134,7 +134,7 @@ def test_a_killed_stage_reruns_only_the_missing_jobs_and_writes_the_same_bytes(t
     assert _outputs(run_dir / "train") == _outputs(reference.parent / "runs" / "tiny" / "train")
     assert not (run_dir / ".train.partial").exists()
     assert not list(folder.glob(".*.tmp"))
-    assert all(r["status"] == "done" for r in job_status(run_dir, live=False))
+    assert all(r.status == "done" for r in job_status(run_dir, live=False))
 
 
 def test_jobs_flag_prints_done_running_and_left(reference, capsys):
