@@ -388,6 +388,7 @@ _EXPECTED = {
     "dict_type": "must be a mapping of keys",
     "model_type": "must be a mapping of keys",
     "model_attributes_type": "must be a mapping of keys",
+    "dataclass_type": "must be a mapping of keys",
     "missing": "required key is missing",
     "extra_forbidden": "unknown key",
     "path_type": "must be a path",

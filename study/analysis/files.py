@@ -21,7 +21,10 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
+from pydantic import TypeAdapter, ValidationError
 
+from study._yaml import format_validation_error
+from study.analysis.meta import AnalysisMeta
 from study.analysis.plan import CORRECTION_METHODS
 from study.context import Published
 from study.errors import DataError, missing_from_stage
@@ -129,15 +132,44 @@ PUBLISHES = (
 )
 
 
-def load_meta(folder: Path) -> dict[str, Any]:
-    """``analysis.json`` of an analysis stage folder: what was run and which tables hold it.
+def load_meta(folder: Path) -> AnalysisMeta:
+    """``analysis.json`` of an analysis stage folder, read back as the record the stage wrote.
 
     Raises
     ------
     DataError
-        If the file is missing or is not a JSON mapping.
+        If the file is missing, is not JSON or does not hold an :class:`~study.analysis.meta.AnalysisMeta`:
+        ``<file>: <first bad key>: <what was expected>`` and how to write it again.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> folder = Path(tempfile.mkdtemp())
+    >>> _ = (folder / ANALYSIS_JSON).write_text("[1, 2]")
+    >>> load_meta(folder)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    study.errors.DataError: .../analysis.json: must be a mapping of keys; the analysis stage writes it: rerun it ...
     """
-    return _read_mapping(Path(folder) / ANALYSIS_JSON)
+    path = Path(folder) / ANALYSIS_JSON
+    try:
+        return _META.validate_json(path.read_bytes(), strict=True)
+    except FileNotFoundError:
+        raise missing_from_stage(path) from None
+    except ValidationError as error:
+        first = error.errors(include_url=False)[0]
+        problem = (
+            f"{path}: not valid JSON: {first.get('ctx', {}).get('error', first['msg'])}"
+            if first["type"] == "json_invalid"
+            else format_validation_error(path, error, {})
+        )
+        raise DataError(f"{problem}; the analysis stage writes it: {_RERUN}") from None
+
+
+_RERUN = "rerun it (study run PROTOCOL --force analysis)"
+
+_META = TypeAdapter(AnalysisMeta)
+"""Validates ``analysis.json`` as the record, nested records included; strict: no ``"3"`` for 3."""
 
 
 def _read_mapping(path: Path) -> dict[str, Any]:

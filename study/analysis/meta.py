@@ -1,35 +1,17 @@
-"""What ``analysis.json`` records of a run of the analysis stage, as typed records, and its summary line.
+"""What ``analysis.json`` records of a run of the analysis stage, as typed records.
 
-:class:`AnalysisMeta` is written field by field, in its fields' order, as the JSON mapping that
-:func:`study.analysis.files.load_meta` reads back (the report and ``study report``'s comparison
-read its keys).
+:class:`AnalysisMeta` is written field by field, in its fields' order, as the JSON mapping
+(:meth:`AnalysisMeta.to_json`) that :func:`study.analysis.files.load_meta` reads back as the same
+record; the report and ``study report``'s comparison read its attributes.
+:mod:`study.analysis.run_meta` builds it from the plan, the data and the tables.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
 from dataclasses import asdict, dataclass
-from pathlib import Path
-
-import pandas as pd
 
 from study.analysis.exclusions import RespondentFlow
-from study.analysis.files import table_file
-from study.analysis.plan import AnalysisPlan
-from study.analysis.responses import dependent_variable_order
-
-# How the survey's export names the origin of each respondent (storage: simulate, web, import).
-_SOURCES = {
-    "simulate": "simulated",
-    "simulated": "simulated",
-    "web": "recorded",
-    "import": "recorded",
-    "recorded": "recorded",
-}
-
-EFFECTS = ("within", "between", "interaction")
-"""The ANOVA's effects, as its ``effect`` column names them, in the order ``significant`` counts them."""
 
 
 @dataclass(frozen=True)
@@ -82,21 +64,6 @@ class BeyondSettings:
     """The files written beyond the tables (APA text, Q-Q plot, R script, SPSS files)."""
 
 
-def beyond_settings(plan: AnalysisPlan, files: list[str]) -> BeyondSettings:
-    """What ``analysis.json`` records of the analyses beyond the paper: their settings and ``files``."""
-    tests = plan.tests
-    return BeyondSettings(
-        effect_sizes_ci=tests.effect_sizes.ci if tests.effect_sizes is not None else None,
-        sphericity_correction=tests.sphericity.correction if len(plan.factors.within.levels) > 2 else None,
-        pairwise_adjust=tests.pairwise.adjust if tests.pairwise is not None else None,
-        art=tests.art is not None,
-        crossover=tests.crossover.model_dump() if tests.crossover is not None else None,
-        bayes_r=tests.bayes.r if tests.bayes is not None else None,
-        assumptions=tests.assumptions.model_dump() if tests.assumptions is not None else None,
-        files=files,
-    )
-
-
 @dataclass(frozen=True)
 class AnalysisMeta:
     """``analysis.json``: the plan, the design, what was significant and which tables hold it."""
@@ -110,7 +77,7 @@ class AnalysisMeta:
     responses: str
     """The survey's response table the stage read."""
     source: str
-    """``simulated``, ``recorded``, ``mixed`` or ``unknown`` (:func:`response_source`)."""
+    """``simulated``, ``recorded``, ``mixed`` or ``unknown`` (:func:`study.analysis.run_meta.response_source`)."""
     subjects: dict[str, int]
     """Respondents analysed per between level, in the plan's order."""
     n_subjects: int
@@ -118,7 +85,7 @@ class AnalysisMeta:
     dependent_variables: list[str]
     """The dependent variables, in table order."""
     significant: dict[str, int]
-    """Per effect (:data:`EFFECTS`), how many dependent variables reach p < alpha (uncorrected)."""
+    """Per effect (:data:`study.analysis.run_meta.EFFECTS`), the dependent variables at p < alpha (uncorrected)."""
     corrections: list[str]
     """The plan's corrections across the dependent variables."""
     tables: list[str]
@@ -137,77 +104,3 @@ class AnalysisMeta:
     def to_json(self) -> str:
         """The record as ``analysis.json``'s text: an indented JSON mapping, the fields in order."""
         return json.dumps(asdict(self), indent=2) + "\n"
-
-
-def subjects_per_group(data: pd.DataFrame, plan: AnalysisPlan) -> dict[str, int]:
-    """Subjects per between level, in the plan's order."""
-    between = plan.factors.between
-    subjects = data.drop_duplicates(plan.subject)[between.name].value_counts()
-    return {level: int(subjects.get(level, 0)) for level in between.levels}
-
-
-def analysis_meta(
-    plan: AnalysisPlan,
-    plan_path: Path,
-    responses: Path,
-    data: pd.DataFrame,
-    tables: Mapping[str, pd.DataFrame],
-    power: PowerSettings | None,
-    beyond: BeyondSettings,
-    flow: RespondentFlow,
-) -> AnalysisMeta:
-    """The record of a run: ``plan`` read from ``plan_path`` on ``responses``, ``data`` analysed into ``tables``."""
-    anova = tables["anova"]
-    counts = subjects_per_group(data, plan)
-    names = [*tables, *(("power", "power_summary") if power else ())]
-    return AnalysisMeta(
-        plan=PlanRecord(plan.name, str(plan_path), plan.description),
-        ss_type=plan.tests.mixed_anova.ss_type,
-        alpha=plan.alpha,
-        responses=str(responses),
-        source=response_source(data),
-        subjects=counts,
-        n_subjects=int(sum(counts.values())),
-        dependent_variables=dependent_variable_order(data, plan),
-        significant={e: int((anova.loc[anova["effect"] == e, "p_unc"] < plan.alpha).sum()) for e in EFFECTS},
-        corrections=list(plan.corrections),
-        tables=sorted(table_file(name) for name in names),
-        power=power,
-        factors={"within": plan.factors.within.model_dump(), "between": plan.factors.between.model_dump()},
-        by=plan.dependent_variables.by,
-        beyond=beyond,
-        respondent_flow=flow,
-    )
-
-
-def summary_line(plan: AnalysisPlan, meta: AnalysisMeta) -> str:
-    """The stage's one line: respondents per group, dependent variables, and the effects reaching p < alpha."""
-    within, between = plan.factors.within, plan.factors.between
-    significant = meta.significant
-    group_text = ", ".join(f"{n} {level}" for level, n in meta.subjects.items())
-    return (
-        f"{meta.n_subjects} respondents ({group_text}), {len(meta.dependent_variables)} "
-        f"{plan.dependent_variables.by}s, Type {'III' if meta.ss_type == 3 else 'II'}: p < {plan.alpha:g} for "
-        f"{within.name} {significant['within']}, {between.name} {significant['between']}, "
-        f"interaction {significant['interaction']}"
-    )
-
-
-def response_source(data: pd.DataFrame) -> str:
-    """``simulated``, ``recorded``, ``mixed`` or ``unknown``, from the responses' ``source`` column.
-
-    The survey's export says per respondent whether it was simulated, entered
-    in the web app or imported; a table without the column (one written by
-    hand) is ``unknown``.
-
-    Examples
-    --------
-    >>> response_source(pd.DataFrame({"source": ["simulate", "web"]}))
-    'mixed'
-    """
-    if "source" not in data.columns:
-        return "unknown"
-    values = {_SOURCES.get(v, v) for v in data["source"].astype(str).str.strip() if v}
-    if not values:
-        return "unknown"
-    return values.pop() if len(values) == 1 else "mixed"

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from study.analysis.meta import PowerSettings, subjects_per_group
+from study.analysis.meta import PowerSettings
 from study.analysis.plan import AnalysisPlan, PowerTest
 from study.analysis.power import (
     SimulatedScores,
@@ -23,6 +23,7 @@ from study.analysis.power import (
     split_sizes,
 )
 from study.analysis.responses import complete_cases, dependent_variable_order
+from study.analysis.run_meta import subjects_per_group
 from study.progress import Progress
 
 

@@ -10,10 +10,11 @@ from study.analysis._analyse import analyse
 from study.analysis.config import AnalysisConfig
 from study.analysis.exclusions import apply_exclusions
 from study.analysis.files import ANALYSIS_JSON
-from study.analysis.meta import PowerSettings, analysis_meta, beyond_settings, summary_line
+from study.analysis.meta import PowerSettings
 from study.analysis.outputs import write_extras, write_table2_html, write_tables
 from study.analysis.plan import AnalysisPlan, load_plan
 from study.analysis.responses import read_responses
+from study.analysis.run_meta import analysis_meta, beyond_settings, summary_line
 from study.analysis.simulator import observed_power
 from study.context import StageContext
 from study.errors import ProtocolError

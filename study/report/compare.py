@@ -119,9 +119,9 @@ def _run_facts(run: ComparedRun) -> dict[str, Any]:
         "name": study.name,
         "description": study.description,
         "seed": study.seed,
-        "respondents": meta["n_subjects"],
-        "subjects": meta["subjects"],
-        "source": meta.get("source", "unknown"),
+        "respondents": meta.n_subjects,
+        "subjects": meta.subjects,
+        "source": meta.source,
         "hash": protocol_hashes(run.config)["content"][:12],
         "report": run.report,
     }

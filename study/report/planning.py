@@ -11,7 +11,6 @@ content: the report reruns after each ``study power``).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import pandas as pd
 
@@ -328,10 +327,9 @@ def deviations_section(config: ReportConfig, plan: AnalysisPlan, analysis: Path,
         )
         return section
     registered = load_registration(config.preregistration)
-    flow = _flow(analysis)
-    recruited = flow.get("completed", {}).get("by_group") if flow else None
-    excluded = {rule: int(count.get("total", 0)) for rule, count in (flow.get("excluded") or {}).items()}
-    found = deviations(registered, current, recruited, excluded)
+    flow = read(load_meta, analysis).respondent_flow
+    excluded = {rule: count.total for rule, count in flow.excluded.items()}
+    found = deviations(registered, current, flow.completed.by_group, excluded)
     section.paragraphs.append(f"Registered under {config.preregistration.name} (settings sha256:{registered.sha256}).")
     if not found:
         section.paragraphs.append(
@@ -352,10 +350,3 @@ def deviations_section(config: ReportConfig, plan: AnalysisPlan, analysis: Path,
         )
     )
     return section
-
-
-def _flow(analysis: Path) -> dict[str, Any]:
-    """The analysis stage's respondent flow (empty where its meta has none)."""
-    meta = read(load_meta, analysis)
-    flow = meta.get("respondent_flow")
-    return flow if isinstance(flow, dict) else {}

@@ -3,8 +3,7 @@
 Read through the stages' loaders: the analysis stage's meta (``respondent_flow``, written
 by :mod:`study.analysis.exclusions`, :func:`study.analysis.files.load_meta`) and the survey
 stage's quality table (:func:`study.survey.files.load_quality`)
-(how many each careless-responding flag caught, excluded or not). An analysis
-folder from before the flow existed adds nothing.
+(how many each careless-responding flag caught, excluded or not).
 """
 
 from __future__ import annotations
@@ -14,6 +13,7 @@ from typing import Any
 
 import pandas as pd
 
+from study.analysis.exclusions import GroupCount, RespondentFlow
 from study.analysis.files import load_meta
 from study.report.tables import TableWriter
 from study.survey.files import load_quality
@@ -27,32 +27,33 @@ _RULES = {
 }
 
 
-def flow_table(flow: dict[str, Any], levels: list[str]) -> pd.DataFrame:
+def flow_table(flow: RespondentFlow, levels: list[str]) -> pd.DataFrame:
     """The flow as a table: one row per step, a column per between level and the total.
 
     Examples
     --------
-    >>> flow = {"rules": ["too_fast"], "started": None,
-    ...         "completed": {"total": 3, "by_group": {"novice": 2, "expert": 1}},
-    ...         "excluded": {"too_fast": {"total": 1, "by_group": {"novice": 1, "expert": 0}}},
-    ...         "excluded_total": {"total": 1, "by_group": {"novice": 1, "expert": 0}},
-    ...         "analysed": {"total": 2, "by_group": {"novice": 1, "expert": 1}}}
+    >>> from study.analysis.exclusions import GroupCount
+    >>> flow = RespondentFlow(rules=["too_fast"], started=None,
+    ...     completed=GroupCount(3, {"novice": 2, "expert": 1}),
+    ...     excluded={"too_fast": GroupCount(1, {"novice": 1, "expert": 0})},
+    ...     excluded_total=GroupCount(1, {"novice": 1, "expert": 0}),
+    ...     analysed=GroupCount(2, {"novice": 1, "expert": 1}))
     >>> flow_table(flow, ["novice", "expert"])["step"].tolist()
     ['completed', 'excluded: answered a video page too fast', 'excluded in all', 'analysed']
     """
 
-    def row(step: str, counts: dict[str, Any]) -> dict[str, Any]:
-        return {"step": step, **{level: counts["by_group"].get(level, 0) for level in levels}, "total": counts["total"]}
+    def row(step: str, counts: GroupCount) -> dict[str, object]:
+        return {"step": step, **{level: counts.by_group.get(level, 0) for level in levels}, "total": counts.total}
 
     rows = []
-    if flow.get("started") is not None:
-        rows.append(row("started", flow["started"]))
-    rows.append(row("completed", flow["completed"]))
-    for rule in flow.get("rules", []):
-        rows.append(row(f"excluded: {_RULES.get(rule, rule)}", flow["excluded"][rule]))
-    if flow.get("rules"):
-        rows.append(row("excluded in all", flow["excluded_total"]))
-    rows.append(row("analysed", flow["analysed"]))
+    if flow.started is not None:
+        rows.append(row("started", flow.started))
+    rows.append(row("completed", flow.completed))
+    for rule in flow.rules:
+        rows.append(row(f"excluded: {_RULES.get(rule, rule)}", flow.excluded[rule]))
+    if flow.rules:
+        rows.append(row("excluded in all", flow.excluded_total))
+    rows.append(row("analysed", flow.analysed))
     return pd.DataFrame(rows, columns=["step", *levels, "total"])
 
 
@@ -68,12 +69,9 @@ def add_respondent_flow(section: Any, survey: Path, analysis: Path, tables: Tabl
     tables : TableWriter
         Where the table's CSV goes.
     """
-    flow = load_meta(analysis).get("respondent_flow")
-    if not flow:
-        return
-    levels = list(flow["completed"]["by_group"])
-    frame = flow_table(flow, levels)
-    rules = flow.get("rules") or []
+    flow = load_meta(analysis).respondent_flow
+    frame = flow_table(flow, list(flow.completed.by_group))
+    rules = flow.rules
     note = (
         "Exclusion rules of the analysis plan: " + ", ".join(_RULES.get(r, r) for r in rules) + "."
         if rules

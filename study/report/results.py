@@ -20,6 +20,7 @@ import pandas as pd
 
 from study.analysis.apa import APA_COLUMNS
 from study.analysis.files import APA_TXT, QQ_SVG, R_SCRIPT, SAV_LONG, SAV_WIDE, load_meta, load_table, table_file
+from study.analysis.meta import AnalysisMeta, PowerSettings
 from study.analysis.plan import AnalysisPlan, ReliabilityTest
 from study.analysis.sphericity import CORRECTIONS, MAUCHLY_COLUMNS, SPHERICITY_COLUMNS
 from study.analysis.tables import table2_html
@@ -38,7 +39,7 @@ class _Results:
 
     folder: Path
     plan: AnalysisPlan
-    meta: dict[str, Any]
+    meta: AnalysisMeta
     tables: TableWriter
     assets: Path
     error_bars: str
@@ -51,7 +52,7 @@ class _Results:
     @property
     def ss_name(self) -> str:
         """The sums of squares the stage used, in words."""
-        return "Type III" if self.meta["ss_type"] == 3 else "Type II (pingouin)"
+        return "Type III" if self.meta.ss_type == 3 else "Type II (pingouin)"
 
     def load(self, name: str, by_as_text: bool = True) -> pd.DataFrame:
         """One of the stage's tables, the dependent-variable column as text where it has one."""
@@ -164,7 +165,7 @@ def analysis_section(
     section.figures.append(_statement_plot(results, t2))
 
     items = list(dict.fromkeys(t2[results.by]))
-    for method in results.meta.get("corrections", []):
+    for method in results.meta.corrections:
         section.beyond_paper.append(_correction(results, method, len(items)))
     if plan.tests.nonparametric is not None:
         section.beyond_paper.append(_nonparametric(results))
@@ -172,8 +173,8 @@ def analysis_section(
         figure, extras = _subscales(results, plan.tests.reliability)
         section.beyond_figures.append(figure)
         section.beyond_paper += extras
-    if results.meta.get("power"):
-        section.beyond_paper.append(_power(results, anova))
+    if results.meta.power is not None:
+        section.beyond_paper.append(_power(results, results.meta.power, anova))
     figures, extras = _beyond_anova(results, t2)
     section.beyond_figures += figures
     section.beyond_paper += extras
@@ -191,7 +192,7 @@ def _anova_note(results: _Results, diagnostics: pd.DataFrame | None) -> str:
 
 
 def _has(results: _Results, name: str) -> bool:
-    return table_file(name) in results.meta.get("tables", [])
+    return table_file(name) in results.meta.tables
 
 
 def _beyond_anova(results: _Results, t2: pd.DataFrame) -> tuple[list[dict[str, str]], list[Table]]:
@@ -240,7 +241,7 @@ def _effect_sizes(results: _Results) -> list[Table]:
 def _sphericity(results: _Results) -> list[Table]:
     within = results.plan.factors.within
     sph = results.load("sphericity")
-    correction = results.meta.get("beyond", {}).get("sphericity_correction") or "GG"
+    correction = results.meta.beyond.sphericity_correction or "GG"
     # the analysis's columns, each correction's epsilon beside its p
     corrected = list(itertools.chain(*CORRECTIONS.values()))
     shown = [results.by, *(c for c in SPHERICITY_COLUMNS if c not in ("effect", *corrected)), *corrected]
@@ -490,7 +491,7 @@ def _apa(results: _Results) -> Table:
     """The APA table with a sentence per dependent variable under it."""
     # Every APA cell is text as written (".12", "< .001"); read as numbers they would lose that.
     apa = load_table(results.folder, "apa", text_columns=[results.by, *APA_COLUMNS])
-    ci = results.meta.get("beyond", {}).get("effect_sizes_ci") or 0.9
+    ci = results.meta.beyond.effect_sizes_ci or 0.9
     shown = apa[["label", "source", "df", "f", "p", "np2", "np2_ci", "ges"]].rename(
         columns={
             "label": results.plan.dependent_variables.label,
@@ -552,11 +553,11 @@ def _exports(results: _Results) -> Table | None:
 def _design_sentence(results: _Results) -> str:
     plan, meta = results.plan, results.meta
     within, between = plan.factors.within, plan.factors.between
-    groups = ", ".join(f"{n} {between.levels.get(k, k).lower()}" for k, n in meta["subjects"].items())
+    groups = ", ".join(f"{n} {between.levels.get(k, k).lower()}" for k, n in meta.subjects.items())
     return (
-        f"Two-way mixed ANOVA per {results.by} ({meta['n_subjects']} respondents: {groups}): {within.title} "
+        f"Two-way mixed ANOVA per {results.by} ({meta.n_subjects} respondents: {groups}): {within.title} "
         f"within subjects, {between.title} between subjects; {results.ss_name} sums of squares"
-        + (" (as SPSS, JASP and R's afex report them)" if meta["ss_type"] == 3 else "")
+        + (" (as SPSS, JASP and R's afex report them)" if meta.ss_type == 3 else "")
         + f". p-values below {plan.alpha:g} in bold."
     )
 
@@ -689,19 +690,19 @@ def _subscales(results: _Results, config: ReliabilityTest) -> tuple[dict[str, st
     return figure, extras
 
 
-def _power(results: _Results, anova: pd.DataFrame) -> Table:
+def _power(results: _Results, power: PowerSettings, anova: pd.DataFrame) -> Table:
     """Respondents needed for the target power, with the power at the observed sample size."""
-    power, by = results.meta["power"], results.by
+    by = results.by
     summary = results.load("power_summary")
     curve = results.load("power")
-    at_observed = f"power at n = {power['observed_n']}"
+    at_observed = f"power at n = {power.observed_n}"
     shown = summary.assign(
         n_required=[
             ("> " + str(int(n_max))) if not np.isfinite(n) else str(int(n))
             for n, n_max in zip(summary["n_required"], summary["largest_n"], strict=True)
         ]
     )
-    observed = curve[curve["n_total"] == power["observed_n"]][[by, "effect", "power"]].rename(
+    observed = curve[curve["n_total"] == power.observed_n][[by, "effect", "power"]].rename(
         columns={"power": at_observed}
     )
     shown = shown.merge(observed, on=[by, "effect"], how="left").merge(
@@ -710,13 +711,13 @@ def _power(results: _Results, anova: pd.DataFrame) -> Table:
     return results.add(
         "power",
         curve,
-        f"Simulated power: respondents needed for {power['target']:.0%} power at the observed "
-        f"effects ({power['simulations']} simulated studies per size; {power['simulator']}; sizes split between "
+        f"Simulated power: respondents needed for {power.target:.0%} power at the observed "
+        f"effects ({power.simulations} simulated studies per size; {power.simulator}; sizes split between "
         "the groups as in the data). Power at observed effects is post hoc: it says what a replication "
         "would need if the effects observed here were the true ones.",
         [by, "source", "observed partial η²", "n_required", at_observed],
         rows=shown,
         digits={"observed partial η²": 3},
         formats={at_observed: percent(0)},
-        headers={"n_required": f"respondents for {power['target']:.0%} power"},
+        headers={"n_required": f"respondents for {power.target:.0%} power"},
     )

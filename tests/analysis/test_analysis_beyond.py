@@ -142,7 +142,7 @@ def test_the_stage_runs_a_three_level_plan(tmp_path):
     assert summary.startswith("18 respondents (11 novice, 7 expert), 2 statements")
     assert undeclared_files(out, PUBLISHES) == [] and missing_files(out, PUBLISHES) == []
     sphericity = pd.read_csv(out / "sphericity.csv")
-    assert len(sphericity) == 4 and load_meta(out)["beyond"]["sphericity_correction"] == "GG"
+    assert len(sphericity) == 4 and load_meta(out).beyond.sphericity_correction == "GG"
     assert "Note. Within effects with GG correction of the degrees of freedom." in (out / "apa.txt").read_text()
     table2 = pd.read_csv(out / "table2.csv")
     assert {"robot_novice_mean", "robot_expert_n"} <= set(table2.columns)

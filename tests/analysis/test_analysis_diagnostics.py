@@ -70,7 +70,7 @@ def test_a_constant_statement_is_reported_and_the_others_analysed_as_before(tmp_
     after = _run(tmp_path, constant, "constant")
 
     assert undeclared_files(after, PUBLISHES) == [] and missing_files(after, PUBLISHES) == []
-    assert "diagnostics.csv" in load_meta(after)["tables"]
+    assert "diagnostics.csv" in load_meta(after).tables
     diagnostics = load_table(after, "diagnostics", text_columns=["statement"])
     # s3's full CLMM has no finite maximum (the knowledge coefficient runs off to infinity at SD 27): a
     # clmm row of its own, in both runs

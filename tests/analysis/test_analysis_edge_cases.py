@@ -101,7 +101,7 @@ def test_the_stage_completes_on_the_ten_cases_and_writes_every_table(stage):
     from study.context import missing_files, undeclared_files
 
     assert undeclared_files(stage, PUBLISHES) == [] and missing_files(stage, PUBLISHES) == []
-    tables = load_meta(stage)["tables"]
+    tables = load_meta(stage).tables
     for name in ("anova.csv", "nonparametric.csv", "clmm_fits.csv", "clmm_lr_tests.csv", "diagnostics.csv"):
         assert name in tables
     anova = pd.read_csv(stage / "anova.csv")

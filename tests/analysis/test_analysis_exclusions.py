@@ -7,7 +7,7 @@ import json
 import pandas as pd
 import pytest
 
-from study.analysis import PAPER_PLAN, AnalysisConfig, load_plan
+from study.analysis import PAPER_PLAN, AnalysisConfig, load_meta, load_plan
 from study.analysis.exclusions import GroupCount, apply_exclusions
 from study.analysis.stage import run
 from study.context import StageContext
@@ -78,9 +78,9 @@ def test_the_stage_analyses_without_the_excluded_and_records_the_flow(tmp_path):
     ctx = StageContext("analysis", 11, {"survey": survey, "train": tmp_path / "train"}, out, Progress(quiet=True), "t")
     summary = run(config, ctx)
     assert summary.startswith("10 respondents (6 novice, 4 expert)")
-    meta = json.loads((out / "analysis.json").read_text())
-    assert meta["subjects"] == {"novice": 6, "expert": 4}
-    assert meta["respondent_flow"]["excluded_total"]["total"] == 2
+    meta = load_meta(out)
+    assert meta.subjects == {"novice": 6, "expert": 4}
+    assert meta.respondent_flow.excluded_total == GroupCount(2, {"novice": 2, "expert": 0})
     assert set(pd.read_csv(out / "anova.csv")["n"]) == {10}
 
 

@@ -10,7 +10,7 @@ import pytest
 
 from study.analysis import PAPER_PLAN, AnalysisConfig, load_meta, load_table
 from study.analysis.files import PUBLISHES, TABLES
-from study.analysis.meta import response_source
+from study.analysis.run_meta import response_source
 from study.analysis.stage import run
 from study.context import StageContext, missing_files, undeclared_files
 from study.errors import DataError
@@ -78,16 +78,18 @@ def test_stage_writes_what_it_declares_and_loads_it_back(tmp_path):
     out, _ = _run(tmp_path, responses)
     assert undeclared_files(out, PUBLISHES) == [] and missing_files(out, PUBLISHES) == []
     meta = load_meta(out)
+    # read back, the record writes the stage's file again byte for byte
+    assert meta.to_json() == (out / "analysis.json").read_text(encoding="utf-8")
     # analysis.json lists every table file the folder holds, and only those
-    assert meta["tables"] == sorted(p.name for p in out.glob("*.csv"))
+    assert meta.tables == sorted(p.name for p in out.glob("*.csv"))
     # every table but the other corrections and the sphericity table (a within factor with 2 levels)
-    assert set(meta["tables"]) == {
+    assert set(meta.tables) == {
         f"{name}.csv"
         for name in TABLES
         if name not in ("bonferroni", "sidak", "holm-sidak", "fdr_bh", "fdr_by", "sphericity")
         and not name.startswith("clmm")
     }
-    assert set(meta["beyond"]["files"]) == {
+    assert set(meta.beyond.files) == {
         "apa.txt",
         "qq.svg",
         "analysis.R",
@@ -112,17 +114,9 @@ def test_a_plan_without_extras_writes_only_the_papers_tables(tmp_path):
         "table2.html",
     ]
     assert undeclared_files(out, PUBLISHES) == [] and missing_files(out, PUBLISHES) == []
-    assert load_meta(out)["power"] is None
+    assert load_meta(out).power is None
     with pytest.raises(DataError, match=r"holm\.csv: missing from a completed stage folder"):
         load_table(out, "holm")
-
-
-def test_missing_or_malformed_meta_is_a_data_error(tmp_path):
-    with pytest.raises(DataError, match=r"analysis\.json: missing from a completed stage folder"):
-        load_meta(tmp_path)
-    (tmp_path / "analysis.json").write_text("[1, 2]")
-    with pytest.raises(DataError, match=r"analysis\.json: expected a JSON mapping, got list"):
-        load_meta(tmp_path)
 
 
 def test_stage_is_deterministic(tmp_path):
