@@ -20,7 +20,8 @@ the analysis plan the protocol names and writes its tables as CSV
     Simulated power per sample size, and the sample size reaching the target.
 ``analysis.json``
     What was run: the plan, the sums-of-squares type, the subjects per group,
-    whether the responses were simulated or recorded, and which files hold what.
+    whether the responses were simulated or recorded, and which files hold what
+    (:class:`AnalysisMeta`, read back by :func:`load_meta`).
 """
 
 from study._lazy import lazy_exports
@@ -31,6 +32,7 @@ _EXPORTS = {
     "PUBLISHES": "study.analysis.files",
     "ANOVA_COLUMNS": "study.analysis.anova",
     "AnalysisConfig": "study.analysis.config",
+    "AnalysisMeta": "study.analysis.meta",
     "AnalysisPlan": "study.analysis.plan",
     "PAPER_PLAN": "study.analysis.config",
     "SimulatedScores": "study.analysis.power",

@@ -2,8 +2,9 @@
 
 Every table is a CSV named after it (:func:`table_file`): ``anova``, ``cells``,
 ``table2`` and ``diagnostics`` always, the others where the analysis plan asks for them.
-``analysis.json`` (:func:`load_meta`) says what was run and which tables hold
-it. The report and ``study report``'s comparison page read them through
+``analysis.json`` says what was run and which tables hold it; :func:`load_meta`
+reads it back as the record the stage wrote (:class:`study.analysis.meta.AnalysisMeta`).
+The report and ``study report``'s comparison page read them through
 :func:`load_meta` and :func:`load_table`.
 
 ``study power`` writes ``runs/<name>/power/`` (:data:`POWER_DIR`), outside any

@@ -9,12 +9,12 @@ stage's quality table (:func:`study.survey.files.load_quality`)
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import pandas as pd
 
 from study.analysis.exclusions import GroupCount, RespondentFlow
 from study.analysis.files import load_meta
+from study.report.sections import Section
 from study.report.tables import TableWriter
 from study.survey.files import load_quality
 
@@ -57,7 +57,7 @@ def flow_table(flow: RespondentFlow, levels: list[str]) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["step", *levels, "total"])
 
 
-def add_respondent_flow(section: Any, survey: Path, analysis: Path, tables: TableWriter) -> None:
+def add_respondent_flow(section: Section, survey: Path, analysis: Path, tables: TableWriter) -> None:
     """Add the respondent flow (and the quality flags' counts) to the report's questionnaire section.
 
     Parameters

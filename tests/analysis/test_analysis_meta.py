@@ -120,5 +120,6 @@ def test_a_broken_file_is_one_line_naming_the_first_bad_key(tmp_path, text, prob
 
 
 def test_a_missing_file_is_missing_from_the_stage(tmp_path):
-    with pytest.raises(DataError, match=re.escape(f"{tmp_path / ANALYSIS_JSON}: missing from a completed stage folder")):
+    missing = re.escape(f"{tmp_path / ANALYSIS_JSON}: missing from a completed stage folder")
+    with pytest.raises(DataError, match=missing):
         load_meta(tmp_path)
