@@ -42,7 +42,8 @@ import numpy as np
 import pandas as pd
 from scipy import optimize, stats
 
-from study.analysis.apriori_plan import EFFECTS, Assumption, Effect
+from study.analysis.apriori_plan import Assumption
+from study.analysis.effects import EFFECTS, Effect
 from study.analysis.plan import AnalysisPlan, CorrectionMethod
 
 APRIORI_COLUMNS = (

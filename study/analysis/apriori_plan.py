@@ -15,11 +15,9 @@ from typing import Annotated, Literal, TypeVar
 from pydantic import AfterValidator, Field, field_validator, model_validator
 
 from study._config import StrictModel
+from study.analysis.effects import Effect
 
 Number = TypeVar("Number", int, float)
-Effect = Literal["within", "between", "interaction"]
-"""An effect of the two-way mixed ANOVA."""
-EFFECTS: tuple[Effect, ...] = ("within", "between", "interaction")
 
 Correlation = Annotated[float, Field(gt=-1, lt=1)]
 PositiveSize = Annotated[float, Field(gt=0, le=10)]

@@ -30,6 +30,7 @@ import pandas as pd
 from scipy import stats
 
 from study.analysis.anova import anova_arrays
+from study.analysis.effects import EFFECTS
 from study.analysis.plan import AnalysisPlan
 from study.analysis.repeated import repeated_anova
 from study.analysis.sphericity import item_scores
@@ -40,8 +41,6 @@ ANOVA of the ranks aligned for the row's effect (``df1``, ``df2``, ``f``,
 ``p_unc``) and ARTool's checks: ``aligned_sum``, the sum of the aligned
 responses (should be ~0), and ``other_f_max``, the largest F of the other
 effects in the ANOVA of the aligned responses (should be ~0)."""
-
-EFFECTS = ("within", "between", "interaction")
 
 
 def align(scores: np.ndarray, group: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -57,7 +56,7 @@ def align(scores: np.ndarray, group: np.ndarray) -> dict[str, tuple[np.ndarray, 
     Returns
     -------
     dict
-        For each effect of :data:`EFFECTS`, ``(aligned, ranks)``, both of
+        For each effect of :data:`~study.analysis.effects.EFFECTS`, ``(aligned, ranks)``, both of
         ``scores``' shape; ranks over all observations, average ranks for
         ties, from 1.
 

@@ -85,7 +85,7 @@ class AnalysisMeta:
     dependent_variables: list[str]
     """The dependent variables, in table order."""
     significant: dict[str, int]
-    """Per effect (:data:`study.analysis.run_meta.EFFECTS`), the dependent variables at p < alpha (uncorrected)."""
+    """Per effect (:data:`study.analysis.effects.EFFECTS`), the dependent variables at p < alpha (uncorrected)."""
     corrections: list[str]
     """The plan's corrections across the dependent variables."""
     tables: list[str]

@@ -37,7 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from study.analysis.apriori_plan import EFFECTS, OrdinalPower
+from study.analysis.apriori_plan import OrdinalPower
+from study.analysis.effects import EFFECTS
 from study.analysis.plan import AnalysisPlan
 from study.analysis.power import split_sizes
 from study.progress import Progress

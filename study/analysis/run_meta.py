@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from study.analysis.effects import EFFECTS
 from study.analysis.exclusions import RespondentFlow
 from study.analysis.files import table_file
 from study.analysis.meta import AnalysisMeta, BeyondSettings, PlanRecord, PowerSettings
@@ -24,9 +25,6 @@ _SOURCES = {
     "import": "recorded",
     "recorded": "recorded",
 }
-
-EFFECTS = ("within", "between", "interaction")
-"""The ANOVA's effects, as its ``effect`` column names them, in the order ``significant`` counts them."""
 
 
 def beyond_settings(plan: AnalysisPlan, files: list[str]) -> BeyondSettings:
