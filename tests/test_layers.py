@@ -28,6 +28,7 @@ GROUND = {
     "study._files",
     "study._config",
     "study._yaml",
+    "study._records",
     "study._textio",
     "study._manifest",
     "study._provenance",

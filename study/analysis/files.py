@@ -22,9 +22,9 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
-from pydantic import TypeAdapter, ValidationError
+from pydantic import TypeAdapter
 
-from study._yaml import format_validation_error
+from study._records import load_json_record
 from study.analysis.meta import AnalysisMeta
 from study.analysis.plan import CORRECTION_METHODS
 from study.context import Published
@@ -152,22 +152,10 @@ def load_meta(folder: Path) -> AnalysisMeta:
     ...
     study.errors.DataError: .../analysis.json: must be a mapping of keys; the analysis stage writes it: rerun it ...
     """
-    path = Path(folder) / ANALYSIS_JSON
-    try:
-        return _META.validate_json(path.read_bytes(), strict=True)
-    except FileNotFoundError:
-        raise missing_from_stage(path) from None
-    except ValidationError as error:
-        first = error.errors(include_url=False)[0]
-        problem = (
-            f"{path}: not valid JSON: {first.get('ctx', {}).get('error', first['msg'])}"
-            if first["type"] == "json_invalid"
-            else format_validation_error(path, error, {})
-        )
-        raise DataError(f"{problem}; the analysis stage writes it: {_RERUN}") from None
+    return load_json_record(Path(folder) / ANALYSIS_JSON, _META, _REWRITE)
 
 
-_RERUN = "rerun it (study run PROTOCOL --force analysis)"
+_REWRITE = "the analysis stage writes it: rerun it (study run PROTOCOL --force analysis)"
 
 _META = TypeAdapter(AnalysisMeta)
 """Validates ``analysis.json`` as the record, nested records included; strict: no ``"3"`` for 3."""

@@ -1,0 +1,68 @@
+"""Typed records read back from the JSON files that wrote them, strictly, with one-line errors.
+
+A stage (or ``study power``) writes a record as JSON; :func:`load_json_record` reads it back as the
+same record through a :class:`pydantic.TypeAdapter` in strict mode (no ``"3"`` for 3), and a file
+that is not the record is one :class:`~study.errors.DataError` line naming the file, the first bad
+key and what writes the file again.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TypeVar
+
+from pydantic import TypeAdapter, ValidationError
+
+from study._yaml import format_validation_error
+from study.errors import DataError, missing_from_stage
+
+Record = TypeVar("Record")
+
+
+def load_json_record(path: Path, adapter: TypeAdapter[Record], rewrite: str) -> Record:
+    """The record a JSON file holds, validated strictly by ``adapter``.
+
+    Parameters
+    ----------
+    path : Path
+        The JSON file.
+    adapter : TypeAdapter
+        The record's adapter (a dataclass, nested records included).
+    rewrite : str
+        What writes the file and how to write it again, the error's last part.
+
+    Raises
+    ------
+    DataError
+        If the file is missing, is not JSON or does not hold the record:
+        ``<file>: <first bad key>: <what was expected>; <rewrite>``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from dataclasses import dataclass
+    >>> @dataclass(frozen=True)
+    ... class Rate:
+    ...     rate_hz: float
+    >>> path = Path(tempfile.mkdtemp()) / "rate.json"
+    >>> _ = path.write_text('{"rate_hz": 25.0}')
+    >>> load_json_record(path, TypeAdapter(Rate), "rerun it")
+    Rate(rate_hz=25.0)
+    >>> _ = path.write_text('{"rate_hz": "25"}')
+    >>> load_json_record(path, TypeAdapter(Rate), "rerun it")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    study.errors.DataError: .../rate.json: rate_hz: must be a number, got '25'; rerun it
+    """
+    try:
+        return adapter.validate_json(path.read_bytes(), strict=True)
+    except FileNotFoundError:
+        raise missing_from_stage(path) from None
+    except ValidationError as error:
+        first = error.errors(include_url=False)[0]
+        problem = (
+            f"{path}: not valid JSON: {first.get('ctx', {}).get('error', first['msg'])}"
+            if first["type"] == "json_invalid"
+            else format_validation_error(path, error, {})
+        )
+        raise DataError(f"{problem}; {rewrite}") from None
