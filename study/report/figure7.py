@@ -501,7 +501,7 @@ def _load(experiment: str, inputs: Mapping[str, Path], notes: list[str]) -> _Inp
     held_out(predictions, info["folds"], predictions_file(inputs["train"], experiment))
     chosen = info["predictor"]
     meta = read(load_meta, inputs["schedule"], experiment)
-    names = tuple(meta["target_names"])
+    names = meta.target_names
     gaze, gaze_ids = read(load_gaze, inputs["participants"], experiment)
     labels, label_ids = read(load_labels, inputs["participants"], experiment)
     if list(gaze_ids) != list(label_ids):
@@ -512,7 +512,7 @@ def _load(experiment: str, inputs: Mapping[str, Path], notes: list[str]) -> _Inp
         predictions=predictions,
         model=f"the fold's {ARCHITECTURE_NAMES.get(chosen['architecture'], chosen['architecture'])} "
         f"(window {chosen['window']})",
-        rate_hz=float(meta["rate_hz"]),
+        rate_hz=meta.rate_hz,
         target_names=names,
         tracks=read(load_aois, stimuli, experiment, names),
         clip=read(load_clip_meta, stimuli, experiment),

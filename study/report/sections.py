@@ -152,16 +152,14 @@ def schedule_section(folder: Path, config: ReportConfig, tables: TableWriter) ->
         meta = read(load_meta, folder, experiment)
         events = read(load_events, folder, experiment)
         activities, spoken = _activities(events)
-        n_frames = int(meta["n_frames"])
-        rate = float(meta["rate_hz"])
         overview.append(
             {
                 "experiment": experiment,
-                "rate_hz": rate,
-                "n_frames": n_frames,
-                "duration_s": n_frames / rate,
+                "rate_hz": meta.rate_hz,
+                "n_frames": meta.n_frames,
+                "duration_s": meta.n_frames / meta.rate_hz,
                 "situations": len(events),
-                "targets": ", ".join(meta.get("target_names", [])),
+                "targets": ", ".join(meta.target_names),
                 "person_situations": len(activities),
                 "with_speech": spoken,
             }

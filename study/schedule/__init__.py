@@ -20,6 +20,7 @@ _EXPORTS = {
     "VR_FEATURES": "study.schedule.model",
     "VR_TARGETS": "study.schedule.model",
     "Schedule": "study.schedule.model",
+    "ScheduleMeta": "study.schedule.model",
     "ScheduleConfig": "study.schedule.config",
     "ScreenScheduleConfig": "study.schedule.config",
     "VRScheduleConfig": "study.schedule.config",

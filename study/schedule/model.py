@@ -6,11 +6,14 @@ This is the contract between the schedule stage and every stage after it.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from pydantic import TypeAdapter
+
+from study._records import load_json_record
 
 SCREEN_FEATURES = ("presence", "distance_m", "waving", "pointing", "talking", "angle_deg", "movement")
 """Per-person features of the screen experiment, in the paper's order (section 3.1.3.1).
@@ -28,6 +31,58 @@ VR_FEATURES = ("presence", "distance_m", "characteristic", "talking", "pointed_a
 
 SCREEN_TARGETS = ("person_1", "person_2", "person_3", "person_4", "box")
 VR_TARGETS = ("person_1", "person_2", "person_3")
+
+META_JSON = "meta.json"
+
+
+@dataclass(frozen=True)
+class ScheduleMeta:
+    """An experiment's ``meta.json``: what a schedule is, without its tensors and tables.
+
+    :meth:`Schedule.save` writes it (:meth:`to_json`), :meth:`load` reads it back as the same
+    record; the report and the train stage read it without loading the feature tensor.
+    """
+
+    experiment: str
+    """``"screen"`` or ``"vr"``."""
+    rate_hz: float
+    """Frames (screen) or time steps (VR) per second."""
+    n_frames: int
+    """Frames (screen) or time steps (VR)."""
+    feature_names: tuple[str, ...]
+    """The per-person features, in the tensor's order (:data:`SCREEN_FEATURES`, :data:`VR_FEATURES`)."""
+    target_names: tuple[str, ...]
+    """The classification labels: the people (and the box, screen only)."""
+
+    def to_json(self) -> str:
+        """The record as ``meta.json``'s text: an indented JSON mapping, the fields in order."""
+        return json.dumps(asdict(self), indent=2) + "\n"
+
+    @classmethod
+    def load(cls, folder: Path) -> ScheduleMeta:
+        """An experiment folder's ``meta.json``, read back as the record :meth:`Schedule.save` wrote.
+
+        Raises
+        ------
+        DataError
+            If the file is missing, is not JSON or does not hold the record: one line naming the file,
+            the first bad key and how to write it again.
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> folder = Path(tempfile.mkdtemp())
+        >>> meta = ScheduleMeta("vr", 25.0, 3, VR_FEATURES, VR_TARGETS)
+        >>> _ = (folder / META_JSON).write_text(meta.to_json())
+        >>> ScheduleMeta.load(folder) == meta
+        True
+        """
+        return load_json_record(Path(folder) / META_JSON, _META, _REWRITE)
+
+
+_META = TypeAdapter(ScheduleMeta)
+"""Validates ``meta.json`` as the record; strict: no ``"25"`` for 25.0."""
+_REWRITE = "the schedule stage writes it: rerun it (study run PROTOCOL --force schedule)"
 
 
 @dataclass(frozen=True)
@@ -88,6 +143,13 @@ class Schedule:
         """Onset of each frame in seconds."""
         return np.arange(self.n_frames) / self.rate_hz
 
+    @property
+    def meta(self) -> ScheduleMeta:
+        """What ``meta.json`` records of this schedule."""
+        return ScheduleMeta(
+            self.experiment, self.rate_hz, self.n_frames, tuple(self.feature_names), tuple(self.target_names)
+        )
+
     def save(self, folder: Path) -> None:
         """Write ``features.npy``, ``situation.npy``, ``positions.csv``, ``events.csv`` and ``meta.json``."""
         folder.mkdir(parents=True, exist_ok=True)
@@ -95,25 +157,18 @@ class Schedule:
         np.save(folder / "situation.npy", np.ascontiguousarray(self.situation, dtype=np.int32))
         self.positions.to_csv(folder / "positions.csv", index=False, float_format="%.6g")
         self.events.to_csv(folder / "events.csv", index=False, float_format="%.6g")
-        meta = {
-            "experiment": self.experiment,
-            "rate_hz": self.rate_hz,
-            "n_frames": self.n_frames,
-            "feature_names": list(self.feature_names),
-            "target_names": list(self.target_names),
-        }
-        (folder / "meta.json").write_text(json.dumps(meta, indent=2) + "\n")
+        (folder / META_JSON).write_text(self.meta.to_json())
 
     @classmethod
     def load(cls, folder: Path) -> Schedule:
         """Read a schedule written by :meth:`save`."""
-        meta = json.loads((folder / "meta.json").read_text())
+        meta = ScheduleMeta.load(folder)
         return cls(
-            experiment=meta["experiment"],
-            rate_hz=float(meta["rate_hz"]),
+            experiment=meta.experiment,
+            rate_hz=meta.rate_hz,
             features=np.load(folder / "features.npy"),
-            feature_names=tuple(meta["feature_names"]),
-            target_names=tuple(meta["target_names"]),
+            feature_names=meta.feature_names,
+            target_names=meta.target_names,
             situation=np.load(folder / "situation.npy"),
             positions=pd.read_csv(folder / "positions.csv"),
             events=pd.read_csv(folder / "events.csv", keep_default_na=False),
@@ -122,4 +177,4 @@ class Schedule:
 
 def load_schedules(folder: Path) -> dict[str, Schedule]:
     """Every experiment's schedule in a schedule stage folder, by experiment name."""
-    return {sub.name: Schedule.load(sub) for sub in sorted(folder.iterdir()) if (sub / "meta.json").is_file()}
+    return {sub.name: Schedule.load(sub) for sub in sorted(folder.iterdir()) if (sub / META_JSON).is_file()}

@@ -74,16 +74,8 @@ def frame_rates(schedule: Path | None, experiments: Iterable[str]) -> dict[str, 
     Raises
     ------
     DataError
-        Naming the experiment's ``meta.json`` when it gives no rate.
+        Naming the experiment's ``meta.json`` (and its first bad key) when it is missing or gives no rate.
     """
     if schedule is None:
         return {}
-    rates = {}
-    for experiment in experiments:
-        try:
-            rates[experiment] = float(load_meta(Path(schedule), experiment)["rate_hz"])
-        except (OSError, KeyError, ValueError) as error:
-            raise DataError(
-                f"{schedule}/{experiment}/meta.json: no frame rate (rate_hz) to time the predictions ({error})"
-            ) from None
-    return rates
+    return {experiment: load_meta(Path(schedule), experiment).rate_hz for experiment in experiments}

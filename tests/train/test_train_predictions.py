@@ -62,7 +62,7 @@ def test_every_row_is_a_test_window_of_its_fold(staged, tiny_datasets, experimen
         assert situation in info["folds"][fold - 1]
         trained = {s for k, test in enumerate(info["folds"]) if k != fold - 1 for s in test}
         assert situation not in trained
-    rate = float(load_meta(tiny_datasets.parent / "schedule", experiment)["rate_hz"])
+    rate = load_meta(tiny_datasets.parent / "schedule", experiment).rate_hz
     assert (table["frame"] == table["end_frame"] + 1).all()
     assert np.allclose(table["time_s"], table["frame"] / rate, atol=1e-6)
 
