@@ -8,8 +8,10 @@ key and what writes the file again.
 
 from __future__ import annotations
 
+import json
+from dataclasses import asdict
 from pathlib import Path
-from typing import TypeVar
+from typing import Any, TypeVar
 
 from pydantic import TypeAdapter, ValidationError
 
@@ -17,6 +19,27 @@ from study._yaml import format_validation_error
 from study.errors import DataError, missing_from_stage
 
 Record = TypeVar("Record")
+
+
+def record_json(record: Any) -> str:
+    """A dataclass record as its file's text: an indented JSON mapping, the fields in order, a final newline.
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> @dataclass(frozen=True)
+    ... class Rate:
+    ...     rate_hz: float
+    ...     names: tuple[str, ...]
+    >>> print(record_json(Rate(25.0, ("a",))), end="")
+    {
+      "rate_hz": 25.0,
+      "names": [
+        "a"
+      ]
+    }
+    """
+    return json.dumps(asdict(record), indent=2) + "\n"
 
 
 def load_json_record(path: Path, adapter: TypeAdapter[Record], rewrite: str) -> Record:

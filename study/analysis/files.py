@@ -15,11 +15,9 @@ them through these loaders.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import pandas as pd
 from pydantic import TypeAdapter
@@ -27,6 +25,7 @@ from pydantic import TypeAdapter
 from study._records import load_json_record
 from study.analysis.meta import AnalysisMeta
 from study.analysis.plan import CORRECTION_METHODS
+from study.analysis.power_meta import GazePowerSettings, PowerRecord
 from study.context import Published
 from study.errors import DataError, missing_from_stage
 
@@ -161,19 +160,6 @@ _META = TypeAdapter(AnalysisMeta)
 """Validates ``analysis.json`` as the record, nested records included; strict: no ``"3"`` for 3."""
 
 
-def _read_mapping(path: Path) -> dict[str, Any]:
-    """A JSON file holding one mapping; a missing or broken file is a DataError naming it."""
-    try:
-        meta = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise missing_from_stage(path) from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise DataError(f"{path}: not valid JSON: {error}") from None
-    if not isinstance(meta, dict):
-        raise DataError(f"{path}: expected a JSON mapping, got {type(meta).__name__}")
-    return meta
-
-
 def load_table(folder: Path, name: str, text_columns: Iterable[str] = ()) -> pd.DataFrame:
     """Table ``name`` (one of :data:`TABLES`) of an analysis stage folder.
 
@@ -240,14 +226,26 @@ POWER_TABLES = tuple(p.pattern.removesuffix(".csv") for p in POWER_PUBLISHES if 
 """The tables of the power folder by name (:func:`load_power_table`)."""
 
 
-def load_power_settings(folder: Path) -> dict[str, Any]:
-    """``power.json`` of a ``study power`` folder; a DataError where it is missing or not a JSON mapping.
+def load_power_settings(folder: Path) -> PowerRecord:
+    """``power.json`` of a ``study power`` folder, read back as the record ``study power`` wrote.
 
     It names the protocol, the analysis plan and its SHA-256, the statements, the planned respondents,
-    alpha and the corrections, the plan's ``apriori`` section as used, the pilot (or null), the seconds
-    taken and every output's SHA-256.
+    alpha and the corrections, the plan's ``apriori`` section as used, the pilot (or None), the seconds
+    taken and every output's SHA-256 (:class:`~study.analysis.power_meta.PowerRecord`).
+
+    Raises
+    ------
+    DataError
+        If the file is missing, is not JSON or does not hold the record: one line naming the file, the
+        first bad key and how to write it again.
     """
-    return _read_mapping(Path(folder) / POWER_SETTINGS)
+    return load_json_record(Path(folder) / POWER_SETTINGS, _POWER, _REWRITE_POWER)
+
+
+_POWER = TypeAdapter(PowerRecord)
+_GAZE_POWER = TypeAdapter(GazePowerSettings)
+_REWRITE_POWER = "study power writes it: rerun it (study power PROTOCOL)"
+_REWRITE_GAZE = "study power --gaze writes it: rerun it (study power PROTOCOL --gaze)"
 
 
 def load_power_table(folder: Path, name: str, text_columns: Iterable[str] = ()) -> pd.DataFrame:
@@ -273,19 +271,19 @@ class GazePowerResult:
         ``gaze_power.csv`` (:data:`study.analysis.fold_power.PAIR_COLUMNS`).
     needed : DataFrame
         ``gaze_power_needed.csv``: experiment, window, model_a, model_b, n_required (NaN: beyond the grid).
-    settings : dict
+    settings : GazePowerSettings
         ``gaze_power.json``: the models, whether networks were trained, the grid, the replications, the
         declared difference, the target power, alpha, the test, the seed and the seconds taken.
     """
 
     summary: pd.DataFrame
     needed: pd.DataFrame
-    settings: dict[str, Any]
+    settings: GazePowerSettings
 
     @property
     def networks(self) -> bool:
         """Whether the networks were trained (else the figures are the baselines' and the oracle's)."""
-        return bool(self.settings.get("networks"))
+        return self.settings.networks
 
 
 def load_gaze_power(folder: Path) -> GazePowerResult | None:
@@ -294,12 +292,12 @@ def load_gaze_power(folder: Path) -> GazePowerResult | None:
     Raises
     ------
     DataError
-        If ``gaze_power.json`` is there but a table it names is missing or broken.
+        If ``gaze_power.json`` is there but is not the record, or a table it names is missing or broken.
     """
     path = Path(folder) / GAZE_POWER_JSON
     if not path.is_file():
         return None
-    settings = _read_mapping(path)
+    settings = load_json_record(path, _GAZE_POWER, _REWRITE_GAZE)
     return GazePowerResult(
         load_power_table(folder, "gaze_power"), load_power_table(folder, "gaze_power_needed"), settings
     )

@@ -8,9 +8,9 @@ record; the report and ``study report``'s comparison read its attributes.
 
 from __future__ import annotations
 
-import json
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
+from study._records import record_json
 from study.analysis.exclusions import RespondentFlow
 
 
@@ -103,4 +103,4 @@ class AnalysisMeta:
 
     def to_json(self) -> str:
         """The record as ``analysis.json``'s text: an indented JSON mapping, the fields in order."""
-        return json.dumps(asdict(self), indent=2) + "\n"
+        return record_json(self)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import pandas as pd
 from rich.table import Table
@@ -22,6 +22,7 @@ from study.analysis.files import GazePowerResult
 from study.analysis.fold_power import fold_summary, participants_needed
 from study.analysis.gaze_power import GazeStudy, check_models, default_models, model_pairs, simulated_folds
 from study.analysis.plan import AnalysisPlan
+from study.analysis.power_meta import GazePowerSettings
 from study.progress import Progress
 from study.protocol import Protocol
 from study.runner import run_protocol, stage_config, stage_dir, stage_seed
@@ -56,14 +57,14 @@ class GazeSweep:
         Per pair and dataset, the smallest count of the grid reaching the declared difference.
     folds : DataFrame
         :data:`study.analysis.fold_power.FOLD_COLUMNS`.
-    settings : dict
+    settings : GazePowerSettings
         What ``gaze_power.json`` holds.
     """
 
     summary: pd.DataFrame
     needed: pd.DataFrame
     folds: pd.DataFrame
-    settings: dict[str, Any]
+    settings: GazePowerSettings
 
 
 def gaze_study(protocol: Protocol) -> GazeStudy:
@@ -106,26 +107,26 @@ def gaze_power(
     summary = fold_summary(folds, model_pairs(chosen), plan.alpha, config.target)
     needed = participants_needed(summary, config.gaze.difference)
     networks = [name for name in chosen if name in ARCHITECTURES]
-    settings = {
-        "models": chosen,
-        "networks": bool(networks),
-        "note": (
+    settings = GazePowerSettings(
+        models=chosen,
+        networks=bool(networks),
+        note=(
             f"networks trained with the protocol's settings (max_epochs {protocol.models.max_epochs}, early stopping "
             f"on {protocol.models.early_stopping})"
             if networks
             else "the figures are the baselines' and the oracle's: no network was trained "
             "(--models lstm,transformer trains them)"
         ),
-        "participants": config.gaze.participants,
-        "replications": config.gaze.replications,
-        "difference": config.gaze.difference,
-        "target": config.target,
-        "alpha": plan.alpha,
-        "folds": protocol.models.folds,
-        "test": TEST,
-        "seed": study.seed,
-        "seconds": round(time.perf_counter() - started, 3),
-    }
+        participants=list(config.gaze.participants),
+        replications=config.gaze.replications,
+        difference=config.gaze.difference,
+        target=config.target,
+        alpha=plan.alpha,
+        folds=protocol.models.folds,
+        test=TEST,
+        seed=study.seed,
+        seconds=round(time.perf_counter() - started, 3),
+    )
     return GazeSweep(summary, needed, folds, settings)
 
 
@@ -137,8 +138,8 @@ def print_gaze(result: GazePowerResult, console: Console) -> None:
     """Print the pair table (N, means, fold SDs, paired SD, detectable difference) and the N each pair needs."""
     settings = result.settings
     out = Table(
-        title=f"gaze models over {settings['folds']} folds: test top-1 by N simulated participants per experiment "
-        f"({settings['replications']} replications, ± Monte Carlo error)"
+        title=f"gaze models over {settings.folds} folds: test top-1 by N simulated participants per experiment "
+        f"({settings.replications} replications, ± Monte Carlo error)"
     )
     for column in ("dataset", "a - b", "N", "mean a", "mean b", "SD a", "SD b", "SD a-b", "detectable"):
         left = column in ("dataset", "a - b")
@@ -156,13 +157,13 @@ def print_gaze(result: GazePowerResult, console: Console) -> None:
             _pm(row.detectable_difference, row.detectable_difference_mc),
         )
     console.print(out)
-    console.print(f"{settings['note']}; SD: across the folds of one replication, averaged")
-    largest = max(settings["participants"])
+    console.print(f"{settings.note}; SD: across the folds of one replication, averaged")
+    largest = max(settings.participants)
     console.print(
-        f"detectable: the smallest mean difference found with power {settings['target']:g} at alpha "
-        f"{settings['alpha']:g} by the {settings['test']}"
+        f"detectable: the smallest mean difference found with power {settings.target:g} at alpha "
+        f"{settings.alpha:g} by the {settings.test}"
     )
-    needed = Table(title=f"participants per experiment for a difference of {settings['difference']:g} in top-1")
+    needed = Table(title=f"participants per experiment for a difference of {settings.difference:g} in top-1")
     for column in ("dataset", "a - b", "participants"):
         needed.add_column(column, justify="right" if column == "participants" else "left")
     for row in result.needed.itertuples(index=False):

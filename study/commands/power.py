@@ -17,7 +17,6 @@ stimuli stages the simulation watches (skipped where they are up to date).
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -44,6 +43,7 @@ from study.analysis.files import (
 from study.analysis.fold_power import gaze_figure
 from study.analysis.pilot import PilotEstimate, pilot_assumptions, pilot_estimates, pilot_table
 from study.analysis.plan import AnalysisPlan, load_plan
+from study.analysis.power_meta import OrdinalJobs, PilotSource, PowerRecord
 from study.analysis.responses import read_responses
 from study.errors import ProtocolError, StudyError
 from study.progress import Progress
@@ -241,44 +241,44 @@ def run_power(
             tables["pilot"] = pilot_table(found.estimates, plan.dependent_variables.by)
         if swept is not None:
             tables.update(gaze_power=swept.summary, gaze_power_needed=swept.needed, gaze_power_folds=swept.folds)
-            (out / GAZE_POWER_JSON).write_text(json.dumps(swept.settings, indent=2) + "\n", encoding="utf-8")
-            gaze_figure(swept.summary, float(swept.settings["difference"]), out / GAZE_FIGURE)
+            (out / GAZE_POWER_JSON).write_text(swept.settings.to_json(), encoding="utf-8")
+            gaze_figure(swept.summary, swept.settings.difference, out / GAZE_FIGURE)
         for name, frame in tables.items():
             if frame is not None:
                 frame.to_csv(out / f"{name}.csv", index=False, float_format="%.10g")
         curve_figure(result, plan, out / APRIORI_FIGURE)
-        settings = {
-            "protocol": str(protocol.source or protocol.name),
-            "plan": str(plan_path),
-            "plan_sha256": hash_file(plan_path),
-            "statements": items,
-            "planned": planned,
-            "alpha": plan.alpha,
-            "corrections": list(plan.corrections),
-            "apriori": config.model_dump(mode="json"),
-            "seconds": round(seconds, 3),
-            "ordinal_jobs": simulated,
-            "pilot": None
+        settings = PowerRecord(
+            protocol=str(protocol.source or protocol.name),
+            plan=str(plan_path),
+            plan_sha256=hash_file(plan_path),
+            statements=items,
+            planned=planned,
+            alpha=plan.alpha,
+            corrections=list(plan.corrections),
+            apriori=config.model_dump(mode="json"),
+            seconds=round(seconds, 3),
+            ordinal_jobs=simulated,
+            pilot=None
             if found is None
-            else {"run": str(found.run), "responses": str(found.responses), "sha256": hash_file(found.responses)},
+            else PilotSource(str(found.run), str(found.responses), hash_file(found.responses)),
             # Every output's hash: power.json changes whenever one does (the report reruns on power.json).
-            "outputs": {path.name: hash_file(path) for path in sorted(out.iterdir())},
-        }
-        (out / POWER_SETTINGS).write_text(json.dumps(settings, indent=2) + "\n", encoding="utf-8")
+            outputs={path.name: hash_file(path) for path in sorted(out.iterdir())},
+        )
+        (out / POWER_SETTINGS).write_text(settings.to_json(), encoding="utf-8")
     gazed = None if swept is None else GazePowerResult(swept.summary, swept.needed, swept.settings)
     return PowerRun(result, ordinal, folder, seconds, found, gazed)
 
 
-def _jobs_note(recorder: JobRecorder) -> dict[str, object]:
+def _jobs_note(recorder: JobRecorder) -> OrdinalJobs:
     """Where the CLMM's chunks of studies ran, as ``power.json`` records it: the engine, the jobs, their time."""
     timings = [record.timing for record in recorder.records]
-    return {
-        "engine": recorder.engine,
-        "jobs": len(timings),
-        "wall_s": round(sum(t.wall for t in timings), 3),
-        "cpu_s": round(sum(t.cpu for t in timings), 3),
-        "workers": sorted({t.worker for t in timings}),
-    }
+    return OrdinalJobs(
+        engine=recorder.engine,
+        jobs=len(timings),
+        wall_s=round(sum(t.wall for t in timings), 3),
+        cpu_s=round(sum(t.cpu for t in timings), 3),
+        workers=sorted({t.worker for t in timings}),
+    )
 
 
 def print_power(done: PowerRun, console: Console) -> None:

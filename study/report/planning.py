@@ -127,17 +127,18 @@ def apriori_section(config: ReportConfig, plan: AnalysisPlan, tables: TableWrite
 def _add_ordinal(section: Section, folder: Path, tables: TableWriter) -> None:
     """The CLMM's and ART's simulated power, where the last ``study power`` simulated it (``apriori.ordinal``)."""
     settings = read(load_power_settings, folder)
-    if f"{ORDINAL_POWER}.csv" not in settings.get("outputs", {}):
+    if f"{ORDINAL_POWER}.csv" not in settings.outputs:
         return
     ordinal = read(load_power_table, folder, ORDINAL_POWER, ["method", "effect"])
-    jobs = settings.get("ordinal_jobs") or {}
-    engine = (jobs.get("engine") or {}).get("kind", "an unrecorded")
+    jobs = settings.ordinal_jobs
+    engine = "an unrecorded" if jobs is None else jobs.engine.get("kind", "an unrecorded")
     section.paragraphs.append(
         f"The ratings as ordinal (`study power`, the plan's apriori.ordinal): {int(ordinal['simulations'].max())} "
         "studies simulated per size from the declared thresholds, random-intercept SD and log-odds, each fitted "
         "with the cumulative link mixed model (likelihood-ratio tests) and the aligned rank transform ANOVA at the "
         f"plan's alpha; the Monte Carlo error of a power p from S studies is sqrt(p (1 - p) / S). They ran as "
-        f"{jobs.get('jobs', 0)} jobs on the {engine} engine, seeded per study, so the table is the same on any engine."
+        f"{0 if jobs is None else jobs.jobs} jobs on the {engine} engine, seeded per study, so the table is the same "
+        "on any engine."
     )
     section.tables.append(
         tables.add(
@@ -156,8 +157,8 @@ def _add_pilot(
 ) -> None:
     """The pilot's effects beside the plan's, where the last ``study power`` took them from a pilot run."""
     settings = read(load_power_settings, folder)
-    pilot = settings.get("pilot")
-    if not pilot:
+    pilot = settings.pilot
+    if pilot is None:
         return
     by = plan.dependent_variables.by
     piloted = read(load_power_table, folder, "apriori", [by])
@@ -165,10 +166,10 @@ def _add_pilot(
     keys = [by, "effect"]
     columns = ["f", "n_required", "power_planned"]
     both = table[[*keys, *columns]].merge(piloted[[*keys, *columns]], on=keys, suffixes=("_plan", "_pilot"))
-    stale = settings.get("plan_sha256") != hash_file(plan_path)
+    stale = settings.plan_sha256 != hash_file(plan_path)
     section.paragraphs.append(
-        f"A pilot: `study power --pilot {pilot['run']}` estimated every {by}'s cell means, SD and correlation from "
-        f"{pilot['responses']} (sha256:{str(pilot['sha256'])[:12]}); the second table gives the effects they "
+        f"A pilot: `study power --pilot {pilot.run}` estimated every {by}'s cell means, SD and correlation from "
+        f"{pilot.responses} (sha256:{pilot.sha256[:12]}); the second table gives the effects they "
         "imply and the respondents those need, beside the plan's. The first table, and the sample size, use the "
         "plan's assumptions, not the pilot's: a pilot's effects are noisy and, once pilots that show nothing are "
         "dropped, biased upwards (Albers & Lakens 2018)."
@@ -221,12 +222,12 @@ def gaze_power_section(config: ReportConfig, tables: TableWriter, assets: Path) 
         "From participants simulated with the protocol's own simulator (`study power --gaze`), before any recording.",
     )
     section.paragraphs.append(
-        f"For {', '.join(str(n) for n in settings['participants'])} simulated participants per experiment, "
-        f"{settings['replications']} seeded groups each, the models were evaluated on the run's "
-        f"{settings['folds']} situation-grouped folds; {settings['note']}. The SDs are across the folds of one "
+        f"For {', '.join(str(n) for n in settings.participants)} simulated participants per experiment, "
+        f"{settings.replications} seeded groups each, the models were evaluated on the run's "
+        f"{settings.folds} situation-grouped folds; {settings.note}. The SDs are across the folds of one "
         "group, averaged over the groups, with their Monte Carlo errors (SD over the groups / sqrt(groups)). "
         f"The detectable difference is the smallest mean difference in test top-1 found with power "
-        f"{settings['target']:g} at alpha {settings['alpha']:g} by the {settings['test']}."
+        f"{settings.target:g} at alpha {settings.alpha:g} by the {settings.test}."
     )
     summary = found.summary
     shown = summary[
@@ -266,13 +267,13 @@ def gaze_power_section(config: ReportConfig, tables: TableWriter, assets: Path) 
             },
         )
     )
-    gaze_figure(summary, float(settings["difference"]), _plot(section, assets, GAZE_FIGURE, GAZE_CAPTION))
-    largest = max(settings["participants"])
+    gaze_figure(summary, settings.difference, _plot(section, assets, GAZE_FIGURE, GAZE_CAPTION))
+    largest = max(settings.participants)
     section.tables.append(
         tables.add(
             "gaze_power_needed",
             found.needed,
-            f"Simulated participants per experiment for the declared difference of {settings['difference']:g} "
+            f"Simulated participants per experiment for the declared difference of {settings.difference:g} "
             f"in test top-1 (blank: more than {largest}, beyond the simulated grid).",
             formats={"n_required": _whole_or_blank},
             headers={"n_required": "participants needed"},

@@ -5,15 +5,14 @@ This is the contract between the schedule stage and every stage after it.
 
 from __future__ import annotations
 
-import json
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from pydantic import TypeAdapter
 
-from study._records import load_json_record
+from study._records import load_json_record, record_json
 
 SCREEN_FEATURES = ("presence", "distance_m", "waving", "pointing", "talking", "angle_deg", "movement")
 """Per-person features of the screen experiment, in the paper's order (section 3.1.3.1).
@@ -56,7 +55,7 @@ class ScheduleMeta:
 
     def to_json(self) -> str:
         """The record as ``meta.json``'s text: an indented JSON mapping, the fields in order."""
-        return json.dumps(asdict(self), indent=2) + "\n"
+        return record_json(self)
 
     @classmethod
     def load(cls, folder: Path) -> ScheduleMeta:

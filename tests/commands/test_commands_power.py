@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import math
 
 import pandas as pd
 import pytest
 
 from study.analysis.apriori import Design, rm_power
+from study.analysis.files import load_power_settings
 from study.cli import main
 
 from _dask_cluster import local_cluster
@@ -33,8 +33,13 @@ def test_study_power_prints_and_writes_the_table(tmp_path, capsys):
     assert "60" in out and "165" in out and "0.508" in out
     curves = pd.read_csv(folder / "apriori_curves.csv", dtype={"statement": str})
     assert (curves["n_total"] % 3 == 0).all() and curves["n_total"].max() >= 165
-    settings = json.loads((folder / "power.json").read_text())
-    assert settings["planned"] == {"novice": 24, "expert": 12} and len(settings["statements"]) == 10
+    settings = load_power_settings(folder)
+    assert settings.planned == {"novice": 24, "expert": 12} and len(settings.statements) == 10
+    assert settings.ordinal_jobs is None and set(settings.outputs) == {
+        "apriori.csv",
+        "apriori_curves.csv",
+        "apriori_curves.svg",
+    }
     assert (folder / "apriori_curves.svg").stat().st_size > 1000
 
 
@@ -74,12 +79,16 @@ def test_study_power_runs_the_clmm_simulations_on_the_scheduler_it_is_given(tmp_
             assert main(["power", str(protocol), "--quiet", "--scheduler", where]) == 0
             power = folder / "runs" / "tiny" / "power"
             tables[where] = (power / "ordinal_power.csv").read_bytes()
-            engines[where] = json.loads((power / "power.json").read_text())["ordinal_jobs"]
+            engines[where] = load_power_settings(power).ordinal_jobs
     assert tables["local"] == tables[cluster.scheduler_address]
-    assert engines["local"]["engine"]["kind"] == "local" and engines["local"]["jobs"] == 2
-    dask = engines[cluster.scheduler_address]
-    assert (dask["engine"]["kind"], dask["engine"]["scheduler"], dask["jobs"]) == ("dask", cluster.scheduler_address, 2)
-    assert dask["cpu_s"] > 0 and len(dask["workers"]) == 1
+    local, dask = engines["local"], engines[cluster.scheduler_address]
+    assert local is not None and local.engine["kind"] == "local" and local.jobs == 2
+    assert dask is not None and (dask.engine["kind"], dask.engine["scheduler"], dask.jobs) == (
+        "dask",
+        cluster.scheduler_address,
+        2,
+    )
+    assert dask.cpu_s > 0 and len(dask.workers) == 1
 
 
 @pytest.mark.parametrize(
@@ -128,9 +137,9 @@ def test_study_power_takes_the_effects_from_apilot_run(tmp_path, capsys):
     assert row.loc["within", "power_planned"] == pytest.approx(
         float(rm_power("within", (1 / 3) / sd, 36, Design(2, 2, r), 0.005))
     )
-    settings = json.loads((folder / "power.json").read_text())
-    assert settings["pilot"]["run"] == str(pilot) and len(settings["pilot"]["sha256"]) == 64
-    assert settings["apriori"]["statements"]["s1"]["correlation"] == pytest.approx(r)
+    settings = load_power_settings(folder)
+    assert settings.pilot is not None and settings.pilot.run == str(pilot) and len(settings.pilot.sha256) == 64
+    assert settings.apriori["statements"]["s1"]["correlation"] == pytest.approx(r)
     assert "effects from pilot pilot" in out and "2 novice, 2 expert" in out
 
 
@@ -139,7 +148,7 @@ def test_study_power_without_a_pilot_says_the_effects_are_the_plans(tmp_path):
     assert main(["power", str(protocol), "--quiet"]) == 0
     table = pd.read_csv(tmp_path / "runs" / "tiny" / "power" / "apriori.csv")
     assert set(table["assumed_from"]) == {"plan"}
-    assert json.loads((tmp_path / "runs" / "tiny" / "power" / "power.json").read_text())["pilot"] is None
+    assert load_power_settings(tmp_path / "runs" / "tiny" / "power").pilot is None
 
 
 @pytest.mark.parametrize(

@@ -99,7 +99,7 @@ def test_the_gaze_section_shows_the_folds_table_and_the_participants_needed(gaze
     assert found is not None and not found.networks
     # 3 datasets x 3 pairs of majority, nearest and oracle x 2 counts
     assert len(found.summary) == 18 and set(found.summary["n_participants"]) == {1, 2}
-    assert len(found.needed) == 9 and found.settings["difference"] == 0.3
+    assert len(found.needed) == 9 and found.settings.difference == 0.3
     section = gaze_power_section(config, tables, folder / "assets")
     assert section is not None and section.origin == "simulated"
     text = " ".join(section.paragraphs)
