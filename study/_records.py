@@ -16,7 +16,7 @@ from typing import Any, TypeVar
 from pydantic import TypeAdapter, ValidationError
 
 from study._yaml import format_validation_error
-from study.errors import DataError, missing_from_stage
+from study.errors import DataError
 
 Record = TypeVar("Record")
 
@@ -80,7 +80,7 @@ def load_json_record(path: Path, adapter: TypeAdapter[Record], rewrite: str) -> 
     try:
         return adapter.validate_json(path.read_bytes(), strict=True)
     except FileNotFoundError:
-        raise missing_from_stage(path) from None
+        raise DataError(f"{path}: missing; {rewrite}") from None
     except ValidationError as error:
         first = error.errors(include_url=False)[0]
         problem = (

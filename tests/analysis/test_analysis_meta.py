@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import re
 from pathlib import Path
 
 import pytest
@@ -119,7 +118,7 @@ def test_a_broken_file_is_one_line_naming_the_first_bad_key(tmp_path, text, prob
     assert str(caught.value) == f"{path}: {problem}{RERUN}"
 
 
-def test_a_missing_file_is_missing_from_the_stage(tmp_path):
-    missing = re.escape(f"{tmp_path / ANALYSIS_JSON}: missing from a completed stage folder")
-    with pytest.raises(DataError, match=missing):
+def test_a_missing_file_is_one_line_saying_what_writes_it(tmp_path):
+    with pytest.raises(DataError) as caught:
         load_meta(tmp_path)
+    assert str(caught.value) == f"{tmp_path / ANALYSIS_JSON}: missing{RERUN}"

@@ -96,6 +96,8 @@ def test_a_broken_gaze_power_json_names_its_key_and_says_to_rerun_with_gaze(tmp_
 
 
 def test_a_missing_power_json_is_one_line(tmp_path):
-    with pytest.raises(DataError, match=r"power\.json: missing from a completed stage folder"):
+    with pytest.raises(
+        DataError, match=r"power\.json: missing; study power writes it: rerun it \(study power PROTOCOL\)$"
+    ):
         load_power_settings(tmp_path)
     assert load_gaze_power(tmp_path) is None  # --gaze did not run

@@ -53,5 +53,9 @@ def test_a_missing_key_and_a_missing_file(tmp_path):
     path.write_text(json.dumps({k: v for k, v in json.loads(META.to_json()).items() if k != "rate_hz"}))
     with pytest.raises(DataError, match=r"meta\.json: rate_hz: required key is missing; the schedule stage"):
         load_meta(tmp_path, "vr")
-    with pytest.raises(DataError, match=r"screen/meta\.json: missing from a completed stage folder"):
+    with pytest.raises(
+        DataError,
+        match=r"screen/meta\.json: missing; the schedule stage writes it: "
+        r"rerun it \(study run PROTOCOL --force schedule\)$",
+    ):
         load_meta(tmp_path, "screen")
