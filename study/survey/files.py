@@ -56,7 +56,10 @@ PUBLISHES = (
         MANIFEST,
         "per respondent code: planned group, sequence, each video position's model, blinded file and statement order",
     ),
-    Published(RESPONSES_DB, "the response database (SQLite): respondents, assignments, answers"),
+    Published(
+        RESPONSES_DB,
+        "the response database (SQLite): respondents, assignments, answers, the video pages' playback events",
+    ),
     Published(
         RESPONSES,
         "one row per answer: respondent, knowledge, sequence, model, video_position, "

@@ -647,21 +647,22 @@ def _answer_rows(
 
 
 def copy_responses(source: SurveyStore, target: SurveyStore) -> int:
-    """Copy every respondent and answer of ``source`` into ``target`` (a snapshot, in one transaction).
+    """Copy every respondent, answer and playback event of ``source`` into ``target`` (a snapshot, in one transaction).
 
-    The panel link table stays behind: the stage's copy holds no panel identifiers.
+    The panel link table stays behind: the stage's copy holds no panel identifiers. The playback
+    events come along, so the stage's database shows what the watch times rest on.
 
     Returns
     -------
     int
         How many respondents were copied.
     """
+    tables = (respondents_table, answers_table, playback_table)  # parents first, for the foreign keys
     with source.database.begin() as conn:
-        people = [dict(row) for row in conn.execute(select(respondents_table)).mappings()]
-        rated = [dict(row) for row in conn.execute(select(answers_table)).mappings()]
+        rows = [[dict(row) for row in conn.execute(select(table)).mappings()] for table in tables]
     with target.database.begin() as conn:
-        if people:
-            conn.execute(insert(respondents_table), people)
-        if rated:
-            conn.execute(insert(answers_table), rated)
+        for table, copied in zip(tables, rows, strict=True):
+            if copied:
+                conn.execute(insert(table), copied)
+    people = rows[0]
     return len(people)

@@ -18,7 +18,7 @@ from study.errors import DataError, ProtocolError
 from study.progress import Progress
 from study.protocol import load_protocol
 from study.runner import run_protocol, stage_dir, stage_seed
-from study.survey.files import PUBLISHES, load_responses, responses_file
+from study.survey.files import PUBLISHES, RESPONSES_DB, load_responses, responses_file
 from study.survey.stage import run
 
 from _survey_data import QUESTIONNAIRE, ROOT, write_protocol
@@ -104,10 +104,17 @@ def test_web_source_snapshots_the_web_database(tmp_path, videos_dir):
         token = store.start("web")
         r = store.submit_demographics(token, {"age": "40", "gender": "undisclosed", "familiarity": "novice"})
         for position in (1, 2):
+            for kind, media_s in (("play", 0.0), ("ended", 9.5)):
+                store.playback(token, position, kind, media_s)
             store.submit_ratings(token, position, {i: "3" for i in r.permutations[position - 1]})
         store.start("web")  # consented, then left
     (report,) = run_protocol(protocol, only="survey")
     assert report.summary.endswith("20 answers, source web, 1 unfinished (kept, not exported)")
+    # The snapshot holds both respondents and the four playback events, the pages' watch times' evidence.
+    with closing(sqlite3.connect(protocol.run_dir / "survey" / RESPONSES_DB)) as db:
+        assert db.execute("select count(*) from respondents").fetchone() == (2,)
+        events = db.execute("select video_position, kind, media_s from playback_events order by id").fetchall()
+    assert events == [(1, "play", 0.0), (1, "ended", 9.5), (2, "play", 0.0), (2, "ended", 9.5)]
     table = pd.read_csv(protocol.run_dir / "survey" / "responses.csv")
     assert table.respondent.unique().tolist() == [r.code] and len(table) == 20
     assert (protocol.run_dir / "survey.sqlite").is_file()  # the web database stays outside the stage folder
