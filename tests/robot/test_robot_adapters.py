@@ -176,7 +176,9 @@ def test_the_live_loop_runs_on_naoqi_perception_until_the_robot_goes(nao, tmp_pa
 
     def robot() -> None:
         """NAOqi seeing person 7 at 30 deg, 2 m, every 50 ms for 1.5 s, waving from 0.5 s; then it stops."""
-        wait_for(lambda: "PeoplePerception/PeopleDetected" in nao.memory.subscribers, "the subscription")
+        # Every event subscribed (the adapter subscribes them in order, each connected before the next), or
+        # the first waves may go to nobody, as on a real robot.
+        wait_for(lambda: set(NaoqiPerception.EVENTS) <= set(nao.memory.subscribers), "the subscriptions", 20.0)
         head = [2.0 * math.cos(math.radians(30)), 2.0 * math.sin(math.radians(30)), 1.6]
         nao.memory.data["PeoplePerception/Person/7/PositionInRobotFrame"] = head
         for k in range(30):
