@@ -9,15 +9,15 @@ offset is the file's time of the marker minus the session's.
 
 from __future__ import annotations
 
-import json
 import subprocess
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import imageio_ffmpeg
 import numpy as np
 from scipy import signal
 
+from study._records import record_json
 from study._video import read_video_info, transcode
 from study.errors import DataError
 from study.robot.session import Marker, read_marker, tone
@@ -134,7 +134,7 @@ def align(session: Path, external: Path, out: Path) -> Alignment:
     alignment = Alignment(found.tone_at_s, found.tone_correlation, found.flash_at_s, offset, found.found_by, start)
     # Re-encoded, not stream-copied: a copy could start only at a key frame.
     transcode(external, out / ALIGNED_MP4, video=True, audio=True, start_s=start)
-    (out / ALIGN_JSON).write_text(json.dumps(asdict(alignment), indent=2) + "\n")
+    (out / ALIGN_JSON).write_text(record_json(alignment))
     return alignment
 
 

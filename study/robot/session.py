@@ -16,13 +16,14 @@ import math
 import threading
 import time
 import wave
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from study._manifest import MANIFEST, digest, hash_outputs
+from study._records import record_json
 from study._video import VideoWriter
 from study.errors import StudyError
 
@@ -337,7 +338,7 @@ def write_session_files(folder: Path, clock: SessionClock, marker: Marker | None
     }
     (folder / CLOCK_JSON).write_text(json.dumps(clock_info, indent=2) + "\n")
     if marker is not None:
-        (folder / MARKER_JSON).write_text(json.dumps(asdict(marker), indent=2) + "\n")
+        (folder / MARKER_JSON).write_text(record_json(marker))
     outputs = hash_outputs(folder)
     manifest = {"kind": "robot session", **info, "outputs": outputs, "outputs_hash": digest(outputs)}
     (folder / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
