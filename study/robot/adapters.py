@@ -254,8 +254,10 @@ class NaoqiPerception(PerceptSource):
 
     def _call_failed(self, name: str, error: RuntimeError) -> str:
         # A robot that drops while an event is handled fails that handler's getListData ("session
-        # closed"): the same loss _check reports, said the same way.
-        if self._session is None or not self._session.isConnected():
+        # closed", or "socket is not connected" before the session itself notices): the same loss
+        # _check reports, said the same way.
+        gone = any(words in _reason(error) for words in ("session closed", "not connected"))
+        if gone or self._session is None or not self._session.isConnected():
             return LOST
         return super()._call_failed(name, error)
 
